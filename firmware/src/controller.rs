@@ -1,0 +1,252 @@
+//! The firmware's control loop: a 100 Hz control tick (observation -> optional attack ->
+//! policy -> joint targets) and a 400 Hz servo tick (PD + feedforward on the latest targets),
+//! with time passed in as a tick number (no hidden clock) and a latched safe mode.
+
+use crate::action::{Action, JointTargets, Torques};
+use crate::attack::{Attack, AttackContext, Budget};
+use crate::obs::{JointState, Observation, Perturbation, NUM_JOINTS};
+use crate::pd::{GainsError, PdGains};
+use crate::policy::{Policy, VictimTrace};
+use crate::rng::FirmwareRng;
+use crate::safety::{Fault, SensorBounds};
+
+/// A physics-rate (servo) tick number; one tick is 2.5 ms at 400 Hz.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord)]
+pub struct Tick(pub u64);
+
+/// Controller settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ControllerConfig {
+    /// PD gains and torque limits.
+    pub gains: PdGains,
+    /// Sensor plausibility bounds.
+    pub bounds: SensorBounds,
+    /// Servo ticks per control tick (4: 400 Hz servo, 100 Hz policy).
+    pub servo_per_control: u32,
+    /// Damping used in safe mode (N m s / rad): `tau = -d * qd`, clamped.
+    pub safe_damping: [f32; NUM_JOINTS],
+    /// Oldest targets the servo will track (servo ticks) before faulting `StaleTargets`.
+    pub max_target_age: u32,
+}
+
+impl ControllerConfig {
+    /// The paper's setup: Kp 100, Kd 1, the given torque limit, 4 servo ticks per control
+    /// tick, safe-mode damping 2 N m s/rad, targets older than two control periods stale.
+    pub fn paper(torque_limit: f32) -> Self {
+        Self {
+            gains: PdGains::uniform(100.0, 1.0, torque_limit),
+            bounds: SensorBounds::default(),
+            servo_per_control: 4,
+            safe_damping: [2.0; NUM_JOINTS],
+            max_target_age: 8,
+        }
+    }
+}
+
+/// Operating mode.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Mode {
+    /// Tracking the policy's targets.
+    Running,
+    /// Damping only, latched until [`Controller::reset`]; holds the first fault.
+    Safe(Fault),
+}
+
+/// What the controller reports about itself.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Status {
+    /// Current mode.
+    pub mode: Mode,
+    /// Servo ticks run.
+    pub servo_ticks: u64,
+    /// Control ticks run (policy evaluated).
+    pub control_ticks: u64,
+    /// Servo ticks on which at least one torque hit its limit.
+    pub saturated_ticks: u64,
+}
+
+/// The result of a control tick.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ControlOutput {
+    /// Network output (normalised action units); zero in safe mode.
+    pub action: Action,
+    /// New joint targets (rad).
+    pub targets: JointTargets,
+    /// The perturbation the attack applied (normalised units).
+    pub perturbation: Perturbation,
+}
+
+/// The result of one physics-rate step: torques, and the control output when a control tick
+/// ran in it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepOutput {
+    /// Torques to apply for this physics step (N m), always finite and within limits.
+    pub torques: Torques,
+    /// Present on control ticks that ran the policy.
+    pub control: Option<ControlOutput>,
+}
+
+/// The joint controller around a victim policy.
+#[derive(Clone, Debug)]
+pub struct Controller<'w> {
+    policy: Policy<'w>,
+    config: ControllerConfig,
+    targets: JointTargets,
+    feedforward: Torques,
+    targets_at: Option<Tick>,
+    last_tick: Option<Tick>,
+    status: Status,
+    trace: VictimTrace,
+}
+
+impl<'w> Controller<'w> {
+    /// A controller holding the policy's nominal pose until the first control tick.
+    pub fn new(policy: Policy<'w>, config: ControllerConfig) -> Result<Self, GainsError> {
+        config.gains.validate()?;
+        let targets = JointTargets(policy.body().out_offset);
+        let status = Status { mode: Mode::Running, servo_ticks: 0, control_ticks: 0, saturated_ticks: 0 };
+        Ok(Self {
+            policy,
+            config,
+            targets,
+            feedforward: Torques::default(),
+            targets_at: None,
+            last_tick: None,
+            status,
+            trace: VictimTrace::default(),
+        })
+    }
+
+    /// The policy.
+    pub fn policy(&self) -> &Policy<'w> {
+        &self.policy
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &ControllerConfig {
+        &self.config
+    }
+
+    /// The current status.
+    pub fn status(&self) -> Status {
+        self.status
+    }
+
+    /// The targets the servo tracks (rad).
+    pub fn targets(&self) -> &JointTargets {
+        &self.targets
+    }
+
+    /// Sets the feedforward torques added by the servo (N m; non-finite values become 0).
+    pub fn set_feedforward(&mut self, ff: Torques) {
+        self.feedforward = ff;
+        self.feedforward.0.iter_mut().filter(|t| !t.is_finite()).for_each(|t| *t = 0.0);
+    }
+
+    /// Leaves safe mode and forgets time: back to the nominal pose, as after `new`.
+    pub fn reset(&mut self) {
+        self.targets = JointTargets(self.policy.body().out_offset);
+        self.targets_at = None;
+        self.last_tick = None;
+        self.status.mode = Mode::Running;
+    }
+
+    fn fault(&mut self, f: Fault) {
+        if self.status.mode == Mode::Running {
+            log::warn!("controller entering safe mode: {f:?}");
+            self.status.mode = Mode::Safe(f);
+        }
+    }
+
+    fn advance_clock(&mut self, now: Tick) {
+        if self.last_tick.is_some_and(|t| now < t) {
+            self.fault(Fault::ClockWentBackwards);
+        }
+        self.last_tick = Some(now);
+    }
+
+    /// One physics-rate step: a control tick when `now` is a multiple of
+    /// `servo_per_control`, then the servo tick on the latest targets.
+    pub fn step(
+        &mut self,
+        now: Tick,
+        obs: &Observation,
+        attack: &mut impl Attack,
+        budget: &Budget,
+        rng: &mut FirmwareRng,
+    ) -> StepOutput {
+        let ratio = u64::from(self.config.servo_per_control.max(1));
+        let control =
+            if now.0 % ratio == 0 { self.control_tick(now, obs, attack, budget, rng) } else { None };
+        StepOutput { torques: self.servo_tick(now, &obs.joint_state()), control }
+    }
+
+    /// The 100 Hz control tick: checks the observation, lets the attack perturb it, runs the
+    /// policy and latches new targets. Returns `None` (and changes nothing) in safe mode.
+    pub fn control_tick(
+        &mut self,
+        now: Tick,
+        obs: &Observation,
+        attack: &mut impl Attack,
+        budget: &Budget,
+        rng: &mut FirmwareRng,
+    ) -> Option<ControlOutput> {
+        self.advance_clock(now);
+        if let Err(f) = self.config.bounds.check_observation(obs) {
+            self.fault(f);
+        }
+        if self.status.mode != Mode::Running {
+            return None;
+        }
+        let clean = self.policy.normalise(obs);
+        let ctx = AttackContext { policy: &self.policy, clean: &clean, budget };
+        let perturbation = attack.perturb(&ctx, rng);
+        if let Some(i) = perturbation.0.iter().position(|v| !v.is_finite()) {
+            self.fault(Fault::NonFinitePerturbation(i));
+            return None;
+        }
+        let action = self.policy.act(&clean.perturbed(&perturbation), &mut self.trace);
+        if let Some(j) = action.0.iter().position(|v| !v.is_finite()) {
+            self.fault(Fault::NonFiniteAction(j));
+            return None;
+        }
+        self.targets = self.policy.targets(&action);
+        self.targets_at = Some(now);
+        self.status.control_ticks += 1;
+        Some(ControlOutput { action, targets: self.targets, perturbation })
+    }
+
+    /// The 400 Hz servo tick: PD + feedforward on the latest targets, or damping only in
+    /// safe mode. The torques are always finite and within the limits.
+    pub fn servo_tick(&mut self, now: Tick, joints: &JointState) -> Torques {
+        self.advance_clock(now);
+        if let Err(f) = self.config.bounds.check_joints(joints) {
+            self.fault(f);
+        }
+        let age_limit = u64::from(self.config.max_target_age);
+        if self.targets_at.is_some_and(|t| now.0.saturating_sub(t.0) > age_limit) {
+            self.fault(Fault::StaleTargets);
+        }
+        self.status.servo_ticks += 1;
+        let tau = match self.status.mode {
+            Mode::Running => self.config.gains.torques(&self.targets, &self.feedforward, joints),
+            Mode::Safe(_) => self.damping_torques(joints),
+        };
+        let limits = &self.config.gains.torque_limit;
+        if tau.0.iter().zip(limits).any(|(t, l)| t.abs() >= *l) {
+            self.status.saturated_ticks += 1;
+        }
+        tau
+    }
+
+    fn damping_torques(&self, joints: &JointState) -> Torques {
+        let mut tau = Torques::default();
+        for ((t, qd), d) in tau.0.iter_mut().zip(&joints.qd).zip(&self.config.safe_damping) {
+            // A broken velocity sensor reads as zero: no torque rather than a wild one.
+            let v = if qd.is_finite() { *qd } else { 0.0 };
+            *t = -*d * v;
+        }
+        self.config.gains.clamp(&mut tau);
+        tau
+    }
+}

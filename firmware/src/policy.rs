@@ -1,0 +1,145 @@
+//! The victim policy: observation normalisation, the 34 -> 128 -> 128 -> 12 network and
+//! action scaling, as one unit (raisimGymTorch's `rsg_anymal` actor and normaliser).
+
+use crate::action::{Action, JointTargets};
+use crate::mlp::{Mlp, Trace};
+use crate::obs::{NormObs, Observation, NUM_JOINTS, OBS_DIM};
+use crate::pod::F32Pod;
+
+/// Added to the variance before the square root, as raisimGymTorch.
+pub const NORM_EPSILON: f32 = 1e-8;
+
+/// The victim network: 34 -> 128 -> 128 -> 12.
+pub type VictimNet = Mlp<OBS_DIM, 128, NUM_JOINTS, 1>;
+/// Hidden-layer outputs of one victim forward pass.
+pub type VictimTrace = Trace<128, 1>;
+
+/// A network with its input normalisation and output affine map: what a weights image holds.
+///
+/// `input = (o - obs_mean) / sqrt(obs_var + 1e-8)`, `result = out_offset + out_scale * y`;
+/// a stochastic network samples `y + out_std * N(0, 1)`.
+#[repr(C)]
+#[derive(Clone, Debug, PartialEq)]
+pub struct NetBody<const I: usize, const H: usize, const O: usize, const M: usize> {
+    /// Running mean of the raw input, frozen at export.
+    pub obs_mean: [f32; I],
+    /// Running variance of the raw input, frozen at export (must be >= 0).
+    pub obs_var: [f32; I],
+    /// Added to the scaled output (the victim's nominal joint pose, rad).
+    pub out_offset: [f32; O],
+    /// Multiplies the output (the victim's action scale, rad per unit).
+    pub out_scale: [f32; O],
+    /// Standard deviation of the Gaussian around the output, in network output units (the
+    /// victim's trained action std; 0 for a deterministic network).
+    pub out_std: [f32; O],
+    /// The network.
+    pub net: Mlp<I, H, O, M>,
+}
+
+// SAFETY: repr(C) of f32 arrays and an `Mlp` (itself f32-only); size checked in `as_flat`.
+#[allow(unsafe_code)]
+unsafe impl<const I: usize, const H: usize, const O: usize, const M: usize> F32Pod for NetBody<I, H, O, M> {
+    const LEN: usize = 2 * I + 3 * O + <Mlp<I, H, O, M> as F32Pod>::LEN;
+}
+
+/// What a victim weights image holds.
+pub type VictimBody = NetBody<OBS_DIM, 128, NUM_JOINTS, 1>;
+
+/// Why a network body cannot be used.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BodyError {
+    /// A value (index into the flat body) is NaN or infinite.
+    NonFinite(usize),
+    /// A normaliser variance (index into the input) is negative.
+    NegativeVariance(usize),
+    /// An output standard deviation (index into the output) is negative.
+    NegativeStd(usize),
+}
+
+impl<const I: usize, const H: usize, const O: usize, const M: usize> NetBody<I, H, O, M> {
+    /// Checks that every value is finite and every variance non-negative.
+    pub fn validate(&self) -> Result<(), BodyError> {
+        if let Some(i) = self.as_flat().iter().position(|v| !v.is_finite()) {
+            return Err(BodyError::NonFinite(i));
+        }
+        if let Some(i) = self.obs_var.iter().position(|v| *v < 0.0) {
+            return Err(BodyError::NegativeVariance(i));
+        }
+        if let Some(i) = self.out_std.iter().position(|v| *v < 0.0) {
+            return Err(BodyError::NegativeStd(i));
+        }
+        Ok(())
+    }
+
+    /// The normaliser's divisors `sqrt(var + 1e-8)`.
+    pub fn input_std(&self) -> [f32; I] {
+        let mut std = [0.0f32; I];
+        for (s, v) in std.iter_mut().zip(&self.obs_var) {
+            *s = libm::sqrtf(*v + NORM_EPSILON);
+        }
+        std
+    }
+}
+
+/// The deployed victim: borrows its weights (in flash on the MCU) and keeps only the 34
+/// normaliser divisors in RAM.
+#[derive(Clone, Debug)]
+pub struct Policy<'w> {
+    body: &'w VictimBody,
+    obs_std: [f32; OBS_DIM],
+}
+
+impl<'w> Policy<'w> {
+    /// Wraps a validated body; fails on non-finite values or negative variances.
+    pub fn new(body: &'w VictimBody) -> Result<Self, BodyError> {
+        body.validate()?;
+        Ok(Self { body, obs_std: body.input_std() })
+    }
+
+    /// The weights and statistics.
+    pub fn body(&self) -> &'w VictimBody {
+        self.body
+    }
+
+    /// The normaliser divisors `sqrt(var + 1e-8)` (raw units per normalised unit).
+    pub fn obs_std(&self) -> &[f32; OBS_DIM] {
+        &self.obs_std
+    }
+
+    /// `(o - mean) / sqrt(var + 1e-8)`.
+    pub fn normalise(&self, obs: &Observation) -> NormObs {
+        let mut s = [0.0f32; OBS_DIM];
+        for (((si, o), m), d) in s.iter_mut().zip(obs.as_array()).zip(&self.body.obs_mean).zip(&self.obs_std)
+        {
+            *si = (*o - *m) / *d;
+        }
+        NormObs(s)
+    }
+
+    /// The deterministic (mean) action at a normalised observation; keeps the trace for a
+    /// following gradient.
+    pub fn act(&self, s: &NormObs, trace: &mut VictimTrace) -> Action {
+        let mut a = [0.0f32; NUM_JOINTS];
+        self.body.net.forward(&s.0, trace, &mut a);
+        Action(a)
+    }
+
+    /// `target = nominal_pose + scale * action` (rad).
+    pub fn targets(&self, a: &Action) -> JointTargets {
+        let mut t = [0.0f32; NUM_JOINTS];
+        for (((ti, ai), off), sc) in
+            t.iter_mut().zip(&a.0).zip(&self.body.out_offset).zip(&self.body.out_scale)
+        {
+            *ti = *off + *sc * *ai;
+        }
+        JointTargets(t)
+    }
+
+    /// Vector-Jacobian product with respect to the *normalised* observation: for an action
+    /// cotangent `da`, returns `(d mu / d s)^T da` at the point `trace` was recorded at.
+    pub fn input_gradient(&self, trace: &VictimTrace, da: &Action) -> [f32; OBS_DIM] {
+        let mut g = [0.0f32; OBS_DIM];
+        self.body.net.input_gradient(trace, &da.0, &mut g);
+        g
+    }
+}

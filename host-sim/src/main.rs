@@ -1,0 +1,41 @@
+//! `host-sim`: the command-line front end.
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(
+    name = "host-sim",
+    version,
+    about = "STAR firmware simulator: quadrupeds under adversarial sensor perturbations"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Show what the firmware does on a demo input (the default).
+    Demo {
+        /// Seed of the random victim and input.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Control ticks (10 ms each) to run.
+        #[arg(long, default_value_t = 2)]
+        ticks: u32,
+    },
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command.unwrap_or(Command::Demo { seed: 1, ticks: 2 }) {
+        Command::Demo { seed, ticks } => host_sim::demo::run(seed, ticks).map(|r| print!("{r}")),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
