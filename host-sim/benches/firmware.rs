@@ -5,7 +5,8 @@
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use firmware::attack::{Budget, NoAttack};
+use firmware::attack::star::{MaskBody, StarParams};
+use firmware::attack::{AnyAttack, Attack, AttackContext, AttackSpec, Budget, NoAttack};
 use firmware::controller::{Controller, ControllerConfig, Tick};
 use firmware::demo::{random_observation, random_victim};
 use firmware::policy::{Policy, VictimBody, VictimTrace};
@@ -54,5 +55,36 @@ fn bench(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench);
+/// One control tick of each attack, the victim's forward pass on the perturbed state
+/// included; the group's throughput is the attack's gradient-evaluation count.
+fn bench_attacks(c: &mut Criterion) {
+    let body = victim();
+    let policy = Policy::new(body.get()).unwrap();
+    let mut mask = Params::<MaskBody>::zeroed();
+    let mut rng = FirmwareRng::seed_from_u64(4);
+    mask.flat_mut().iter_mut().for_each(|v| *v = 0.2 * rng.uniform_symmetric());
+    mask.get_mut().obs_var = [1.0; 34];
+    mask.get_mut().out_std = [0.0; 34];
+    let s = policy.normalise(&random_observation(&mut rng));
+    let budget = Budget::normalised(0.1);
+    let mut group = c.benchmark_group("attack tick");
+    for spec in AttackSpec::TABLE {
+        let mut attack = AnyAttack::new(spec, Some(mask.get()), StarParams::default()).unwrap();
+        let name = match spec.steps() {
+            Some(n) => format!("{}-{n}", spec.name()),
+            None => spec.name().to_string(),
+        };
+        let mut trace = VictimTrace::default();
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                let ctx = AttackContext { policy: &policy, clean: black_box(&s), budget: &budget };
+                let eta = attack.perturb(&ctx, &mut rng);
+                policy.act(&s.perturbed(&eta), &mut trace)
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench, bench_attacks);
 criterion_main!(benches);

@@ -4,7 +4,8 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use firmware::attack::{Budget, NoAttack};
+use firmware::attack::star::{MaskBody, StarParams};
+use firmware::attack::{AnyAttack, AttackSpec, Budget};
 use firmware::controller::{Controller, ControllerConfig, Tick};
 use firmware::demo::{random_observation, random_victim};
 use firmware::pod::F32Pod;
@@ -41,22 +42,44 @@ fn allocations_during(f: impl FnOnce()) -> usize {
 }
 
 #[test]
-fn control_and_servo_ticks_never_allocate() {
+fn control_and_servo_ticks_never_allocate_under_any_attack() {
     let mut flat = vec![0.0f32; VictimBody::LEN];
     random_victim(VictimBody::from_flat_mut(&mut flat).unwrap(), &mut FirmwareRng::seed_from_u64(5));
-    let policy = Policy::new(VictimBody::from_flat(&flat).unwrap()).unwrap();
-    let mut c = Controller::new(policy, ControllerConfig::paper(80.0)).unwrap();
+    let mut mask_flat = vec![0.0f32; MaskBody::LEN];
     let mut rng = FirmwareRng::seed_from_u64(6);
+    mask_flat.iter_mut().for_each(|v| *v = 0.2 * rng.uniform_symmetric());
+    let mask = MaskBody::from_flat_mut(&mut mask_flat).unwrap();
+    mask.obs_var = [1.0; 34];
+    mask.out_std = [0.0; 34];
+    let mask = &*mask;
+    let policy = Policy::new(VictimBody::from_flat(&flat).unwrap()).unwrap();
+    assert!(allocations_during(|| drop(std::hint::black_box(vec![1u8; 10]))) >= 1, "the counter counts");
     let budget = Budget::normalised(0.1);
+    let mut attacks: Vec<AnyAttack> = AttackSpec::TABLE
+        .iter()
+        .chain([AttackSpec::RFgsmSingle].iter())
+        .map(|spec| AnyAttack::new(*spec, Some(mask), StarParams::default()).unwrap())
+        .collect();
+    let mut controllers: Vec<Controller> = attacks
+        .iter()
+        .map(|_| Controller::new(policy.clone(), ControllerConfig::paper(80.0)).unwrap())
+        .collect();
     let mut checksum = 0.0f32;
+    let servo_ticks = 2000u64;
     let n = allocations_during(|| {
-        for t in 0..8000u64 {
-            let obs = random_observation(&mut rng);
-            let out = c.step(Tick(t), &obs, &mut NoAttack, &budget, &mut rng);
-            checksum += out.torques.0[0];
+        for (attack, c) in attacks.iter_mut().zip(controllers.iter_mut()) {
+            attack.begin_episode();
+            for t in 0..servo_ticks {
+                let obs = random_observation(&mut rng);
+                let out = c.step(Tick(t), &obs, attack, &budget, &mut rng);
+                checksum += out.torques.0[0];
+            }
         }
     });
     assert!(checksum.is_finite());
-    assert_eq!(c.status().control_ticks, 2000);
-    assert_eq!(n, 0, "{n} allocations in 8000 servo / 2000 control ticks");
+    for c in &controllers {
+        assert_eq!(c.status().control_ticks, servo_ticks / 4);
+    }
+    let total = servo_ticks * controllers.len() as u64;
+    assert_eq!(n, 0, "{n} allocations in {total} servo ticks ({} control ticks)", total / 4);
 }
