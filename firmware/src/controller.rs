@@ -177,7 +177,7 @@ impl<'w> Controller<'w> {
     ) -> StepOutput {
         let ratio = u64::from(self.config.servo_per_control.max(1));
         let control =
-            if now.0 % ratio == 0 { self.control_tick(now, obs, attack, budget, rng) } else { None };
+            if now.0.is_multiple_of(ratio) { self.control_tick(now, obs, attack, budget, rng) } else { None };
         StepOutput { torques: self.servo_tick(now, &obs.joint_state()), control }
     }
 

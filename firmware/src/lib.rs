@@ -18,6 +18,8 @@
 #![no_std]
 #![deny(unsafe_code)]
 #![warn(missing_docs)]
+// Index loops over fixed-size arrays mirror the formulas they implement.
+#![allow(clippy::needless_range_loop)]
 
 pub mod action;
 pub mod attack;

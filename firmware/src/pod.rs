@@ -70,7 +70,7 @@ pub fn from_le_bytes<T: F32Pod>(bytes: &[u8]) -> Result<&T, BytesError> {
     if bytes.len() != 4 * T::LEN {
         return Err(BytesError::WrongLength);
     }
-    if (bytes.as_ptr() as usize) % align_of::<f32>() != 0 {
+    if !(bytes.as_ptr() as usize).is_multiple_of(align_of::<f32>()) {
         return Err(BytesError::Misaligned);
     }
     // SAFETY: aligned, the right length, every bit pattern is a valid f32, and the target is

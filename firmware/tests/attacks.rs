@@ -251,7 +251,7 @@ fn reference(spec: AttackSpec, r: &Ref64, s: &[f64], eps: f64, rng: &mut Firmwar
                     g.iter_mut().for_each(|v| *v /= mean);
                 }
                 if matches!(method, Method::MiFgsm | Method::NiFgsm) {
-                    m.iter_mut().zip(&g).for_each(|(x, y)| *x = *x + y);
+                    m.iter_mut().zip(&g).for_each(|(x, y)| *x += y);
                     g = m.clone();
                 }
                 d.iter_mut().zip(&g).for_each(|(x, y)| *x += alpha * sign(*y));

@@ -240,7 +240,8 @@ pub enum AttackError {
     BadMask(crate::policy::BodyError),
 }
 
-/// Any attack, dispatched by `match`.
+/// Any attack, dispatched by `match` (no heap: STAR's state lives inline, hence the size).
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug)]
 pub enum AnyAttack<'m> {
     /// No attack.
