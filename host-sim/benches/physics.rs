@@ -1,0 +1,66 @@
+//! Physics steps per second of one world: a full step is the PD servo (read joint state,
+//! compute torques), the physics step, and the fall/foot-contact check.
+
+use std::path::Path;
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use host_sim::robot_config::{RobotConfig, NUM_JOINTS};
+use host_sim::sim::{InitialState, PhysicsSettings, QuadrupedWorld};
+
+fn standing_world(robot: &str, settings: PhysicsSettings) -> (RobotConfig, QuadrupedWorld) {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../robots").join(robot);
+    let config = RobotConfig::load(&dir.join("robot.toml")).unwrap_or_else(|e| panic!("{e}"));
+    let mut world = QuadrupedWorld::with_settings(&config, &dir, settings).unwrap_or_else(|e| panic!("{e}"));
+    world.reset(&InitialState::default()).unwrap_or_else(|e| panic!("{e}"));
+    (config, world)
+}
+
+/// One full step: PD hold of the nominal pose, physics, contact check.
+fn full_step(config: &RobotConfig, world: &mut QuadrupedWorld) -> bool {
+    let (q, qd) = world.joint_state();
+    let tau: [f32; NUM_JOINTS] = std::array::from_fn(|k| {
+        let limit = config.torque_limits[k];
+        (config.kp * (config.nominal_joint_angles[k] - q[k]) - config.kd * qd[k]).clamp(-limit, limit)
+    });
+    world.apply_torques_and_step(&tau);
+    world.fallen() || world.foot_contacts()[0]
+}
+
+/// The default settings first, then the alternatives measured for `PHYSICS.md`.
+fn settings_named() -> Vec<(String, PhysicsSettings)> {
+    let base = PhysicsSettings::default();
+    let name = |s: &PhysicsSettings| format!("{}it_{}pgs", s.solver_iterations, s.internal_pgs_iterations);
+    let mut out = vec![(format!("default_{}", name(&base)), base)];
+    for (iterations, pgs) in [(1, 1), (1, 2), (1, 3), (2, 1), (2, 2), (4, 1)] {
+        let s = PhysicsSettings { solver_iterations: iterations, internal_pgs_iterations: pgs, ..base };
+        if s != base {
+            out.push((name(&s), s));
+        }
+    }
+    out
+}
+
+fn physics_steps(c: &mut Criterion) {
+    let mut group = c.benchmark_group("full_step");
+    group.throughput(Throughput::Elements(1));
+    for robot in ["anymal", "aliengo"] {
+        let mut variants = settings_named();
+        if robot != "anymal" {
+            variants.truncate(1);
+        }
+        for (name, settings) in variants {
+            let (config, mut world) = standing_world(robot, settings);
+            // Settle onto the ground first so the benchmark measures standing contact.
+            for _ in 0..400 {
+                full_step(&config, &mut world);
+            }
+            group.bench_function(format!("{robot}/{name}"), |b| {
+                b.iter(|| full_step(&config, &mut world));
+            });
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(benches, physics_steps);
+criterion_main!(benches);

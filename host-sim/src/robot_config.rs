@@ -1,0 +1,307 @@
+//! `robot.toml`: the per-robot settings beside each URDF (joint order, nominal pose, servo
+//! gains, torque limits, foot links, attack budget, ground friction).
+//!
+//! Loading never panics: a missing field, a value of the wrong type, a number out of range
+//! or a name the URDF does not have is a [`ConfigError`] naming the file and the field.
+
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use crate::sim::urdf::{JointKind, Urdf};
+
+/// Number of actuated joints of a quadruped (3 per leg).
+pub const NUM_JOINTS: usize = 12;
+/// Number of legs.
+pub const NUM_LEGS: usize = 4;
+
+/// A validated `robot.toml`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RobotConfig {
+    /// Robot name (`name`).
+    pub name: String,
+    /// The file this configuration was read from (for error messages).
+    pub source: PathBuf,
+    /// URDF file name, relative to the robot directory (`urdf`).
+    pub urdf: PathBuf,
+    /// Leg names in leg order (`legs`).
+    pub legs: [String; NUM_LEGS],
+    /// The 12 actuated joint names in observation/action order (`joints`).
+    pub joints: [String; NUM_JOINTS],
+    /// The link whose pose and velocity the observation reports (`base_link`).
+    pub base_link: String,
+    /// One link per leg, in leg order, whose ground contact is a foot contact (`foot_links`).
+    pub foot_links: [String; NUM_LEGS],
+    /// Nominal standing joint angles in `joints` order, rad (`nominal.joint_angles`).
+    pub nominal_joint_angles: [f32; NUM_JOINTS],
+    /// Initial height of the base link frame above the ground, m (`nominal.trunk_height`).
+    pub trunk_height: f32,
+    /// Joint target = nominal + `action_scale` * action, rad per unit (`control.action_scale`).
+    pub action_scale: f32,
+    /// Proportional servo gain, N m / rad (`control.kp`).
+    pub kp: f32,
+    /// Derivative servo gain, N m s / rad (`control.kd`).
+    pub kd: f32,
+    /// Actuator torque limits in `joints` order, N m (`control.torque_limits`).
+    pub torque_limits: [f32; NUM_JOINTS],
+    /// L-infinity budget of the adversarial observation perturbation (`attack.eps`).
+    pub attack_eps: f32,
+    /// Coulomb friction coefficient of ground and robot colliders (`ground.friction`).
+    pub ground_friction: f32,
+}
+
+/// Why a `robot.toml` could not be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("{file}: cannot read: {source}")]
+    Read {
+        /// The file.
+        file: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The TOML is malformed, a field is missing or has the wrong type (the message names it).
+    #[error("{file}: {message}")]
+    Toml {
+        /// The file.
+        file: PathBuf,
+        /// The parser's message (names the field and the line).
+        message: String,
+    },
+    /// A field has a value out of its allowed range.
+    #[error("{file}: field `{field}`: {problem}")]
+    Invalid {
+        /// The file.
+        file: PathBuf,
+        /// Dotted field path, e.g. `control.kp` or `joints[3]`.
+        field: String,
+        /// What is wrong with it.
+        problem: String,
+    },
+    /// The URDF the configuration names could not be read.
+    #[error("{file}: field `urdf`: {source}")]
+    Urdf {
+        /// The configuration file.
+        file: PathBuf,
+        /// The URDF error.
+        source: crate::sim::urdf::UrdfError,
+    },
+}
+
+/// The file layout, as serde reads it (before validation).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawConfig {
+    name: String,
+    urdf: String,
+    legs: Vec<String>,
+    joints: Vec<String>,
+    base_link: String,
+    foot_links: Vec<String>,
+    nominal: RawNominal,
+    control: RawControl,
+    attack: RawAttack,
+    ground: RawGround,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawNominal {
+    joint_angles: Vec<f32>,
+    trunk_height: f32,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawControl {
+    action_scale: f32,
+    kp: f32,
+    kd: f32,
+    torque_limits: Vec<f32>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawAttack {
+    eps: f32,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawGround {
+    friction: f32,
+}
+
+impl RobotConfig {
+    /// Reads `path`, validates it, and checks every joint and link name against the URDF
+    /// it names (resolved relative to the file's directory).
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| ConfigError::Read { file: path.to_path_buf(), source })?;
+        let config = Self::from_toml_str(&text, path)?;
+        let urdf = Urdf::load(&config.urdf_path())
+            .map_err(|source| ConfigError::Urdf { file: path.to_path_buf(), source })?;
+        config.check_against_urdf(&urdf)?;
+        Ok(config)
+    }
+
+    /// Parses and validates TOML text; `source` names the file in errors and is the base of
+    /// the relative `urdf` path. Names are not checked against the URDF (see [`Self::load`]).
+    pub fn from_toml_str(text: &str, source: &Path) -> Result<Self, ConfigError> {
+        let raw: RawConfig = toml::from_str(text).map_err(|e| ConfigError::Toml {
+            file: source.to_path_buf(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        Validator { file: source }.config(raw)
+    }
+
+    /// Directory of the configuration file (the robot directory).
+    pub fn robot_dir(&self) -> &Path {
+        self.source.parent().unwrap_or(Path::new("."))
+    }
+
+    /// The URDF path, resolved against the robot directory.
+    pub fn urdf_path(&self) -> PathBuf {
+        self.robot_dir().join(&self.urdf)
+    }
+
+    /// Checks that every configured joint is a revolute or continuous joint of `urdf`, that
+    /// the actuated joints of `urdf` are exactly the configured ones, and that the base and
+    /// foot links exist.
+    pub fn check_against_urdf(&self, urdf: &Urdf) -> Result<(), ConfigError> {
+        for (i, name) in self.joints.iter().enumerate() {
+            match urdf.joint(name) {
+                Some(j) if j.kind != JointKind::Fixed => {}
+                Some(_) => return Err(self.invalid(format!("joints[{i}]"), "is a fixed joint")),
+                None => return Err(self.invalid(format!("joints[{i}]"), "unknown joint")),
+            }
+        }
+        let actuated = urdf.joints.iter().filter(|j| j.kind != JointKind::Fixed);
+        if let Some(extra) = actuated.clone().find(|j| !self.joints.contains(&j.name)) {
+            return Err(self.invalid(
+                "joints".into(),
+                &format!("URDF joint '{}' is actuated but not listed", extra.name),
+            ));
+        }
+        self.check_link("base_link".into(), &self.base_link, urdf)?;
+        for (i, name) in self.foot_links.iter().enumerate() {
+            self.check_link(format!("foot_links[{i}]"), name, urdf)?;
+        }
+        Ok(())
+    }
+
+    fn check_link(&self, field: String, name: &str, urdf: &Urdf) -> Result<(), ConfigError> {
+        match urdf.link(name) {
+            Some(_) => Ok(()),
+            None => Err(self.invalid(field, &format!("unknown link '{name}'"))),
+        }
+    }
+
+    fn invalid(&self, field: String, problem: &str) -> ConfigError {
+        ConfigError::Invalid { file: self.source.clone(), field, problem: problem.to_string() }
+    }
+}
+
+/// Turns a [`RawConfig`] into a [`RobotConfig`], naming the file and field on failure.
+struct Validator<'a> {
+    file: &'a Path,
+}
+
+impl Validator<'_> {
+    fn config(&self, raw: RawConfig) -> Result<RobotConfig, ConfigError> {
+        let joints = self.names::<NUM_JOINTS>("joints", raw.joints)?;
+        let legs = self.names::<NUM_LEGS>("legs", raw.legs)?;
+        let foot_links = self.names::<NUM_LEGS>("foot_links", raw.foot_links)?;
+        self.joints_grouped_by_leg(&joints, &legs)?;
+        let n = raw.nominal;
+        let c = raw.control;
+        let nominal_joint_angles = self.numbers("nominal.joint_angles", n.joint_angles, -7.0, 7.0)?;
+        let torque_limits = self.numbers("control.torque_limits", c.torque_limits, 1e-3, 1e4)?;
+        Ok(RobotConfig {
+            name: self.non_empty("name", raw.name)?,
+            source: self.file.to_path_buf(),
+            urdf: PathBuf::from(self.non_empty("urdf", raw.urdf)?),
+            legs,
+            joints,
+            base_link: self.non_empty("base_link", raw.base_link)?,
+            foot_links,
+            nominal_joint_angles,
+            trunk_height: self.number("nominal.trunk_height", n.trunk_height, 0.01, 10.0)?,
+            action_scale: self.number("control.action_scale", c.action_scale, 0.0, 10.0)?,
+            kp: self.number("control.kp", c.kp, 0.0, 1e5)?,
+            kd: self.number("control.kd", c.kd, 0.0, 1e4)?,
+            torque_limits,
+            attack_eps: self.number("attack.eps", raw.attack.eps, 0.0, 100.0)?,
+            ground_friction: self.number("ground.friction", raw.ground.friction, 0.0, 10.0)?,
+        })
+    }
+
+    fn invalid(&self, field: &str, problem: String) -> ConfigError {
+        ConfigError::Invalid { file: self.file.to_path_buf(), field: field.to_string(), problem }
+    }
+
+    fn non_empty(&self, field: &str, value: String) -> Result<String, ConfigError> {
+        if value.trim().is_empty() {
+            return Err(self.invalid(field, "must not be empty".into()));
+        }
+        Ok(value)
+    }
+
+    /// A finite number within `[lo, hi]`.
+    fn number(&self, field: &str, v: f32, lo: f32, hi: f32) -> Result<f32, ConfigError> {
+        if !v.is_finite() || v < lo || v > hi {
+            return Err(self.invalid(field, format!("{v} is not a number in [{lo}, {hi}]")));
+        }
+        Ok(v)
+    }
+
+    /// Exactly `N` finite numbers within `[lo, hi]`.
+    fn numbers<const N: usize>(
+        &self,
+        field: &str,
+        values: Vec<f32>,
+        lo: f32,
+        hi: f32,
+    ) -> Result<[f32; N], ConfigError> {
+        let len = values.len();
+        let array: [f32; N] =
+            values.try_into().map_err(|_| self.invalid(field, format!("needs {N} numbers, has {len}")))?;
+        for (i, v) in array.iter().enumerate() {
+            self.number(&format!("{field}[{i}]"), *v, lo, hi)?;
+        }
+        Ok(array)
+    }
+
+    /// Exactly `N` distinct, non-empty names.
+    fn names<const N: usize>(&self, field: &str, values: Vec<String>) -> Result<[String; N], ConfigError> {
+        let len = values.len();
+        let array: [String; N] =
+            values.try_into().map_err(|_| self.invalid(field, format!("needs {N} names, has {len}")))?;
+        for (i, name) in array.iter().enumerate() {
+            if name.trim().is_empty() {
+                return Err(self.invalid(&format!("{field}[{i}]"), "empty name".into()));
+            }
+            if array[..i].contains(name) {
+                return Err(self.invalid(&format!("{field}[{i}]"), format!("'{name}' repeats")));
+            }
+        }
+        Ok(array)
+    }
+
+    /// Joint `3 * leg + k` must start with that leg's name, so the order groups by leg.
+    fn joints_grouped_by_leg(
+        &self,
+        joints: &[String; NUM_JOINTS],
+        legs: &[String; NUM_LEGS],
+    ) -> Result<(), ConfigError> {
+        for (i, joint) in joints.iter().enumerate() {
+            let leg = &legs[i / 3];
+            if !joint.starts_with(leg.as_str()) {
+                let problem = format!("'{joint}' is not a joint of leg '{leg}' (legs[{}])", i / 3);
+                return Err(self.invalid(&format!("joints[{i}]"), problem));
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,22 @@
+//! Physics of one quadruped on flat ground (rapier3d 0.36, impulse joints, 400 Hz).
+//!
+//! - [`urdf`]: a small URDF reader (primitive shapes, revolute/continuous/fixed joints);
+//! - [`model`]: the URDF as rigid bodies (fixed links merged) and revolute joints;
+//! - [`world`]: [`QuadrupedWorld`], the rapier world and its step/observe API.
+
+mod assembly;
+pub mod body_pose;
+mod contacts;
+pub mod initial_state;
+mod joint_math;
+pub mod model;
+mod placement;
+pub mod settings;
+pub mod urdf;
+pub mod world;
+
+pub use body_pose::BodyPose;
+pub use contacts::TOUCH_DISTANCE;
+pub use initial_state::{InitialState, NonFiniteInitialState};
+pub use settings::{PhysicsSettings, PHYSICS_DT};
+pub use world::{QuadrupedWorld, WorldError, OBSERVATION_LEN};
