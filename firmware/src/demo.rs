@@ -79,3 +79,18 @@ pub fn victim_digest(body: &VictimBody, seed: u64, n: u32) -> Result<u64, crate:
     }
     Ok(digest.value())
 }
+
+/// Fills `body` with a random STAR mask network (weights as [`random_victim`], identity
+/// input normaliser, zero output affine).
+pub fn random_mask(body: &mut crate::attack::star::MaskBody, rng: &mut FirmwareRng) {
+    fill_layer(body.net.input.as_flat_mut(), 34, rng);
+    for layer in body.net.hidden.iter_mut() {
+        fill_layer(layer.as_flat_mut(), 64, rng);
+    }
+    fill_layer(body.net.output.as_flat_mut(), 64, rng);
+    body.obs_mean = [0.0; 34];
+    body.obs_var = [1.0; 34];
+    body.out_offset = [0.0; 34];
+    body.out_scale = [1.0; 34];
+    body.out_std = [0.0; 34];
+}

@@ -33,5 +33,6 @@ pub mod obs;
 pub mod pd;
 pub mod pod;
 pub mod policy;
+pub mod replay;
 pub mod rng;
 pub mod safety;

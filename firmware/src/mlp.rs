@@ -100,10 +100,23 @@ impl<const I: usize, const O: usize> Dense<I, O> {
         }
     }
 
-    /// `dx = W^T dy` (overwrites `dx`).
+    /// `dx = W^T dy` (overwrites `dx`): rows added in order, four per pass over `dx` (each
+    /// `dx[i]` sees the same additions in the same order as one row at a time).
     pub fn backward_input(&self, dy: &[f32; O], dx: &mut [f32; I]) {
         dx.fill(0.0);
-        for (row, d) in self.w.iter().zip(dy) {
+        let (quads, rest) = self.w.as_chunks::<4>();
+        let (d_quads, d_rest) = dy.as_chunks::<4>();
+        for (rows, d) in quads.iter().zip(d_quads) {
+            for i in 0..I {
+                let mut v = dx[i];
+                v += d[0] * rows[0][i];
+                v += d[1] * rows[1][i];
+                v += d[2] * rows[2][i];
+                v += d[3] * rows[3][i];
+                dx[i] = v;
+            }
+        }
+        for (row, d) in rest.iter().zip(d_rest) {
             axpy(*d, row, dx);
         }
     }

@@ -4,3 +4,4 @@ pub mod image_io;
 pub mod params;
 pub mod robot_config;
 pub mod sim;
+pub mod wcet;

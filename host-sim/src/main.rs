@@ -24,12 +24,21 @@ enum Command {
         #[arg(long, default_value_t = 2)]
         ticks: u32,
     },
+    /// Build the firmware for the Cortex-M4F, run it in QEMU and report per-tick cost.
+    Wcet {
+        /// Also write the report as JSON here.
+        #[arg(long)]
+        json: Option<std::path::PathBuf>,
+    },
 }
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command.unwrap_or(Command::Demo { seed: 1, ticks: 2 }) {
         Command::Demo { seed, ticks } => host_sim::demo::run(seed, ticks).map(|r| print!("{r}")),
+        Command::Wcet { json } => {
+            host_sim::wcet::run(json.as_deref()).map(|r| print!("{}", host_sim::wcet::table(&r)))
+        }
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

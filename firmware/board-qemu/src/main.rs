@@ -1,0 +1,158 @@
+//! The firmware on an emulated Cortex-M4F (QEMU `mps2-an386`, run with `-icount shift=0`).
+//!
+//! For every tick configuration (victim only, victim + each attack, the 400 Hz servo tick)
+//! it replays the firmware's deterministic observation sequence through the real control
+//! loop, counts the instructions of each tick with SysTick (core clock; under
+//! `-icount shift=0` one SysTick count is exactly 40 instructions), and prints one line per
+//! configuration with the worst and median count and the digest of every output. At the
+//! end it prints the stack high-water mark (the stack is painted by cortex-m-rt).
+//!
+//! Output lines (parsed by `host-sim wcet`):
+//! `CONFIG name=<n> evaluations=<e> ticks=<k> worst=<instr> median=<instr> digest=<hex> safe=<0|1>`
+//! `STACK peak=<bytes> size=<bytes>` and a final `DONE`.
+#![no_std]
+#![no_main]
+
+use core::fmt::Write as _;
+use core::ptr::addr_of;
+
+use cortex_m::peripheral::{syst::SystClkSource, SYST};
+use cortex_m_rt::entry;
+use cortex_m_semihosting::{debug, hprintln};
+use firmware::attack::star::{MaskBody, StarParams};
+use firmware::attack::{AnyAttack, AttackSpec};
+use firmware::controller::Mode;
+use firmware::image::{self, Aligned};
+use firmware::policy::{Policy, VictimBody};
+use firmware::replay::Replay;
+
+use firmware::replay::{BOARD_EPS as EPS, BOARD_PERIODS as PERIODS, BOARD_SEED as SEED};
+/// Instructions per SysTick count under `-icount shift=0` (25 MHz SysTick, 1 ns/instruction).
+const INSTRUCTIONS_PER_COUNT: u32 = 40;
+
+static VICTIM: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(env!("OUT_DIR"), "/victim.img")));
+static MASK: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(env!("OUT_DIR"), "/mask.img")));
+
+extern "C" {
+    static _stack_start: u32;
+    static _stack_end: u32;
+}
+
+#[panic_handler]
+fn panic(_: &core::panic::PanicInfo) -> ! {
+    hprintln!("PANIC");
+    exit(101)
+}
+
+/// Exits QEMU with `code` (SYS_EXIT_EXTENDED).
+fn exit(code: u32) -> ! {
+    let block = [0x20026usize, code as usize];
+    // SAFETY: semihosting call with a valid parameter block.
+    unsafe { cortex_m_semihosting::syscall(0x20, &block) };
+    debug::exit(if code == 0 { debug::EXIT_SUCCESS } else { debug::EXIT_FAILURE });
+    loop {}
+}
+
+/// Instructions spent in `f`, from the down-counting 24-bit SysTick.
+#[inline(always)]
+fn instructions<R>(f: impl FnOnce() -> R) -> (R, u32) {
+    let start = SYST::get_current();
+    let r = f();
+    let end = SYST::get_current();
+    (r, (start.wrapping_sub(end) & 0x00FF_FFFF) * INSTRUCTIONS_PER_COUNT)
+}
+
+fn median(values: &mut [u32]) -> u32 {
+    values.sort_unstable();
+    values.get(values.len() / 2).copied().unwrap_or(0)
+}
+
+fn report(name: &str, evaluations: u32, counts: &mut [u32], digest: u64, safe: bool) {
+    let worst = counts.iter().copied().max().unwrap_or(0);
+    let med = median(counts);
+    hprintln!(
+        "CONFIG name={} evaluations={} ticks={} worst={} median={} digest={:016x} safe={}",
+        name,
+        evaluations,
+        counts.len(),
+        worst,
+        med,
+        digest,
+        safe as u8
+    );
+}
+
+/// `victim`, `fgsm`, `pgd-10`, ...: the configuration's name.
+fn config_name(spec: &AttackSpec) -> heapless::String<24> {
+    let mut name = heapless::String::new();
+    let base = if *spec == AttackSpec::None { "victim" } else { spec.name() };
+    // 24 bytes hold every name; a failed write only shortens it.
+    let _ = match spec.steps() {
+        Some(n) => write!(name, "{base}-{n}"),
+        None => write!(name, "{base}"),
+    };
+    name
+}
+
+#[entry]
+fn main() -> ! {
+    let Some(mut cp) = cortex_m::Peripherals::take() else { exit(2) };
+    cp.SYST.set_clock_source(SystClkSource::Core);
+    cp.SYST.set_reload(0x00FF_FFFF);
+    cp.SYST.clear_current();
+    cp.SYST.enable_counter();
+
+    let victim = match image::parse::<VictimBody>(&VICTIM.0) {
+        Ok(img) => img.body,
+        Err(e) => {
+            hprintln!("ERROR victim image: {}", e);
+            exit(3)
+        }
+    };
+    let mask = match image::parse::<MaskBody>(&MASK.0) {
+        Ok(img) => img.body,
+        Err(e) => {
+            hprintln!("ERROR mask image: {}", e);
+            exit(3)
+        }
+    };
+    let Ok(policy) = Policy::new(victim) else { exit(4) };
+    let ((), empty) = instructions(|| ());
+    hprintln!("BOARD cortex-m4 mps2-an386 periods={} eps={} seed={} empty={}", PERIODS, EPS, SEED, empty);
+
+    let mut counts = [0u32; PERIODS];
+    let mut servo_counts = [0u32; 4 * PERIODS];
+    for spec in AttackSpec::TABLE {
+        let Ok(attack) = AnyAttack::new(spec, Some(mask), StarParams::default()) else { exit(5) };
+        let Ok(mut replay) = Replay::new(policy.clone(), attack, EPS, SEED) else { exit(6) };
+        for p in 0..PERIODS {
+            let obs = replay.next_observation();
+            let (out, n) = instructions(|| replay.control(&obs));
+            counts[p] = n;
+            replay.record_control(&out);
+            for k in 0..4 {
+                let (tau, n) = instructions(|| replay.servo(&obs, k as u64));
+                servo_counts[4 * p + k] = n;
+                replay.record_torques(&tau);
+            }
+            replay.end_period();
+        }
+        let safe = replay.controller().status().mode != Mode::Running;
+        report(&config_name(&spec), spec.evaluations(), &mut counts, replay.digest(), safe);
+        if spec == AttackSpec::None {
+            report("servo", 0, &mut servo_counts, replay.digest(), safe);
+        }
+    }
+
+    // Stack high-water mark: cortex-m-rt painted [_stack_end, _stack_start) with 0xCCCCCCCC.
+    let lo = addr_of!(_stack_end) as usize;
+    let hi = addr_of!(_stack_start) as usize;
+    let mut p = lo;
+    // SAFETY: reads of the stack region, word-aligned, below the live stack.
+    while p < hi && unsafe { core::ptr::read_volatile(p as *const u32) } == 0xCCCC_CCCC {
+        p += 4;
+    }
+    hprintln!("STACK peak={} size={}", hi - p, hi - lo);
+    hprintln!("DONE");
+    exit(0)
+}

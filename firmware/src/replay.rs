@@ -1,0 +1,111 @@
+//! Replays a deterministic observation sequence through the full control loop under one
+//! tick configuration, digesting every output: the same code runs on the host and on the
+//! MCU (the board program times each tick around these calls), so equal digests mean
+//! bit-identical firmware behaviour.
+
+use crate::action::Torques;
+use crate::attack::{AnyAttack, Budget};
+use crate::controller::{ControlOutput, Controller, ControllerConfig, Tick};
+use crate::demo::random_observation;
+use crate::digest::Digest;
+use crate::obs::Observation;
+use crate::pd::GainsError;
+use crate::policy::Policy;
+use crate::rng::FirmwareRng;
+
+/// One configuration's replay state.
+#[derive(Clone, Debug)]
+pub struct Replay<'w, 'm> {
+    controller: Controller<'w>,
+    attack: AnyAttack<'m>,
+    budget: Budget,
+    attack_rng: FirmwareRng,
+    obs_rng: FirmwareRng,
+    digest: Digest,
+    period: u64,
+}
+
+impl<'w, 'm> Replay<'w, 'm> {
+    /// A replay of `policy` under `attack` (eps in normalised units), seeded by `seed`.
+    pub fn new(
+        policy: Policy<'w>,
+        mut attack: AnyAttack<'m>,
+        eps: f32,
+        seed: u64,
+    ) -> Result<Self, GainsError> {
+        attack.begin_episode();
+        Ok(Self {
+            controller: Controller::new(policy, ControllerConfig::paper(80.0))?,
+            attack,
+            budget: Budget::normalised(eps),
+            attack_rng: FirmwareRng::seed_from_u64(seed ^ 0xA77A_C4ED),
+            obs_rng: FirmwareRng::seed_from_u64(seed),
+            digest: Digest::new(),
+            period: 0,
+        })
+    }
+
+    /// The next observation of the sequence (the same on every target).
+    pub fn next_observation(&mut self) -> Observation {
+        random_observation(&mut self.obs_rng)
+    }
+
+    /// The control tick of the current period (what the MCU times).
+    pub fn control(&mut self, obs: &Observation) -> Option<ControlOutput> {
+        let now = Tick(4 * self.period);
+        self.controller.control_tick(now, obs, &mut self.attack, &self.budget, &mut self.attack_rng)
+    }
+
+    /// Servo tick `k` (0..4) of the current period (what the MCU times).
+    pub fn servo(&mut self, obs: &Observation, k: u64) -> Torques {
+        self.controller.servo_tick(Tick(4 * self.period + k), &obs.joint_state())
+    }
+
+    /// Adds a control tick's outputs to the digest (outside the timed region).
+    pub fn record_control(&mut self, out: &Option<ControlOutput>) {
+        if let Some(c) = out {
+            self.digest.f32s(&c.perturbation.0);
+            self.digest.f32s(&c.action.0);
+            self.digest.f32s(&c.targets.0);
+        }
+    }
+
+    /// Adds a servo tick's torques to the digest (outside the timed region).
+    pub fn record_torques(&mut self, tau: &Torques) {
+        self.digest.f32s(&tau.0);
+    }
+
+    /// One whole period, untimed: what the host runs to reproduce the MCU's digest.
+    pub fn run_period(&mut self) {
+        let obs = self.next_observation();
+        let out = self.control(&obs);
+        self.record_control(&out);
+        for k in 0..4 {
+            let tau = self.servo(&obs, k);
+            self.record_torques(&tau);
+        }
+        self.end_period();
+    }
+
+    /// Ends the period.
+    pub fn end_period(&mut self) {
+        self.period += 1;
+    }
+
+    /// The digest of every output so far.
+    pub fn digest(&self) -> u64 {
+        self.digest.value()
+    }
+
+    /// The controller (its status tells whether safe mode was entered).
+    pub fn controller(&self) -> &Controller<'w> {
+        &self.controller
+    }
+}
+
+/// Control periods the board program replays per configuration.
+pub const BOARD_PERIODS: usize = 32;
+/// Attack budget of the board program's replay (normalised units; the paper's ANYmal eps).
+pub const BOARD_EPS: f32 = 0.1;
+/// Seed of the board program's observation sequence and attack draws.
+pub const BOARD_SEED: u64 = 2024;

@@ -1,0 +1,67 @@
+//! The firmware built for the Cortex-M4F and run in QEMU gives the same output bits as the
+//! host build, for every tick configuration; and the victim-only and victim + STAR ticks fit
+//! the 10 ms budget under the stated cost model (instruction counts are deterministic).
+//!
+//! Needs the cross toolchain and QEMU (scripts/install-cross.sh). Without them the test
+//! says loudly that it skipped; with STAR_REQUIRE_CROSS=1 (CI) a missing tool fails it.
+
+use firmware::attack::star::MaskBody;
+use firmware::attack::{AnyAttack, AttackSpec};
+use firmware::image;
+use firmware::policy::{Policy, VictimBody};
+use firmware::replay::{Replay, BOARD_EPS, BOARD_PERIODS, BOARD_SEED};
+use host_sim::image_io::ImageBytes;
+use host_sim::wcet;
+
+fn cross_available() -> bool {
+    let missing = wcet::missing_tools();
+    if missing.is_empty() {
+        return true;
+    }
+    if std::env::var_os("STAR_REQUIRE_CROSS").is_some() {
+        panic!("STAR_REQUIRE_CROSS is set but these packages are missing: {}", missing.join(" "));
+    }
+    eprintln!(
+        "\n!!! SKIPPED mcu_parity: cross toolchain/QEMU missing ({}); run scripts/install-cross.sh !!!\n",
+        missing.join(" ")
+    );
+    false
+}
+
+#[test]
+fn board_and_host_digests_match_and_the_victim_and_star_ticks_fit() {
+    if !cross_available() {
+        return;
+    }
+    let report = wcet::run(None).expect("wcet run");
+    let dir = wcet::workspace_root().join("target/board-qemu-images");
+    let victim_img = ImageBytes::read(&dir.join("victim.img")).unwrap();
+    let mask_img = ImageBytes::read(&dir.join("mask.img")).unwrap();
+    let victim = victim_img.parse::<VictimBody>().unwrap().body;
+    let mask = image::parse::<MaskBody>(mask_img.bytes()).unwrap().body;
+    let policy = Policy::new(victim).unwrap();
+    let mut checked = 0;
+    for spec in AttackSpec::TABLE {
+        let attack = AnyAttack::new(spec, Some(mask), Default::default()).unwrap();
+        let mut replay = Replay::new(policy.clone(), attack, BOARD_EPS, BOARD_SEED).unwrap();
+        for _ in 0..BOARD_PERIODS {
+            replay.run_period();
+        }
+        let name = match spec.steps() {
+            Some(n) => format!("{}-{n}", spec.name()),
+            None if spec == AttackSpec::None => "victim".into(),
+            None => spec.name().into(),
+        };
+        let row =
+            report.rows.iter().find(|r| r.config == name).unwrap_or_else(|| panic!("no board row {name}"));
+        assert_eq!(row.digest, format!("{:016x}", replay.digest()), "{name}: MCU and host outputs differ");
+        assert!(!row.safe_mode, "{name}: the controller went to safe mode");
+        checked += 1;
+    }
+    assert_eq!(checked, AttackSpec::TABLE.len());
+    for name in ["victim", "star", "servo"] {
+        let row = report.rows.iter().find(|r| r.config == name).unwrap();
+        assert!(row.fits, "{name} does not fit: {:.0} us", row.est_time_us);
+    }
+    println!("{}", wcet::table(&report));
+}
