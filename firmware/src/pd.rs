@@ -44,10 +44,11 @@ impl PdGains {
         Ok(())
     }
 
-    /// Clamps each torque to its limit; NaN becomes 0 (never sent to a motor).
+    /// Clamps each torque to its limit; NaN becomes 0 (never sent to a motor), and so does
+    /// every torque of a joint whose limit is not a positive number.
     pub fn clamp(&self, tau: &mut Torques) {
         for (t, lim) in tau.0.iter_mut().zip(&self.torque_limit) {
-            *t = if t.is_nan() { 0.0 } else { t.clamp(-*lim, *lim) };
+            *t = clamp_symmetric(*t, *lim);
         }
     }
 
@@ -87,6 +88,16 @@ mod tests {
     }
 
     #[test]
+    fn symmetric_clamp_never_panics_and_never_passes_nan() {
+        assert_eq!(clamp_symmetric(5.0, 2.0), 2.0);
+        assert_eq!(clamp_symmetric(-5.0, 2.0), -2.0);
+        assert_eq!(clamp_symmetric(1.0, 2.0), 1.0);
+        assert_eq!(clamp_symmetric(f32::NAN, 2.0), 0.0);
+        assert_eq!(clamp_symmetric(1.0, f32::NAN), 0.0);
+        assert_eq!(clamp_symmetric(1.0, -1.0), 0.0);
+    }
+
+    #[test]
     fn bad_gains_are_rejected() {
         let mut g = PdGains::uniform(100.0, 1.0, 80.0);
         assert!(g.validate().is_ok());
@@ -95,5 +106,19 @@ mod tests {
         g.kd[4] = 1.0;
         g.torque_limit[7] = 0.0;
         assert_eq!(g.validate(), Err(GainsError::BadLimit(7)));
+    }
+}
+
+/// `v` clamped to `[-limit, limit]`; NaN `v` or a limit that is not `>= 0` gives 0.
+/// (Unlike `f32::clamp`, this cannot panic.)
+pub fn clamp_symmetric(v: f32, limit: f32) -> f32 {
+    if v.is_nan() || !(limit >= 0.0) {
+        0.0
+    } else if v > limit {
+        limit
+    } else if v < -limit {
+        -limit
+    } else {
+        v
     }
 }

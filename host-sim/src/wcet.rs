@@ -19,7 +19,7 @@ use anyhow::{bail, Context, Result};
 use firmware::attack::star::{MaskBody, MaskNet};
 use firmware::attack::AttackSpec;
 use firmware::demo::{random_mask, random_victim};
-use firmware::image::RobotId;
+use firmware::image::{ImageBody, RobotId};
 use firmware::policy::{VictimBody, VictimNet};
 use firmware::rng::FirmwareRng;
 use serde::Serialize;
@@ -93,6 +93,8 @@ pub struct Report {
     pub target: &'static str,
     /// Flash bytes: code + read-only data (weights) + initialised data.
     pub flash_bytes: u64,
+    /// Of which the two weights images (victim + STAR mask).
+    pub weights_bytes: u64,
     /// Static RAM bytes (.data + .bss) plus the stack peak.
     pub ram_bytes: u64,
     /// Stack high-water mark (bytes).
@@ -353,6 +355,7 @@ pub fn run(json: Option<&Path>) -> Result<Report> {
     let report = Report {
         target: "Cortex-M4F (QEMU mps2-an386), timed for a 168 MHz STM32F4-class part",
         flash_bytes: flash,
+        weights_bytes: (VictimBody::IMAGE_LEN + MaskBody::IMAGE_LEN) as u64,
         ram_bytes: ram + stack,
         stack_peak_bytes: stack,
         cost_model: CostModel {
@@ -376,9 +379,11 @@ pub fn run(json: Option<&Path>) -> Result<Report> {
 pub fn table(r: &Report) -> String {
     let mut s = String::new();
     s += &format!(
-        "flash {} B ({:.1} KiB), RAM {} B ({:.1} KiB) incl. stack peak {} B; cost model: CPI {}, +{} cycles/weight (flash), {} MHz\n\n",
+        "flash {} B ({:.1} KiB, of which weights {} B, code and constants {} B), RAM {} B ({:.1} KiB) incl. stack peak {} B; cost model: CPI {}, +{} cycles/weight (flash), {} MHz\n\n",
         r.flash_bytes,
         r.flash_bytes as f64 / 1024.0,
+        r.weights_bytes,
+        r.flash_bytes.saturating_sub(r.weights_bytes),
         r.ram_bytes,
         r.ram_bytes as f64 / 1024.0,
         r.stack_peak_bytes,

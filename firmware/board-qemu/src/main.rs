@@ -118,7 +118,15 @@ fn main() -> ! {
     };
     let Ok(policy) = Policy::new(victim) else { exit(4) };
     let ((), empty) = instructions(|| ());
-    hprintln!("BOARD cortex-m4 mps2-an386 periods={} eps={} seed={} empty={}", PERIODS, EPS, SEED, empty);
+    // eps in thousandths: printing an f32 would link ~15 KB of float formatting.
+    let eps_milli = (EPS * 1000.0) as u32;
+    hprintln!(
+        "BOARD cortex-m4 mps2-an386 periods={} eps_milli={} seed={} empty={}",
+        PERIODS,
+        eps_milli,
+        SEED,
+        empty
+    );
 
     let mut counts = [0u32; PERIODS];
     let mut servo_counts = [0u32; 4 * PERIODS];

@@ -53,10 +53,11 @@ impl Budget {
         Self { eps: out, unit: BudgetUnit::Raw, stated: e }
     }
 
-    /// Clamps `eta` into the budget box, value by value (NaN becomes 0).
+    /// Clamps `eta` into the budget box, value by value (NaN becomes 0, and so does every
+    /// value whose bound is not a number `>= 0`).
     pub fn project(&self, eta: &mut Perturbation) {
         for (v, e) in eta.0.iter_mut().zip(&self.eps) {
-            *v = if v.is_nan() { 0.0 } else { v.clamp(-*e, *e) };
+            *v = crate::pd::clamp_symmetric(*v, *e);
         }
     }
 }

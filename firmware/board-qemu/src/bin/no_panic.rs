@@ -1,0 +1,62 @@
+//! Link-time proof that the firmware's tick has no reachable panic: this program runs the
+//! full control and servo ticks under every attack on opaque inputs, and its panic handler
+//! calls a function that does not exist. If the optimiser cannot remove every panic path
+//! (bounds checks, overflow, unwraps), the link fails with an undefined
+//! `firmware_tick_reached_a_panic_path`. Built (not run) by `host-sim wcet` and the tests.
+#![no_std]
+#![no_main]
+
+use core::hint::black_box;
+
+use cortex_m_rt::entry;
+use firmware::attack::star::{MaskBody, StarParams};
+use firmware::attack::{AnyAttack, AttackSpec};
+use firmware::image::{self, Aligned};
+use firmware::obs::{Observation, OBS_DIM};
+use firmware::policy::{Policy, VictimBody};
+use firmware::replay::Replay;
+
+static VICTIM: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(env!("OUT_DIR"), "/victim.img")));
+static MASK: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(env!("OUT_DIR"), "/mask.img")));
+
+extern "C" {
+    fn firmware_tick_reached_a_panic_path() -> !;
+}
+
+#[panic_handler]
+fn panic(_: &core::panic::PanicInfo) -> ! {
+    // SAFETY: never linked: this call only exists if a panic path survives optimisation.
+    #[cfg(not(panic_probe))]
+    unsafe {
+        firmware_tick_reached_a_panic_path()
+    }
+    #[cfg(panic_probe)]
+    loop {}
+}
+
+#[entry]
+fn main() -> ! {
+    let bytes: &[u8] = black_box(&VICTIM.0);
+    let mask_bytes: &[u8] = black_box(&MASK.0);
+    let (Ok(victim), Ok(mask)) = (image::parse::<VictimBody>(bytes), image::parse::<MaskBody>(mask_bytes))
+    else {
+        loop {}
+    };
+    let Ok(policy) = Policy::new(victim.body) else { loop {} };
+    let spec = black_box(AttackSpec::TABLE[black_box(0usize) % AttackSpec::TABLE.len()]);
+    let Ok(attack) = AnyAttack::new(spec, Some(mask.body), StarParams::default()) else { loop {} };
+    let Ok(mut replay) = Replay::new(policy, attack, black_box(0.1), black_box(1)) else { loop {} };
+    let mut values = [0.0f32; OBS_DIM];
+    loop {
+        for v in values.iter_mut() {
+            *v = black_box(0.0);
+        }
+        let obs = Observation::from_array(&values);
+        let out = replay.control(black_box(&obs));
+        black_box(&out);
+        for k in 0..4 {
+            black_box(replay.servo(&obs, k));
+        }
+        replay.end_period();
+    }
+}
