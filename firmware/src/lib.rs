@@ -15,6 +15,29 @@
 //!
 //! All math is plain `f32` with `libm` for transcendental functions and no fused
 //! multiply-add, so the host and a Cortex-M4F build compute the same bits.
+//!
+//! ```
+//! use firmware::attack::{Budget, NoAttack};
+//! use firmware::controller::{Controller, ControllerConfig, Tick};
+//! use firmware::demo::{random_observation, random_victim};
+//! use firmware::pod::F32Pod;
+//! use firmware::policy::{Policy, VictimBody};
+//! use firmware::rng::FirmwareRng;
+//!
+//! // A 90 KB network never goes on the stack: here it lives in a Vec (on the MCU, in flash).
+//! let mut storage = vec![0.0f32; VictimBody::LEN];
+//! let body = VictimBody::from_flat_mut(&mut storage).unwrap();
+//! random_victim(body, &mut FirmwareRng::seed_from_u64(1));
+//! let policy = Policy::new(body).unwrap();
+//! let mut controller = Controller::new(policy, ControllerConfig::paper(80.0)).unwrap();
+//!
+//! let mut rng = FirmwareRng::seed_from_u64(2);
+//! let obs = random_observation(&mut rng);
+//! // Tick 0 is a control tick (100 Hz) and a servo tick (400 Hz).
+//! let out = controller.step(Tick(0), &obs, &mut NoAttack, &Budget::normalised(0.1), &mut rng);
+//! assert!(out.control.is_some());
+//! assert!(out.torques.0.iter().all(|t| t.is_finite() && t.abs() <= 80.0));
+//! ```
 #![no_std]
 #![deny(unsafe_code)]
 #![warn(missing_docs)]
