@@ -24,6 +24,8 @@ enum Command {
         #[arg(long, default_value_t = 2)]
         ticks: u32,
     },
+    /// Run evaluation episodes of a victim on a robot, optionally under attack.
+    Run(Box<host_sim::run_cmd::RunOptions>),
     /// Build the firmware for the Cortex-M4F, run it in QEMU and report per-tick cost.
     Wcet {
         /// Also write the report as JSON here.
@@ -33,9 +35,11 @@ enum Command {
 }
 
 fn main() -> std::process::ExitCode {
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
     let cli = Cli::parse();
     let result = match cli.command.unwrap_or(Command::Demo { seed: 1, ticks: 2 }) {
         Command::Demo { seed, ticks } => host_sim::demo::run(seed, ticks).map(|r| print!("{r}")),
+        Command::Run(opts) => host_sim::run_cmd::run(&opts).map(|r| print!("{}", r.text())),
         Command::Wcet { json } => {
             host_sim::wcet::run(json.as_deref()).map(|r| print!("{}", host_sim::wcet::table(&r)))
         }

@@ -1,0 +1,105 @@
+//! A batch of evaluation episodes run in parallel with rayon. Episode `k` depends only on
+//! the setup and `k` (its own start, its own RNG, a fresh environment and controller), and
+//! results are collected in episode order, so they are the same for any number of threads.
+
+use firmware::attack::star::{MaskBody, StarParams};
+use firmware::attack::{AnyAttack, AttackError, AttackSpec, Budget};
+use firmware::controller::Controller;
+use firmware::pd::GainsError;
+use firmware::policy::{BodyError, Policy, VictimBody};
+use firmware::rng::FirmwareRng;
+use rayon::prelude::*;
+
+use crate::env::{controller_config, episode_start, EnvError, RobotEnv};
+use crate::episode::{run_episode, EpisodeConfig, EpisodeResult};
+use crate::robot_config::RobotConfig;
+
+/// Everything an evaluation batch needs.
+#[derive(Clone, Copy, Debug)]
+pub struct EvalSetup<'a> {
+    /// The robot.
+    pub robot: &'a RobotConfig,
+    /// The victim's weights and statistics.
+    pub victim: &'a VictimBody,
+    /// STAR's mask network (needed for `AttackSpec::Star` only).
+    pub mask: Option<&'a MaskBody>,
+    /// The attack.
+    pub attack: AttackSpec,
+    /// The attack budget.
+    pub budget: Budget,
+    /// Run seed: episode starts and RNG streams derive from it.
+    pub seed: u64,
+    /// Episode length and flags.
+    pub episode: EpisodeConfig,
+}
+
+/// Why a batch could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum EvalError {
+    /// The environment could not be built or reset.
+    #[error(transparent)]
+    Env(#[from] EnvError),
+    /// The victim's weights are unusable.
+    #[error("victim network rejected: {0:?}")]
+    Policy(BodyError),
+    /// The controller rejected the gains.
+    #[error("controller rejected the gains: {0:?}")]
+    Gains(GainsError),
+    /// The attack could not be built.
+    #[error("{}", attack_message(.0))]
+    Attack(AttackError),
+}
+
+fn attack_message(e: &AttackError) -> String {
+    match e {
+        AttackError::MissingMask => "attack `star` needs a mask network image (--mask PATH)".into(),
+        AttackError::BadMask(b) => format!("STAR mask network rejected: {b:?}"),
+    }
+}
+
+/// The RNG of episode `k` (attack noise, STAR masks): seeded from `seed` and `k` only,
+/// a different stream from [`episode_start`]'s.
+pub fn episode_rng(seed: u64, k: u64) -> FirmwareRng {
+    FirmwareRng::seed_from_u64(seed ^ 0x5851_f42d_4c95_7f2d ^ k.wrapping_mul(0xd1b5_4a32_d192_ed03))
+}
+
+/// Checks that the setup can run (environment, victim, gains, attack) without running it.
+pub fn check_setup(setup: &EvalSetup<'_>) -> Result<(), EvalError> {
+    RobotEnv::new(setup.robot)?;
+    let policy = Policy::new(setup.victim).map_err(EvalError::Policy)?;
+    Controller::new(policy, controller_config(setup.robot)).map_err(EvalError::Gains)?;
+    AnyAttack::new(setup.attack, setup.mask, StarParams::default()).map_err(EvalError::Attack)?;
+    Ok(())
+}
+
+/// Runs episode `k` of the setup.
+pub fn run_one(setup: &EvalSetup<'_>, k: u64) -> Result<EpisodeResult, EvalError> {
+    let mut env = RobotEnv::new(setup.robot)?;
+    let policy = Policy::new(setup.victim).map_err(EvalError::Policy)?;
+    let mut controller = Controller::new(policy, controller_config(setup.robot)).map_err(EvalError::Gains)?;
+    let mut attack =
+        AnyAttack::new(setup.attack, setup.mask, StarParams::default()).map_err(EvalError::Attack)?;
+    let start = episode_start(setup.robot, setup.seed, k);
+    let mut rng = episode_rng(setup.seed, k);
+    let result =
+        run_episode(&mut env, &mut controller, &mut attack, &setup.budget, &start, &mut rng, &setup.episode)?;
+    Ok(result)
+}
+
+/// Runs episodes `0..episodes` on the current rayon pool (use `ThreadPool::install` to pick
+/// one), calling `progress` after each; results in episode order.
+pub fn run_batch(
+    setup: &EvalSetup<'_>,
+    episodes: u32,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Vec<EpisodeResult>, EvalError> {
+    check_setup(setup)?;
+    (0..episodes as usize)
+        .into_par_iter()
+        .map(|k| {
+            let r = run_one(setup, k as u64);
+            progress();
+            r
+        })
+        .collect()
+}

@@ -1,0 +1,185 @@
+//! [`RobotEnv`]: the control-step environment that evaluation and training share. One
+//! [`QuadrupedWorld`] plus the firmware's PD servo; a control step (10 ms, 100 Hz) is 4
+//! physics steps (2.5 ms each, 400 Hz).
+//!
+//! - [`RobotEnv::step_targets`] (training): the firmware PD law ([`PdGains`] from
+//!   `robot.toml`, zero feedforward) tracks the given joint targets for 4 physics steps;
+//! - [`RobotEnv::step_controller`] (evaluation): the firmware [`Controller`] (safety checks,
+//!   attack, policy, PD) runs for 4 physics steps.
+//!
+//! Both return a [`StepOutcome`] with the reward of [`reward`]; episodes start from
+//! [`episode_start`].
+
+mod reward;
+mod start;
+
+use firmware::action::{JointTargets, Torques};
+use firmware::attack::{Attack, Budget};
+use firmware::controller::{ControlOutput, Controller, ControllerConfig, Tick};
+use firmware::obs::{JointState, Observation};
+use firmware::pd::{GainsError, PdGains};
+use firmware::rng::FirmwareRng;
+
+pub use self::reward::{reward, FORWARD_VELOCITY_CAP, TORQUE_PENALTY, VELOCITY_REWARD};
+pub use self::start::{episode_start, StartRanges, START_RANGES};
+use crate::robot_config::{RobotConfig, NUM_LEGS};
+pub use crate::sim::InitialState;
+use crate::sim::{QuadrupedWorld, WorldError};
+
+/// Physics steps per control step (400 Hz physics, 100 Hz policy).
+pub const PHYSICS_STEPS_PER_CONTROL: u64 = 4;
+
+/// Why an environment could not be built or reset.
+#[derive(Debug, thiserror::Error)]
+pub enum EnvError {
+    /// The world (URDF, configuration, initial state) is unusable.
+    #[error(transparent)]
+    World(#[from] WorldError),
+    /// The configured gains or torque limits are unusable.
+    #[error("{robot}: unusable PD gains or torque limits: {error:?}")]
+    Gains {
+        /// Robot name.
+        robot: String,
+        /// What the firmware rejected.
+        error: GainsError,
+    },
+}
+
+/// What one control step produced.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepOutcome {
+    /// The observation after the step (what the next control tick sees).
+    pub obs: Observation,
+    /// [`reward`] of this step's torques and forward velocity.
+    pub reward: f32,
+    /// Whether a non-foot body touched the ground after any of the 4 physics steps.
+    pub fallen: bool,
+    /// Body-frame forward velocity `v_x` after the step (m/s; observation index 16).
+    pub forward_velocity: f32,
+    /// Torques applied in the step's last physics step (N m, joint order).
+    pub torques: Torques,
+}
+
+/// A [`StepOutcome`] of the evaluation path plus the controller's output.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ControllerStep {
+    /// The environment's outcome.
+    pub outcome: StepOutcome,
+    /// The control tick's action, targets and perturbation; `None` when the controller is
+    /// in safe mode (no policy evaluation).
+    pub control: Option<ControlOutput>,
+}
+
+/// One quadruped world with the firmware's PD servo.
+pub struct RobotEnv {
+    world: QuadrupedWorld,
+    gains: PdGains,
+    /// Physics steps since the last reset (the controller's clock).
+    tick: u64,
+}
+
+/// The firmware PD gains of a robot: `kp`, `kd` (same on every joint) and the per-joint
+/// torque limits of `robot.toml`.
+pub fn pd_gains(robot: &RobotConfig) -> PdGains {
+    PdGains { kp: [robot.kp; 12], kd: [robot.kd; 12], torque_limit: robot.torque_limits }
+}
+
+/// The evaluation controller's settings: the paper's loop ([`ControllerConfig::paper`]:
+/// 4 servo ticks per control tick, safe-mode damping 2 N m s/rad, default sensor bounds)
+/// with the robot's gains and limits.
+pub fn controller_config(robot: &RobotConfig) -> ControllerConfig {
+    ControllerConfig { gains: pd_gains(robot), ..ControllerConfig::paper(1.0) }
+}
+
+impl RobotEnv {
+    /// Builds the world of `robot` (URDF resolved against its directory), in the nominal pose.
+    pub fn new(robot: &RobotConfig) -> Result<Self, EnvError> {
+        let gains = pd_gains(robot);
+        gains.validate().map_err(|error| EnvError::Gains { robot: robot.name.clone(), error })?;
+        let world = QuadrupedWorld::new(robot, robot.robot_dir())?;
+        Ok(Self { world, gains, tick: 0 })
+    }
+
+    /// Starts over from `init` (a fresh physics world) and returns the first observation.
+    /// The clock restarts at 0: reset the controller too ([`Controller::reset`]).
+    pub fn reset(&mut self, init: &InitialState) -> Result<Observation, EnvError> {
+        self.world.reset(init)?;
+        self.tick = 0;
+        Ok(self.observation())
+    }
+
+    /// The current observation (raw sensor units).
+    pub fn observation(&self) -> Observation {
+        Observation::from_array(&self.world.observation())
+    }
+
+    /// Whether each leg's foot touches the ground (leg order, as of the last physics step).
+    pub fn foot_contacts(&self) -> [bool; NUM_LEGS] {
+        self.world.foot_contacts()
+    }
+
+    /// The PD gains and torque limits in use.
+    pub fn gains(&self) -> &PdGains {
+        &self.gains
+    }
+
+    /// The physics world (poses, contacts, settings).
+    pub fn world(&self) -> &QuadrupedWorld {
+        &self.world
+    }
+
+    /// Physics steps since the last reset.
+    pub fn tick(&self) -> u64 {
+        self.tick
+    }
+
+    /// One control step for training: 4 physics steps of the firmware PD law
+    /// `tau = kp (q* - q) - kd qd`, clamped, zero feedforward, on `targets` (rad).
+    /// Non-finite targets give zero torque on that joint (the PD clamp maps NaN to 0).
+    pub fn step_targets(&mut self, targets: &JointTargets) -> StepOutcome {
+        let mut torques = Torques::default();
+        let mut fallen = false;
+        for _ in 0..PHYSICS_STEPS_PER_CONTROL {
+            let (q, qd) = self.world.joint_state();
+            torques = self.gains.torques(targets, &Torques::default(), &JointState { q, qd });
+            fallen |= self.physics_step(&torques);
+        }
+        self.outcome(torques, fallen)
+    }
+
+    /// One control step for evaluation: the firmware controller's `step` on each of the 4
+    /// physics steps, at the environment's clock (its control tick runs on the first, when
+    /// the clock is a multiple of 4, with the observation at the start of the step).
+    pub fn step_controller(
+        &mut self,
+        controller: &mut Controller<'_>,
+        attack: &mut impl Attack,
+        budget: &Budget,
+        rng: &mut FirmwareRng,
+    ) -> ControllerStep {
+        let mut torques = Torques::default();
+        let mut fallen = false;
+        let mut control = None;
+        for _ in 0..PHYSICS_STEPS_PER_CONTROL {
+            let obs = self.observation();
+            let out = controller.step(Tick(self.tick), &obs, attack, budget, rng);
+            control = out.control.or(control);
+            torques = out.torques;
+            fallen |= self.physics_step(&torques);
+        }
+        ControllerStep { outcome: self.outcome(torques, fallen), control }
+    }
+
+    /// Applies `torques` for one physics step; returns whether the robot has fallen.
+    fn physics_step(&mut self, torques: &Torques) -> bool {
+        self.world.apply_torques_and_step(&torques.0);
+        self.tick += 1;
+        self.world.fallen()
+    }
+
+    fn outcome(&self, torques: Torques, fallen: bool) -> StepOutcome {
+        let obs = self.observation();
+        let forward_velocity = obs.lin_vel[0];
+        StepOutcome { obs, reward: reward(&torques, forward_velocity), fallen, forward_velocity, torques }
+    }
+}

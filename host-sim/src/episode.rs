@@ -1,0 +1,182 @@
+//! One evaluation episode: the firmware controller drives a [`RobotEnv`] for a fixed number
+//! of control steps from [`episode_start`](crate::env::episode_start). On a fall the robot
+//! and the controller are reset to the episode's start and the episode goes on, counting
+//! falls (the paper's fall rate = falls per control step), unless `end_on_fall` is set.
+
+use firmware::action::{Action, Torques};
+use firmware::attack::{AnyAttack, Budget};
+use firmware::controller::Controller;
+use firmware::digest::Digest;
+use firmware::obs::{Observation, Perturbation};
+use firmware::rng::FirmwareRng;
+
+use crate::env::{EnvError, InitialState, RobotEnv};
+use crate::robot_config::NUM_LEGS;
+
+/// Control steps of a paper episode: 400 x 10 ms = 4 s.
+pub const EPISODE_CONTROL_STEPS: u32 = 400;
+
+/// How an episode runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct EpisodeConfig {
+    /// Control steps (10 ms each) to run.
+    pub control_steps: u32,
+    /// End at the first fall instead of resetting and going on (training).
+    pub end_on_fall: bool,
+    /// Keep a [`StepRecord`] of every control step.
+    pub record: bool,
+}
+
+impl Default for EpisodeConfig {
+    /// 400 control steps (4 s), reset on fall, no records.
+    fn default() -> Self {
+        Self { control_steps: EPISODE_CONTROL_STEPS, end_on_fall: false, record: false }
+    }
+}
+
+/// What happened in one control step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepRecord {
+    /// The observation the control tick saw (raw units, before the attack).
+    pub obs: Observation,
+    /// The network's action (normalised units; zero in safe mode).
+    pub action: Action,
+    /// The perturbation the attack applied (normalised units; zero in safe mode).
+    pub perturbation: Perturbation,
+    /// Torques of the step's last physics step (N m).
+    pub torques: Torques,
+    /// Foot contacts after the step, leg order.
+    pub feet: [bool; NUM_LEGS],
+    /// The step's reward.
+    pub reward: f32,
+    /// Body-frame forward velocity after the step (m/s).
+    pub forward_velocity: f32,
+    /// Whether the robot fell in this step (and was reset after it).
+    pub fallen: bool,
+}
+
+/// The figures of one episode.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EpisodeSummary {
+    /// Mean reward per control step.
+    pub mean_reward_per_step: f64,
+    /// Mean body-frame forward velocity over the control steps (m/s).
+    pub mean_forward_velocity: f64,
+    /// Falls counted.
+    pub falls: u32,
+    /// Control steps run.
+    pub control_steps: u32,
+    /// FNV-1a over every step's observation, action and torques (f32 bit patterns, in that
+    /// order, step by step).
+    pub trace_digest: u64,
+}
+
+impl EpisodeSummary {
+    /// Falls per control step, in percent.
+    pub fn fall_rate_pct(&self) -> f64 {
+        if self.control_steps == 0 {
+            return 0.0;
+        }
+        100.0 * f64::from(self.falls) / f64::from(self.control_steps)
+    }
+}
+
+/// A summary and, when asked for, the per-step records.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EpisodeResult {
+    /// The figures.
+    pub summary: EpisodeSummary,
+    /// One record per control step (empty unless `record`).
+    pub records: Vec<StepRecord>,
+}
+
+/// Runs one episode from `start`, drawing every random number from `rng`.
+/// `attack` is `AnyAttack::None` for clean runs; on a fall, robot, controller and attack
+/// restart from `start` (see the module notes).
+pub fn run_episode(
+    env: &mut RobotEnv,
+    controller: &mut Controller<'_>,
+    attack: &mut AnyAttack<'_>,
+    budget: &Budget,
+    start: &InitialState,
+    rng: &mut FirmwareRng,
+    config: &EpisodeConfig,
+) -> Result<EpisodeResult, EnvError> {
+    let mut obs = restart(env, controller, attack, start)?;
+    let mut acc = Accumulator::default();
+    let mut records = Vec::new();
+    for _ in 0..config.control_steps {
+        let step = env.step_controller(controller, attack, budget, rng);
+        let out = step.outcome;
+        let control = step.control;
+        let action = control.map(|c| c.action).unwrap_or_default();
+        let perturbation = control.map_or(Perturbation::ZERO, |c| c.perturbation);
+        acc.add(&obs, &action, &out.torques, out.reward, out.forward_velocity, out.fallen);
+        if config.record {
+            let feet = env.foot_contacts();
+            records.push(StepRecord {
+                obs,
+                action,
+                perturbation,
+                torques: out.torques,
+                feet,
+                reward: out.reward,
+                forward_velocity: out.forward_velocity,
+                fallen: out.fallen,
+            });
+        }
+        obs = out.obs;
+        if out.fallen {
+            if config.end_on_fall {
+                break;
+            }
+            obs = restart(env, controller, attack, start)?;
+        }
+    }
+    Ok(EpisodeResult { summary: acc.summary(), records })
+}
+
+/// Puts robot, controller and attack back at the episode's start.
+fn restart(
+    env: &mut RobotEnv,
+    controller: &mut Controller<'_>,
+    attack: &mut AnyAttack<'_>,
+    start: &InitialState,
+) -> Result<Observation, EnvError> {
+    controller.reset();
+    attack.begin_episode();
+    env.reset(start)
+}
+
+/// Running sums of an episode.
+#[derive(Default)]
+struct Accumulator {
+    reward: f64,
+    velocity: f64,
+    falls: u32,
+    steps: u32,
+    digest: Digest,
+}
+
+impl Accumulator {
+    fn add(&mut self, obs: &Observation, action: &Action, tau: &Torques, reward: f32, v: f32, fallen: bool) {
+        self.digest.f32s(obs.as_array());
+        self.digest.f32s(&action.0);
+        self.digest.f32s(&tau.0);
+        self.reward += f64::from(reward);
+        self.velocity += f64::from(v);
+        self.falls += u32::from(fallen);
+        self.steps += 1;
+    }
+
+    fn summary(&self) -> EpisodeSummary {
+        let n = f64::from(self.steps.max(1));
+        EpisodeSummary {
+            mean_reward_per_step: self.reward / n,
+            mean_forward_velocity: self.velocity / n,
+            falls: self.falls,
+            control_steps: self.steps,
+            trace_digest: self.digest.value(),
+        }
+    }
+}

@@ -1,0 +1,54 @@
+//! Robots by name: `robots/<name>/robot.toml` under the workspace root.
+
+use std::path::{Path, PathBuf};
+
+use crate::robot_config::{ConfigError, RobotConfig};
+
+/// Why a robot name could not be resolved.
+#[derive(Debug, thiserror::Error)]
+pub enum RobotNameError {
+    /// No such robot directory (or a name that is not a plain directory name).
+    #[error("unknown robot '{name}' (available: {})", .available.join(", "))]
+    Unknown {
+        /// The name asked for.
+        name: String,
+        /// Robot directories found.
+        available: Vec<String>,
+    },
+    /// The robot's `robot.toml` is unusable.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+}
+
+/// The folder holding the robot directories: `<workspace root>/robots`.
+pub fn robots_dir() -> PathBuf {
+    crate::wcet::workspace_root().join("robots")
+}
+
+/// Names of the robot directories (those with a `robot.toml`), sorted.
+pub fn available(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter(|e| e.path().join("robot.toml").is_file())
+        .filter_map(|e| e.file_name().into_string().ok())
+        .collect();
+    names.sort();
+    names
+}
+
+/// Loads `robots/<name>/robot.toml` from `dir`; `name` must be a plain directory name.
+pub fn load_named_in(dir: &Path, name: &str) -> Result<RobotConfig, RobotNameError> {
+    let plain = !name.is_empty() && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+    let path = dir.join(name).join("robot.toml");
+    if !plain || !path.is_file() {
+        return Err(RobotNameError::Unknown { name: name.to_string(), available: available(dir) });
+    }
+    Ok(RobotConfig::load(&path)?)
+}
+
+/// Loads a robot of the workspace by name (`anymal`, `aliengo`).
+pub fn load_named(name: &str) -> Result<RobotConfig, RobotNameError> {
+    load_named_in(&robots_dir(), name)
+}

@@ -1,0 +1,350 @@
+//! `host-sim run`: evaluation episodes of a victim (a weights image, or `nominal`) on a
+//! robot, optionally under attack; prints per-step reward, forward velocity and fall rate
+//! as mean +- SD over episodes, and writes the JSON report and the per-step trace.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use firmware::attack::{AttackSpec, Budget};
+use firmware::digest::Digest;
+
+use crate::batch::{run_batch, EvalSetup};
+use crate::episode::{EpisodeConfig, EpisodeResult, EpisodeSummary};
+use crate::robot_config::RobotConfig;
+use crate::stats::mean_sd;
+use crate::victim::{fits_robot, load_mask, load_victim, nominal_victim};
+
+/// The options of `host-sim run`.
+#[derive(Clone, Debug, clap::Args)]
+pub struct RunOptions {
+    /// Robot: a directory under robots/ (anymal, aliengo).
+    #[arg(long)]
+    pub robot: String,
+    /// Victim: a weights image file, or `nominal` (a zero network: holds the standing pose).
+    #[arg(long, default_value = "nominal")]
+    pub policy: String,
+    /// Attack name (none, random, fgsm, rfgsm-single, pgd, tpgd, eot-pgd, rfgsm, mi-fgsm,
+    /// ni-fgsm, di2-fgsm, star).
+    #[arg(long, default_value = "none")]
+    pub attack: String,
+    /// Attack budget, L-infinity in normalised observation units (default: robot.toml's
+    /// attack.eps).
+    #[arg(long)]
+    pub eps: Option<f32>,
+    /// Steps of an iterative attack.
+    #[arg(long, default_value_t = 10)]
+    pub steps: u32,
+    /// STAR mask network image (required by --attack star).
+    #[arg(long)]
+    pub mask: Option<PathBuf>,
+    /// Episodes to run.
+    #[arg(long, default_value_t = 10)]
+    pub episodes: u32,
+    /// Run seed (episode starts and attack randomness derive from it).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Control steps (10 ms) per episode.
+    #[arg(long, default_value_t = 400)]
+    pub control_steps: u32,
+    /// Worker threads (default: one per core); results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Write the per-step trace (CSV) here.
+    #[arg(long)]
+    pub trace: Option<PathBuf>,
+    /// Write the report (JSON) here.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+impl RunOptions {
+    /// Defaults for `robot` (as the command line has them), quiet.
+    pub fn new(robot: &str) -> Self {
+        Self {
+            robot: robot.into(),
+            policy: "nominal".into(),
+            attack: "none".into(),
+            eps: None,
+            steps: 10,
+            mask: None,
+            episodes: 10,
+            seed: 1,
+            control_steps: 400,
+            threads: None,
+            trace: None,
+            json: None,
+            quiet: true,
+        }
+    }
+}
+
+/// Mean and sample SD over episodes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MeanSd {
+    /// Mean.
+    pub mean: f64,
+    /// Sample standard deviation.
+    pub sd: f64,
+}
+
+impl MeanSd {
+    fn of(values: impl Iterator<Item = f64>) -> Self {
+        let v: Vec<f64> = values.collect();
+        let (mean, sd) = mean_sd(&v);
+        Self { mean, sd }
+    }
+}
+
+/// What a run measured.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunReport {
+    /// Robot name.
+    pub robot: String,
+    /// `nominal` or the image path.
+    pub policy: String,
+    /// Attack name.
+    pub attack: String,
+    /// Budget (normalised units).
+    pub eps: f32,
+    /// Steps of an iterative attack.
+    pub attack_steps: Option<u32>,
+    /// Run seed.
+    pub seed: u64,
+    /// Control steps per episode asked for.
+    pub control_steps_per_episode: u32,
+    /// Per-episode figures, in episode order.
+    pub episodes: Vec<EpisodeSummary>,
+    /// Mean reward per control step.
+    pub reward: MeanSd,
+    /// Mean forward velocity (m/s).
+    pub velocity: MeanSd,
+    /// Falls per control step (%).
+    pub fall_rate_pct: MeanSd,
+    /// Control steps run, all episodes.
+    pub control_steps: u64,
+    /// Wall-clock time of the episodes (s).
+    pub wall_s: f64,
+    /// Worker threads used.
+    pub threads: usize,
+    /// FNV-1a over the episodes' trace digests (little-endian u64s, episode order).
+    pub trace_digest: u64,
+}
+
+/// Runs `opts` and writes the files it names.
+pub fn run(opts: &RunOptions) -> Result<RunReport> {
+    let robot = crate::robots::load_named(&opts.robot)?;
+    let spec = parse_attack(&opts.attack, opts.steps)?;
+    let victim = match opts.policy.as_str() {
+        "nominal" => nominal_victim(&robot),
+        path => load_checked_victim(Path::new(path), &robot)?,
+    };
+    let mask = match (spec, &opts.mask) {
+        (AttackSpec::Star, None) => bail!("attack `star` needs its mask network: --mask PATH"),
+        (_, Some(path)) => Some(load_mask(path)?.body),
+        (_, None) => None,
+    };
+    let eps = opts.eps.unwrap_or(robot.attack_eps);
+    if !(eps.is_finite() && eps >= 0.0) {
+        bail!("--eps {eps}: needs a finite number >= 0");
+    }
+    let setup = EvalSetup {
+        robot: &robot,
+        victim: victim.get(),
+        mask: mask.as_ref().map(|m| m.get()),
+        attack: spec,
+        budget: Budget::normalised(eps),
+        seed: opts.seed,
+        episode: EpisodeConfig {
+            control_steps: opts.control_steps,
+            end_on_fall: false,
+            record: opts.trace.is_some(),
+        },
+    };
+    let (results, wall_s, threads) = run_timed(&setup, opts)?;
+    let report = summarise(opts, &robot, spec, eps, &results, wall_s, threads);
+    if let Some(path) = &opts.trace {
+        crate::trace_csv::write(path, &robot.legs, &results)
+            .with_context(|| format!("writing trace {}", path.display()))?;
+    }
+    if let Some(path) = &opts.json {
+        let text = serde_json::to_string_pretty(&report.to_json())?;
+        crate::image_io::write_atomic(path, text.as_bytes())
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(report)
+}
+
+/// The attack a name means, or an error listing the valid names.
+pub fn parse_attack(name: &str, steps: u32) -> Result<AttackSpec> {
+    if steps == 0 {
+        bail!("--steps 0: an iterative attack needs at least 1 step");
+    }
+    match AttackSpec::parse(name, steps) {
+        Some(spec) => Ok(spec),
+        None => bail!("unknown attack '{name}' (valid: {})", AttackSpec::NAMES.join(", ")),
+    }
+}
+
+fn load_checked_victim(
+    path: &Path,
+    robot: &RobotConfig,
+) -> Result<crate::params::Params<firmware::policy::VictimBody>> {
+    let net = load_victim(path)?;
+    if !fits_robot(net.robot, &robot.name) {
+        bail!("{}: the image is for {:?}, not {}", path.display(), net.robot, robot.name);
+    }
+    Ok(net.body)
+}
+
+fn run_timed(setup: &EvalSetup<'_>, opts: &RunOptions) -> Result<(Vec<EpisodeResult>, f64, usize)> {
+    let mut builder = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = opts.threads {
+        builder = builder.num_threads(n.max(1));
+    }
+    let pool = builder.build().context("starting the worker threads")?;
+    let bar = progress_bar(opts);
+    log::info!(
+        "{} x {} control steps on {} ({} threads)",
+        opts.episodes,
+        opts.control_steps,
+        setup.robot.name,
+        pool.current_num_threads()
+    );
+    let t0 = Instant::now();
+    let results = pool.install(|| run_batch(setup, opts.episodes, &|| bar.inc(1)))?;
+    let wall_s = t0.elapsed().as_secs_f64();
+    bar.finish_and_clear();
+    Ok((results, wall_s, pool.current_num_threads()))
+}
+
+fn progress_bar(opts: &RunOptions) -> indicatif::ProgressBar {
+    if opts.quiet {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(u64::from(opts.episodes));
+    if let Ok(style) = indicatif::ProgressStyle::with_template("episodes {pos}/{len} [{elapsed}, eta {eta}]")
+    {
+        bar.set_style(style);
+    }
+    bar
+}
+
+fn summarise(
+    opts: &RunOptions,
+    robot: &RobotConfig,
+    spec: AttackSpec,
+    eps: f32,
+    results: &[EpisodeResult],
+    wall_s: f64,
+    threads: usize,
+) -> RunReport {
+    let episodes: Vec<EpisodeSummary> = results.iter().map(|r| r.summary).collect();
+    let mut digest = Digest::new();
+    for e in &episodes {
+        digest.bytes(&e.trace_digest.to_le_bytes());
+    }
+    RunReport {
+        robot: robot.name.clone(),
+        policy: opts.policy.clone(),
+        attack: spec.name().to_string(),
+        eps,
+        attack_steps: spec.steps(),
+        seed: opts.seed,
+        control_steps_per_episode: opts.control_steps,
+        reward: MeanSd::of(episodes.iter().map(|e| e.mean_reward_per_step)),
+        velocity: MeanSd::of(episodes.iter().map(|e| e.mean_forward_velocity)),
+        fall_rate_pct: MeanSd::of(episodes.iter().map(|e| e.fall_rate_pct())),
+        control_steps: episodes.iter().map(|e| u64::from(e.control_steps)).sum(),
+        wall_s,
+        threads,
+        trace_digest: digest.value(),
+        episodes,
+    }
+}
+
+impl RunReport {
+    /// Control steps per second of wall time, all threads together.
+    pub fn control_steps_per_s(&self) -> f64 {
+        if self.wall_s > 0.0 {
+            self.control_steps as f64 / self.wall_s
+        } else {
+            0.0
+        }
+    }
+
+    /// The JSON report (figures as numbers, digests as `0x`-prefixed hex strings).
+    pub fn to_json(&self) -> serde_json::Value {
+        let per_episode: Vec<serde_json::Value> = self
+            .episodes
+            .iter()
+            .map(|e| {
+                serde_json::json!({
+                    "reward_per_step": e.mean_reward_per_step,
+                    "velocity": e.mean_forward_velocity,
+                    "falls": e.falls,
+                    "control_steps": e.control_steps,
+                    "fall_rate_pct": e.fall_rate_pct(),
+                    "trace_digest": format!("{:#018x}", e.trace_digest),
+                })
+            })
+            .collect();
+        serde_json::json!({
+            "robot": self.robot,
+            "policy": self.policy,
+            "attack": self.attack,
+            "eps": self.eps,
+            "attack_steps": self.attack_steps,
+            "episodes": self.episodes.len(),
+            "seed": self.seed,
+            "control_steps_per_episode": self.control_steps_per_episode,
+            "reward_mean": self.reward.mean,
+            "reward_sd": self.reward.sd,
+            "velocity_mean": self.velocity.mean,
+            "velocity_sd": self.velocity.sd,
+            "fall_rate_pct_mean": self.fall_rate_pct.mean,
+            "fall_rate_pct_sd": self.fall_rate_pct.sd,
+            "control_steps": self.control_steps,
+            "wall_s": self.wall_s,
+            "threads": self.threads,
+            "control_steps_per_s": self.control_steps_per_s(),
+            "trace_digest": format!("{:#018x}", self.trace_digest),
+            "per_episode": per_episode,
+        })
+    }
+
+    /// The printed summary.
+    pub fn text(&self) -> String {
+        let mut s = String::new();
+        let steps = self.attack_steps.map(|n| format!(", {n} steps")).unwrap_or_default();
+        let _ = writeln!(
+            s,
+            "{} | policy {} | attack {} (eps {}{steps}) | {} episodes x {} control steps | seed {}",
+            self.robot,
+            self.policy,
+            self.attack,
+            self.eps,
+            self.episodes.len(),
+            self.control_steps_per_episode,
+            self.seed
+        );
+        let row = |name: &str, m: &MeanSd| format!("  {name:<24} {:>10.4} +- {:.4}\n", m.mean, m.sd);
+        s.push_str(&row("reward per step", &self.reward));
+        s.push_str(&row("forward velocity (m/s)", &self.velocity));
+        s.push_str(&row("fall rate (%)", &self.fall_rate_pct));
+        let _ = writeln!(
+            s,
+            "  {} control steps in {:.2} s ({:.0} /s, {} threads); trace digest {:#018x}",
+            self.control_steps,
+            self.wall_s,
+            self.control_steps_per_s(),
+            self.threads,
+            self.trace_digest
+        );
+        s
+    }
+}

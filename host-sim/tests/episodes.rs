@@ -1,0 +1,266 @@
+//! Episodes, batches and `host-sim run`: determinism (same seed, 1 vs 2 threads), a golden
+//! digest, standing and falling, reward arithmetic, bad inputs.
+
+use std::path::PathBuf;
+
+use firmware::action::Torques;
+use firmware::attack::{AttackSpec, Budget};
+use host_sim::batch::{run_batch, EvalSetup};
+use host_sim::env::{episode_start, reward, RobotEnv, START_RANGES};
+use host_sim::episode::{EpisodeConfig, EpisodeResult};
+use host_sim::params::Params;
+use host_sim::robot_config::RobotConfig;
+use host_sim::robots::load_named;
+use host_sim::run_cmd::{run, RunOptions};
+use host_sim::victim::nominal_victim;
+
+/// Trace digest of `golden_run()`: 2 episodes x 100 control steps of the nominal policy on
+/// ANYmal, seed 7, no attack.
+///
+/// Re-bless (only when the physics, the controller, the start perturbations or the digest
+/// layout change on purpose): run
+/// `cargo test -p host-sim --test episodes golden -- --nocapture`, check that the other
+/// tests in this file still pass (the robots still stand), and paste the printed
+/// `actual` value here, saying in the commit message what changed.
+const GOLDEN_DIGEST: u64 = 0xda12_dc14_33d2_a85e;
+
+fn robot(name: &str) -> RobotConfig {
+    load_named(name).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn setup<'a>(
+    robot: &'a RobotConfig,
+    victim: &'a Params<firmware::policy::VictimBody>,
+    seed: u64,
+    steps: u32,
+) -> EvalSetup<'a> {
+    EvalSetup {
+        robot,
+        victim: victim.get(),
+        mask: None,
+        attack: AttackSpec::None,
+        budget: Budget::normalised(0.0),
+        seed,
+        episode: EpisodeConfig { control_steps: steps, end_on_fall: false, record: false },
+    }
+}
+
+fn batch_on(threads: usize, s: &EvalSetup<'_>, episodes: u32) -> Vec<EpisodeResult> {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap_or_else(|e| panic!("{e}"));
+    pool.install(|| run_batch(s, episodes, &|| {})).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn opts(robot: &str, episodes: u32, steps: u32) -> RunOptions {
+    RunOptions { episodes, control_steps: steps, ..RunOptions::new(robot) }
+}
+
+#[test]
+fn reward_arithmetic() {
+    let mut tau = Torques::default();
+    tau.0[0] = 10.0;
+    tau.0[5] = -20.0;
+    // sum tau^2 = 500 -> -0.02; 0.3 * 1.5 = 0.45.
+    assert!((reward(&tau, 1.5) - (0.45 - 0.02)).abs() < 1e-6);
+    // Velocity capped at 4 m/s.
+    assert!((reward(&Torques::default(), 10.0) - 1.2).abs() < 1e-6);
+    // Backwards is penalised, uncapped.
+    assert!((reward(&Torques::default(), -2.0) + 0.6).abs() < 1e-6);
+    assert_eq!(reward(&Torques::default(), 0.0), 0.0);
+}
+
+#[test]
+fn episode_starts_are_seeded_small_and_paired() {
+    let r = robot("anymal");
+    let a = episode_start(&r, 3, 5);
+    assert_eq!(a, episode_start(&r, 3, 5), "pure function");
+    assert_ne!(a, episode_start(&r, 3, 6));
+    assert_ne!(a, episode_start(&r, 4, 5));
+    for k in 0..50 {
+        let s = episode_start(&r, 1, k);
+        assert!(s.joint_offsets.iter().all(|o| o.abs() <= START_RANGES.joint));
+        assert!((0.0..=START_RANGES.height).contains(&s.height_offset));
+        assert!(s.roll.abs() <= START_RANGES.tilt && s.pitch.abs() <= START_RANGES.tilt);
+        assert_eq!(s.yaw, 0.0);
+    }
+}
+
+#[test]
+fn nominal_policy_stands_on_both_robots() {
+    for name in ["anymal", "aliengo"] {
+        let r = robot(name);
+        let victim = nominal_victim(&r);
+        let s = setup(&r, &victim, 11, 400);
+        for result in batch_on(2, &s, 2) {
+            let e = result.summary;
+            assert_eq!(e.falls, 0, "{name} fell: {e:?}");
+            assert_eq!(e.control_steps, 400);
+            assert!(e.mean_forward_velocity.abs() < 0.05, "{name} drifts: {e:?}");
+            // Standing still costs only effort: a small negative reward.
+            assert!(e.mean_reward_per_step < 0.0 && e.mean_reward_per_step > -1.0, "{name}: {e:?}");
+        }
+    }
+}
+
+#[test]
+fn zero_gains_fall_and_falls_are_counted() {
+    for name in ["anymal", "aliengo"] {
+        let mut r = robot(name);
+        r.kp = 0.0;
+        r.kd = 0.0;
+        let victim = nominal_victim(&r);
+        let s = setup(&r, &victim, 1, 200);
+        let e = batch_on(1, &s, 1)[0].summary;
+        assert!(e.falls >= 2, "{name}: limp robot should fall repeatedly in 2 s: {e:?}");
+        assert_eq!(e.control_steps, 200, "episode goes on after a fall");
+        let ended = EvalSetup { episode: EpisodeConfig { end_on_fall: true, ..s.episode }, ..s };
+        let e = batch_on(1, &ended, 1)[0].summary;
+        assert_eq!(e.falls, 1);
+        assert!(e.control_steps < 60, "{name}: fall within 0.6 s: {e:?}");
+    }
+}
+
+#[test]
+fn step_targets_holds_nominal_pose() {
+    let r = robot("anymal");
+    let mut env = RobotEnv::new(&r).unwrap_or_else(|e| panic!("{e}"));
+    env.reset(&episode_start(&r, 1, 0)).unwrap_or_else(|e| panic!("{e}"));
+    let targets = firmware::action::JointTargets(r.nominal_joint_angles);
+    for _ in 0..200 {
+        let out = env.step_targets(&targets);
+        assert!(!out.fallen);
+        assert_eq!(out.reward, reward(&out.torques, out.forward_velocity));
+        assert_eq!(out.forward_velocity, out.obs.lin_vel[0]);
+    }
+    assert_eq!(env.tick(), 800);
+    assert!(env.foot_contacts().iter().all(|&f| f));
+}
+
+#[test]
+fn one_and_two_threads_give_identical_batches() {
+    let r = robot("aliengo");
+    let victim = nominal_victim(&r);
+    let s = EvalSetup {
+        attack: AttackSpec::Random,
+        budget: Budget::normalised(0.5),
+        ..setup(&r, &victim, 5, 60)
+    };
+    let one = batch_on(1, &s, 4);
+    let two = batch_on(2, &s, 4);
+    assert_eq!(one, two);
+    let digests: Vec<u64> = one.iter().map(|e| e.summary.trace_digest).collect();
+    assert!(digests.windows(2).all(|w| w[0] != w[1]), "episodes differ: {digests:x?}");
+}
+
+fn golden_run() -> host_sim::run_cmd::RunReport {
+    run(&RunOptions { seed: 7, ..opts("anymal", 2, 100) }).unwrap_or_else(|e| panic!("{e:#}"))
+}
+
+#[test]
+fn golden_digest_of_a_short_nominal_run() {
+    let report = golden_run();
+    println!("actual: {:#018x}", report.trace_digest);
+    assert_eq!(report.trace_digest, GOLDEN_DIGEST, "see GOLDEN_DIGEST for how to re-bless");
+}
+
+fn tmp(name: &str) -> PathBuf {
+    std::env::temp_dir().join(format!("host-sim-episodes-{}-{name}", std::process::id()))
+}
+
+#[test]
+fn same_seed_twice_gives_identical_json_and_trace() {
+    let paths = [(tmp("a.json"), tmp("a.csv")), (tmp("b.json"), tmp("b.csv"))];
+    let mut jsons = Vec::new();
+    let mut traces = Vec::new();
+    for (json, trace) in &paths {
+        let o = RunOptions {
+            attack: "fgsm".into(),
+            json: Some(json.clone()),
+            trace: Some(trace.clone()),
+            ..opts("anymal", 2, 40)
+        };
+        run(&o).unwrap_or_else(|e| panic!("{e:#}"));
+        let mut v: serde_json::Value = serde_json::from_slice(&std::fs::read(json).unwrap_or_default())
+            .unwrap_or_else(|e| panic!("{e}"));
+        for key in ["wall_s", "control_steps_per_s", "threads"] {
+            v.as_object_mut().map(|m| m.remove(key));
+        }
+        jsons.push(v);
+        traces.push(std::fs::read_to_string(trace).unwrap_or_default());
+        let _ = std::fs::remove_file(json);
+        let _ = std::fs::remove_file(trace);
+    }
+    assert_eq!(jsons[0], jsons[1]);
+    assert_eq!(traces[0], traces[1]);
+    let j = &jsons[0];
+    for key in [
+        "robot",
+        "episodes",
+        "seed",
+        "reward_mean",
+        "reward_sd",
+        "velocity_mean",
+        "velocity_sd",
+        "fall_rate_pct_mean",
+        "fall_rate_pct_sd",
+        "control_steps",
+        "trace_digest",
+    ] {
+        assert!(j.get(key).is_some(), "JSON lacks {key}");
+    }
+    assert_eq!(j["control_steps"], 80);
+    let lines: Vec<&str> = traces[0].lines().collect();
+    assert_eq!(lines.len(), 1 + 80, "header + one row per control step");
+    assert!(lines[0].starts_with("episode,step,reward,forward_velocity,fallen,obs_0"));
+    assert!(lines[0].ends_with("foot_LF,foot_RF,foot_LH,foot_RH"));
+}
+
+fn run_err(o: RunOptions) -> String {
+    match run(&o) {
+        Ok(_) => panic!("expected an error"),
+        Err(e) => format!("{e:#}"),
+    }
+}
+
+#[test]
+fn bad_inputs_are_errors_not_panics() {
+    let e = run_err(opts("spot", 1, 1));
+    assert!(e.contains("unknown robot 'spot'") && e.contains("aliengo, anymal"), "{e}");
+    assert!(run_err(opts("../robots/anymal", 1, 1)).contains("unknown robot"));
+    let e = run_err(RunOptions { attack: "cw".into(), ..opts("anymal", 1, 1) });
+    assert!(e.contains("unknown attack 'cw'") && e.contains("pgd") && e.contains("star"), "{e}");
+    let e = run_err(RunOptions { attack: "star".into(), ..opts("anymal", 1, 1) });
+    assert!(e.contains("--mask"), "{e}");
+    let e = run_err(RunOptions { policy: "/nonexistent/victim.img".into(), ..opts("anymal", 1, 1) });
+    assert!(e.contains("/nonexistent/victim.img"), "{e}");
+    let bad = tmp("bad.img");
+    std::fs::write(&bad, b"not an image at all, just some bytes to fill the header..........")
+        .unwrap_or_else(|e| panic!("{e}"));
+    let e = run_err(RunOptions { policy: bad.display().to_string(), ..opts("anymal", 1, 1) });
+    assert!(e.contains("bad.img") && e.contains("bad magic"), "{e}");
+    let e = run_err(RunOptions { attack: "star".into(), mask: Some(bad.clone()), ..opts("anymal", 1, 1) });
+    assert!(e.contains("bad.img"), "{e}");
+    let _ = std::fs::remove_file(&bad);
+    assert!(run_err(RunOptions { eps: Some(f32::NAN), ..opts("anymal", 1, 1) }).contains("--eps"));
+    assert!(
+        run_err(RunOptions { steps: 0, attack: "pgd".into(), ..opts("anymal", 1, 1) }).contains("--steps")
+    );
+}
+
+#[test]
+fn binary_reports_errors_with_a_nonzero_exit() {
+    let bin = env!("CARGO_BIN_EXE_host-sim");
+    let out = std::process::Command::new(bin)
+        .args(["run", "--robot", "nosuchbot", "--episodes", "1"])
+        .output()
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("unknown robot 'nosuchbot'") && !stderr.contains("panicked"), "{stderr}");
+    let out = std::process::Command::new(bin)
+        .args(["run", "--robot", "anymal", "--episodes", "2", "--control-steps", "20", "--quiet"])
+        .output()
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("fall rate (%)") && stdout.contains("forward velocity (m/s)"), "{stdout}");
+}
