@@ -5,6 +5,7 @@ pub mod env;
 pub mod episode;
 pub mod image_io;
 pub mod params;
+pub mod ppo;
 pub mod robot_config;
 pub mod robots;
 pub mod run_cmd;

@@ -1,0 +1,282 @@
+//! Checkpoints: the whole [`TrainState`] (configuration, weights, std, Adam moments and step,
+//! learning rate, normaliser, per-env RNG states and episode counters, iteration, env steps,
+//! wall time, learning curve) as little-endian bytes with a CRC-32, written atomically.
+//! Floats are stored as their bits, so a resumed run continues exactly.
+
+use std::path::Path;
+
+use firmware::crc32::crc32;
+use firmware::rng::FirmwareRng;
+
+use super::adam::Adam;
+use super::adaptive_lr::KlSchedule;
+use super::config::PpoConfig;
+use super::error::PpoError;
+use super::model::ActorCritic;
+use super::normalizer::RunningNorm;
+use super::trainer::{IterationStats, TrainState};
+use super::update::UpdateStats;
+
+/// File magic.
+pub const MAGIC: &[u8; 8] = b"STARPPOC";
+/// Format version.
+pub const VERSION: u32 = 1;
+
+#[derive(Default)]
+struct Writer(Vec<u8>);
+
+impl Writer {
+    fn u64(&mut self, v: u64) {
+        self.0.extend_from_slice(&v.to_le_bytes());
+    }
+    fn f32(&mut self, v: f32) {
+        self.0.extend_from_slice(&v.to_le_bytes());
+    }
+    fn f64(&mut self, v: f64) {
+        self.0.extend_from_slice(&v.to_le_bytes());
+    }
+    fn f32s(&mut self, v: &[f32]) {
+        self.u64(v.len() as u64);
+        v.iter().for_each(|x| self.f32(*x));
+    }
+}
+
+struct Reader<'a> {
+    bytes: &'a [u8],
+    pos: usize,
+}
+
+type Res<T> = Result<T, String>;
+
+impl Reader<'_> {
+    fn take<const N: usize>(&mut self) -> Res<[u8; N]> {
+        let end = self.pos.checked_add(N).filter(|e| *e <= self.bytes.len()).ok_or("truncated")?;
+        let mut out = [0u8; N];
+        out.copy_from_slice(&self.bytes[self.pos..end]);
+        self.pos = end;
+        Ok(out)
+    }
+    fn u64(&mut self) -> Res<u64> {
+        self.take::<8>().map(u64::from_le_bytes)
+    }
+    fn usize(&mut self) -> Res<usize> {
+        usize::try_from(self.u64()?).map_err(|_| "count out of range".to_string())
+    }
+    fn f32(&mut self) -> Res<f32> {
+        self.take::<4>().map(f32::from_le_bytes)
+    }
+    fn f64(&mut self) -> Res<f64> {
+        self.take::<8>().map(f64::from_le_bytes)
+    }
+    fn f32s(&mut self, expected: usize, what: &str) -> Res<Vec<f32>> {
+        let n = self.usize()?;
+        if n != expected {
+            return Err(format!("{what}: {n} values, expected {expected}"));
+        }
+        (0..n).map(|_| self.f32()).collect()
+    }
+}
+
+fn write_config(w: &mut Writer, c: &PpoConfig) {
+    for v in [c.envs, c.steps, c.epochs, c.minibatches] {
+        w.u64(v as u64);
+    }
+    for v in [c.gamma, c.lambda, c.clip, c.value_coef, c.max_grad_norm, c.lr] {
+        w.f32(v);
+    }
+    let s = &c.schedule;
+    for v in [s.desired_kl, s.min_lr, s.max_lr, s.factor, c.init_std, c.min_std, c.terminal_reward] {
+        w.f32(v);
+    }
+    w.u64(c.seed);
+}
+
+fn read_config(r: &mut Reader<'_>) -> Res<PpoConfig> {
+    let (envs, steps, epochs, minibatches) = (r.usize()?, r.usize()?, r.usize()?, r.usize()?);
+    let f: Vec<f32> = (0..13).map(|_| r.f32()).collect::<Res<_>>()?;
+    let schedule = KlSchedule { desired_kl: f[6], min_lr: f[7], max_lr: f[8], factor: f[9] };
+    Ok(PpoConfig {
+        envs,
+        steps,
+        epochs,
+        minibatches,
+        gamma: f[0],
+        lambda: f[1],
+        clip: f[2],
+        value_coef: f[3],
+        max_grad_norm: f[4],
+        lr: f[5],
+        schedule,
+        init_std: f[10],
+        min_std: f[11],
+        terminal_reward: f[12],
+        seed: r.u64()?,
+    })
+}
+
+fn write_stats(w: &mut Writer, s: &IterationStats) {
+    w.u64(s.iteration);
+    let u = &s.update;
+    for v in
+        [s.mean_reward, s.forward_velocity, s.fall_rate, s.lr, s.mean_std, s.steps_per_s, s.sim_s, s.update_s]
+    {
+        w.f32(v);
+    }
+    for v in [u.surrogate, u.value_loss, u.kl, u.grad_norm] {
+        w.f32(v);
+    }
+}
+
+fn read_stats(r: &mut Reader<'_>) -> Res<IterationStats> {
+    let iteration = r.u64()?;
+    let f: Vec<f32> = (0..12).map(|_| r.f32()).collect::<Res<_>>()?;
+    Ok(IterationStats {
+        iteration,
+        mean_reward: f[0],
+        forward_velocity: f[1],
+        fall_rate: f[2],
+        lr: f[3],
+        mean_std: f[4],
+        steps_per_s: f[5],
+        sim_s: f[6],
+        update_s: f[7],
+        update: UpdateStats { surrogate: f[8], value_loss: f[9], kl: f[10], grad_norm: f[11] },
+    })
+}
+
+/// The checkpoint bytes of `state`.
+pub fn encode(state: &TrainState) -> Vec<u8> {
+    let mut w = Writer::default();
+    w.0.extend_from_slice(MAGIC);
+    w.0.extend_from_slice(&VERSION.to_le_bytes());
+    write_config(&mut w, &state.cfg);
+    for v in [state.iteration, state.env_steps, state.adam.t] {
+        w.u64(v);
+    }
+    w.f64(state.wall_s);
+    w.f32(state.lr);
+    w.f32s(state.model.flat());
+    w.f32s(&state.adam.m);
+    w.f32s(&state.adam.v);
+    w.f64(state.norm.count);
+    state.norm.mean.iter().chain(&state.norm.var).for_each(|v| w.f64(*v));
+    w.u64(state.rngs.len() as u64);
+    for (rng, ep) in state.rngs.iter().zip(&state.episodes) {
+        w.0.extend_from_slice(&rng.state());
+        w.u64(*ep);
+    }
+    w.u64(state.history.len() as u64);
+    state.history.iter().for_each(|s| write_stats(&mut w, s));
+    let crc = crc32(&w.0);
+    w.0.extend_from_slice(&crc.to_le_bytes());
+    w.0
+}
+
+fn decode_body(r: &mut Reader<'_>) -> Res<TrainState> {
+    if &r.take::<8>()? != MAGIC {
+        return Err("not a checkpoint (magic)".into());
+    }
+    let version = u32::from_le_bytes(r.take::<4>()?);
+    if version != VERSION {
+        return Err(format!("version {version}, expected {VERSION}"));
+    }
+    let cfg = read_config(r)?;
+    cfg.validate().map_err(|e| e.to_string())?;
+    let (iteration, env_steps, adam_t) = (r.u64()?, r.u64()?, r.u64()?);
+    let wall_s = r.f64()?;
+    let lr = r.f32()?;
+    let n = ActorCritic::LEN;
+    let model = ActorCritic::from_flat(r.f32s(n, "weights")?).ok_or("weights length")?;
+    let adam = Adam { m: r.f32s(n, "adam m")?, v: r.f32s(n, "adam v")?, t: adam_t };
+    let count = r.f64()?;
+    let mut norm = RunningNorm { count, ..RunningNorm::default() };
+    for v in norm.mean.iter_mut().chain(norm.var.iter_mut()) {
+        *v = r.f64()?;
+    }
+    let envs = r.usize()?;
+    if envs != cfg.envs {
+        return Err(format!("{envs} env states for {} envs", cfg.envs));
+    }
+    let mut rngs = Vec::with_capacity(envs);
+    let mut episodes = Vec::with_capacity(envs);
+    for _ in 0..envs {
+        rngs.push(FirmwareRng::from_state(r.take::<16>()?));
+        episodes.push(r.u64()?);
+    }
+    let rows = r.usize()?;
+    if rows as u64 != iteration {
+        return Err(format!("{rows} history rows for {iteration} iterations"));
+    }
+    let history = (0..rows).map(|_| read_stats(r)).collect::<Res<_>>()?;
+    Ok(TrainState { cfg, model, adam, lr, norm, rngs, episodes, iteration, env_steps, wall_s, history })
+}
+
+/// Parses checkpoint bytes (`path` names them in errors); checks CRC, magic, version,
+/// lengths and the configuration.
+pub fn decode(bytes: &[u8], path: &Path) -> Result<TrainState, PpoError> {
+    let err = |problem: String| PpoError::Checkpoint { path: path.into(), problem };
+    let body_len = bytes.len().checked_sub(4).ok_or_else(|| err("truncated".into()))?;
+    let (body, crc) = bytes.split_at(body_len);
+    let mut c = [0u8; 4];
+    c.copy_from_slice(crc);
+    if crc32(body) != u32::from_le_bytes(c) {
+        return Err(err("CRC mismatch (corrupt or truncated)".into()));
+    }
+    let mut r = Reader { bytes: body, pos: 0 };
+    let state = decode_body(&mut r).map_err(err)?;
+    if r.pos != body.len() {
+        return Err(err(format!("{} trailing bytes", body.len() - r.pos)));
+    }
+    Ok(state)
+}
+
+/// Writes a checkpoint atomically (temp file + rename).
+pub fn save(path: &Path, state: &TrainState) -> Result<(), PpoError> {
+    crate::image_io::write_atomic(path, &encode(state))
+        .map_err(|source| PpoError::Io { path: path.into(), source })
+}
+
+/// Reads a checkpoint.
+pub fn load(path: &Path) -> Result<TrainState, PpoError> {
+    let bytes = std::fs::read(path).map_err(|source| PpoError::Io { path: path.into(), source })?;
+    decode(&bytes, path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use firmware::obs::OBS_DIM;
+
+    fn state() -> TrainState {
+        let cfg = PpoConfig { envs: 3, steps: 4, ..PpoConfig::default() };
+        let mut s = TrainState::new(cfg).unwrap();
+        s.adam.m[5] = 0.25;
+        s.adam.t = 7;
+        s.norm.update(&[[0.5; OBS_DIM]]);
+        s.episodes[1] = 9;
+        s.rngs[2].gaussian();
+        s.iteration = 1;
+        s.history.push(IterationStats { iteration: 1, mean_reward: 0.3, ..IterationStats::default() });
+        s
+    }
+
+    #[test]
+    fn round_trip_is_exact() {
+        let s = state();
+        let back = decode(&encode(&s), Path::new("x")).unwrap();
+        assert_eq!(back, s);
+    }
+
+    #[test]
+    fn corruption_and_truncation_are_errors() {
+        let bytes = encode(&state());
+        for i in [0, 9, 100, bytes.len() / 2, bytes.len() - 1] {
+            let mut b = bytes.clone();
+            b[i] ^= 0x10;
+            assert!(decode(&b, Path::new("x")).is_err(), "flip at {i}");
+        }
+        for n in [0, 3, 12, bytes.len() - 1] {
+            assert!(decode(&bytes[..n], Path::new("x")).is_err(), "truncated to {n}");
+        }
+    }
+}

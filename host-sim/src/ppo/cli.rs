@@ -1,0 +1,166 @@
+//! `host-sim train-victim`: PPO on a robot's [`RobotTask`]s, with a progress bar, a log line
+//! per iteration, atomic checkpoints, the learning curve (CSV), and at the end the victim
+//! weights image and a manifest (JSON).
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+
+use super::checkpoint;
+use super::config::PpoConfig;
+use super::curves::write_csv;
+use super::export::write_victim;
+use super::robot_task::RobotTask;
+use super::trainer::{run_iteration, IterationStats, TrainState};
+use crate::robot_config::RobotConfig;
+
+/// The options of `host-sim train-victim`.
+#[derive(Clone, Debug, clap::Args)]
+pub struct TrainVictimOptions {
+    /// Robot: a directory under robots/ (anymal, aliengo).
+    #[arg(long)]
+    pub robot: String,
+    /// Total iterations to reach (a resumed run continues up to this count).
+    #[arg(long, default_value_t = 1)]
+    pub iterations: u64,
+    /// Parallel environments (ignored with --resume: the checkpoint's count is used).
+    #[arg(long, default_value_t = 100)]
+    pub envs: usize,
+    /// Control steps (10 ms) per env per iteration (ignored with --resume).
+    #[arg(long, default_value_t = 400)]
+    pub steps: usize,
+    /// Seed of weights, action noise and episode starts (ignored with --resume).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Discount per control step (ignored with --resume); 0.996 as raisimGymTorch's runner,
+    /// 0.998 is the paper's.
+    #[arg(long, default_value_t = 0.996)]
+    pub gamma: f32,
+    /// Continue from this checkpoint (all optimiser, normaliser and RNG state).
+    #[arg(long)]
+    pub resume: Option<PathBuf>,
+    /// Output folder (checkpoint.bin, curve.csv, victim.bin, manifest.json).
+    #[arg(long, default_value = "target/train-victim")]
+    pub out: PathBuf,
+    /// Checkpoint (and curve) every this many iterations.
+    #[arg(long, default_value_t = 5)]
+    pub checkpoint_every: u64,
+    /// Worker threads (default: one per core); results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// No progress bar (log lines only).
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+fn initial_state(o: &TrainVictimOptions) -> Result<TrainState> {
+    match &o.resume {
+        Some(path) => Ok(checkpoint::load(path)?),
+        None => {
+            let cfg = PpoConfig {
+                envs: o.envs,
+                steps: o.steps,
+                seed: o.seed,
+                gamma: o.gamma,
+                ..PpoConfig::default()
+            };
+            Ok(TrainState::new(cfg)?)
+        }
+    }
+}
+
+fn line(s: &IterationStats) -> String {
+    format!(
+        "it {:>4}  reward {:>8.4}  v_x {:>6.3} m/s  falls {:>7.4}/step  lr {:.2e}  std {:.3}  {:>6.0} steps/s  sim {:.1} s  update {:.1} s",
+        s.iteration, s.mean_reward, s.forward_velocity, s.fall_rate, s.lr, s.mean_std, s.steps_per_s, s.sim_s, s.update_s
+    )
+}
+
+fn save_progress(out: &Path, state: &TrainState) -> Result<()> {
+    checkpoint::save(&out.join("checkpoint.bin"), state)?;
+    write_csv(&out.join("curve.csv"), &state.history)?;
+    Ok(())
+}
+
+fn manifest(
+    o: &TrainVictimOptions,
+    robot: &RobotConfig,
+    state: &TrainState,
+    session_s: f64,
+) -> serde_json::Value {
+    let c = &state.cfg;
+    let last = state.history.last().copied().unwrap_or_default();
+    serde_json::json!({
+        "command": std::env::args().collect::<Vec<_>>().join(" "),
+        "robot": robot.name,
+        "seed": c.seed,
+        "iterations": state.iteration,
+        "env_steps": state.env_steps,
+        "train_wall_s": state.wall_s,
+        "this_session_wall_s": session_s,
+        "resumed_from": o.resume.as_ref().map(|p| p.display().to_string()),
+        "threads": rayon::current_num_threads(),
+        "config": {
+            "envs": c.envs, "steps": c.steps, "epochs": c.epochs, "minibatches": c.minibatches,
+            "gamma": c.gamma, "lambda": c.lambda, "clip": c.clip, "value_coef": c.value_coef,
+            "max_grad_norm": c.max_grad_norm, "lr": c.lr, "desired_kl": c.schedule.desired_kl,
+            "init_std": c.init_std, "min_std": c.min_std, "terminal_reward": c.terminal_reward,
+        },
+        "last_iteration": {
+            "mean_reward": last.mean_reward, "forward_velocity_mps": last.forward_velocity,
+            "fall_rate": last.fall_rate, "lr": last.lr, "mean_std": last.mean_std,
+            "env_steps_per_s": last.steps_per_s, "sim_s": last.sim_s, "update_s": last.update_s,
+        },
+    })
+}
+
+fn train(o: &TrainVictimOptions) -> Result<String> {
+    let started = Instant::now();
+    let robot = crate::robots::load_named(&o.robot)?;
+    let mut state = initial_state(o)?;
+    std::fs::create_dir_all(&o.out).with_context(|| format!("creating {}", o.out.display()))?;
+    let mut tasks = (0..state.cfg.envs)
+        .map(|_| RobotTask::new(&robot, state.cfg.seed))
+        .collect::<Result<Vec<_>, _>>()
+        .with_context(|| format!("building the {} environments", robot.name))?;
+    let todo = o.iterations.saturating_sub(state.iteration);
+    let bar = if o.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(todo) };
+    if let Ok(style) = indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} {msg}") {
+        bar.set_style(style);
+    }
+    while state.iteration < o.iterations {
+        let s = run_iteration(&mut state, &mut tasks)?;
+        log::info!("{}", line(&s));
+        bar.set_message(line(&s));
+        bar.inc(1);
+        if o.checkpoint_every > 0 && state.iteration.is_multiple_of(o.checkpoint_every) {
+            save_progress(&o.out, &state)?;
+        }
+    }
+    bar.finish();
+    save_progress(&o.out, &state)?;
+    write_victim(&o.out.join("victim.bin"), &state, &robot)?;
+    let m = manifest(o, &robot, &state, started.elapsed().as_secs_f64());
+    let path = o.out.join("manifest.json");
+    crate::image_io::write_atomic(&path, serde_json::to_string_pretty(&m)?.as_bytes())
+        .with_context(|| format!("writing {}", path.display()))?;
+    let mut report: String = state.history.iter().map(|s| line(s) + "\n").collect();
+    report.push_str(&format!(
+        "wrote {}/{{checkpoint.bin,curve.csv,victim.bin,manifest.json}}\n",
+        o.out.display()
+    ));
+    Ok(report)
+}
+
+/// Runs `host-sim train-victim`; returns the per-iteration lines.
+pub fn run(o: &TrainVictimOptions) -> Result<String> {
+    match o.threads {
+        Some(n) => rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .context("building the thread pool")?
+            .install(|| train(o)),
+        None => train(o),
+    }
+}

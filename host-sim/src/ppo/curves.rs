@@ -1,0 +1,57 @@
+//! Learning curves: one CSV row per iteration.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use super::error::PpoError;
+use super::trainer::IterationStats;
+
+/// The CSV header (units: velocity m/s, times s, rates per control step).
+pub const HEADER: &str = "iteration,mean_reward,forward_velocity_mps,fall_rate,lr,mean_std,env_steps_per_s,sim_s,update_s,surrogate,value_loss,kl,grad_norm";
+
+/// The CSV text of a learning curve.
+pub fn csv(history: &[IterationStats]) -> String {
+    let mut s = String::from(HEADER);
+    s.push('\n');
+    for h in history {
+        let u = &h.update;
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            h.iteration,
+            h.mean_reward,
+            h.forward_velocity,
+            h.fall_rate,
+            h.lr,
+            h.mean_std,
+            h.steps_per_s,
+            h.sim_s,
+            h.update_s,
+            u.surrogate,
+            u.value_loss,
+            u.kl,
+            u.grad_norm
+        );
+    }
+    s
+}
+
+/// Writes the CSV atomically.
+pub fn write_csv(path: &Path, history: &[IterationStats]) -> Result<(), PpoError> {
+    crate::image_io::write_atomic(path, csv(history).as_bytes())
+        .map_err(|source| PpoError::Io { path: path.into(), source })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn one_row_per_iteration() {
+        let h = [IterationStats { iteration: 1, mean_reward: 0.5, ..IterationStats::default() }];
+        let c = csv(&h);
+        assert_eq!(c.lines().count(), 2);
+        assert!(c.lines().nth(1).unwrap().starts_with("1,0.5,"));
+        assert_eq!(c.lines().nth(1).unwrap().split(',').count(), HEADER.split(',').count());
+    }
+}

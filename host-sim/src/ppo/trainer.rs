@@ -1,0 +1,146 @@
+//! The training loop: rollout, GAE, advantage normalisation, update; all state that a
+//! checkpoint must hold is in [`TrainState`].
+
+use std::time::Instant;
+
+use firmware::obs::OBS_DIM;
+use firmware::rng::FirmwareRng;
+
+use super::adam::Adam;
+use super::config::PpoConfig;
+use super::error::PpoError;
+use super::gae::{gae, normalise_advantages, GaeInput};
+use super::model::ActorCritic;
+use super::normalizer::RunningNorm;
+use super::rollout::{collect, EnvSlot};
+use super::task::Task;
+use super::update::{update, Targets, UpdateStats};
+
+/// One iteration's figures (one row of the learning curve).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct IterationStats {
+    /// Iteration number, from 1.
+    pub iteration: u64,
+    /// Mean reward per control step (terminal rewards included).
+    pub mean_reward: f32,
+    /// Mean forward velocity, m/s.
+    pub forward_velocity: f32,
+    /// Falls per control step.
+    pub fall_rate: f32,
+    /// Learning rate after the update.
+    pub lr: f32,
+    /// Mean action std after the update (network output units).
+    pub mean_std: f32,
+    /// Env steps per second over the whole iteration (wall clock).
+    pub steps_per_s: f32,
+    /// Rollout (simulation) wall time, s.
+    pub sim_s: f32,
+    /// Update wall time, s.
+    pub update_s: f32,
+    /// The update's losses.
+    pub update: UpdateStats,
+}
+
+/// Everything that evolves during training (all of it goes into a checkpoint).
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrainState {
+    /// The run's configuration.
+    pub cfg: PpoConfig,
+    /// Actor, std and critic.
+    pub model: ActorCritic,
+    /// Adam's moments.
+    pub adam: Adam,
+    /// Current learning rate.
+    pub lr: f32,
+    /// Observation normaliser.
+    pub norm: RunningNorm,
+    /// Per-env noise RNGs.
+    pub rngs: Vec<FirmwareRng>,
+    /// Per-env episode counters.
+    pub episodes: Vec<u64>,
+    /// Iterations done.
+    pub iteration: u64,
+    /// Env steps done.
+    pub env_steps: u64,
+    /// Wall time spent training so far, s (over all resumed parts).
+    pub wall_s: f64,
+    /// The learning curve so far.
+    pub history: Vec<IterationStats>,
+}
+
+impl TrainState {
+    /// A fresh run: weights from the seed, per-env RNGs from `seed` and the env index.
+    pub fn new(cfg: PpoConfig) -> Result<Self, PpoError> {
+        cfg.validate()?;
+        let model = ActorCritic::init(cfg.seed, cfg.init_std);
+        let rngs = (0..cfg.envs as u64)
+            .map(|e| FirmwareRng::seed_from_u64(cfg.seed ^ (e + 1).wrapping_mul(0xA076_1D64_78BD_642F)))
+            .collect();
+        Ok(Self {
+            adam: Adam::new(ActorCritic::LEN),
+            lr: cfg.lr,
+            model,
+            norm: RunningNorm::default(),
+            rngs,
+            episodes: vec![0; cfg.envs],
+            iteration: 0,
+            env_steps: 0,
+            wall_s: 0.0,
+            history: Vec::new(),
+            cfg,
+        })
+    }
+}
+
+/// Runs one iteration with `tasks` (one per env) and appends its figures to the history.
+pub fn run_iteration<T: Task>(state: &mut TrainState, tasks: &mut [T]) -> Result<IterationStats, PpoError> {
+    let cfg = state.cfg.clone();
+    super::error::check_len("tasks", cfg.envs, tasks.len())?;
+    let t0 = Instant::now();
+    let mut slots: Vec<EnvSlot<'_, T>> = tasks
+        .iter_mut()
+        .zip(state.rngs.iter().zip(&state.episodes))
+        .map(|(task, (rng, ep))| EnvSlot { task, rng: rng.clone(), episodes: *ep, raw: [0.0; OBS_DIM] })
+        .collect();
+    let collected = collect(&cfg, &state.model, &mut state.norm, &mut slots);
+    for (i, s) in slots.iter().enumerate() {
+        state.rngs[i] = s.rng.clone();
+        state.episodes[i] = s.episodes;
+    }
+    let ro = collected?;
+    let sim_s = t0.elapsed().as_secs_f32();
+    let t1 = Instant::now();
+    let n = ro.rewards.len();
+    let (mut adv, mut ret) = (vec![0.0f32; n], vec![0.0f32; n]);
+    let input = GaeInput {
+        envs: cfg.envs,
+        rewards: &ro.rewards,
+        values: &ro.values,
+        dones: &ro.dones,
+        last_values: &ro.last_values,
+    };
+    gae(cfg.gae(), &input, &mut adv, &mut ret)?;
+    normalise_advantages(&mut adv);
+    let tg = Targets { advantages: &adv, returns: &ret };
+    let up = update(&cfg, &mut state.model, &mut state.adam, &mut state.lr, &ro, &tg)?;
+    let update_s = t1.elapsed().as_secs_f32();
+    let wall = t0.elapsed().as_secs_f64();
+    state.iteration += 1;
+    state.env_steps += n as u64;
+    state.wall_s += wall;
+    let falls = ro.dones.iter().filter(|d| **d).count();
+    let stats = IterationStats {
+        iteration: state.iteration,
+        mean_reward: (ro.rewards.iter().map(|r| *r as f64).sum::<f64>() / n as f64) as f32,
+        forward_velocity: (ro.forward_velocity_sum / n as f64) as f32,
+        fall_rate: falls as f32 / n as f32,
+        lr: state.lr,
+        mean_std: state.model.std().iter().sum::<f32>() / state.model.std().len() as f32,
+        steps_per_s: (n as f64 / wall) as f32,
+        sim_s,
+        update_s,
+        update: up,
+    };
+    state.history.push(stats);
+    Ok(stats)
+}
