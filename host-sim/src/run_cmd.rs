@@ -297,7 +297,8 @@ impl RunReport {
             "robot": self.robot,
             "policy": self.policy,
             "attack": self.attack,
-            "eps": self.eps,
+            // The f32 budget as its shortest decimal (0.1, not 0.10000000149).
+            "eps": self.eps.to_string().parse::<f64>().unwrap_or(f64::NAN),
             "attack_steps": self.attack_steps,
             "episodes": self.episodes.len(),
             "seed": self.seed,

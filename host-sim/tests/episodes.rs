@@ -264,3 +264,38 @@ fn binary_reports_errors_with_a_nonzero_exit() {
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains("fall rate (%)") && stdout.contains("forward velocity (m/s)"), "{stdout}");
 }
+
+#[test]
+fn image_policy_and_star_attack_run() {
+    use firmware::attack::star::MaskBody;
+    use firmware::demo::{random_mask, random_victim};
+    use firmware::image::RobotId;
+    use firmware::rng::FirmwareRng;
+    use host_sim::image_io::write_image;
+
+    let mut victim = Params::<firmware::policy::VictimBody>::zeroed();
+    random_victim(victim.get_mut(), &mut FirmwareRng::seed_from_u64(1));
+    let mut mask = Params::<MaskBody>::zeroed();
+    random_mask(mask.get_mut(), &mut FirmwareRng::seed_from_u64(2));
+    let (victim_path, mask_path, aliengo_path) = (tmp("victim.img"), tmp("mask.img"), tmp("aliengo.img"));
+    write_image(&victim_path, RobotId::Anymal, victim.get()).unwrap_or_else(|e| panic!("{e}"));
+    write_image(&mask_path, RobotId::Unspecified, mask.get()).unwrap_or_else(|e| panic!("{e}"));
+    write_image(&aliengo_path, RobotId::Aliengo, victim.get()).unwrap_or_else(|e| panic!("{e}"));
+    let o = RunOptions {
+        policy: victim_path.display().to_string(),
+        attack: "star".into(),
+        mask: Some(mask_path.clone()),
+        ..opts("anymal", 2, 30)
+    };
+    let a = run(&o).unwrap_or_else(|e| panic!("{e:#}"));
+    let b = run(&RunOptions { threads: Some(1), ..o.clone() }).unwrap_or_else(|e| panic!("{e:#}"));
+    assert_eq!(a.trace_digest, b.trace_digest, "STAR runs are seeded");
+    assert_eq!(a.control_steps, 60);
+    let clean = run(&RunOptions { attack: "none".into(), ..o.clone() }).unwrap_or_else(|e| panic!("{e:#}"));
+    assert_ne!(a.trace_digest, clean.trace_digest, "the attack changes the trace");
+    let e = run_err(RunOptions { policy: aliengo_path.display().to_string(), ..opts("anymal", 1, 1) });
+    assert!(e.contains("Aliengo") && e.contains("anymal"), "{e}");
+    for p in [victim_path, mask_path, aliengo_path] {
+        let _ = std::fs::remove_file(p);
+    }
+}
