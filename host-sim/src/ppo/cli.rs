@@ -83,6 +83,11 @@ fn save_progress(out: &Path, state: &TrainState) -> Result<()> {
     Ok(())
 }
 
+/// An f32 as the shortest decimal that reads back to it (0.2, not 0.20000000298023224).
+fn num(x: f32) -> serde_json::Value {
+    format!("{x}").parse::<f64>().map(serde_json::Value::from).unwrap_or(serde_json::Value::Null)
+}
+
 fn manifest(
     o: &TrainVictimOptions,
     robot: &RobotConfig,
@@ -101,16 +106,17 @@ fn manifest(
         "this_session_wall_s": session_s,
         "resumed_from": o.resume.as_ref().map(|p| p.display().to_string()),
         "threads": rayon::current_num_threads(),
+        "machine_cores": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0),
         "config": {
             "envs": c.envs, "steps": c.steps, "epochs": c.epochs, "minibatches": c.minibatches,
-            "gamma": c.gamma, "lambda": c.lambda, "clip": c.clip, "value_coef": c.value_coef,
-            "max_grad_norm": c.max_grad_norm, "lr": c.lr, "desired_kl": c.schedule.desired_kl,
-            "init_std": c.init_std, "min_std": c.min_std, "terminal_reward": c.terminal_reward,
+            "gamma": num(c.gamma), "lambda": num(c.lambda), "clip": num(c.clip), "value_coef": num(c.value_coef),
+            "max_grad_norm": num(c.max_grad_norm), "lr": num(c.lr), "desired_kl": num(c.schedule.desired_kl),
+            "init_std": num(c.init_std), "min_std": num(c.min_std), "terminal_reward": num(c.terminal_reward),
         },
         "last_iteration": {
-            "mean_reward": last.mean_reward, "forward_velocity_mps": last.forward_velocity,
-            "fall_rate": last.fall_rate, "lr": last.lr, "mean_std": last.mean_std,
-            "env_steps_per_s": last.steps_per_s, "sim_s": last.sim_s, "update_s": last.update_s,
+            "mean_reward": num(last.mean_reward), "forward_velocity_mps": num(last.forward_velocity),
+            "fall_rate": num(last.fall_rate), "lr": num(last.lr), "mean_std": num(last.mean_std),
+            "env_steps_per_s": num(last.steps_per_s), "sim_s": num(last.sim_s), "update_s": num(last.update_s),
         },
     })
 }
