@@ -65,6 +65,20 @@ impl PdGains {
     }
 }
 
+/// `v` clamped to `[-limit, limit]`; NaN `v` or a limit that is not `>= 0` gives 0.
+/// (Unlike `f32::clamp`, this cannot panic.)
+pub fn clamp_symmetric(v: f32, limit: f32) -> f32 {
+    if v.is_nan() || limit.is_nan() || limit < 0.0 {
+        0.0
+    } else if v > limit {
+        limit
+    } else if v < -limit {
+        -limit
+    } else {
+        v
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -106,19 +120,5 @@ mod tests {
         g.kd[4] = 1.0;
         g.torque_limit[7] = 0.0;
         assert_eq!(g.validate(), Err(GainsError::BadLimit(7)));
-    }
-}
-
-/// `v` clamped to `[-limit, limit]`; NaN `v` or a limit that is not `>= 0` gives 0.
-/// (Unlike `f32::clamp`, this cannot panic.)
-pub fn clamp_symmetric(v: f32, limit: f32) -> f32 {
-    if v.is_nan() || !(limit >= 0.0) {
-        0.0
-    } else if v > limit {
-        limit
-    } else if v < -limit {
-        -limit
-    } else {
-        v
     }
 }

@@ -11,20 +11,20 @@ use firmware::image::{self, Image, ImageBody, ImageError, RobotId};
 #[derive(Debug, thiserror::Error)]
 pub enum ImageFileError {
     /// Reading or writing failed.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Io {
         /// The file.
         path: PathBuf,
-        /// The cause.
-        source: std::io::Error,
+        /// The cause (in the message, not chained: printed once).
+        cause: std::io::Error,
     },
     /// The bytes are not a valid image of the expected kind.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Image {
         /// The file.
         path: PathBuf,
-        /// The cause.
-        source: ImageError,
+        /// The cause (in the message, not chained: printed once).
+        cause: ImageError,
     },
 }
 
@@ -48,7 +48,7 @@ impl ImageBytes {
 
     /// Reads a file.
     pub fn read(path: &Path) -> Result<Self, ImageFileError> {
-        let bytes = fs::read(path).map_err(|source| ImageFileError::Io { path: path.into(), source })?;
+        let bytes = fs::read(path).map_err(|cause| ImageFileError::Io { path: path.into(), cause })?;
         Ok(Self::from_bytes(&bytes, path))
     }
 
@@ -59,7 +59,7 @@ impl ImageBytes {
 
     /// Parses the image as a `B`.
     pub fn parse<B: ImageBody>(&self) -> Result<Image<'_, B>, ImageFileError> {
-        image::parse(self.bytes()).map_err(|source| ImageFileError::Image { path: self.path.clone(), source })
+        image::parse(self.bytes()).map_err(|cause| ImageFileError::Image { path: self.path.clone(), cause })
     }
 }
 
@@ -85,6 +85,5 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), std::io::Error> {
 
 /// Encodes and writes an image atomically.
 pub fn write_image<B: ImageBody>(path: &Path, robot: RobotId, body: &B) -> Result<(), ImageFileError> {
-    write_atomic(path, &encode(robot, body))
-        .map_err(|source| ImageFileError::Io { path: path.into(), source })
+    write_atomic(path, &encode(robot, body)).map_err(|cause| ImageFileError::Io { path: path.into(), cause })
 }
