@@ -3,6 +3,7 @@ pub mod batch;
 pub mod demo;
 pub mod env;
 pub mod episode;
+pub mod eval;
 pub mod image_io;
 pub mod params;
 pub mod ppo;

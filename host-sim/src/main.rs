@@ -28,6 +28,8 @@ enum Command {
     Run(Box<host_sim::run_cmd::RunOptions>),
     /// Train a victim policy with PPO (raisimGymTorch rsg_anymal settings).
     TrainVictim(Box<host_sim::ppo::cli::TrainVictimOptions>),
+    /// The attack comparison tables (the STAR paper's Tables II and III).
+    Eval(Box<host_sim::eval::EvalOptions>),
     /// Build the firmware for the Cortex-M4F, run it in QEMU and report per-tick cost.
     Wcet {
         /// Also write the report as JSON here.
@@ -42,6 +44,9 @@ fn main() -> std::process::ExitCode {
     let result = match cli.command.unwrap_or(Command::Demo { seed: 1, ticks: 2 }) {
         Command::Demo { seed, ticks } => host_sim::demo::run(seed, ticks).map(|r| print!("{r}")),
         Command::Run(opts) => host_sim::run_cmd::run(&opts).map(|r| print!("{}", r.text())),
+        Command::Eval(opts) => host_sim::eval::run(&opts).map(|reports| {
+            reports.iter().for_each(|r| println!("{}", host_sim::eval::table::terminal(r)));
+        }),
         Command::TrainVictim(opts) => host_sim::ppo::cli::run(&opts).map(|r| print!("{r}")),
         Command::Wcet { json } => {
             host_sim::wcet::run(json.as_deref()).map(|r| print!("{}", host_sim::wcet::table(&r)))

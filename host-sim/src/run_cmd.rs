@@ -93,7 +93,8 @@ pub struct MeanSd {
 }
 
 impl MeanSd {
-    fn of(values: impl Iterator<Item = f64>) -> Self {
+    /// Mean and sample SD of `values`.
+    pub fn of(values: impl Iterator<Item = f64>) -> Self {
         let v: Vec<f64> = values.collect();
         let (mean, sd) = mean_sd(&v);
         Self { mean, sd }
@@ -190,7 +191,8 @@ pub fn parse_attack(name: &str, steps: u32) -> Result<AttackSpec> {
     }
 }
 
-fn load_checked_victim(
+/// Reads a victim image and checks that it was made for `robot`.
+pub fn load_checked_victim(
     path: &Path,
     robot: &RobotConfig,
 ) -> Result<crate::params::Params<firmware::policy::VictimBody>> {
@@ -202,11 +204,7 @@ fn load_checked_victim(
 }
 
 fn run_timed(setup: &EvalSetup<'_>, opts: &RunOptions) -> Result<(Vec<EpisodeResult>, f64, usize)> {
-    let mut builder = rayon::ThreadPoolBuilder::new();
-    if let Some(n) = opts.threads {
-        builder = builder.num_threads(n.max(1));
-    }
-    let pool = builder.build().context("starting the worker threads")?;
+    let pool = worker_pool(opts.threads)?;
     let bar = progress_bar(opts);
     log::info!(
         "{} x {} control steps on {} ({} threads)",
@@ -220,6 +218,15 @@ fn run_timed(setup: &EvalSetup<'_>, opts: &RunOptions) -> Result<(Vec<EpisodeRes
     let wall_s = t0.elapsed().as_secs_f64();
     bar.finish_and_clear();
     Ok((results, wall_s, pool.current_num_threads()))
+}
+
+/// A rayon pool of `threads` workers (at least 1; default one per core).
+pub fn worker_pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
+    let mut builder = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = threads {
+        builder = builder.num_threads(n.max(1));
+    }
+    builder.build().context("starting the worker threads")
 }
 
 fn progress_bar(opts: &RunOptions) -> indicatif::ProgressBar {

@@ -1,0 +1,83 @@
+//! Which victim and mask an evaluation uses: `--victim` / `--mask` when given, else the
+//! shipped `robots/<robot>/victim.img` and `robots/<robot>/mask.img`. A missing victim is
+//! an error that says what to do; a missing default mask leaves the STAR row out with a
+//! note; an explicit mask that cannot be read is an error.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use firmware::attack::star::MaskBody;
+use firmware::policy::VictimBody;
+
+use crate::params::Params;
+use crate::robot_config::RobotConfig;
+use crate::run_cmd::load_checked_victim;
+use crate::victim::{fits_robot, load_mask, nominal_victim};
+
+/// File name of a shipped victim in `robots/<robot>/`.
+pub const VICTIM_FILE: &str = "victim.img";
+/// File name of a shipped STAR mask in `robots/<robot>/`.
+pub const MASK_FILE: &str = "mask.img";
+
+/// A victim and where it came from.
+pub struct VictimChoice {
+    /// The weights.
+    pub body: Params<VictimBody>,
+    /// `nominal` or the image path.
+    pub source: String,
+}
+
+/// The mask, or why there is none.
+pub enum MaskChoice {
+    /// A mask image, read and checked.
+    Loaded {
+        /// The weights.
+        body: Params<MaskBody>,
+        /// The image path.
+        path: PathBuf,
+    },
+    /// No mask: the STAR row is left out, with this note.
+    Missing(String),
+}
+
+/// The victim: `explicit` (a path or `nominal`) or the shipped `default` image.
+pub fn resolve_victim(explicit: Option<&str>, default: &Path, robot: &RobotConfig) -> Result<VictimChoice> {
+    match explicit {
+        Some("nominal") => Ok(VictimChoice { body: nominal_victim(robot), source: "nominal".into() }),
+        Some(path) => load_victim_at(Path::new(path), robot),
+        None if default.is_file() => load_victim_at(default, robot),
+        None => bail!(
+            "no trained victim for {} at {}: train and export one (host-sim train-victim), or pass \
+             --victim PATH (or --victim nominal, the standing stand-in)",
+            robot.name,
+            default.display()
+        ),
+    }
+}
+
+fn load_victim_at(path: &Path, robot: &RobotConfig) -> Result<VictimChoice> {
+    let body = load_checked_victim(path, robot).with_context(|| format!("victim {}", path.display()))?;
+    Ok(VictimChoice { body, source: path.display().to_string() })
+}
+
+/// The mask: `explicit` (must load) or the shipped `default` (left out with a note when
+/// absent).
+pub fn resolve_mask(explicit: Option<&Path>, default: &Path, robot: &RobotConfig) -> Result<MaskChoice> {
+    let path = match explicit {
+        Some(p) => p,
+        None if default.is_file() => default,
+        None => {
+            return Ok(MaskChoice::Missing(format!(
+                "STAR row skipped: no mask network for {} at {} (train one with host-sim train-star, \
+                 or pass --mask PATH).",
+                robot.name,
+                default.display()
+            )))
+        }
+    };
+    let net = load_mask(path).with_context(|| format!("STAR mask {}", path.display()))?;
+    if !fits_robot(net.robot, &robot.name) {
+        bail!("STAR mask {}: the image is for {:?}, not {}", path.display(), net.robot, robot.name);
+    }
+    Ok(MaskChoice::Loaded { body: net.body, path: path.to_path_buf() })
+}

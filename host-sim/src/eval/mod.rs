@@ -1,0 +1,234 @@
+//! `host-sim eval`: the attack comparison tables (the STAR paper's Tables II and III).
+//!
+//! Every row of [`AttackSpec::TABLE`](firmware::attack::AttackSpec::TABLE) (No Attack,
+//! Random, FGSM, DI2-/MI-/NI-/R+FGSM, PGD, TPGD, EOT-PGD at 10 and 20 steps, STAR) runs
+//! `--episodes` (20) episodes of `--control-steps` (400 x 10 ms) against the same victim,
+//! acting on its mean action, from the same seeded starts (paired rows), with the same
+//! L-infinity budget `eps` in normalised observation units. Metrics and their arithmetic:
+//! [`metrics`]; STAR's paired tests: [`significance`]; outputs: [`table`] (terminal,
+//! `attacks.md`, `attacks.csv`) and [`report`] (`attacks.json`).
+
+pub mod inputs;
+pub mod metrics;
+pub mod report;
+pub mod rows;
+pub mod significance;
+pub mod table;
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+
+use crate::eval::inputs::{resolve_mask, resolve_victim, MaskChoice, VictimChoice, MASK_FILE, VICTIM_FILE};
+use crate::eval::report::{EvalMeta, RobotEval};
+use crate::eval::rows::{run_rows, runnable_rows, Plan};
+use crate::robot_config::RobotConfig;
+use crate::run_cmd::worker_pool;
+
+/// The robots `--robot all` evaluates, in this order.
+pub const ALL_ROBOTS: [&str; 2] = ["anymal", "aliengo"];
+
+/// The options of `host-sim eval`.
+#[derive(Clone, Debug, clap::Args)]
+pub struct EvalOptions {
+    /// Robot: anymal, aliengo, or all.
+    #[arg(long, default_value = "all")]
+    pub robot: String,
+    /// Victim weights image, or `nominal` (default: robots/<robot>/victim.img).
+    #[arg(long)]
+    pub victim: Option<String>,
+    /// STAR mask image (default: robots/<robot>/mask.img; STAR is skipped with a note if
+    /// that does not exist).
+    #[arg(long)]
+    pub mask: Option<PathBuf>,
+    /// Budget: L-infinity per dimension in normalised observation units (default: the
+    /// robot's attack.eps in robot.toml).
+    #[arg(long)]
+    pub eps: Option<f32>,
+    /// Episodes per row.
+    #[arg(long, default_value_t = 20)]
+    pub episodes: u32,
+    /// Run seed (episode starts and attack randomness).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Control steps (10 ms) per episode.
+    #[arg(long, default_value_t = 400)]
+    pub control_steps: u32,
+    /// Worker threads (default: one per core); results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Also write every robot's report here as one JSON document `{"robots": [...]}`.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Output folder for attacks.md/.csv/.json (default: results/<robot>/; with --robot all,
+    /// DIR/<robot>/).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+impl EvalOptions {
+    /// Command-line defaults for `robot`, quiet.
+    pub fn new(robot: &str) -> Self {
+        Self {
+            robot: robot.into(),
+            victim: None,
+            mask: None,
+            eps: None,
+            episodes: 20,
+            seed: 1,
+            control_steps: 400,
+            threads: None,
+            json: None,
+            out: None,
+            quiet: true,
+        }
+    }
+}
+
+/// One robot, ready to run.
+struct Job {
+    robot: RobotConfig,
+    victim: VictimChoice,
+    mask: MaskChoice,
+    eps: f32,
+    out: PathBuf,
+}
+
+/// Runs the evaluation `opts` asks for, writes its files, returns the reports.
+pub fn run(opts: &EvalOptions) -> Result<Vec<RobotEval>> {
+    check_options(opts)?;
+    let jobs = robot_names(opts)?.iter().map(|name| prepare(opts, name)).collect::<Result<Vec<_>>>()?;
+    let pool = worker_pool(opts.threads)?;
+    let total: usize = jobs.iter().map(|j| runnable_rows(&plan(j, opts)).len()).sum();
+    let bar = progress_bar(opts.quiet, total as u64 * u64::from(opts.episodes));
+    let mut reports = Vec::new();
+    for job in &jobs {
+        let report =
+            pool.install(|| evaluate(&plan(job, opts), meta(job, opts), pool.current_num_threads(), &bar))?;
+        write_files(&report, &job.out)?;
+        reports.push(report);
+    }
+    bar.finish_and_clear();
+    if let Some(path) = &opts.json {
+        let doc = serde_json::json!({ "robots": reports.iter().map(RobotEval::to_json).collect::<Vec<_>>() });
+        write_text(path, &serde_json::to_string_pretty(&doc)?)?;
+    }
+    Ok(reports)
+}
+
+fn check_options(opts: &EvalOptions) -> Result<()> {
+    if let Some(eps) = opts.eps {
+        if !(eps.is_finite() && eps >= 0.0) {
+            bail!("--eps {eps}: needs a finite number >= 0 (normalised observation units)");
+        }
+    }
+    if opts.episodes == 0 || opts.control_steps == 0 {
+        bail!("--episodes and --control-steps need at least 1");
+    }
+    Ok(())
+}
+
+fn robot_names(opts: &EvalOptions) -> Result<Vec<String>> {
+    if opts.robot != "all" {
+        return Ok(vec![opts.robot.clone()]);
+    }
+    let image_flag = opts.mask.is_some() || opts.victim.as_deref().is_some_and(|v| v != "nominal");
+    if image_flag {
+        bail!("--victim PATH and --mask PATH name one robot's images: use them with --robot anymal|aliengo");
+    }
+    Ok(ALL_ROBOTS.iter().map(|s| s.to_string()).collect())
+}
+
+fn prepare(opts: &EvalOptions, name: &str) -> Result<Job> {
+    let robot = crate::robots::load_named(name)?;
+    let dir = crate::robots::robots_dir().join(name);
+    let victim = resolve_victim(opts.victim.as_deref(), &dir.join(VICTIM_FILE), &robot)?;
+    let mask = resolve_mask(opts.mask.as_deref(), &dir.join(MASK_FILE), &robot)?;
+    let out = match &opts.out {
+        Some(d) if opts.robot == "all" => d.join(name),
+        Some(d) => d.clone(),
+        None => crate::wcet::workspace_root().join("results").join(name),
+    };
+    let eps = opts.eps.unwrap_or(robot.attack_eps);
+    Ok(Job { robot, victim, mask, eps, out })
+}
+
+fn plan<'a>(job: &'a Job, opts: &EvalOptions) -> Plan<'a> {
+    Plan {
+        robot: &job.robot,
+        victim: job.victim.body.get(),
+        mask: match &job.mask {
+            MaskChoice::Loaded { body, .. } => Some(body.get()),
+            MaskChoice::Missing(_) => None,
+        },
+        eps: job.eps,
+        episodes: opts.episodes,
+        control_steps: opts.control_steps,
+        seed: opts.seed,
+    }
+}
+
+fn meta(job: &Job, opts: &EvalOptions) -> EvalMeta {
+    let (mask, extra_notes) = match &job.mask {
+        MaskChoice::Loaded { path, .. } => (Some(path.display().to_string()), vec![]),
+        MaskChoice::Missing(note) => (None, vec![note.clone()]),
+    };
+    EvalMeta {
+        robot: job.robot.name.clone(),
+        eps: job.eps,
+        episodes: opts.episodes,
+        control_steps: opts.control_steps,
+        seed: opts.seed,
+        victim: job.victim.source.clone(),
+        mask,
+        extra_notes,
+    }
+}
+
+/// Runs every runnable row of `plan` on the current rayon pool (`threads` workers, for the
+/// report), advancing `bar` per episode.
+pub fn evaluate(
+    plan: &Plan<'_>,
+    meta: EvalMeta,
+    threads: usize,
+    bar: &indicatif::ProgressBar,
+) -> Result<RobotEval> {
+    let specs = runnable_rows(plan);
+    let t0 = Instant::now();
+    let on_row = |spec: firmware::attack::AttackSpec| {
+        bar.set_message(format!("{} {}", plan.robot.name, significance::row_name(spec)));
+    };
+    let rows = run_rows(plan, &specs, &|| bar.inc(1), &on_row)
+        .with_context(|| format!("evaluating attacks on {}", plan.robot.name))?;
+    Ok(RobotEval::new(meta, rows, t0.elapsed().as_secs_f64(), threads))
+}
+
+fn progress_bar(quiet: bool, len: u64) -> indicatif::ProgressBar {
+    if quiet {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(len);
+    if let Ok(style) =
+        indicatif::ProgressStyle::with_template("{msg:<20} episodes {pos}/{len} [{elapsed}, eta {eta}]")
+    {
+        bar.set_style(style);
+    }
+    bar
+}
+
+/// Writes attacks.md, attacks.csv and attacks.json into `dir` (created if needed).
+pub fn write_files(report: &RobotEval, dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    write_text(&dir.join("attacks.md"), &table::markdown(report))?;
+    write_text(&dir.join("attacks.csv"), &table::csv(report))?;
+    write_text(&dir.join("attacks.json"), &serde_json::to_string_pretty(&report.to_json())?)
+}
+
+fn write_text(path: &Path, text: &str) -> Result<()> {
+    crate::image_io::write_atomic(path, text.as_bytes())
+        .with_context(|| format!("writing {}", path.display()))
+}

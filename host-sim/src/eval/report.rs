@@ -1,0 +1,243 @@
+//! One robot's evaluation: the rows, the STAR significance tests, the notes, and the JSON
+//! document (`attacks.json`).
+
+use serde_json::{json, Value};
+
+use crate::eval::metrics::{drops, RowStats};
+use crate::eval::significance::{compare, note, Comparison};
+
+/// The unit of `eps`, stated in every output.
+pub const EPS_UNIT: &str = "normalised observation units (L-infinity bound per dimension, after the \
+                            victim's (o - mean) / sqrt(var + 1e-8))";
+
+/// One robot's table.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RobotEval {
+    /// Robot name.
+    pub robot: String,
+    /// Budget, normalised observation units.
+    pub eps: f32,
+    /// Episodes per row.
+    pub episodes: u32,
+    /// Control steps (10 ms) per episode.
+    pub control_steps: u32,
+    /// Run seed.
+    pub seed: u64,
+    /// Victim: image path or `nominal`.
+    pub victim: String,
+    /// Mask image path, if STAR ran.
+    pub mask: Option<String>,
+    /// The rows, paper order (No Attack first).
+    pub rows: Vec<RowStats>,
+    /// STAR against the strongest baseline per metric.
+    pub comparisons: Vec<Comparison>,
+    /// Notes under the table (units, tests, skipped rows).
+    pub notes: Vec<String>,
+    /// Wall-clock time of the rows (s).
+    pub wall_s: f64,
+    /// Worker threads.
+    pub threads: usize,
+}
+
+/// Inputs of [`RobotEval::new`] besides the rows.
+#[derive(Clone, Debug)]
+pub struct EvalMeta {
+    /// Robot name.
+    pub robot: String,
+    /// Budget, normalised observation units.
+    pub eps: f32,
+    /// Episodes per row.
+    pub episodes: u32,
+    /// Control steps per episode.
+    pub control_steps: u32,
+    /// Run seed.
+    pub seed: u64,
+    /// Victim: image path or `nominal`.
+    pub victim: String,
+    /// Mask image path, if any.
+    pub mask: Option<String>,
+    /// Notes the caller adds (e.g. a skipped STAR row).
+    pub extra_notes: Vec<String>,
+}
+
+impl RobotEval {
+    /// Assembles the report: runs the significance tests and writes the notes.
+    pub fn new(meta: EvalMeta, rows: Vec<RowStats>, wall_s: f64, threads: usize) -> Self {
+        let comparisons = compare(&rows);
+        let mut notes = vec![
+            format!("eps = {} in {EPS_UNIT}; iterative attacks take steps of eps / N.", meta.eps),
+            format!(
+                "{} episodes x {} control steps (10 ms) per row, seed {}; episode k starts from the same \
+                 seeded pose in every row (paired); the victim acts on its mean action; after a fall the \
+                 robot restarts and the episode goes on.",
+                meta.episodes, meta.control_steps, meta.seed
+            ),
+            "Mean +- sample SD over episodes. Reward and velocity drops: 100 (clean - attacked) / |clean| \
+             (%); fall rate rise: attacked - clean (percentage points). L-inf, L2: mean per-step size of \
+             the applied perturbation (normalised units). Best attack in bold, second underlined."
+                .to_string(),
+        ];
+        notes.extend(meta.extra_notes.iter().cloned());
+        if !comparisons.is_empty() {
+            notes.push(
+                "STAR vs the strongest baseline per metric, paired over episodes, two-sided; Wilcoxon \
+                 signed-rank (normal approximation, primary) and paired t-test:"
+                    .to_string(),
+            );
+        }
+        notes.extend(comparisons.iter().map(|c| note(c, rows.first().map_or(0, |r| r.episodes.len()))));
+        Self {
+            robot: meta.robot,
+            eps: meta.eps,
+            episodes: meta.episodes,
+            control_steps: meta.control_steps,
+            seed: meta.seed,
+            victim: meta.victim,
+            mask: meta.mask,
+            rows,
+            comparisons,
+            notes,
+            wall_s,
+            threads,
+        }
+    }
+
+    /// The No Attack row (the first row), if present.
+    pub fn clean(&self) -> Option<&RowStats> {
+        self.rows.iter().find(|r| r.spec == firmware::attack::AttackSpec::None)
+    }
+
+    /// The JSON document.
+    pub fn to_json(&self) -> Value {
+        let rows: Vec<Value> = self.rows.iter().map(|r| self.row_json(r)).collect();
+        let tests: Vec<Value> = self
+            .comparisons
+            .iter()
+            .map(|c| {
+                json!({
+                    "metric": c.metric.name(),
+                    "baseline": c.baseline.label(),
+                    "baseline_steps": c.baseline.steps(),
+                    "star_mean": c.star_mean,
+                    "baseline_mean": c.baseline_mean,
+                    "star_stronger": c.star_stronger,
+                    "wilcoxon": c.wilcoxon,
+                    "paired_t": c.t_test,
+                })
+            })
+            .collect();
+        json!({
+            "robot": self.robot,
+            "eps": shortest(self.eps),
+            "eps_unit": EPS_UNIT,
+            "episodes": self.episodes,
+            "control_steps_per_episode": self.control_steps,
+            "seed": self.seed,
+            "victim": self.victim,
+            "mask": self.mask,
+            "wall_s": self.wall_s,
+            "threads": self.threads,
+            "rows": rows,
+            "significance": tests,
+            "notes": self.notes,
+        })
+    }
+
+    fn row_json(&self, r: &RowStats) -> Value {
+        let d = self.clean().map(|c| drops(r, c));
+        json!({
+            "method": r.spec.label(),
+            "attack": r.spec.name(),
+            "steps": r.spec.steps(),
+            "reward_mean": r.reward.mean,
+            "reward_sd": r.reward.sd,
+            "reward_drop_pct": d.and_then(|d| d.reward_drop_pct),
+            "velocity_mean": r.velocity.mean,
+            "velocity_sd": r.velocity.sd,
+            "velocity_drop_pct": d.and_then(|d| d.velocity_drop_pct),
+            "fall_rate_pct_mean": r.fall_rate_pct.mean,
+            "fall_rate_pct_sd": r.fall_rate_pct.sd,
+            "fall_rate_rise_pct": d.map(|d| d.fall_rate_rise_pp),
+            "linf_mean": r.linf_mean,
+            "l2_mean": r.l2_mean,
+            "per_episode": r.episodes,
+        })
+    }
+}
+
+/// An f32 as its shortest decimal (0.1, not 0.10000000149).
+fn shortest(x: f32) -> f64 {
+    x.to_string().parse::<f64>().unwrap_or(f64::NAN)
+}
+
+#[cfg(test)]
+mod tests {
+    use firmware::attack::AttackSpec;
+
+    use super::*;
+    use crate::eval::metrics::EpisodeMetrics;
+
+    fn row(spec: AttackSpec, r: f64) -> RowStats {
+        let e =
+            |x: f64| EpisodeMetrics { reward: x, velocity: x, fall_rate_pct: 1.0 - x, linf: 0.1, l2: 0.3 };
+        RowStats::of(spec, vec![e(r), e(r + 0.1)])
+    }
+
+    fn sample() -> RobotEval {
+        let meta = EvalMeta {
+            robot: "anymal".into(),
+            eps: 0.1,
+            episodes: 2,
+            control_steps: 400,
+            seed: 3,
+            victim: "nominal".into(),
+            mask: None,
+            extra_notes: vec![],
+        };
+        let rows: Vec<RowStats> =
+            AttackSpec::TABLE.iter().enumerate().map(|(i, s)| row(*s, 1.0 - 0.05 * i as f64)).collect();
+        RobotEval::new(meta, rows, 1.5, 2)
+    }
+
+    #[test]
+    fn json_schema() {
+        let v = sample().to_json();
+        assert_eq!(v["robot"], "anymal");
+        assert_eq!(v["eps"].as_f64(), Some(0.1));
+        assert!(v["eps_unit"].as_str().is_some_and(|s| s.contains("normalised")));
+        assert_eq!(v["episodes"].as_u64(), Some(2));
+        assert_eq!(v["seed"].as_u64(), Some(3));
+        assert!(v["victim"].is_string() && v["mask"].is_null() && v["wall_s"].is_f64());
+        let rows = v["rows"].as_array().map(Vec::as_slice).unwrap_or_default();
+        assert_eq!(rows.len(), 18);
+        let numbers = [
+            "reward_mean",
+            "reward_sd",
+            "reward_drop_pct",
+            "velocity_mean",
+            "velocity_sd",
+            "velocity_drop_pct",
+            "fall_rate_pct_mean",
+            "fall_rate_pct_sd",
+            "fall_rate_rise_pct",
+            "linf_mean",
+            "l2_mean",
+        ];
+        for r in rows {
+            assert!(r["method"].is_string(), "{r}");
+            for key in numbers {
+                assert!(r[key].is_f64(), "{key} in {r}");
+            }
+        }
+        assert_eq!(rows[0]["method"], "No Attack");
+        assert!(rows[0]["steps"].is_null() && rows[2]["steps"].is_null());
+        assert_eq!(rows[3]["method"], "DI2-FGSM");
+        assert_eq!(rows[3]["steps"].as_u64(), Some(10));
+        assert_eq!(rows[16]["steps"].as_u64(), Some(20));
+        assert_eq!(rows[17]["method"], "STAR");
+        assert_eq!(rows[0]["reward_drop_pct"].as_f64(), Some(0.0));
+        let tests = v["significance"].as_array().map(Vec::len);
+        assert_eq!(tests, Some(3));
+        assert!(v["significance"][0]["wilcoxon"]["p_value"].is_f64());
+    }
+}

@@ -1,0 +1,76 @@
+//! Running the rows of the attack tables: every attack of [`AttackSpec::TABLE`] on the same
+//! victim, the same seeded episode starts (paired rows) and the same budget, through
+//! [`run_batch`] (parallel episodes, results independent of the thread count).
+
+use firmware::attack::star::MaskBody;
+use firmware::attack::{AttackSpec, Budget};
+use firmware::policy::VictimBody;
+
+use crate::batch::{run_batch, EvalError, EvalSetup};
+use crate::episode::EpisodeConfig;
+use crate::eval::metrics::{EpisodeMetrics, RowStats};
+use crate::robot_config::RobotConfig;
+
+/// What every row of one robot's table shares.
+#[derive(Clone, Copy, Debug)]
+pub struct Plan<'a> {
+    /// The robot.
+    pub robot: &'a RobotConfig,
+    /// The victim (acts on its mean action: the firmware controller is deterministic).
+    pub victim: &'a VictimBody,
+    /// STAR's mask network; without one the STAR row cannot run.
+    pub mask: Option<&'a MaskBody>,
+    /// L-infinity budget per dimension, normalised observation units.
+    pub eps: f32,
+    /// Episodes per row.
+    pub episodes: u32,
+    /// Control steps (10 ms) per episode.
+    pub control_steps: u32,
+    /// Run seed: episode starts and attack randomness.
+    pub seed: u64,
+}
+
+/// The rows the plan can run, in the paper's order: all 18, or 17 without a mask (STAR
+/// left out).
+pub fn runnable_rows(plan: &Plan<'_>) -> Vec<AttackSpec> {
+    AttackSpec::TABLE.iter().copied().filter(|s| *s != AttackSpec::Star || plan.mask.is_some()).collect()
+}
+
+/// The batch setup of one row (per-step records on: the perturbation sizes need them).
+pub fn row_setup<'a>(plan: &Plan<'a>, spec: AttackSpec) -> EvalSetup<'a> {
+    EvalSetup {
+        robot: plan.robot,
+        victim: plan.victim,
+        mask: plan.mask,
+        attack: spec,
+        budget: Budget::normalised(plan.eps),
+        seed: plan.seed,
+        episode: EpisodeConfig { control_steps: plan.control_steps, end_on_fall: false, record: true },
+    }
+}
+
+/// Runs one row on the current rayon pool, calling `progress` after each episode.
+pub fn run_row(
+    plan: &Plan<'_>,
+    spec: AttackSpec,
+    progress: &(dyn Fn() + Sync),
+) -> Result<RowStats, EvalError> {
+    let results = run_batch(&row_setup(plan, spec), plan.episodes, progress)?;
+    Ok(RowStats::of(spec, results.iter().map(EpisodeMetrics::of).collect()))
+}
+
+/// Runs `specs` in order on the current rayon pool.
+pub fn run_rows(
+    plan: &Plan<'_>,
+    specs: &[AttackSpec],
+    progress: &(dyn Fn() + Sync),
+    on_row: &dyn Fn(AttackSpec),
+) -> Result<Vec<RowStats>, EvalError> {
+    specs
+        .iter()
+        .map(|&spec| {
+            on_row(spec);
+            run_row(plan, spec, progress)
+        })
+        .collect()
+}

@@ -1,0 +1,153 @@
+//! `host-sim eval` on a tiny configuration: determinism (same seed, same table; 1 vs 2
+//! threads, same table), the files it writes, the missing-mask note, bad inputs.
+
+use std::path::PathBuf;
+
+use firmware::attack::star::MaskBody;
+use firmware::attack::AttackSpec;
+use firmware::demo::{random_mask, random_victim};
+use firmware::image::RobotId;
+use firmware::policy::VictimBody;
+use firmware::rng::FirmwareRng;
+use host_sim::eval::report::{EvalMeta, RobotEval};
+use host_sim::eval::rows::Plan;
+use host_sim::eval::{evaluate, run, EvalOptions};
+use host_sim::params::Params;
+use host_sim::robot_config::RobotConfig;
+use host_sim::robots::load_named;
+
+fn robot() -> RobotConfig {
+    load_named("anymal").unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn mask() -> Params<MaskBody> {
+    let mut m = Params::<MaskBody>::zeroed();
+    random_mask(m.get_mut(), &mut FirmwareRng::seed_from_u64(11));
+    m
+}
+
+/// A random victim (its actions depend on the observation, so the attacks bite).
+fn victim() -> Params<VictimBody> {
+    let mut v = Params::<VictimBody>::zeroed();
+    random_victim(v.get_mut(), &mut FirmwareRng::seed_from_u64(5));
+    v
+}
+
+fn meta(seed: u64) -> EvalMeta {
+    EvalMeta {
+        robot: "anymal".into(),
+        eps: 0.1,
+        episodes: 2,
+        control_steps: 6,
+        seed,
+        victim: "random".into(),
+        mask: Some("random".into()),
+        extra_notes: vec![],
+    }
+}
+
+/// All 18 rows x 2 episodes x 6 control steps on `threads` workers.
+fn tiny(threads: usize, seed: u64) -> RobotEval {
+    let (robot, victim, mask) = (robot(), victim(), mask());
+    let plan = Plan {
+        robot: &robot,
+        victim: victim.get(),
+        mask: Some(mask.get()),
+        eps: 0.1,
+        episodes: 2,
+        control_steps: 6,
+        seed,
+    };
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap_or_else(|e| panic!("{e}"));
+    let bar = indicatif::ProgressBar::hidden();
+    pool.install(|| evaluate(&plan, meta(seed), threads, &bar)).unwrap_or_else(|e| panic!("{e:#}"))
+}
+
+#[test]
+fn same_seed_same_table_any_thread_count() {
+    let a = tiny(1, 3);
+    let b = tiny(2, 3);
+    let c = tiny(2, 4);
+    assert_eq!(a.rows.len(), 18);
+    assert_eq!(a.rows, b.rows, "1 vs 2 threads");
+    assert_eq!(a.comparisons, b.comparisons);
+    assert_eq!(a.notes, b.notes);
+    assert_eq!(a.rows[17].spec, AttackSpec::Star);
+    assert_ne!(a.rows, c.rows, "another seed, other episode starts");
+    // Sizes of what was applied: nothing without an attack, within the budget otherwise.
+    assert_eq!((a.rows[0].linf_mean, a.rows[0].l2_mean), (0.0, 0.0));
+    for r in &a.rows[1..] {
+        assert!(r.linf_mean > 0.0 && r.linf_mean <= 0.1 + 1e-6, "{:?} {}", r.spec, r.linf_mean);
+        assert!(r.l2_mean >= r.linf_mean && r.l2_mean <= 0.1 * 34f64.sqrt() + 1e-5);
+    }
+    assert_eq!(a.comparisons.len(), 3);
+    let md = host_sim::eval::table::markdown(&a);
+    assert!(md.contains("**") && md.contains("<u>") && md.contains("normalised observation units"));
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("host-sim-eval-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{e}"));
+    dir
+}
+
+fn tiny_opts(out: &std::path::Path) -> EvalOptions {
+    EvalOptions {
+        victim: Some("nominal".into()),
+        episodes: 1,
+        control_steps: 2,
+        out: Some(out.to_path_buf()),
+        ..EvalOptions::new("anymal")
+    }
+}
+
+#[test]
+fn writes_the_three_files_and_the_json() {
+    let dir = temp_dir("files");
+    let mask_path = dir.join("mask.img");
+    host_sim::image_io::write_image(&mask_path, RobotId::Anymal, mask().get())
+        .unwrap_or_else(|e| panic!("{e}"));
+    let json = dir.join("all.json");
+    let opts = EvalOptions { mask: Some(mask_path), json: Some(json.clone()), ..tiny_opts(&dir.join("out")) };
+    let reports = run(&opts).unwrap_or_else(|e| panic!("{e:#}"));
+    assert_eq!(reports.len(), 1);
+    assert_eq!(reports[0].rows.len(), 18);
+    assert_eq!(reports[0].eps, 0.1, "robot.toml's attack.eps");
+    for f in ["attacks.md", "attacks.csv", "attacks.json"] {
+        assert!(dir.join("out").join(f).is_file(), "{f}");
+    }
+    let csv = std::fs::read_to_string(dir.join("out/attacks.csv")).unwrap_or_default();
+    assert_eq!(csv.lines().count(), 19);
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap_or_default()).unwrap_or_default();
+    assert_eq!(doc["robots"][0]["robot"], "anymal");
+    assert_eq!(doc["robots"][0]["rows"].as_array().map(Vec::len), Some(18));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn missing_mask_skips_star_with_a_note_and_bad_inputs_are_errors() {
+    let dir = temp_dir("inputs");
+    let robot = robot();
+    let choice = host_sim::eval::inputs::resolve_mask(None, &dir.join("none.img"), &robot)
+        .unwrap_or_else(|e| panic!("{e:#}"));
+    match choice {
+        host_sim::eval::inputs::MaskChoice::Missing(note) => {
+            assert!(note.contains("STAR row skipped"), "{note}")
+        }
+        host_sim::eval::inputs::MaskChoice::Loaded { .. } => panic!("no mask file, yet loaded"),
+    }
+    let explicit = host_sim::eval::inputs::resolve_mask(Some(&dir.join("none.img")), &dir.join("x"), &robot);
+    assert!(explicit.is_err(), "an explicit mask that does not exist is an error");
+    let missing_victim = host_sim::eval::inputs::resolve_victim(None, &dir.join("victim.img"), &robot);
+    let msg = format!("{:#}", missing_victim.err().map(|e| e.to_string()).unwrap_or_default());
+    assert!(msg.contains("no trained victim"), "{msg}");
+    let bad = |o: EvalOptions| run(&o).is_err();
+    assert!(bad(EvalOptions { eps: Some(f32::NAN), ..tiny_opts(&dir) }));
+    assert!(bad(EvalOptions { episodes: 0, ..tiny_opts(&dir) }));
+    assert!(bad(EvalOptions { robot: "spot".into(), ..tiny_opts(&dir) }));
+    assert!(bad(EvalOptions { robot: "all".into(), mask: Some(dir.join("m.img")), ..tiny_opts(&dir) }));
+    assert!(bad(EvalOptions { victim: Some(dir.join("v.img").display().to_string()), ..tiny_opts(&dir) }));
+    let _ = std::fs::remove_dir_all(&dir);
+}
