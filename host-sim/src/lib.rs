@@ -11,6 +11,7 @@ pub mod robot_config;
 pub mod robots;
 pub mod run_cmd;
 pub mod sim;
+pub mod star_train;
 pub mod stats;
 pub mod trace_csv;
 pub mod victim;

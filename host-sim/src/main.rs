@@ -28,6 +28,8 @@ enum Command {
     Run(Box<host_sim::run_cmd::RunOptions>),
     /// Train a victim policy with PPO (raisimGymTorch rsg_anymal settings).
     TrainVictim(Box<host_sim::ppo::cli::TrainVictimOptions>),
+    /// Train STAR's mask network against a frozen victim (the paper's Algorithm 1).
+    TrainStar(Box<host_sim::star_train::cli::TrainStarOptions>),
     /// The attack comparison tables (the STAR paper's Tables II and III).
     Eval(Box<host_sim::eval::EvalOptions>),
     /// Build the firmware for the Cortex-M4F, run it in QEMU and report per-tick cost.
@@ -48,6 +50,7 @@ fn main() -> std::process::ExitCode {
             reports.iter().for_each(|r| println!("{}", host_sim::eval::table::terminal(r)));
         }),
         Command::TrainVictim(opts) => host_sim::ppo::cli::run(&opts).map(|r| print!("{r}")),
+        Command::TrainStar(opts) => host_sim::star_train::cli::run(&opts).map(|r| print!("{r}")),
         Command::Wcet { json } => {
             host_sim::wcet::run(json.as_deref()).map(|r| print!("{}", host_sim::wcet::table(&r)))
         }

@@ -22,53 +22,55 @@ pub const MAGIC: &[u8; 8] = b"STARPPOC";
 /// Format version.
 pub const VERSION: u32 = 1;
 
+/// Little-endian byte writer (shared with the STAR mask trainer's checkpoints).
 #[derive(Default)]
-struct Writer(Vec<u8>);
+pub(crate) struct Writer(pub(crate) Vec<u8>);
 
 impl Writer {
-    fn u64(&mut self, v: u64) {
+    pub(crate) fn u64(&mut self, v: u64) {
         self.0.extend_from_slice(&v.to_le_bytes());
     }
-    fn f32(&mut self, v: f32) {
+    pub(crate) fn f32(&mut self, v: f32) {
         self.0.extend_from_slice(&v.to_le_bytes());
     }
-    fn f64(&mut self, v: f64) {
+    pub(crate) fn f64(&mut self, v: f64) {
         self.0.extend_from_slice(&v.to_le_bytes());
     }
-    fn f32s(&mut self, v: &[f32]) {
+    pub(crate) fn f32s(&mut self, v: &[f32]) {
         self.u64(v.len() as u64);
         v.iter().for_each(|x| self.f32(*x));
     }
 }
 
-struct Reader<'a> {
-    bytes: &'a [u8],
-    pos: usize,
+/// Little-endian byte reader with typed truncation errors (shared with the STAR trainer).
+pub(crate) struct Reader<'a> {
+    pub(crate) bytes: &'a [u8],
+    pub(crate) pos: usize,
 }
 
-type Res<T> = Result<T, String>;
+pub(crate) type Res<T> = Result<T, String>;
 
 impl Reader<'_> {
-    fn take<const N: usize>(&mut self) -> Res<[u8; N]> {
+    pub(crate) fn take<const N: usize>(&mut self) -> Res<[u8; N]> {
         let end = self.pos.checked_add(N).filter(|e| *e <= self.bytes.len()).ok_or("truncated")?;
         let mut out = [0u8; N];
         out.copy_from_slice(&self.bytes[self.pos..end]);
         self.pos = end;
         Ok(out)
     }
-    fn u64(&mut self) -> Res<u64> {
+    pub(crate) fn u64(&mut self) -> Res<u64> {
         self.take::<8>().map(u64::from_le_bytes)
     }
-    fn usize(&mut self) -> Res<usize> {
+    pub(crate) fn usize(&mut self) -> Res<usize> {
         usize::try_from(self.u64()?).map_err(|_| "count out of range".to_string())
     }
-    fn f32(&mut self) -> Res<f32> {
+    pub(crate) fn f32(&mut self) -> Res<f32> {
         self.take::<4>().map(f32::from_le_bytes)
     }
-    fn f64(&mut self) -> Res<f64> {
+    pub(crate) fn f64(&mut self) -> Res<f64> {
         self.take::<8>().map(f64::from_le_bytes)
     }
-    fn f32s(&mut self, expected: usize, what: &str) -> Res<Vec<f32>> {
+    pub(crate) fn f32s(&mut self, expected: usize, what: &str) -> Res<Vec<f32>> {
         let n = self.usize()?;
         if n != expected {
             return Err(format!("{what}: {n} values, expected {expected}"));
@@ -167,9 +169,7 @@ pub fn encode(state: &TrainState) -> Vec<u8> {
     }
     w.u64(state.history.len() as u64);
     state.history.iter().for_each(|s| write_stats(&mut w, s));
-    let crc = crc32(&w.0);
-    w.0.extend_from_slice(&crc.to_le_bytes());
-    w.0
+    seal(w)
 }
 
 fn decode_body(r: &mut Reader<'_>) -> Res<TrainState> {
@@ -214,6 +214,23 @@ fn decode_body(r: &mut Reader<'_>) -> Res<TrainState> {
 /// Parses checkpoint bytes (`path` names them in errors); checks CRC, magic, version,
 /// lengths and the configuration.
 pub fn decode(bytes: &[u8], path: &Path) -> Result<TrainState, PpoError> {
+    decode_with(bytes, path, decode_body)
+}
+
+/// Appends the CRC-32 of everything written so far and returns the bytes.
+pub(crate) fn seal(mut w: Writer) -> Vec<u8> {
+    let crc = crc32(&w.0);
+    w.0.extend_from_slice(&crc.to_le_bytes());
+    w.0
+}
+
+/// Checks the trailing CRC-32 of `bytes`, parses the body with `parse` and checks that it
+/// used every byte; errors name `path`.
+pub(crate) fn decode_with<T>(
+    bytes: &[u8],
+    path: &Path,
+    parse: impl FnOnce(&mut Reader<'_>) -> Res<T>,
+) -> Result<T, PpoError> {
     let err = |problem: String| PpoError::Checkpoint { path: path.into(), problem };
     let body_len = bytes.len().checked_sub(4).ok_or_else(|| err("truncated".into()))?;
     let (body, crc) = bytes.split_at(body_len);
@@ -223,7 +240,7 @@ pub fn decode(bytes: &[u8], path: &Path) -> Result<TrainState, PpoError> {
         return Err(err("CRC mismatch (corrupt or truncated)".into()));
     }
     let mut r = Reader { bytes: body, pos: 0 };
-    let state = decode_body(&mut r).map_err(err)?;
+    let state = parse(&mut r).map_err(err)?;
     if r.pos != body.len() {
         return Err(err(format!("{} trailing bytes", body.len() - r.pos)));
     }

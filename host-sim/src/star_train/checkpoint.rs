@@ -1,0 +1,234 @@
+//! Mask-trainer checkpoints: the whole [`StarTrainState`] (configuration, victim digest,
+//! weights, Adam moments and step, per-env RNG states and episode counters, iteration, env
+//! steps, wall time, learning curve) as little-endian bytes with a CRC-32, written
+//! atomically; the byte reader/writer and CRC framing are the victim trainer's
+//! ([`crate::ppo::checkpoint`]). Floats are stored as their bits, so a resumed run continues
+//! exactly.
+
+use std::path::Path;
+
+use firmware::rng::FirmwareRng;
+
+use super::config::StarConfig;
+use super::model::AdvModel;
+use super::trainer::{StarIterationStats, StarTrainState};
+use super::update::StarUpdateStats;
+use crate::ppo::adam::Adam;
+use crate::ppo::checkpoint::{decode_with, seal, Reader, Res, Writer};
+use crate::ppo::PpoError;
+
+/// File magic.
+pub const MAGIC: &[u8; 8] = b"STARMSKC";
+/// Format version.
+pub const VERSION: u32 = 1;
+
+const CONFIG_FLOATS: usize = 13;
+const STATS_FLOATS: usize = 12;
+
+fn write_config(w: &mut Writer, c: &StarConfig) {
+    for v in [c.envs, c.steps, c.epochs, c.minibatches] {
+        w.u64(v as u64);
+    }
+    let f = [
+        c.gamma,
+        c.lambda,
+        c.clip,
+        c.alpha,
+        c.value_coef,
+        c.lr,
+        c.max_grad_norm,
+        c.eps,
+        c.temperature,
+        c.beta,
+        c.noise_scale,
+        c.fall_penalty,
+        0.0,
+    ];
+    f.iter().for_each(|v| w.f32(*v));
+    w.u64(c.seed);
+}
+
+fn read_config(r: &mut Reader<'_>) -> Res<StarConfig> {
+    let (envs, steps, epochs, minibatches) = (r.usize()?, r.usize()?, r.usize()?, r.usize()?);
+    let f: Vec<f32> = (0..CONFIG_FLOATS).map(|_| r.f32()).collect::<Res<_>>()?;
+    Ok(StarConfig {
+        envs,
+        steps,
+        epochs,
+        minibatches,
+        gamma: f[0],
+        lambda: f[1],
+        clip: f[2],
+        alpha: f[3],
+        value_coef: f[4],
+        lr: f[5],
+        max_grad_norm: f[6],
+        eps: f[7],
+        temperature: f[8],
+        beta: f[9],
+        noise_scale: f[10],
+        fall_penalty: f[11],
+        seed: r.u64()?,
+    })
+}
+
+fn write_stats(w: &mut Writer, s: &StarIterationStats) {
+    w.u64(s.iteration);
+    let u = &s.update;
+    let f = [
+        s.victim_reward,
+        s.victim_velocity,
+        s.fall_rate,
+        s.mask_entropy,
+        s.mask_selected,
+        s.steps_per_s,
+        s.sim_s,
+        s.update_s,
+        u.surrogate,
+        u.entropy,
+        u.value_loss,
+        u.mask_grad_norm,
+    ];
+    f.iter().for_each(|v| w.f32(*v));
+}
+
+fn read_stats(r: &mut Reader<'_>) -> Res<StarIterationStats> {
+    let iteration = r.u64()?;
+    let f: Vec<f32> = (0..STATS_FLOATS).map(|_| r.f32()).collect::<Res<_>>()?;
+    Ok(StarIterationStats {
+        iteration,
+        victim_reward: f[0],
+        victim_velocity: f[1],
+        fall_rate: f[2],
+        mask_entropy: f[3],
+        mask_selected: f[4],
+        steps_per_s: f[5],
+        sim_s: f[6],
+        update_s: f[7],
+        update: StarUpdateStats { surrogate: f[8], entropy: f[9], value_loss: f[10], mask_grad_norm: f[11] },
+    })
+}
+
+/// The checkpoint bytes of `state`.
+pub fn encode(state: &StarTrainState) -> Vec<u8> {
+    let mut w = Writer::default();
+    w.0.extend_from_slice(MAGIC);
+    w.0.extend_from_slice(&VERSION.to_le_bytes());
+    write_config(&mut w, &state.cfg);
+    for v in [state.victim_digest, state.iteration, state.env_steps, state.adam.t] {
+        w.u64(v);
+    }
+    w.f64(state.wall_s);
+    w.f32s(state.model.flat());
+    w.f32s(&state.adam.m);
+    w.f32s(&state.adam.v);
+    w.u64(state.rngs.len() as u64);
+    for (rng, ep) in state.rngs.iter().zip(&state.episodes) {
+        w.0.extend_from_slice(&rng.state());
+        w.u64(*ep);
+    }
+    w.u64(state.history.len() as u64);
+    state.history.iter().for_each(|s| write_stats(&mut w, s));
+    seal(w)
+}
+
+fn decode_body(r: &mut Reader<'_>) -> Res<StarTrainState> {
+    if &r.take::<8>()? != MAGIC {
+        return Err("not a STAR mask checkpoint (magic)".into());
+    }
+    let version = u32::from_le_bytes(r.take::<4>()?);
+    if version != VERSION {
+        return Err(format!("version {version}, expected {VERSION}"));
+    }
+    let cfg = read_config(r)?;
+    cfg.validate().map_err(|e| e.to_string())?;
+    let (victim_digest, iteration, env_steps, adam_t) = (r.u64()?, r.u64()?, r.u64()?, r.u64()?);
+    let wall_s = r.f64()?;
+    let n = AdvModel::LEN;
+    let model = AdvModel::from_flat(r.f32s(n, "weights")?).ok_or("weights length")?;
+    let adam = Adam { m: r.f32s(n, "adam m")?, v: r.f32s(n, "adam v")?, t: adam_t };
+    let envs = r.usize()?;
+    if envs != cfg.envs {
+        return Err(format!("{envs} env states for {} envs", cfg.envs));
+    }
+    let (mut rngs, mut episodes) = (Vec::with_capacity(envs), Vec::with_capacity(envs));
+    for _ in 0..envs {
+        rngs.push(FirmwareRng::from_state(r.take::<16>()?));
+        episodes.push(r.u64()?);
+    }
+    let rows = r.usize()?;
+    if rows as u64 != iteration {
+        return Err(format!("{rows} history rows for {iteration} iterations"));
+    }
+    let history = (0..rows).map(|_| read_stats(r)).collect::<Res<_>>()?;
+    Ok(StarTrainState {
+        cfg,
+        victim_digest,
+        model,
+        adam,
+        rngs,
+        episodes,
+        iteration,
+        env_steps,
+        wall_s,
+        history,
+    })
+}
+
+/// Parses checkpoint bytes (`path` names them in errors): CRC, magic, version, lengths and
+/// the configuration are checked.
+pub fn decode(bytes: &[u8], path: &Path) -> Result<StarTrainState, PpoError> {
+    decode_with(bytes, path, decode_body)
+}
+
+/// Writes a checkpoint atomically (temp file + rename).
+pub fn save(path: &Path, state: &StarTrainState) -> Result<(), PpoError> {
+    crate::image_io::write_atomic(path, &encode(state))
+        .map_err(|source| PpoError::Io { path: path.into(), source })
+}
+
+/// Reads a checkpoint.
+pub fn load(path: &Path) -> Result<StarTrainState, PpoError> {
+    let bytes = std::fs::read(path).map_err(|source| PpoError::Io { path: path.into(), source })?;
+    decode(&bytes, path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn state() -> StarTrainState {
+        let cfg = StarConfig { envs: 3, steps: 4, ..StarConfig::default() };
+        let mut s = StarTrainState::new(cfg, 42).unwrap();
+        s.adam.m[5] = 0.25;
+        s.adam.t = 7;
+        s.episodes[1] = 9;
+        s.rngs[2].gaussian();
+        s.iteration = 1;
+        s.history.push(StarIterationStats {
+            iteration: 1,
+            victim_reward: 0.3,
+            ..StarIterationStats::default()
+        });
+        s
+    }
+
+    #[test]
+    fn round_trip_is_exact() {
+        let s = state();
+        assert_eq!(decode(&encode(&s), Path::new("x")).unwrap(), s);
+    }
+
+    #[test]
+    fn corruption_and_truncation_are_errors() {
+        let bytes = encode(&state());
+        for i in [0, 9, 100, bytes.len() / 2, bytes.len() - 1] {
+            let mut b = bytes.clone();
+            b[i] ^= 0x10;
+            assert!(decode(&b, Path::new("x")).is_err(), "flip at {i}");
+        }
+        for n in [0, 3, 12, bytes.len() - 1] {
+            assert!(decode(&bytes[..n], Path::new("x")).is_err(), "truncated to {n}");
+        }
+    }
+}

@@ -1,0 +1,222 @@
+//! `host-sim train-star`: Algorithm 1 against a frozen victim, with a progress bar, a log
+//! line per iteration, atomic checkpoints, the learning curve (CSV), and at the end the mask
+//! weights image (`firmware::image` kind StarMask) and a manifest (JSON).
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+
+use firmware::policy::VictimBody;
+
+use super::checkpoint;
+use super::config::StarConfig;
+use super::curves::write_csv;
+use super::rollout::{EnvSlot, Setup};
+use super::trainer::{run_iteration, victim_digest, StarIterationStats, StarTrainState};
+use crate::env::RobotEnv;
+use crate::params::Params;
+use crate::ppo::export::robot_id;
+use crate::robot_config::RobotConfig;
+use crate::victim::{fits_robot, load_victim, nominal_victim};
+
+/// The options of `host-sim train-star`.
+#[derive(Clone, Debug, clap::Args)]
+pub struct TrainStarOptions {
+    /// Robot: a directory under robots/ (anymal, aliengo).
+    #[arg(long)]
+    pub robot: String,
+    /// The frozen victim: a weights image, or `nominal` (holds the standing pose); default
+    /// robots/<robot>/victim.img.
+    #[arg(long)]
+    pub victim: Option<String>,
+    /// Budget, normalised observation units (default: the robot's attack.eps; ignored with
+    /// --resume).
+    #[arg(long)]
+    pub eps: Option<f32>,
+    /// Total iterations to reach (a resumed run continues up to this count).
+    #[arg(long, default_value_t = 1)]
+    pub iterations: u64,
+    /// Parallel environments (ignored with --resume).
+    #[arg(long, default_value_t = 16)]
+    pub envs: usize,
+    /// Control steps (10 ms) per env per iteration (ignored with --resume).
+    #[arg(long, default_value_t = 400)]
+    pub steps: usize,
+    /// Seed of the networks, attack RNGs and episode starts (ignored with --resume).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Continue from this checkpoint (all optimiser and RNG state; same victim required).
+    #[arg(long)]
+    pub resume: Option<PathBuf>,
+    /// Output folder (checkpoint.bin, curve.csv, mask.img, manifest.json).
+    #[arg(long, default_value = "target/train-star")]
+    pub out: PathBuf,
+    /// Checkpoint (and curve) every this many iterations.
+    #[arg(long, default_value_t = 5)]
+    pub checkpoint_every: u64,
+    /// Worker threads (default: one per core); results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// No progress bar (log lines only).
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// The victim named by `--victim` (or the robot's shipped one) and a label for reports.
+pub fn resolve_victim(choice: Option<&str>, robot: &RobotConfig) -> Result<(Params<VictimBody>, String)> {
+    let path = match choice {
+        Some("nominal") => return Ok((nominal_victim(robot), "nominal".into())),
+        Some(p) => PathBuf::from(p),
+        None => {
+            let p = robot.robot_dir().join("victim.img");
+            if !p.exists() {
+                bail!(
+                    "{} has no shipped victim ({}): pass --victim PATH or --victim nominal",
+                    robot.name,
+                    p.display()
+                );
+            }
+            p
+        }
+    };
+    let loaded = load_victim(&path)?;
+    if !fits_robot(loaded.robot, &robot.name) {
+        bail!("{}: this victim image was made for {:?}, not {}", path.display(), loaded.robot, robot.name);
+    }
+    Ok((loaded.body, path.display().to_string()))
+}
+
+fn initial_state(o: &TrainStarOptions, robot: &RobotConfig, digest: u64) -> Result<StarTrainState> {
+    if let Some(path) = &o.resume {
+        let s = checkpoint::load(path)?;
+        if s.victim_digest != digest {
+            bail!("{}: the checkpoint was trained against another victim", path.display());
+        }
+        return Ok(s);
+    }
+    let eps = o.eps.unwrap_or(robot.attack_eps);
+    let cfg = StarConfig { envs: o.envs, steps: o.steps, seed: o.seed, eps, ..StarConfig::default() };
+    Ok(StarTrainState::new(cfg, digest)?)
+}
+
+/// The progress line of one iteration.
+pub fn line(s: &StarIterationStats) -> String {
+    format!(
+        "it {:>4}  victim reward {:>8.4}  v_x {:>6.3} m/s  falls {:>7.4}/step  mask H {:>6.3} nats  sel {:.3}  V loss {:>9.3}  {:>6.0} steps/s",
+        s.iteration, s.victim_reward, s.victim_velocity, s.fall_rate, s.mask_entropy, s.mask_selected,
+        s.update.value_loss, s.steps_per_s
+    )
+}
+
+fn save_progress(out: &Path, state: &StarTrainState) -> Result<()> {
+    checkpoint::save(&out.join("checkpoint.bin"), state)?;
+    write_csv(&out.join("curve.csv"), &state.history)?;
+    Ok(())
+}
+
+/// An f32 as the shortest decimal that reads back to it.
+fn num(x: f32) -> serde_json::Value {
+    format!("{x}").parse::<f64>().map(serde_json::Value::from).unwrap_or(serde_json::Value::Null)
+}
+
+fn manifest(
+    o: &TrainStarOptions,
+    robot: &str,
+    victim: &str,
+    state: &StarTrainState,
+    session_s: f64,
+) -> serde_json::Value {
+    let c = &state.cfg;
+    let last = state.history.last().copied().unwrap_or_default();
+    serde_json::json!({
+        "command": std::env::args().collect::<Vec<_>>().join(" "),
+        "robot": robot,
+        "victim": victim,
+        "victim_digest": format!("{:016x}", state.victim_digest),
+        "seed": c.seed,
+        "iterations": state.iteration,
+        "env_steps": state.env_steps,
+        "train_wall_s": state.wall_s,
+        "this_session_wall_s": session_s,
+        "resumed_from": o.resume.as_ref().map(|p| p.display().to_string()),
+        "threads": rayon::current_num_threads(),
+        "config": {
+            "envs": c.envs, "steps": c.steps, "epochs": c.epochs, "minibatches": c.minibatches,
+            "gamma": num(c.gamma), "lambda": num(c.lambda), "clip": num(c.clip), "alpha": num(c.alpha),
+            "value_coef": num(c.value_coef), "lr": num(c.lr), "max_grad_norm": num(c.max_grad_norm),
+            "eps_normalised": num(c.eps), "temperature": num(c.temperature), "beta": num(c.beta),
+            "noise_scale": num(c.noise_scale), "fall_penalty": num(c.fall_penalty),
+        },
+        "last_iteration": {
+            "victim_reward_per_step": num(last.victim_reward), "victim_velocity_mps": num(last.victim_velocity),
+            "fall_rate_per_step": num(last.fall_rate), "mask_entropy_nats": num(last.mask_entropy),
+            "mask_selected_fraction": num(last.mask_selected), "value_loss": num(last.update.value_loss),
+            "env_steps_per_s": num(last.steps_per_s),
+        },
+    })
+}
+
+fn write_outputs(
+    o: &TrainStarOptions,
+    robot: &RobotConfig,
+    victim: &str,
+    state: &StarTrainState,
+    t: f64,
+) -> Result<()> {
+    save_progress(&o.out, state)?;
+    let mask = o.out.join("mask.img");
+    crate::image_io::write_image(&mask, robot_id(&robot.name), state.model.mask_body().get())
+        .with_context(|| format!("writing {}", mask.display()))?;
+    let m = manifest(o, &robot.name, victim, state, t);
+    let path = o.out.join("manifest.json");
+    crate::image_io::write_atomic(&path, serde_json::to_string_pretty(&m)?.as_bytes())
+        .with_context(|| format!("writing {}", path.display()))
+}
+
+fn train(o: &TrainStarOptions) -> Result<String> {
+    let started = Instant::now();
+    let robot = crate::robots::load_named(&o.robot)?;
+    let (victim, victim_label) = resolve_victim(o.victim.as_deref(), &robot)?;
+    let mut state = initial_state(o, &robot, victim_digest(victim.get()))?;
+    std::fs::create_dir_all(&o.out).with_context(|| format!("creating {}", o.out.display()))?;
+    let mut slots = (0..state.cfg.envs)
+        .map(|i| Ok(EnvSlot { env: RobotEnv::new(&robot)?, rng: state.rngs[i].clone(), episodes: 0 }))
+        .collect::<Result<Vec<_>, crate::env::EnvError>>()
+        .with_context(|| format!("building the {} environments", robot.name))?;
+    let setup = Setup { robot: &robot, victim: victim.get() };
+    let todo = o.iterations.saturating_sub(state.iteration);
+    let bar = if o.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(todo) };
+    if let Ok(style) = indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} {msg}") {
+        bar.set_style(style);
+    }
+    while state.iteration < o.iterations {
+        let s = run_iteration(&mut state, &setup, &mut slots)?;
+        log::info!("{}", line(&s));
+        bar.set_message(line(&s));
+        bar.inc(1);
+        if o.checkpoint_every > 0 && state.iteration.is_multiple_of(o.checkpoint_every) {
+            save_progress(&o.out, &state)?;
+        }
+    }
+    bar.finish();
+    write_outputs(o, &robot, &victim_label, &state, started.elapsed().as_secs_f64())?;
+    let mut report: String = state.history.iter().map(|s| line(s) + "\n").collect();
+    report.push_str(&format!(
+        "wrote {}/{{checkpoint.bin,curve.csv,mask.img,manifest.json}}\n",
+        o.out.display()
+    ));
+    Ok(report)
+}
+
+/// Runs `host-sim train-star`; returns the per-iteration lines.
+pub fn run(o: &TrainStarOptions) -> Result<String> {
+    match o.threads {
+        Some(n) => rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .context("building the thread pool")?
+            .install(|| train(o)),
+        None => train(o),
+    }
+}

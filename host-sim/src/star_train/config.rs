@@ -1,0 +1,115 @@
+//! The mask trainer's hyper-parameters (Algorithm 1 and the paper's STAR settings).
+
+use firmware::attack::star::{MaskSampling, StarParams};
+
+use crate::ppo::gae::GaeParams;
+use crate::ppo::PpoError;
+
+/// Everything that fixes a mask-training run (all of it goes into a checkpoint).
+#[derive(Clone, Debug, PartialEq)]
+pub struct StarConfig {
+    /// Parallel environments.
+    pub envs: usize,
+    /// Control steps (10 ms) per env per iteration.
+    pub steps: usize,
+    /// Passes over an iteration's samples.
+    pub epochs: usize,
+    /// Minibatches per pass (contiguous blocks of time steps).
+    pub minibatches: usize,
+    /// Discount per control step.
+    pub gamma: f32,
+    /// GAE lambda (1 in the paper: Monte-Carlo returns bootstrapped at the rollout's end).
+    pub lambda: f32,
+    /// PPO ratio clip.
+    pub clip: f32,
+    /// Entropy coefficient alpha (the adversary minimises `alpha (H(nu) + H(mu (+) nu))`).
+    pub alpha: f32,
+    /// Weight of the value MSE in the loss.
+    pub value_coef: f32,
+    /// Adam learning rate.
+    pub lr: f32,
+    /// Global-norm clip of each part's gradient (mask network, value function).
+    pub max_grad_norm: f32,
+    /// Budget, normalised observation units (L-infinity per dimension).
+    pub eps: f32,
+    /// Sigmoid temperature T.
+    pub temperature: f32,
+    /// Weight of the selected dimensions in `M_soft`.
+    pub beta: f32,
+    /// Scale of the Gaussian offset of the gradient point (normalised units).
+    pub noise_scale: f32,
+    /// Adversary reward for a victim fall (the victim's terminal reward, negated).
+    pub fall_penalty: f32,
+    /// Seed of the networks, the attack RNGs and the episode starts.
+    pub seed: u64,
+}
+
+impl Default for StarConfig {
+    /// The paper's values (lr 3e-4, alpha 2e-4, lambda 1, gamma 0.998, T 1, beta 0.75,
+    /// sigma 1e-4), ANYmal's eps 0.1, 16 envs x 400 steps, 4 epochs x 4 minibatches.
+    fn default() -> Self {
+        Self {
+            envs: 16,
+            steps: 400,
+            epochs: 4,
+            minibatches: 4,
+            gamma: 0.998,
+            lambda: 1.0,
+            clip: 0.2,
+            alpha: 2e-4,
+            value_coef: 0.5,
+            lr: 3e-4,
+            max_grad_norm: 0.5,
+            eps: 0.1,
+            temperature: 1.0,
+            beta: 0.75,
+            noise_scale: 1e-4,
+            fall_penalty: 10.0,
+            seed: 1,
+        }
+    }
+}
+
+fn check(ok: bool, what: &str) -> Result<(), PpoError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(PpoError::Config(what.into()))
+    }
+}
+
+impl StarConfig {
+    /// GAE's parameters.
+    pub fn gae(&self) -> GaeParams {
+        GaeParams { gamma: self.gamma, lambda: self.lambda }
+    }
+
+    /// The firmware STAR step's parameters (sampled masks, as in training).
+    pub fn star_params(&self) -> StarParams {
+        StarParams {
+            temperature: self.temperature,
+            beta: self.beta,
+            noise_scale: self.noise_scale,
+            sampling: MaskSampling::Sample,
+        }
+    }
+
+    /// Checks every value's range.
+    pub fn validate(&self) -> Result<(), PpoError> {
+        check(self.envs >= 1, "envs must be >= 1")?;
+        check(self.steps >= 1, "steps must be >= 1")?;
+        check(self.epochs >= 1, "epochs must be >= 1")?;
+        check(self.minibatches >= 1 && self.minibatches <= self.steps, "minibatches must be in 1..=steps")?;
+        let unit = |x: f32| x.is_finite() && (0.0..=1.0).contains(&x);
+        check(unit(self.gamma) && unit(self.lambda), "gamma and lambda must be in [0, 1]")?;
+        check(self.clip.is_finite() && self.clip > 0.0, "clip must be > 0")?;
+        let nonneg = |x: f32| x.is_finite() && x >= 0.0;
+        check(nonneg(self.alpha) && nonneg(self.value_coef), "alpha and value_coef must be >= 0")?;
+        check(self.lr.is_finite() && self.lr > 0.0, "lr must be > 0")?;
+        check(self.max_grad_norm.is_finite() && self.max_grad_norm > 0.0, "max_grad_norm must be > 0")?;
+        check(nonneg(self.eps) && nonneg(self.noise_scale), "eps and noise_scale must be >= 0")?;
+        check(self.temperature.is_finite() && self.temperature > 0.0, "temperature must be > 0")?;
+        check(self.beta.is_finite() && self.beta > 0.5 && self.beta <= 1.0, "beta must be in (0.5, 1]")?;
+        check(self.fall_penalty.is_finite(), "fall_penalty must be finite")
+    }
+}
