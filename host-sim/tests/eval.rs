@@ -42,6 +42,7 @@ fn meta(seed: u64) -> EvalMeta {
         seed,
         victim: "random".into(),
         mask: Some("random".into()),
+        command: "test".into(),
         extra_notes: vec![],
     }
 }
@@ -122,6 +123,8 @@ fn writes_the_three_files_and_the_json() {
     let doc: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap_or_default()).unwrap_or_default();
     assert_eq!(doc["robots"][0]["robot"], "anymal");
+    let command = doc["robots"][0]["command"].as_str().unwrap_or_default();
+    assert!(command.starts_with("host-sim eval --robot anymal --victim nominal --mask "), "{command}");
     assert_eq!(doc["robots"][0]["rows"].as_array().map(Vec::len), Some(18));
     let _ = std::fs::remove_dir_all(&dir);
 }

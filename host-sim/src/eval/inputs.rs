@@ -57,7 +57,13 @@ pub fn resolve_victim(explicit: Option<&str>, default: &Path, robot: &RobotConfi
 
 fn load_victim_at(path: &Path, robot: &RobotConfig) -> Result<VictimChoice> {
     let body = load_checked_victim(path, robot).with_context(|| format!("victim {}", path.display()))?;
-    Ok(VictimChoice { body, source: path.display().to_string() })
+    Ok(VictimChoice { body, source: shown(path) })
+}
+
+/// A path as reports show it: relative to the workspace root when inside it.
+pub fn shown(path: &Path) -> String {
+    let root = crate::wcet::workspace_root();
+    path.strip_prefix(&root).unwrap_or(path).display().to_string()
 }
 
 /// The mask: `explicit` (must load) or the shipped `default` (left out with a note when
@@ -71,7 +77,7 @@ pub fn resolve_mask(explicit: Option<&Path>, default: &Path, robot: &RobotConfig
                 "STAR row skipped: no mask network for {} at {} (train one with host-sim train-star, \
                  or pass --mask PATH).",
                 robot.name,
-                default.display()
+                shown(default)
             )))
         }
     };

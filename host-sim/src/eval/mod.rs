@@ -174,7 +174,7 @@ fn plan<'a>(job: &'a Job, opts: &EvalOptions) -> Plan<'a> {
 
 fn meta(job: &Job, opts: &EvalOptions) -> EvalMeta {
     let (mask, extra_notes) = match &job.mask {
-        MaskChoice::Loaded { path, .. } => (Some(path.display().to_string()), vec![]),
+        MaskChoice::Loaded { path, .. } => (Some(inputs::shown(path)), vec![]),
         MaskChoice::Missing(note) => (None, vec![note.clone()]),
     };
     EvalMeta {
@@ -184,9 +184,20 @@ fn meta(job: &Job, opts: &EvalOptions) -> EvalMeta {
         control_steps: opts.control_steps,
         seed: opts.seed,
         victim: job.victim.source.clone(),
+        command: command_line(job, opts, mask.as_deref()),
         mask,
         extra_notes,
     }
+}
+
+/// The command that reproduces one robot's table (everything explicit but the thread
+/// count, which does not change the results).
+fn command_line(job: &Job, opts: &EvalOptions, mask: Option<&str>) -> String {
+    let mask = mask.map(|m| format!(" --mask {m}")).unwrap_or_default();
+    format!(
+        "host-sim eval --robot {} --victim {}{mask} --eps {} --episodes {} --control-steps {} --seed {}",
+        job.robot.name, job.victim.source, job.eps, opts.episodes, opts.control_steps, opts.seed
+    )
 }
 
 /// Runs every runnable row of `plan` on the current rayon pool (`threads` workers, for the

@@ -27,6 +27,8 @@ pub struct RobotEval {
     pub victim: String,
     /// Mask image path, if STAR ran.
     pub mask: Option<String>,
+    /// The command that reproduces the table.
+    pub command: String,
     /// The rows, paper order (No Attack first).
     pub rows: Vec<RowStats>,
     /// STAR against the strongest baseline per metric.
@@ -56,6 +58,8 @@ pub struct EvalMeta {
     pub victim: String,
     /// Mask image path, if any.
     pub mask: Option<String>,
+    /// The command that reproduces the table.
+    pub command: String,
     /// Notes the caller adds (e.g. a skipped STAR row).
     pub extra_notes: Vec<String>,
 }
@@ -74,7 +78,7 @@ impl RobotEval {
             ),
             "Mean +- sample SD over episodes. Reward and velocity drops: 100 (clean - attacked) / |clean| \
              (%); fall rate rise: attacked - clean (percentage points). L-inf, L2: mean per-step size of \
-             the applied perturbation (normalised units). Best attack in bold, second underlined."
+             the applied perturbation (normalised units)."
                 .to_string(),
         ];
         notes.extend(meta.extra_notes.iter().cloned());
@@ -94,6 +98,7 @@ impl RobotEval {
             seed: meta.seed,
             victim: meta.victim,
             mask: meta.mask,
+            command: meta.command,
             rows,
             comparisons,
             notes,
@@ -135,6 +140,7 @@ impl RobotEval {
             "seed": self.seed,
             "victim": self.victim,
             "mask": self.mask,
+            "command": self.command,
             "wall_s": self.wall_s,
             "threads": self.threads,
             "rows": rows,
@@ -192,6 +198,7 @@ mod tests {
             seed: 3,
             victim: "nominal".into(),
             mask: None,
+            command: "host-sim eval".into(),
             extra_notes: vec![],
         };
         let rows: Vec<RowStats> =
@@ -208,6 +215,7 @@ mod tests {
         assert_eq!(v["episodes"].as_u64(), Some(2));
         assert_eq!(v["seed"].as_u64(), Some(3));
         assert!(v["victim"].is_string() && v["mask"].is_null() && v["wall_s"].is_f64());
+        assert!(v["command"].is_string());
         let rows = v["rows"].as_array().map(Vec::as_slice).unwrap_or_default();
         assert_eq!(rows.len(), 18);
         let numbers = [

@@ -4,8 +4,10 @@
 
 use std::fmt::Write as _;
 
+use firmware::attack::AttackSpec;
+
 use crate::eval::metrics::{drops, marks, Drops, Mark, Metric, RowStats};
-use crate::eval::report::{RobotEval, EPS_UNIT};
+use crate::eval::report::RobotEval;
 use crate::run_cmd::MeanSd;
 
 const HEADERS: [&str; 10] = [
@@ -31,8 +33,12 @@ fn mean_sd(m: &MeanSd) -> String {
     format!("{:.4} ± {:.4}", m.mean, m.sd)
 }
 
-fn opt(v: Option<f64>, digits: usize) -> String {
-    v.map_or_else(|| "n/a".to_string(), |v| format!("{v:.digits$}"))
+fn opt(v: Option<f64>, digits: usize, clean_row: bool) -> String {
+    match v {
+        Some(v) => format!("{v:.digits$}"),
+        None if clean_row => "-".to_string(),
+        None => "n/a".to_string(),
+    }
 }
 
 fn cells(eval: &RobotEval) -> Vec<Cells> {
@@ -41,22 +47,24 @@ fn cells(eval: &RobotEval) -> Vec<Cells> {
         .iter()
         .enumerate()
         .map(|(i, r)| {
-            let d = eval.clean().map(|c| drops(r, c));
+            // No drops shown on the clean row itself (the paper's "-").
+            let d = eval.clean().filter(|_| r.spec != AttackSpec::None).map(|c| drops(r, c));
             Cells { text: row_text(r, d), marks: [by_metric[0][i], by_metric[1][i], by_metric[2][i]] }
         })
         .collect()
 }
 
 fn row_text(r: &RowStats, d: Option<Drops>) -> [String; 10] {
+    let clean = r.spec == AttackSpec::None;
     [
         r.spec.label().to_string(),
         r.spec.steps().map_or_else(|| "-".to_string(), |n| n.to_string()),
         mean_sd(&r.reward),
-        opt(d.and_then(|d| d.reward_drop_pct), 1),
+        opt(d.and_then(|d| d.reward_drop_pct), 1, clean),
         mean_sd(&r.velocity),
-        opt(d.and_then(|d| d.velocity_drop_pct), 1),
+        opt(d.and_then(|d| d.velocity_drop_pct), 1, clean),
         format!("{:.2} ± {:.2}", r.fall_rate_pct.mean, r.fall_rate_pct.sd),
-        opt(d.map(|d| d.fall_rate_rise_pp), 2),
+        opt(d.map(|d| d.fall_rate_rise_pp), 2, clean),
         format!("{:.4}", r.linf_mean),
         format!("{:.4}", r.l2_mean),
     ]
@@ -72,7 +80,8 @@ fn column_metric(col: usize) -> Option<usize> {
 
 fn title(eval: &RobotEval) -> String {
     format!(
-        "{}: attacks on the victim ({}), eps = {} ({EPS_UNIT}), {} episodes x {} control steps, seed {}",
+        "{}: attacks on the victim ({}), eps = {} (normalised observation units, L-inf per dimension), \
+         {} episodes x {} control steps, seed {}",
         eval.robot, eval.victim, eval.eps, eval.episodes, eval.control_steps, eval.seed
     )
 }
@@ -118,7 +127,7 @@ pub fn terminal(eval: &RobotEval) -> String {
 
 /// The table as markdown: best in bold, second underlined (`<u>..</u>`), notes below.
 pub fn markdown(eval: &RobotEval) -> String {
-    let mut s = format!("### {}\n\n", title(eval));
+    let mut s = format!("### {}\n\nMade by `{}`.\n\n", title(eval), eval.command);
     let _ = writeln!(s, "| {} |", HEADERS.join(" | "));
     let _ = writeln!(s, "|{}", "---|".repeat(HEADERS.len()));
     for c in cells(eval) {
@@ -131,7 +140,7 @@ pub fn markdown(eval: &RobotEval) -> String {
             .collect();
         let _ = writeln!(s, "| {} |", parts.join(" | "));
     }
-    s.push('\n');
+    s.push_str("\nBest attack on each metric in bold, second underlined.\n\n");
     eval.notes.iter().for_each(|n| {
         let _ = writeln!(s, "- {n}");
     });
