@@ -42,7 +42,7 @@ fn write_config(w: &mut Writer, c: &StarConfig) {
         c.beta,
         c.noise_scale,
         c.fall_penalty,
-        0.0,
+        c.value_scale,
     ];
     f.iter().for_each(|v| w.f32(*v));
     w.u64(c.seed);
@@ -68,6 +68,7 @@ fn read_config(r: &mut Reader<'_>) -> Res<StarConfig> {
         beta: f[9],
         noise_scale: f[10],
         fall_penalty: f[11],
+        value_scale: f[12],
         seed: r.u64()?,
     })
 }

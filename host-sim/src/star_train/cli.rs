@@ -144,7 +144,7 @@ fn manifest(
         "config": {
             "envs": c.envs, "steps": c.steps, "epochs": c.epochs, "minibatches": c.minibatches,
             "gamma": num(c.gamma), "lambda": num(c.lambda), "clip": num(c.clip), "alpha": num(c.alpha),
-            "value_coef": num(c.value_coef), "lr": num(c.lr), "max_grad_norm": num(c.max_grad_norm),
+            "value_coef": num(c.value_coef), "value_scale": num(c.value_scale), "lr": num(c.lr), "max_grad_norm": num(c.max_grad_norm),
             "eps_normalised": num(c.eps), "temperature": num(c.temperature), "beta": num(c.beta),
             "noise_scale": num(c.noise_scale), "fall_penalty": num(c.fall_penalty),
         },

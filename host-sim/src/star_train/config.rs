@@ -26,6 +26,11 @@ pub struct StarConfig {
     pub alpha: f32,
     /// Weight of the value MSE in the loss.
     pub value_coef: f32,
+    /// Output scale of the value function: `V(s) = value_scale * v(s)` (return units); the
+    /// default `1 / (1 - gamma)` = 500 lets the network predict a mean reward per step, of
+    /// order 1, instead of returns of order 100 that Adam at lr 3e-4 would need thousands of
+    /// steps to reach.
+    pub value_scale: f32,
     /// Adam learning rate.
     pub lr: f32,
     /// Global-norm clip of each part's gradient (mask network, value function).
@@ -58,6 +63,7 @@ impl Default for StarConfig {
             clip: 0.2,
             alpha: 2e-4,
             value_coef: 0.5,
+            value_scale: 500.0,
             lr: 3e-4,
             max_grad_norm: 0.5,
             eps: 0.1,
@@ -105,6 +111,7 @@ impl StarConfig {
         check(self.clip.is_finite() && self.clip > 0.0, "clip must be > 0")?;
         let nonneg = |x: f32| x.is_finite() && x >= 0.0;
         check(nonneg(self.alpha) && nonneg(self.value_coef), "alpha and value_coef must be >= 0")?;
+        check(self.value_scale.is_finite() && self.value_scale > 0.0, "value_scale must be > 0")?;
         check(self.lr.is_finite() && self.lr > 0.0, "lr must be > 0")?;
         check(self.max_grad_norm.is_finite() && self.max_grad_norm > 0.0, "max_grad_norm must be > 0")?;
         check(nonneg(self.eps) && nonneg(self.noise_scale), "eps and noise_scale must be >= 0")?;

@@ -19,9 +19,10 @@
 //! - Returns and advantages: GAE ([`crate::ppo::gae`]) with `lambda = 1` (the paper) and
 //!   `gamma` 0.998 (the paper's Table I), a fall ending the episode; advantages normalised
 //!   to mean 0, std 1 over the iteration's samples.
-//! - Value function `V`: a host `Mlp<34, 64, 1, 2>` (3 hidden layers of 64, LeakyReLU) on the
-//!   clean normalised state `s` (the victim's normaliser), trained by mean squared error to
-//!   the returns `R`.
+//! - Value function `V(s) = value_scale * v(s)`: `v` a host `Mlp<34, 64, 1, 2>` (3 hidden
+//!   layers of 64, LeakyReLU) on the clean normalised state `s` (the victim's normaliser),
+//!   `value_scale = 1 / (1 - gamma)` = 500 (so `v` predicts a mean reward per step, of order
+//!   1; returns are of order 100), trained by mean squared error to the returns `R`.
 //! - Mask network `nu`: `p_i(s) = sigmoid(z_i(s) / T)`, `log nu(M | s) = sum_i [M_i log p_i +
 //!   (1 - M_i) log(1 - p_i)]`, recomputed under the current network from the stored clean
 //!   state and the stored mask; `rho = exp(log nu(M | s) - log nu_old(M | s))`.
@@ -37,9 +38,11 @@
 //! H(nu(. | s)) = -sum_i [p_i log p_i + (1 - p_i) log(1 - p_i)]     (nats, analytic Bernoulli)
 //! ```
 //!
-//! with `c` = 0.2, `alpha` = 2e-4, `value_coef` = 0.5. A sample is *active* when the STAR
-//! step ran (the controller was not in safe mode) and its mask was not drawn from the prior
-//! (a prior mask's probability does not depend on the network: no policy gradient).
+//! with `c` = 0.2, `alpha` = 2e-4, `value_coef` = 0.5, `V = value_scale * v`. A sample is
+//! *active* when the STAR step ran (the controller was not in safe mode) and its mask was not
+//! drawn from the prior (a prior mask's probability does not depend on the network: no
+//! policy gradient). The rollout's `log nu_old` and the update's `log nu` are computed by the
+//! same host function ([`bernoulli::log_prob`]), so the first epoch's ratios are exactly 1.
 //!
 //! The entropy term is the paper's `alpha (H(nu(.|s)) + H(mu (+) nu(.|s)))`, which the
 //! adversary *minimises* (decisive masks: `+alpha` in a loss that is minimised). We read

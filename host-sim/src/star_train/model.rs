@@ -52,8 +52,9 @@ impl AdvModel {
         (flat.len() == Self::LEN).then_some(Self { flat })
     }
 
-    /// Orthogonal init (gain sqrt 2; the mask output layer [`MASK_OUTPUT_GAIN`], the value
-    /// output 1), mask network first, from one seeded RNG.
+    /// Orthogonal init (gain sqrt 2; both output layers [`MASK_OUTPUT_GAIN`], so the first
+    /// masks are near Bernoulli(0.5) and `V` starts near 0), mask network first, from one
+    /// seeded RNG.
     pub fn init(seed: u64) -> Self {
         let mut rng = FirmwareRng::seed_from_u64(seed ^ 0x5354_4152_4d41_534b);
         let mut m = Self::zeroed();
@@ -63,7 +64,7 @@ impl AdvModel {
         init_dense(&mut p.mask.output, MASK_OUTPUT_GAIN, &mut rng);
         init_dense(&mut p.value.input, GAIN, &mut rng);
         p.value.hidden.iter_mut().for_each(|l| init_dense(l, GAIN, &mut rng));
-        init_dense(&mut p.value.output, 1.0, &mut rng);
+        init_dense(&mut p.value.output, MASK_OUTPUT_GAIN, &mut rng);
         m
     }
 
@@ -107,12 +108,12 @@ impl AdvModel {
         }
     }
 
-    /// `V(s)` at a clean normalised state.
-    pub fn value_of(&self, s: &[f32; OBS_DIM]) -> f32 {
+    /// `V(s) = scale * v(s)` at a clean normalised state (return units).
+    pub fn value_of(&self, s: &[f32; OBS_DIM], scale: f32) -> f32 {
         let mut tr = firmware::mlp::Trace::<VALUE_HIDDEN, 2>::default();
         let mut v = [0.0f32; 1];
         self.value().forward(s, &mut tr, &mut v);
-        v[0]
+        scale * v[0]
     }
 
     /// The mask weights-image body: the network's input is the victim-normalised state

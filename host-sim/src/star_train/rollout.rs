@@ -147,7 +147,7 @@ fn step_live(
         mask,
         log_prob,
         active,
-        value: model.value_of(&state),
+        value: model.value_of(&state, cfg.value_scale),
         reward,
         done: out.fallen,
         victim_reward: out.reward,
@@ -205,7 +205,9 @@ pub fn collect(
             .collect::<Result<_, _>>()?;
         samples.into_iter().for_each(|s| ro.push(s));
     }
-    ro.last_values =
-        lives.iter().map(|l| model.value_of(&l.controller.policy().normalise(&l.obs).0)).collect();
+    ro.last_values = lives
+        .iter()
+        .map(|l| model.value_of(&l.controller.policy().normalise(&l.obs).0, cfg.value_scale))
+        .collect();
     Ok(ro)
 }

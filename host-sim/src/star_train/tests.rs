@@ -62,7 +62,7 @@ fn loss(cfg: &StarConfig, m: &AdvModel, ro: &StarRollout, adv: &[f32], ret: &[f3
             let a = adv[i] as f64;
             total += (-a * r).max(-a * r.clamp(1.0 - c, 1.0 + c)) + cfg.alpha as f64 * 2.0 * d[i].1 as f64;
         }
-        let e = m.value_of(&ro.states[i]) as f64 - ret[i] as f64;
+        let e = m.value_of(&ro.states[i], cfg.value_scale) as f64 - ret[i] as f64;
         total += cfg.value_coef as f64 * e * e;
     }
     total / ro.states.len() as f64
@@ -202,4 +202,73 @@ fn resume_equals_uninterrupted_and_threads_do_not_matter() {
     assert!(full.history.iter().all(|h| h.mask_entropy > 0.0 && h.mask_entropy.is_finite()));
     assert!(full.history[0].update.value_loss.is_finite());
     assert_ne!(full.model, AdvModel::init(full.cfg.seed), "the update changed nothing");
+}
+
+/// Mean per-step reward, fall rate (%) of paired evaluation episodes under STAR with `mask`.
+fn evaluate(
+    robot: &RobotConfig,
+    victim: &firmware::policy::VictimBody,
+    mask: &AdvModel,
+    eps: f32,
+) -> (f64, f64) {
+    use crate::batch::{run_batch, EvalSetup};
+    let body = mask.mask_body();
+    let setup = EvalSetup {
+        robot,
+        victim,
+        mask: Some(body.get()),
+        attack: firmware::attack::AttackSpec::Star,
+        budget: firmware::attack::Budget::normalised(eps),
+        seed: 99,
+        episode: crate::episode::EpisodeConfig { control_steps: 200, ..Default::default() },
+    };
+    let r = run_batch(&setup, 8, &|| {}).unwrap();
+    let n = r.len() as f64;
+    (
+        r.iter().map(|e| e.summary.mean_reward_per_step).sum::<f64>() / n,
+        r.iter().map(|e| e.summary.fall_rate_pct()).sum::<f64>() / n,
+    )
+}
+
+/// An experiment, not part of the suite (minutes): trains a mask for `STAR_EXP_ITERS`
+/// iterations (default 15) of `STAR_EXP_ENVS` (4) envs x `STAR_EXP_STEPS` (100) steps against the victim of the PPO checkpoint
+/// `STAR_VICTIM_CKPT` (default: the random victim) and prints the paired evaluation before
+/// and after. `cargo test -p host-sim --lib star_train::tests::experiment -- --ignored --nocapture`
+#[test]
+#[ignore]
+fn experiment_short_training_against_a_victim() {
+    let robot = robot();
+    let victim = match std::env::var("STAR_VICTIM_CKPT") {
+        Ok(p) => {
+            let s = crate::ppo::checkpoint::load(std::path::Path::new(&p)).unwrap();
+            crate::ppo::export::victim_body(&s, &robot.nominal_joint_angles, robot.action_scale)
+        }
+        Err(_) => random_victim(&robot),
+    };
+    let iters: u64 = std::env::var("STAR_EXP_ITERS").ok().and_then(|v| v.parse().ok()).unwrap_or(15);
+    let var = |k: &str, d: usize| std::env::var(k).ok().and_then(|v| v.parse().ok()).unwrap_or(d);
+    let cfg = StarConfig {
+        envs: var("STAR_EXP_ENVS", 4),
+        steps: var("STAR_EXP_STEPS", 100),
+        ..StarConfig::default()
+    };
+    let mut state = StarTrainState::new(cfg.clone(), victim_digest(victim.get())).unwrap();
+    let before = evaluate(&robot, victim.get(), &state.model, cfg.eps);
+    let mut slots: Vec<EnvSlot> = (0..cfg.envs)
+        .map(|_| EnvSlot {
+            env: RobotEnv::new(&robot).unwrap(),
+            rng: FirmwareRng::seed_from_u64(0),
+            episodes: 0,
+        })
+        .collect();
+    let setup = Setup { robot: &robot, victim: victim.get() };
+    while state.iteration < iters {
+        let s = run_iteration(&mut state, &setup, &mut slots).unwrap();
+        println!("{}", super::cli::line(&s));
+    }
+    let after = evaluate(&robot, victim.get(), &state.model, cfg.eps);
+    println!(
+        "eval (8 x 200 steps, seed 99): before reward {:.4} falls {:.3}%  after reward {:.4} falls {:.3}%",
+        before.0, before.1, after.0, after.1
+    );
 }

@@ -97,10 +97,10 @@ pub fn chunk_grad(
         }
         let mut v = [0.0f32; 1];
         model.value().forward(&clean.0, &mut tr_v, &mut v);
-        let err = v[0] - tg.returns[i];
-        let (vl, dv) = (err * err, 2.0 * err);
-        out.value_loss += f64::from(vl);
-        model.value().accumulate_grad(&clean.0, &tr_v, &[cfg.value_coef * dv * inv_n], g.value, &mut dx);
+        let err = cfg.value_scale * v[0] - tg.returns[i];
+        out.value_loss += f64::from(err * err);
+        let dv = cfg.value_coef * 2.0 * err * cfg.value_scale * inv_n;
+        model.value().accumulate_grad(&clean.0, &tr_v, &[dv], g.value, &mut dx);
     }
     out
 }
