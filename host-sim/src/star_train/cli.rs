@@ -220,3 +220,62 @@ pub fn run(o: &TrainStarOptions) -> Result<String> {
         None => train(o),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn opts(out: &Path) -> TrainStarOptions {
+        TrainStarOptions {
+            robot: "anymal".into(),
+            victim: Some("nominal".into()),
+            eps: None,
+            iterations: 1,
+            envs: 2,
+            steps: 8,
+            seed: 3,
+            resume: None,
+            out: out.into(),
+            checkpoint_every: 1,
+            threads: Some(2),
+            quiet: true,
+        }
+    }
+
+    #[test]
+    fn bad_inputs_are_errors_not_panics() {
+        let out = std::env::temp_dir().join(format!("star-train-bad-{}", std::process::id()));
+        assert!(run(&TrainStarOptions { envs: 0, ..opts(&out) }).is_err());
+        assert!(run(&TrainStarOptions { eps: Some(f32::NAN), ..opts(&out) }).is_err());
+        assert!(run(&TrainStarOptions { victim: Some("/no/such/victim.img".into()), ..opts(&out) }).is_err());
+        assert!(run(&TrainStarOptions { robot: "no-such-robot".into(), ..opts(&out) }).is_err());
+        let bad = out.join("bad.bin");
+        std::fs::create_dir_all(&out).unwrap();
+        std::fs::write(&bad, b"not a checkpoint").unwrap();
+        assert!(run(&TrainStarOptions { resume: Some(bad), ..opts(&out) }).is_err());
+        let _ = std::fs::remove_dir_all(&out);
+    }
+
+    #[test]
+    fn a_run_writes_its_outputs_and_resumes() {
+        let out = std::env::temp_dir().join(format!("star-train-cli-{}", std::process::id()));
+        let text = run(&opts(&out)).unwrap();
+        assert_eq!(text.lines().filter(|l| l.starts_with("it ")).count(), 1);
+        let mask = crate::victim::load_mask(&out.join("mask.img")).unwrap();
+        assert_eq!(mask.robot, firmware::image::RobotId::Anymal);
+        let m: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
+        for key in ["command", "seed", "iterations", "train_wall_s", "last_iteration", "victim"] {
+            assert!(m.get(key).is_some(), "manifest lacks {key}");
+        }
+        assert_eq!(m["last_iteration"]["fall_rate_per_step"], serde_json::json!(0.0));
+        let again =
+            TrainStarOptions { iterations: 2, resume: Some(out.join("checkpoint.bin")), ..opts(&out) };
+        run(&again).unwrap();
+        let s = checkpoint::load(&out.join("checkpoint.bin")).unwrap();
+        assert_eq!((s.iteration, s.history.len(), s.cfg.seed), (2, 2, 3));
+        let csv = std::fs::read_to_string(out.join("curve.csv")).unwrap();
+        assert_eq!(csv.lines().count(), 3);
+        let _ = std::fs::remove_dir_all(&out);
+    }
+}
