@@ -7,6 +7,17 @@
 //! L-infinity budget `eps` in normalised observation units. Metrics and their arithmetic:
 //! [`metrics`]; STAR's paired tests: [`significance`]; outputs: [`table`] (terminal,
 //! `attacks.md`, `attacks.csv`) and [`report`] (`attacks.json`).
+//!
+//! ```sh
+//! host-sim eval                                  # both robots, shipped victims and masks
+//! host-sim eval --robot aliengo --eps 0.05 --episodes 20 --seed 2 --out /tmp/t --json all.json
+//! host-sim eval --robot anymal --victim nominal --episodes 2 --control-steps 50   # smoke test
+//! ```
+//!
+//! Defaults: `robots/<robot>/victim.img` (an error naming the path if absent),
+//! `robots/<robot>/mask.img` (the STAR row is skipped with a note if absent), eps from
+//! `robot.toml`'s `attack.eps`, files in `results/<robot>/`. The report's `command` field
+//! reproduces the table; `--threads` changes the wall time only.
 
 pub mod inputs;
 pub mod metrics;

@@ -88,7 +88,13 @@ fn p_text(p: f64) -> String {
 
 /// One line of the table notes.
 pub fn note(c: &Comparison, episodes: usize) -> String {
-    let verdict = if c.star_stronger { "stronger" } else { "not stronger" };
+    let verdict = if c.star_stronger {
+        "stronger"
+    } else if c.star_mean == c.baseline_mean {
+        "tied"
+    } else {
+        "weaker"
+    };
     format!(
         "{}: STAR {:.4} vs strongest baseline {} {:.4} (STAR {verdict}); paired over {episodes} episodes: \
          Wilcoxon signed-rank {}; paired t-test {}",
@@ -133,7 +139,7 @@ mod tests {
             assert!(c.t_test.is_some_and(|t| t.p_value < 0.05));
             assert!(c.wilcoxon.is_some());
         }
-        assert!(note(&cs[0], 3).contains("PGD-20"));
+        assert!(note(&cs[0], 3).contains("PGD-20") && note(&cs[0], 3).contains("STAR stronger"));
         assert!(compare(&rows[..3]).is_empty());
     }
 }
