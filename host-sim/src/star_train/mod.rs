@@ -52,6 +52,19 @@
 //! evaluated victim acts with its mean), so it is a constant with no gradient and is dropped;
 //! what remains is `alpha * 2 H(nu)`.
 //!
+//! ## Measured (this 2-core VM, shared with other work; `host-sim run`, 20 episodes x 400
+//! control steps, seed 1, the shipped ANYmal victim, eps 0.1)
+//!
+//! `host-sim train-star --robot anymal --iterations 30 --seed 1` (16 envs x 400 steps, 192k
+//! control steps) took 37 s (about 5k control steps/s). The victim's per-step reward was
+//! 0.8400 +- 0.0076 unattacked, 0.8277 +- 0.0098 under FGSM, 0.8353 +- 0.0082 under STAR
+//! with the initial (near-uniform) mask and 0.8352 +- 0.0086 with the 30-iteration mask:
+//! no measurable gain yet (mask entropy 23.55 -> 23.29 nats of 23.57). The headroom is small
+//! on this victim: STAR hits every dimension with `0.25 eps` or `0.75 eps`, so even a
+//! perfect mask is at most a `0.75 eps` FGSM-like step, and FGSM at the full `eps` lowers the
+//! reward by only 1.5 %. Longer runs (the 20-minute budget is about 900 iterations)
+//! have not been made.
+//!
 //! One concept per module: [`config`], [`model`] (mask network + value function as one flat
 //! vector), [`bernoulli`] (log-prob and entropy of a mask), [`recorder`] (the STAR attack
 //! that records its step), [`rollout`], [`update`], [`trainer`], [`checkpoint`],
