@@ -62,8 +62,11 @@
 //! no measurable gain yet (mask entropy 23.55 -> 23.29 nats of 23.57). The headroom is small
 //! on this victim: STAR hits every dimension with `0.25 eps` or `0.75 eps`, so even a
 //! perfect mask is at most a `0.75 eps` FGSM-like step, and FGSM at the full `eps` lowers the
-//! reward by only 1.5 %. Longer runs (the 20-minute budget is about 900 iterations)
-//! have not been made.
+//! reward by only 1.5 %. Constant masks bound what training can reach
+//! (`tests::experiment_constant_masks_on_the_shipped_victim`, same episodes): every
+//! dimension selected 0.8300, none 0.8382, uniform 0.8359, so the gap a mask can close is
+//! about 0.006 per step (0.7 %). Longer runs (the 20-minute budget is about 900
+//! iterations) have not been made.
 //!
 //! One concept per module: [`config`], [`model`] (mask network + value function as one flat
 //! vector), [`bernoulli`] (log-prob and entropy of a mask), [`recorder`] (the STAR attack

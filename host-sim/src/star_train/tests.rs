@@ -272,3 +272,38 @@ fn experiment_short_training_against_a_victim() {
         before.0, before.1, after.0, after.1
     );
 }
+
+/// An experiment, not part of the suite: STAR with a constant mask (every dimension
+/// selected, `0.75 eps`; none, `0.25 eps`) against the shipped ANYmal victim, the bounds of
+/// what mask training can reach. `cargo test -p host-sim --lib star_train::tests::experiment_constant -- --ignored --nocapture`
+#[test]
+#[ignore]
+fn experiment_constant_masks_on_the_shipped_victim() {
+    let robot = robot();
+    let victim = crate::victim::load_victim(&robot.robot_dir().join("victim.img")).unwrap().body;
+    let eval = |bias: f32| {
+        let mut m = AdvModel::zeroed();
+        m.parts_mut().mask.output.b = [bias; OBS_DIM];
+        use crate::batch::{run_batch, EvalSetup};
+        let body = m.mask_body();
+        let setup = EvalSetup {
+            robot: &robot,
+            victim: victim.get(),
+            mask: Some(body.get()),
+            attack: firmware::attack::AttackSpec::Star,
+            budget: firmware::attack::Budget::normalised(robot.attack_eps),
+            seed: 1,
+            episode: crate::episode::EpisodeConfig::default(),
+        };
+        let r = run_batch(&setup, 20, &|| {}).unwrap();
+        let n = r.len() as f64;
+        let mean = |f: &dyn Fn(&crate::episode::EpisodeResult) -> f64| r.iter().map(f).sum::<f64>() / n;
+        (mean(&|e| e.summary.mean_reward_per_step), mean(&|e| e.summary.mean_forward_velocity))
+    };
+    for (name, bias) in
+        [("all selected (p = 1)", 30.0), ("none selected (p = 0)", -30.0), ("uniform (p = 0.5)", 0.0)]
+    {
+        let (r, v) = eval(bias);
+        println!("STAR mask {name}: reward {r:.4} per step, v_x {v:.4} m/s (20 x 400 steps, seed 1)");
+    }
+}
