@@ -20,3 +20,12 @@ fn shipped_anymal_victim_meets_the_quality_bar() {
     assert!(falls <= 0.1, "fall rate {falls:.3}% of control steps > 0.1%");
     assert!(reward > 0.0, "mean reward per step {reward:.4} <= 0");
 }
+
+#[test]
+fn shipped_aliengo_victim_meets_the_quality_bar() {
+    let r = evaluate("aliengo");
+    let (v, falls, reward) = (r.velocity.mean, r.fall_rate_pct.mean, r.reward.mean);
+    assert!(v >= 1.0, "forward velocity {v:.3} m/s < 1.0");
+    assert!(falls <= 0.1, "fall rate {falls:.3}% of control steps > 0.1%");
+    assert!(reward > 0.0, "mean reward per step {reward:.4} <= 0");
+}
