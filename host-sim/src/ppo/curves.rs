@@ -9,13 +9,37 @@ use super::trainer::IterationStats;
 /// The CSV header (units: velocity m/s, times s, rates per control step).
 pub const HEADER: &str = "iteration,mean_reward,forward_velocity_mps,fall_rate,lr,mean_std,env_steps_per_s,sim_s,update_s,surrogate,value_loss,kl,grad_norm";
 
+/// One iteration's row of a learning curve (the victim and the STAR mask trainers share the
+/// CSV writing; each says what its columns are).
+pub trait CurveRow {
+    /// The CSV header.
+    const HEADER: &'static str;
+    /// Appends this row (no newline) to `out`.
+    fn write_row(&self, out: &mut String);
+}
+
 /// The CSV text of a learning curve.
-pub fn csv(history: &[IterationStats]) -> String {
-    let mut s = String::from(HEADER);
+pub fn csv<R: CurveRow>(history: &[R]) -> String {
+    let mut s = String::from(R::HEADER);
     s.push('\n');
     for h in history {
-        let u = &h.update;
-        let _ = writeln!(
+        h.write_row(&mut s);
+        s.push('\n');
+    }
+    s
+}
+
+/// Writes the CSV atomically.
+pub fn write_csv<R: CurveRow>(path: &Path, history: &[R]) -> Result<(), PpoError> {
+    crate::image_io::write_atomic(path, csv(history).as_bytes())
+        .map_err(|source| PpoError::Io { path: path.into(), source })
+}
+
+impl CurveRow for IterationStats {
+    const HEADER: &'static str = HEADER;
+    fn write_row(&self, s: &mut String) {
+        let (h, u) = (self, &self.update);
+        let _ = write!(
             s,
             "{},{},{},{},{},{},{},{},{},{},{},{},{}",
             h.iteration,
@@ -33,13 +57,6 @@ pub fn csv(history: &[IterationStats]) -> String {
             u.grad_norm
         );
     }
-    s
-}
-
-/// Writes the CSV atomically.
-pub fn write_csv(path: &Path, history: &[IterationStats]) -> Result<(), PpoError> {
-    crate::image_io::write_atomic(path, csv(history).as_bytes())
-        .map_err(|source| PpoError::Io { path: path.into(), source })
 }
 
 #[cfg(test)]

@@ -1,21 +1,20 @@
 //! The mask trainer's learning curve: one CSV row per iteration, written atomically.
 
 use std::fmt::Write as _;
-use std::path::Path;
 
 use super::trainer::StarIterationStats;
-use crate::ppo::PpoError;
+use crate::ppo::curves::CurveRow;
+pub use crate::ppo::curves::{csv, write_csv};
 
 /// The CSV header (units: velocity m/s, entropy nats, times s, rates per control step).
 pub const HEADER: &str = "iteration,victim_reward,victim_velocity_mps,fall_rate,mask_entropy_nats,mask_selected_fraction,env_steps_per_s,sim_s,update_s,surrogate,update_entropy_nats,value_loss,mask_grad_norm";
 
-/// The CSV text of a learning curve.
-pub fn csv(history: &[StarIterationStats]) -> String {
-    let mut s = String::from(HEADER);
-    s.push('\n');
-    for h in history {
-        let u = &h.update;
-        let _ = writeln!(
+/// The mask trainer's rows, written by the shared [`crate::ppo::curves`] writer.
+impl CurveRow for StarIterationStats {
+    const HEADER: &'static str = HEADER;
+    fn write_row(&self, s: &mut String) {
+        let (h, u) = (self, &self.update);
+        let _ = write!(
             s,
             "{},{},{},{},{},{},{},{},{},{},{},{},{}",
             h.iteration,
@@ -33,13 +32,6 @@ pub fn csv(history: &[StarIterationStats]) -> String {
             u.mask_grad_norm
         );
     }
-    s
-}
-
-/// Writes the CSV atomically.
-pub fn write_csv(path: &Path, history: &[StarIterationStats]) -> Result<(), PpoError> {
-    crate::image_io::write_atomic(path, csv(history).as_bytes())
-        .map_err(|source| PpoError::Io { path: path.into(), source })
 }
 
 #[cfg(test)]
