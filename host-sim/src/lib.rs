@@ -6,6 +6,7 @@ pub mod episode;
 pub mod eval;
 pub mod image_io;
 pub mod params;
+pub mod plot;
 pub mod ppo;
 pub mod robot_config;
 pub mod robots;

@@ -77,9 +77,14 @@ fn line(s: &IterationStats) -> String {
     )
 }
 
-fn save_progress(out: &Path, state: &TrainState) -> Result<()> {
+fn save_progress(out: &Path, state: &TrainState, robot: &str) -> Result<()> {
     checkpoint::save(&out.join("checkpoint.bin"), state)?;
     write_csv(&out.join("curve.csv"), &state.history)?;
+    crate::plot::curves::refresh(
+        &out.join("curve.csv"),
+        &format!("{robot} victim: PPO learning curve"),
+        &crate::plot::curves::VICTIM,
+    );
     Ok(())
 }
 
@@ -141,11 +146,11 @@ fn train(o: &TrainVictimOptions) -> Result<String> {
         bar.set_message(line(&s));
         bar.inc(1);
         if o.checkpoint_every > 0 && state.iteration.is_multiple_of(o.checkpoint_every) {
-            save_progress(&o.out, &state)?;
+            save_progress(&o.out, &state, &robot.name)?;
         }
     }
     bar.finish();
-    save_progress(&o.out, &state)?;
+    save_progress(&o.out, &state, &robot.name)?;
     write_victim(&o.out.join("victim.bin"), &state, &robot)?;
     let m = manifest(o, &robot, &state, started.elapsed().as_secs_f64());
     let path = o.out.join("manifest.json");

@@ -109,9 +109,14 @@ pub fn line(s: &StarIterationStats) -> String {
     )
 }
 
-fn save_progress(out: &Path, state: &StarTrainState) -> Result<()> {
+fn save_progress(out: &Path, state: &StarTrainState, robot: &str) -> Result<()> {
     checkpoint::save(&out.join("checkpoint.bin"), state)?;
     write_csv(&out.join("curve.csv"), &state.history)?;
+    crate::plot::curves::refresh(
+        &out.join("curve.csv"),
+        &format!("{robot} STAR mask: learning curve (Algorithm 1)"),
+        &crate::plot::curves::STAR,
+    );
     Ok(())
 }
 
@@ -164,7 +169,7 @@ fn write_outputs(
     state: &StarTrainState,
     t: f64,
 ) -> Result<()> {
-    save_progress(&o.out, state)?;
+    save_progress(&o.out, state, &robot.name)?;
     let mask = o.out.join("mask.img");
     crate::image_io::write_image(&mask, robot_id(&robot.name), state.model.mask_body().get())
         .with_context(|| format!("writing {}", mask.display()))?;
@@ -196,7 +201,7 @@ fn train(o: &TrainStarOptions) -> Result<String> {
         bar.set_message(line(&s));
         bar.inc(1);
         if o.checkpoint_every > 0 && state.iteration.is_multiple_of(o.checkpoint_every) {
-            save_progress(&o.out, &state)?;
+            save_progress(&o.out, &state, &o.robot)?;
         }
     }
     bar.finish();
