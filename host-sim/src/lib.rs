@@ -1,5 +1,6 @@
 //! Host side of the simulator: everything that needs `std`.
 pub mod batch;
+pub mod defend;
 pub mod demo;
 pub mod env;
 pub mod episode;

@@ -30,6 +30,10 @@ enum Command {
     TrainVictim(Box<host_sim::ppo::cli::TrainVictimOptions>),
     /// Train STAR's mask network against a frozen victim (the paper's Algorithm 1).
     TrainStar(Box<host_sim::star_train::cli::TrainStarOptions>),
+    /// Adversarial training of the shipped victim under STAR (the paper's defense).
+    Defend(Box<host_sim::defend::cli::DefendOptions>),
+    /// Original vs defended victim under every attack of the table (box plots, JSON, markdown).
+    DefendEval(Box<host_sim::defend::eval::DefendEvalOptions>),
     /// The attack comparison tables (the STAR paper's Tables II and III).
     Eval(Box<host_sim::eval::EvalOptions>),
     /// Build the firmware for the Cortex-M4F, run it in QEMU and report per-tick cost.
@@ -51,6 +55,8 @@ fn main() -> std::process::ExitCode {
         }),
         Command::TrainVictim(opts) => host_sim::ppo::cli::run(&opts).map(|r| print!("{r}")),
         Command::TrainStar(opts) => host_sim::star_train::cli::run(&opts).map(|r| print!("{r}")),
+        Command::Defend(opts) => host_sim::defend::cli::run(&opts).map(|r| print!("{r}")),
+        Command::DefendEval(opts) => host_sim::defend::eval::run(&opts).map(|r| print!("{}", r.markdown())),
         Command::Wcet { json } => {
             host_sim::wcet::run(json.as_deref()).map(|r| print!("{}", host_sim::wcet::table(&r)))
         }

@@ -116,7 +116,7 @@ fn read_config(r: &mut Reader<'_>) -> Res<PpoConfig> {
     })
 }
 
-fn write_stats(w: &mut Writer, s: &IterationStats) {
+pub(crate) fn write_stats(w: &mut Writer, s: &IterationStats) {
     w.u64(s.iteration);
     let u = &s.update;
     for v in
@@ -129,7 +129,7 @@ fn write_stats(w: &mut Writer, s: &IterationStats) {
     }
 }
 
-fn read_stats(r: &mut Reader<'_>) -> Res<IterationStats> {
+pub(crate) fn read_stats(r: &mut Reader<'_>) -> Res<IterationStats> {
     let iteration = r.u64()?;
     let f: Vec<f32> = (0..12).map(|_| r.f32()).collect::<Res<_>>()?;
     Ok(IterationStats {

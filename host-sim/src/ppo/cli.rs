@@ -70,11 +70,21 @@ fn initial_state(o: &TrainVictimOptions) -> Result<TrainState> {
     }
 }
 
-fn line(s: &IterationStats) -> String {
+/// The log / progress line of one iteration.
+pub(crate) fn line(s: &IterationStats) -> String {
     format!(
         "it {:>4}  reward {:>8.4}  v_x {:>6.3} m/s  falls {:>7.4}/step  lr {:.2e}  std {:.3}  {:>6.0} steps/s  sim {:.1} s  update {:.1} s",
         s.iteration, s.mean_reward, s.forward_velocity, s.fall_rate, s.lr, s.mean_std, s.steps_per_s, s.sim_s, s.update_s
     )
+}
+
+/// The trainers' progress bar over `todo` iterations (hidden when `quiet`).
+pub(crate) fn progress_bar(quiet: bool, todo: u64) -> indicatif::ProgressBar {
+    let bar = if quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(todo) };
+    if let Ok(style) = indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} {msg}") {
+        bar.set_style(style);
+    }
+    bar
 }
 
 fn save_progress(out: &Path, state: &TrainState, robot: &str) -> Result<()> {
@@ -89,7 +99,7 @@ fn save_progress(out: &Path, state: &TrainState, robot: &str) -> Result<()> {
 }
 
 /// An f32 as the shortest decimal that reads back to it (0.2, not 0.20000000298023224).
-fn num(x: f32) -> serde_json::Value {
+pub(crate) fn num(x: f32) -> serde_json::Value {
     format!("{x}").parse::<f64>().map(serde_json::Value::from).unwrap_or(serde_json::Value::Null)
 }
 
@@ -135,11 +145,7 @@ fn train(o: &TrainVictimOptions) -> Result<String> {
         .map(|_| RobotTask::new(&robot, state.cfg.seed))
         .collect::<Result<Vec<_>, _>>()
         .with_context(|| format!("building the {} environments", robot.name))?;
-    let todo = o.iterations.saturating_sub(state.iteration);
-    let bar = if o.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(todo) };
-    if let Ok(style) = indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} {msg}") {
-        bar.set_style(style);
-    }
+    let bar = progress_bar(o.quiet, o.iterations.saturating_sub(state.iteration));
     while state.iteration < o.iterations {
         let s = run_iteration(&mut state, &mut tasks)?;
         log::info!("{}", line(&s));

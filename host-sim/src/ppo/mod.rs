@@ -34,6 +34,6 @@ pub mod value_loss;
 
 pub use config::PpoConfig;
 pub use error::PpoError;
-pub use trainer::{run_iteration, IterationStats, TrainState};
+pub use trainer::{run_iteration, run_iteration_with, IterationStats, TrainState};
 #[cfg(test)]
 mod trainer_tests;

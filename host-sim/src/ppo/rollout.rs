@@ -5,6 +5,11 @@
 //! As RaiSim's `VectorizedEnvironment`, each step's raw observations of all envs are merged
 //! into the running normaliser (in env order) before they are normalised and acted on; a
 //! fall adds the terminal reward and resets that env to its next episode start.
+//!
+//! The hook of adversarial training is [`ObsPerturbation`]: after normalisation, each env's
+//! observation may be perturbed before the actor acts on it and the critic values it (the
+//! stored sample is the perturbed observation, so the policy also learns from what it saw,
+//! as ATLA / SA-PPO). Plain PPO passes [`Clean`], which changes nothing.
 
 use rayon::prelude::*;
 
@@ -19,6 +24,45 @@ use super::gaussian::log_prob;
 use super::model::ActorCritic;
 use super::normalizer::{normalise, RunningNorm};
 use super::task::Task;
+
+/// A change to the normalised observation the actor and critic see (adversarial training).
+/// `collect` calls [`ObsPerturbation::env`] once per env at the rollout's start,
+/// [`ObsPerturbation::begin_episode`] after every reset of that env, and
+/// [`ObsPerturbation::perturb`] on every observation it acts on or bootstraps from.
+pub trait ObsPerturbation: Sync {
+    /// Per-env state over one rollout (e.g. an attack's episode state and RNG).
+    type Env: Send;
+    /// The state of env `index` at the start of a rollout.
+    fn env(&self, index: usize) -> Self::Env;
+    /// The env starts a new episode.
+    fn begin_episode(&self, env: &mut Self::Env);
+    /// Perturbs `s` (normalised units) in place.
+    fn perturb(&self, env: &mut Self::Env, s: &mut [f32; OBS_DIM]);
+    /// Whether the running normaliser merges the rollout's raw observations (plain PPO:
+    /// yes; a hook whose budget is stated in normalised units may freeze it).
+    fn updates_normaliser(&self) -> bool {
+        true
+    }
+}
+
+/// No perturbation (plain PPO).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Clean;
+
+impl ObsPerturbation for Clean {
+    type Env = ();
+    fn env(&self, _: usize) {}
+    fn begin_episode(&self, _: &mut ()) {}
+    fn perturb(&self, _: &mut (), _: &mut [f32; OBS_DIM]) {}
+}
+
+/// `s` after the hook, and the L-infinity size of the change.
+fn perturbed<P: ObsPerturbation>(hook: &P, env: &mut P::Env, mut s: [f32; OBS_DIM]) -> ([f32; OBS_DIM], f32) {
+    let clean = s;
+    hook.perturb(env, &mut s);
+    let linf = s.iter().zip(&clean).fold(0.0f32, |m, (a, b)| m.max((a - b).abs()));
+    (s, linf)
+}
 
 /// One env's place in the rollout: its task, noise RNG and episode counter.
 pub struct EnvSlot<'a, T> {
@@ -58,6 +102,9 @@ pub struct Rollout {
     pub sigma: [f32; NUM_JOINTS],
     /// Sum of forward velocities over the samples, m/s.
     pub forward_velocity_sum: f64,
+    /// Sum over the samples of the L-infinity size of the hook's perturbation (normalised
+    /// units; 0 for [`Clean`]).
+    pub perturbation_linf_sum: f64,
 }
 
 struct Sample {
@@ -69,12 +116,19 @@ struct Sample {
     reward: f32,
     done: bool,
     forward_velocity: f32,
+    perturbation_linf: f32,
 }
 
-fn reset_slot<T: Task>(slot: &mut EnvSlot<'_, T>, index: usize, envs: usize) -> Result<(), PpoError> {
+fn reset_slot<T: Task, P: ObsPerturbation>(
+    slot: &mut EnvSlot<'_, T>,
+    hook: (&P, &mut P::Env),
+    index: usize,
+    envs: usize,
+) -> Result<(), PpoError> {
     let k = slot.episodes * envs as u64 + index as u64;
     slot.episodes += 1;
     slot.raw = slot.task.reset(k).map_err(|e| PpoError::Env { env: index, message: e.to_string() })?;
+    hook.0.begin_episode(hook.1);
     Ok(())
 }
 
@@ -85,14 +139,14 @@ fn value_of(model: &ActorCritic, s: &[f32; OBS_DIM]) -> f32 {
     v[0]
 }
 
-fn step_slot<T: Task>(
+fn step_slot<T: Task, P: ObsPerturbation>(
     model: &ActorCritic,
     cfg: &PpoConfig,
     stats: &([f32; OBS_DIM], [f32; OBS_DIM]),
-    slot: &mut EnvSlot<'_, T>,
+    (slot, (hook, henv)): (&mut EnvSlot<'_, T>, (&P, &mut P::Env)),
     index: usize,
 ) -> Result<Sample, PpoError> {
-    let s = normalise(&slot.raw, &stats.0, &stats.1);
+    let (s, perturbation_linf) = perturbed(hook, henv, normalise(&slot.raw, &stats.0, &stats.1));
     let mut tr = VictimTrace::default();
     let mut mu = [0.0f32; NUM_JOINTS];
     model.actor().forward(&s, &mut tr, &mut mu);
@@ -107,7 +161,7 @@ fn step_slot<T: Task>(
     slot.raw = out.obs;
     if out.fallen {
         reward += cfg.terminal_reward;
-        reset_slot(slot, index, cfg.envs)?;
+        reset_slot(slot, (hook, henv), index, cfg.envs)?;
     }
     let value = value_of(model, &s);
     Ok(Sample {
@@ -119,39 +173,52 @@ fn step_slot<T: Task>(
         reward,
         done: out.fallen,
         forward_velocity: out.forward_velocity,
+        perturbation_linf,
     })
 }
 
 fn merge_observations<T>(
     norm: &mut RunningNorm,
     slots: &[EnvSlot<'_, T>],
+    update: bool,
 ) -> ([f32; OBS_DIM], [f32; OBS_DIM]) {
-    let batch: Vec<[f32; OBS_DIM]> = slots.iter().map(|s| s.raw).collect();
-    norm.update(&batch);
+    if update {
+        let batch: Vec<[f32; OBS_DIM]> = slots.iter().map(|s| s.raw).collect();
+        norm.update(&batch);
+    }
     norm.frozen()
 }
 
-/// Resets every env and collects `cfg.steps` steps of all of them.
-pub fn collect<T: Task>(
+/// Resets every env and collects `cfg.steps` steps of all of them, each observation passed
+/// through `hook` after normalisation.
+pub fn collect<T: Task, P: ObsPerturbation>(
     cfg: &PpoConfig,
     model: &ActorCritic,
     norm: &mut RunningNorm,
     slots: &mut [EnvSlot<'_, T>],
+    hook: &P,
 ) -> Result<Rollout, PpoError> {
     super::error::check_len("env slots", cfg.envs, slots.len())?;
     let envs = cfg.envs;
-    slots.par_iter_mut().enumerate().try_for_each(|(i, s)| reset_slot(s, i, envs))?;
+    let update_norm = hook.updates_normaliser();
+    let mut hooks: Vec<P::Env> = (0..envs).map(|i| hook.env(i)).collect();
+    slots
+        .par_iter_mut()
+        .zip(hooks.par_iter_mut())
+        .enumerate()
+        .try_for_each(|(i, (s, h))| reset_slot(s, (hook, h), i, envs))?;
     let n = envs * cfg.steps;
     let mut ro = Rollout { envs, sigma: *model.std(), ..Rollout::default() };
     for v in [&mut ro.log_prob, &mut ro.values, &mut ro.rewards] {
         v.reserve(n);
     }
     for _t in 0..cfg.steps {
-        let stats = merge_observations(norm, slots);
+        let stats = merge_observations(norm, slots, update_norm);
         let samples: Vec<Sample> = slots
             .par_iter_mut()
+            .zip(hooks.par_iter_mut())
             .enumerate()
-            .map(|(i, s)| step_slot(model, cfg, &stats, s, i))
+            .map(|(i, (s, h))| step_slot(model, cfg, &stats, (s, (hook, h)), i))
             .collect::<Result<_, _>>()?;
         for s in samples {
             ro.obs.push(s.obs);
@@ -162,10 +229,14 @@ pub fn collect<T: Task>(
             ro.rewards.push(s.reward);
             ro.dones.push(s.done);
             ro.forward_velocity_sum += s.forward_velocity as f64;
+            ro.perturbation_linf_sum += s.perturbation_linf as f64;
         }
     }
-    let stats = merge_observations(norm, slots);
-    ro.last_values =
-        slots.par_iter_mut().map(|s| value_of(model, &normalise(&s.raw, &stats.0, &stats.1))).collect();
+    let stats = merge_observations(norm, slots, update_norm);
+    ro.last_values = slots
+        .par_iter_mut()
+        .zip(hooks.par_iter_mut())
+        .map(|(s, h)| value_of(model, &perturbed(hook, h, normalise(&s.raw, &stats.0, &stats.1)).0))
+        .collect();
     Ok(ro)
 }

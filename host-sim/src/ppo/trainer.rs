@@ -12,7 +12,7 @@ use super::error::PpoError;
 use super::gae::{gae, normalise_advantages, GaeInput};
 use super::model::ActorCritic;
 use super::normalizer::RunningNorm;
-use super::rollout::{collect, EnvSlot};
+use super::rollout::{collect, Clean, EnvSlot, ObsPerturbation};
 use super::task::Task;
 use super::update::{update, Targets, UpdateStats};
 
@@ -94,6 +94,17 @@ impl TrainState {
 
 /// Runs one iteration with `tasks` (one per env) and appends its figures to the history.
 pub fn run_iteration<T: Task>(state: &mut TrainState, tasks: &mut [T]) -> Result<IterationStats, PpoError> {
+    run_iteration_with(state, tasks, &Clean).map(|(stats, _)| stats)
+}
+
+/// [`run_iteration`] with the rollout's observations passed through `hook` (adversarial
+/// training); also returns the mean per-sample L-infinity size of the hook's perturbation
+/// (normalised units).
+pub fn run_iteration_with<T: Task, P: ObsPerturbation>(
+    state: &mut TrainState,
+    tasks: &mut [T],
+    hook: &P,
+) -> Result<(IterationStats, f32), PpoError> {
     let cfg = state.cfg.clone();
     super::error::check_len("tasks", cfg.envs, tasks.len())?;
     let t0 = Instant::now();
@@ -102,7 +113,7 @@ pub fn run_iteration<T: Task>(state: &mut TrainState, tasks: &mut [T]) -> Result
         .zip(state.rngs.iter().zip(&state.episodes))
         .map(|(task, (rng, ep))| EnvSlot { task, rng: rng.clone(), episodes: *ep, raw: [0.0; OBS_DIM] })
         .collect();
-    let collected = collect(&cfg, &state.model, &mut state.norm, &mut slots);
+    let collected = collect(&cfg, &state.model, &mut state.norm, &mut slots, hook);
     for (i, s) in slots.iter().enumerate() {
         state.rngs[i] = s.rng.clone();
         state.episodes[i] = s.episodes;
@@ -142,5 +153,5 @@ pub fn run_iteration<T: Task>(state: &mut TrainState, tasks: &mut [T]) -> Result
         update: up,
     };
     state.history.push(stats);
-    Ok(stats)
+    Ok((stats, (ro.perturbation_linf_sum / n as f64) as f32))
 }

@@ -1,0 +1,125 @@
+//! Defense checkpoints: the defense settings, wall time, mask weights and learning curve,
+//! then the whole PPO checkpoint ([`crate::ppo::checkpoint::encode`]) as an embedded block,
+//! little-endian with a CRC-32, written atomically. Floats are stored as their bits, and the
+//! attack RNGs are re-derived per iteration from the seed, so a resumed run continues
+//! exactly.
+
+use std::path::Path;
+
+use firmware::attack::star::MaskBody;
+use firmware::pod::F32Pod;
+
+use super::state::{CurveEval, DefendParams, DefendState, DefendStats};
+use crate::params::Params;
+use crate::ppo::checkpoint::{
+    self as ppo_ckpt, decode_with, read_stats, seal, write_stats, Reader, Res, Writer,
+};
+use crate::ppo::PpoError;
+
+/// File magic.
+pub const MAGIC: &[u8; 8] = b"STARDEFC";
+/// Format version.
+pub const VERSION: u32 = 1;
+
+fn write_row(w: &mut Writer, s: &DefendStats) {
+    w.u64(s.iteration);
+    w.u64(u64::from(s.attacked));
+    w.f32(s.perturbation_linf);
+    write_stats(w, &s.ppo);
+    match &s.eval {
+        Some(e) => {
+            w.u64(1);
+            for v in [e.clean_reward, e.star_reward, e.clean_velocity, e.star_velocity, e.star_fall_rate_pct]
+            {
+                w.f32(v);
+            }
+        }
+        None => w.u64(0),
+    }
+}
+
+fn read_row(r: &mut Reader<'_>) -> Res<DefendStats> {
+    let iteration = r.u64()?;
+    let attacked = r.u64()? == 1;
+    let perturbation_linf = r.f32()?;
+    let ppo = read_stats(r)?;
+    let eval = match r.u64()? {
+        0 => None,
+        1 => {
+            let f: Vec<f32> = (0..5).map(|_| r.f32()).collect::<Res<_>>()?;
+            Some(CurveEval {
+                clean_reward: f[0],
+                star_reward: f[1],
+                clean_velocity: f[2],
+                star_velocity: f[3],
+                star_fall_rate_pct: f[4],
+            })
+        }
+        v => return Err(format!("curve evaluation flag {v}")),
+    };
+    Ok(DefendStats { iteration, attacked, perturbation_linf, ppo, eval })
+}
+
+/// The checkpoint bytes of `state`.
+pub fn encode(state: &DefendState) -> Vec<u8> {
+    let mut w = Writer::default();
+    w.0.extend_from_slice(MAGIC);
+    w.0.extend_from_slice(&VERSION.to_le_bytes());
+    let p = &state.params;
+    w.f32(p.eps);
+    for v in [p.warmup, p.seed, p.start_iteration, u64::from(p.eval_episodes), u64::from(p.eval_steps)] {
+        w.u64(v);
+    }
+    w.f64(state.wall_s);
+    w.f32s(state.mask.flat());
+    w.u64(state.history.len() as u64);
+    state.history.iter().for_each(|s| write_row(&mut w, s));
+    let ppo = ppo_ckpt::encode(&state.ppo);
+    w.u64(ppo.len() as u64);
+    w.0.extend_from_slice(&ppo);
+    seal(w)
+}
+
+fn decode_body(r: &mut Reader<'_>, path: &Path) -> Res<DefendState> {
+    if &r.take::<8>()? != MAGIC {
+        return Err("not a defense checkpoint (magic)".into());
+    }
+    let version = u32::from_le_bytes(r.take::<4>()?);
+    if version != VERSION {
+        return Err(format!("version {version}, expected {VERSION}"));
+    }
+    let eps = r.f32()?;
+    let (warmup, seed, start_iteration) = (r.u64()?, r.u64()?, r.u64()?);
+    let count = |v: u64| u32::try_from(v).map_err(|_| "count out of range".to_string());
+    let (eval_episodes, eval_steps) = (count(r.u64()?)?, count(r.u64()?)?);
+    let params = DefendParams { eps, warmup, seed, start_iteration, eval_episodes, eval_steps };
+    let wall_s = r.f64()?;
+    let mask = Params::from_flat(r.f32s(<MaskBody as F32Pod>::LEN, "mask")?).ok_or("mask length")?;
+    let rows = r.usize()?;
+    let history: Vec<DefendStats> = (0..rows).map(|_| read_row(r)).collect::<Res<_>>()?;
+    let len = r.usize()?;
+    let end = r.pos.checked_add(len).filter(|e| *e <= r.bytes.len()).ok_or("truncated PPO block")?;
+    let ppo = ppo_ckpt::decode(&r.bytes[r.pos..end], path).map_err(|e| e.to_string())?;
+    r.pos = end;
+    if ppo.iteration < start_iteration || ppo.iteration - start_iteration != rows as u64 {
+        return Err(format!("{rows} curve rows for PPO iterations {start_iteration}..{}", ppo.iteration));
+    }
+    Ok(DefendState { ppo, params, mask, wall_s, history })
+}
+
+/// Parses checkpoint bytes (`path` names them in errors).
+pub fn decode(bytes: &[u8], path: &Path) -> Result<DefendState, PpoError> {
+    decode_with(bytes, path, |r| decode_body(r, path))
+}
+
+/// Writes a checkpoint atomically (temp file + rename).
+pub fn save(path: &Path, state: &DefendState) -> Result<(), PpoError> {
+    crate::image_io::write_atomic(path, &encode(state))
+        .map_err(|source| PpoError::Io { path: path.into(), source })
+}
+
+/// Reads a checkpoint.
+pub fn load(path: &Path) -> Result<DefendState, PpoError> {
+    let bytes = std::fs::read(path).map_err(|source| PpoError::Io { path: path.into(), source })?;
+    decode(&bytes, path)
+}

@@ -1,0 +1,260 @@
+//! `host-sim defend`: adversarial training of the shipped victim under STAR, with the
+//! trainers' progress bar, a log line per iteration, atomic checkpoints, the learning curve
+//! (CSV and PNG), and at the end the defended weights image and a manifest (JSON).
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+
+use super::checkpoint;
+use super::state::{DefendParams, DefendState, DefendStats};
+use super::trainer::{current_victim, run_defense_iteration};
+use crate::eval::inputs::shown;
+use crate::ppo::checkpoint as ppo_checkpoint;
+use crate::ppo::cli::{line, num, progress_bar};
+use crate::ppo::curves::write_csv;
+use crate::ppo::export::robot_id;
+use crate::ppo::robot_task::RobotTask;
+use crate::robot_config::RobotConfig;
+use crate::victim::{fits_robot, load_mask, load_victim};
+
+/// The options of `host-sim defend`.
+#[derive(Clone, Debug, clap::Args)]
+pub struct DefendOptions {
+    /// Robot: a directory under robots/ (anymal, aliengo).
+    #[arg(long)]
+    pub robot: String,
+    /// Defense iterations to reach (a resumed run continues up to this count).
+    #[arg(long, default_value_t = 40)]
+    pub iterations: u64,
+    /// Clean PPO iterations before STAR is switched on (ignored with --resume).
+    #[arg(long, default_value_t = 5)]
+    pub warmup: u64,
+    /// Seed of the action noise and the attack RNGs (ignored with --resume).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// STAR's budget, normalised observation units (default: the robot's attack.eps;
+    /// ignored with --resume).
+    #[arg(long)]
+    pub eps: Option<f32>,
+    /// The victim's PPO checkpoint to continue (default:
+    /// robots/<robot>/training/checkpoint.bin, checked against robots/<robot>/victim.img).
+    #[arg(long)]
+    pub victim_checkpoint: Option<PathBuf>,
+    /// STAR mask image (default: robots/<robot>/mask.img; ignored with --resume).
+    #[arg(long)]
+    pub mask: Option<PathBuf>,
+    /// Continue from this defense checkpoint (everything, mask and settings included).
+    #[arg(long)]
+    pub resume: Option<PathBuf>,
+    /// Output folder (checkpoint.bin, curve.csv, defended.img, manifest.json); default
+    /// target/defend-<robot>.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Episodes of the per-iteration curve evaluation, clean and under STAR (0: none;
+    /// ignored with --resume).
+    #[arg(long, default_value_t = 4)]
+    pub eval_episodes: u32,
+    /// Control steps per curve-evaluation episode (ignored with --resume).
+    #[arg(long, default_value_t = 400)]
+    pub eval_steps: u32,
+    /// Parallel environments (smoke runs; default: the checkpoint's, 100; ignored with
+    /// --resume).
+    #[arg(long)]
+    pub envs: Option<usize>,
+    /// Control steps per env per iteration (smoke runs; default: the checkpoint's, 400;
+    /// ignored with --resume).
+    #[arg(long)]
+    pub steps: Option<usize>,
+    /// Checkpoint (and curve) every this many iterations.
+    #[arg(long, default_value_t = 5)]
+    pub checkpoint_every: u64,
+    /// Worker threads (default: one per core); results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// No progress bar (log lines only).
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+impl DefendOptions {
+    /// Command-line defaults for `robot`.
+    pub fn new(robot: &str) -> Self {
+        Self {
+            robot: robot.into(),
+            iterations: 40,
+            warmup: 5,
+            seed: 1,
+            eps: None,
+            victim_checkpoint: None,
+            mask: None,
+            resume: None,
+            out: None,
+            eval_episodes: 4,
+            eval_steps: 400,
+            envs: None,
+            steps: None,
+            checkpoint_every: 5,
+            threads: None,
+            quiet: true,
+        }
+    }
+
+    /// The output folder.
+    pub fn out_dir(&self) -> PathBuf {
+        self.out.clone().unwrap_or_else(|| PathBuf::from(format!("target/defend-{}", self.robot)))
+    }
+}
+
+fn fresh_state(o: &DefendOptions, robot: &RobotConfig) -> Result<DefendState> {
+    let dir = robot.robot_dir().to_path_buf();
+    let ckpt = o.victim_checkpoint.clone().unwrap_or_else(|| dir.join("training").join("checkpoint.bin"));
+    let ppo = ppo_checkpoint::load(&ckpt)?;
+    let mask_path = o.mask.clone().unwrap_or_else(|| dir.join("mask.img"));
+    let mask = load_mask(&mask_path).with_context(|| format!("STAR mask {}", mask_path.display()))?;
+    if !fits_robot(mask.robot, &robot.name) {
+        bail!("STAR mask {}: the image is for {:?}, not {}", mask_path.display(), mask.robot, robot.name);
+    }
+    let eps = o.eps.unwrap_or(robot.attack_eps);
+    if !(eps.is_finite() && eps >= 0.0) {
+        bail!("--eps {eps}: needs a finite number >= 0 (normalised observation units)");
+    }
+    let params = DefendParams {
+        eps,
+        warmup: o.warmup,
+        seed: o.seed,
+        start_iteration: 0,
+        eval_episodes: o.eval_episodes,
+        eval_steps: o.eval_steps,
+    };
+    let mut state = DefendState::start(ppo, mask.body, params);
+    if o.victim_checkpoint.is_none() {
+        let shipped = dir.join("victim.img");
+        let img = load_victim(&shipped).with_context(|| format!("victim {}", shipped.display()))?;
+        if img.body.flat() != current_victim(&state, robot).flat() {
+            bail!(
+                "{} does not export to {}: pass --victim-checkpoint explicitly",
+                ckpt.display(),
+                shipped.display()
+            );
+        }
+    }
+    state.resize(o.envs, o.steps);
+    state.ppo.cfg.validate()?;
+    Ok(state)
+}
+
+/// The log / progress line of one defense iteration.
+pub fn defense_line(s: &DefendStats) -> String {
+    let eval = s.eval.map_or(String::new(), |e| {
+        format!(
+            "  eval clean {:.4} / STAR {:.4} ({:.2} m/s, falls {:.2}%)",
+            e.clean_reward, e.star_reward, e.star_velocity, e.star_fall_rate_pct
+        )
+    });
+    format!(
+        "defense {:>3} {}  |eta| {:.4}  {}{eval}",
+        s.iteration,
+        if s.attacked { "STAR " } else { "clean" },
+        s.perturbation_linf,
+        line(&s.ppo)
+    )
+}
+
+fn save_progress(out: &Path, state: &DefendState, robot: &str) -> Result<()> {
+    checkpoint::save(&out.join("checkpoint.bin"), state)?;
+    write_csv(&out.join("curve.csv"), &state.history)?;
+    super::curve::refresh(&out.join("curve.csv"), robot, state.params.eps);
+    Ok(())
+}
+
+fn manifest(
+    o: &DefendOptions,
+    robot: &RobotConfig,
+    state: &DefendState,
+    session_s: f64,
+) -> serde_json::Value {
+    let (c, p) = (&state.ppo.cfg, &state.params);
+    let last = state.history.last().copied().unwrap_or_default();
+    let eval = last.eval.unwrap_or_default();
+    serde_json::json!({
+        "command": std::env::args().collect::<Vec<_>>().join(" "),
+        "robot": robot.name,
+        "seed": p.seed,
+        "defense_iterations": state.iteration(),
+        "warmup_iterations": p.warmup,
+        "eps": num(p.eps),
+        "attack": "star (firmware Star, paper parameters T = 1, beta = 0.75, sigma = 1e-4, sampled masks), white-box against the current victim",
+        "observation_normaliser": "frozen at the victim checkpoint's statistics",
+        "started_from_ppo_iteration": p.start_iteration,
+        "ppo_iteration": state.ppo.iteration,
+        "env_steps_total": state.ppo.env_steps,
+        "env_steps_defense": (state.iteration()) * (c.envs * c.steps) as u64,
+        "train_wall_s": state.wall_s,
+        "this_session_wall_s": session_s,
+        "resumed_from": o.resume.as_ref().map(|p| p.display().to_string()),
+        "victim_checkpoint": o.victim_checkpoint.as_ref().map_or_else(|| "robots/<robot>/training/checkpoint.bin".to_string(), |p| shown(p)),
+        "threads": rayon::current_num_threads(),
+        "machine_cores": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0),
+        "config": {
+            "envs": c.envs, "steps": c.steps, "epochs": c.epochs, "minibatches": c.minibatches,
+            "gamma": num(c.gamma), "lambda": num(c.lambda), "clip": num(c.clip), "value_coef": num(c.value_coef),
+            "max_grad_norm": num(c.max_grad_norm), "lr": num(c.lr), "max_lr": num(c.schedule.max_lr),
+            "desired_kl": num(c.schedule.desired_kl), "min_std": num(c.min_std), "terminal_reward": num(c.terminal_reward),
+            "eval_episodes": p.eval_episodes, "eval_steps": p.eval_steps,
+        },
+        "last_iteration": {
+            "attacked": last.attacked, "perturbation_linf": num(last.perturbation_linf),
+            "mean_reward": num(last.ppo.mean_reward), "forward_velocity_mps": num(last.ppo.forward_velocity),
+            "fall_rate": num(last.ppo.fall_rate), "lr": num(last.ppo.lr), "mean_std": num(last.ppo.mean_std),
+            "env_steps_per_s": num(last.ppo.steps_per_s), "sim_s": num(last.ppo.sim_s), "update_s": num(last.ppo.update_s),
+            "eval_clean_reward": num(eval.clean_reward), "eval_star_reward": num(eval.star_reward),
+        },
+    })
+}
+
+fn train(o: &DefendOptions) -> Result<String> {
+    let started = Instant::now();
+    let robot = crate::robots::load_named(&o.robot)?;
+    let mut state = match &o.resume {
+        Some(path) => checkpoint::load(path)?,
+        None => fresh_state(o, &robot)?,
+    };
+    let out = o.out_dir();
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let mut tasks = (0..state.ppo.cfg.envs)
+        .map(|_| RobotTask::new(&robot, state.ppo.cfg.seed))
+        .collect::<Result<Vec<_>, _>>()
+        .with_context(|| format!("building the {} environments", robot.name))?;
+    let bar = progress_bar(o.quiet, o.iterations.saturating_sub(state.iteration()));
+    while state.iteration() < o.iterations {
+        let s = run_defense_iteration(&mut state, &mut tasks, &robot)?;
+        log::info!("{}", defense_line(&s));
+        bar.set_message(defense_line(&s));
+        bar.inc(1);
+        if o.checkpoint_every > 0 && state.iteration().is_multiple_of(o.checkpoint_every) {
+            save_progress(&out, &state, &robot.name)?;
+        }
+    }
+    bar.finish();
+    save_progress(&out, &state, &robot.name)?;
+    let img = out.join("defended.img");
+    crate::image_io::write_image(&img, robot_id(&robot.name), current_victim(&state, &robot).get())
+        .with_context(|| format!("writing {}", img.display()))?;
+    let m = manifest(o, &robot, &state, started.elapsed().as_secs_f64());
+    let path = out.join("manifest.json");
+    crate::image_io::write_atomic(&path, serde_json::to_string_pretty(&m)?.as_bytes())
+        .with_context(|| format!("writing {}", path.display()))?;
+    let mut report: String = state.history.iter().map(|s| defense_line(s) + "\n").collect();
+    report.push_str(&format!(
+        "wrote {}/{{checkpoint.bin,curve.csv,defended.img,manifest.json}}\n",
+        out.display()
+    ));
+    Ok(report)
+}
+
+/// Runs `host-sim defend`; returns the per-iteration lines.
+pub fn run(o: &DefendOptions) -> Result<String> {
+    crate::run_cmd::worker_pool(o.threads)?.install(|| train(o))
+}

@@ -1,0 +1,59 @@
+//! The defense learning curve as a figure: four panels of `curve.csv` (the training reward,
+//! under STAR after the warm-up; the mean-action reward under STAR and clean; the
+//! mean-action velocity under STAR) against the PPO iteration, with a mark where STAR was
+//! switched on, through [`crate::plot::curves::learning_curve_png`].
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
+
+use crate::plot::curves::{learning_curve_png, Column, CurveTable};
+
+/// The defense curve's panels (the curve CSV of `host-sim defend`).
+pub const CURVE_COLUMNS: [Column; 4] = [
+    Column {
+        name: "mean_reward",
+        title: "Training reward (under STAR after the warm-up)",
+        y_label: "reward per control step",
+        scale: 1.0,
+    },
+    Column {
+        name: "eval_star_reward",
+        title: "Mean-action reward under STAR",
+        y_label: "reward per control step",
+        scale: 1.0,
+    },
+    Column {
+        name: "eval_clean_reward",
+        title: "Mean-action reward, no attack",
+        y_label: "reward per control step",
+        scale: 1.0,
+    },
+    Column {
+        name: "eval_star_velocity_mps",
+        title: "Mean-action velocity under STAR",
+        y_label: "v_x (m/s)",
+        scale: 1.0,
+    },
+];
+
+/// Draws a defense learning curve CSV as a PNG, with a mark where STAR was switched on.
+pub fn curve_png(csv: &Path, png: &Path, robot: &str, eps: f32) -> Result<()> {
+    let table = CurveTable::read(csv)?;
+    let on = table
+        .column("attacked")
+        .zip(table.column("iteration"))
+        .and_then(|(a, it)| a.iter().zip(&it).find(|(a, _)| **a > 0.5).map(|(_, it)| *it - 0.5));
+    let marks: Vec<(f64, String)> = on.map(|x| (x, "STAR on".to_string())).into_iter().collect();
+    let title = format!("{robot}: adversarial training under STAR (eps {eps})");
+    learning_curve_png(csv, png, &title, &CURVE_COLUMNS, &marks)
+        .with_context(|| format!("drawing {}", png.display()))
+}
+
+/// Redraws `curve.png` beside a defense `curve.csv`; a figure that cannot be drawn is
+/// logged, not fatal (as the other trainers).
+pub fn refresh(csv: &Path, robot: &str, eps: f32) {
+    if let Err(e) = curve_png(csv, &csv.with_extension("png"), robot, eps) {
+        log::warn!("defense learning-curve figure not updated: {e:#}");
+    }
+}

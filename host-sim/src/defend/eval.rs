@@ -1,0 +1,355 @@
+//! `host-sim defend-eval`: the original and the defended victim under every row of the
+//! attack table (the same rows, budget, mask, seeded paired episodes and arithmetic as
+//! `host-sim eval`, through [`crate::eval::rows`]), written to `results/<robot>/`:
+//! `defense.json`, `defense.md`, `defense_boxplot.png` (per-episode rewards per attack,
+//! original vs defended) and, when the shipped defense curve exists, `defense_curve.png`.
+//!
+//! `defense.json`: `robot, eps, eps_unit, episodes, control_steps, seed, mask, command,
+//! wall_s, threads, victims {original, defended}`, `rows[]` with `method, attack, steps,
+//! name` and, for `original` and `defended` each, `reward`, `velocity_mps` and
+//! `fall_rate_pct` as `{mean, median, sd}` over episodes plus the per-episode values
+//! (`episode_rewards`, `episode_velocities_mps`, `episode_fall_rate_pct`), and `summary`
+//! (each victim's lowest median reward over the attack rows and where, and on how many rows
+//! the defended median is higher).
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use serde_json::{json, Value};
+
+use super::curve::curve_png;
+use crate::eval::inputs::{resolve_mask, resolve_victim, shown, MaskChoice, MASK_FILE, VICTIM_FILE};
+use crate::eval::metrics::{EpisodeMetrics, RowStats};
+use crate::eval::report::EPS_UNIT;
+use crate::eval::rows::{run_rows, runnable_rows, Plan};
+use crate::eval::significance::row_name;
+use crate::plot::boxplot::{boxplot_png, quantile, BoxPlot};
+
+/// File name of a shipped defended victim in `robots/<robot>/`.
+pub const DEFENDED_FILE: &str = "defended.img";
+/// File name of its learning curve in `robots/<robot>/training/`.
+pub const CURVE_FILE: &str = "defended_curve.csv";
+
+/// The options of `host-sim defend-eval`.
+#[derive(Clone, Debug, clap::Args)]
+pub struct DefendEvalOptions {
+    /// Robot: anymal or aliengo.
+    #[arg(long)]
+    pub robot: String,
+    /// The original victim (default: robots/<robot>/victim.img).
+    #[arg(long)]
+    pub original: Option<String>,
+    /// The defended victim (default: robots/<robot>/defended.img).
+    #[arg(long)]
+    pub defended: Option<String>,
+    /// STAR mask image (default: robots/<robot>/mask.img).
+    #[arg(long)]
+    pub mask: Option<PathBuf>,
+    /// Budget, normalised observation units (default: the robot's attack.eps).
+    #[arg(long)]
+    pub eps: Option<f32>,
+    /// Episodes per row and victim.
+    #[arg(long, default_value_t = 20)]
+    pub episodes: u32,
+    /// Run seed (episode starts and attack randomness).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Control steps (10 ms) per episode.
+    #[arg(long, default_value_t = 400)]
+    pub control_steps: u32,
+    /// Worker threads (default: one per core); results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Output folder (default: results/<robot>/).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// The defense learning curve to draw (default: robots/<robot>/training/defended_curve.csv,
+    /// skipped if absent).
+    #[arg(long)]
+    pub curve: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+impl DefendEvalOptions {
+    /// Command-line defaults for `robot`, quiet.
+    pub fn new(robot: &str) -> Self {
+        Self {
+            robot: robot.into(),
+            original: None,
+            defended: None,
+            mask: None,
+            eps: None,
+            episodes: 20,
+            seed: 1,
+            control_steps: 400,
+            threads: None,
+            out: None,
+            curve: None,
+            quiet: true,
+        }
+    }
+}
+
+/// One victim's rows.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VictimRows {
+    /// The image path (or `nominal`).
+    pub source: String,
+    /// The rows, table order.
+    pub rows: Vec<RowStats>,
+}
+
+/// Original vs defended under every attack.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DefenseReport {
+    /// Robot name.
+    pub robot: String,
+    /// Budget, normalised observation units.
+    pub eps: f32,
+    /// Episodes per row.
+    pub episodes: u32,
+    /// Control steps per episode.
+    pub control_steps: u32,
+    /// Run seed.
+    pub seed: u64,
+    /// The mask image.
+    pub mask: String,
+    /// The command that reproduces the report.
+    pub command: String,
+    /// The original victim.
+    pub original: VictimRows,
+    /// The defended victim.
+    pub defended: VictimRows,
+    /// Wall time of both evaluations, s.
+    pub wall_s: f64,
+    /// Worker threads.
+    pub threads: usize,
+}
+
+/// Mean, median and sample SD of `v` (median by linear interpolation, as the box plots).
+pub fn summary(v: &[f64]) -> Value {
+    let (mean, sd) = crate::stats::mean_sd(v);
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let median = if s.is_empty() { f64::NAN } else { quantile(&s, 0.5) };
+    json!({ "mean": mean, "median": median, "sd": sd })
+}
+
+fn values(row: &RowStats, f: fn(&EpisodeMetrics) -> f64) -> Vec<f64> {
+    row.episodes.iter().map(f).collect()
+}
+
+fn median_reward(row: &RowStats) -> f64 {
+    summary(&values(row, |e| e.reward))["median"].as_f64().unwrap_or(f64::NAN)
+}
+
+fn victim_json(row: &RowStats) -> Value {
+    let (r, v, f) =
+        (values(row, |e| e.reward), values(row, |e| e.velocity), values(row, |e| e.fall_rate_pct));
+    json!({
+        "reward": summary(&r),
+        "velocity_mps": summary(&v),
+        "fall_rate_pct": summary(&f),
+        "episode_rewards": r,
+        "episode_velocities_mps": v,
+        "episode_fall_rate_pct": f,
+    })
+}
+
+impl DefenseReport {
+    fn pairs(&self) -> impl Iterator<Item = (&RowStats, &RowStats)> {
+        self.original.rows.iter().zip(&self.defended.rows)
+    }
+
+    fn lowest(rows: &[RowStats]) -> Value {
+        let attacked = rows.iter().filter(|r| r.spec != firmware::attack::AttackSpec::None);
+        match attacked.min_by(|a, b| median_reward(a).total_cmp(&median_reward(b))) {
+            Some(r) => json!({ "median_reward": median_reward(r), "attack": row_name(r.spec) }),
+            None => Value::Null,
+        }
+    }
+
+    /// The JSON document (`defense.json`).
+    pub fn to_json(&self) -> Value {
+        let rows: Vec<Value> = self
+            .pairs()
+            .map(|(o, d)| {
+                json!({
+                    "method": o.spec.label(),
+                    "attack": o.spec.name(),
+                    "steps": o.spec.steps(),
+                    "name": row_name(o.spec),
+                    "original": victim_json(o),
+                    "defended": victim_json(d),
+                })
+            })
+            .collect();
+        let higher = self.pairs().filter(|(o, d)| median_reward(d) > median_reward(o)).count();
+        json!({
+            "robot": self.robot,
+            "eps": self.eps.to_string().parse::<f64>().unwrap_or(f64::NAN),
+            "eps_unit": EPS_UNIT,
+            "episodes": self.episodes,
+            "control_steps": self.control_steps,
+            "seed": self.seed,
+            "mask": self.mask,
+            "command": self.command,
+            "wall_s": self.wall_s,
+            "threads": self.threads,
+            "victims": { "original": self.original.source, "defended": self.defended.source },
+            "rows": rows,
+            "summary": {
+                "original_lowest_median_reward": Self::lowest(&self.original.rows),
+                "defended_lowest_median_reward": Self::lowest(&self.defended.rows),
+                "rows_where_defended_median_reward_is_higher": higher,
+                "rows": self.original.rows.len(),
+            },
+        })
+    }
+
+    /// The markdown table (`defense.md`).
+    pub fn markdown(&self) -> String {
+        let mut s = format!(
+            "# Defense: original vs STAR-adversarially-trained victim, {} (eps {})\n\n",
+            self.robot, self.eps
+        );
+        let _ = writeln!(
+            s,
+            "Original `{}`, defended `{}`, mask `{}`; {} paired episodes x {} control steps per row, seed {}; \
+             mean action; eps in {EPS_UNIT}.\n\nReward per control step (median; mean +- sample SD over \
+             episodes), forward velocity (m/s, mean +- SD), fall rate (% of control steps, mean).\n",
+            self.original.source, self.defended.source, self.mask, self.episodes, self.control_steps, self.seed
+        );
+        s.push_str("| Attack | reward median, original | reward median, defended | reward original | reward defended | velocity original | velocity defended | falls % original | falls % defended |\n");
+        s.push_str("|---|---|---|---|---|---|---|---|---|\n");
+        for (o, d) in self.pairs() {
+            let _ = writeln!(
+                s,
+                "| {} | {:.4} | {:.4} | {:.4} +- {:.4} | {:.4} +- {:.4} | {:.3} +- {:.3} | {:.3} +- {:.3} | {:.3} | {:.3} |",
+                row_name(o.spec),
+                median_reward(o),
+                median_reward(d),
+                o.reward.mean,
+                o.reward.sd,
+                d.reward.mean,
+                d.reward.sd,
+                o.velocity.mean,
+                o.velocity.sd,
+                d.velocity.mean,
+                d.velocity.sd,
+                o.fall_rate_pct.mean,
+                d.fall_rate_pct.mean,
+            );
+        }
+        let j = self.to_json();
+        let sm = &j["summary"];
+        let _ = writeln!(
+            s,
+            "\nLowest median reward over the attack rows: original {:.4} ({}), defended {:.4} ({}); the defended \
+             median is higher on {} of {} rows.\n\nReproduce: `{}`",
+            sm["original_lowest_median_reward"]["median_reward"].as_f64().unwrap_or(f64::NAN),
+            sm["original_lowest_median_reward"]["attack"].as_str().unwrap_or("-"),
+            sm["defended_lowest_median_reward"]["median_reward"].as_f64().unwrap_or(f64::NAN),
+            sm["defended_lowest_median_reward"]["attack"].as_str().unwrap_or("-"),
+            sm["rows_where_defended_median_reward_is_higher"],
+            sm["rows"],
+            self.command
+        );
+        s
+    }
+
+    /// The box plot of per-episode rewards per attack, original vs defended.
+    pub fn boxplot(&self, path: &Path) -> Result<()> {
+        let plot = BoxPlot {
+            title: format!(
+                "{}: per-episode reward under each attack, original vs defended (eps {}, {} episodes)",
+                self.robot, self.eps, self.episodes
+            ),
+            y_label: "mean reward per control step".into(),
+            categories: self.original.rows.iter().map(|r| row_name(r.spec)).collect(),
+            groups: vec!["original".into(), "defended (STAR adversarial training)".into()],
+            values: self
+                .pairs()
+                .map(|(o, d)| vec![values(o, |e| e.reward), values(d, |e| e.reward)])
+                .collect(),
+        };
+        boxplot_png(path, &plot, (1800, 640)).with_context(|| format!("drawing {}", path.display()))
+    }
+}
+
+fn evaluate(plan: &Plan<'_>, bar: &indicatif::ProgressBar, source: String) -> Result<VictimRows> {
+    let specs = runnable_rows(plan);
+    let rows = run_rows(plan, &specs, &|| bar.inc(1), &|_| {})
+        .with_context(|| format!("evaluating {source} on {}", plan.robot.name))?;
+    Ok(VictimRows { source, rows })
+}
+
+/// Runs `host-sim defend-eval`: both victims under every row, files into the out folder.
+pub fn run(o: &DefendEvalOptions) -> Result<DefenseReport> {
+    let robot = crate::robots::load_named(&o.robot)?;
+    let dir = crate::robots::robots_dir().join(&o.robot);
+    let original = resolve_victim(o.original.as_deref(), &dir.join(VICTIM_FILE), &robot)?;
+    let default_defended = dir.join(DEFENDED_FILE).display().to_string();
+    let defended = resolve_victim(Some(o.defended.as_deref().unwrap_or(&default_defended)), &dir, &robot)?;
+    let (mask, mask_path) = match resolve_mask(o.mask.as_deref(), &dir.join(MASK_FILE), &robot)? {
+        MaskChoice::Loaded { body, path } => (body, path),
+        MaskChoice::Missing(note) => anyhow::bail!("{note}"),
+    };
+    let eps = o.eps.unwrap_or(robot.attack_eps);
+    let pool = crate::run_cmd::worker_pool(o.threads)?;
+    let plan = |victim| Plan {
+        robot: &robot,
+        victim,
+        mask: Some(mask.get()),
+        eps,
+        episodes: o.episodes,
+        control_steps: o.control_steps,
+        seed: o.seed,
+    };
+    let total = 2 * runnable_rows(&plan(original.body.get())).len() as u64 * u64::from(o.episodes);
+    let bar = if o.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(total) };
+    let t0 = Instant::now();
+    let (orig_rows, def_rows) = pool.install(|| -> Result<_> {
+        Ok((
+            evaluate(&plan(original.body.get()), &bar, original.source.clone())?,
+            evaluate(&plan(defended.body.get()), &bar, defended.source.clone())?,
+        ))
+    })?;
+    bar.finish_and_clear();
+    let mask_shown = shown(&mask_path);
+    let report = DefenseReport {
+        robot: robot.name.clone(),
+        eps,
+        episodes: o.episodes,
+        control_steps: o.control_steps,
+        seed: o.seed,
+        command: format!(
+            "host-sim defend-eval --robot {} --original {} --defended {} --mask {mask_shown} --eps {eps} \
+             --episodes {} --control-steps {} --seed {}",
+            robot.name, original.source, defended.source, o.episodes, o.control_steps, o.seed
+        ),
+        mask: mask_shown,
+        original: orig_rows,
+        defended: def_rows,
+        wall_s: t0.elapsed().as_secs_f64(),
+        threads: pool.current_num_threads(),
+    };
+    let out = o.out.clone().unwrap_or_else(|| crate::wcet::workspace_root().join("results").join(&o.robot));
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let write = |name: &str, text: &str| {
+        let p = out.join(name);
+        crate::image_io::write_atomic(&p, text.as_bytes()).with_context(|| format!("writing {}", p.display()))
+    };
+    write("defense.json", &serde_json::to_string_pretty(&report.to_json())?)?;
+    write("defense.md", &report.markdown())?;
+    report.boxplot(&out.join("defense_boxplot.png"))?;
+    let curve = o.curve.clone().unwrap_or_else(|| dir.join("training").join(CURVE_FILE));
+    if curve.is_file() {
+        curve_png(&curve, &out.join("defense_curve.png"), &robot.name, eps)?;
+    }
+    Ok(report)
+}

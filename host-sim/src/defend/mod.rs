@@ -1,0 +1,66 @@
+//! The defense: adversarial training of the shipped victim under STAR (the paper's Sec. V-D,
+//! ATLA / SA-PPO style), `host-sim defend`, and its evaluation, `host-sim defend-eval`.
+//!
+//! ```sh
+//! host-sim defend --robot aliengo --iterations 40 --warmup 5 --seed 1 --out target/defend-aliengo
+//! host-sim defend --robot aliengo --iterations 60 --resume target/defend-aliengo/checkpoint.bin --out target/defend-aliengo
+//! host-sim defend-eval --robot aliengo      # original vs defended under all 18 rows -> results/aliengo/defense.*
+//! ```
+//!
+//! What the training does, and every choice:
+//!
+//! - **Starting point.** PPO continues from the victim's own training checkpoint
+//!   (`robots/<robot>/training/checkpoint.bin`: actor, std, critic, Adam moments, the
+//!   normaliser), so the critic is the trained one, not random. The checkpoint is checked to
+//!   export to exactly `robots/<robot>/victim.img`. The PPO configuration is the victim's
+//!   (100 envs x 400 steps, 4 epochs x 4 minibatches, clip 0.2, GAE 0.95, gamma 0.996,
+//!   value clipping, gradient norm 0.5, std floor 0.2, -10 on a fall) but for the learning
+//!   rate: **3e-4** (the paper's fine-tuning rate, [`state::DEFENSE_LR`]), also the ceiling
+//!   of the adaptive KL schedule, which keeps running and may lower it when an update moves
+//!   the policy too far (the victim's own run had reached 1e-3 and more).
+//! - **The attack.** The firmware's [`firmware::attack::star::Star`], paper parameters
+//!   (T = 1, beta = 0.75, sigma = 1e-4, masks sampled, the first mask of each episode from
+//!   the uniform prior), the shipped mask `robots/<robot>/mask.img` (trained against the
+//!   original victim and kept fixed: the paper does not retrain it during the defense), the
+//!   robot's `attack.eps` (ANYmal 0.1, Aliengo 0.025, normalised units). It is white-box
+//!   against the **current** victim: at the start of every iteration the actor is exported
+//!   as the firmware's `VictimBody` and STAR's gradient goes through it ([`hook`]).
+//! - **Warm-up.** The first `--warmup` (5) iterations run clean (the lower learning rate
+//!   settles the optimiser on the victim's own data first); STAR is on from then on, on every
+//!   env and every step (no clean/attacked mixing).
+//! - **What the victim learns from.** The perturbed observation replaces the clean one for
+//!   the actor (it acts on it, the stored sample and its log-probability are of it) and for
+//!   the critic (its value and the bootstrap value), as ATLA: the agent only ever sees the
+//!   perturbed state. This goes through one hook in the PPO rollout
+//!   ([`crate::ppo::rollout::ObsPerturbation`]); the trainer itself is PPO's.
+//! - **Normaliser frozen.** STAR's budget is in normalised units; a normaliser that kept
+//!   merging attacked-run statistics would change what eps means during training (and
+//!   after ~14 M samples it would barely move anyway). It is frozen for the whole defense,
+//!   warm-up included, so the defended image has the original normaliser.
+//! - **Seeds.** `--seed` re-seeds the per-env action noise at the start and seeds the attack
+//!   RNGs, re-derived each iteration from `(seed, PPO iteration, env)`; episode starts
+//!   continue the victim run's numbering. A resumed run equals an uninterrupted one.
+//! - **The curve.** One row per iteration (`curve.csv`, [`state::HEADER`]): whether STAR
+//!   was on, the mean L-infinity of the applied perturbation, PPO's figures (its rollout
+//!   reward is the reward *under attack* once STAR is on), and a small evaluation of the
+//!   updated deterministic victim (`--eval-episodes` 4 fixed episodes of 400 steps, firmware
+//!   controller, clean and under STAR), which shows the drop and the recovery without the
+//!   action noise.
+//! - **Training length.** Set by this machine (2 shared cores): see the shipped manifests
+//!   (`robots/<robot>/defended.manifest.json`) for the iterations, env steps and wall time of
+//!   each shipped run, and the README for the figures.
+//!
+//! Outputs of `defend` in `--out`: `checkpoint.bin` (every `--checkpoint-every` iterations,
+//! atomic), `curve.csv` and `curve.png` ([`curve`]), `defended.img`, `manifest.json`.
+//! `defend-eval` ([`eval`]) evaluates original vs defended under every attack row.
+
+pub mod checkpoint;
+pub mod cli;
+pub mod curve;
+pub mod eval;
+pub mod hook;
+pub mod state;
+pub mod trainer;
+
+#[cfg(test)]
+mod tests;
