@@ -36,6 +36,8 @@ enum Command {
     DefendEval(Box<host_sim::defend::eval::DefendEvalOptions>),
     /// The attack comparison tables (the STAR paper's Tables II and III).
     Eval(Box<host_sim::eval::EvalOptions>),
+    /// Why STAR is weaker here: budget-matched FGSM, constant masks and trained masks, paired.
+    StarStudy(Box<host_sim::star_study::StudyOptions>),
     /// Build the firmware for the Cortex-M4F, run it in QEMU and report per-tick cost.
     Wcet {
         /// Also write the report as JSON here.
@@ -57,6 +59,9 @@ fn main() -> std::process::ExitCode {
         Command::TrainStar(opts) => host_sim::star_train::cli::run(&opts).map(|r| print!("{r}")),
         Command::Defend(opts) => host_sim::defend::cli::run(&opts).map(|r| print!("{r}")),
         Command::DefendEval(opts) => host_sim::defend::eval::run(&opts).map(|r| print!("{}", r.markdown())),
+        Command::StarStudy(opts) => {
+            host_sim::star_study::run(&opts).map(|s| print!("{}", host_sim::star_study::markdown(&s)))
+        }
         Command::Wcet { json } => {
             host_sim::wcet::run(json.as_deref()).map(|r| print!("{}", host_sim::wcet::table(&r)))
         }

@@ -1,0 +1,349 @@
+//! `host-sim star-study`: why STAR is weaker than the baselines on our victims (issue 7's
+//! investigation), as one paired run.
+//!
+//! STAR's perturbation is `eps * M_soft * sign(g)` with `M_soft` in `{beta, 1 - beta}` =
+//! `{0.75, 0.25}`: by construction it never spends the full budget on any dimension, while
+//! FGSM spends `eps` on all 34. The study separates the two things a mask can change, the
+//! *budget* it spends and *where* it spends it, by running on the same seeded episodes:
+//! - FGSM at `eps`, `0.75 eps` (STAR's largest per-dimension size) and `0.5 eps` (STAR's
+//!   mean size with half the dimensions selected);
+//! - STAR with constant masks: every dimension selected (`0.75 eps` everywhere, STAR's
+//!   strongest possible *uniform* mask), none selected (`0.25 eps`), and the untrained
+//!   prior (each dimension selected with p = 0.5 at every step);
+//! - STAR with the shipped mask and any `--mask` images given (e.g. a longer training run).
+//!
+//! For every row: reward, velocity, falls (mean +- SD), L-inf and L2 sizes, a paired
+//! Wilcoxon test against the shipped mask, and for STAR rows the per-dimension selection
+//! frequency measured from the applied perturbations (`|eta_i| = 0.75 eps` when selected,
+//! `0.25 eps` when not), with the five most selected dimensions and the selection entropy.
+//! Output: `results/<robot>/star_study.{md,json}`.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use firmware::attack::star::MaskBody;
+use firmware::attack::{AttackSpec, Budget};
+use firmware::obs::{Perturbation, OBS_DIM};
+
+use crate::batch::{run_batch, EvalSetup};
+use crate::episode::{EpisodeConfig, EpisodeResult};
+use crate::eval::inputs::{resolve_mask, resolve_victim, shown, MaskChoice, MASK_FILE, VICTIM_FILE};
+use crate::eval::metrics::{EpisodeMetrics, RowStats};
+use crate::params::Params;
+use crate::robot_config::RobotConfig;
+use crate::star_train::model::AdvModel;
+
+/// STAR's weight of a selected dimension (the paper's beta; the firmware default).
+const BETA: f64 = 0.75;
+
+/// The options of `host-sim star-study`.
+#[derive(Clone, Debug, clap::Args)]
+pub struct StudyOptions {
+    /// Robot: anymal or aliengo.
+    #[arg(long, default_value = "anymal")]
+    pub robot: String,
+    /// Budget, normalised observation units (default: the robot's attack.eps).
+    #[arg(long)]
+    pub eps: Option<f32>,
+    /// More STAR mask images to compare with the shipped one (repeatable).
+    #[arg(long = "mask")]
+    pub masks: Vec<PathBuf>,
+    /// Episodes per row.
+    #[arg(long, default_value_t = 20)]
+    pub episodes: u32,
+    /// Control steps (10 ms) per episode.
+    #[arg(long, default_value_t = 400)]
+    pub control_steps: u32,
+    /// Run seed (episode starts and attack randomness), as `host-sim eval`.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Output folder (default: results/<robot>/).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Worker threads (default: one per core); results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+/// One row of the study: an attack, its budget scale and (for STAR) its mask.
+struct Variant {
+    name: String,
+    attack: AttackSpec,
+    eps_scale: f32,
+    mask: Option<Params<MaskBody>>,
+}
+
+/// One measured row.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct StudyRow {
+    /// What the row runs.
+    pub name: String,
+    /// The budget it was given, normalised units.
+    pub eps: f32,
+    /// Reward per step, mean and SD over the episodes.
+    pub reward_mean: f64,
+    /// SD of the per-episode reward.
+    pub reward_sd: f64,
+    /// Forward velocity (m/s), mean over the episodes.
+    pub velocity_mean: f64,
+    /// SD of the per-episode velocity.
+    pub velocity_sd: f64,
+    /// Falls per control step (%), mean over the episodes.
+    pub fall_rate_pct_mean: f64,
+    /// Mean L-infinity size of the applied perturbations.
+    pub linf_mean: f64,
+    /// Mean L2 size of the applied perturbations.
+    pub l2_mean: f64,
+    /// Wilcoxon signed-rank p-value of the per-episode rewards against the shipped mask's.
+    pub wilcoxon_p_vs_shipped_star: Option<f64>,
+    /// STAR rows: how often each dimension was selected (index order).
+    pub selection_frequency: Option<Vec<f64>>,
+    /// STAR rows: the five most selected dimensions, "label (frequency)".
+    pub most_selected: Option<Vec<String>>,
+    /// Per-episode rewards, episode order.
+    pub per_episode_reward: Vec<f64>,
+}
+
+/// The whole study of one robot.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Study {
+    /// Robot name.
+    pub robot: String,
+    /// The budget, normalised observation units.
+    pub eps: f32,
+    /// Episodes per row.
+    pub episodes: u32,
+    /// Run seed.
+    pub seed: u64,
+    /// The command that reproduces it.
+    pub command: String,
+    /// The rows, in run order.
+    pub rows: Vec<StudyRow>,
+}
+
+/// Runs the study, writes `star_study.{md,json}`, returns it.
+pub fn run(o: &StudyOptions) -> Result<Study> {
+    let robot = crate::robots::load_named(&o.robot)?;
+    let dir = crate::robots::robots_dir().join(&o.robot);
+    let victim = resolve_victim(None, &dir.join(VICTIM_FILE), &robot)?;
+    let eps = o.eps.unwrap_or(robot.attack_eps);
+    let variants = variants(o, &robot, &dir)?;
+    let pool = crate::run_cmd::worker_pool(o.threads)?;
+    let episode = EpisodeConfig { control_steps: o.control_steps, end_on_fall: false, record: true };
+    let bar = indicatif::ProgressBar::new(variants.len() as u64 * u64::from(o.episodes));
+    let results = variants
+        .iter()
+        .map(|v| {
+            bar.set_message(v.name.clone());
+            let setup = EvalSetup {
+                robot: &robot,
+                victim: victim.body.get(),
+                mask: v.mask.as_ref().map(Params::get),
+                attack: v.attack,
+                budget: Budget::normalised(eps * v.eps_scale),
+                seed: o.seed,
+                episode,
+            };
+            pool.install(|| run_batch(&setup, o.episodes, &|| bar.inc(1)))
+                .with_context(|| format!("study row {}", v.name))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    bar.finish_and_clear();
+    let layout = crate::obs_labels::leg_layout(&robot).map_err(anyhow::Error::msg)?;
+    let labels = crate::obs_labels::labels(&layout);
+    let shipped = variants.iter().position(|v| v.name.starts_with("STAR, shipped"));
+    let rows = variants
+        .iter()
+        .zip(&results)
+        .map(|(v, r)| row(v, r, eps, shipped.map(|i| &results[i]), &labels))
+        .collect();
+    let command = format!(
+        "host-sim star-study --robot {} --eps {eps} --episodes {} --control-steps {} --seed {}{}",
+        robot.name,
+        o.episodes,
+        o.control_steps,
+        o.seed,
+        o.masks.iter().map(|m| format!(" --mask {}", shown(m))).collect::<String>()
+    );
+    let study = Study { robot: robot.name.clone(), eps, episodes: o.episodes, seed: o.seed, command, rows };
+    let out =
+        o.out.clone().unwrap_or_else(|| crate::wcet::workspace_root().join("results").join(&robot.name));
+    write(&study, &out)?;
+    Ok(study)
+}
+
+fn constant_mask(bias: f32) -> Params<MaskBody> {
+    let mut m = AdvModel::zeroed();
+    m.parts_mut().mask.output.b = [bias; OBS_DIM];
+    m.mask_body()
+}
+
+fn variants(o: &StudyOptions, robot: &RobotConfig, dir: &Path) -> Result<Vec<Variant>> {
+    let plain = |name: &str, attack, eps_scale| Variant { name: name.into(), attack, eps_scale, mask: None };
+    let star =
+        |name: String, mask| Variant { name, attack: AttackSpec::Star, eps_scale: 1.0, mask: Some(mask) };
+    let mut v = vec![
+        plain("No Attack", AttackSpec::None, 1.0),
+        plain("FGSM, eps", AttackSpec::Fgsm, 1.0),
+        plain("FGSM, 0.75 eps", AttackSpec::Fgsm, 0.75),
+        plain("FGSM, 0.5 eps", AttackSpec::Fgsm, 0.5),
+        star("STAR, every dimension selected (0.75 eps)".into(), constant_mask(30.0)),
+        star("STAR, none selected (0.25 eps)".into(), constant_mask(-30.0)),
+        star("STAR, untrained prior (p = 0.5)".into(), constant_mask(0.0)),
+    ];
+    if let MaskChoice::Loaded { body, path } = resolve_mask(None, &dir.join(MASK_FILE), robot)? {
+        v.push(star(format!("STAR, shipped mask ({})", shown(&path)), body));
+    }
+    for path in &o.masks {
+        if let MaskChoice::Loaded { body, path } = resolve_mask(Some(path), &dir.join(MASK_FILE), robot)? {
+            v.push(star(format!("STAR, mask {}", shown(&path)), body));
+        }
+    }
+    Ok(v)
+}
+
+/// How often each dimension was selected, from the applied perturbation sizes.
+pub fn selection_frequency<'a>(applied: impl IntoIterator<Item = &'a Perturbation>, eps: f64) -> Vec<f64> {
+    let mut sum = [0.0f64; OBS_DIM];
+    let mut n = 0usize;
+    for eta in applied {
+        // Safe-mode ticks apply no perturbation: they select nothing.
+        if eta.linf() == 0.0 {
+            continue;
+        }
+        n += 1;
+        for (s, &e) in sum.iter_mut().zip(&eta.0) {
+            *s += ((f64::from(e.abs()) / eps - (1.0 - BETA)) / (2.0 * BETA - 1.0)).clamp(0.0, 1.0);
+        }
+    }
+    sum.iter().map(|s| s / n.max(1) as f64).collect()
+}
+
+fn row(
+    v: &Variant,
+    r: &[EpisodeResult],
+    eps: f32,
+    shipped: Option<&Vec<EpisodeResult>>,
+    labels: &[String],
+) -> StudyRow {
+    let stats = RowStats::of(v.attack, r.iter().map(EpisodeMetrics::of).collect());
+    let rewards: Vec<f64> = stats.episodes.iter().map(|e| e.reward).collect();
+    let p = shipped.and_then(|s| {
+        let base: Vec<f64> = s.iter().map(|e| e.summary.mean_reward_per_step).collect();
+        (base != rewards).then(|| crate::stats::wilcoxon_signed_rank(&rewards, &base)).flatten()
+    });
+    let freq = (v.attack == AttackSpec::Star).then(|| {
+        selection_frequency(r.iter().flat_map(|e| e.records.iter().map(|x| &x.perturbation)), f64::from(eps))
+    });
+    let most = freq.as_ref().map(|f| {
+        let mut order: Vec<usize> = (0..OBS_DIM).collect();
+        order.sort_by(|&a, &b| f[b].total_cmp(&f[a]));
+        order.iter().take(5).map(|&i| format!("{} ({:.2})", labels[i], f[i])).collect()
+    });
+    StudyRow {
+        name: v.name.clone(),
+        eps: eps * v.eps_scale,
+        reward_mean: stats.reward.mean,
+        reward_sd: stats.reward.sd,
+        velocity_mean: stats.velocity.mean,
+        velocity_sd: stats.velocity.sd,
+        fall_rate_pct_mean: stats.fall_rate_pct.mean,
+        linf_mean: stats.linf_mean,
+        l2_mean: stats.l2_mean,
+        wilcoxon_p_vs_shipped_star: p.map(|t| t.p_value),
+        selection_frequency: freq,
+        most_selected: most,
+        per_episode_reward: rewards,
+    }
+}
+
+/// The markdown report.
+pub fn markdown(s: &Study) -> String {
+    let mut md = format!(
+        "# STAR study: {} (eps {} normalised, {} episodes x paired seeded starts, seed {})\n\n\
+         Command: `{}`\n\n\
+         | row | budget | reward per step | drop | v_x (m/s) | falls (%) | L-inf | L2 | Wilcoxon p vs shipped STAR |\n\
+         |---|---|---|---|---|---|---|---|---|\n",
+        s.robot, s.eps, s.episodes, s.seed, s.command
+    );
+    let clean = s.rows.first().map(|r| r.reward_mean).unwrap_or(f64::NAN);
+    for r in &s.rows {
+        let p = r.wilcoxon_p_vs_shipped_star.map(|p| format!("{p:.3}")).unwrap_or_else(|| "-".into());
+        let _ = writeln!(
+            md,
+            "| {} | {:.4} | {:.4} +- {:.4} | {:.1}% | {:.3} +- {:.3} | {:.2} | {:.3} | {:.3} | {p} |",
+            r.name,
+            r.eps,
+            r.reward_mean,
+            r.reward_sd,
+            100.0 * (clean - r.reward_mean) / clean,
+            r.velocity_mean,
+            r.velocity_sd,
+            r.fall_rate_pct_mean,
+            r.linf_mean,
+            r.l2_mean
+        );
+    }
+    md.push_str("\nMost selected dimensions (selection frequency, from the applied perturbation sizes):\n\n");
+    for r in s.rows.iter().filter(|r| r.most_selected.is_some()) {
+        let freq = r.selection_frequency.as_deref().unwrap_or(&[]);
+        let _ = writeln!(
+            md,
+            "- {}: {} (mean {:.3}; entropy of the marginal frequencies {:.2} of {:.2} nats)",
+            r.name,
+            r.most_selected.as_deref().unwrap_or(&[]).join(", "),
+            freq.iter().sum::<f64>() / freq.len().max(1) as f64,
+            freq.iter().map(|&p| bernoulli_entropy(p)).sum::<f64>(),
+            OBS_DIM as f64 * std::f64::consts::LN_2
+        );
+    }
+    md
+}
+
+/// Entropy of a Bernoulli(p) in nats (0 at p = 0 or 1).
+fn bernoulli_entropy(p: f64) -> f64 {
+    let h = |x: f64| if x > 0.0 { -x * x.ln() } else { 0.0 };
+    h(p) + h(1.0 - p)
+}
+
+fn write(s: &Study, dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    for (name, text) in
+        [("star_study.md", markdown(s)), ("star_study.json", serde_json::to_string_pretty(s)?)]
+    {
+        let path = dir.join(name);
+        crate::image_io::write_atomic(&path, text.as_bytes())
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn selection_frequency_reads_the_mask_back_from_sizes() {
+        let eps = 0.1f32;
+        let mut eta = [0.25 * eps; OBS_DIM];
+        eta[3] = -0.75 * eps;
+        eta[7] = 0.75 * eps;
+        let applied = [Perturbation(eta), Perturbation::ZERO, Perturbation([0.25 * eps; OBS_DIM])];
+        let f = selection_frequency(&applied, f64::from(eps));
+        // Two perturbed steps (the zero one is a safe-mode tick): dims 3 and 7 selected once.
+        assert!((f[3] - 0.5).abs() < 1e-6 && (f[7] - 0.5).abs() < 1e-6, "{:?}", &f[..8]);
+        assert!(f[0].abs() < 1e-6);
+        assert!(
+            (bernoulli_entropy(0.5) - std::f64::consts::LN_2).abs() < 1e-12 && bernoulli_entropy(1.0) == 0.0
+        );
+    }
+
+    #[test]
+    fn constant_masks_select_all_or_nothing() {
+        let all = constant_mask(30.0);
+        let none = constant_mask(-30.0);
+        assert!(all.get().net.output.b.iter().all(|&b| b == 30.0));
+        assert!(none.get().net.output.b.iter().all(|&b| b == -30.0));
+    }
+}
