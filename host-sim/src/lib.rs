@@ -1,4 +1,5 @@
 //! Host side of the simulator: everything that needs `std`.
+pub mod analysis;
 pub mod batch;
 pub mod defend;
 pub mod demo;

@@ -38,6 +38,12 @@ enum Command {
     Eval(Box<host_sim::eval::EvalOptions>),
     /// Why STAR is weaker here: budget-matched FGSM, constant masks and trained masks, paired.
     StarStudy(Box<host_sim::star_study::StudyOptions>),
+    /// Perturbation size per observation dimension over time, STAR beside DI2-FGSM (PNG + JSON).
+    Heatmap(Box<host_sim::analysis::heatmap::HeatmapOptions>),
+    /// Side views of the robot every 0.1 s, no attack vs STAR (PNG + JSON).
+    Motion(Box<host_sim::analysis::motion::MotionOptions>),
+    /// Reward, velocity and falls against eps for STAR, DI2-FGSM and EOT-PGD (PNG + JSON).
+    Sweep(Box<host_sim::analysis::sweep::SweepOptions>),
     /// Build the firmware for the Cortex-M4F, run it in QEMU and report per-tick cost.
     Wcet {
         /// Also write the report as JSON here.
@@ -61,6 +67,15 @@ fn main() -> std::process::ExitCode {
         Command::DefendEval(opts) => host_sim::defend::eval::run(&opts).map(|r| print!("{}", r.markdown())),
         Command::StarStudy(opts) => {
             host_sim::star_study::run(&opts).map(|s| print!("{}", host_sim::star_study::markdown(&s)))
+        }
+        Command::Heatmap(opts) => {
+            host_sim::analysis::heatmap::run(&opts).map(|_| println!("wrote heatmap.png, heatmap.json"))
+        }
+        Command::Motion(opts) => {
+            host_sim::analysis::motion::run(&opts).map(|_| println!("wrote motion.png, motion.json"))
+        }
+        Command::Sweep(opts) => {
+            host_sim::analysis::sweep::run(&opts).map(|_| println!("wrote sweep.png, sweep.json, sweep.md"))
         }
         Command::Wcet { json } => {
             host_sim::wcet::run(json.as_deref()).map(|r| print!("{}", host_sim::wcet::table(&r)))

@@ -1,0 +1,166 @@
+//! The paper's behaviour figures on the shipped artifacts (issue 8): where attacks put their
+//! budget ([`heatmap`]), what the robot does under attack ([`motion`]) and how strength grows
+//! with the budget ([`sweep`]). Each command writes a PNG and a JSON into `results/<robot>/`.
+
+pub mod heatmap;
+pub mod motion;
+pub mod sweep;
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use firmware::attack::star::MaskBody;
+use firmware::obs::LegLayout;
+use firmware::policy::VictimBody;
+
+use crate::eval::inputs::{resolve_mask, resolve_victim, MaskChoice, MASK_FILE, VICTIM_FILE};
+use crate::params::Params;
+use crate::robot_config::RobotConfig;
+
+/// A robot with its shipped victim and STAR mask.
+pub struct Shipped {
+    /// The robot.
+    pub robot: RobotConfig,
+    /// Its leg layout (for dimension labels).
+    pub layout: LegLayout,
+    /// `robots/<robot>/victim.img`.
+    pub victim: Params<VictimBody>,
+    /// `robots/<robot>/mask.img`.
+    pub mask: Params<MaskBody>,
+}
+
+impl Shipped {
+    /// Loads `robots/<name>/{robot.toml, victim.img, mask.img}` (all required).
+    pub fn load(name: &str) -> Result<Self> {
+        let robot = crate::robots::load_named(name)?;
+        let dir = crate::robots::robots_dir().join(name);
+        let victim = resolve_victim(None, &dir.join(VICTIM_FILE), &robot)?.body;
+        let mask = match resolve_mask(None, &dir.join(MASK_FILE), &robot)? {
+            MaskChoice::Loaded { body, .. } => body,
+            MaskChoice::Missing(note) => bail!("{note}"),
+        };
+        let layout = crate::obs_labels::leg_layout(&robot).map_err(anyhow::Error::msg)?;
+        Ok(Self { robot, layout, victim, mask })
+    }
+}
+
+/// `--out DIR` or `results/<robot>/`, created.
+pub fn out_dir(out: Option<&Path>, robot: &str) -> Result<PathBuf> {
+    let dir = out
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| crate::wcet::workspace_root().join("results").join(robot));
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    Ok(dir)
+}
+
+/// Writes a JSON document atomically.
+pub fn write_json(path: &Path, value: &serde_json::Value) -> Result<()> {
+    crate::image_io::write_atomic(path, serde_json::to_string_pretty(value)?.as_bytes())
+        .with_context(|| format!("writing {}", path.display()))
+}
+
+/// The robot's display name in figure titles.
+pub fn display_name(robot: &str) -> &str {
+    match robot {
+        "anymal" => "ANYmal",
+        "aliengo" => "Aliengo",
+        other => other,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::plot::tests::{coloured_pixels, decode, tempdir};
+
+    fn read_json(path: &Path) -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+    }
+
+    fn check_png(path: &Path) {
+        let (w, h, rgb) = decode(path);
+        assert!(w >= 600 && h >= 300, "{w}x{h}");
+        assert!(coloured_pixels(&rgb) > 500);
+    }
+
+    #[test]
+    fn heatmap_on_a_tiny_budget_writes_png_and_json() {
+        let out = tempdir("analysis-heatmap");
+        let o = heatmap::HeatmapOptions {
+            robot: "anymal".into(),
+            eps: None,
+            steps: 6,
+            episode: 0,
+            seed: 1,
+            out: Some(out.clone()),
+        };
+        heatmap::run(&o).unwrap();
+        check_png(&out.join("heatmap.png"));
+        let j = read_json(&out.join("heatmap.json"));
+        let attacks = j["attacks"].as_array().unwrap();
+        assert_eq!(attacks.len(), 2);
+        for a in attacks {
+            assert_eq!(a["dimensions"].as_array().unwrap().len(), 34);
+            let shares: f64 =
+                a["dimensions"].as_array().unwrap().iter().map(|d| d["share"].as_f64().unwrap()).sum();
+            assert!((shares - 1.0).abs() < 1e-9, "{shares}");
+            for key in
+                ["gini", "normalised_entropy", "top_dimensions", "group_shares", "mean_budget_fraction"]
+            {
+                assert!(!a[key].is_null(), "{key}");
+            }
+        }
+        // STAR spends 0.25 or 0.75 of the budget per dimension: its mean is in between.
+        let star = attacks[0]["mean_budget_fraction"].as_f64().unwrap();
+        assert!((0.25..=0.75).contains(&star), "{star}");
+    }
+
+    #[test]
+    fn motion_on_a_tiny_budget_writes_png_and_json() {
+        let out = tempdir("analysis-motion");
+        let o = motion::MotionOptions {
+            robot: "aliengo".into(),
+            eps: None,
+            seconds: 0.3,
+            episode: 0,
+            seed: 1,
+            out: Some(out.clone()),
+        };
+        let seqs = motion::run(&o).unwrap();
+        check_png(&out.join("motion.png"));
+        assert_eq!(seqs.len(), 2);
+        // Frames at 0, 0.1, 0.2, 0.3 s; four legs of four finite points each.
+        assert_eq!(seqs[0].frames.len(), 4);
+        assert!(seqs[0]
+            .frames
+            .iter()
+            .all(|f| f.legs.len() == 4 && f.legs.iter().flatten().flatten().all(|v| v.is_finite())));
+        let j = read_json(&out.join("motion.json"));
+        assert_eq!(j["sequences"].as_array().unwrap().len(), 2);
+        assert!(!j["command"].is_null());
+    }
+
+    #[test]
+    fn sweep_on_a_tiny_budget_writes_png_and_json() {
+        let out = tempdir("analysis-sweep");
+        let o = sweep::SweepOptions {
+            robot: "anymal".into(),
+            eps: vec![0.05, 0.2],
+            episodes: 1,
+            control_steps: 4,
+            seed: 1,
+            out: Some(out.clone()),
+            threads: Some(1),
+            quiet: true,
+        };
+        let points = sweep::run(&o).unwrap();
+        assert_eq!(points.len(), 1 + 2 * sweep::ATTACKS.len());
+        check_png(&out.join("sweep.png"));
+        let j = read_json(&out.join("sweep.json"));
+        for p in j["points"].as_array().unwrap() {
+            for key in ["attack", "eps", "reward_mean", "velocity_mean", "fall_rate_pct_mean"] {
+                assert!(!p[key].is_null(), "{key}");
+            }
+        }
+    }
+}

@@ -1,0 +1,245 @@
+//! `host-sim sweep`: reward, forward velocity and fall rate against the budget eps for STAR,
+//! DI2-FGSM-10 and EOT-PGD-10 (the paper's Fig. 11 comparison), with No Attack as the
+//! reference, on `host-sim eval`'s paired episodes. Writes sweep.png, sweep.json, sweep.md.
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+use anyhow::{bail, Context, Result};
+use firmware::attack::iterative::{Iterative, Method};
+use firmware::attack::AttackSpec;
+use serde_json::json;
+
+use super::{display_name, out_dir, write_json, Shipped};
+use crate::eval::metrics::RowStats;
+use crate::eval::rows::{run_row, Plan};
+use crate::eval::significance::row_name;
+use crate::plot::lines::{panels_png, Panel, Series};
+
+/// The options of `host-sim sweep`.
+#[derive(Clone, Debug, clap::Args)]
+pub struct SweepOptions {
+    /// Robot: anymal or aliengo.
+    #[arg(long, default_value = "anymal")]
+    pub robot: String,
+    /// Budgets, normalised observation units, comma separated (default: the robot's
+    /// attack.eps times 0.25, 0.5, 1, 2 and 4).
+    #[arg(long, value_delimiter = ',')]
+    pub eps: Vec<f32>,
+    /// Episodes per point.
+    #[arg(long, default_value_t = 20)]
+    pub episodes: u32,
+    /// Control steps (10 ms) per episode.
+    #[arg(long, default_value_t = 400)]
+    pub control_steps: u32,
+    /// Run seed, as `host-sim eval`.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Output folder (default: results/<robot>/).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Worker threads (default: one per core); results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// The attacks swept.
+pub const ATTACKS: [AttackSpec; 3] = [
+    AttackSpec::Star,
+    AttackSpec::Iterative(Iterative { method: Method::Di2Fgsm, steps: 10 }),
+    AttackSpec::Iterative(Iterative { method: Method::EotPgd, steps: 10 }),
+];
+
+/// The default budgets: `eps0` times these.
+pub const DEFAULT_FACTORS: [f32; 5] = [0.25, 0.5, 1.0, 2.0, 4.0];
+
+/// One point of a curve.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Point {
+    /// The attack.
+    pub attack: String,
+    /// The budget.
+    pub eps: f32,
+    /// Reward per step, mean and SD over the episodes.
+    pub reward_mean: f64,
+    /// SD of the per-episode reward.
+    pub reward_sd: f64,
+    /// Forward velocity (m/s).
+    pub velocity_mean: f64,
+    /// SD of the per-episode velocity.
+    pub velocity_sd: f64,
+    /// Falls per control step (%).
+    pub fall_rate_pct_mean: f64,
+    /// SD of the per-episode fall rate.
+    pub fall_rate_pct_sd: f64,
+}
+
+impl Point {
+    fn of(attack: &str, eps: f32, r: &RowStats) -> Self {
+        Self {
+            attack: attack.into(),
+            eps,
+            reward_mean: r.reward.mean,
+            reward_sd: r.reward.sd,
+            velocity_mean: r.velocity.mean,
+            velocity_sd: r.velocity.sd,
+            fall_rate_pct_mean: r.fall_rate_pct.mean,
+            fall_rate_pct_sd: r.fall_rate_pct.sd,
+        }
+    }
+}
+
+/// The budgets to run: `--eps` or the defaults around the robot's eps, sorted, checked.
+fn budgets(o: &SweepOptions, eps0: f32) -> Result<Vec<f32>> {
+    let mut eps =
+        if o.eps.is_empty() { DEFAULT_FACTORS.iter().map(|f| f * eps0).collect() } else { o.eps.clone() };
+    if let Some(bad) = eps.iter().find(|e| !(e.is_finite() && **e > 0.0)) {
+        bail!("--eps {bad}: every budget needs to be a finite number > 0 (normalised units)");
+    }
+    eps.sort_by(f32::total_cmp);
+    eps.dedup();
+    Ok(eps)
+}
+
+/// Runs the sweep, writes its files, returns the points (No Attack first, at eps 0).
+pub fn run(o: &SweepOptions) -> Result<Vec<Point>> {
+    let s = Shipped::load(&o.robot)?;
+    let eps_list = budgets(o, s.robot.attack_eps)?;
+    let dir = out_dir(o.out.as_deref(), &s.robot.name)?;
+    let pool = crate::run_cmd::worker_pool(o.threads)?;
+    let total = (1 + eps_list.len() * ATTACKS.len()) as u64 * u64::from(o.episodes);
+    let bar = if o.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(total) };
+    let plan = |eps| Plan {
+        robot: &s.robot,
+        victim: s.victim.get(),
+        mask: Some(s.mask.get()),
+        eps,
+        episodes: o.episodes,
+        control_steps: o.control_steps,
+        seed: o.seed,
+    };
+    let row = |spec, eps| {
+        bar.set_message(format!("{} eps {eps}", row_name(spec)));
+        pool.install(|| run_row(&plan(eps), spec, &|| bar.inc(1)))
+            .with_context(|| format!("{} at eps {eps}", row_name(spec)))
+    };
+    let mut points = vec![Point::of("No Attack", 0.0, &row(AttackSpec::None, 0.0)?)];
+    for spec in ATTACKS {
+        for &eps in &eps_list {
+            points.push(Point::of(&row_name(spec), eps, &row(spec, eps)?));
+        }
+    }
+    bar.finish_and_clear();
+    let command = format!(
+        "host-sim sweep --robot {} --eps {} --episodes {} --control-steps {} --seed {}",
+        s.robot.name,
+        eps_list.iter().map(f32::to_string).collect::<Vec<_>>().join(","),
+        o.episodes,
+        o.control_steps,
+        o.seed
+    );
+    let title = format!(
+        "{}: attack strength vs budget ({} episodes per point; default eps {})",
+        display_name(&s.robot.name),
+        o.episodes,
+        s.robot.attack_eps
+    );
+    panels_png(&dir.join("sweep.png"), &title, &panels(&points), 3, (520, 400))?;
+    write_json(
+        &dir.join("sweep.json"),
+        &json!({
+            "robot": s.robot.name, "eps_unit": "normalised observation units", "episodes": o.episodes,
+            "control_steps": o.control_steps, "seed": o.seed, "command": command, "points": points,
+        }),
+    )?;
+    crate::image_io::write_atomic(
+        &dir.join("sweep.md"),
+        markdown(&s.robot.name, &command, &points).as_bytes(),
+    )
+    .with_context(|| format!("writing {}", dir.join("sweep.md").display()))?;
+    Ok(points)
+}
+
+/// Reward, velocity and fall-rate panels, one series per attack plus No Attack (flat).
+pub fn panels(points: &[Point]) -> Vec<Panel> {
+    let clean = points.iter().find(|p| p.attack == "No Attack");
+    let eps_max = points.iter().map(|p| f64::from(p.eps)).fold(0.0, f64::max);
+    let metric = |title: &str, y: &str, f: fn(&Point) -> f64| {
+        let mut series: Vec<Series> = ATTACKS
+            .iter()
+            .map(|&a| {
+                let name = row_name(a);
+                let pts =
+                    points.iter().filter(|p| p.attack == name).map(|p| (f64::from(p.eps), f(p))).collect();
+                Series { label: name, points: pts }
+            })
+            .collect();
+        if let Some(c) = clean {
+            series.push(Series { label: "No Attack".into(), points: vec![(0.0, f(c)), (eps_max, f(c))] });
+        }
+        Panel {
+            title: title.into(),
+            x_label: "eps (normalised observation units)".into(),
+            y_label: y.into(),
+            series,
+            markers: true,
+            marks: vec![],
+        }
+    };
+    vec![
+        metric("Reward", "reward per control step", |p| p.reward_mean),
+        metric("Forward velocity", "v_x (m/s)", |p| p.velocity_mean),
+        metric("Fall rate", "falls per control step (%)", |p| p.fall_rate_pct_mean),
+    ]
+}
+
+fn markdown(robot: &str, command: &str, points: &[Point]) -> String {
+    let mut md = format!(
+        "# eps sweep: {robot}\n\nCommand: `{command}`\n\n| attack | eps | reward per step | v_x (m/s) | falls (%) |\n|---|---|---|---|---|\n"
+    );
+    for p in points {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {:.4} +- {:.4} | {:.3} +- {:.3} | {:.2} +- {:.2} |",
+            p.attack,
+            p.eps,
+            p.reward_mean,
+            p.reward_sd,
+            p.velocity_mean,
+            p.velocity_sd,
+            p.fall_rate_pct_mean,
+            p.fall_rate_pct_sd
+        );
+    }
+    md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn opts(eps: Vec<f32>) -> SweepOptions {
+        SweepOptions {
+            robot: "anymal".into(),
+            eps,
+            episodes: 1,
+            control_steps: 1,
+            seed: 1,
+            out: None,
+            threads: None,
+            quiet: true,
+        }
+    }
+
+    #[test]
+    fn default_budgets_surround_the_robot_eps() {
+        assert_eq!(budgets(&opts(vec![]), 0.1).unwrap(), vec![0.025, 0.05, 0.1, 0.2, 0.4]);
+        assert_eq!(budgets(&opts(vec![0.2, 0.1, 0.2]), 0.1).unwrap(), vec![0.1, 0.2]);
+        let err = budgets(&opts(vec![0.1, -1.0]), 0.1).unwrap_err().to_string();
+        assert!(err.contains("-1"), "{err}");
+        assert!(budgets(&opts(vec![f32::NAN]), 0.1).is_err());
+    }
+}
