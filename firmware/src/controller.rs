@@ -191,6 +191,23 @@ impl<'w> Controller<'w> {
         budget: &Budget,
         rng: &mut FirmwareRng,
     ) -> Option<ControlOutput> {
+        let out = self.compute_control(now, obs, attack, budget, rng)?;
+        self.apply_targets(&out.targets, now);
+        Some(out)
+    }
+
+    /// The control tick without latching its targets: everything [`Controller::control_tick`]
+    /// does but the last step, so that a caller modelling the tick's computation time can
+    /// latch them later with [`Controller::apply_targets`] (or drop them on a deadline
+    /// miss). Counts the tick in [`Status::control_ticks`].
+    pub fn compute_control(
+        &mut self,
+        now: Tick,
+        obs: &Observation,
+        attack: &mut impl Attack,
+        budget: &Budget,
+        rng: &mut FirmwareRng,
+    ) -> Option<ControlOutput> {
         self.advance_clock(now);
         if let Err(f) = self.config.bounds.check_observation(obs) {
             self.fault(f);
@@ -210,10 +227,18 @@ impl<'w> Controller<'w> {
             self.fault(Fault::NonFiniteAction(j));
             return None;
         }
-        self.targets = self.policy.targets(&action);
-        self.targets_at = Some(now);
+        let targets = self.policy.targets(&action);
         self.status.control_ticks += 1;
-        Some(ControlOutput { action, targets: self.targets, perturbation })
+        Some(ControlOutput { action, targets, perturbation })
+    }
+
+    /// Latches `targets` (from [`Controller::compute_control`]) as of `now`: the servo
+    /// tracks them from its next tick, and their age counts from `now`. Ignored in safe mode.
+    pub fn apply_targets(&mut self, targets: &JointTargets, now: Tick) {
+        if self.status.mode == Mode::Running {
+            self.targets = *targets;
+            self.targets_at = Some(now);
+        }
     }
 
     /// The 400 Hz servo tick: PD + feedforward on the latest targets, or damping only in

@@ -20,7 +20,13 @@ const fn make_table() -> [u32; 256] {
 
 /// CRC-32 of `data`.
 pub fn crc32(data: &[u8]) -> u32 {
-    !data.iter().fold(!0u32, |c, b| TABLE[((c ^ *b as u32) & 0xFF) as usize] ^ (c >> 8))
+    !crc32_update(!0, data)
+}
+
+/// Feeds `data` into a running (pre-inverted) CRC register: `crc32(a ++ b) ==
+/// !crc32_update(crc32_update(!0, a), b)`.
+pub fn crc32_update(state: u32, data: &[u8]) -> u32 {
+    data.iter().fold(state, |c, b| TABLE[((c ^ *b as u32) & 0xFF) as usize] ^ (c >> 8))
 }
 
 #[cfg(test)]
@@ -29,5 +35,6 @@ mod tests {
     fn matches_the_standard_check_value() {
         assert_eq!(super::crc32(b"123456789"), 0xCBF4_3926);
         assert_eq!(super::crc32(b""), 0);
+        assert_eq!(!super::crc32_update(super::crc32_update(!0, b"1234"), b"56789"), 0xCBF4_3926);
     }
 }

@@ -11,7 +11,8 @@
 //! - [`pd`], [`safety`], [`controller`]: the PD + feedforward loop, fail-safe checks and the
 //!   100 Hz / 400 Hz controller with time passed in;
 //! - [`attack`]: the observation attacks; [`rng`]: the seeded generator;
-//! - [`digest`], [`demo`]: output digests and deterministic random networks for parity checks.
+//! - [`digest`], [`demo`]: output digests and deterministic random networks for parity checks;
+//! - [`link`]: the processor-in-the-loop protocol (frames, messages, the firmware's server).
 //!
 //! All math is plain `f32` with `libm` for transcendental functions and no fused
 //! multiply-add, so the host and a Cortex-M4F build compute the same bits.
@@ -51,6 +52,7 @@ pub mod crc32;
 pub mod demo;
 pub mod digest;
 pub mod image;
+pub mod link;
 pub mod mlp;
 pub mod obs;
 pub mod pd;

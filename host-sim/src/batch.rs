@@ -60,7 +60,12 @@ fn attack_message(e: &AttackError) -> String {
 /// The RNG of episode `k` (attack noise, STAR masks): seeded from `seed` and `k` only,
 /// a different stream from [`episode_start`]'s.
 pub fn episode_rng(seed: u64, k: u64) -> FirmwareRng {
-    FirmwareRng::seed_from_u64(seed ^ 0x5851_f42d_4c95_7f2d ^ k.wrapping_mul(0xd1b5_4a32_d192_ed03))
+    FirmwareRng::seed_from_u64(episode_rng_seed(seed, k))
+}
+
+/// The `FirmwareRng::seed_from_u64` seed of [`episode_rng`] (what `pil` sends the firmware).
+pub fn episode_rng_seed(seed: u64, k: u64) -> u64 {
+    seed ^ 0x5851_f42d_4c95_7f2d ^ k.wrapping_mul(0xd1b5_4a32_d192_ed03)
 }
 
 /// Checks that the setup can run (environment, victim, gains, attack) without running it.

@@ -5,11 +5,14 @@
 //! - [`RobotEnv::step_targets`] (training): the firmware PD law ([`PdGains`] from
 //!   `robot.toml`, zero feedforward) tracks the given joint targets for 4 physics steps;
 //! - [`RobotEnv::step_controller`] (evaluation): the firmware [`Controller`] (safety checks,
-//!   attack, policy, PD) runs for 4 physics steps.
+//!   attack, policy, PD) runs for 4 physics steps;
+//! - [`RobotEnv::step_backend`]: the same with the controller behind a
+//!   [`ControllerBackend`] (in this process, or the firmware image in QEMU: `pil`).
 //!
 //! Both return a [`StepOutcome`] with the reward of [`reward`]; episodes start from
 //! [`episode_start`].
 
+mod backend;
 mod reward;
 mod start;
 
@@ -20,6 +23,8 @@ use firmware::obs::{JointState, Observation};
 use firmware::pd::{GainsError, PdGains};
 use firmware::rng::FirmwareRng;
 
+use self::backend::StepOnly;
+pub use self::backend::{ControllerBackend, NativeBackend};
 pub use self::reward::{reward, FORWARD_VELOCITY_CAP, TORQUE_PENALTY, VELOCITY_REWARD};
 pub use self::start::{episode_start, StartRanges, START_RANGES};
 use crate::robot_config::{RobotConfig, NUM_LEGS};
@@ -157,17 +162,30 @@ impl RobotEnv {
         budget: &Budget,
         rng: &mut FirmwareRng,
     ) -> ControllerStep {
+        let mut backend = StepOnly(NativeBackend { controller, attack, budget, rng });
+        match self.step_backend(&mut backend) {
+            Ok(step) => step,
+            Err(never) => match never {},
+        }
+    }
+
+    /// [`RobotEnv::step_controller`] with the controller behind `backend`: its `step` on
+    /// each of the 4 physics steps, at the environment's clock.
+    pub fn step_backend<B: ControllerBackend>(
+        &mut self,
+        backend: &mut B,
+    ) -> Result<ControllerStep, B::Error> {
         let mut torques = Torques::default();
         let mut fallen = false;
         let mut control = None;
         for _ in 0..PHYSICS_STEPS_PER_CONTROL {
             let obs = self.observation();
-            let out = controller.step(Tick(self.tick), &obs, attack, budget, rng);
+            let out = backend.step(Tick(self.tick), &obs)?;
             control = out.control.or(control);
             torques = out.torques;
             fallen |= self.physics_step(&torques);
         }
-        ControllerStep { outcome: self.outcome(torques, fallen), control }
+        Ok(ControllerStep { outcome: self.outcome(torques, fallen), control })
     }
 
     /// Applies `torques` for one physics step; returns whether the robot has fallen.

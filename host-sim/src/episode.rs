@@ -10,7 +10,7 @@ use firmware::digest::Digest;
 use firmware::obs::{Observation, Perturbation};
 use firmware::rng::FirmwareRng;
 
-use crate::env::{EnvError, InitialState, RobotEnv};
+use crate::env::{ControllerBackend, EnvError, InitialState, NativeBackend, RobotEnv};
 use crate::robot_config::NUM_LEGS;
 
 /// Control steps of a paper episode: 400 x 10 ms = 4 s.
@@ -90,6 +90,17 @@ pub struct EpisodeResult {
     pub records: Vec<StepRecord>,
 }
 
+/// Why an episode stopped early.
+#[derive(Debug, thiserror::Error)]
+pub enum EpisodeError<E: std::error::Error + 'static> {
+    /// The environment could not be reset.
+    #[error(transparent)]
+    Env(#[from] EnvError),
+    /// The controller backend failed (the PIL link).
+    #[error(transparent)]
+    Backend(E),
+}
+
 /// Runs one episode from `start`, drawing every random number from `rng`.
 /// `attack` is `AnyAttack::None` for clean runs; on a fall, robot, controller and attack
 /// restart from `start` (see the module notes).
@@ -102,11 +113,26 @@ pub fn run_episode(
     rng: &mut FirmwareRng,
     config: &EpisodeConfig,
 ) -> Result<EpisodeResult, EnvError> {
-    let mut obs = restart(env, controller, attack, start)?;
+    let mut backend = NativeBackend { controller, attack, budget, rng };
+    run_episode_with(env, &mut backend, start, config).map_err(|e| match e {
+        EpisodeError::Env(e) => e,
+        EpisodeError::Backend(never) => match never {},
+    })
+}
+
+/// [`run_episode`] with the controller, attack and RNG behind `backend` (in this process,
+/// or the firmware image in QEMU): the one episode loop both use.
+pub fn run_episode_with<B: ControllerBackend>(
+    env: &mut RobotEnv,
+    backend: &mut B,
+    start: &InitialState,
+    config: &EpisodeConfig,
+) -> Result<EpisodeResult, EpisodeError<B::Error>> {
+    let mut obs = restart(env, backend, start)?;
     let mut acc = Accumulator::default();
     let mut records = Vec::new();
     for _ in 0..config.control_steps {
-        let step = env.step_controller(controller, attack, budget, rng);
+        let step = env.step_backend(backend).map_err(EpisodeError::Backend)?;
         let out = step.outcome;
         let control = step.control;
         let action = control.map(|c| c.action).unwrap_or_default();
@@ -130,22 +156,20 @@ pub fn run_episode(
             if config.end_on_fall {
                 break;
             }
-            obs = restart(env, controller, attack, start)?;
+            obs = restart(env, backend, start)?;
         }
     }
     Ok(EpisodeResult { summary: acc.summary(), records })
 }
 
 /// Puts robot, controller and attack back at the episode's start.
-fn restart(
+fn restart<B: ControllerBackend>(
     env: &mut RobotEnv,
-    controller: &mut Controller<'_>,
-    attack: &mut AnyAttack<'_>,
+    backend: &mut B,
     start: &InitialState,
-) -> Result<Observation, EnvError> {
-    controller.reset();
-    attack.begin_episode();
-    env.reset(start)
+) -> Result<Observation, EpisodeError<B::Error>> {
+    backend.restart().map_err(EpisodeError::Backend)?;
+    Ok(env.reset(start)?)
 }
 
 /// Running sums of an episode.

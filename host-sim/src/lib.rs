@@ -9,6 +9,7 @@ pub mod eval;
 pub mod image_io;
 pub mod obs_labels;
 pub mod params;
+pub mod pil;
 pub mod plot;
 pub mod ppo;
 pub mod robot_config;

@@ -44,6 +44,8 @@ enum Command {
     Motion(Box<host_sim::analysis::motion::MotionOptions>),
     /// Reward, velocity and falls against eps for STAR, DI2-FGSM and EOT-PGD (PNG + JSON).
     Sweep(Box<host_sim::analysis::sweep::SweepOptions>),
+    /// Processor-in-the-loop: episodes with the firmware image running in QEMU.
+    Pil(Box<host_sim::pil::PilOptions>),
     /// Build the firmware for the Cortex-M4F, run it in QEMU and report per-tick cost.
     Wcet {
         /// Also write the report as JSON here.
@@ -77,6 +79,7 @@ fn main() -> std::process::ExitCode {
         Command::Sweep(opts) => {
             host_sim::analysis::sweep::run(&opts).map(|_| println!("wrote sweep.png, sweep.json, sweep.md"))
         }
+        Command::Pil(opts) => host_sim::pil::run(&opts).map(|r| print!("{}", r.text())),
         Command::Wcet { json } => {
             host_sim::wcet::run(json.as_deref()).map(|r| print!("{}", host_sim::wcet::table(&r)))
         }

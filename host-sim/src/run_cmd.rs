@@ -241,7 +241,7 @@ fn progress_bar(opts: &RunOptions) -> indicatif::ProgressBar {
     bar
 }
 
-fn summarise(
+pub(crate) fn summarise(
     opts: &RunOptions,
     robot: &RobotConfig,
     spec: AttackSpec,

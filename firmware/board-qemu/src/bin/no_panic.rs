@@ -1,5 +1,7 @@
-//! Link-time proof that the firmware's tick has no reachable panic: this program runs the
-//! full control and servo ticks under every attack on opaque inputs, and its panic handler
+//! Link-time proof that the firmware's tick and its PIL link have no reachable panic: this
+//! program runs the full control and servo ticks under every attack on opaque inputs, and
+//! the link's server (frame decoder, image loader, controller node) on opaque bytes; its
+//! panic handler
 //! calls a function that does not exist. If the optimiser cannot remove every panic path
 //! (bounds checks, overflow, unwraps), the link fails with an undefined
 //! `firmware_tick_reached_a_panic_path`. Built (not run) by `host-sim wcet` and the tests.
@@ -11,7 +13,9 @@ use core::hint::black_box;
 use cortex_m_rt::entry;
 use firmware::attack::star::{MaskBody, StarParams};
 use firmware::attack::{AnyAttack, AttackSpec};
-use firmware::image::{self, Aligned};
+use firmware::image::{self, Aligned, ImageBody};
+use firmware::link::node::{Loader, NoTimer, Node};
+use firmware::link::server::{Server, Transport};
 use firmware::obs::{Observation, OBS_DIM};
 use firmware::policy::{Policy, VictimBody};
 use firmware::replay::Replay;
@@ -34,8 +38,31 @@ fn panic(_: &core::panic::PanicInfo) -> ! {
     loop {}
 }
 
+/// Bytes from nowhere the optimiser can see.
+struct Opaque;
+
+impl Transport for Opaque {
+    fn read(&mut self, buf: &mut [u8]) -> usize {
+        for b in buf.iter_mut() {
+            *b = black_box(0);
+        }
+        black_box(buf.len())
+    }
+    fn write(&mut self, bytes: &[u8]) -> bool {
+        black_box(bytes);
+        black_box(true)
+    }
+}
+
+static mut VICTIM_BUF: Aligned<[u8; VictimBody::IMAGE_LEN]> = Aligned([0; VictimBody::IMAGE_LEN]);
+static mut MASK_BUF: Aligned<[u8; MaskBody::IMAGE_LEN]> = Aligned([0; MaskBody::IMAGE_LEN]);
+static mut SERVER: Server = Server::new();
+
 #[entry]
 fn main() -> ! {
+    if black_box(false) {
+        link();
+    }
     let bytes: &[u8] = black_box(&VICTIM.0);
     let mask_bytes: &[u8] = black_box(&MASK.0);
     let (Ok(victim), Ok(mask)) = (image::parse::<VictimBody>(bytes), image::parse::<MaskBody>(mask_bytes))
@@ -58,5 +85,30 @@ fn main() -> ! {
             black_box(replay.servo(&obs, k));
         }
         replay.end_period();
+    }
+}
+
+/// The PIL link: load images from opaque bytes, then serve opaque frames forever.
+fn link() -> ! {
+    // SAFETY: called once; the only references to these statics.
+    let (vb, mb, server) = unsafe {
+        (
+            &mut (*core::ptr::addr_of_mut!(VICTIM_BUF)).0,
+            &mut (*core::ptr::addr_of_mut!(MASK_BUF)).0,
+            &mut *core::ptr::addr_of_mut!(SERVER),
+        )
+    };
+    let mut t = Opaque;
+    let mut loader = Loader::new(vb, mb);
+    while !loader.committed() {
+        server.serve(&mut t, &mut loader);
+    }
+    let (v, m) = loader.into_images();
+    let (Ok(victim), Some(Ok(mask))) = (image::parse::<VictimBody>(v), m.map(image::parse::<MaskBody>)) else {
+        loop {}
+    };
+    let Ok(mut node) = Node::new(victim.body, Some(mask.body), NoTimer) else { loop {} };
+    loop {
+        server.serve(&mut t, &mut node);
     }
 }

@@ -1,0 +1,135 @@
+//! Processor-in-the-loop: the firmware's controller behind the link protocol
+//! (`firmware::link`, `firmware/LINK.md`), run by `host-sim pil` under QEMU
+//! (`mps2-an386`, `-icount shift=0`). The host sends the weights images, then episodes of
+//! sensor frames; this program answers each with the torques of `Controller::step`, the
+//! control tick's outputs and its instruction count (SysTick: under `-icount shift=0` one
+//! count is exactly 40 instructions).
+//!
+//! Transport: semihosting `SYS_READ` / `SYS_WRITE` on the console (`:tt`), i.e. QEMU's own
+//! stdin and stdout. The board's CMSDK UART works too, but QEMU 7.2 moves its bytes one
+//! main-loop iteration at a time (~20-30 us per byte, measured), which would cap PIL at
+//! about 20 control ticks per second (2 kB per control step); a semihosting read moves a whole frame per trap.
+//! Nothing else is written to stdout. Exit codes: 0 the host closed the link, 3 the loaded
+//! images failed to parse, 4 the victim network was rejected.
+#![no_std]
+#![no_main]
+
+use core::ptr::addr_of_mut;
+
+use cortex_m::peripheral::{syst::SystClkSource, SYST};
+use cortex_m_rt::entry;
+use cortex_m_semihosting::{debug, syscall};
+use firmware::attack::star::MaskBody;
+use firmware::image::{self, Aligned, ImageBody};
+use firmware::link::node::{Loader, Node, Timer};
+use firmware::link::server::{Served, Server, Transport};
+use firmware::policy::VictimBody;
+
+/// Instructions per SysTick count under `-icount shift=0` (25 MHz SysTick, 1 ns/instruction).
+const INSTRUCTIONS_PER_COUNT: u32 = 40;
+
+static mut VICTIM: Aligned<[u8; VictimBody::IMAGE_LEN]> = Aligned([0; VictimBody::IMAGE_LEN]);
+static mut MASK: Aligned<[u8; MaskBody::IMAGE_LEN]> = Aligned([0; MaskBody::IMAGE_LEN]);
+static mut SERVER: Server = Server::new();
+
+#[panic_handler]
+fn panic(_: &core::panic::PanicInfo) -> ! {
+    exit(101)
+}
+
+/// Exits QEMU with `code` (SYS_EXIT_EXTENDED).
+fn exit(code: u32) -> ! {
+    let block = [0x20026usize, code as usize];
+    // SAFETY: semihosting call with a valid parameter block.
+    unsafe { cortex_m_semihosting::syscall(0x20, &block) };
+    debug::exit(if code == 0 { debug::EXIT_SUCCESS } else { debug::EXIT_FAILURE });
+    loop {}
+}
+
+/// The semihosting console: QEMU's stdin and stdout.
+struct Console {
+    rx: usize,
+    tx: usize,
+}
+
+impl Console {
+    fn open() -> Self {
+        // SAFETY: SYS_OPEN of the NUL-terminated name ":tt" (mode 0 read, 4 write).
+        unsafe {
+            Self {
+                rx: syscall!(OPEN, c":tt".as_ptr(), 0, 3),
+                tx: syscall!(OPEN, c":tt".as_ptr(), 4, 3),
+            }
+        }
+    }
+}
+
+impl Transport for Console {
+    fn read(&mut self, buf: &mut [u8]) -> usize {
+        if buf.is_empty() {
+            return 0;
+        }
+        // SAFETY: SYS_READ into a valid buffer; returns the number of bytes not read.
+        let left = unsafe { syscall!(READ, self.rx, buf.as_mut_ptr(), buf.len()) };
+        buf.len().saturating_sub(left)
+    }
+
+    fn write(&mut self, mut bytes: &[u8]) -> bool {
+        while !bytes.is_empty() {
+            // SAFETY: SYS_WRITE of a valid buffer; returns the number of bytes not written.
+            let left = unsafe { syscall!(WRITE, self.tx, bytes.as_ptr(), bytes.len()) };
+            if left >= bytes.len() {
+                return false;
+            }
+            bytes = &bytes[bytes.len() - left..];
+        }
+        true
+    }
+}
+
+/// SysTick as an instruction counter (down-counting, 24 bits).
+struct SysTickTimer;
+
+impl Timer for SysTickTimer {
+    #[inline(always)]
+    fn stamp(&mut self) -> u32 {
+        SYST::get_current()
+    }
+    fn instructions(&self, from: u32, to: u32) -> u32 {
+        (from.wrapping_sub(to) & 0x00FF_FFFF) * INSTRUCTIONS_PER_COUNT
+    }
+}
+
+#[entry]
+fn main() -> ! {
+    let Some(mut cp) = cortex_m::Peripherals::take() else { exit(2) };
+    cp.SYST.set_clock_source(SystClkSource::Core);
+    cp.SYST.set_reload(0x00FF_FFFF);
+    cp.SYST.clear_current();
+    cp.SYST.enable_counter();
+
+    // SAFETY: main runs once; these are its only references to the statics.
+    let (victim_buf, mask_buf, server) =
+        unsafe { (&mut (*addr_of_mut!(VICTIM)).0, &mut (*addr_of_mut!(MASK)).0, &mut *addr_of_mut!(SERVER)) };
+    let mut console = Console::open();
+
+    let mut loader = Loader::new(victim_buf, mask_buf);
+    while !loader.committed() {
+        if server.serve(&mut console, &mut loader) == Served::Closed {
+            exit(0);
+        }
+    }
+    let (victim, mask) = loader.into_images();
+    let Ok(victim) = image::parse::<VictimBody>(victim) else { exit(3) };
+    let mask = match mask.map(image::parse::<MaskBody>) {
+        None => None,
+        Some(Ok(m)) => Some(m.body),
+        Some(Err(_)) => exit(3),
+    };
+    let Ok(mut node) = Node::new(victim.body, mask, SysTickTimer) else { exit(4) };
+    loop {
+        if server.serve(&mut console, &mut node) == Served::Closed {
+            exit(0);
+        }
+    }
+}

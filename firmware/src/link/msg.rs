@@ -1,0 +1,735 @@
+//! The messages: payload layouts (little-endian, fixed offsets) with encode and decode on
+//! both sides. Host to firmware: [`MsgType::Hello`], [`MsgType::Load`], [`MsgType::Commit`],
+//! [`MsgType::Begin`], [`MsgType::Reset`], [`MsgType::Sensor`]; firmware to host:
+//! [`MsgType::Ack`], [`MsgType::Command`], [`MsgType::Nak`].
+
+use crate::action::{Action, JointTargets, Torques};
+use crate::attack::AttackSpec;
+use crate::obs::{Observation, Perturbation, NUM_JOINTS, OBS_DIM};
+use crate::pd::PdGains;
+use crate::safety::Fault;
+
+/// Message type byte of a frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u8)]
+pub enum MsgType {
+    /// Host: start of a session (resynchronises sequence numbers). Reply: `Ack` with the
+    /// protocol version, largest payload and the two image lengths the firmware expects.
+    Hello = 0x01,
+    /// Host: a chunk of a weights image (slot, offset, bytes). Reply: `Ack`.
+    Load = 0x02,
+    /// Host: the images are complete; the firmware parses and checks them. Reply: `Ack`
+    /// (status 0) or `Nak` (`BadContent`, detail = image error code).
+    Commit = 0x03,
+    /// Host: start an episode: gains, budget, attack, RNG seed, timing model. Reply: `Ack`.
+    Begin = 0x04,
+    /// Host: the robot was reset (fall): controller and attack restart. Reply: `Ack`.
+    Reset = 0x05,
+    /// Host: one physics step's sensors (tick, observation). Reply: `Command`.
+    Sensor = 0x06,
+    /// Firmware: request done.
+    Ack = 0x81,
+    /// Firmware: the step's torques, the control tick's outputs, status, counters.
+    Command = 0x82,
+    /// Firmware: the request was not carried out (why, and the fail-safe torques to apply).
+    Nak = 0x83,
+}
+
+impl MsgType {
+    /// The type a byte names.
+    pub const fn from_u8(b: u8) -> Option<Self> {
+        Some(match b {
+            0x01 => Self::Hello,
+            0x02 => Self::Load,
+            0x03 => Self::Commit,
+            0x04 => Self::Begin,
+            0x05 => Self::Reset,
+            0x06 => Self::Sensor,
+            0x81 => Self::Ack,
+            0x82 => Self::Command,
+            0x83 => Self::Nak,
+            _ => return None,
+        })
+    }
+}
+
+/// Why a request was refused (`Nak` reason byte).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u8)]
+pub enum NakReason {
+    /// CRC mismatch (corrupt or truncated frame).
+    Crc = 1,
+    /// Unknown protocol version in the header.
+    Version = 2,
+    /// Declared payload too long.
+    Oversize = 3,
+    /// Sequence number neither the expected one nor a repeat of the last.
+    OutOfOrder = 4,
+    /// Unknown message type.
+    UnknownType = 5,
+    /// Payload length wrong for the type.
+    BadLength = 6,
+    /// Not valid in this state (a sensor frame before `Begin`, a chunk after `Commit`).
+    NotReady = 7,
+    /// Well-formed but unusable content (bad image, gains, attack name, chunk placement).
+    BadContent = 8,
+}
+
+impl NakReason {
+    /// The reason a byte names.
+    pub const fn from_u8(b: u8) -> Option<Self> {
+        Some(match b {
+            1 => Self::Crc,
+            2 => Self::Version,
+            3 => Self::Oversize,
+            4 => Self::OutOfOrder,
+            5 => Self::UnknownType,
+            6 => Self::BadLength,
+            7 => Self::NotReady,
+            8 => Self::BadContent,
+            _ => return None,
+        })
+    }
+}
+
+/// The firmware's link counters, sent in every `Command` and `Nak`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct LinkStats {
+    /// Frames accepted (checked, in sequence).
+    pub frames_ok: u32,
+    /// Frames with a CRC mismatch (corrupt or truncated).
+    pub crc_errors: u32,
+    /// Headers with a bad version or length.
+    pub header_errors: u32,
+    /// Checked frames refused (unknown type, bad length, wrong state, bad content).
+    pub bad_messages: u32,
+    /// Frames out of sequence.
+    pub out_of_order: u32,
+    /// Repeats of the last frame (answered from the reply cache).
+    pub duplicates: u32,
+    /// Bytes skipped while hunting for a sync pattern.
+    pub skipped_bytes: u32,
+    /// Control ticks whose modelled latency overran the period (timing mode).
+    pub deadline_misses: u32,
+}
+
+/// Bytes of [`LinkStats`] on the wire.
+pub const STATS_LEN: usize = 32;
+
+/// A bounds-checked little-endian writer (writes past the end are dropped and flagged).
+pub struct Writer<'a> {
+    buf: &'a mut [u8],
+    pos: usize,
+    /// False once a write did not fit.
+    pub ok: bool,
+}
+
+impl<'a> Writer<'a> {
+    /// A writer at the start of `buf`.
+    pub fn new(buf: &'a mut [u8]) -> Self {
+        Self { buf, pos: 0, ok: true }
+    }
+    /// Bytes written.
+    pub fn len(&self) -> usize {
+        self.pos
+    }
+    /// Whether nothing was written.
+    pub fn is_empty(&self) -> bool {
+        self.pos == 0
+    }
+    /// Raw bytes.
+    pub fn bytes(&mut self, b: &[u8]) {
+        match self.buf.get_mut(self.pos..self.pos + b.len()) {
+            Some(dst) => {
+                dst.copy_from_slice(b);
+                self.pos += b.len();
+            }
+            None => self.ok = false,
+        }
+    }
+    /// A byte.
+    pub fn u8(&mut self, v: u8) {
+        self.bytes(&[v]);
+    }
+    /// A u16.
+    pub fn u16(&mut self, v: u16) {
+        self.bytes(&v.to_le_bytes());
+    }
+    /// A u32.
+    pub fn u32(&mut self, v: u32) {
+        self.bytes(&v.to_le_bytes());
+    }
+    /// A u64.
+    pub fn u64(&mut self, v: u64) {
+        self.bytes(&v.to_le_bytes());
+    }
+    /// f32 bit patterns.
+    pub fn f32s(&mut self, v: &[f32]) {
+        for x in v {
+            self.u32(x.to_bits());
+        }
+    }
+    /// Link counters.
+    pub fn stats(&mut self, s: &LinkStats) {
+        for v in [
+            s.frames_ok,
+            s.crc_errors,
+            s.header_errors,
+            s.bad_messages,
+            s.out_of_order,
+            s.duplicates,
+            s.skipped_bytes,
+            s.deadline_misses,
+        ] {
+            self.u32(v);
+        }
+    }
+}
+
+/// A bounds-checked little-endian reader (reads past the end give zeros and are flagged).
+pub struct Reader<'a> {
+    buf: &'a [u8],
+    pos: usize,
+    /// False once a read ran past the end.
+    pub ok: bool,
+}
+
+impl<'a> Reader<'a> {
+    /// A reader at the start of `buf`.
+    pub fn new(buf: &'a [u8]) -> Self {
+        Self { buf, pos: 0, ok: true }
+    }
+    /// The next `n` bytes (empty, and flagged, if fewer are left).
+    pub fn bytes(&mut self, n: usize) -> &'a [u8] {
+        match self.buf.get(self.pos..self.pos + n) {
+            Some(b) => {
+                self.pos += n;
+                b
+            }
+            None => {
+                self.ok = false;
+                &[]
+            }
+        }
+    }
+    fn array<const N: usize>(&mut self) -> [u8; N] {
+        let mut out = [0u8; N];
+        let b = self.bytes(N);
+        if b.len() == N {
+            out.copy_from_slice(b);
+        }
+        out
+    }
+    /// A byte.
+    pub fn u8(&mut self) -> u8 {
+        self.array::<1>()[0]
+    }
+    /// A u16.
+    pub fn u16(&mut self) -> u16 {
+        u16::from_le_bytes(self.array())
+    }
+    /// A u32.
+    pub fn u32(&mut self) -> u32 {
+        u32::from_le_bytes(self.array())
+    }
+    /// A u64.
+    pub fn u64(&mut self) -> u64 {
+        u64::from_le_bytes(self.array())
+    }
+    /// f32 bit patterns into `out`.
+    pub fn f32s(&mut self, out: &mut [f32]) {
+        for x in out.iter_mut() {
+            *x = f32::from_bits(self.u32());
+        }
+    }
+    /// Link counters.
+    pub fn stats(&mut self) -> LinkStats {
+        LinkStats {
+            frames_ok: self.u32(),
+            crc_errors: self.u32(),
+            header_errors: self.u32(),
+            bad_messages: self.u32(),
+            out_of_order: self.u32(),
+            duplicates: self.u32(),
+            skipped_bytes: self.u32(),
+            deadline_misses: self.u32(),
+        }
+    }
+    /// Whether every byte was read and no read ran past the end.
+    pub fn done(&self) -> bool {
+        self.ok && self.pos == self.buf.len()
+    }
+}
+
+/// Which image a `Load` chunk belongs to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u8)]
+pub enum ImageSlot {
+    /// The victim policy.
+    Victim = 1,
+    /// STAR's mask network.
+    Mask = 2,
+}
+
+/// Data bytes in one `Load` chunk at most.
+pub const LOAD_CHUNK: usize = 1024;
+
+/// A chunk of a weights image.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct LoadMsg<'a> {
+    /// Which image.
+    pub slot: ImageSlot,
+    /// Byte offset in the image.
+    pub offset: u32,
+    /// The bytes (at most [`LOAD_CHUNK`]).
+    pub data: &'a [u8],
+}
+
+impl<'a> LoadMsg<'a> {
+    /// Payload bytes: slot u8, 3 zero bytes, offset u32, data.
+    pub fn encode(&self, out: &mut [u8]) -> usize {
+        let mut w = Writer::new(out);
+        w.u8(self.slot as u8);
+        w.bytes(&[0; 3]);
+        w.u32(self.offset);
+        w.bytes(self.data);
+        w.len()
+    }
+    /// Decodes a payload.
+    pub fn decode(p: &'a [u8]) -> Option<Self> {
+        let mut r = Reader::new(p);
+        let slot = match r.u8() {
+            1 => ImageSlot::Victim,
+            2 => ImageSlot::Mask,
+            _ => return None,
+        };
+        r.bytes(3);
+        let offset = r.u32();
+        let data = p.get(8..)?;
+        (r.ok && data.len() <= LOAD_CHUNK).then_some(Self { slot, offset, data })
+    }
+}
+
+/// The timing model of timing-aware mode: a control tick's latency in cycles is
+/// `instructions * cpi_milli / 1000 + extra_cycles`; its targets are applied after
+/// `ceil(latency / cycles_per_step)` physics steps, or dropped (a deadline miss) when that
+/// is more than the control period.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TimingModel {
+    /// Cycles per instruction, in thousandths.
+    pub cpi_milli: u32,
+    /// Cycles added to every control tick (flash wait states on the weight reads).
+    pub extra_cycles: u32,
+    /// Cycles in one physics step (clock x 2.5 ms).
+    pub cycles_per_step: u32,
+}
+
+impl TimingModel {
+    /// Modelled cycles of a control tick of `instructions`.
+    pub fn cycles(&self, instructions: u32) -> u64 {
+        u64::from(instructions) * u64::from(self.cpi_milli) / 1000 + u64::from(self.extra_cycles)
+    }
+    /// Physics steps until the tick's targets are ready (at least 1).
+    pub fn delay_steps(&self, instructions: u32) -> u64 {
+        self.cycles(instructions).div_ceil(u64::from(self.cycles_per_step.max(1))).max(1)
+    }
+}
+
+/// Bytes of an attack name in `Begin`.
+pub const NAME_LEN: usize = 16;
+
+/// An episode's setup.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BeginMsg {
+    /// PD gains and torque limits (the rest of the controller is `ControllerConfig::paper`).
+    pub gains: PdGains,
+    /// Attack budget (normalised units).
+    pub eps: f32,
+    /// Seed of the episode's attack RNG (`FirmwareRng::seed_from_u64`).
+    pub rng_seed: u64,
+    /// The attack.
+    pub attack: AttackSpec,
+    /// Timing-aware mode's model; `None` applies targets at once.
+    pub timing: Option<TimingModel>,
+}
+
+/// Payload bytes of `Begin`.
+pub const BEGIN_LEN: usize = 3 * 4 * NUM_JOINTS + 4 + 8 + 4 + 4 + 12 + 1 + NAME_LEN;
+
+impl BeginMsg {
+    /// Payload: kp, kd, torque limits (12 f32 each), eps f32, seed u64, steps u32, timing
+    /// flag u8 + 3 zero bytes, cpi_milli u32, extra_cycles u32, cycles_per_step u32, name
+    /// length u8, name (16 bytes, zero padded).
+    pub fn encode(&self, out: &mut [u8]) -> usize {
+        let mut w = Writer::new(out);
+        w.f32s(&self.gains.kp);
+        w.f32s(&self.gains.kd);
+        w.f32s(&self.gains.torque_limit);
+        w.f32s(&[self.eps]);
+        w.u64(self.rng_seed);
+        w.u32(self.attack.steps().unwrap_or(1));
+        let t = self.timing.unwrap_or(TimingModel { cpi_milli: 0, extra_cycles: 0, cycles_per_step: 0 });
+        w.u8(u8::from(self.timing.is_some()));
+        w.bytes(&[0; 3]);
+        w.u32(t.cpi_milli);
+        w.u32(t.extra_cycles);
+        w.u32(t.cycles_per_step);
+        let name = self.attack.name().as_bytes();
+        let n = name.len().min(NAME_LEN);
+        w.u8(n as u8);
+        let mut padded = [0u8; NAME_LEN];
+        padded[..n].copy_from_slice(&name[..n]);
+        w.bytes(&padded);
+        w.len()
+    }
+    /// Decodes a payload; `None` if the length or the attack name is wrong.
+    pub fn decode(p: &[u8]) -> Option<Self> {
+        let mut r = Reader::new(p);
+        let mut gains =
+            PdGains { kp: [0.0; NUM_JOINTS], kd: [0.0; NUM_JOINTS], torque_limit: [0.0; NUM_JOINTS] };
+        r.f32s(&mut gains.kp);
+        r.f32s(&mut gains.kd);
+        r.f32s(&mut gains.torque_limit);
+        let mut eps = [0.0f32];
+        r.f32s(&mut eps);
+        let rng_seed = r.u64();
+        let steps = r.u32();
+        let timing_on = r.u8();
+        r.bytes(3);
+        let t = TimingModel { cpi_milli: r.u32(), extra_cycles: r.u32(), cycles_per_step: r.u32() };
+        let n = usize::from(r.u8());
+        let name = r.bytes(NAME_LEN);
+        if !r.done() || steps == 0 || timing_on > 1 {
+            return None;
+        }
+        let name = core::str::from_utf8(name.get(..n)?).ok()?;
+        let attack = AttackSpec::parse(name, steps)?;
+        Some(Self { gains, eps: eps[0], rng_seed, attack, timing: (timing_on == 1).then_some(t) })
+    }
+}
+
+/// One physics step's sensors.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SensorMsg {
+    /// Physics (servo) tick number since the last reset.
+    pub tick: u64,
+    /// The full observation (raw sensor units).
+    pub obs: Observation,
+}
+
+/// Payload bytes of `Sensor`.
+pub const SENSOR_LEN: usize = 8 + 4 * OBS_DIM;
+
+impl SensorMsg {
+    /// Payload: tick u64, 34 f32.
+    pub fn encode(&self, out: &mut [u8]) -> usize {
+        let mut w = Writer::new(out);
+        w.u64(self.tick);
+        w.f32s(self.obs.as_array());
+        w.len()
+    }
+    /// Decodes a payload.
+    pub fn decode(p: &[u8]) -> Option<Self> {
+        let mut r = Reader::new(p);
+        let tick = r.u64();
+        let mut v = [0.0f32; OBS_DIM];
+        r.f32s(&mut v);
+        r.done().then(|| Self { tick, obs: Observation::from_array(&v) })
+    }
+}
+
+/// `Command` flag: a control tick ran the policy in this step.
+pub const FLAG_CONTROL: u8 = 1;
+/// `Command` flag: the controller is in safe mode.
+pub const FLAG_SAFE: u8 = 2;
+/// `Command` flag: this step's control tick overran the period (timing mode).
+pub const FLAG_DEADLINE_MISS: u8 = 4;
+/// `Command` flag: delayed targets were latched in this step (timing mode).
+pub const FLAG_APPLIED: u8 = 8;
+
+/// The firmware's answer to a `Sensor` frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CommandMsg {
+    /// The sensor frame's tick.
+    pub tick: u64,
+    /// `FLAG_*` bits.
+    pub flags: u8,
+    /// The latched fault (`fault_code`), 0 when running.
+    pub fault: u8,
+    /// The fault's index (sensor, joint or dimension), 0 if none.
+    pub fault_index: u16,
+    /// Instructions of the whole step (control and servo tick), measured on the MCU.
+    pub instructions: u32,
+    /// Instructions of the control tick alone (0 in steps without one).
+    pub control_instructions: u32,
+    /// Torques to apply for this physics step (N m).
+    pub torques: Torques,
+    /// The control tick's action (zero without one).
+    pub action: Action,
+    /// The control tick's new targets (zero without one).
+    pub targets: JointTargets,
+    /// The control tick's perturbation (zero without one).
+    pub perturbation: Perturbation,
+    /// Timing mode: physics steps until this tick's targets apply (0 otherwise or on a miss).
+    pub delay_steps: u32,
+    /// Link counters.
+    pub stats: LinkStats,
+}
+
+/// Payload bytes of `Command`.
+pub const COMMAND_LEN: usize = 8 + 4 + 4 + 4 + 4 * (3 * NUM_JOINTS + OBS_DIM) + 4 + STATS_LEN;
+
+impl CommandMsg {
+    /// Payload in field order (u64, u8, u8, u16, u32, u32, 12 + 12 + 12 + 34 f32, u32,
+    /// 8 u32 counters).
+    pub fn encode(&self, out: &mut [u8]) -> usize {
+        let mut w = Writer::new(out);
+        w.u64(self.tick);
+        w.u8(self.flags);
+        w.u8(self.fault);
+        w.u16(self.fault_index);
+        w.u32(self.instructions);
+        w.u32(self.control_instructions);
+        w.f32s(&self.torques.0);
+        w.f32s(&self.action.0);
+        w.f32s(&self.targets.0);
+        w.f32s(&self.perturbation.0);
+        w.u32(self.delay_steps);
+        w.stats(&self.stats);
+        w.len()
+    }
+    /// Decodes a payload.
+    pub fn decode(p: &[u8]) -> Option<Self> {
+        let mut r = Reader::new(p);
+        let mut m = CommandMsg {
+            tick: r.u64(),
+            flags: r.u8(),
+            fault: r.u8(),
+            fault_index: r.u16(),
+            instructions: r.u32(),
+            control_instructions: r.u32(),
+            torques: Torques::default(),
+            action: Action::default(),
+            targets: JointTargets::default(),
+            perturbation: Perturbation::ZERO,
+            delay_steps: 0,
+            stats: LinkStats::default(),
+        };
+        r.f32s(&mut m.torques.0);
+        r.f32s(&mut m.action.0);
+        r.f32s(&mut m.targets.0);
+        r.f32s(&mut m.perturbation.0);
+        m.delay_steps = r.u32();
+        m.stats = r.stats();
+        r.done().then_some(m)
+    }
+}
+
+/// The firmware's refusal.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NakMsg {
+    /// Why (a [`NakReason`] byte).
+    pub reason: u8,
+    /// Reason-specific detail (the refused type, an image error code, ...).
+    pub detail: u8,
+    /// The sequence number the firmware expects next.
+    pub expected_seq: u32,
+    /// The fail-safe torques to apply until a good frame gets through: damping only
+    /// (`-d qd` on the last good joint velocities, clamped), zero before any.
+    pub torques: Torques,
+    /// Link counters.
+    pub stats: LinkStats,
+}
+
+/// Payload bytes of `Nak`.
+pub const NAK_LEN: usize = 4 + 4 + 4 * NUM_JOINTS + STATS_LEN;
+
+impl NakMsg {
+    /// Payload: reason u8, detail u8, 2 zero bytes, expected u32, 12 f32, counters.
+    pub fn encode(&self, out: &mut [u8]) -> usize {
+        let mut w = Writer::new(out);
+        w.u8(self.reason);
+        w.u8(self.detail);
+        w.u16(0);
+        w.u32(self.expected_seq);
+        w.f32s(&self.torques.0);
+        w.stats(&self.stats);
+        w.len()
+    }
+    /// Decodes a payload.
+    pub fn decode(p: &[u8]) -> Option<Self> {
+        let mut r = Reader::new(p);
+        let reason = r.u8();
+        let detail = r.u8();
+        r.u16();
+        let expected_seq = r.u32();
+        let mut torques = Torques::default();
+        r.f32s(&mut torques.0);
+        let stats = r.stats();
+        r.done().then_some(Self { reason, detail, expected_seq, torques, stats })
+    }
+}
+
+/// The firmware's acknowledgement.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct AckMsg {
+    /// The type acknowledged.
+    pub acked: u8,
+    /// `Hello`: protocol version; others 0.
+    pub version: u32,
+    /// `Hello`: largest payload.
+    pub max_payload: u32,
+    /// `Hello`: victim image length expected; `Commit`: bytes loaded.
+    pub victim_len: u32,
+    /// `Hello`: mask image length expected; `Commit`: 1 when a mask is loaded.
+    pub mask_len: u32,
+}
+
+/// Payload bytes of `Ack`.
+pub const ACK_LEN: usize = 4 + 16;
+
+impl AckMsg {
+    /// An acknowledgement of `kind` with no data.
+    pub const fn of(kind: MsgType) -> Self {
+        Self { acked: kind as u8, version: 0, max_payload: 0, victim_len: 0, mask_len: 0 }
+    }
+    /// Payload: acked u8, 3 zero bytes, 4 u32.
+    pub fn encode(&self, out: &mut [u8]) -> usize {
+        let mut w = Writer::new(out);
+        w.u8(self.acked);
+        w.bytes(&[0; 3]);
+        w.u32(self.version);
+        w.u32(self.max_payload);
+        w.u32(self.victim_len);
+        w.u32(self.mask_len);
+        w.len()
+    }
+    /// Decodes a payload.
+    pub fn decode(p: &[u8]) -> Option<Self> {
+        let mut r = Reader::new(p);
+        let acked = r.u8();
+        r.bytes(3);
+        let m =
+            Self { acked, version: r.u32(), max_payload: r.u32(), victim_len: r.u32(), mask_len: r.u32() };
+        r.done().then_some(m)
+    }
+}
+
+/// Wire code and index of a fault (0 = none).
+pub const fn fault_code(f: Option<Fault>) -> (u8, u16) {
+    match f {
+        None => (0, 0),
+        Some(Fault::NonFiniteSensor(i)) => (1, i as u16),
+        Some(Fault::SensorOutOfRange(i)) => (2, i as u16),
+        Some(Fault::NonFiniteAction(i)) => (3, i as u16),
+        Some(Fault::NonFinitePerturbation(i)) => (4, i as u16),
+        Some(Fault::StaleTargets) => (5, 0),
+        Some(Fault::ClockWentBackwards) => (6, 0),
+    }
+}
+
+/// The fault a wire code names (`None` for 0 or an unknown code).
+pub const fn fault_from_code(code: u8, index: u16) -> Option<Fault> {
+    let i = index as usize;
+    Some(match code {
+        1 => Fault::NonFiniteSensor(i),
+        2 => Fault::SensorOutOfRange(i),
+        3 => Fault::NonFiniteAction(i),
+        4 => Fault::NonFinitePerturbation(i),
+        5 => Fault::StaleTargets,
+        6 => Fault::ClockWentBackwards,
+        _ => return None,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::attack::iterative::{Iterative, Method};
+
+    #[test]
+    fn lengths_match_the_constants() {
+        let mut buf = [0u8; 1100];
+        let c = CommandMsg::decode(&[0; COMMAND_LEN]).unwrap();
+        assert_eq!(c.encode(&mut buf), COMMAND_LEN);
+        assert_eq!(NakMsg::decode(&[0; NAK_LEN]).unwrap().encode(&mut buf), NAK_LEN);
+        assert_eq!(AckMsg::of(MsgType::Reset).encode(&mut buf), ACK_LEN);
+        let s = SensorMsg { tick: 5, obs: Observation::from_array(&[1.5; OBS_DIM]) };
+        assert_eq!(s.encode(&mut buf), SENSOR_LEN);
+        assert_eq!(SensorMsg::decode(&buf[..SENSOR_LEN]), Some(s));
+        assert_eq!(SensorMsg::decode(&buf[..SENSOR_LEN - 1]), None);
+        assert_eq!(CommandMsg::decode(&[0; COMMAND_LEN + 1]), None);
+    }
+
+    #[test]
+    fn begin_round_trips_every_attack_of_the_table() {
+        for attack in AttackSpec::TABLE.iter().copied().chain([AttackSpec::RFgsmSingle]) {
+            for timing in
+                [None, Some(TimingModel { cpi_milli: 2100, extra_cycles: 7, cycles_per_step: 420_000 })]
+            {
+                let m = BeginMsg {
+                    gains: PdGains::uniform(80.0, 2.0, 40.0),
+                    eps: 0.1,
+                    rng_seed: 0xFEED_F00D_1234_5678,
+                    attack,
+                    timing,
+                };
+                let mut buf = [0u8; BEGIN_LEN + 4];
+                assert_eq!(m.encode(&mut buf), BEGIN_LEN);
+                assert_eq!(BeginMsg::decode(&buf[..BEGIN_LEN]), Some(m));
+            }
+        }
+        let m = BeginMsg {
+            gains: PdGains::uniform(1.0, 1.0, 1.0),
+            eps: 0.1,
+            rng_seed: 1,
+            attack: AttackSpec::Iterative(Iterative { method: Method::Pgd, steps: 10 }),
+            timing: None,
+        };
+        let mut buf = [0u8; BEGIN_LEN];
+        m.encode(&mut buf);
+        let mut bad = buf;
+        bad[BEGIN_LEN - NAME_LEN] = b'x';
+        assert_eq!(BeginMsg::decode(&bad), None, "unknown attack name");
+        let mut bad = buf;
+        bad[BEGIN_LEN - NAME_LEN - 1] = 17;
+        assert_eq!(BeginMsg::decode(&bad), None, "name too long");
+    }
+
+    #[test]
+    fn timing_model_rounds_up_to_physics_steps() {
+        let t = TimingModel { cpi_milli: 2100, extra_cycles: 0, cycles_per_step: 420_000 };
+        assert_eq!(t.delay_steps(1), 1);
+        assert_eq!(t.delay_steps(200_000), 1); // 420 000 cycles: exactly one step
+        assert_eq!(t.delay_steps(200_001), 2);
+        assert_eq!(t.delay_steps(800_000), 4); // 10 ms
+        assert_eq!(t.delay_steps(800_001), 5); // overruns the period
+    }
+
+    #[test]
+    fn fault_codes_round_trip() {
+        for f in [
+            Fault::NonFiniteSensor(3),
+            Fault::SensorOutOfRange(33),
+            Fault::NonFiniteAction(11),
+            Fault::NonFinitePerturbation(0),
+            Fault::StaleTargets,
+            Fault::ClockWentBackwards,
+        ] {
+            let (c, i) = fault_code(Some(f));
+            assert_eq!(fault_from_code(c, i), Some(f));
+        }
+        assert_eq!(fault_code(None), (0, 0));
+        assert_eq!(fault_from_code(0, 0), None);
+    }
+
+    #[test]
+    fn load_chunks() {
+        let m = LoadMsg { slot: ImageSlot::Mask, offset: 4096, data: &[9; 100] };
+        let mut buf = [0u8; 200];
+        let n = m.encode(&mut buf);
+        assert_eq!(LoadMsg::decode(&buf[..n]), Some(m));
+        assert_eq!(LoadMsg::decode(&[3, 0, 0, 0, 0, 0, 0, 0]), None);
+        assert_eq!(LoadMsg::decode(&[1, 0, 0]), None);
+    }
+}

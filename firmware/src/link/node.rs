@@ -1,0 +1,316 @@
+//! The handlers behind the link: [`Loader`] receives the weights images into caller-owned
+//! buffers, then [`Node`] runs the controller: `Begin` builds a controller, attack and RNG
+//! exactly as the host's evaluation does, `Reset` restarts them after a fall, and each
+//! `Sensor` frame runs one physics-rate step (`Controller::step`: the control tick on
+//! multiples of 4, then the servo tick), timed by a [`Timer`].
+
+use super::frame::{MAX_PAYLOAD, VERSION};
+use super::msg::{
+    fault_code, AckMsg, BeginMsg, CommandMsg, ImageSlot, LinkStats, LoadMsg, MsgType, NakReason, SensorMsg,
+    TimingModel, BEGIN_LEN, FLAG_APPLIED, FLAG_CONTROL, FLAG_DEADLINE_MISS, FLAG_SAFE, SENSOR_LEN,
+};
+use super::server::{Handler, Reply};
+use crate::action::{Action, JointTargets, Torques};
+use crate::attack::star::{MaskBody, StarParams};
+use crate::attack::{AnyAttack, AttackError, Budget};
+use crate::controller::{Controller, ControllerConfig, Mode, Tick};
+use crate::image::{self, ImageBody};
+use crate::obs::{Perturbation, NUM_JOINTS};
+use crate::policy::{Policy, VictimBody};
+use crate::rng::FirmwareRng;
+
+/// An instruction counter (SysTick under QEMU `-icount` on the board; nothing on the host).
+pub trait Timer {
+    /// A raw reading.
+    fn stamp(&mut self) -> u32;
+    /// Instructions between two readings.
+    fn instructions(&self, from: u32, to: u32) -> u32;
+}
+
+/// A timer that measures nothing (host tests).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct NoTimer;
+
+impl Timer for NoTimer {
+    fn stamp(&mut self) -> u32 {
+        0
+    }
+    fn instructions(&self, _: u32, _: u32) -> u32 {
+        0
+    }
+}
+
+/// `Commit` NAK details.
+pub mod commit_error {
+    /// The victim image is incomplete.
+    pub const VICTIM_INCOMPLETE: u8 = 1;
+    /// The mask image is partly loaded.
+    pub const MASK_INCOMPLETE: u8 = 2;
+    /// The victim image failed `image::parse`.
+    pub const VICTIM_REJECTED: u8 = 3;
+    /// The mask image failed `image::parse`.
+    pub const MASK_REJECTED: u8 = 4;
+}
+
+fn hello_ack() -> AckMsg {
+    AckMsg {
+        acked: MsgType::Hello as u8,
+        version: u32::from(VERSION),
+        max_payload: MAX_PAYLOAD as u32,
+        victim_len: VictimBody::IMAGE_LEN as u32,
+        mask_len: MaskBody::IMAGE_LEN as u32,
+    }
+}
+
+/// Receives the victim image (and optionally the mask image) in order, chunk by chunk.
+#[derive(Debug)]
+pub struct Loader<'b> {
+    victim: &'b mut [u8],
+    mask: &'b mut [u8],
+    victim_filled: usize,
+    mask_filled: usize,
+    committed: bool,
+}
+
+impl<'b> Loader<'b> {
+    /// A loader into two buffers of `VictimBody::IMAGE_LEN` and `MaskBody::IMAGE_LEN`
+    /// bytes, 4-byte aligned (`image::parse` views the weights in place).
+    pub fn new(victim: &'b mut [u8], mask: &'b mut [u8]) -> Self {
+        Self { victim, mask, victim_filled: 0, mask_filled: 0, committed: false }
+    }
+
+    /// Whether a `Commit` succeeded.
+    pub fn committed(&self) -> bool {
+        self.committed
+    }
+
+    /// The loaded images (the mask only if one was loaded).
+    pub fn into_images(self) -> (&'b [u8], Option<&'b [u8]>) {
+        let mask: &'b [u8] = self.mask;
+        (self.victim, (self.mask_filled > 0).then_some(mask))
+    }
+
+    fn load(&mut self, m: &LoadMsg<'_>) -> Reply {
+        let (buf, filled) = match m.slot {
+            ImageSlot::Victim => (&mut *self.victim, &mut self.victim_filled),
+            ImageSlot::Mask => (&mut *self.mask, &mut self.mask_filled),
+        };
+        let at = m.offset as usize;
+        // In order (or starting over at 0), inside the image.
+        if at != *filled && at != 0 {
+            return Reply::Nak(NakReason::BadContent, m.slot as u8);
+        }
+        let Some(dst) = buf.get_mut(at..at + m.data.len()) else {
+            return Reply::Nak(NakReason::BadContent, m.slot as u8);
+        };
+        dst.copy_from_slice(m.data);
+        *filled = at + m.data.len();
+        Reply::Ack(AckMsg::of(MsgType::Load))
+    }
+
+    fn commit(&mut self) -> Reply {
+        use commit_error::*;
+        if self.victim_filled != self.victim.len() {
+            return Reply::Nak(NakReason::BadContent, VICTIM_INCOMPLETE);
+        }
+        if self.mask_filled != 0 && self.mask_filled != self.mask.len() {
+            return Reply::Nak(NakReason::BadContent, MASK_INCOMPLETE);
+        }
+        if image::parse::<VictimBody>(self.victim).is_err() {
+            return Reply::Nak(NakReason::BadContent, VICTIM_REJECTED);
+        }
+        if self.mask_filled > 0 && image::parse::<MaskBody>(self.mask).is_err() {
+            return Reply::Nak(NakReason::BadContent, MASK_REJECTED);
+        }
+        self.committed = true;
+        let mut ack = AckMsg::of(MsgType::Commit);
+        ack.victim_len = self.victim_filled as u32;
+        ack.mask_len = u32::from(self.mask_filled > 0);
+        Reply::Ack(ack)
+    }
+}
+
+impl Handler for Loader<'_> {
+    fn handle(&mut self, kind: MsgType, payload: &[u8], _: &mut LinkStats) -> Reply {
+        match kind {
+            MsgType::Hello => Reply::Ack(hello_ack()),
+            _ if self.committed => Reply::Nak(NakReason::NotReady, kind as u8),
+            MsgType::Load => match LoadMsg::decode(payload) {
+                Some(m) => self.load(&m),
+                None => Reply::Nak(NakReason::BadLength, kind as u8),
+            },
+            MsgType::Commit => self.commit(),
+            _ => Reply::Nak(NakReason::NotReady, kind as u8),
+        }
+    }
+
+    fn fail_safe(&self) -> Torques {
+        Torques::default()
+    }
+}
+
+/// One episode's controller state.
+#[derive(Clone, Debug)]
+struct Session<'w, 'm> {
+    controller: Controller<'w>,
+    attack: AnyAttack<'m>,
+    budget: Budget,
+    rng: FirmwareRng,
+    timing: Option<TimingModel>,
+    /// Timing mode: targets computed but not yet latched, and the tick they latch at.
+    pending: Option<(u64, JointTargets)>,
+}
+
+/// The controller behind the link.
+#[derive(Debug)]
+pub struct Node<'w, 'm, T> {
+    policy: Policy<'w>,
+    mask: Option<&'m MaskBody>,
+    session: Option<Session<'w, 'm>>,
+    timer: T,
+    last_qd: [f32; NUM_JOINTS],
+}
+
+impl<'w, 'm, T: Timer> Node<'w, 'm, T> {
+    /// A node running `victim` (and STAR's `mask`, if given), timing ticks with `timer`.
+    pub fn new(
+        victim: &'w VictimBody,
+        mask: Option<&'m MaskBody>,
+        timer: T,
+    ) -> Result<Self, crate::policy::BodyError> {
+        Ok(Self { policy: Policy::new(victim)?, mask, session: None, timer, last_qd: [0.0; NUM_JOINTS] })
+    }
+
+    fn begin(&mut self, payload: &[u8]) -> Reply {
+        if payload.len() != BEGIN_LEN {
+            return Reply::Nak(NakReason::BadLength, MsgType::Begin as u8);
+        }
+        let Some(m) = BeginMsg::decode(payload) else { return Reply::Nak(NakReason::BadContent, 1) };
+        let config = ControllerConfig { gains: m.gains, ..ControllerConfig::paper(1.0) };
+        let Ok(controller) = Controller::new(self.policy.clone(), config) else {
+            return Reply::Nak(NakReason::BadContent, 2);
+        };
+        let attack = match AnyAttack::new(m.attack, self.mask, StarParams::default()) {
+            Ok(a) => a,
+            Err(AttackError::MissingMask) => return Reply::Nak(NakReason::BadContent, 3),
+            Err(AttackError::BadMask(_)) => return Reply::Nak(NakReason::BadContent, 4),
+        };
+        self.session = Some(Session {
+            controller,
+            attack,
+            budget: Budget::normalised(m.eps),
+            rng: FirmwareRng::seed_from_u64(m.rng_seed),
+            timing: m.timing,
+            pending: None,
+        });
+        self.last_qd = [0.0; NUM_JOINTS];
+        Reply::Ack(AckMsg::of(MsgType::Begin))
+    }
+
+    fn sensor(&mut self, payload: &[u8], stats: &mut LinkStats) -> Reply {
+        let Some(s) = self.session.as_mut() else {
+            return Reply::Nak(NakReason::NotReady, MsgType::Sensor as u8);
+        };
+        if payload.len() != SENSOR_LEN {
+            return Reply::Nak(NakReason::BadLength, MsgType::Sensor as u8);
+        }
+        let Some(m) = SensorMsg::decode(payload) else { return Reply::Nak(NakReason::BadLength, 0) };
+        for (d, v) in self.last_qd.iter_mut().zip(&m.obs.joint_vel) {
+            *d = if v.is_finite() { *v } else { 0.0 };
+        }
+        let now = Tick(m.tick);
+        let mut flags = 0u8;
+        if let Some((at, targets)) = s.pending {
+            if m.tick >= at {
+                s.controller.apply_targets(&targets, now);
+                s.pending = None;
+                flags |= FLAG_APPLIED;
+            }
+        }
+        let ratio = u64::from(s.controller.config().servo_per_control.max(1));
+        let t0 = self.timer.stamp();
+        let control = if m.tick.is_multiple_of(ratio) {
+            match s.timing {
+                None => s.controller.control_tick(now, &m.obs, &mut s.attack, &s.budget, &mut s.rng),
+                Some(_) => s.controller.compute_control(now, &m.obs, &mut s.attack, &s.budget, &mut s.rng),
+            }
+        } else {
+            None
+        };
+        let t1 = self.timer.stamp();
+        let torques = s.controller.servo_tick(now, &m.obs.joint_state());
+        let t2 = self.timer.stamp();
+        let control_instructions = if control.is_some() { self.timer.instructions(t0, t1) } else { 0 };
+        let mut delay_steps = 0;
+        if let (Some(out), Some(model)) = (&control, &s.timing) {
+            let d = model.delay_steps(control_instructions);
+            if d > ratio {
+                flags |= FLAG_DEADLINE_MISS;
+                stats.deadline_misses = stats.deadline_misses.saturating_add(1);
+            } else {
+                s.pending = Some((m.tick + d, out.targets));
+                delay_steps = d as u32;
+            }
+        }
+        let status = s.controller.status();
+        let fault = match status.mode {
+            Mode::Running => None,
+            Mode::Safe(f) => Some(f),
+        };
+        if fault.is_some() {
+            flags |= FLAG_SAFE;
+        }
+        if control.is_some() {
+            flags |= FLAG_CONTROL;
+        }
+        let (code, index) = fault_code(fault);
+        Reply::Command(CommandMsg {
+            tick: m.tick,
+            flags,
+            fault: code,
+            fault_index: index,
+            instructions: self.timer.instructions(t0, t2),
+            control_instructions,
+            torques,
+            action: control.map_or(Action::default(), |c| c.action),
+            targets: control.map_or(JointTargets::default(), |c| c.targets),
+            perturbation: control.map_or(Perturbation::ZERO, |c| c.perturbation),
+            delay_steps,
+            stats: *stats,
+        })
+    }
+}
+
+impl<T: Timer> Handler for Node<'_, '_, T> {
+    fn handle(&mut self, kind: MsgType, payload: &[u8], stats: &mut LinkStats) -> Reply {
+        match kind {
+            MsgType::Hello => Reply::Ack(hello_ack()),
+            MsgType::Begin => self.begin(payload),
+            MsgType::Reset => match self.session.as_mut() {
+                Some(s) if payload.is_empty() => {
+                    s.controller.reset();
+                    s.attack.begin_episode();
+                    s.pending = None;
+                    Reply::Ack(AckMsg::of(MsgType::Reset))
+                }
+                Some(_) => Reply::Nak(NakReason::BadLength, kind as u8),
+                None => Reply::Nak(NakReason::NotReady, kind as u8),
+            },
+            MsgType::Sensor => self.sensor(payload, stats),
+            _ => Reply::Nak(NakReason::NotReady, kind as u8),
+        }
+    }
+
+    /// Damping only on the last good joint velocities (`-d qd`, clamped), as the
+    /// controller's safe mode; zero torque before any sensor frame or `Begin`.
+    fn fail_safe(&self) -> Torques {
+        let Some(s) = &self.session else { return Torques::default() };
+        let config = s.controller.config();
+        let mut tau = Torques::default();
+        for ((t, qd), d) in tau.0.iter_mut().zip(&self.last_qd).zip(&config.safe_damping) {
+            *t = -*d * *qd;
+        }
+        config.gains.clamp(&mut tau);
+        tau
+    }
+}

@@ -1,0 +1,488 @@
+//! The host's end of the link: [`QemuLink`] starts QEMU with the board's `pil` program,
+//! talks the `firmware::link` protocol over QEMU's stdin/stdout (the firmware's
+//! semihosting console), and kills and reaps QEMU when dropped, whatever happened.
+//!
+//! Stop-and-wait: one request in flight; a reply is matched by its sequence number. A NAK
+//! for a frame the firmware could not read (CRC, version, length) or a reply the host could
+//! not read is answered by retransmitting the same frame (the firmware answers a repeat
+//! from its reply cache, so nothing runs twice), at most [`MAX_RETRIES`] times. No reply
+//! within the timeout is a link stall; end of QEMU's output is QEMU dying: both are errors
+//! ([`PilError`]) naming the cause.
+
+use std::io::{Read, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Child, ChildStdin, Command, Stdio};
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use firmware::link::frame::{encode, Decoded, Decoder, FrameError, MAX_FRAME, VERSION};
+use firmware::link::msg::{
+    AckMsg, BeginMsg, CommandMsg, ImageSlot, LoadMsg, MsgType, NakMsg, NakReason, SensorMsg, BEGIN_LEN,
+    LOAD_CHUNK, SENSOR_LEN,
+};
+use firmware::obs::Observation;
+
+/// Retransmissions of one request before giving up.
+pub const MAX_RETRIES: u32 = 3;
+
+/// Why the PIL harness stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum PilError {
+    /// `qemu-system-arm` is not on PATH.
+    #[error(
+        "qemu-system-arm is not installed (Debian package qemu-system-arm; run scripts/install-cross.sh)"
+    )]
+    QemuMissing,
+    /// The board image to run does not exist.
+    #[error("the board image {} does not exist (install the cross toolchain, scripts/install-cross.sh, so that `pil` builds it, or pass --elf)", .0.display())]
+    ImageMissing(PathBuf),
+    /// The board program could not be built.
+    #[error("building the board program: {0}")]
+    Build(String),
+    /// QEMU could not be started.
+    #[error("starting qemu-system-arm: {0}")]
+    Spawn(#[source] std::io::Error),
+    /// QEMU ended while the link was in use.
+    #[error("QEMU exited during the run ({status}) while waiting for the answer to {request}{stderr}")]
+    QemuDied {
+        /// Its exit status, or why it is unknown.
+        status: String,
+        /// The request in flight.
+        request: &'static str,
+        /// The start of QEMU's stderr, if any (with a leading newline).
+        stderr: String,
+    },
+    /// No reply within the timeout.
+    #[error("link stall: no answer from the firmware to {request} within {} ms (QEMU killed)", .timeout.as_millis())]
+    Stall {
+        /// The request in flight.
+        request: &'static str,
+        /// The timeout.
+        timeout: Duration,
+    },
+    /// Writing to QEMU failed.
+    #[error("writing {request} to QEMU: {source}")]
+    Write {
+        /// The request.
+        request: &'static str,
+        /// The I/O error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The firmware answered with a NAK that retransmitting cannot fix.
+    #[error("the firmware refused {request}: {reason:?} (detail {detail})")]
+    Refused {
+        /// The request.
+        request: &'static str,
+        /// The NAK's reason.
+        reason: Option<NakReason>,
+        /// The NAK's detail byte.
+        detail: u8,
+    },
+    /// A well-formed but unexpected answer.
+    #[error("protocol error on {request}: {what}")]
+    Protocol {
+        /// The request.
+        request: &'static str,
+        /// What was wrong.
+        what: String,
+    },
+}
+
+/// What the reader thread saw on QEMU's stdout.
+#[derive(Debug)]
+pub enum RxEvent {
+    /// A checked frame.
+    Frame {
+        /// Type byte.
+        kind: u8,
+        /// Sequence number.
+        seq: u32,
+        /// Payload.
+        payload: Vec<u8>,
+    },
+    /// Bytes that were not a frame.
+    Bad(FrameError),
+    /// QEMU's stdout ended.
+    Closed,
+}
+
+/// A checked reply.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Reply {
+    /// `Ack`.
+    Ack(AckMsg),
+    /// `Command`.
+    Command(Box<CommandMsg>),
+    /// `Nak`.
+    Nak(NakMsg),
+}
+
+/// The host's link counters.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct HostLinkStats {
+    /// Requests sent (first transmissions).
+    pub requests: u64,
+    /// Retransmissions after a NAK or an unreadable reply.
+    pub retransmissions: u64,
+    /// Replies to earlier requests (repeats) skipped.
+    pub stale_replies: u64,
+    /// Bytes from QEMU that were not a frame.
+    pub bad_frames: u64,
+}
+
+/// How QEMU is started.
+#[derive(Clone, Debug)]
+pub struct QemuConfig {
+    /// The QEMU binary (`qemu-system-arm`, looked up on PATH).
+    pub qemu: PathBuf,
+    /// The board's `pil` ELF.
+    pub elf: PathBuf,
+    /// Longest wait for any one reply.
+    pub timeout: Duration,
+    /// Longest wait for QEMU's first reply (it has to start).
+    pub startup_timeout: Duration,
+}
+
+impl QemuConfig {
+    /// `elf` with a 5 s reply timeout and 20 s for the start.
+    pub fn new(elf: &Path) -> Self {
+        Self {
+            qemu: "qemu-system-arm".into(),
+            elf: elf.to_path_buf(),
+            timeout: Duration::from_secs(5),
+            startup_timeout: Duration::from_secs(20),
+        }
+    }
+}
+
+/// A running QEMU with the `pil` program, and its link.
+pub struct QemuLink {
+    child: Child,
+    stdin: Option<ChildStdin>,
+    rx: Receiver<RxEvent>,
+    stderr: Arc<Mutex<Vec<u8>>>,
+    stderr_thread: Option<std::thread::JoinHandle<()>>,
+    seq: u32,
+    timeout: Duration,
+    buf: Vec<u8>,
+    /// Host-side counters.
+    pub stats: HostLinkStats,
+}
+
+impl QemuLink {
+    /// Starts QEMU (`mps2-an386`, `-icount shift=0`, semihosting console on stdin/stdout)
+    /// and says `Hello`.
+    pub fn start(config: &QemuConfig) -> Result<Self, PilError> {
+        if !config.elf.is_file() {
+            return Err(PilError::ImageMissing(config.elf.clone()));
+        }
+        let mut child = Command::new(&config.qemu)
+            .args(["-cpu", "cortex-m4", "-machine", "mps2-an386", "-display", "none", "-serial", "none"])
+            .args([
+                "-monitor",
+                "none",
+                "-semihosting-config",
+                "enable=on,target=native",
+                "-icount",
+                "shift=0",
+            ])
+            .arg("-kernel")
+            .arg(&config.elf)
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .map_err(|e| {
+                if e.kind() == std::io::ErrorKind::NotFound {
+                    PilError::QemuMissing
+                } else {
+                    PilError::Spawn(e)
+                }
+            })?;
+        let (tx, rx) = mpsc::channel();
+        let stderr = Arc::new(Mutex::new(Vec::new()));
+        let stdout = child.stdout.take();
+        let err_pipe = child.stderr.take();
+        let stdin = child.stdin.take();
+        // From here on, `link`'s Drop kills and reaps QEMU on every path.
+        let mut link = Self {
+            child,
+            stdin,
+            rx,
+            stderr: stderr.clone(),
+            stderr_thread: None,
+            seq: 0,
+            timeout: config.startup_timeout,
+            buf: vec![0; MAX_FRAME],
+            stats: HostLinkStats::default(),
+        };
+        if let Some(out) = stdout {
+            std::thread::Builder::new()
+                .name("pil-rx".into())
+                .spawn(move || reader(out, tx))
+                .map_err(PilError::Spawn)?;
+        }
+        if let Some(mut err) = err_pipe {
+            link.stderr_thread = Some(
+                std::thread::Builder::new()
+                    .name("pil-stderr".into())
+                    .spawn(move || {
+                        let mut chunk = [0u8; 4096];
+                        while let Ok(n) = err.read(&mut chunk) {
+                            if n == 0 {
+                                break;
+                            }
+                            if let Ok(mut s) = stderr.lock() {
+                                s.extend_from_slice(&chunk[..n]);
+                            }
+                        }
+                    })
+                    .map_err(PilError::Spawn)?,
+            );
+        }
+        let ack = link.expect_ack(MsgType::Hello, &[], "Hello")?;
+        if ack.version != u32::from(VERSION) {
+            return Err(PilError::Protocol {
+                request: "Hello",
+                what: format!("firmware speaks protocol version {}, the host {}", ack.version, VERSION),
+            });
+        }
+        link.timeout = config.timeout;
+        Ok(link)
+    }
+
+    /// QEMU's process id.
+    pub fn pid(&self) -> u32 {
+        self.child.id()
+    }
+
+    /// The sequence number of the next request.
+    pub fn seq(&self) -> u32 {
+        self.seq
+    }
+
+    /// Sets the reply timeout.
+    pub fn set_timeout(&mut self, timeout: Duration) {
+        self.timeout = timeout;
+    }
+
+    /// Uploads the victim image (and the mask image) and commits them.
+    pub fn load_images(&mut self, victim: &[u8], mask: Option<&[u8]>) -> Result<(), PilError> {
+        let images = [(ImageSlot::Victim, Some(victim)), (ImageSlot::Mask, mask)];
+        let mut payload = vec![0u8; LOAD_CHUNK + 8];
+        for (slot, bytes) in images {
+            for (k, chunk) in bytes.unwrap_or(&[]).chunks(LOAD_CHUNK).enumerate() {
+                let n = LoadMsg { slot, offset: (k * LOAD_CHUNK) as u32, data: chunk }.encode(&mut payload);
+                self.expect_ack(MsgType::Load, &payload[..n], "Load")?;
+            }
+        }
+        self.expect_ack(MsgType::Commit, &[], "Commit")?;
+        Ok(())
+    }
+
+    /// Starts an episode.
+    pub fn begin(&mut self, m: &BeginMsg) -> Result<(), PilError> {
+        let mut p = [0u8; BEGIN_LEN];
+        m.encode(&mut p);
+        self.expect_ack(MsgType::Begin, &p, "Begin").map(|_| ())
+    }
+
+    /// Restarts controller and attack.
+    pub fn reset(&mut self) -> Result<(), PilError> {
+        self.expect_ack(MsgType::Reset, &[], "Reset").map(|_| ())
+    }
+
+    /// One physics step on the MCU.
+    pub fn sensor(&mut self, tick: u64, obs: &Observation) -> Result<CommandMsg, PilError> {
+        let mut p = [0u8; SENSOR_LEN];
+        SensorMsg { tick, obs: *obs }.encode(&mut p);
+        match self.request(MsgType::Sensor as u8, &p, "Sensor")? {
+            Reply::Command(c) if c.tick == tick => Ok(*c),
+            other => Err(unexpected("Sensor", &other)),
+        }
+    }
+
+    fn expect_ack(&mut self, kind: MsgType, payload: &[u8], name: &'static str) -> Result<AckMsg, PilError> {
+        match self.request(kind as u8, payload, name)? {
+            Reply::Ack(a) if a.acked == kind as u8 => Ok(a),
+            other => Err(unexpected(name, &other)),
+        }
+    }
+
+    /// Sends a request (retransmitting on frame-level NAKs) and returns its reply; a NAK
+    /// for any other reason is [`PilError::Refused`].
+    pub fn request(&mut self, kind: u8, payload: &[u8], name: &'static str) -> Result<Reply, PilError> {
+        let seq = self.seq;
+        let n = encode(kind, seq, payload, &mut self.buf).ok_or_else(|| PilError::Protocol {
+            request: name,
+            what: format!("payload of {} bytes is too long", payload.len()),
+        })?;
+        let frame = self.buf[..n].to_vec();
+        self.stats.requests += 1;
+        let mut tries = 0;
+        loop {
+            self.send_raw(&frame, name)?;
+            let reply = self.await_reply(seq, name)?;
+            let retry = match &reply {
+                None => true,
+                Some(Reply::Nak(nak)) => matches!(
+                    NakReason::from_u8(nak.reason),
+                    Some(NakReason::Crc | NakReason::Version | NakReason::Oversize)
+                ),
+                Some(_) => false,
+            };
+            if retry && tries < MAX_RETRIES {
+                tries += 1;
+                self.stats.retransmissions += 1;
+                continue;
+            }
+            self.seq = seq.wrapping_add(1);
+            return match reply {
+                Some(Reply::Nak(nak)) => Err(PilError::Refused {
+                    request: name,
+                    reason: NakReason::from_u8(nak.reason),
+                    detail: nak.detail,
+                }),
+                Some(r) => Ok(r),
+                None => Err(PilError::Protocol { request: name, what: "unreadable replies".into() }),
+            };
+        }
+    }
+
+    /// The reply to `seq` (`None`: an unreadable frame came instead).
+    fn await_reply(&mut self, seq: u32, name: &'static str) -> Result<Option<Reply>, PilError> {
+        let deadline = Instant::now() + self.timeout;
+        loop {
+            match self.recv_until(deadline, name)? {
+                RxEvent::Frame { kind, seq: s, payload } => {
+                    let reply = parse_reply(kind, &payload).ok_or_else(|| PilError::Protocol {
+                        request: name,
+                        what: format!("bad reply of type {kind:#04x}"),
+                    })?;
+                    // A frame-level NAK carries the expected number: it answers whatever
+                    // we sent last.
+                    let frame_nak = matches!(&reply, Reply::Nak(n) if n.expected_seq == seq
+                        && matches!(NakReason::from_u8(n.reason), Some(NakReason::Crc | NakReason::Version | NakReason::Oversize)));
+                    if s == seq || frame_nak {
+                        return Ok(Some(reply));
+                    }
+                    self.stats.stale_replies += 1;
+                }
+                RxEvent::Bad(_) => {
+                    self.stats.bad_frames += 1;
+                    return Ok(None);
+                }
+                RxEvent::Closed => unreachable!("recv_until turns Closed into an error"),
+            }
+        }
+    }
+
+    /// The next event from QEMU before `deadline`.
+    pub fn recv_until(&mut self, deadline: Instant, name: &'static str) -> Result<RxEvent, PilError> {
+        let left = deadline.saturating_duration_since(Instant::now());
+        match self.rx.recv_timeout(left) {
+            Ok(RxEvent::Closed) | Err(RecvTimeoutError::Disconnected) => Err(self.died(name)),
+            Ok(ev) => Ok(ev),
+            Err(RecvTimeoutError::Timeout) => {
+                // QEMU may have died without its stdout closing yet.
+                if let Ok(Some(_)) = self.child.try_wait() {
+                    return Err(self.died(name));
+                }
+                Err(PilError::Stall { request: name, timeout: self.timeout })
+            }
+        }
+    }
+
+    /// Writes raw bytes to the firmware (tests use it for bad frames).
+    pub fn send_raw(&mut self, bytes: &[u8], name: &'static str) -> Result<(), PilError> {
+        let Some(stdin) = self.stdin.as_mut() else {
+            return Err(PilError::Write { request: name, source: std::io::ErrorKind::BrokenPipe.into() });
+        };
+        match stdin.write_all(bytes).and_then(|()| stdin.flush()) {
+            Ok(()) => Ok(()),
+            Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Err(self.died(name)),
+            Err(source) => Err(PilError::Write { request: name, source }),
+        }
+    }
+
+    /// Skips the sequence number `n` ahead (tests: out-of-order frames).
+    pub fn set_seq(&mut self, seq: u32) {
+        self.seq = seq;
+    }
+
+    fn died(&mut self, request: &'static str) -> PilError {
+        // Give QEMU a moment to finish exiting, then collect its status and stderr.
+        let mut status = None;
+        for _ in 0..50 {
+            if let Ok(Some(s)) = self.child.try_wait() {
+                status = Some(s);
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        if status.is_some() {
+            // QEMU is gone, so its stderr is closed: the reader thread ends.
+            if let Some(t) = self.stderr_thread.take() {
+                let _ = t.join();
+            }
+        }
+        let stderr = self.stderr.lock().map(|s| String::from_utf8_lossy(&s).into_owned()).unwrap_or_default();
+        // QEMU's first lines name the cause (a register dump may follow).
+        let tail: String =
+            stderr.lines().filter(|l| !l.trim().is_empty()).take(2).collect::<Vec<_>>().join("\n");
+        PilError::QemuDied {
+            status: status.map_or_else(|| "still running, output closed".into(), |s| s.to_string()),
+            request,
+            stderr: if tail.is_empty() { String::new() } else { format!("\n{tail}") },
+        }
+    }
+}
+
+impl Drop for QemuLink {
+    /// Kills QEMU and waits for it: no orphaned process, whatever the link's state.
+    fn drop(&mut self) {
+        drop(self.stdin.take());
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn unexpected(request: &'static str, reply: &Reply) -> PilError {
+    PilError::Protocol { request, what: format!("unexpected reply {reply:?}") }
+}
+
+/// Parses a reply frame's payload by type.
+pub fn parse_reply(kind: u8, payload: &[u8]) -> Option<Reply> {
+    match MsgType::from_u8(kind)? {
+        MsgType::Ack => AckMsg::decode(payload).map(Reply::Ack),
+        MsgType::Command => CommandMsg::decode(payload).map(|c| Reply::Command(Box::new(c))),
+        MsgType::Nak => NakMsg::decode(payload).map(Reply::Nak),
+        _ => None,
+    }
+}
+
+/// The reader thread: QEMU's stdout through the firmware crate's decoder.
+fn reader(mut out: impl Read, tx: mpsc::Sender<RxEvent>) {
+    let mut d = Decoder::new();
+    loop {
+        let n = match out.read(d.space()) {
+            Ok(0) | Err(_) => {
+                let _ = tx.send(RxEvent::Closed);
+                return;
+            }
+            Ok(n) => n,
+        };
+        d.commit(n);
+        while let Some(x) = d.next_frame() {
+            let ev = match x {
+                Decoded::Frame(f) => RxEvent::Frame { kind: f.kind, seq: f.seq, payload: f.payload.to_vec() },
+                Decoded::Error(e) => RxEvent::Bad(e),
+            };
+            if tx.send(ev).is_err() {
+                return;
+            }
+        }
+    }
+}

@@ -1,0 +1,567 @@
+//! `host-sim pil`: processor-in-the-loop. The physics runs here; the firmware's control and
+//! servo ticks run in the cross-compiled board image (`firmware/board-qemu`, bin `pil`) on
+//! an emulated Cortex-M4F under QEMU, over the framed link of `firmware::link`
+//! (`firmware/LINK.md`).
+//!
+//! ```sh
+//! cargo run -p host-sim -- pil --robot anymal                     # shipped victim, no attack
+//! cargo run -p host-sim -- pil --robot anymal --attack star --episodes 2
+//! cargo run -p host-sim -- pil --robot anymal --attack table --timing --control-steps 100
+//! ```
+//!
+//! The episodes are those of `host-sim run` (same starts, seeds, RNG streams, reward,
+//! digest): [`run_episode_with`] drives a [`PilBackend`] instead of the in-process
+//! controller, and nothing else differs, so the trace digest equals `run`'s bit for bit
+//! (`tests/tests/pil.rs`). The board image is built when the cross toolchain is there (as
+//! `host-sim wcet` does; the same build); QEMU runs with `-icount shift=0`, so each tick's
+//! instruction count is exact (SysTick, 40-instruction granularity).
+//!
+//! **Timing-aware mode** (`--timing`): a control tick's latency is modelled from its
+//! measured instructions with `host-sim wcet`'s cost model (CPI 2.1, +1.25 cycles per
+//! weight read from flash, 168 MHz): its targets latch `ceil(latency / 2.5 ms)` physics
+//! steps after the tick starts, and a tick whose latency exceeds the 10 ms period is a
+//! deadline miss: its targets are dropped (the servo keeps the previous ones) and the miss
+//! is counted. The servo tick's own latency (about 1 us) is not modelled.
+
+pub mod link;
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use firmware::attack::star::{MaskBody, MaskNet};
+use firmware::attack::{AttackSpec, Budget};
+use firmware::controller::{ControlOutput, StepOutput, Tick};
+use firmware::image::RobotId;
+use firmware::link::msg::{BeginMsg, LinkStats, TimingModel, FLAG_CONTROL, FLAG_DEADLINE_MISS, FLAG_SAFE};
+use firmware::obs::Observation;
+use firmware::policy::{VictimBody, VictimNet};
+
+pub use self::link::{PilError, QemuConfig, QemuLink};
+use crate::batch::episode_rng_seed;
+use crate::env::{episode_start, pd_gains, ControllerBackend, RobotEnv};
+use crate::episode::{run_episode_with, EpisodeConfig, EpisodeError, EpisodeResult};
+use crate::image_io::encode;
+use crate::params::Params;
+use crate::robot_config::RobotConfig;
+use crate::run_cmd::{load_checked_victim, parse_attack, RunOptions, RunReport};
+use crate::victim::{load_mask, nominal_victim};
+use crate::wcet;
+
+/// Physics step (us): 400 Hz.
+pub const PHYSICS_STEP_US: f64 = 2500.0;
+
+/// The options of `host-sim pil`.
+#[derive(Clone, Debug, clap::Args)]
+pub struct PilOptions {
+    /// Robot: a directory under robots/ (anymal, aliengo).
+    #[arg(long)]
+    pub robot: String,
+    /// Victim: a weights image, `nominal`, or (default) the robot's shipped
+    /// robots/<robot>/victim.img.
+    #[arg(long)]
+    pub policy: Option<String>,
+    /// Attack name (as `run`), `name-N` for N steps (pgd-20), or `table` for the 18 rows of
+    /// the attack tables, one after another.
+    #[arg(long, default_value = "none")]
+    pub attack: String,
+    /// Attack budget (default: robot.toml's attack.eps).
+    #[arg(long)]
+    pub eps: Option<f32>,
+    /// Steps of an iterative attack (unless the name says `-N`).
+    #[arg(long, default_value_t = 10)]
+    pub steps: u32,
+    /// STAR mask image (default: robots/<robot>/mask.img when it exists).
+    #[arg(long)]
+    pub mask: Option<PathBuf>,
+    /// Episodes per attack.
+    #[arg(long, default_value_t = 1)]
+    pub episodes: u32,
+    /// Run seed (as `run`).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Control steps (10 ms) per episode.
+    #[arg(long, default_value_t = 400)]
+    pub control_steps: u32,
+    /// Timing-aware mode: targets latch after each tick's modelled latency; overruns are
+    /// deadline misses.
+    #[arg(long)]
+    pub timing: bool,
+    /// The board's `pil` ELF to run (default: build it, or use the last build).
+    #[arg(long)]
+    pub elf: Option<PathBuf>,
+    /// Reply timeout of the link (ms): longer is a stall.
+    #[arg(long, default_value_t = 5000)]
+    pub timeout_ms: u64,
+    /// Write the report (JSON) here.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+}
+
+impl PilOptions {
+    /// Defaults for `robot`, as the command line has them.
+    pub fn new(robot: &str) -> Self {
+        Self {
+            robot: robot.into(),
+            policy: None,
+            attack: "none".into(),
+            eps: None,
+            steps: 10,
+            mask: None,
+            episodes: 1,
+            seed: 1,
+            control_steps: 400,
+            timing: false,
+            elf: None,
+            timeout_ms: 5000,
+            json: None,
+        }
+    }
+}
+
+/// What the MCU reported over one attack's episodes.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct McuFigures {
+    /// Physics steps run on the MCU.
+    pub steps: u64,
+    /// Control ticks (policy evaluated).
+    pub control_ticks: u64,
+    /// Control ticks whose modelled latency overran the period (timing mode).
+    pub deadline_misses: u64,
+    /// Steps answered in safe mode.
+    pub safe_steps: u64,
+    /// Worst and median instructions of a control tick.
+    pub worst_control_instructions: u32,
+    /// Median instructions of a control tick.
+    pub median_control_instructions: u32,
+    /// Worst modelled control-tick latency (us) under the cost model.
+    pub worst_latency_us: f64,
+    /// The firmware's link counters at the end.
+    pub link: LinkStats,
+}
+
+/// One attack's PIL result: `run`'s report plus the MCU's figures.
+#[derive(Clone, Debug)]
+pub struct PilRow {
+    /// The same report `host-sim run` gives.
+    pub run: RunReport,
+    /// Timing mode on.
+    pub timing: bool,
+    /// What the MCU measured.
+    pub mcu: McuFigures,
+}
+
+impl PilRow {
+    /// Control ticks (10 ms steps) per second of wall time.
+    pub fn ticks_per_s(&self) -> f64 {
+        self.run.control_steps_per_s()
+    }
+}
+
+/// The whole `pil` report.
+#[derive(Clone, Debug)]
+pub struct PilReport {
+    /// Robot.
+    pub robot: String,
+    /// The ELF that ran.
+    pub elf: PathBuf,
+    /// One row per attack.
+    pub rows: Vec<PilRow>,
+    /// Host-side link counters.
+    pub host_link: link::HostLinkStats,
+}
+
+/// The controller in QEMU, as an environment backend.
+pub struct PilBackend<'l> {
+    link: &'l mut QemuLink,
+    timing: Option<TimingModel>,
+    figures: McuFigures,
+    control_instructions: Vec<u32>,
+}
+
+impl<'l> PilBackend<'l> {
+    /// A backend on an open link (images loaded, `Begin` sent).
+    pub fn new(link: &'l mut QemuLink, timing: Option<TimingModel>) -> Self {
+        Self { link, timing, figures: McuFigures::default(), control_instructions: Vec::new() }
+    }
+
+    /// The figures so far.
+    pub fn figures(&self) -> McuFigures {
+        let mut f = self.figures.clone();
+        let mut v = self.control_instructions.clone();
+        v.sort_unstable();
+        f.median_control_instructions = v.get(v.len() / 2).copied().unwrap_or(0);
+        f
+    }
+}
+
+impl ControllerBackend for PilBackend<'_> {
+    type Error = PilError;
+
+    fn restart(&mut self) -> Result<(), PilError> {
+        self.link.reset()
+    }
+
+    fn step(&mut self, now: Tick, obs: &Observation) -> Result<StepOutput, PilError> {
+        let c = self.link.sensor(now.0, obs)?;
+        let f = &mut self.figures;
+        f.steps += 1;
+        f.link = c.stats;
+        f.safe_steps += u64::from(c.flags & FLAG_SAFE != 0);
+        f.deadline_misses += u64::from(c.flags & FLAG_DEADLINE_MISS != 0);
+        let control = (c.flags & FLAG_CONTROL != 0).then_some(ControlOutput {
+            action: c.action,
+            targets: c.targets,
+            perturbation: c.perturbation,
+        });
+        if control.is_some() {
+            f.control_ticks += 1;
+            f.worst_control_instructions = f.worst_control_instructions.max(c.control_instructions);
+            self.control_instructions.push(c.control_instructions);
+            if let Some(t) = &self.timing {
+                let us = t.cycles(c.control_instructions) as f64 / wcet::CLOCK_MHZ;
+                f.worst_latency_us = f.worst_latency_us.max(us);
+            }
+        }
+        Ok(StepOutput { torques: c.torques, control })
+    }
+}
+
+/// Multiply-accumulates (weight reads) of one control tick under `spec`: clean forward,
+/// each evaluation's forward and backward pass, the policy's forward pass, STAR's mask.
+pub fn control_macs(spec: AttackSpec) -> u64 {
+    let f = VictimNet::MACS as u64;
+    match spec {
+        AttackSpec::None | AttackSpec::Random => f,
+        s => {
+            let mask = if s == AttackSpec::Star { MaskNet::MACS as u64 } else { 0 };
+            f + u64::from(s.evaluations()) * 2 * f + f + mask
+        }
+    }
+}
+
+/// `host-sim wcet`'s cost model for `spec`'s control tick, in physics steps.
+pub fn timing_model(spec: AttackSpec) -> TimingModel {
+    TimingModel {
+        cpi_milli: (wcet::CPI * 1000.0).round() as u32,
+        extra_cycles: (control_macs(spec) as f64 * wcet::FLASH_PENALTY_PER_WEIGHT).round() as u32,
+        cycles_per_step: (wcet::CLOCK_MHZ * PHYSICS_STEP_US).round() as u32,
+    }
+}
+
+/// The default location of the board's `pil` ELF.
+pub fn default_elf() -> PathBuf {
+    wcet::workspace_root().join("target/board-qemu/thumbv7em-none-eabihf/release/pil")
+}
+
+/// The ELF to run: `--elf`, else a fresh build when the cross toolchain is there (the
+/// build `host-sim wcet` makes; cargo rebuilds only what changed), else the last build.
+pub fn board_elf(explicit: Option<&Path>) -> Result<PathBuf, PilError> {
+    if let Some(p) = explicit {
+        return if p.is_file() { Ok(p.to_path_buf()) } else { Err(PilError::ImageMissing(p.to_path_buf())) };
+    }
+    let elf = default_elf();
+    let missing = wcet::missing_tools();
+    if missing.contains(&"qemu-system-arm") {
+        return Err(PilError::QemuMissing);
+    }
+    if missing.is_empty() {
+        let root = wcet::workspace_root();
+        let images = wcet::write_board_images(&root.join("target/board-qemu-images"))
+            .map_err(|e| PilError::Build(format!("{e:#}")))?;
+        wcet::build_board(&images).map_err(|e| PilError::Build(format!("{e:#}")))?;
+    } else if elf.is_file() {
+        log::warn!(
+            "cross toolchain incomplete (missing {}): running the last build {}",
+            missing.join(" "),
+            elf.display()
+        );
+    }
+    if elf.is_file() {
+        Ok(elf)
+    } else {
+        Err(PilError::ImageMissing(elf))
+    }
+}
+
+/// The attacks `--attack` names.
+pub fn attacks(name: &str, steps: u32) -> Result<Vec<AttackSpec>> {
+    if name == "table" {
+        return Ok(AttackSpec::TABLE.to_vec());
+    }
+    name.split(',')
+        .map(|n| match n.rsplit_once('-').and_then(|(base, k)| Some((base, k.parse::<u32>().ok()?))) {
+            Some((base, k)) => parse_attack(base, k),
+            None => parse_attack(n, steps),
+        })
+        .collect()
+}
+
+/// A row label: `none`, `pgd-10`, `star`.
+pub fn attack_label(spec: AttackSpec) -> String {
+    match spec.steps() {
+        Some(n) => format!("{}-{n}", spec.name()),
+        None => spec.name().to_string(),
+    }
+}
+
+/// Runs `pil`.
+pub fn run(opts: &PilOptions) -> Result<PilReport> {
+    let robot = crate::robots::load_named(&opts.robot)?;
+    let specs = attacks(&opts.attack, opts.steps)?;
+    let victim_path =
+        opts.policy.clone().unwrap_or_else(|| robot.robot_dir().join("victim.img").display().to_string());
+    let victim: Params<VictimBody> = match victim_path.as_str() {
+        "nominal" => nominal_victim(&robot),
+        path => load_checked_victim(Path::new(path), &robot)?,
+    };
+    let mask_path =
+        opts.mask.clone().or_else(|| Some(robot.robot_dir().join("mask.img")).filter(|p| p.is_file()));
+    let mask: Option<Params<MaskBody>> = match &mask_path {
+        Some(p) => Some(load_mask(p)?.body),
+        None => None,
+    };
+    if specs.contains(&AttackSpec::Star) && mask.is_none() {
+        bail!("attack `star` needs its mask network: --mask PATH");
+    }
+    let eps = opts.eps.unwrap_or(robot.attack_eps);
+    if !(eps.is_finite() && eps >= 0.0) {
+        bail!("--eps {eps}: needs a finite number >= 0");
+    }
+    let elf = board_elf(opts.elf.as_deref())?;
+    let mut config = QemuConfig::new(&elf);
+    config.timeout = Duration::from_millis(opts.timeout_ms.max(1));
+    let mut link = QemuLink::start(&config)?;
+    let victim_img = encode(RobotId::Unspecified, victim.get());
+    let mask_img = mask.as_ref().map(|m| encode(RobotId::Unspecified, m.get()));
+    link.load_images(&victim_img, mask_img.as_deref()).context("loading the weights images into the MCU")?;
+    let mut rows = Vec::new();
+    for spec in specs {
+        let setup = Setup {
+            robot: &robot,
+            spec,
+            eps,
+            seed: opts.seed,
+            timing: opts.timing,
+            control_steps: opts.control_steps,
+        };
+        let (results, mcu, wall_s) = run_attack(&mut link, &setup, opts.episodes)?;
+        let mut run_opts = RunOptions::new(&opts.robot);
+        run_opts.policy = victim_path.clone();
+        run_opts.seed = opts.seed;
+        run_opts.control_steps = opts.control_steps;
+        let run = crate::run_cmd::summarise(&run_opts, &robot, spec, eps, &results, wall_s, 1);
+        rows.push(PilRow { run, timing: opts.timing, mcu });
+    }
+    let report = PilReport { robot: robot.name.clone(), elf, rows, host_link: link.stats };
+    if let Some(path) = &opts.json {
+        let text = serde_json::to_string_pretty(&report.to_json())?;
+        crate::image_io::write_atomic(path, text.as_bytes())
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(report)
+}
+
+/// One attack's episodes on an open link.
+pub struct Setup<'a> {
+    /// The robot.
+    pub robot: &'a RobotConfig,
+    /// The attack.
+    pub spec: AttackSpec,
+    /// Budget (normalised units).
+    pub eps: f32,
+    /// Run seed.
+    pub seed: u64,
+    /// Timing-aware mode.
+    pub timing: bool,
+    /// Control steps per episode.
+    pub control_steps: u32,
+}
+
+/// Runs episodes `0..episodes` of `setup` on `link`, in order; returns the results, the
+/// MCU's figures and the wall time.
+pub fn run_attack(
+    link: &mut QemuLink,
+    setup: &Setup<'_>,
+    episodes: u32,
+) -> Result<(Vec<EpisodeResult>, McuFigures, f64), PilError> {
+    let timing = setup.timing.then(|| timing_model(setup.spec));
+    let mut backend = PilBackend::new(link, timing);
+    let mut results = Vec::new();
+    let config = EpisodeConfig { control_steps: setup.control_steps, end_on_fall: false, record: false };
+    let t0 = Instant::now();
+    for k in 0..u64::from(episodes) {
+        backend.link.begin(&BeginMsg {
+            gains: pd_gains(setup.robot),
+            eps: Budget::normalised(setup.eps).stated,
+            rng_seed: episode_rng_seed(setup.seed, k),
+            attack: setup.spec,
+            timing,
+        })?;
+        let mut env = RobotEnv::new(setup.robot)
+            .map_err(|e| PilError::Protocol { request: "setup", what: e.to_string() })?;
+        let start = episode_start(setup.robot, setup.seed, k);
+        let r = run_episode_with(&mut env, &mut backend, &start, &config).map_err(|e| match e {
+            EpisodeError::Backend(e) => e,
+            EpisodeError::Env(e) => PilError::Protocol { request: "reset", what: e.to_string() },
+        })?;
+        results.push(r);
+    }
+    Ok((results, backend.figures(), t0.elapsed().as_secs_f64()))
+}
+
+impl PilReport {
+    /// The JSON report: per attack, `run`'s fields plus the MCU's.
+    pub fn to_json(&self) -> serde_json::Value {
+        let rows: Vec<serde_json::Value> = self
+            .rows
+            .iter()
+            .map(|r| {
+                let mut v = r.run.to_json();
+                let m = &r.mcu;
+                v["attack_label"] = serde_json::json!(attack_label_of(&r.run));
+                v["pil"] = serde_json::json!({
+                    "timing": r.timing,
+                    "physics_steps": m.steps,
+                    "control_ticks": m.control_ticks,
+                    "deadline_misses": m.deadline_misses,
+                    "deadline_miss_pct": pct(m.deadline_misses, m.control_ticks),
+                    "safe_steps": m.safe_steps,
+                    "worst_control_instructions": m.worst_control_instructions,
+                    "median_control_instructions": m.median_control_instructions,
+                    "worst_latency_us": m.worst_latency_us,
+                    "control_ticks_per_s": r.ticks_per_s(),
+                    "link": {
+                        "frames_ok": m.link.frames_ok,
+                        "crc_errors": m.link.crc_errors,
+                        "header_errors": m.link.header_errors,
+                        "bad_messages": m.link.bad_messages,
+                        "out_of_order": m.link.out_of_order,
+                        "duplicates": m.link.duplicates,
+                        "skipped_bytes": m.link.skipped_bytes,
+                    },
+                });
+                v
+            })
+            .collect();
+        serde_json::json!({
+            "robot": self.robot,
+            "elf": self.elf.display().to_string(),
+            "mcu": "Cortex-M4F (QEMU mps2-an386, -icount shift=0)",
+            "cost_model": {
+                "clock_mhz": wcet::CLOCK_MHZ,
+                "cpi": wcet::CPI,
+                "flash_penalty_per_weight": wcet::FLASH_PENALTY_PER_WEIGHT,
+                "physics_step_us": PHYSICS_STEP_US,
+                "period_us": wcet::BUDGET_US,
+            },
+            "host_link": {
+                "requests": self.host_link.requests,
+                "retransmissions": self.host_link.retransmissions,
+                "stale_replies": self.host_link.stale_replies,
+                "bad_frames": self.host_link.bad_frames,
+            },
+            "rows": rows,
+        })
+    }
+
+    /// The printed report: `run`'s summary per attack, then a table of the MCU's figures.
+    pub fn text(&self) -> String {
+        let mut s = String::new();
+        for r in &self.rows {
+            s += &r.run.text();
+        }
+        let _ = writeln!(
+            s,
+            "\nMCU (Cortex-M4F in QEMU) per attack{}:",
+            if self.rows.first().is_some_and(|r| r.timing) {
+                ", timing-aware (CPI 2.1, +1.25 cycles/weight, 168 MHz, latency rounded up to 2.5 ms steps)"
+            } else {
+                ""
+            }
+        );
+        s += "| attack | reward/step | velocity (m/s) | falls % | control ticks | deadline misses | worst instr | median instr | PIL ticks/s |\n";
+        s += "|---|---|---|---|---|---|---|---|---|\n";
+        for r in &self.rows {
+            let m = &r.mcu;
+            let _ = writeln!(
+                s,
+                "| {} | {:.4} | {:.3} | {:.2} | {} | {} ({:.1}%) | {} | {} | {:.0} |",
+                attack_label_of(&r.run),
+                r.run.reward.mean,
+                r.run.velocity.mean,
+                r.run.fall_rate_pct.mean,
+                m.control_ticks,
+                m.deadline_misses,
+                pct(m.deadline_misses, m.control_ticks),
+                m.worst_control_instructions,
+                m.median_control_instructions,
+                r.ticks_per_s()
+            );
+        }
+        let _ = writeln!(
+            s,
+            "link: {} requests, {} retransmissions; firmware counted {} CRC errors",
+            self.host_link.requests,
+            self.host_link.retransmissions,
+            self.rows.last().map_or(0, |r| r.mcu.link.crc_errors)
+        );
+        s
+    }
+}
+
+fn attack_label_of(r: &RunReport) -> String {
+    match r.attack_steps {
+        Some(n) => format!("{}-{n}", r.attack),
+        None => r.attack.clone(),
+    }
+}
+
+fn pct(a: u64, b: u64) -> f64 {
+    if b == 0 {
+        0.0
+    } else {
+        100.0 * a as f64 / b as f64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn attack_lists() {
+        assert_eq!(attacks("table", 10).unwrap().len(), 18);
+        let a = attacks("none,pgd-20,star,fgsm", 10).unwrap();
+        assert_eq!(
+            a.iter().map(|s| attack_label(*s)).collect::<Vec<_>>(),
+            ["none", "pgd-20", "star", "fgsm"]
+        );
+        assert_eq!(attack_label(attacks("pgd", 7).unwrap()[0]), "pgd-7");
+        assert!(attacks("nope", 10).is_err());
+        assert!(attacks("rfgsm-single", 10).is_ok());
+    }
+
+    #[test]
+    fn the_timing_model_is_the_wcet_cost_model() {
+        let none = timing_model(AttackSpec::None);
+        assert_eq!((none.cpi_milli, none.cycles_per_step), (2100, 420_000));
+        assert_eq!(u64::from(none.extra_cycles), (wcet::macs_of("victim") as f64 * 1.25).round() as u64);
+        for spec in AttackSpec::TABLE {
+            let label = if spec == AttackSpec::None { "victim".to_string() } else { attack_label(spec) };
+            assert_eq!(control_macs(spec), wcet::macs_of(&label), "{label}");
+        }
+        // 66 280 instructions (the victim's worst in the wcet table): 1 control step.
+        assert_eq!(none.delay_steps(66_280), 1);
+    }
+
+    #[test]
+    fn a_missing_elf_is_a_clear_error() {
+        let e = board_elf(Some(Path::new("/nonexistent/pil.elf"))).unwrap_err();
+        assert!(matches!(e, PilError::ImageMissing(_)));
+        assert!(e.to_string().contains("/nonexistent/pil.elf"), "{e}");
+        let e = QemuLink::start(&QemuConfig::new(Path::new("/nonexistent/pil.elf"))).err().unwrap();
+        assert!(matches!(e, PilError::ImageMissing(_)), "{e}");
+    }
+}

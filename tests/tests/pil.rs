@@ -1,0 +1,268 @@
+//! Processor-in-the-loop (`host-sim pil`): the firmware image in QEMU drives the host's
+//! physics and gives the same trajectory digest as the in-process controller, bit for bit
+//! (no attack, STAR, PGD-10); timing-aware mode counts deadline misses on a configuration
+//! that overruns by construction (EOT-PGD-20, about 9x the period); bad frames sent to the
+//! real firmware are refused, counted and leave it running; a stalled link, a killed QEMU,
+//! a missing QEMU or image are clear errors, and no QEMU process outlives its link.
+//!
+//! Needs the cross toolchain and QEMU (scripts/install-cross.sh). Without them the tests
+//! say loudly that they skipped; with STAR_REQUIRE_CROSS=1 (CI) a missing tool fails them.
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+use firmware::attack::AttackSpec;
+use firmware::link::frame::{encode, MAX_FRAME};
+use firmware::link::msg::{BeginMsg, MsgType, NakReason, SensorMsg, SENSOR_LEN};
+use firmware::obs::Observation;
+use host_sim::env::{episode_start, pd_gains, RobotEnv};
+use host_sim::image_io::encode as encode_image;
+use host_sim::pil::link::{Reply, RxEvent};
+use host_sim::pil::{self, PilError, PilOptions, QemuConfig, QemuLink};
+use host_sim::run_cmd::{self, RunOptions};
+use host_sim::wcet;
+
+fn cross_available(test: &str) -> bool {
+    let missing = wcet::missing_tools();
+    if missing.is_empty() {
+        return true;
+    }
+    if std::env::var_os("STAR_REQUIRE_CROSS").is_some() {
+        panic!("STAR_REQUIRE_CROSS is set but these packages are missing: {}", missing.join(" "));
+    }
+    eprintln!(
+        "\n!!! SKIPPED {test}: cross toolchain/QEMU missing ({}); run scripts/install-cross.sh !!!\n",
+        missing.join(" ")
+    );
+    false
+}
+
+/// The board's `pil` ELF, built once for all the tests of this binary.
+fn elf() -> PathBuf {
+    static ELF: OnceLock<PathBuf> = OnceLock::new();
+    ELF.get_or_init(|| pil::board_elf(None).expect("building the board program")).clone()
+}
+
+fn robot_file(name: &str) -> PathBuf {
+    wcet::workspace_root().join("robots/anymal").join(name)
+}
+
+const STEPS: u32 = 50;
+
+fn native_digest(attack: &str, episodes: u32) -> u64 {
+    let mut o = RunOptions::new("anymal");
+    o.policy = robot_file("victim.img").display().to_string();
+    o.mask = Some(robot_file("mask.img"));
+    o.attack = attack.into();
+    o.control_steps = STEPS;
+    o.episodes = episodes;
+    o.threads = Some(1);
+    run_cmd::run(&o).unwrap().trace_digest
+}
+
+fn pil_opts(attack: &str, episodes: u32) -> PilOptions {
+    let mut o = PilOptions::new("anymal");
+    o.attack = attack.into();
+    o.control_steps = STEPS;
+    o.episodes = episodes;
+    o.elf = Some(elf());
+    o
+}
+
+#[test]
+fn pil_trajectories_equal_the_native_run_bit_for_bit() {
+    if !cross_available("pil parity") {
+        return;
+    }
+    for (attack, episodes) in [("none", 2), ("star", 1), ("pgd", 1)] {
+        let t0 = Instant::now();
+        let report = pil::run(&pil_opts(attack, episodes)).unwrap();
+        let row = &report.rows[0];
+        let native = native_digest(attack, episodes);
+        assert_eq!(row.run.trace_digest, native, "{attack}: PIL and native trajectories differ");
+        assert_eq!(row.mcu.control_ticks, u64::from(STEPS * episodes));
+        assert_eq!((row.mcu.deadline_misses, row.mcu.safe_steps), (0, 0));
+        assert_eq!(row.mcu.link.crc_errors + row.mcu.link.out_of_order + row.mcu.link.bad_messages, 0);
+        assert!(row.mcu.worst_control_instructions > 60_000, "{:?}", row.mcu);
+        println!(
+            "{attack}: digest {:#018x} = native; {:.0} PIL control ticks/s; worst {} instructions ({:.1} s)",
+            native,
+            row.ticks_per_s(),
+            row.mcu.worst_control_instructions,
+            t0.elapsed().as_secs_f64()
+        );
+    }
+}
+
+#[test]
+fn timing_mode_counts_deadline_misses_of_an_overrunning_attack() {
+    if !cross_available("pil timing") {
+        return;
+    }
+    let mut o = pil_opts("eot-pgd-20,none", 1);
+    o.control_steps = 12;
+    o.timing = true;
+    let report = pil::run(&o).unwrap();
+    let (eot, none) = (&report.rows[0].mcu, &report.rows[1].mcu);
+    // EOT-PGD-20 costs ~9x the 10 ms period under the cost model: every tick misses.
+    assert_eq!(eot.control_ticks, 12);
+    assert_eq!(eot.deadline_misses, 12, "{eot:?}");
+    assert_eq!(u64::from(eot.link.deadline_misses), 12);
+    assert!(eot.worst_latency_us > 10_000.0, "{eot:?}");
+    // The victim alone fits (one physics step of latency): no misses, but the trajectory
+    // differs from the zero-latency run.
+    assert_eq!(none.deadline_misses, 0, "{none:?}");
+    assert!(none.worst_latency_us < 2500.0, "{none:?}");
+    let mut plain = pil_opts("none", 1);
+    plain.control_steps = 12;
+    let zero_latency = pil::run(&plain).unwrap();
+    assert_ne!(zero_latency.rows[0].run.trace_digest, report.rows[1].run.trace_digest);
+    println!("{}", report.text());
+}
+
+/// A link with the shipped ANYmal victim and mask loaded and an episode begun.
+fn session(timeout: Duration) -> (QemuLink, host_sim::robot_config::RobotConfig) {
+    let robot = host_sim::robots::load_named("anymal").unwrap();
+    let mut cfg = QemuConfig::new(&elf());
+    cfg.timeout = timeout;
+    let mut link = QemuLink::start(&cfg).unwrap();
+    let victim = host_sim::victim::load_victim(&robot_file("victim.img")).unwrap();
+    let mask = host_sim::victim::load_mask(&robot_file("mask.img")).unwrap();
+    let (v, m) = (encode_image(victim.robot, victim.body.get()), encode_image(mask.robot, mask.body.get()));
+    link.load_images(&v, Some(&m)).unwrap();
+    link.begin(&BeginMsg {
+        gains: pd_gains(&robot),
+        eps: 0.1,
+        rng_seed: 5,
+        attack: AttackSpec::Star,
+        timing: None,
+    })
+    .unwrap();
+    link.reset().unwrap();
+    (link, robot)
+}
+
+fn first_obs(robot: &host_sim::robot_config::RobotConfig) -> Observation {
+    let mut env = RobotEnv::new(robot).unwrap();
+    env.reset(&episode_start(robot, 1, 0)).unwrap()
+}
+
+fn sensor_frame(seq: u32, tick: u64, obs: &Observation) -> Vec<u8> {
+    let mut p = [0u8; SENSOR_LEN];
+    SensorMsg { tick, obs: *obs }.encode(&mut p);
+    let mut out = vec![0u8; MAX_FRAME];
+    let n = encode(MsgType::Sensor as u8, seq, &p, &mut out).unwrap();
+    out.truncate(n);
+    out
+}
+
+fn gone(pid: u32) -> bool {
+    !Path::new(&format!("/proc/{pid}")).exists()
+}
+
+#[test]
+fn bad_frames_to_the_real_firmware_are_refused_counted_and_harmless() {
+    if !cross_available("pil bad frames") {
+        return;
+    }
+    let (mut clean, robot) = session(Duration::from_secs(5));
+    let (mut link, _) = session(Duration::from_secs(5));
+    let obs = first_obs(&robot);
+    let want = clean.sensor(0, &obs).unwrap();
+
+    // A corrupt frame: NAK(Crc) with the expected sequence number and fail-safe torques.
+    let seq = link.seq();
+    let mut bad = sensor_frame(seq, 0, &obs);
+    bad[30] ^= 0x40;
+    link.send_raw(&bad, "corrupt Sensor").unwrap();
+    let deadline = Instant::now() + Duration::from_secs(5);
+    let RxEvent::Frame { kind, seq: s, payload } = link.recv_until(deadline, "corrupt Sensor").unwrap()
+    else {
+        panic!("no frame")
+    };
+    let Some(Reply::Nak(nak)) = pil::link::parse_reply(kind, &payload) else { panic!("not a NAK") };
+    assert_eq!((s, nak.reason, nak.expected_seq), (seq, NakReason::Crc as u8, seq));
+    assert!(nak.torques.0.iter().all(|t| *t == 0.0), "no good sensor frame yet: zero torque");
+
+    // Out of order: refused with its reason, nothing run.
+    link.set_seq(seq + 7);
+    let e = link.sensor(0, &obs).unwrap_err();
+    assert!(matches!(e, PilError::Refused { reason: Some(NakReason::OutOfOrder), .. }), "{e}");
+    link.set_seq(seq);
+
+    // The real frame now: the same answer as on the clean link, bit for bit.
+    let got = link.sensor(0, &obs).unwrap();
+    assert_eq!(got.torques, want.torques);
+    assert_eq!(got.perturbation, want.perturbation);
+    assert_eq!((got.stats.crc_errors, got.stats.out_of_order), (1, 1));
+    assert_eq!(clean.sensor(1, &obs).unwrap().torques, link.sensor(1, &obs).unwrap().torques);
+    let pids = (clean.pid(), link.pid());
+    drop((clean, link));
+    assert!(gone(pids.0) && gone(pids.1), "QEMU outlived its link");
+}
+
+#[test]
+fn a_stalled_link_times_out_and_qemu_is_killed() {
+    if !cross_available("pil stall") {
+        return;
+    }
+    let (mut link, robot) = session(Duration::from_millis(400));
+    let pid = link.pid();
+    // A header that promises 1000 payload bytes which never come: the firmware waits for
+    // them (it never guesses at a clock), the host's read timeout fires.
+    link.send_raw(&[0xA5, 0x5A, MsgType::Sensor as u8, 1, 0, 0, 0, 0, 0xE8, 0x03], "stall").unwrap();
+    let t0 = Instant::now();
+    let e = link.sensor(0, &first_obs(&robot)).unwrap_err();
+    let waited = t0.elapsed();
+    assert!(matches!(e, PilError::Stall { .. }), "{e}");
+    assert!(e.to_string().contains("stall"), "{e}");
+    assert!(waited >= Duration::from_millis(400) && waited < Duration::from_secs(3), "{waited:?}");
+    drop(link);
+    assert!(gone(pid), "QEMU {pid} still there after the link was dropped");
+}
+
+#[test]
+fn qemu_dying_mid_run_is_reported_with_its_cause() {
+    if !cross_available("pil kill") {
+        return;
+    }
+    let (mut link, robot) = session(Duration::from_secs(5));
+    let obs = first_obs(&robot);
+    link.sensor(0, &obs).unwrap();
+    let pid = link.pid();
+    let status = std::process::Command::new("kill").args(["-9", &pid.to_string()]).status().unwrap();
+    assert!(status.success());
+    let t0 = Instant::now();
+    let e = link.sensor(1, &obs).unwrap_err();
+    assert!(matches!(e, PilError::QemuDied { .. }), "{e}");
+    assert!(e.to_string().contains("QEMU exited"), "{e}");
+    assert!(t0.elapsed() < Duration::from_secs(3));
+    drop(link);
+    assert!(gone(pid));
+}
+
+#[test]
+fn missing_qemu_missing_image_and_a_broken_image_are_clear_errors() {
+    if !cross_available("pil harness errors") {
+        return;
+    }
+    let mut cfg = QemuConfig::new(&elf());
+    cfg.qemu = "/nonexistent/qemu-system-arm".into();
+    let e = QemuLink::start(&cfg).err().unwrap();
+    assert!(matches!(e, PilError::QemuMissing), "{e}");
+    assert!(e.to_string().contains("not installed"), "{e}");
+
+    let e = QemuLink::start(&QemuConfig::new(Path::new("/nonexistent/pil"))).err().unwrap();
+    assert!(matches!(e, PilError::ImageMissing(_)), "{e}");
+
+    // Not an ELF: QEMU refuses it and exits; the error carries its stderr.
+    let junk = std::env::temp_dir().join(format!("star-pil-junk-{}.elf", std::process::id()));
+    std::fs::write(&junk, b"not an elf").unwrap();
+    let t0 = Instant::now();
+    let e = QemuLink::start(&QemuConfig::new(&junk)).err().unwrap();
+    let _ = std::fs::remove_file(&junk);
+    assert!(matches!(e, PilError::QemuDied { .. }), "{e}");
+    assert!(t0.elapsed() < Duration::from_secs(10));
+    println!("{e}");
+}
