@@ -12,6 +12,7 @@ pub mod params;
 pub mod pil;
 pub mod plot;
 pub mod ppo;
+pub mod reproduce;
 pub mod robot_config;
 pub mod robots;
 pub mod run_cmd;

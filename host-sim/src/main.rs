@@ -38,14 +38,16 @@ enum Command {
     Eval(Box<host_sim::eval::EvalOptions>),
     /// Why STAR is weaker here: budget-matched FGSM, constant masks and trained masks, paired.
     StarStudy(Box<host_sim::star_study::StudyOptions>),
+    /// Processor-in-the-loop: episodes with the firmware image running in QEMU.
+    Pil(Box<host_sim::pil::PilOptions>),
     /// Perturbation size per observation dimension over time, STAR beside DI2-FGSM (PNG + JSON).
     Heatmap(Box<host_sim::analysis::heatmap::HeatmapOptions>),
     /// Side views of the robot every 0.1 s, no attack vs STAR (PNG + JSON).
     Motion(Box<host_sim::analysis::motion::MotionOptions>),
     /// Reward, velocity and falls against eps for STAR, DI2-FGSM and EOT-PGD (PNG + JSON).
     Sweep(Box<host_sim::analysis::sweep::SweepOptions>),
-    /// Processor-in-the-loop: episodes with the firmware image running in QEMU.
-    Pil(Box<host_sim::pil::PilOptions>),
+    /// Regenerate every table and figure of the paper reproduction into results/, with an index.
+    Reproduce(Box<host_sim::reproduce::ReproduceOptions>),
     /// Build the firmware for the Cortex-M4F, run it in QEMU and report per-tick cost.
     Wcet {
         /// Also write the report as JSON here.
@@ -70,6 +72,7 @@ fn main() -> std::process::ExitCode {
         Command::StarStudy(opts) => {
             host_sim::star_study::run(&opts).map(|s| print!("{}", host_sim::star_study::markdown(&s)))
         }
+        Command::Pil(opts) => host_sim::pil::run(&opts).map(|r| print!("{}", r.text())),
         Command::Heatmap(opts) => {
             host_sim::analysis::heatmap::run(&opts).map(|_| println!("wrote heatmap.png, heatmap.json"))
         }
@@ -79,7 +82,7 @@ fn main() -> std::process::ExitCode {
         Command::Sweep(opts) => {
             host_sim::analysis::sweep::run(&opts).map(|_| println!("wrote sweep.png, sweep.json, sweep.md"))
         }
-        Command::Pil(opts) => host_sim::pil::run(&opts).map(|r| print!("{}", r.text())),
+        Command::Reproduce(opts) => host_sim::reproduce::run(&opts).map(|index| print!("{index}")),
         Command::Wcet { json } => {
             host_sim::wcet::run(json.as_deref()).map(|r| print!("{}", host_sim::wcet::table(&r)))
         }

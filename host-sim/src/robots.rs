@@ -20,9 +20,19 @@ pub enum RobotNameError {
     Config(#[from] ConfigError),
 }
 
-/// The folder holding the robot directories: `<workspace root>/robots`.
+static ROBOTS_DIR: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+
+/// The folder holding the robot directories: `<workspace root>/robots`, unless
+/// [`use_robots_dir`] chose another for this process.
 pub fn robots_dir() -> PathBuf {
-    crate::wcet::workspace_root().join("robots")
+    ROBOTS_DIR.get().cloned().unwrap_or_else(|| crate::wcet::workspace_root().join("robots"))
+}
+
+/// Makes every command of this process read robots (and their shipped artifacts) from `dir`
+/// (`host-sim reproduce --retrain` evaluates the artifacts it has just trained). Set once;
+/// returns false if another folder was set before.
+pub fn use_robots_dir(dir: PathBuf) -> bool {
+    ROBOTS_DIR.set(dir.clone()).is_ok() || ROBOTS_DIR.get() == Some(&dir)
 }
 
 /// Names of the robot directories (those with a `robot.toml`), sorted.

@@ -233,3 +233,21 @@ fn defense_curve_figure_draws_from_a_tiny_run() {
     assert!(png.len() > 1000 && png.starts_with(b"\x89PNG"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn shipped_defense_checkpoints_export_to_the_shipped_defended_images() {
+    for name in crate::eval::ALL_ROBOTS {
+        let robot = crate::robots::load_named(name).unwrap();
+        let img = robot.robot_dir().join(super::eval::DEFENDED_FILE);
+        if !img.is_file() {
+            continue;
+        }
+        let state = checkpoint::load(&robot.robot_dir().join("training/defended_checkpoint.bin")).unwrap();
+        let shipped = crate::victim::load_victim(&img).unwrap();
+        assert!(crate::victim::fits_robot(shipped.robot, name));
+        assert_eq!(shipped.body.flat(), current_victim(&state, &robot).flat(), "{name}");
+        let original = crate::victim::load_victim(&robot.robot_dir().join("victim.img")).unwrap();
+        assert_ne!(shipped.body.flat(), original.body.flat(), "{name}: the defense changed nothing");
+        assert!(state.iteration() > state.params.warmup, "{name}: never attacked");
+    }
+}
