@@ -213,7 +213,7 @@ fn figures(o: &ReproduceOptions, robot: &str, dir: &Path, b: Budget) -> Result<V
     let clean = points.first().map(|p| p.reward_mean).unwrap_or(f64::NAN);
     let at_max: Vec<String> = sweep::ATTACKS
         .iter()
-        .filter_map(|&a| points.iter().filter(|p| p.attack == row_name(a)).last())
+        .filter_map(|&a| points.iter().rfind(|p| p.attack == row_name(a)))
         .map(|p| format!("{} {:.1}%", p.attack, drop_pct(clean, p.reward_mean).unwrap_or(f64::NAN)))
         .collect();
     let eps_max = points.iter().map(|p| p.eps).fold(0.0, f32::max);
