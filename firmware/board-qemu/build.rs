@@ -8,6 +8,8 @@ fn main() {
     fs::write(out.join("memory.x"), include_bytes!("memory.x")).expect("write memory.x");
     println!("cargo:rustc-link-search={}", out.display());
     println!("cargo:rerun-if-changed=memory.x");
+    // no_panic.rs's `--cfg panic_probe` (a build that keeps the panic paths, to find them).
+    println!("cargo::rustc-check-cfg=cfg(panic_probe)");
     println!("cargo:rerun-if-env-changed=STAR_BOARD_IMAGES");
     let dir = PathBuf::from(env::var("STAR_BOARD_IMAGES").unwrap_or_else(|_| {
         panic!("set STAR_BOARD_IMAGES to a folder with victim.img and mask.img (host-sim wcet does)")

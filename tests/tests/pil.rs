@@ -185,11 +185,12 @@ fn bad_frames_to_the_real_firmware_are_refused_counted_and_harmless() {
     assert_eq!((s, nak.reason, nak.expected_seq), (seq, NakReason::Crc as u8, seq));
     assert!(nak.torques.0.iter().all(|t| *t == 0.0), "no good sensor frame yet: zero torque");
 
-    // Out of order: refused with its reason, nothing run.
+    // Out of order: refused with its reason, nothing run; the host continues at the
+    // number the firmware expects.
     link.set_seq(seq + 7);
     let e = link.sensor(0, &obs).unwrap_err();
     assert!(matches!(e, PilError::Refused { reason: Some(NakReason::OutOfOrder), .. }), "{e}");
-    link.set_seq(seq);
+    assert_eq!(link.seq(), seq);
 
     // The real frame now: the same answer as on the clean link, bit for bit.
     let got = link.sensor(0, &obs).unwrap();

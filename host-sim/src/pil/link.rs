@@ -338,7 +338,11 @@ impl QemuLink {
                 self.stats.retransmissions += 1;
                 continue;
             }
-            self.seq = seq.wrapping_add(1);
+            self.seq = match &reply {
+                // The firmware did not take the frame: continue at the number it expects.
+                Some(Reply::Nak(nak)) if nak.reason == NakReason::OutOfOrder as u8 => nak.expected_seq,
+                _ => seq.wrapping_add(1),
+            };
             return match reply {
                 Some(Reply::Nak(nak)) => Err(PilError::Refused {
                     request: name,
