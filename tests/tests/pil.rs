@@ -1,6 +1,7 @@
 //! Processor-in-the-loop (`host-sim pil`): the firmware image in QEMU drives the host's
 //! physics and gives the same trajectory digest as the in-process controller, bit for bit
-//! (no attack, STAR, PGD-10); timing-aware mode counts deadline misses on a configuration
+//! (no attack, STAR, PGD-10, and a flailing victim through falls and restarts);
+//! timing-aware mode counts deadline misses on a configuration
 //! that overruns by construction (EOT-PGD-20, about 9x the period); bad frames sent to the
 //! real firmware are refused, counted and leave it running; a stalled link, a killed QEMU,
 //! a missing QEMU or image are clear errors, and no QEMU process outlives its link.
@@ -93,6 +94,45 @@ fn pil_trajectories_equal_the_native_run_bit_for_bit() {
             t0.elapsed().as_secs_f64()
         );
     }
+}
+
+/// A victim that flails: a random network whose actions are scaled up, so the robot falls
+/// and the episode restarts (the `Reset` path) several times.
+fn flailing_victim() -> PathBuf {
+    let robot = host_sim::robots::load_named("anymal").unwrap();
+    let mut p = host_sim::victim::nominal_victim(&robot);
+    firmware::demo::random_victim(p.get_mut(), &mut firmware::rng::FirmwareRng::seed_from_u64(11));
+    let body = p.get_mut();
+    body.obs_var = [1.0; 34];
+    body.out_offset = robot.nominal_joint_angles;
+    body.out_scale = [3.0; 12];
+    let path = std::env::temp_dir().join(format!("star-pil-flail-{}.img", std::process::id()));
+    host_sim::image_io::write_image(&path, firmware::image::RobotId::Unspecified, p.get()).unwrap();
+    path
+}
+
+#[test]
+fn parity_holds_through_falls_and_restarts() {
+    if !cross_available("pil parity with falls") {
+        return;
+    }
+    let victim = flailing_victim();
+    let mut native = RunOptions::new("anymal");
+    native.policy = victim.display().to_string();
+    native.control_steps = 150;
+    native.episodes = 1;
+    native.threads = Some(1);
+    let want = run_cmd::run(&native).unwrap();
+    let mut o = pil_opts("none", 1);
+    o.policy = Some(native.policy.clone());
+    o.control_steps = 150;
+    let got = pil::run(&o).unwrap();
+    let _ = std::fs::remove_file(&victim);
+    let falls = want.episodes[0].falls;
+    assert!(falls >= 2, "the flailing victim fell {falls} times: no restarts tested");
+    assert_eq!(got.rows[0].run.episodes[0].falls, falls);
+    assert_eq!(got.rows[0].run.trace_digest, want.trace_digest, "PIL and native differ across restarts");
+    println!("{falls} falls; digest {:#018x} = native", want.trace_digest);
 }
 
 #[test]
