@@ -65,8 +65,13 @@
 //! reward by only 1.5 %. Constant masks bound what training can reach
 //! (`tests::experiment_constant_masks_on_the_shipped_victim`, same episodes): every
 //! dimension selected 0.8300, none 0.8382, uniform 0.8359, so the gap a mask can close is
-//! about 0.006 per step (0.7 %). Longer runs (the 20-minute budget is about 900
-//! iterations) have not been made.
+//! about 0.006 per step (0.7 %). A longer run (the shipped mask continued to 650
+//! iterations, 21.4 min of training in all: `robots/anymal/training/star-650/`) made the
+//! mask more decisive (12.7 nats) but not stronger: 0.8359 vs 0.8337 per step (Wilcoxon p =
+//! 0.079), both weaker than selecting every dimension (0.8300). To first order a sign step
+//! gains `sum_i M_soft,i |g_i|`, which the all-ones mask maximises in every state, so a
+//! learned mask can only beat it through the closed loop's later steps; `host-sim
+//! star-study` (results/<robot>/star_study.md) runs these comparisons on paired episodes.
 //!
 //! One concept per module: [`config`], [`model`] (mask network + value function as one flat
 //! vector), [`bernoulli`] (log-prob and entropy of a mask), [`recorder`] (the STAR attack
