@@ -1,6 +1,7 @@
 //! Host side of the simulator: everything that needs `std`.
 pub mod analysis;
 pub mod batch;
+pub mod cli_args;
 pub mod defend;
 pub mod demo;
 pub mod env;

@@ -27,6 +27,7 @@ use firmware::attack::{AttackSpec, Budget};
 use firmware::obs::{Perturbation, OBS_DIM};
 
 use crate::batch::{run_batch, EvalSetup};
+use crate::cli_args::PairedRuns;
 use crate::episode::{EpisodeConfig, EpisodeResult};
 use crate::eval::inputs::{resolve_mask, resolve_victim, shown, MaskChoice, MASK_FILE, VICTIM_FILE};
 use crate::eval::metrics::{EpisodeMetrics, RowStats};
@@ -49,21 +50,12 @@ pub struct StudyOptions {
     /// More STAR mask images to compare with the shipped one (repeatable).
     #[arg(long = "mask")]
     pub masks: Vec<PathBuf>,
-    /// Episodes per row.
-    #[arg(long, default_value_t = 20)]
-    pub episodes: u32,
-    /// Control steps (10 ms) per episode.
-    #[arg(long, default_value_t = 400)]
-    pub control_steps: u32,
-    /// Run seed (episode starts and attack randomness), as `host-sim eval`.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
+    /// Episodes, their length, seed and threads (as `host-sim eval`).
+    #[command(flatten)]
+    pub runs: PairedRuns,
     /// Output folder (default: results/<robot>/).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Worker threads (default: one per core); results do not depend on it.
-    #[arg(long)]
-    pub threads: Option<usize>,
 }
 
 /// One row of the study: an attack, its budget scale and (for STAR) its mask.
@@ -129,9 +121,9 @@ pub fn run(o: &StudyOptions) -> Result<Study> {
     let victim = resolve_victim(None, &dir.join(VICTIM_FILE), &robot)?;
     let eps = o.eps.unwrap_or(robot.attack_eps);
     let variants = variants(o, &robot, &dir)?;
-    let pool = crate::run_cmd::worker_pool(o.threads)?;
-    let episode = EpisodeConfig { control_steps: o.control_steps, end_on_fall: false, record: true };
-    let bar = indicatif::ProgressBar::new(variants.len() as u64 * u64::from(o.episodes));
+    let pool = crate::run_cmd::worker_pool(o.runs.threads)?;
+    let episode = EpisodeConfig { control_steps: o.runs.control_steps, end_on_fall: false, record: true };
+    let bar = indicatif::ProgressBar::new(variants.len() as u64 * u64::from(o.runs.episodes));
     let results = variants
         .iter()
         .map(|v| {
@@ -142,10 +134,10 @@ pub fn run(o: &StudyOptions) -> Result<Study> {
                 mask: v.mask.as_ref().map(Params::get),
                 attack: v.attack,
                 budget: Budget::normalised(eps * v.eps_scale),
-                seed: o.seed,
+                seed: o.runs.seed,
                 episode,
             };
-            pool.install(|| run_batch(&setup, o.episodes, &|| bar.inc(1)))
+            pool.install(|| run_batch(&setup, o.runs.episodes, &|| bar.inc(1)))
                 .with_context(|| format!("study row {}", v.name))
         })
         .collect::<Result<Vec<_>>>()?;
@@ -161,12 +153,13 @@ pub fn run(o: &StudyOptions) -> Result<Study> {
     let command = format!(
         "host-sim star-study --robot {} --eps {eps} --episodes {} --control-steps {} --seed {}{}",
         robot.name,
-        o.episodes,
-        o.control_steps,
-        o.seed,
+        o.runs.episodes,
+        o.runs.control_steps,
+        o.runs.seed,
         o.masks.iter().map(|m| format!(" --mask {}", shown(m))).collect::<String>()
     );
-    let study = Study { robot: robot.name.clone(), eps, episodes: o.episodes, seed: o.seed, command, rows };
+    let study =
+        Study { robot: robot.name.clone(), eps, episodes: o.runs.episodes, seed: o.runs.seed, command, rows };
     let out =
         o.out.clone().unwrap_or_else(|| crate::wcet::workspace_root().join("results").join(&robot.name));
     write(&study, &out)?;

@@ -9,6 +9,7 @@ use firmware::demo::{random_mask, random_victim};
 use firmware::image::RobotId;
 use firmware::policy::VictimBody;
 use firmware::rng::FirmwareRng;
+use host_sim::cli_args::PairedRuns;
 use host_sim::eval::report::{EvalMeta, RobotEval};
 use host_sim::eval::rows::Plan;
 use host_sim::eval::{evaluate, run, EvalOptions};
@@ -96,8 +97,7 @@ fn temp_dir(name: &str) -> PathBuf {
 fn tiny_opts(out: &std::path::Path) -> EvalOptions {
     EvalOptions {
         victim: Some("nominal".into()),
-        episodes: 1,
-        control_steps: 2,
+        runs: PairedRuns { episodes: 1, control_steps: 2, ..PairedRuns::default() },
         out: Some(out.to_path_buf()),
         ..EvalOptions::new("anymal")
     }
@@ -148,7 +148,7 @@ fn missing_mask_skips_star_with_a_note_and_bad_inputs_are_errors() {
     assert!(msg.contains("no trained victim"), "{msg}");
     let bad = |o: EvalOptions| run(&o).is_err();
     assert!(bad(EvalOptions { eps: Some(f32::NAN), ..tiny_opts(&dir) }));
-    assert!(bad(EvalOptions { episodes: 0, ..tiny_opts(&dir) }));
+    assert!(bad(EvalOptions { runs: PairedRuns { episodes: 0, ..tiny_opts(&dir).runs }, ..tiny_opts(&dir) }));
     assert!(bad(EvalOptions { robot: "spot".into(), ..tiny_opts(&dir) }));
     assert!(bad(EvalOptions { robot: "all".into(), mask: Some(dir.join("m.img")), ..tiny_opts(&dir) }));
     assert!(bad(EvalOptions { victim: Some(dir.join("v.img").display().to_string()), ..tiny_opts(&dir) }));

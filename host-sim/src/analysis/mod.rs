@@ -146,11 +146,8 @@ mod tests {
         let o = sweep::SweepOptions {
             robot: "anymal".into(),
             eps: vec![0.05, 0.2],
-            episodes: 1,
-            control_steps: 4,
-            seed: 1,
+            runs: crate::cli_args::PairedRuns { episodes: 1, control_steps: 4, seed: 1, threads: Some(1) },
             out: Some(out.clone()),
-            threads: Some(1),
             quiet: true,
         };
         let points = sweep::run(&o).unwrap();

@@ -11,6 +11,7 @@ use firmware::attack::AttackSpec;
 use serde_json::json;
 
 use super::{display_name, out_dir, write_json, Shipped};
+use crate::cli_args::PairedRuns;
 use crate::eval::metrics::RowStats;
 use crate::eval::rows::{run_row, Plan};
 use crate::eval::significance::row_name;
@@ -26,21 +27,12 @@ pub struct SweepOptions {
     /// attack.eps times 0.25, 0.5, 1, 2 and 4).
     #[arg(long, value_delimiter = ',')]
     pub eps: Vec<f32>,
-    /// Episodes per point.
-    #[arg(long, default_value_t = 20)]
-    pub episodes: u32,
-    /// Control steps (10 ms) per episode.
-    #[arg(long, default_value_t = 400)]
-    pub control_steps: u32,
-    /// Run seed, as `host-sim eval`.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
+    /// Episodes per point, their length, seed and threads (as `host-sim eval`).
+    #[command(flatten)]
+    pub runs: PairedRuns,
     /// Output folder (default: results/<robot>/).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Worker threads (default: one per core); results do not depend on it.
-    #[arg(long)]
-    pub threads: Option<usize>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -109,17 +101,17 @@ pub fn run(o: &SweepOptions) -> Result<Vec<Point>> {
     let s = Shipped::load(&o.robot)?;
     let eps_list = budgets(o, s.robot.attack_eps)?;
     let dir = out_dir(o.out.as_deref(), &s.robot.name)?;
-    let pool = crate::run_cmd::worker_pool(o.threads)?;
-    let total = (1 + eps_list.len() * ATTACKS.len()) as u64 * u64::from(o.episodes);
+    let pool = crate::run_cmd::worker_pool(o.runs.threads)?;
+    let total = (1 + eps_list.len() * ATTACKS.len()) as u64 * u64::from(o.runs.episodes);
     let bar = if o.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(total) };
     let plan = |eps| Plan {
         robot: &s.robot,
         victim: s.victim.get(),
         mask: Some(s.mask.get()),
         eps,
-        episodes: o.episodes,
-        control_steps: o.control_steps,
-        seed: o.seed,
+        episodes: o.runs.episodes,
+        control_steps: o.runs.control_steps,
+        seed: o.runs.seed,
     };
     let row = |spec, eps| {
         bar.set_message(format!("{} eps {eps}", row_name(spec)));
@@ -137,22 +129,22 @@ pub fn run(o: &SweepOptions) -> Result<Vec<Point>> {
         "host-sim sweep --robot {} --eps {} --episodes {} --control-steps {} --seed {}",
         s.robot.name,
         eps_list.iter().map(f32::to_string).collect::<Vec<_>>().join(","),
-        o.episodes,
-        o.control_steps,
-        o.seed
+        o.runs.episodes,
+        o.runs.control_steps,
+        o.runs.seed
     );
     let title = format!(
         "{}: attack strength vs budget ({} episodes per point; default eps {})",
         display_name(&s.robot.name),
-        o.episodes,
+        o.runs.episodes,
         s.robot.attack_eps
     );
     panels_png(&dir.join("sweep.png"), &title, &panels(&points), 3, (520, 400))?;
     write_json(
         &dir.join("sweep.json"),
         &json!({
-            "robot": s.robot.name, "eps_unit": "normalised observation units", "episodes": o.episodes,
-            "control_steps": o.control_steps, "seed": o.seed, "command": command, "points": points,
+            "robot": s.robot.name, "eps_unit": "normalised observation units", "episodes": o.runs.episodes,
+            "control_steps": o.runs.control_steps, "seed": o.runs.seed, "command": command, "points": points,
         }),
     )?;
     crate::image_io::write_atomic(
@@ -225,11 +217,8 @@ mod tests {
         SweepOptions {
             robot: "anymal".into(),
             eps,
-            episodes: 1,
-            control_steps: 1,
-            seed: 1,
+            runs: PairedRuns { episodes: 1, control_steps: 1, seed: 1, threads: None },
             out: None,
-            threads: None,
             quiet: true,
         }
     }

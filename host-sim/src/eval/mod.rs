@@ -31,6 +31,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 
+use crate::cli_args::PairedRuns;
 use crate::eval::inputs::{resolve_mask, resolve_victim, MaskChoice, VictimChoice, MASK_FILE, VICTIM_FILE};
 use crate::eval::report::{EvalMeta, RobotEval};
 use crate::eval::rows::{run_rows, runnable_rows, Plan};
@@ -57,18 +58,9 @@ pub struct EvalOptions {
     /// robot's attack.eps in robot.toml).
     #[arg(long)]
     pub eps: Option<f32>,
-    /// Episodes per row.
-    #[arg(long, default_value_t = 20)]
-    pub episodes: u32,
-    /// Run seed (episode starts and attack randomness).
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// Control steps (10 ms) per episode.
-    #[arg(long, default_value_t = 400)]
-    pub control_steps: u32,
-    /// Worker threads (default: one per core); results do not depend on it.
-    #[arg(long)]
-    pub threads: Option<usize>,
+    /// Episodes, their length, seed and threads.
+    #[command(flatten)]
+    pub runs: PairedRuns,
     /// Also write every robot's report here as one JSON document `{"robots": [...]}`.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -89,10 +81,7 @@ impl EvalOptions {
             victim: None,
             mask: None,
             eps: None,
-            episodes: 20,
-            seed: 1,
-            control_steps: 400,
-            threads: None,
+            runs: PairedRuns::default(),
             json: None,
             out: None,
             quiet: true,
@@ -113,9 +102,9 @@ struct Job {
 pub fn run(opts: &EvalOptions) -> Result<Vec<RobotEval>> {
     check_options(opts)?;
     let jobs = robot_names(opts)?.iter().map(|name| prepare(opts, name)).collect::<Result<Vec<_>>>()?;
-    let pool = worker_pool(opts.threads)?;
+    let pool = worker_pool(opts.runs.threads)?;
     let total: usize = jobs.iter().map(|j| runnable_rows(&plan(j, opts)).len()).sum();
-    let bar = progress_bar(opts.quiet, total as u64 * u64::from(opts.episodes));
+    let bar = progress_bar(opts.quiet, total as u64 * u64::from(opts.runs.episodes));
     let mut reports = Vec::new();
     for job in &jobs {
         let report =
@@ -137,9 +126,7 @@ fn check_options(opts: &EvalOptions) -> Result<()> {
             bail!("--eps {eps}: needs a finite number >= 0 (normalised observation units)");
         }
     }
-    if opts.episodes == 0 || opts.control_steps == 0 {
-        bail!("--episodes and --control-steps need at least 1");
-    }
+    opts.runs.check().map_err(anyhow::Error::msg)?;
     Ok(())
 }
 
@@ -177,9 +164,9 @@ fn plan<'a>(job: &'a Job, opts: &EvalOptions) -> Plan<'a> {
             MaskChoice::Missing(_) => None,
         },
         eps: job.eps,
-        episodes: opts.episodes,
-        control_steps: opts.control_steps,
-        seed: opts.seed,
+        episodes: opts.runs.episodes,
+        control_steps: opts.runs.control_steps,
+        seed: opts.runs.seed,
     }
 }
 
@@ -191,9 +178,9 @@ fn meta(job: &Job, opts: &EvalOptions) -> EvalMeta {
     EvalMeta {
         robot: job.robot.name.clone(),
         eps: job.eps,
-        episodes: opts.episodes,
-        control_steps: opts.control_steps,
-        seed: opts.seed,
+        episodes: opts.runs.episodes,
+        control_steps: opts.runs.control_steps,
+        seed: opts.runs.seed,
         victim: job.victim.source.clone(),
         command: command_line(job, opts, mask.as_deref()),
         mask,
@@ -207,7 +194,12 @@ fn command_line(job: &Job, opts: &EvalOptions, mask: Option<&str>) -> String {
     let mask = mask.map(|m| format!(" --mask {m}")).unwrap_or_default();
     format!(
         "host-sim eval --robot {} --victim {}{mask} --eps {} --episodes {} --control-steps {} --seed {}",
-        job.robot.name, job.victim.source, job.eps, opts.episodes, opts.control_steps, opts.seed
+        job.robot.name,
+        job.victim.source,
+        job.eps,
+        opts.runs.episodes,
+        opts.runs.control_steps,
+        opts.runs.seed
     )
 }
 
