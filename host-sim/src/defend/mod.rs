@@ -46,9 +46,23 @@
 //!   updated deterministic victim (`--eval-episodes` 4 fixed episodes of 400 steps, firmware
 //!   controller, clean and under STAR), which shows the drop and the recovery without the
 //!   action noise.
-//! - **Training length.** Set by this machine (2 shared cores): see the shipped manifests
-//!   (`robots/<robot>/defended.manifest.json`) for the iterations, env steps and wall time of
-//!   each shipped run, and the README for the figures.
+//! - **Training length: 50 iterations, warm-up 5** (2 M env steps, the last 45 iterations under STAR).
+//!   Measured first: one iteration is 12 s on a free machine, 16 s on average with the
+//!   other work of this shared 2-core machine (Aliengo 50 iterations 799 s, ANYmal 821 s),
+//!   so 50 iterations fit the ~15-minute goal per robot (no length from the paper is
+//!   used); this is short against the victims' own 105 (ANYmal) and 350 (Aliengo)
+//!   iterations, and `--resume` continues a shipped run exactly.
+//! - **What it gave** (`results/<robot>/defense.md`, 20 paired episodes per row): Aliengo's
+//!   defended median reward is higher than the original's on all 18 rows (lowest median
+//!   1.0025 vs 0.9731), but it is slower (3.8-4.2 vs 4.2-4.5 m/s row means) and has a heavier low
+//!   tail (3 of 20 clean episodes at 0.29-0.40 reward, falls 0.21% vs 0.05%); ANYmal's
+//!   defended victim is worse on every row (median 0.73-0.77 vs 0.82-0.84): it runs faster
+//!   (up to 4.8 vs 4.3 m/s, past the reward's 4 m/s cap) at a higher torque cost. Neither attack
+//!   budget hurt the original much to begin with (see the attack tables), so there was
+//!   little to defend against. Controls (`--warmup 50`: the same 50 iterations, no attack;
+//!   `results/<robot>/defense_control.md`): Aliengo's clean fine-tuning reaches the same
+//!   medians (1.004-1.008) with fewer falls, so its gain is continued PPO, not robustness;
+//!   ANYmal's drops as well (0.73-0.76), the STAR-trained victim 0.028 at most above it.
 //!
 //! Outputs of `defend` in `--out`: `checkpoint.bin` (every `--checkpoint-every` iterations,
 //! atomic), `curve.csv` and `curve.png` ([`curve`]), `defended.img`, `manifest.json`.
