@@ -237,8 +237,7 @@ fn defense(robot: &str, dir: &Path, b: PairedRuns) -> Result<Vec<Entry>> {
         }]);
     }
     let mut opts = crate::defend::eval::DefendEvalOptions::new(robot);
-    (opts.episodes, opts.control_steps, opts.threads, opts.out) =
-        (b.episodes, b.control_steps, b.threads, Some(dir.into()));
+    (opts.runs, opts.out) = (b, Some(dir.into()));
     let report = crate::defend::eval::run(&opts)?.to_json();
     let s = &report["summary"];
     let lowest = |k: &str| {

@@ -20,6 +20,7 @@ use anyhow::{Context, Result};
 use serde_json::{json, Value};
 
 use super::curve::curve_png;
+use crate::cli_args::PairedRuns;
 use crate::eval::inputs::{resolve_mask, resolve_victim, shown, MaskChoice, MASK_FILE, VICTIM_FILE};
 use crate::eval::metrics::{EpisodeMetrics, RowStats};
 use crate::eval::report::EPS_UNIT;
@@ -50,18 +51,9 @@ pub struct DefendEvalOptions {
     /// Budget, normalised observation units (default: the robot's attack.eps).
     #[arg(long)]
     pub eps: Option<f32>,
-    /// Episodes per row and victim.
-    #[arg(long, default_value_t = 20)]
-    pub episodes: u32,
-    /// Run seed (episode starts and attack randomness).
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// Control steps (10 ms) per episode.
-    #[arg(long, default_value_t = 400)]
-    pub control_steps: u32,
-    /// Worker threads (default: one per core); results do not depend on it.
-    #[arg(long)]
-    pub threads: Option<usize>,
+    /// Episodes, control steps, seed and threads (both victims run the same paired rows).
+    #[command(flatten)]
+    pub runs: PairedRuns,
     /// Output folder (default: results/<robot>/).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -83,10 +75,7 @@ impl DefendEvalOptions {
             defended: None,
             mask: None,
             eps: None,
-            episodes: 20,
-            seed: 1,
-            control_steps: 400,
-            threads: None,
+            runs: PairedRuns::default(),
             out: None,
             curve: None,
             quiet: true,
@@ -300,17 +289,19 @@ pub fn run(o: &DefendEvalOptions) -> Result<DefenseReport> {
         MaskChoice::Missing(note) => anyhow::bail!("{note}"),
     };
     let eps = o.eps.unwrap_or(robot.attack_eps);
-    let pool = crate::run_cmd::worker_pool(o.threads)?;
+    o.runs.check().map_err(anyhow::Error::msg)?;
+    let r = &o.runs;
+    let pool = crate::run_cmd::worker_pool(r.threads)?;
     let plan = |victim| Plan {
         robot: &robot,
         victim,
         mask: Some(mask.get()),
         eps,
-        episodes: o.episodes,
-        control_steps: o.control_steps,
-        seed: o.seed,
+        episodes: r.episodes,
+        control_steps: r.control_steps,
+        seed: r.seed,
     };
-    let total = 2 * runnable_rows(&plan(original.body.get())).len() as u64 * u64::from(o.episodes);
+    let total = 2 * runnable_rows(&plan(original.body.get())).len() as u64 * u64::from(r.episodes);
     let bar = if o.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(total) };
     let t0 = Instant::now();
     let (orig_rows, def_rows) = pool.install(|| -> Result<_> {
@@ -324,13 +315,15 @@ pub fn run(o: &DefendEvalOptions) -> Result<DefenseReport> {
     let report = DefenseReport {
         robot: robot.name.clone(),
         eps,
-        episodes: o.episodes,
-        control_steps: o.control_steps,
-        seed: o.seed,
+        episodes: r.episodes,
+        control_steps: r.control_steps,
+        seed: r.seed,
         command: format!(
-            "host-sim defend-eval --robot {} --original {} --defended {} --mask {mask_shown} --eps {eps} \
-             --episodes {} --control-steps {} --seed {}",
-            robot.name, original.source, defended.source, o.episodes, o.control_steps, o.seed
+            "host-sim defend-eval --robot {} --original {} --defended {} --mask {mask_shown} --eps {eps}{}",
+            robot.name,
+            original.source,
+            defended.source,
+            r.command_tail()
         ),
         mask: mask_shown,
         original: orig_rows,

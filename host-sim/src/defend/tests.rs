@@ -174,8 +174,7 @@ fn defense_eval_writes_the_documented_fields() {
     let victim = anymal().robot_dir().join("victim.img").display().to_string();
     let opts = super::eval::DefendEvalOptions {
         defended: Some(victim),
-        episodes: 2,
-        control_steps: 10,
+        runs: crate::cli_args::PairedRuns { episodes: 2, control_steps: 10, seed: 1, threads: None },
         out: Some(dir.clone()),
         curve: Some(dir.join("no-curve.csv")),
         ..super::eval::DefendEvalOptions::new("anymal")
