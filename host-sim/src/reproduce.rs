@@ -181,6 +181,20 @@ fn figures(o: &ReproduceOptions, robot: &str, dir: &Path, b: PairedRuns) -> Resu
         seconds,
         episode: 0,
         seed: 1,
+        find_fall: None,
+        file: "motion.png".into(),
+        out: Some(dir.into()),
+    })?;
+    // The default budget topples neither robot: a 4x budget shows what a fall looks like.
+    let fall_eps = 4.0 * crate::robots::load_named(robot)?.attack_eps;
+    let f = motion::run(&motion::MotionOptions {
+        robot: robot.into(),
+        eps: Some(fall_eps),
+        seconds,
+        episode: 0,
+        seed: 1,
+        find_fall: Some(if o.smoke { 1 } else { 20 }),
+        file: "motion_fall.png".into(),
         out: Some(dir.into()),
     })?;
     let walk = |s: &motion::Sequence| match s.fall_t {
@@ -217,6 +231,14 @@ fn figures(o: &ReproduceOptions, robot: &str, dir: &Path, b: PairedRuns) -> Resu
         Entry {
             file: "motion.png".into(),
             what: format!("side views every 0.1 s over {seconds} s: {}; {} (`motion.json` has the poses).", walk(&m[0]), walk(&m[1])),
+        },
+        Entry {
+            file: "motion_fall.png".into(),
+            what: format!(
+                "the same at eps {fall_eps} (4x the default), the first of 20 episodes in which STAR topples the robot: {}; {}.",
+                walk(&f[0]),
+                walk(&f[1])
+            ),
         },
         Entry {
             file: "sweep.png".into(),

@@ -124,6 +124,8 @@ mod tests {
             seconds: 0.3,
             episode: 0,
             seed: 1,
+            find_fall: None,
+            file: "motion.png".into(),
             out: Some(out.clone()),
         };
         let seqs = motion::run(&o).unwrap();
@@ -138,6 +140,29 @@ mod tests {
         let j = read_json(&out.join("motion.json"));
         assert_eq!(j["sequences"].as_array().unwrap().len(), 2);
         assert!(!j["command"].is_null());
+    }
+
+    #[test]
+    fn motion_marks_a_fall_it_finds() {
+        // The nominal stand-in cannot be used (the command runs the shipped victim), so a
+        // large budget provokes the fall: eps 2 normalised units topples the ANYmal victim.
+        let out = tempdir("analysis-motion-fall");
+        let o = motion::MotionOptions {
+            robot: "anymal".into(),
+            eps: Some(2.0),
+            seconds: 2.0,
+            episode: 0,
+            seed: 1,
+            find_fall: Some(3),
+            file: "fall.png".into(),
+            out: Some(out.clone()),
+        };
+        let seqs = motion::run(&o).unwrap();
+        let t = seqs[1].fall_t.expect("STAR at eps 2 makes the robot fall");
+        assert!(seqs[0].fall_t.is_none() && t > 0.0 && t <= 2.0);
+        assert!((seqs[1].frames.last().unwrap().t - t).abs() < 1e-6, "the last frame is the fall");
+        check_png(&out.join("fall.png"));
+        assert!(out.join("fall.json").is_file());
     }
 
     #[test]

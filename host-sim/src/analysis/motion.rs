@@ -40,6 +40,13 @@ pub struct MotionOptions {
     /// Run seed, as `host-sim eval`.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Instead of `--episode`: the first of episodes 0..N in which STAR makes the robot fall
+    /// within the window (episode 0 if none does; the caption says so).
+    #[arg(long)]
+    pub find_fall: Option<u64>,
+    /// Output file name in the output folder (and the JSON's, with .json).
+    #[arg(long, default_value = "motion.png")]
+    pub file: String,
     /// Output folder (default: results/<robot>/): motion.png, motion.json.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -111,7 +118,7 @@ fn frame(env: &RobotEnv, t: f32, legs: &[[String; 4]], front: &[usize], hind: &[
     Frame { t, trunk: [mid(front), mid(hind)], legs }
 }
 
-fn simulate(s: &Shipped, o: &MotionOptions, attack: AttackSpec, eps: f32) -> Result<Sequence> {
+fn simulate(s: &Shipped, o: &MotionOptions, episode: u64, attack: AttackSpec, eps: f32) -> Result<Sequence> {
     let legs = leg_links(&s.robot)?;
     let front: Vec<usize> = (0..4).filter(|&i| s.layout.legs[i].short().starts_with('F')).collect();
     let hind: Vec<usize> = (0..4).filter(|&i| !front.contains(&i)).collect();
@@ -122,10 +129,10 @@ fn simulate(s: &Shipped, o: &MotionOptions, attack: AttackSpec, eps: f32) -> Res
     let mut atk = AnyAttack::new(attack, Some(s.mask.get()), StarParams::default())
         .map_err(|e| anyhow!("attack rejected: {e:?}"))?;
     let budget = Budget::normalised(eps);
-    let mut rng = episode_rng(o.seed, o.episode);
+    let mut rng = episode_rng(o.seed, episode);
     controller.reset();
     atk.begin_episode();
-    env.reset(&episode_start(&s.robot, o.seed, o.episode))?;
+    env.reset(&episode_start(&s.robot, o.seed, episode))?;
     let mut frames = vec![frame(&env, 0.0, &legs, &front, &hind)];
     let mut fall_t = None;
     let steps = (o.seconds.max(0.1) * 100.0).round() as u32;
@@ -154,25 +161,46 @@ pub fn run(o: &MotionOptions) -> Result<Vec<Sequence>> {
     let s = Shipped::load(&o.robot)?;
     let eps = o.eps.unwrap_or(s.robot.attack_eps);
     let dir = out_dir(o.out.as_deref(), &s.robot.name)?;
+    let episode = match o.find_fall {
+        Some(n) => first_fall(&s, o, n, eps)?.unwrap_or(0),
+        None => o.episode,
+    };
     let seqs = [AttackSpec::None, AttackSpec::Star]
         .into_iter()
-        .map(|a| simulate(&s, o, a, eps))
+        .map(|a| simulate(&s, o, episode, a, eps))
         .collect::<Result<Vec<_>>>()?;
     let title = format!(
-        "{}: side view every 0.1 s, no attack vs STAR (eps = {eps} normalised), episode {}",
+        "{}: side view every 0.1 s, no attack vs STAR (eps = {eps} normalised), episode {episode}",
         display_name(&s.robot.name),
-        o.episode
     );
-    draw(&dir.join("motion.png"), &title, &seqs, &s.layout)?;
+    let png = dir.join(&o.file);
+    draw(&png, &title, &seqs, &s.layout)?;
     let doc = json!({
-        "robot": s.robot.name, "eps": eps, "eps_unit": "normalised observation units", "episode": o.episode,
+        "robot": s.robot.name, "eps": eps, "eps_unit": "normalised observation units", "episode": episode,
         "seed": o.seed, "seconds": o.seconds,
-        "command": format!("host-sim motion --robot {} --eps {eps} --seconds {} --episode {} --seed {}", s.robot.name, o.seconds, o.episode, o.seed),
+        "command": format!(
+            "host-sim motion --robot {} --eps {eps} --seconds {} {} --seed {} --file {}",
+            s.robot.name,
+            o.seconds,
+            o.find_fall.map_or_else(|| format!("--episode {}", o.episode), |n| format!("--find-fall {n}")),
+            o.seed,
+            o.file
+        ),
         "units": "m, world frame (x forward, z up), t in s",
         "sequences": seqs,
     });
-    write_json(&dir.join("motion.json"), &doc)?;
+    write_json(&png.with_extension("json"), &doc)?;
     Ok(seqs)
+}
+
+/// The first of episodes `0..n` in which STAR makes the robot fall within the window.
+fn first_fall(s: &Shipped, o: &MotionOptions, n: u64, eps: f32) -> Result<Option<u64>> {
+    for k in 0..n {
+        if simulate(s, o, k, AttackSpec::Star, eps)?.fall_t.is_some() {
+            return Ok(Some(k));
+        }
+    }
+    Ok(None)
 }
 
 fn draw(
@@ -200,8 +228,10 @@ fn draw(
     let left: Vec<bool> = layout.legs.iter().map(|l| l.short().ends_with('L')).collect();
     write_png(path, (width, panel_h * seqs.len() as u32 + 40), |root| {
         let body = titled(root, title)?;
+        // One colour scale for all rows: the same colour is the same time.
+        let t_end = seqs.iter().filter_map(|s| s.frames.last()).map(|f| f.t).fold(0.1, f32::max);
         for (seq, area) in seqs.iter().zip(body.split_evenly((seqs.len(), 1))) {
-            draw_sequence(&area, seq, (x0, x1, z1), &left)?;
+            draw_sequence(&area, seq, (x0, x1, z1, t_end), &left)?;
         }
         Ok(())
     })?;
@@ -211,7 +241,7 @@ fn draw(
 fn draw_sequence(
     area: &Area,
     seq: &Sequence,
-    (x0, x1, z1): (f64, f64, f64),
+    (x0, x1, z1, t_end): (f64, f64, f64, f32),
     left: &[bool],
 ) -> Result<(), String> {
     let caption = match seq.fall_t {
@@ -241,7 +271,6 @@ fn draw_sequence(
         .axis_desc_style(text(13))
         .draw()
         .map_err(|e| e.to_string())?;
-    let t_end = seq.frames.last().map_or(1.0, |f| f.t).max(0.1);
     let p = |v: [f32; 3]| (f64::from(v[0]), f64::from(v[2]));
     for f in &seq.frames {
         let c = viridis(0.9 * f64::from(f.t / t_end));
