@@ -250,6 +250,9 @@ fn figures(o: &ReproduceOptions, robot: &str, dir: &Path, b: PairedRuns) -> Resu
     ])
 }
 
+/// Where a shipped clean fine-tuning control lives (the defense's recipe with no attack).
+pub const CONTROL_DIR: &str = "training/defense-control";
+
 fn defense(robot: &str, dir: &Path, b: PairedRuns) -> Result<Vec<Entry>> {
     let robot_dir = crate::robots::robots_dir().join(robot);
     if !robot_dir.join(crate::defend::eval::DEFENDED_FILE).is_file() {
@@ -261,6 +264,33 @@ fn defense(robot: &str, dir: &Path, b: PairedRuns) -> Result<Vec<Entry>> {
     let mut opts = crate::defend::eval::DefendEvalOptions::new(robot);
     (opts.runs, opts.out) = (b, Some(dir.into()));
     let report = crate::defend::eval::run(&opts)?.to_json();
+    let mut entries = vec![Entry {
+        file: "defense.md".into(),
+        what: format!(
+            "original vs adversarially trained victim under every attack: {} (box plots `defense_boxplot.png`, curve `defense_curve.png`).",
+            defense_summary(&report)
+        ),
+    }];
+    let control = robot_dir.join(CONTROL_DIR);
+    if control.join("defended.img").is_file() {
+        opts.defended = Some(control.join("defended.img").display().to_string());
+        opts.curve = Some(control.join("curve.csv"));
+        opts.stem = "defense_control".into();
+        let report = crate::defend::eval::run(&opts)?.to_json();
+        entries.push(Entry {
+            file: "defense_control.md".into(),
+            what: format!(
+                "the control: the same fine-tuning with no attack (`--warmup` = all iterations) against the original: {}; \
+                 a defense helps only where it beats this control.",
+                defense_summary(&report)
+            ),
+        });
+    }
+    Ok(entries)
+}
+
+/// One sentence from a defense report's summary.
+fn defense_summary(report: &Value) -> String {
     let s = &report["summary"];
     let lowest = |k: &str| {
         format!(
@@ -269,17 +299,13 @@ fn defense(robot: &str, dir: &Path, b: PairedRuns) -> Result<Vec<Entry>> {
             s[k]["attack"].as_str().unwrap_or("?")
         )
     };
-    Ok(vec![Entry {
-        file: "defense.md".into(),
-        what: format!(
-            "original vs adversarially trained victim under every attack: lowest median reward {} original, {} defended; \
-             the defended median is higher in {} of {} rows (box plots `defense_boxplot.png`, curve `defense_curve.png`).",
-            lowest("original_lowest_median_reward"),
-            lowest("defended_lowest_median_reward"),
-            s["rows_where_defended_median_reward_is_higher"],
-            s["rows"]
-        ),
-    }])
+    format!(
+        "lowest median reward {} original, {} retrained; the retrained median is higher in {} of {} rows",
+        lowest("original_lowest_median_reward"),
+        lowest("defended_lowest_median_reward"),
+        s["rows_where_defended_median_reward_is_higher"],
+        s["rows"]
+    )
 }
 
 fn curves(robot: &str, dir: &Path) -> Result<Vec<Entry>> {

@@ -61,6 +61,9 @@ pub struct DefendEvalOptions {
     /// skipped if absent).
     #[arg(long)]
     pub curve: Option<PathBuf>,
+    /// File stem of the outputs: STEM.json, STEM.md, STEM_boxplot.png, STEM_curve.png.
+    #[arg(long, default_value = "defense")]
+    pub stem: String,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -78,6 +81,7 @@ impl DefendEvalOptions {
             runs: PairedRuns::default(),
             out: None,
             curve: None,
+            stem: "defense".into(),
             quiet: true,
         }
     }
@@ -337,12 +341,13 @@ pub fn run(o: &DefendEvalOptions) -> Result<DefenseReport> {
         let p = out.join(name);
         crate::image_io::write_atomic(&p, text.as_bytes()).with_context(|| format!("writing {}", p.display()))
     };
-    write("defense.json", &serde_json::to_string_pretty(&report.to_json())?)?;
-    write("defense.md", &report.markdown())?;
-    report.boxplot(&out.join("defense_boxplot.png"))?;
+    let stem = &o.stem;
+    write(&format!("{stem}.json"), &serde_json::to_string_pretty(&report.to_json())?)?;
+    write(&format!("{stem}.md"), &report.markdown())?;
+    report.boxplot(&out.join(format!("{stem}_boxplot.png")))?;
     let curve = o.curve.clone().unwrap_or_else(|| dir.join("training").join(CURVE_FILE));
     if curve.is_file() {
-        curve_png(&curve, &out.join("defense_curve.png"), &robot.name, eps)?;
+        curve_png(&curve, &out.join(format!("{stem}_curve.png")), &robot.name, eps)?;
     }
     Ok(report)
 }
