@@ -323,11 +323,12 @@ pub fn run(o: &DefendEvalOptions) -> Result<DefenseReport> {
         control_steps: r.control_steps,
         seed: r.seed,
         command: format!(
-            "host-sim defend-eval --robot {} --original {} --defended {} --mask {mask_shown} --eps {eps}{}",
+            "host-sim defend-eval --robot {} --original {} --defended {} --mask {mask_shown} --eps {eps}{}{}",
             robot.name,
             original.source,
             defended.source,
-            r.command_tail()
+            r.command_tail(),
+            if o.stem == "defense" { String::new() } else { format!(" --stem {}", o.stem) }
         ),
         mask: mask_shown,
         original: orig_rows,
