@@ -1,5 +1,7 @@
-//! Options shared by the commands that compare rows on paired episodes (`eval`,
-//! `star-study`, `sweep`): the same defaults everywhere, so their tables line up.
+//! Option groups several commands share, flattened into each: [`PairedRuns`] for the
+//! commands that compare rows on paired episodes (`eval`, `star-study`, `sweep`,
+//! `defend-eval`: the same defaults everywhere, so their tables line up) and [`TrainerRun`]
+//! for the trainers (`train-victim`, `train-star`, `defend`).
 
 /// How many paired episodes, how long, which seed, how many threads.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::Args)]
@@ -41,6 +43,50 @@ impl PairedRuns {
     }
 }
 
+/// How a trainer runs: checkpoint period, threads and progress display. Results depend on
+/// none of them (checkpoints resume exactly; any thread count gives the same bits).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::Args)]
+pub struct TrainerRun {
+    /// Checkpoint (and curve) every this many iterations (0: only at the end).
+    #[arg(long, default_value_t = 5)]
+    pub checkpoint_every: u64,
+    /// Worker threads (default: one per core); results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// No progress bar (log lines only).
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+impl Default for TrainerRun {
+    /// Checkpoints every 5 iterations, one thread per core, quiet (library use).
+    fn default() -> Self {
+        Self { checkpoint_every: 5, threads: None, quiet: true }
+    }
+}
+
+impl TrainerRun {
+    /// Whether to checkpoint after `iteration`.
+    pub fn checkpoint_due(&self, iteration: u64) -> bool {
+        self.checkpoint_every > 0 && iteration.is_multiple_of(self.checkpoint_every)
+    }
+
+    /// The progress bar over `todo` iterations (hidden when quiet).
+    pub fn progress_bar(&self, todo: u64) -> indicatif::ProgressBar {
+        let bar =
+            if self.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(todo) };
+        if let Ok(style) = indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} {msg}") {
+            bar.set_style(style);
+        }
+        bar
+    }
+
+    /// Runs `train` on a pool of the chosen size.
+    pub fn install<T: Send>(&self, train: impl FnOnce() -> anyhow::Result<T> + Send) -> anyhow::Result<T> {
+        crate::run_cmd::worker_pool(self.threads)?.install(train)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -59,5 +105,20 @@ mod tests {
         assert_eq!((r.episodes, r.seed, r.control_steps), (3, 9, 400));
         assert_eq!(r.command_tail(), " --episodes 3 --control-steps 400 --seed 9");
         assert!(PairedRuns { episodes: 0, ..r }.check().is_err() && r.check().is_ok());
+    }
+
+    #[derive(clap::Parser)]
+    struct Trainer {
+        #[command(flatten)]
+        run: TrainerRun,
+    }
+
+    #[test]
+    fn trainer_checkpoints_on_the_period_only() {
+        let t = Trainer::parse_from(["x", "--checkpoint-every", "3"]).run;
+        assert!(!t.quiet && t.threads.is_none());
+        assert_eq!((1..=7).filter(|&i| t.checkpoint_due(i)).collect::<Vec<_>>(), vec![3, 6]);
+        assert!(!TrainerRun { checkpoint_every: 0, ..t }.checkpoint_due(3));
+        assert_eq!(Trainer::parse_from(["x"]).run, TrainerRun { quiet: false, ..TrainerRun::default() });
     }
 }

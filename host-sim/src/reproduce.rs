@@ -18,7 +18,7 @@ use anyhow::{anyhow, bail, Context, Result};
 use serde_json::Value;
 
 use crate::analysis::{display_name, heatmap, motion, sweep};
-use crate::cli_args::PairedRuns;
+use crate::cli_args::{PairedRuns, TrainerRun};
 use crate::eval::metrics::drop_pct;
 use crate::eval::significance::row_name;
 use crate::plot::curves::{learning_curve_png, STAR, VICTIM};
@@ -404,9 +404,7 @@ fn retrain_robot(
         gamma: 0.996,
         resume: None,
         out: work.join("victim-run"),
-        checkpoint_every: 5,
-        threads: o.threads,
-        quiet: true,
+        run: TrainerRun { threads: o.threads, ..TrainerRun::default() },
     };
     log::info!("reproduce --retrain: {robot} victim, {} iterations", v.iterations);
     crate::ppo::cli::run(&v)?;
@@ -423,9 +421,7 @@ fn retrain_robot(
         seed: mask.0,
         resume: None,
         out: work.join("star-run"),
-        checkpoint_every: 5,
-        threads: o.threads,
-        quiet: true,
+        run: TrainerRun { threads: o.threads, ..TrainerRun::default() },
     };
     log::info!("reproduce --retrain: {robot} STAR mask, {} iterations", s.iterations);
     crate::star_train::cli::run(&s)?;
@@ -433,7 +429,8 @@ fn retrain_robot(
     copy(&s.out.join("curve.csv"), &work.join("star_curve.csv"))?;
     if let Some((seed, n)) = defended {
         let mut d = crate::defend::cli::DefendOptions::new(robot);
-        (d.seed, d.iterations, d.out, d.threads) = (seed, iters(n), Some(work.join("defend-run")), o.threads);
+        (d.seed, d.iterations, d.out, d.run.threads) =
+            (seed, iters(n), Some(work.join("defend-run")), o.threads);
         (d.envs, d.steps) = (envs, steps);
         if o.smoke {
             (d.warmup, d.eval_episodes) = (0, 1);

@@ -10,9 +10,10 @@ use anyhow::{bail, Context, Result};
 use super::checkpoint;
 use super::state::{DefendParams, DefendState, DefendStats};
 use super::trainer::{current_victim, run_defense_iteration};
+use crate::cli_args::TrainerRun;
 use crate::eval::inputs::shown;
 use crate::ppo::checkpoint as ppo_checkpoint;
-use crate::ppo::cli::{line, num, progress_bar};
+use crate::ppo::cli::{line, num};
 use crate::ppo::curves::write_csv;
 use crate::ppo::export::robot_id;
 use crate::ppo::robot_task::RobotTask;
@@ -67,15 +68,9 @@ pub struct DefendOptions {
     /// ignored with --resume).
     #[arg(long)]
     pub steps: Option<usize>,
-    /// Checkpoint (and curve) every this many iterations.
-    #[arg(long, default_value_t = 5)]
-    pub checkpoint_every: u64,
-    /// Worker threads (default: one per core); results do not depend on it.
-    #[arg(long)]
-    pub threads: Option<usize>,
-    /// No progress bar (log lines only).
-    #[arg(long)]
-    pub quiet: bool,
+    /// Checkpoint period, threads, progress bar.
+    #[command(flatten)]
+    pub run: TrainerRun,
 }
 
 impl DefendOptions {
@@ -95,9 +90,7 @@ impl DefendOptions {
             eval_steps: 400,
             envs: None,
             steps: None,
-            checkpoint_every: 5,
-            threads: None,
-            quiet: true,
+            run: TrainerRun::default(),
         }
     }
 
@@ -227,13 +220,13 @@ fn train(o: &DefendOptions) -> Result<String> {
         .map(|_| RobotTask::new(&robot, state.ppo.cfg.seed))
         .collect::<Result<Vec<_>, _>>()
         .with_context(|| format!("building the {} environments", robot.name))?;
-    let bar = progress_bar(o.quiet, o.iterations.saturating_sub(state.iteration()));
+    let bar = o.run.progress_bar(o.iterations.saturating_sub(state.iteration()));
     while state.iteration() < o.iterations {
         let s = run_defense_iteration(&mut state, &mut tasks, &robot)?;
         log::info!("{}", defense_line(&s));
         bar.set_message(defense_line(&s));
         bar.inc(1);
-        if o.checkpoint_every > 0 && state.iteration().is_multiple_of(o.checkpoint_every) {
+        if o.run.checkpoint_due(state.iteration()) {
             save_progress(&out, &state, &robot.name)?;
         }
     }
@@ -256,5 +249,5 @@ fn train(o: &DefendOptions) -> Result<String> {
 
 /// Runs `host-sim defend`; returns the per-iteration lines.
 pub fn run(o: &DefendOptions) -> Result<String> {
-    crate::run_cmd::worker_pool(o.threads)?.install(|| train(o))
+    o.run.install(|| train(o))
 }

@@ -121,7 +121,7 @@ fn tiny(out: &Path, iterations: u64, resume: Option<PathBuf>) -> DefendOptions {
         eval_steps: 10,
         envs: Some(2),
         steps: Some(8),
-        checkpoint_every: 1,
+        run: crate::cli_args::TrainerRun { checkpoint_every: 1, ..Default::default() },
         resume,
         ..DefendOptions::new("anymal")
     }

@@ -13,6 +13,7 @@ use super::curves::write_csv;
 use super::export::write_victim;
 use super::robot_task::RobotTask;
 use super::trainer::{run_iteration, IterationStats, TrainState};
+use crate::cli_args::TrainerRun;
 use crate::robot_config::RobotConfig;
 
 /// The options of `host-sim train-victim`.
@@ -43,15 +44,9 @@ pub struct TrainVictimOptions {
     /// Output folder (checkpoint.bin, curve.csv, victim.bin, manifest.json).
     #[arg(long, default_value = "target/train-victim")]
     pub out: PathBuf,
-    /// Checkpoint (and curve) every this many iterations.
-    #[arg(long, default_value_t = 5)]
-    pub checkpoint_every: u64,
-    /// Worker threads (default: one per core); results do not depend on it.
-    #[arg(long)]
-    pub threads: Option<usize>,
-    /// No progress bar (log lines only).
-    #[arg(long)]
-    pub quiet: bool,
+    /// Checkpoint period, threads, progress bar.
+    #[command(flatten)]
+    pub run: TrainerRun,
 }
 
 fn initial_state(o: &TrainVictimOptions) -> Result<TrainState> {
@@ -76,15 +71,6 @@ pub(crate) fn line(s: &IterationStats) -> String {
         "it {:>4}  reward {:>8.4}  v_x {:>6.3} m/s  falls {:>7.4}/step  lr {:.2e}  std {:.3}  {:>6.0} steps/s  sim {:.1} s  update {:.1} s",
         s.iteration, s.mean_reward, s.forward_velocity, s.fall_rate, s.lr, s.mean_std, s.steps_per_s, s.sim_s, s.update_s
     )
-}
-
-/// The trainers' progress bar over `todo` iterations (hidden when `quiet`).
-pub(crate) fn progress_bar(quiet: bool, todo: u64) -> indicatif::ProgressBar {
-    let bar = if quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(todo) };
-    if let Ok(style) = indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} {msg}") {
-        bar.set_style(style);
-    }
-    bar
 }
 
 fn save_progress(out: &Path, state: &TrainState, robot: &str) -> Result<()> {
@@ -145,13 +131,13 @@ fn train(o: &TrainVictimOptions) -> Result<String> {
         .map(|_| RobotTask::new(&robot, state.cfg.seed))
         .collect::<Result<Vec<_>, _>>()
         .with_context(|| format!("building the {} environments", robot.name))?;
-    let bar = progress_bar(o.quiet, o.iterations.saturating_sub(state.iteration));
+    let bar = o.run.progress_bar(o.iterations.saturating_sub(state.iteration));
     while state.iteration < o.iterations {
         let s = run_iteration(&mut state, &mut tasks)?;
         log::info!("{}", line(&s));
         bar.set_message(line(&s));
         bar.inc(1);
-        if o.checkpoint_every > 0 && state.iteration.is_multiple_of(o.checkpoint_every) {
+        if o.run.checkpoint_due(state.iteration) {
             save_progress(&o.out, &state, &robot.name)?;
         }
     }
@@ -172,12 +158,5 @@ fn train(o: &TrainVictimOptions) -> Result<String> {
 
 /// Runs `host-sim train-victim`; returns the per-iteration lines.
 pub fn run(o: &TrainVictimOptions) -> Result<String> {
-    match o.threads {
-        Some(n) => rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
-            .build()
-            .context("building the thread pool")?
-            .install(|| train(o)),
-        None => train(o),
-    }
+    o.run.install(|| train(o))
 }

@@ -14,6 +14,7 @@ use super::config::StarConfig;
 use super::curves::write_csv;
 use super::rollout::{EnvSlot, Setup};
 use super::trainer::{run_iteration, victim_digest, StarIterationStats, StarTrainState};
+use crate::cli_args::TrainerRun;
 use crate::env::RobotEnv;
 use crate::params::Params;
 use crate::ppo::export::robot_id;
@@ -52,15 +53,9 @@ pub struct TrainStarOptions {
     /// Output folder (checkpoint.bin, curve.csv, mask.img, manifest.json).
     #[arg(long, default_value = "target/train-star")]
     pub out: PathBuf,
-    /// Checkpoint (and curve) every this many iterations.
-    #[arg(long, default_value_t = 5)]
-    pub checkpoint_every: u64,
-    /// Worker threads (default: one per core); results do not depend on it.
-    #[arg(long)]
-    pub threads: Option<usize>,
-    /// No progress bar (log lines only).
-    #[arg(long)]
-    pub quiet: bool,
+    /// Checkpoint period, threads, progress bar.
+    #[command(flatten)]
+    pub run: TrainerRun,
 }
 
 /// The victim named by `--victim` (or the robot's shipped one) and a label for reports.
@@ -191,16 +186,13 @@ fn train(o: &TrainStarOptions) -> Result<String> {
         .with_context(|| format!("building the {} environments", robot.name))?;
     let setup = Setup { robot: &robot, victim: victim.get() };
     let todo = o.iterations.saturating_sub(state.iteration);
-    let bar = if o.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(todo) };
-    if let Ok(style) = indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} {msg}") {
-        bar.set_style(style);
-    }
+    let bar = o.run.progress_bar(todo);
     while state.iteration < o.iterations {
         let s = run_iteration(&mut state, &setup, &mut slots)?;
         log::info!("{}", line(&s));
         bar.set_message(line(&s));
         bar.inc(1);
-        if o.checkpoint_every > 0 && state.iteration.is_multiple_of(o.checkpoint_every) {
+        if o.run.checkpoint_due(state.iteration) {
             save_progress(&o.out, &state, &o.robot)?;
         }
     }
@@ -216,14 +208,7 @@ fn train(o: &TrainStarOptions) -> Result<String> {
 
 /// Runs `host-sim train-star`; returns the per-iteration lines.
 pub fn run(o: &TrainStarOptions) -> Result<String> {
-    match o.threads {
-        Some(n) => rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
-            .build()
-            .context("building the thread pool")?
-            .install(|| train(o)),
-        None => train(o),
-    }
+    o.run.install(|| train(o))
 }
 
 #[cfg(test)]
@@ -241,9 +226,7 @@ mod tests {
             seed: 3,
             resume: None,
             out: out.into(),
-            checkpoint_every: 1,
-            threads: Some(2),
-            quiet: true,
+            run: TrainerRun { checkpoint_every: 1, threads: Some(2), quiet: true },
         }
     }
 
