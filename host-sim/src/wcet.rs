@@ -137,6 +137,24 @@ pub fn missing_tools() -> Vec<&'static str> {
     TOOLS.iter().filter(|(bin, _)| !on_path(bin)).map(|(_, pkg)| *pkg).collect()
 }
 
+/// For tests that need the cross toolchain: true when it is installed; otherwise false
+/// after a loud SKIPPED note naming `test` and the missing packages, or a panic when
+/// `STAR_REQUIRE_CROSS` is set (CI must not skip them).
+pub fn cross_available_or_skip(test: &str) -> bool {
+    let missing = missing_tools();
+    if missing.is_empty() {
+        return true;
+    }
+    if std::env::var_os("STAR_REQUIRE_CROSS").is_some() {
+        panic!("STAR_REQUIRE_CROSS is set but these packages are missing: {}", missing.join(" "));
+    }
+    eprintln!(
+        "\n!!! SKIPPED {test}: cross toolchain/QEMU missing ({}); run scripts/install-cross.sh !!!\n",
+        missing.join(" ")
+    );
+    false
+}
+
 fn on_path(bin: &str) -> bool {
     if bin.contains('/') {
         return Path::new(bin).exists();

@@ -13,24 +13,9 @@ use firmware::replay::{Replay, BOARD_EPS, BOARD_PERIODS, BOARD_SEED};
 use host_sim::image_io::ImageBytes;
 use host_sim::wcet;
 
-fn cross_available() -> bool {
-    let missing = wcet::missing_tools();
-    if missing.is_empty() {
-        return true;
-    }
-    if std::env::var_os("STAR_REQUIRE_CROSS").is_some() {
-        panic!("STAR_REQUIRE_CROSS is set but these packages are missing: {}", missing.join(" "));
-    }
-    eprintln!(
-        "\n!!! SKIPPED mcu_parity: cross toolchain/QEMU missing ({}); run scripts/install-cross.sh !!!\n",
-        missing.join(" ")
-    );
-    false
-}
-
 #[test]
 fn board_and_host_digests_match_and_the_victim_and_star_ticks_fit() {
-    if !cross_available() {
+    if !wcet::cross_available_or_skip("mcu_parity") {
         return;
     }
     let report = wcet::run(None).expect("wcet run");

@@ -24,21 +24,6 @@ use host_sim::pil::{self, PilError, PilOptions, QemuConfig, QemuLink};
 use host_sim::run_cmd::{self, RunOptions};
 use host_sim::wcet;
 
-fn cross_available(test: &str) -> bool {
-    let missing = wcet::missing_tools();
-    if missing.is_empty() {
-        return true;
-    }
-    if std::env::var_os("STAR_REQUIRE_CROSS").is_some() {
-        panic!("STAR_REQUIRE_CROSS is set but these packages are missing: {}", missing.join(" "));
-    }
-    eprintln!(
-        "\n!!! SKIPPED {test}: cross toolchain/QEMU missing ({}); run scripts/install-cross.sh !!!\n",
-        missing.join(" ")
-    );
-    false
-}
-
 /// The board's `pil` ELF, built once for all the tests of this binary.
 fn elf() -> PathBuf {
     static ELF: OnceLock<PathBuf> = OnceLock::new();
@@ -73,7 +58,7 @@ fn pil_opts(attack: &str, episodes: u32) -> PilOptions {
 
 #[test]
 fn pil_trajectories_equal_the_native_run_bit_for_bit() {
-    if !cross_available("pil parity") {
+    if !wcet::cross_available_or_skip("pil parity") {
         return;
     }
     for (attack, episodes) in [("none", 2), ("star", 1), ("pgd", 1)] {
@@ -113,7 +98,7 @@ fn flailing_victim() -> PathBuf {
 
 #[test]
 fn parity_holds_through_falls_and_restarts() {
-    if !cross_available("pil parity with falls") {
+    if !wcet::cross_available_or_skip("pil parity with falls") {
         return;
     }
     let victim = flailing_victim();
@@ -137,7 +122,7 @@ fn parity_holds_through_falls_and_restarts() {
 
 #[test]
 fn timing_mode_counts_deadline_misses_of_an_overrunning_attack() {
-    if !cross_available("pil timing") {
+    if !wcet::cross_available_or_skip("pil timing") {
         return;
     }
     let mut o = pil_opts("eot-pgd-20,none", 1);
@@ -203,7 +188,7 @@ fn gone(pid: u32) -> bool {
 
 #[test]
 fn bad_frames_to_the_real_firmware_are_refused_counted_and_harmless() {
-    if !cross_available("pil bad frames") {
+    if !wcet::cross_available_or_skip("pil bad frames") {
         return;
     }
     let (mut clean, robot) = session(Duration::from_secs(5));
@@ -245,7 +230,7 @@ fn bad_frames_to_the_real_firmware_are_refused_counted_and_harmless() {
 
 #[test]
 fn a_stalled_link_times_out_and_qemu_is_killed() {
-    if !cross_available("pil stall") {
+    if !wcet::cross_available_or_skip("pil stall") {
         return;
     }
     let (mut link, robot) = session(Duration::from_millis(400));
@@ -265,7 +250,7 @@ fn a_stalled_link_times_out_and_qemu_is_killed() {
 
 #[test]
 fn qemu_dying_mid_run_is_reported_with_its_cause() {
-    if !cross_available("pil kill") {
+    if !wcet::cross_available_or_skip("pil kill") {
         return;
     }
     let (mut link, robot) = session(Duration::from_secs(5));
@@ -285,7 +270,7 @@ fn qemu_dying_mid_run_is_reported_with_its_cause() {
 
 #[test]
 fn missing_qemu_missing_image_and_a_broken_image_are_clear_errors() {
-    if !cross_available("pil harness errors") {
+    if !wcet::cross_available_or_skip("pil harness errors") {
         return;
     }
     let mut cfg = QemuConfig::new(&elf());
