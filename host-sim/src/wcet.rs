@@ -35,7 +35,8 @@ pub const BUDGET_US: f64 = 10_000.0;
 pub const CPI: f64 = 2.1;
 /// Assumed extra cycles per weight read from flash.
 pub const FLASH_PENALTY_PER_WEIGHT: f64 = 1.25;
-/// Seeds of the deterministic stand-in networks (until trained ones ship).
+/// Seeds of the deterministic stand-in networks (the report needs no trained artifact; the
+/// multiply-accumulate loops cost the same for any weights of these shapes).
 pub const VICTIM_SEED: u64 = 3;
 /// Seed of the stand-in mask network.
 pub const MASK_SEED: u64 = 4;
