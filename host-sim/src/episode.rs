@@ -64,6 +64,9 @@ pub struct EpisodeSummary {
     pub mean_forward_velocity: f64,
     /// Falls counted.
     pub falls: u32,
+    /// Times the firmware controller entered safe mode (a sensor value or output it refused;
+    /// damping torques until the next restart, usually after a fall).
+    pub safe_mode_entries: u32,
     /// Control steps run.
     pub control_steps: u32,
     /// FNV-1a over every step's observation, action and torques (f32 bit patterns, in that
@@ -131,10 +134,13 @@ pub fn run_episode_with<B: ControllerBackend>(
     let mut obs = restart(env, backend, start)?;
     let mut acc = Accumulator::default();
     let mut records = Vec::new();
+    let mut in_safe_mode = false;
     for _ in 0..config.control_steps {
         let step = env.step_backend(backend).map_err(EpisodeError::Backend)?;
         let out = step.outcome;
         let control = step.control;
+        acc.safe_mode_entries += u32::from(control.is_none() && !in_safe_mode);
+        in_safe_mode = control.is_none();
         let action = control.map(|c| c.action).unwrap_or_default();
         let perturbation = control.map_or(Perturbation::ZERO, |c| c.perturbation);
         acc.add(&obs, &action, &out.torques, out.reward, out.forward_velocity, out.fallen);
@@ -157,6 +163,7 @@ pub fn run_episode_with<B: ControllerBackend>(
                 break;
             }
             obs = restart(env, backend, start)?;
+            in_safe_mode = false;
         }
     }
     Ok(EpisodeResult { summary: acc.summary(), records })
@@ -178,6 +185,7 @@ struct Accumulator {
     reward: f64,
     velocity: f64,
     falls: u32,
+    safe_mode_entries: u32,
     steps: u32,
     digest: Digest,
 }
@@ -199,6 +207,7 @@ impl Accumulator {
             mean_reward_per_step: self.reward / n,
             mean_forward_velocity: self.velocity / n,
             falls: self.falls,
+            safe_mode_entries: self.safe_mode_entries,
             control_steps: self.steps,
             trace_digest: self.digest.value(),
         }

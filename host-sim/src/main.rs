@@ -56,8 +56,12 @@ enum Command {
     },
 }
 
+/// Warnings, except the controller's one line per safe-mode entry: batch runs count those
+/// (eval notes, `run`'s summary) instead of printing hundreds; `RUST_LOG=warn` shows them.
+const DEFAULT_LOG: &str = "warn,firmware::controller=error";
+
 fn main() -> std::process::ExitCode {
-    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or(DEFAULT_LOG)).init();
     let cli = Cli::parse();
     let result = match cli.command.unwrap_or(Command::Demo { seed: 1, ticks: 2 }) {
         Command::Demo { seed, ticks } => host_sim::demo::run(seed, ticks).map(|r| print!("{r}")),

@@ -294,6 +294,7 @@ impl RunReport {
                     "reward_per_step": e.mean_reward_per_step,
                     "velocity": e.mean_forward_velocity,
                     "falls": e.falls,
+                    "safe_mode_entries": e.safe_mode_entries,
                     "control_steps": e.control_steps,
                     "fall_rate_pct": e.fall_rate_pct(),
                     "trace_digest": format!("{:#018x}", e.trace_digest),
@@ -344,6 +345,12 @@ impl RunReport {
         s.push_str(&row("reward per step", &self.reward));
         s.push_str(&row("forward velocity (m/s)", &self.velocity));
         s.push_str(&row("fall rate (%)", &self.fall_rate_pct));
+        let safe: u32 = self.episodes.iter().map(|e| e.safe_mode_entries).sum();
+        let _ = writeln!(
+            s,
+            "  {:<24} {safe:>10} (firmware refused a sensor value: damping until the next restart)",
+            "safe-mode entries"
+        );
         let _ = writeln!(
             s,
             "  {} control steps in {:.2} s ({:.0} /s, {} threads); trace digest {:#018x}",

@@ -299,3 +299,47 @@ fn image_policy_and_star_attack_run() {
         let _ = std::fs::remove_file(p);
     }
 }
+
+/// Regression guard for the safe-mode count: a body-height bound the standing robot breaks
+/// (above 5 m) faults the controller at its first control tick; it stays in safe mode (one
+/// entry) until a restart, and each restart after a fall enters it again.
+#[test]
+fn safe_mode_entries_count_each_entry_once() {
+    use firmware::attack::AnyAttack;
+    use firmware::controller::Controller;
+    use firmware::policy::Policy;
+    use firmware::rng::FirmwareRng;
+    use host_sim::env::controller_config;
+    use host_sim::episode::run_episode;
+
+    let r = robot("anymal");
+    let victim = nominal_victim(&r);
+    let run = |min_height: f32| {
+        let mut config = controller_config(&r);
+        config.bounds.height = (min_height, 10.0);
+        let policy = Policy::new(victim.get()).unwrap();
+        let mut controller = Controller::new(policy, config).unwrap();
+        let mut attack = AnyAttack::new(AttackSpec::None, None, Default::default()).unwrap();
+        let mut env = RobotEnv::new(&r).unwrap();
+        let episode = EpisodeConfig { control_steps: 300, end_on_fall: false, record: false };
+        let start = episode_start(&r, 1, 0);
+        let mut rng = FirmwareRng::seed_from_u64(1);
+        run_episode(
+            &mut env,
+            &mut controller,
+            &mut attack,
+            &Budget::normalised(0.0),
+            &start,
+            &mut rng,
+            &episode,
+        )
+        .unwrap()
+        .summary
+    };
+    let healthy = run(0.0);
+    assert_eq!((healthy.safe_mode_entries, healthy.falls), (0, 0));
+    let faulted = run(5.0);
+    assert!(faulted.safe_mode_entries >= 1, "{faulted:?}");
+    // One entry per stretch between restarts: the first, plus one after every fall.
+    assert!(faulted.safe_mode_entries <= faulted.falls + 1, "{faulted:?}");
+}

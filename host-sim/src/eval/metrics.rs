@@ -26,6 +26,8 @@ pub struct EpisodeMetrics {
     pub linf: f64,
     /// Mean over control steps of the perturbation's L2 norm (normalised units).
     pub l2: f64,
+    /// Times the firmware controller entered safe mode.
+    pub safe_mode_entries: u32,
 }
 
 impl EpisodeMetrics {
@@ -41,6 +43,7 @@ impl EpisodeMetrics {
             fall_rate_pct: result.summary.fall_rate_pct(),
             linf: linf / n,
             l2: l2 / n,
+            safe_mode_entries: result.summary.safe_mode_entries,
         }
     }
 }
@@ -223,6 +226,7 @@ mod tests {
                 mean_reward_per_step: 0.5,
                 mean_forward_velocity: 0.25,
                 falls: 1,
+                safe_mode_entries: 1,
                 control_steps: 4,
                 trace_digest: 0,
             },
@@ -239,10 +243,11 @@ mod tests {
         // L-inf: (0.4 + 0.1) / 2; L2: (0.5 + 0.1) / 2.
         assert!((m.linf - 0.25).abs() < 1e-6, "{}", m.linf);
         assert!((m.l2 - 0.3).abs() < 1e-6, "{}", m.l2);
+        assert_eq!(m.safe_mode_entries, 1);
     }
 
     fn metrics(reward: f64, velocity: f64, fall: f64) -> EpisodeMetrics {
-        EpisodeMetrics { reward, velocity, fall_rate_pct: fall, linf: 0.1, l2: 0.2 }
+        EpisodeMetrics { reward, velocity, fall_rate_pct: fall, linf: 0.1, l2: 0.2, safe_mode_entries: 0 }
     }
 
     #[test]

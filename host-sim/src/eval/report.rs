@@ -64,6 +64,31 @@ pub struct EvalMeta {
     pub extra_notes: Vec<String>,
 }
 
+/// How often the firmware refused its inputs, per row (damping torques follow until the
+/// next restart: usually a fall, which the fall rate counts, or the episode's end).
+fn safe_mode_note(rows: &[RowStats]) -> String {
+    let per_row: Vec<String> = rows
+        .iter()
+        .map(|r| {
+            (
+                crate::eval::significance::row_name(r.spec),
+                r.episodes.iter().map(|e| e.safe_mode_entries).sum::<u32>(),
+            )
+        })
+        .filter(|(_, n)| *n > 0)
+        .map(|(name, n)| format!("{name} {n}"))
+        .collect();
+    if per_row.is_empty() {
+        return "The firmware controller never entered safe mode.".into();
+    }
+    format!(
+        "Safe-mode entries of the firmware controller (a sensor value outside its plausibility bounds, \
+         or a non-finite output; damping torques until the next restart, usually after a fall), summed \
+         over the row's episodes: {} (rows not named: none).",
+        per_row.join(", ")
+    )
+}
+
 impl RobotEval {
     /// Assembles the report: runs the significance tests and writes the notes.
     pub fn new(meta: EvalMeta, rows: Vec<RowStats>, wall_s: f64, threads: usize) -> Self {
@@ -81,6 +106,7 @@ impl RobotEval {
              the applied perturbation (normalised units)."
                 .to_string(),
         ];
+        notes.push(safe_mode_note(&rows));
         notes.extend(meta.extra_notes.iter().cloned());
         if !comparisons.is_empty() {
             notes.push(
@@ -166,6 +192,7 @@ impl RobotEval {
             "fall_rate_rise_pct": d.map(|d| d.fall_rate_rise_pp),
             "linf_mean": r.linf_mean,
             "l2_mean": r.l2_mean,
+            "safe_mode_entries": r.episodes.iter().map(|e| e.safe_mode_entries).sum::<u32>(),
             "per_episode": r.episodes,
         })
     }
@@ -184,8 +211,14 @@ mod tests {
     use crate::eval::metrics::EpisodeMetrics;
 
     fn row(spec: AttackSpec, r: f64) -> RowStats {
-        let e =
-            |x: f64| EpisodeMetrics { reward: x, velocity: x, fall_rate_pct: 1.0 - x, linf: 0.1, l2: 0.3 };
+        let e = |x: f64| EpisodeMetrics {
+            reward: x,
+            velocity: x,
+            fall_rate_pct: 1.0 - x,
+            linf: 0.1,
+            l2: 0.3,
+            safe_mode_entries: 0,
+        };
         RowStats::of(spec, vec![e(r), e(r + 0.1)])
     }
 

@@ -117,7 +117,14 @@ mod tests {
     fn row(spec: AttackSpec, rewards: &[f64]) -> RowStats {
         let eps = rewards
             .iter()
-            .map(|&r| EpisodeMetrics { reward: r, velocity: r, fall_rate_pct: -r, linf: 0.0, l2: 0.0 })
+            .map(|&r| EpisodeMetrics {
+                reward: r,
+                velocity: r,
+                fall_rate_pct: -r,
+                linf: 0.0,
+                l2: 0.0,
+                safe_mode_entries: 0,
+            })
             .collect();
         RowStats::of(spec, eps)
     }
