@@ -12,7 +12,7 @@ use firmware::pod::F32Pod;
 use super::state::{CurveEval, DefendParams, DefendState, DefendStats};
 use crate::params::Params;
 use crate::ppo::checkpoint::{
-    self as ppo_ckpt, decode_with, read_stats, seal, write_stats, Reader, Res, Writer,
+    self as ppo_ckpt, decode_with, read_file, read_stats, seal, write_file, write_stats, Reader, Res, Writer,
 };
 use crate::ppo::PpoError;
 
@@ -63,8 +63,7 @@ fn read_row(r: &mut Reader<'_>) -> Res<DefendStats> {
 /// The checkpoint bytes of `state`.
 pub fn encode(state: &DefendState) -> Vec<u8> {
     let mut w = Writer::default();
-    w.0.extend_from_slice(MAGIC);
-    w.0.extend_from_slice(&VERSION.to_le_bytes());
+    w.header(MAGIC, VERSION);
     let p = &state.params;
     w.f32(p.eps);
     for v in [p.warmup, p.seed, p.start_iteration, u64::from(p.eval_episodes), u64::from(p.eval_steps)] {
@@ -72,8 +71,7 @@ pub fn encode(state: &DefendState) -> Vec<u8> {
     }
     w.f64(state.wall_s);
     w.f32s(state.mask.flat());
-    w.u64(state.history.len() as u64);
-    state.history.iter().for_each(|s| write_row(&mut w, s));
+    w.rows(&state.history, write_row);
     let ppo = ppo_ckpt::encode(&state.ppo);
     w.u64(ppo.len() as u64);
     w.0.extend_from_slice(&ppo);
@@ -81,13 +79,7 @@ pub fn encode(state: &DefendState) -> Vec<u8> {
 }
 
 fn decode_body(r: &mut Reader<'_>, path: &Path) -> Res<DefendState> {
-    if &r.take::<8>()? != MAGIC {
-        return Err("not a defense checkpoint (magic)".into());
-    }
-    let version = u32::from_le_bytes(r.take::<4>()?);
-    if version != VERSION {
-        return Err(format!("version {version}, expected {VERSION}"));
-    }
+    r.header(MAGIC, VERSION, "defense checkpoint")?;
     let eps = r.f32()?;
     let (warmup, seed, start_iteration) = (r.u64()?, r.u64()?, r.u64()?);
     let count = |v: u64| u32::try_from(v).map_err(|_| "count out of range".to_string());
@@ -95,8 +87,8 @@ fn decode_body(r: &mut Reader<'_>, path: &Path) -> Res<DefendState> {
     let params = DefendParams { eps, warmup, seed, start_iteration, eval_episodes, eval_steps };
     let wall_s = r.f64()?;
     let mask = Params::from_flat(r.f32s(<MaskBody as F32Pod>::LEN, "mask")?).ok_or("mask length")?;
-    let rows = r.usize()?;
-    let history: Vec<DefendStats> = (0..rows).map(|_| read_row(r)).collect::<Res<_>>()?;
+    let history = r.rows(None, read_row)?;
+    let rows = history.len();
     let len = r.usize()?;
     let end = r.pos.checked_add(len).filter(|e| *e <= r.bytes.len()).ok_or("truncated PPO block")?;
     let ppo = ppo_ckpt::decode(&r.bytes[r.pos..end], path).map_err(|e| e.to_string())?;
@@ -114,12 +106,10 @@ pub fn decode(bytes: &[u8], path: &Path) -> Result<DefendState, PpoError> {
 
 /// Writes a checkpoint atomically (temp file + rename).
 pub fn save(path: &Path, state: &DefendState) -> Result<(), PpoError> {
-    crate::image_io::write_atomic(path, &encode(state))
-        .map_err(|source| PpoError::Io { path: path.into(), source })
+    write_file(path, &encode(state))
 }
 
 /// Reads a checkpoint.
 pub fn load(path: &Path) -> Result<DefendState, PpoError> {
-    let bytes = std::fs::read(path).map_err(|source| PpoError::Io { path: path.into(), source })?;
-    decode(&bytes, path)
+    decode(&read_file(path)?, path)
 }

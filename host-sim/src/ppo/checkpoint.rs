@@ -40,6 +40,24 @@ impl Writer {
         self.u64(v.len() as u64);
         v.iter().for_each(|x| self.f32(*x));
     }
+    /// File magic and format version.
+    pub(crate) fn header(&mut self, magic: &[u8; 8], version: u32) {
+        self.0.extend_from_slice(magic);
+        self.0.extend_from_slice(&version.to_le_bytes());
+    }
+    /// Per-environment RNG states and episode counters, paired.
+    pub(crate) fn env_streams(&mut self, rngs: &[FirmwareRng], episodes: &[u64]) {
+        self.u64(rngs.len() as u64);
+        for (rng, ep) in rngs.iter().zip(episodes) {
+            self.0.extend_from_slice(&rng.state());
+            self.u64(*ep);
+        }
+    }
+    /// A count, then each row.
+    pub(crate) fn rows<T>(&mut self, rows: &[T], write: impl Fn(&mut Self, &T)) {
+        self.u64(rows.len() as u64);
+        rows.iter().for_each(|row| write(self, row));
+    }
 }
 
 /// Little-endian byte reader with typed truncation errors (shared with the STAR trainer).
@@ -76,6 +94,42 @@ impl Reader<'_> {
             return Err(format!("{what}: {n} values, expected {expected}"));
         }
         (0..n).map(|_| self.f32()).collect()
+    }
+    /// Checks the file magic and format version (`what` names the file kind).
+    pub(crate) fn header(&mut self, magic: &[u8; 8], version: u32, what: &str) -> Res<()> {
+        if &self.take::<8>()? != magic {
+            return Err(format!("not a {what} (magic)"));
+        }
+        let found = u32::from_le_bytes(self.take::<4>()?);
+        if found != version {
+            return Err(format!("version {found}, expected {version}"));
+        }
+        Ok(())
+    }
+    /// What [`Writer::env_streams`] wrote, for exactly `envs` environments.
+    pub(crate) fn env_streams(&mut self, envs: usize) -> Res<(Vec<FirmwareRng>, Vec<u64>)> {
+        let n = self.usize()?;
+        if n != envs {
+            return Err(format!("{n} env states for {envs} envs"));
+        }
+        let (mut rngs, mut episodes) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        for _ in 0..n {
+            rngs.push(FirmwareRng::from_state(self.take::<16>()?));
+            episodes.push(self.u64()?);
+        }
+        Ok((rngs, episodes))
+    }
+    /// What [`Writer::rows`] wrote; `expected` rows when given.
+    pub(crate) fn rows<T>(
+        &mut self,
+        expected: Option<u64>,
+        read: impl Fn(&mut Self) -> Res<T>,
+    ) -> Res<Vec<T>> {
+        let n = self.usize()?;
+        if let Some(e) = expected.filter(|e| *e != n as u64) {
+            return Err(format!("{n} history rows for {e} iterations"));
+        }
+        (0..n).map(|_| read(self)).collect()
     }
 }
 
@@ -149,8 +203,7 @@ pub(crate) fn read_stats(r: &mut Reader<'_>) -> Res<IterationStats> {
 /// The checkpoint bytes of `state`.
 pub fn encode(state: &TrainState) -> Vec<u8> {
     let mut w = Writer::default();
-    w.0.extend_from_slice(MAGIC);
-    w.0.extend_from_slice(&VERSION.to_le_bytes());
+    w.header(MAGIC, VERSION);
     write_config(&mut w, &state.cfg);
     for v in [state.iteration, state.env_steps, state.adam.t] {
         w.u64(v);
@@ -162,24 +215,13 @@ pub fn encode(state: &TrainState) -> Vec<u8> {
     w.f32s(&state.adam.v);
     w.f64(state.norm.count);
     state.norm.mean.iter().chain(&state.norm.var).for_each(|v| w.f64(*v));
-    w.u64(state.rngs.len() as u64);
-    for (rng, ep) in state.rngs.iter().zip(&state.episodes) {
-        w.0.extend_from_slice(&rng.state());
-        w.u64(*ep);
-    }
-    w.u64(state.history.len() as u64);
-    state.history.iter().for_each(|s| write_stats(&mut w, s));
+    w.env_streams(&state.rngs, &state.episodes);
+    w.rows(&state.history, write_stats);
     seal(w)
 }
 
 fn decode_body(r: &mut Reader<'_>) -> Res<TrainState> {
-    if &r.take::<8>()? != MAGIC {
-        return Err("not a checkpoint (magic)".into());
-    }
-    let version = u32::from_le_bytes(r.take::<4>()?);
-    if version != VERSION {
-        return Err(format!("version {version}, expected {VERSION}"));
-    }
+    r.header(MAGIC, VERSION, "checkpoint")?;
     let cfg = read_config(r)?;
     cfg.validate().map_err(|e| e.to_string())?;
     let (iteration, env_steps, adam_t) = (r.u64()?, r.u64()?, r.u64()?);
@@ -193,21 +235,8 @@ fn decode_body(r: &mut Reader<'_>) -> Res<TrainState> {
     for v in norm.mean.iter_mut().chain(norm.var.iter_mut()) {
         *v = r.f64()?;
     }
-    let envs = r.usize()?;
-    if envs != cfg.envs {
-        return Err(format!("{envs} env states for {} envs", cfg.envs));
-    }
-    let mut rngs = Vec::with_capacity(envs);
-    let mut episodes = Vec::with_capacity(envs);
-    for _ in 0..envs {
-        rngs.push(FirmwareRng::from_state(r.take::<16>()?));
-        episodes.push(r.u64()?);
-    }
-    let rows = r.usize()?;
-    if rows as u64 != iteration {
-        return Err(format!("{rows} history rows for {iteration} iterations"));
-    }
-    let history = (0..rows).map(|_| read_stats(r)).collect::<Res<_>>()?;
+    let (rngs, episodes) = r.env_streams(cfg.envs)?;
+    let history = r.rows(Some(iteration), read_stats)?;
     Ok(TrainState { cfg, model, adam, lr, norm, rngs, episodes, iteration, env_steps, wall_s, history })
 }
 
@@ -247,16 +276,24 @@ pub(crate) fn decode_with<T>(
     Ok(state)
 }
 
+/// Writes checkpoint bytes atomically (temp file + rename).
+pub(crate) fn write_file(path: &Path, bytes: &[u8]) -> Result<(), PpoError> {
+    crate::image_io::write_atomic(path, bytes).map_err(|source| PpoError::Io { path: path.into(), source })
+}
+
+/// Reads checkpoint bytes.
+pub(crate) fn read_file(path: &Path) -> Result<Vec<u8>, PpoError> {
+    std::fs::read(path).map_err(|source| PpoError::Io { path: path.into(), source })
+}
+
 /// Writes a checkpoint atomically (temp file + rename).
 pub fn save(path: &Path, state: &TrainState) -> Result<(), PpoError> {
-    crate::image_io::write_atomic(path, &encode(state))
-        .map_err(|source| PpoError::Io { path: path.into(), source })
+    write_file(path, &encode(state))
 }
 
 /// Reads a checkpoint.
 pub fn load(path: &Path) -> Result<TrainState, PpoError> {
-    let bytes = std::fs::read(path).map_err(|source| PpoError::Io { path: path.into(), source })?;
-    decode(&bytes, path)
+    decode(&read_file(path)?, path)
 }
 
 #[cfg(test)]

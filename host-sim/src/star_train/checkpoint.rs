@@ -7,14 +7,12 @@
 
 use std::path::Path;
 
-use firmware::rng::FirmwareRng;
-
 use super::config::StarConfig;
 use super::model::AdvModel;
 use super::trainer::{StarIterationStats, StarTrainState};
 use super::update::StarUpdateStats;
 use crate::ppo::adam::Adam;
-use crate::ppo::checkpoint::{decode_with, seal, Reader, Res, Writer};
+use crate::ppo::checkpoint::{decode_with, read_file, seal, write_file, Reader, Res, Writer};
 use crate::ppo::PpoError;
 
 /// File magic.
@@ -113,8 +111,7 @@ fn read_stats(r: &mut Reader<'_>) -> Res<StarIterationStats> {
 /// The checkpoint bytes of `state`.
 pub fn encode(state: &StarTrainState) -> Vec<u8> {
     let mut w = Writer::default();
-    w.0.extend_from_slice(MAGIC);
-    w.0.extend_from_slice(&VERSION.to_le_bytes());
+    w.header(MAGIC, VERSION);
     write_config(&mut w, &state.cfg);
     for v in [state.victim_digest, state.iteration, state.env_steps, state.adam.t] {
         w.u64(v);
@@ -123,24 +120,13 @@ pub fn encode(state: &StarTrainState) -> Vec<u8> {
     w.f32s(state.model.flat());
     w.f32s(&state.adam.m);
     w.f32s(&state.adam.v);
-    w.u64(state.rngs.len() as u64);
-    for (rng, ep) in state.rngs.iter().zip(&state.episodes) {
-        w.0.extend_from_slice(&rng.state());
-        w.u64(*ep);
-    }
-    w.u64(state.history.len() as u64);
-    state.history.iter().for_each(|s| write_stats(&mut w, s));
+    w.env_streams(&state.rngs, &state.episodes);
+    w.rows(&state.history, write_stats);
     seal(w)
 }
 
 fn decode_body(r: &mut Reader<'_>) -> Res<StarTrainState> {
-    if &r.take::<8>()? != MAGIC {
-        return Err("not a STAR mask checkpoint (magic)".into());
-    }
-    let version = u32::from_le_bytes(r.take::<4>()?);
-    if version != VERSION {
-        return Err(format!("version {version}, expected {VERSION}"));
-    }
+    r.header(MAGIC, VERSION, "STAR mask checkpoint")?;
     let cfg = read_config(r)?;
     cfg.validate().map_err(|e| e.to_string())?;
     let (victim_digest, iteration, env_steps, adam_t) = (r.u64()?, r.u64()?, r.u64()?, r.u64()?);
@@ -148,20 +134,8 @@ fn decode_body(r: &mut Reader<'_>) -> Res<StarTrainState> {
     let n = AdvModel::LEN;
     let model = AdvModel::from_flat(r.f32s(n, "weights")?).ok_or("weights length")?;
     let adam = Adam { m: r.f32s(n, "adam m")?, v: r.f32s(n, "adam v")?, t: adam_t };
-    let envs = r.usize()?;
-    if envs != cfg.envs {
-        return Err(format!("{envs} env states for {} envs", cfg.envs));
-    }
-    let (mut rngs, mut episodes) = (Vec::with_capacity(envs), Vec::with_capacity(envs));
-    for _ in 0..envs {
-        rngs.push(FirmwareRng::from_state(r.take::<16>()?));
-        episodes.push(r.u64()?);
-    }
-    let rows = r.usize()?;
-    if rows as u64 != iteration {
-        return Err(format!("{rows} history rows for {iteration} iterations"));
-    }
-    let history = (0..rows).map(|_| read_stats(r)).collect::<Res<_>>()?;
+    let (rngs, episodes) = r.env_streams(cfg.envs)?;
+    let history = r.rows(Some(iteration), read_stats)?;
     Ok(StarTrainState {
         cfg,
         victim_digest,
@@ -184,14 +158,12 @@ pub fn decode(bytes: &[u8], path: &Path) -> Result<StarTrainState, PpoError> {
 
 /// Writes a checkpoint atomically (temp file + rename).
 pub fn save(path: &Path, state: &StarTrainState) -> Result<(), PpoError> {
-    crate::image_io::write_atomic(path, &encode(state))
-        .map_err(|source| PpoError::Io { path: path.into(), source })
+    write_file(path, &encode(state))
 }
 
 /// Reads a checkpoint.
 pub fn load(path: &Path) -> Result<StarTrainState, PpoError> {
-    let bytes = std::fs::read(path).map_err(|source| PpoError::Io { path: path.into(), source })?;
-    decode(&bytes, path)
+    decode(&read_file(path)?, path)
 }
 
 #[cfg(test)]
