@@ -81,6 +81,31 @@ impl TrainerRun {
         bar
     }
 
+    /// The trainers' outer loop: `step` runs one iteration of `state` and returns its log
+    /// line, until `iteration(state)` reaches `target`; `save` checkpoints when due. The
+    /// final checkpoint and outputs are the caller's.
+    pub fn drive<S>(
+        &self,
+        state: &mut S,
+        target: u64,
+        iteration: impl Fn(&S) -> u64,
+        mut step: impl FnMut(&mut S) -> anyhow::Result<String>,
+        mut save: impl FnMut(&S) -> anyhow::Result<()>,
+    ) -> anyhow::Result<()> {
+        let bar = self.progress_bar(target.saturating_sub(iteration(state)));
+        while iteration(state) < target {
+            let line = step(state)?;
+            log::info!("{line}");
+            bar.set_message(line);
+            bar.inc(1);
+            if self.checkpoint_due(iteration(state)) {
+                save(state)?;
+            }
+        }
+        bar.finish();
+        Ok(())
+    }
+
     /// Runs `train` on a pool of the chosen size.
     pub fn install<T: Send>(&self, train: impl FnOnce() -> anyhow::Result<T> + Send) -> anyhow::Result<T> {
         crate::run_cmd::worker_pool(self.threads)?.install(train)

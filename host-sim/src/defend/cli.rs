@@ -220,17 +220,13 @@ fn train(o: &DefendOptions) -> Result<String> {
         .map(|_| RobotTask::new(&robot, state.ppo.cfg.seed))
         .collect::<Result<Vec<_>, _>>()
         .with_context(|| format!("building the {} environments", robot.name))?;
-    let bar = o.run.progress_bar(o.iterations.saturating_sub(state.iteration()));
-    while state.iteration() < o.iterations {
-        let s = run_defense_iteration(&mut state, &mut tasks, &robot)?;
-        log::info!("{}", defense_line(&s));
-        bar.set_message(defense_line(&s));
-        bar.inc(1);
-        if o.run.checkpoint_due(state.iteration()) {
-            save_progress(&out, &state, &robot.name)?;
-        }
-    }
-    bar.finish();
+    o.run.drive(
+        &mut state,
+        o.iterations,
+        DefendState::iteration,
+        |s| Ok(defense_line(&run_defense_iteration(s, &mut tasks, &robot)?)),
+        |s| save_progress(&out, s, &robot.name),
+    )?;
     save_progress(&out, &state, &robot.name)?;
     let img = out.join("defended.img");
     crate::image_io::write_image(&img, robot_id(&robot.name), current_victim(&state, &robot).get())

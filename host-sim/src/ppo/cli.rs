@@ -131,17 +131,13 @@ fn train(o: &TrainVictimOptions) -> Result<String> {
         .map(|_| RobotTask::new(&robot, state.cfg.seed))
         .collect::<Result<Vec<_>, _>>()
         .with_context(|| format!("building the {} environments", robot.name))?;
-    let bar = o.run.progress_bar(o.iterations.saturating_sub(state.iteration));
-    while state.iteration < o.iterations {
-        let s = run_iteration(&mut state, &mut tasks)?;
-        log::info!("{}", line(&s));
-        bar.set_message(line(&s));
-        bar.inc(1);
-        if o.run.checkpoint_due(state.iteration) {
-            save_progress(&o.out, &state, &robot.name)?;
-        }
-    }
-    bar.finish();
+    o.run.drive(
+        &mut state,
+        o.iterations,
+        |s| s.iteration,
+        |s| Ok(line(&run_iteration(s, &mut tasks)?)),
+        |s| save_progress(&o.out, s, &robot.name),
+    )?;
     save_progress(&o.out, &state, &robot.name)?;
     write_victim(&o.out.join("victim.bin"), &state, &robot)?;
     let m = manifest(o, &robot, &state, started.elapsed().as_secs_f64());

@@ -185,18 +185,13 @@ fn train(o: &TrainStarOptions) -> Result<String> {
         .collect::<Result<Vec<_>, crate::env::EnvError>>()
         .with_context(|| format!("building the {} environments", robot.name))?;
     let setup = Setup { robot: &robot, victim: victim.get() };
-    let todo = o.iterations.saturating_sub(state.iteration);
-    let bar = o.run.progress_bar(todo);
-    while state.iteration < o.iterations {
-        let s = run_iteration(&mut state, &setup, &mut slots)?;
-        log::info!("{}", line(&s));
-        bar.set_message(line(&s));
-        bar.inc(1);
-        if o.run.checkpoint_due(state.iteration) {
-            save_progress(&o.out, &state, &o.robot)?;
-        }
-    }
-    bar.finish();
+    o.run.drive(
+        &mut state,
+        o.iterations,
+        |s| s.iteration,
+        |s| Ok(line(&run_iteration(s, &setup, &mut slots)?)),
+        |s| save_progress(&o.out, s, &robot.name),
+    )?;
     write_outputs(o, &robot, &victim_label, &state, started.elapsed().as_secs_f64())?;
     let mut report: String = state.history.iter().map(|s| line(s) + "\n").collect();
     report.push_str(&format!(
