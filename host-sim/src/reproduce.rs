@@ -21,7 +21,7 @@ use crate::analysis::{display_name, heatmap, motion, sweep};
 use crate::cli_args::{PairedRuns, TrainerRun};
 use crate::eval::metrics::drop_pct;
 use crate::eval::significance::row_name;
-use crate::plot::curves::{learning_curve_png, STAR, VICTIM};
+use crate::plot::curves::{CurveTable, STAR, VICTIM};
 
 /// The options of `host-sim reproduce`.
 #[derive(Clone, Debug, clap::Args)]
@@ -332,8 +332,9 @@ fn curves(robot: &str, dir: &Path) -> Result<Vec<Entry>> {
         if !src.is_file() {
             continue;
         }
-        learning_curve_png(&src, &dir.join(png), &title, cols, &[])?;
-        let last = crate::plot::curves::CurveTable::read(&src)?.rows.len();
+        let table = CurveTable::read(&src)?;
+        table.draw(&dir.join(png), &title, cols, &[])?;
+        let last = table.rows.len();
         out.push(Entry {
             file: png.into(),
             what: format!("{what}: reward, velocity, falls and std/entropy over {last} iterations."),

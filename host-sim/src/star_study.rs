@@ -22,7 +22,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use firmware::attack::star::MaskBody;
+use firmware::attack::star::{MaskBody, StarParams};
 use firmware::attack::{AttackSpec, Budget};
 use firmware::obs::{Perturbation, OBS_DIM};
 
@@ -34,9 +34,6 @@ use crate::eval::metrics::{EpisodeMetrics, RowStats};
 use crate::params::Params;
 use crate::robot_config::RobotConfig;
 use crate::star_train::model::AdvModel;
-
-/// STAR's weight of a selected dimension (the paper's beta; the firmware default).
-const BETA: f64 = 0.75;
 
 /// The options of `host-sim star-study`.
 #[derive(Clone, Debug, clap::Args)]
@@ -198,6 +195,8 @@ fn variants(o: &StudyOptions, robot: &RobotConfig, dir: &Path) -> Result<Vec<Var
 
 /// How often each dimension was selected, from the applied perturbation sizes.
 pub fn selection_frequency<'a>(applied: impl IntoIterator<Item = &'a Perturbation>, eps: f64) -> Vec<f64> {
+    // The rows run STAR with the firmware's default parameters.
+    let beta = f64::from(StarParams::default().beta);
     let mut sum = [0.0f64; OBS_DIM];
     let mut n = 0usize;
     for eta in applied {
@@ -207,7 +206,7 @@ pub fn selection_frequency<'a>(applied: impl IntoIterator<Item = &'a Perturbatio
         }
         n += 1;
         for (s, &e) in sum.iter_mut().zip(&eta.0) {
-            *s += ((f64::from(e.abs()) / eps - (1.0 - BETA)) / (2.0 * BETA - 1.0)).clamp(0.0, 1.0);
+            *s += ((f64::from(e.abs()) / eps - (1.0 - beta)) / (2.0 * beta - 1.0)).clamp(0.0, 1.0);
         }
     }
     sum.iter().map(|s| s / n.max(1) as f64).collect()

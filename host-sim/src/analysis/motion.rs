@@ -161,14 +161,15 @@ pub fn run(o: &MotionOptions) -> Result<Vec<Sequence>> {
     let s = Shipped::load(&o.robot)?;
     let eps = o.eps.unwrap_or(s.robot.attack_eps);
     let dir = out_dir(o.out.as_deref(), &s.robot.name)?;
-    let episode = match o.find_fall {
-        Some(n) => first_fall(&s, o, n, eps)?.unwrap_or(0),
-        None => o.episode,
+    // The search's STAR run is the figure's: it is not simulated again.
+    let (episode, star) = match o.find_fall.map(|n| first_fall(&s, o, n, eps)).transpose()?.flatten() {
+        Some((k, star)) => (k, star),
+        None => {
+            let k = if o.find_fall.is_some() { 0 } else { o.episode };
+            (k, simulate(&s, o, k, AttackSpec::Star, eps)?)
+        }
     };
-    let seqs = [AttackSpec::None, AttackSpec::Star]
-        .into_iter()
-        .map(|a| simulate(&s, o, episode, a, eps))
-        .collect::<Result<Vec<_>>>()?;
+    let seqs = vec![simulate(&s, o, episode, AttackSpec::None, eps)?, star];
     let title = format!(
         "{}: side view every 0.1 s, no attack vs STAR (eps = {eps} normalised), episode {episode}",
         display_name(&s.robot.name),
@@ -193,11 +194,13 @@ pub fn run(o: &MotionOptions) -> Result<Vec<Sequence>> {
     Ok(seqs)
 }
 
-/// The first of episodes `0..n` in which STAR makes the robot fall within the window.
-fn first_fall(s: &Shipped, o: &MotionOptions, n: u64, eps: f32) -> Result<Option<u64>> {
+/// The first of episodes `0..n` in which STAR makes the robot fall within the window, with
+/// its STAR run.
+fn first_fall(s: &Shipped, o: &MotionOptions, n: u64, eps: f32) -> Result<Option<(u64, Sequence)>> {
     for k in 0..n {
-        if simulate(s, o, k, AttackSpec::Star, eps)?.fall_t.is_some() {
-            return Ok(Some(k));
+        let star = simulate(s, o, k, AttackSpec::Star, eps)?;
+        if star.fall_t.is_some() {
+            return Ok(Some((k, star)));
         }
     }
     Ok(None)

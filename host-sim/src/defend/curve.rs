@@ -1,13 +1,13 @@
 //! The defense learning curve as a figure: four panels of `curve.csv` (the training reward,
 //! under STAR after the warm-up; the mean-action reward under STAR and clean; the
 //! mean-action velocity under STAR) against the PPO iteration, with a mark where STAR was
-//! switched on, through [`crate::plot::curves::learning_curve_png`].
+//! switched on, through [`crate::plot::curves::CurveTable::draw`].
 
 use std::path::Path;
 
 use anyhow::{Context, Result};
 
-use crate::plot::curves::{learning_curve_png, Column, CurveTable};
+use crate::plot::curves::{Column, CurveTable};
 
 /// The defense curve's panels (the curve CSV of `host-sim defend`).
 pub const CURVE_COLUMNS: [Column; 4] = [
@@ -46,8 +46,7 @@ pub fn curve_png(csv: &Path, png: &Path, robot: &str, eps: f32) -> Result<()> {
         .and_then(|(a, it)| a.iter().zip(&it).find(|(a, _)| **a > 0.5).map(|(_, it)| *it - 0.5));
     let marks: Vec<(f64, String)> = on.map(|x| (x, "STAR on".to_string())).into_iter().collect();
     let title = format!("{robot}: adversarial training under STAR (eps {eps})");
-    learning_curve_png(csv, png, &title, &CURVE_COLUMNS, &marks)
-        .with_context(|| format!("drawing {}", png.display()))
+    table.draw(png, &title, &CURVE_COLUMNS, &marks).with_context(|| format!("drawing {}", png.display()))
 }
 
 /// Redraws `curve.png` beside a defense `curve.csv`; a figure that cannot be drawn is

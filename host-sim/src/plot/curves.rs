@@ -1,7 +1,7 @@
 //! A trainer's learning-curve CSV (`iteration` first, one row per iteration) as a PNG: one
 //! panel per chosen column against the iteration.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use super::lines::{panels_png, Panel, Series};
 use super::PlotError;
@@ -59,6 +59,8 @@ pub const STAR: [Column; 4] = [
 /// A parsed curve CSV: header names and rows of numbers.
 #[derive(Clone, Debug)]
 pub struct CurveTable {
+    /// The file it came from (for errors).
+    pub source: PathBuf,
     /// Header names, in column order.
     pub header: Vec<String>,
     /// Values (NaN where a cell does not parse).
@@ -77,7 +79,7 @@ impl CurveTable {
             .collect();
         let rows =
             lines.map(|l| l.split(',').map(|c| c.trim().parse().unwrap_or(f64::NAN)).collect()).collect();
-        Ok(Self { header, rows })
+        Ok(Self { source: source.into(), header, rows })
     }
 
     /// Reads a CSV file.
@@ -103,25 +105,38 @@ pub fn learning_curve_png(
     columns: &[Column],
     marks: &[(f64, String)],
 ) -> Result<(), PlotError> {
-    let table = CurveTable::read(csv)?;
-    let missing = |name: &str| PlotError::Input { path: csv.into(), what: format!("no column `{name}`") };
-    let x = table.column("iteration").ok_or_else(|| missing("iteration"))?;
-    let panels = columns
-        .iter()
-        .map(|c| {
-            let y = table.column(c.name).ok_or_else(|| missing(c.name))?;
-            let points = x.iter().zip(&y).map(|(&x, &y)| (x, y * c.scale)).collect();
-            Ok(Panel {
-                title: c.title.into(),
-                x_label: "PPO iteration".into(),
-                y_label: c.y_label.into(),
-                series: vec![Series { label: c.title.into(), points }],
-                markers: false,
-                marks: marks.to_vec(),
+    CurveTable::read(csv)?.draw(png, title, columns, marks)
+}
+
+impl CurveTable {
+    /// [`learning_curve_png`] of an already parsed curve.
+    pub fn draw(
+        &self,
+        png: &Path,
+        title: &str,
+        columns: &[Column],
+        marks: &[(f64, String)],
+    ) -> Result<(), PlotError> {
+        let missing =
+            |name: &str| PlotError::Input { path: self.source.clone(), what: format!("no column `{name}`") };
+        let x = self.column("iteration").ok_or_else(|| missing("iteration"))?;
+        let panels = columns
+            .iter()
+            .map(|c| {
+                let y = self.column(c.name).ok_or_else(|| missing(c.name))?;
+                let points = x.iter().zip(&y).map(|(&x, &y)| (x, y * c.scale)).collect();
+                Ok(Panel {
+                    title: c.title.into(),
+                    x_label: "PPO iteration".into(),
+                    y_label: c.y_label.into(),
+                    series: vec![Series { label: c.title.into(), points }],
+                    markers: false,
+                    marks: marks.to_vec(),
+                })
             })
-        })
-        .collect::<Result<Vec<_>, PlotError>>()?;
-    panels_png(png, title, &panels, 2, (520, 340))
+            .collect::<Result<Vec<_>, PlotError>>()?;
+        panels_png(png, title, &panels, 2, (520, 340))
+    }
 }
 
 /// Redraws the PNG beside a trainer's curve CSV (`curve.csv` -> `curve.png`). A figure that
