@@ -65,23 +65,11 @@ pub struct Frame<'a> {
 /// when the payload is too long or `out` too short.
 pub fn encode(kind: u8, seq: u32, payload: &[u8], out: &mut [u8]) -> Option<usize> {
     let n = payload.len();
-    if n > MAX_PAYLOAD {
+    if n > MAX_PAYLOAD || out.len() < OVERHEAD + n {
         return None;
     }
-    let total = OVERHEAD + n;
-    let out = out.get_mut(..total)?;
-    let (header, rest) = out.split_at_mut(HEADER_LEN);
-    let (body, crc) = rest.split_at_mut(n);
-    header[0] = SYNC[0];
-    header[1] = SYNC[1];
-    header[2] = kind;
-    header[3] = VERSION;
-    header[4..8].copy_from_slice(&seq.to_le_bytes());
-    header[8..10].copy_from_slice(&(n as u16).to_le_bytes());
-    body.copy_from_slice(payload);
-    let c = crc_of(header, body);
-    crc.copy_from_slice(&c.to_le_bytes());
-    Some(total)
+    out.get_mut(HEADER_LEN..HEADER_LEN + n)?.copy_from_slice(payload);
+    seal(kind, seq, n, out)
 }
 
 /// Writes a frame whose payload is produced in place by `fill` (given the payload area,
@@ -96,6 +84,12 @@ pub fn encode_with(
     let area = out.get_mut(HEADER_LEN..end)?;
     let cap = area.len();
     let n = fill(area).min(cap);
+    seal(kind, seq, n, out)
+}
+
+/// Writes the header and the CRC around the `n` payload bytes already in place after the
+/// header; returns the frame length, or `None` when `out` is too short.
+fn seal(kind: u8, seq: u32, n: usize, out: &mut [u8]) -> Option<usize> {
     let total = OVERHEAD + n;
     let out = out.get_mut(..total)?;
     let (header, rest) = out.split_at_mut(HEADER_LEN);
