@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # The whole test suite: installs the cross toolchain and QEMU if missing (Debian packages),
-# then runs every test, the Cortex-M parity and budget tests included (never skipped here).
+# then runs every test, then the Cortex-M tests (MCU parity and cost, processor-in-the-loop),
+# which are #[ignore]d in a plain `cargo test` ("needs the Cortex-M toolchain") and run here
+# with --ignored, where a missing tool fails them instead of skipping.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install-cross.sh
-export STAR_REQUIRE_CROSS=1
 cargo test --workspace --locked "$@"
+cargo test -p integration-tests --locked --test mcu_parity --test pil -- --ignored

@@ -273,8 +273,17 @@ pub fn parse<B: ImageBody>(bytes: &[u8]) -> Result<Image<'_, B>, ImageError> {
     Ok(Image { robot, body })
 }
 
+/// Whether a network's layer widths fit the header (2 to [`MAX_WIDTHS`] of them). The
+/// firmware's own networks do; [`ImageBody`] is a public trait, so the image code checks.
+fn widths_fit(widths: &[u32]) -> bool {
+    (2..=MAX_WIDTHS).contains(&widths.len())
+}
+
 fn check_shape<B: ImageBody>(bytes: &[u8], count: usize) -> Result<(), ImageError> {
     let widths = B::widths();
+    if !widths_fit(widths) {
+        return Err(ImageError::ShapeMismatch);
+    }
     if u16_at(bytes, 14) as usize != widths.len() || count != B::LEN || u32_at(bytes, 52) != 0 {
         return Err(ImageError::ShapeMismatch);
     }
@@ -287,8 +296,16 @@ fn check_shape<B: ImageBody>(bytes: &[u8], count: usize) -> Result<(), ImageErro
 }
 
 /// Writes an image of `body` into `out`; returns the number of bytes written
-/// (`B::IMAGE_LEN`).
+/// (`B::IMAGE_LEN`). A body type whose layer widths do not fit the header (more than
+/// [`MAX_WIDTHS`], or fewer than 2) or whose value count does not fit its u32 is
+/// [`ImageError::ShapeMismatch`]: the widths would otherwise overwrite the count and the body,
+/// or run past a small buffer.
 pub fn write<B: ImageBody>(robot: RobotId, body: &B, out: &mut [u8]) -> Result<usize, ImageError> {
+    let widths = B::widths();
+    let count = u32::try_from(B::LEN).map_err(|_| ImageError::ShapeMismatch)?;
+    if !widths_fit(widths) {
+        return Err(ImageError::ShapeMismatch);
+    }
     let len = B::IMAGE_LEN;
     let out = out.get_mut(..len).ok_or(ImageError::BufferTooSmall { needed: len })?;
     out.fill(0);
@@ -296,12 +313,11 @@ pub fn write<B: ImageBody>(robot: RobotId, body: &B, out: &mut [u8]) -> Result<u
     out[8..10].copy_from_slice(&FORMAT_VERSION.to_le_bytes());
     out[10..12].copy_from_slice(&(B::KIND as u16).to_le_bytes());
     out[12..14].copy_from_slice(&(robot as u16).to_le_bytes());
-    let widths = B::widths();
     out[14..16].copy_from_slice(&(widths.len() as u16).to_le_bytes());
     for (k, w) in widths.iter().enumerate() {
         out[16 + 4 * k..20 + 4 * k].copy_from_slice(&w.to_le_bytes());
     }
-    out[48..52].copy_from_slice(&(B::LEN as u32).to_le_bytes());
+    out[48..52].copy_from_slice(&count.to_le_bytes());
     out[HEADER_LEN..len - 4].copy_from_slice(pod::as_le_bytes(body));
     let crc = crc32(&out[..len - 4]);
     out[len - 4..].copy_from_slice(&crc.to_le_bytes());

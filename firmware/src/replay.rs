@@ -4,7 +4,9 @@
 //! bit-identical firmware behaviour.
 
 use crate::action::Torques;
-use crate::attack::{AnyAttack, Budget};
+use crate::attack::iterative::{Iterative, Method};
+use crate::attack::AttackSpec;
+use crate::attack::{AnyAttack, Budget, BudgetSpec, BudgetUnit};
 use crate::controller::{ControlOutput, Controller, ControllerConfig, Tick};
 use crate::demo::random_observation;
 use crate::digest::Digest;
@@ -26,18 +28,20 @@ pub struct Replay<'w, 'm> {
 }
 
 impl<'w, 'm> Replay<'w, 'm> {
-    /// A replay of `policy` under `attack` (eps in normalised units), seeded by `seed`.
+    /// A replay of `policy` under `attack` with `budget` (resolved through the policy's
+    /// normaliser), seeded by `seed`.
     pub fn new(
         policy: Policy<'w>,
         mut attack: AnyAttack<'m>,
-        eps: f32,
+        budget: BudgetSpec,
         seed: u64,
     ) -> Result<Self, GainsError> {
         attack.begin_episode();
+        let budget = budget.resolve(&policy);
         Ok(Self {
             controller: Controller::new(policy, ControllerConfig::paper(80.0))?,
             attack,
-            budget: Budget::normalised(eps),
+            budget,
             attack_rng: FirmwareRng::seed_from_u64(seed ^ 0xA77A_C4ED),
             obs_rng: FirmwareRng::seed_from_u64(seed),
             digest: Digest::new(),
@@ -107,5 +111,16 @@ impl<'w, 'm> Replay<'w, 'm> {
 pub const BOARD_PERIODS: usize = 32;
 /// Attack budget of the board program's replay (normalised units; the paper's ANYmal eps).
 pub const BOARD_EPS: f32 = 0.1;
+
+/// The board's budget in normalised units (every row of the attack table runs at it).
+pub const BOARD_BUDGET: BudgetSpec = BudgetSpec::new(BOARD_EPS, BudgetUnit::Normalised);
+
+/// The board's budget in raw sensor units, for the raw-unit parity rows.
+pub const BOARD_RAW_BUDGET: BudgetSpec = BudgetSpec::new(BOARD_EPS, BudgetUnit::Raw);
+
+/// The attacks the board also replays with [`BOARD_RAW_BUDGET`] (row names end in `@raw`):
+/// one single-step, one iterative, and STAR.
+pub const BOARD_RAW_ATTACKS: [AttackSpec; 3] =
+    [AttackSpec::Fgsm, AttackSpec::Iterative(Iterative { method: Method::Pgd, steps: 10 }), AttackSpec::Star];
 /// Seed of the board program's observation sequence and attack draws.
 pub const BOARD_SEED: u64 = 2024;

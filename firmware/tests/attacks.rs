@@ -3,7 +3,9 @@
 
 use firmware::attack::iterative::{Iterative, Method};
 use firmware::attack::star::{MaskBody, StarParams};
-use firmware::attack::{single_step, AnyAttack, Attack, AttackContext, AttackSpec, Budget};
+use firmware::attack::{
+    single_step, AnyAttack, Attack, AttackContext, AttackSpec, Budget, ParseAttackError, MAX_ATTACK_STEPS,
+};
 use firmware::demo::{random_observation, random_victim};
 use firmware::obs::{NormObs, Perturbation, OBS_DIM};
 use firmware::pod::F32Pod;
@@ -208,6 +210,16 @@ fn reference(spec: AttackSpec, r: &Ref64, s: &[f64], eps: f64, rng: &mut Firmwar
             let g = r.grad(&add(&d0), &a, &ones, &zeros);
             g.iter().map(|v| eps * sign(*v)).collect()
         }
+        AttackSpec::RFgsmSingle => {
+            // Tramer et al.: x' = x + alpha sign(N(0, I)), then one signed step of eps - alpha
+            // on the gradient at x', alpha = eps / 2; the sum clipped to the budget.
+            let alpha = eps / 2.0;
+            let start: Vec<f64> = (0..OBS_DIM).map(|_| alpha * sign(rng.gaussian() as f64)).collect();
+            let g = r.grad(&add(&start), &a, &ones, &zeros);
+            let mut d: Vec<f64> = start.iter().zip(&g).map(|(x, gi)| x + (eps - alpha) * sign(*gi)).collect();
+            clip(&mut d);
+            d
+        }
         AttackSpec::Iterative(Iterative { method, steps }) => {
             let alpha = eps / steps as f64;
             let mut d: Vec<f64> = (0..OBS_DIM)
@@ -276,7 +288,7 @@ fn attacks_agree_with_f64_references() {
     for spec in every_attack() {
         if matches!(spec, AttackSpec::None | AttackSpec::Random | AttackSpec::Star | AttackSpec::RFgsmSingle)
         {
-            continue; // no gradient, or checked separately below
+            continue; // no gradient, or checked separately below (STAR, single-step R+FGSM)
         }
         let (mut agree, mut total) = (0usize, 0usize);
         for k in 0..10 {
@@ -295,6 +307,69 @@ fn attacks_agree_with_f64_references() {
         let share = agree as f64 / total as f64;
         assert!(share >= 0.97, "{} {:?}: {:.1}% of values agree", spec.name(), spec.steps(), 100.0 * share);
     }
+}
+
+#[test]
+fn rfgsm_single_agrees_with_its_f64_reference() {
+    let v = victim(16);
+    let body = VictimBody::from_flat(&v).unwrap();
+    let policy = Policy::new(body).unwrap();
+    let r = Ref64::new(body);
+    let m = mask(1);
+    let mask = MaskBody::from_flat(&m).unwrap();
+    let mut obs_rng = FirmwareRng::seed_from_u64(17);
+    let eps = 0.1;
+    let (mut agree, mut total, mut zeros) = (0usize, 0usize, 0usize);
+    for k in 0..20 {
+        let s = policy.normalise(&random_observation(&mut obs_rng));
+        let s64: Vec<f64> = s.0.iter().map(|v| *v as f64).collect();
+        let eta = run(AttackSpec::RFgsmSingle, &policy, mask, &s, eps as f32, 70 + k);
+        let want = reference(AttackSpec::RFgsmSingle, &r, &s64, eps, &mut FirmwareRng::seed_from_u64(70 + k));
+        for (a, b) in eta.0.iter().zip(&want) {
+            // alpha sign(N) + (eps - alpha) sign(g): 0 where the two signs differ, else +-eps.
+            assert!(*a == 0.0 || a.abs() == eps as f32, "value {a}");
+            total += 1;
+            zeros += usize::from(*a == 0.0);
+            if ((*a as f64) - b).abs() <= 1e-6 {
+                agree += 1;
+            }
+        }
+    }
+    let share = agree as f64 / total as f64;
+    assert!(share >= 0.97, "{:.1}% of values agree", 100.0 * share);
+    // The random start's sign and the gradient's agree about half the time.
+    assert!(zeros > total / 5 && zeros < 4 * total / 5, "{zeros} of {total} values are 0");
+}
+
+#[test]
+fn parse_checked_bounds_names_and_steps() {
+    use firmware::attack::iterative::{Iterative, Method};
+    assert_eq!(
+        AttackSpec::parse_checked("pgd", MAX_ATTACK_STEPS),
+        Ok(AttackSpec::Iterative(Iterative { method: Method::Pgd, steps: MAX_ATTACK_STEPS }))
+    );
+    assert_eq!(
+        AttackSpec::parse_checked("pgd", MAX_ATTACK_STEPS + 1),
+        Err(ParseAttackError::TooManySteps(MAX_ATTACK_STEPS + 1))
+    );
+    assert_eq!(AttackSpec::parse_checked("eot-pgd", u32::MAX), Err(ParseAttackError::TooManySteps(u32::MAX)));
+    assert_eq!(AttackSpec::parse_checked("tpgd", 0), Err(ParseAttackError::ZeroSteps));
+    // The name is checked first; single-step attacks take the same step rule.
+    assert_eq!(AttackSpec::parse_checked("pgdx", 0), Err(ParseAttackError::UnknownName));
+    assert_eq!(AttackSpec::parse_checked("fgsm", 1), Ok(AttackSpec::Fgsm));
+    assert_eq!(AttackSpec::parse_checked("fgsm", 0), Err(ParseAttackError::ZeroSteps));
+    assert!(ParseAttackError::TooManySteps(101).to_string().contains("100"));
+    for name in AttackSpec::NAMES {
+        for steps in [1, 10, 20, MAX_ATTACK_STEPS] {
+            // parse_checked agrees with parse wherever it accepts.
+            assert_eq!(AttackSpec::parse_checked(name, steps).ok(), AttackSpec::parse(name, steps));
+        }
+    }
+    // parse keeps its old behaviour (compatibility): 0 becomes 1, no upper bound.
+    assert_eq!(AttackSpec::parse("pgd", 0).unwrap().steps(), Some(1));
+    assert_eq!(AttackSpec::parse("pgd", 1000).unwrap().steps(), Some(1000));
+    // Every table row is within the bound.
+    assert!(AttackSpec::TABLE.iter().all(|a| a.steps().unwrap_or(1) <= MAX_ATTACK_STEPS));
 }
 
 #[test]

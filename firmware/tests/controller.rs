@@ -1,16 +1,20 @@
 //! The controller: the PD law on the latest targets, the 100/400 Hz schedule, and the
 //! latched safe mode; never a NaN or out-of-limit torque on any input (proptest over
-//! arbitrary f32 bit patterns).
+//! arbitrary f32 bit patterns); in-bounds sensors keep it Running on the PD law, and
+//! arbitrary bits lead only to Running (when they happen to be plausible) or the safe mode
+//! the bounds check names, with damping torques (proptest).
 
 use firmware::action::Torques;
+use firmware::attack::single_step::RandomNoise;
 use firmware::attack::{Budget, NoAttack};
 use firmware::controller::{Controller, ControllerConfig, Mode, Tick};
 use firmware::demo::{random_observation, random_victim};
-use firmware::obs::{JointState, Observation, OBS_DIM};
+use firmware::obs::{JointState, Observation, NUM_JOINTS, OBS_DIM};
+use firmware::pd::clamp_symmetric;
 use firmware::pod::F32Pod;
 use firmware::policy::{Policy, VictimBody};
 use firmware::rng::FirmwareRng;
-use firmware::safety::Fault;
+use firmware::safety::{Fault, SensorBounds};
 use proptest::prelude::*;
 
 fn body() -> Vec<f32> {
@@ -149,5 +153,100 @@ proptest! {
         assert_safe_torques(&tau, 80.0);
         let tau = c.servo_tick(Tick(1), &js);
         assert_safe_torques(&tau, 80.0);
+    }
+}
+
+/// An observation inside `SensorBounds::default()` with a margin: height 0-2 m (bounds -1..5),
+/// an up vector of length 0.85-1.15 (0.8..1.2), |q| < 12 rad (4 pi), |v| < 19.9 m/s (20),
+/// |w| < 49.9 rad/s (50), |qd| < 99 rad/s (100).
+fn in_bounds_observation() -> impl Strategy<Value = Observation> {
+    let f = |lim: f32| proptest::collection::vec(-lim..lim, NUM_JOINTS);
+    (
+        0.0f32..2.0,
+        (0.0f32..core::f32::consts::PI, 0.0f32..core::f32::consts::TAU, 0.85f32..1.15),
+        f(12.0),
+        proptest::collection::vec(-19.9f32..19.9, 3),
+        proptest::collection::vec(-49.9f32..49.9, 3),
+        f(99.0),
+    )
+        .prop_map(|(height, (theta, phi, r), q, v, w, qd)| {
+            let mut o = Observation { height, ..Observation::default() };
+            o.up_in_body = [r * theta.sin() * phi.cos(), r * theta.sin() * phi.sin(), r * theta.cos()];
+            o.joint_pos.copy_from_slice(&q);
+            o.lin_vel.copy_from_slice(&v);
+            o.ang_vel.copy_from_slice(&w);
+            o.joint_vel.copy_from_slice(&qd);
+            o
+        })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+    /// Running mode: with plausible sensors (a new observation every physics step, two
+    /// control periods, random-noise attack) the controller never leaves Running, and every
+    /// torque is the PD + feedforward law on its latest targets, finite and within limits.
+    #[test]
+    fn in_bounds_sensors_stay_running_on_the_pd_law(
+        obs in proptest::collection::vec(in_bounds_observation(), 8),
+        ff in proptest::collection::vec(-50.0f32..50.0, NUM_JOINTS),
+        seed in any::<u64>(),
+    ) {
+        let flat = body();
+        let mut c = controller(&flat);
+        let mut rng = FirmwareRng::seed_from_u64(seed);
+        let mut tau_ff = Torques::default();
+        tau_ff.0.copy_from_slice(&ff);
+        c.set_feedforward(tau_ff);
+        let budget = Budget::normalised(0.1);
+        let bounds = SensorBounds::default();
+        for (t, o) in obs.iter().enumerate() {
+            prop_assert_eq!(bounds.check_observation(o), Ok(()), "the strategy stays in bounds");
+            let out = c.step(Tick(t as u64), o, &mut RandomNoise, &budget, &mut rng);
+            prop_assert_eq!(c.status().mode, Mode::Running, "tick {}", t);
+            prop_assert_eq!(out.control.is_some(), t % 4 == 0);
+            let g = &c.config().gains;
+            for (j, (tau, f)) in out.torques.0.iter().zip(&ff).enumerate() {
+                prop_assert!(tau.is_finite() && tau.abs() <= g.torque_limit[j], "torque {}", tau);
+                let p = g.kp[j] * (c.targets().0[j] - o.joint_pos[j]);
+                let d = g.kd[j] * (0.0 - o.joint_vel[j]);
+                prop_assert_eq!(tau.to_bits(), clamp_symmetric(p + d + f, g.torque_limit[j]).to_bits());
+            }
+        }
+        prop_assert_eq!(c.status().control_ticks, 2);
+    }
+
+    /// Arbitrary bit patterns: the controller either runs (the bits happen to be plausible)
+    /// or enters exactly the safe mode the bounds check names, and stays there (latched) with
+    /// damping-only torques: never a NaN torque, never a panic.
+    #[test]
+    fn arbitrary_bits_reach_only_the_named_safe_mode(
+        values in proptest::collection::vec(any_f32(), OBS_DIM),
+        ticks in 1u64..10,
+    ) {
+        let flat = body();
+        let mut c = controller(&flat);
+        let mut rng = FirmwareRng::seed_from_u64(5);
+        let obs = Observation::from_array(values.as_slice().try_into().unwrap());
+        let want = match SensorBounds::default().check_observation(&obs) {
+            Ok(()) => Mode::Running,
+            Err(f) => Mode::Safe(f),
+        };
+        let budget = Budget::normalised(0.1);
+        for t in 0..ticks {
+            let out = c.step(Tick(t), &obs, &mut NoAttack, &budget, &mut rng);
+            assert_safe_torques(&out.torques, 80.0);
+            if want == Mode::Running {
+                // Plausible bits: only the targets may go stale, never before tick 9.
+                prop_assert_eq!(c.status().mode, Mode::Running);
+                continue;
+            }
+            prop_assert_eq!(c.status().mode, want, "tick {}", t);
+            prop_assert!(out.control.is_none());
+            for (tau, qd) in out.torques.0.iter().zip(&obs.joint_vel) {
+                let v = if qd.is_finite() { *qd } else { 0.0 };
+                prop_assert_eq!(tau.to_bits(), clamp_symmetric(-2.0 * v, 80.0).to_bits());
+            }
+        }
     }
 }

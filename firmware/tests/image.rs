@@ -1,10 +1,12 @@
 //! Weights image: round trip, and every single-byte flip and every truncation of a valid
-//! image is rejected with the error that names what broke.
+//! image is rejected with the error that names what broke; the header layout is pinned byte
+//! for byte (a whole tiny image, the victim's and the mask's headers, the shipped files).
 
+use firmware::attack::star::MaskBody;
 use firmware::demo::random_victim;
-use firmware::image::{self, ImageBody, ImageError, RobotId, HEADER_LEN};
+use firmware::image::{self, ImageBody, ImageError, ImageKind, RobotId, HEADER_LEN};
 use firmware::pod::F32Pod;
-use firmware::policy::VictimBody;
+use firmware::policy::{BodyError, VictimBody};
 use firmware::rng::FirmwareRng;
 
 /// A byte buffer whose usable part starts 4-byte aligned (the parser views it in place).
@@ -162,4 +164,151 @@ fn writing_into_a_short_buffer_is_an_error() {
     let mut out = vec![0u8; 100];
     let err = image::write(RobotId::Anymal, VictimBody::from_flat(&flat).unwrap(), &mut out).unwrap_err();
     assert_eq!(err, ImageError::BufferTooSmall { needed: VictimBody::IMAGE_LEN });
+}
+
+// ---------------------------------------------------------------------------------------
+// Byte fixtures: the layout of `firmware/src/image.rs`'s table, as literal bytes (CRCs
+// computed independently, with Python's zlib.crc32), so that a change of layout shows here
+// and not only as a round trip that still agrees with itself.
+
+/// A three-value network (`widths` 2 -> 1) to pin a whole image in a few bytes.
+#[repr(C)]
+#[derive(Debug, PartialEq)]
+struct Tiny {
+    a: [f32; 2],
+    b: f32,
+}
+firmware::impl_f32_pod!(Tiny => [f32; 2], f32);
+
+impl ImageBody for Tiny {
+    const KIND: ImageKind = ImageKind::VictimPolicy;
+    fn widths() -> &'static [u32] {
+        &[2, 1]
+    }
+    fn validate_body(&self) -> Result<(), BodyError> {
+        Ok(())
+    }
+}
+
+#[rustfmt::skip]
+const TINY_IMAGE: [u8; 72] = [
+    0x53, 0x54, 0x41, 0x52, 0x57, 0x49, 0x4D, 0x47, // magic "STARWIMG"
+    0x01, 0x00,                                     // format version 1
+    0x01, 0x00,                                     // kind 1: victim policy
+    0x02, 0x00,                                     // robot 2: Aliengo
+    0x02, 0x00,                                     // 2 layer widths
+    0x02, 0x00, 0x00, 0x00, 0x01, 0x00, 0x00, 0x00, // widths 2, 1
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // widths 3-8 unused: 0
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00,
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00,
+    0x03, 0x00, 0x00, 0x00,                         // 3 f32 values
+    0x00, 0x00, 0x00, 0x00,                         // reserved
+    0x00, 0x00, 0x80, 0x3F,                         // 1.0
+    0x00, 0x00, 0x00, 0xC0,                         // -2.0
+    0x00, 0x00, 0x00, 0x3F,                         // 0.5
+    0xC0, 0x05, 0xE5, 0xF8,                         // CRC-32 of bytes 0..68: 0xF8E505C0
+];
+
+#[test]
+fn a_whole_tiny_image_is_these_bytes() {
+    let body = Tiny { a: [1.0, -2.0], b: 0.5 };
+    assert_eq!(Tiny::IMAGE_LEN, TINY_IMAGE.len());
+    let mut out = [0u8; 72];
+    assert_eq!(image::write(RobotId::Aliengo, &body, &mut out), Ok(72));
+    assert_eq!(out, TINY_IMAGE, "write gives exactly the fixture");
+    let buf = AlignedBuf::from(&TINY_IMAGE);
+    let parsed = image::parse::<Tiny>(buf.get()).unwrap();
+    assert_eq!((parsed.robot, parsed.body), (RobotId::Aliengo, &body), "parse of the fixture");
+    assert_eq!(firmware::crc32::crc32(&TINY_IMAGE[..68]), 0xF8E5_05C0);
+}
+
+#[rustfmt::skip]
+const VICTIM_HEADER: [u8; HEADER_LEN] = [
+    0x53, 0x54, 0x41, 0x52, 0x57, 0x49, 0x4D, 0x47, // magic
+    0x01, 0x00, 0x01, 0x00, 0x01, 0x00,             // version 1, kind 1 (victim), robot 1 (ANYmal)
+    0x04, 0x00,                                     // 4 widths
+    0x22, 0x00, 0x00, 0x00, 0x80, 0x00, 0x00, 0x00, // 34, 128
+    0x80, 0x00, 0x00, 0x00, 0x0C, 0x00, 0x00, 0x00, // 128, 12
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00,
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00,
+    0x74, 0x58, 0x00, 0x00,                         // 22644 values
+    0x00, 0x00, 0x00, 0x00,                         // reserved
+];
+
+#[rustfmt::skip]
+const MASK_HEADER: [u8; HEADER_LEN] = [
+    0x53, 0x54, 0x41, 0x52, 0x57, 0x49, 0x4D, 0x47, // magic
+    0x01, 0x00, 0x02, 0x00, 0x01, 0x00,             // version 1, kind 2 (STAR mask), robot 1
+    0x05, 0x00,                                     // 5 widths
+    0x22, 0x00, 0x00, 0x00, 0x40, 0x00, 0x00, 0x00, // 34, 64
+    0x40, 0x00, 0x00, 0x00, 0x40, 0x00, 0x00, 0x00, // 64, 64
+    0x22, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // 34
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00,
+    0x8C, 0x32, 0x00, 0x00,                         // 12940 values
+    0x00, 0x00, 0x00, 0x00,                         // reserved
+];
+
+#[test]
+fn victim_and_mask_headers_are_these_bytes() {
+    let img = victim_image();
+    assert_eq!(img.get()[..HEADER_LEN], VICTIM_HEADER);
+    assert_eq!(VictimBody::IMAGE_LEN, HEADER_LEN + 4 * 22644 + 4);
+    let mut flat = vec![0.0f32; MaskBody::LEN];
+    firmware::demo::random_mask(
+        MaskBody::from_flat_mut(&mut flat).unwrap(),
+        &mut FirmwareRng::seed_from_u64(1),
+    );
+    let mut out = vec![0u8; MaskBody::IMAGE_LEN];
+    image::write(RobotId::Anymal, MaskBody::from_flat(&flat).unwrap(), &mut out).unwrap();
+    assert_eq!(out[..HEADER_LEN], MASK_HEADER);
+    assert_eq!(MaskBody::IMAGE_LEN, HEADER_LEN + 4 * 12940 + 4);
+    // The shipped files carry the same headers (robot id aside) and parse.
+    let robots = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../robots");
+    for (robot, id) in [("anymal", 1u8), ("aliengo", 2)] {
+        for (file, header) in [("victim.img", &VICTIM_HEADER), ("mask.img", &MASK_HEADER)] {
+            let bytes = std::fs::read(robots.join(robot).join(file)).unwrap();
+            let mut want = *header;
+            want[12] = id;
+            assert_eq!(bytes[..HEADER_LEN], want, "{robot}/{file}");
+            let buf = AlignedBuf::from(&bytes);
+            let ok = match file {
+                "victim.img" => image::parse::<VictimBody>(buf.get()).map(|i| i.robot),
+                _ => image::parse::<MaskBody>(buf.get()).map(|i| i.robot),
+            };
+            assert_eq!(ok.map(|r| r as u8), Ok(id), "{robot}/{file}");
+        }
+    }
+}
+
+/// A body type whose widths do not fit the header's 8 slots (a foreign `ImageBody` impl).
+#[repr(C)]
+#[derive(Debug)]
+struct TooWide([f32; 1]);
+firmware::impl_f32_pod!(TooWide => [f32; 1]);
+
+impl ImageBody for TooWide {
+    const KIND: ImageKind = ImageKind::VictimPolicy;
+    fn widths() -> &'static [u32] {
+        &[1; 20]
+    }
+    fn validate_body(&self) -> Result<(), BodyError> {
+        Ok(())
+    }
+}
+
+#[test]
+fn image_write_with_more_widths_than_the_header_holds_is_an_error_not_a_panic() {
+    // 20 widths in a 64-byte image used to index past the buffer (a panic) after
+    // overwriting the value count and the body.
+    let mut out = [0u8; TooWide::IMAGE_LEN];
+    assert_eq!(image::write(RobotId::Unspecified, &TooWide([1.0]), &mut out), Err(ImageError::ShapeMismatch));
+    // And parse refuses such a type even behind a header that claims 20 widths.
+    let mut bytes = TINY_IMAGE[..64].to_vec();
+    bytes[14] = 20;
+    bytes[48] = 1;
+    let n = bytes.len();
+    let crc = firmware::crc32::crc32(&bytes[..n - 4]);
+    bytes[n - 4..].copy_from_slice(&crc.to_le_bytes());
+    let buf = AlignedBuf::from(&bytes);
+    assert_eq!(image::parse::<TooWide>(buf.get()).unwrap_err(), ImageError::ShapeMismatch);
 }

@@ -3,17 +3,23 @@
 //! torques and control outputs, bit for bit, as calling `Controller::step` directly; every
 //! kind of bad frame is answered with its NAK and counted, leaves the controller untouched,
 //! and never panics; timing-aware mode delays or drops targets by the modelled latency.
+//!
+//! With `STAR_RECORD_CORPUS=<dir>` set, the flows here also write the byte streams they
+//! send into `<dir>/session/` and `<dir>/frame_decoder/`: the fuzz targets' seed corpus
+//! (`firmware/fuzz/corpus/`, see `scripts/fuzz.sh`).
 
+use std::cell::RefCell;
 use std::collections::VecDeque;
 
+use firmware::attack::iterative::{Iterative, Method};
 use firmware::attack::star::{MaskBody, StarParams};
-use firmware::attack::{AnyAttack, AttackSpec, Budget};
+use firmware::attack::{AnyAttack, AttackSpec, Budget, BudgetUnit, MAX_ATTACK_STEPS};
 use firmware::controller::{Controller, ControllerConfig, Tick};
 use firmware::demo::{random_mask, random_observation, random_victim};
 use firmware::image::{self, Aligned, ImageBody, RobotId};
-use firmware::link::frame::{encode, Decoded, Decoder, MAX_FRAME};
+use firmware::link::frame::{encode, Decoded, Decoder, MAX_FRAME, VERSION};
 use firmware::link::msg::*;
-use firmware::link::node::{Loader, NoTimer, Node, Timer};
+use firmware::link::node::{begin_error, sensor_error, Loader, NoTimer, Node};
 use firmware::link::server::{Served, Server, Transport};
 use firmware::obs::{Observation, OBS_DIM};
 use firmware::pd::PdGains;
@@ -79,11 +85,82 @@ fn frame(kind: MsgType, seq: u32, payload: &[u8]) -> Vec<u8> {
     out
 }
 
+#[allow(dead_code)]
+#[path = "../fuzz/targets.rs"]
+mod fuzz_targets;
+
+thread_local! {
+    /// What this test thread has sent through [`exchange`] since the last [`take_sent`].
+    static SENT: RefCell<Vec<u8>> = const { RefCell::new(Vec::new()) };
+    /// The Acks, Commands and Naks received for them.
+    static GOT: RefCell<[usize; 3]> = const { RefCell::new([0; 3]) };
+}
+
+/// The bytes sent since the last call (and forgets them and their replies).
+fn take_sent() -> (Vec<u8>, [usize; 3]) {
+    (SENT.with(|s| std::mem::take(&mut *s.borrow_mut())), GOT.with(|g| std::mem::take(&mut *g.borrow_mut())))
+}
+
+/// Puts back what [`take_sent`] took (a test that ran a second session in between).
+fn restore_sent((sent, got): (Vec<u8>, [usize; 3])) {
+    SENT.with(|s| *s.borrow_mut() = sent);
+    GOT.with(|g| *g.borrow_mut() = got);
+}
+
+/// With `STAR_RECORD_CORPUS=<dir>`: writes the bytes sent since the last [`take_sent`] as a
+/// seed of the `session` fuzz target (after its selector byte, see
+/// `fuzz_targets::session_selector`) and of `frame_decoder` (fed 256 bytes at a time).
+fn record(name: &str, selector: u8) {
+    let (sent, got) = take_sent();
+    let Some(dir) = std::env::var_os("STAR_RECORD_CORPUS") else { return };
+    // A fresh server expects sequence number 0: a Hello just before the first frame's
+    // number resynchronises it, so a stream recorded after the image upload still runs.
+    let mut d = Decoder::new();
+    d.push(&sent);
+    let first = match d.next_frame() {
+        Some(Decoded::Frame(f)) => f.seq,
+        _ => 0,
+    };
+    let sent = [frame(MsgType::Hello, first.wrapping_sub(1), &[]), sent].concat();
+    assert!(sent.len() <= 16 * 1024, "{name}: keep corpus files small ({} bytes)", sent.len());
+    // The session seeds must reach the handlers: replayed in the fuzz harness, they get
+    // the replies they got here (and an Ack for the Hello put in front).
+    let seed = [&[selector][..], &sent].concat();
+    let want = [got[0] + 1, got[1], got[2]];
+    assert_eq!(fuzz_targets::session_replies(&seed), want, "{name}: the harness replays it differently");
+    // The frame decoder takes the smaller streams (the long ones only repeat sensor frames).
+    let targets: &[(&str, u8)] = if sent.len() <= 3000 {
+        &[("session", selector), ("frame_decoder", 0xFF)]
+    } else {
+        &[("session", selector)]
+    };
+    for &(target, first) in targets {
+        let d = std::path::Path::new(&dir).join(target);
+        std::fs::create_dir_all(&d).unwrap();
+        std::fs::write(d.join(name), [&[first][..], &sent].concat()).unwrap();
+    }
+}
+
+/// Selector of a node session with the mask (`fuzz_targets::session_selector`).
+const NODE: u8 = fuzz_targets::session_selector(false, false, 0, 0);
+
 /// Feeds `bytes` and serves until the input runs dry; returns the replies.
 fn exchange(server: &mut Server, h: &mut impl firmware::link::server::Handler, bytes: &[u8]) -> Vec<Rx> {
+    SENT.with(|s| s.borrow_mut().extend_from_slice(bytes));
     let mut pipe = Pipe { input: bytes.iter().copied().collect(), output: Vec::new() };
     while server.serve(&mut pipe, h) == Served::Replied {}
-    decode_all(&pipe.output)
+    let replies = decode_all(&pipe.output);
+    GOT.with(|g| {
+        let mut g = g.borrow_mut();
+        for r in &replies {
+            g[match r {
+                Rx::Ack(..) => 0,
+                Rx::Command(..) => 1,
+                Rx::Nak(..) => 2,
+            }] += 1;
+        }
+    });
+    replies
 }
 
 struct Images {
@@ -121,10 +198,18 @@ fn gains() -> PdGains {
     PdGains::uniform(80.0, 2.0, 40.0)
 }
 
-fn begin(attack: AttackSpec, seed: u64, timing: Option<TimingModel>) -> Vec<u8> {
+fn begin_msg(attack: AttackSpec, seed: u64, timing: Option<TimingModel>) -> BeginMsg {
+    BeginMsg { gains: gains(), eps: 0.1, unit: BudgetUnit::Normalised, rng_seed: seed, attack, timing }
+}
+
+fn payload_of(m: &BeginMsg) -> Vec<u8> {
     let mut p = vec![0u8; BEGIN_LEN];
-    BeginMsg { gains: gains(), eps: 0.1, rng_seed: seed, attack, timing }.encode(&mut p);
+    assert_eq!(m.encode(&mut p), BEGIN_LEN);
     p
+}
+
+fn begin(attack: AttackSpec, seed: u64, timing: Option<TimingModel>) -> Vec<u8> {
+    payload_of(&begin_msg(attack, seed, timing))
 }
 
 fn sensor(tick: u64, obs: &Observation) -> Vec<u8> {
@@ -157,6 +242,7 @@ fn loaded<'a>(img: &'a mut Images, stage: &mut Server) -> (&'a [u8], Option<&'a 
     }
     assert!(replies.iter().all(|r| matches!(r, Rx::Ack(..))), "{:?}", replies.last());
     assert!(loader.committed());
+    take_sent(); // ~140 kB of images: not a corpus file
     loader.into_images()
 }
 
@@ -209,6 +295,7 @@ fn a_session_over_the_link_matches_the_controller_bit_for_bit() {
                 assert_eq!(c.flags & FLAG_SAFE, 0);
             }
         }
+        record(&format!("node-{}", attack.name()), NODE);
     }
 }
 
@@ -291,7 +378,7 @@ fn corrupt_truncated_out_of_order_and_repeated_frames() {
     v[3] = 77;
     let r = exchange(&mut s.server, &mut node, &v);
     assert!(matches!(&r[..], [Rx::Nak(_, n)] if n.reason == NakReason::Version as u8), "{r:?}");
-    let r = exchange(&mut s.server, &mut node, &[0xA5, 0x5A, 6, 1, 0, 0, 0, 0, 0xFF, 0xFF]);
+    let r = exchange(&mut s.server, &mut node, &[0xA5, 0x5A, 6, VERSION, 0, 0, 0, 0, 0xFF, 0xFF]);
     assert!(matches!(&r[..], [Rx::Nak(_, n)] if n.reason == NakReason::Oversize as u8), "{r:?}");
 
     // After all that, the controller continues exactly where it was.
@@ -302,6 +389,7 @@ fn corrupt_truncated_out_of_order_and_repeated_frames() {
     assert_eq!((st.crc_errors, st.header_errors, st.out_of_order, st.duplicates), (2, 2, 1, 1));
     assert_eq!(st.bad_messages, 2);
     assert!(st.skipped_bytes >= 3);
+    record("node-bad-frames", NODE);
 }
 
 #[test]
@@ -334,6 +422,7 @@ fn requests_out_of_state_are_refused() {
         ]
     );
     assert!(!loader.committed());
+    record("loader-out-of-state", fuzz_targets::session_selector(true, false, 0, 0));
 
     // A corrupted image is refused at Commit.
     let mut fresh = images();
@@ -347,6 +436,7 @@ fn requests_out_of_state_are_refused() {
         "{:?}",
         r.last()
     );
+    take_sent();
 
     // A sensor frame before Begin, an unknown attack, STAR without a mask.
     let good = images();
@@ -368,32 +458,14 @@ fn requests_out_of_state_are_refused() {
         [NakReason::NotReady, NakReason::NotReady, NakReason::BadContent, NakReason::BadContent]
             .map(|r| r as u8)
     );
-}
-
-/// A timer whose every control tick costs `per_control` instructions.
-struct FakeTimer {
-    clock: u32,
-    per_stamp: [u32; 3],
-    k: usize,
-}
-
-impl Timer for FakeTimer {
-    fn stamp(&mut self) -> u32 {
-        let t = self.clock;
-        self.clock = self.clock.wrapping_add(self.per_stamp[self.k % 3]);
-        self.k += 1;
-        t
-    }
-    fn instructions(&self, from: u32, to: u32) -> u32 {
-        to.wrapping_sub(from)
-    }
+    record("node-out-of-state-no-mask", fuzz_targets::session_selector(false, true, 0, 1));
 }
 
 fn timed_run(control_instr: u32, ticks: u64) -> Vec<CommandMsg> {
     let img = images();
     let victim = image::parse::<VictimBody>(&img.victim.0).unwrap().body;
     // stamps: t0 (before control), t1 (after control), t2 (after servo)
-    let timer = FakeTimer { clock: 0, per_stamp: [control_instr, 100, 0], k: 0 };
+    let timer = fuzz_targets::FakeTimer::new(control_instr);
     let mut node = Node::new(victim, None, timer).unwrap();
     let mut server = Server::new();
     let model = TimingModel { cpi_milli: 2100, extra_cycles: 0, cycles_per_step: 420_000 };
@@ -405,10 +477,10 @@ fn timed_run(control_instr: u32, ticks: u64) -> Vec<CommandMsg> {
         obs.joint_vel = [0.0; 12];
         bytes.extend(frame(MsgType::Sensor, 2 + t as u32, &sensor(t, &obs)));
     }
-    exchange(&mut server, &mut node, &bytes)
-        .into_iter()
-        .filter_map(|r| if let Rx::Command(_, c) = r { Some(c) } else { None })
-        .collect()
+    let replies = exchange(&mut server, &mut node, &bytes);
+    let cost = fuzz_targets::TIMER_COSTS.iter().position(|c| *c == control_instr).unwrap() as u8;
+    record(&format!("node-timing-{control_instr}"), fuzz_targets::session_selector(false, true, cost, 0));
+    replies.into_iter().filter_map(|r| if let Rx::Command(_, c) = r { Some(c) } else { None }).collect()
 }
 
 #[test]
@@ -470,4 +542,229 @@ proptest! {
         let replies = decode_all(&pipe.output);
         prop_assert_eq!(replies.len(), served);
     }
+}
+
+/// An observation well inside the sensor bounds with still joints (no safe mode, no damping).
+fn quiet_observation(seed: u64) -> Observation {
+    let mut obs = random_observation(&mut FirmwareRng::seed_from_u64(seed));
+    obs.joint_vel = [0.0; 12];
+    obs
+}
+
+fn nak_of(r: &[Rx]) -> (u8, u8) {
+    match r {
+        [Rx::Nak(_, n)] => (n.reason, n.detail),
+        other => panic!("expected one NAK, got {other:?}"),
+    }
+}
+
+#[test]
+fn sensor_tick_near_u64_max_is_refused_not_wrapped() {
+    // Timing mode: a control tick's targets latch at `tick + delay`, which used to overflow
+    // for a tick near u64::MAX (a panic with overflow checks, a wrap to tick 0 on the board).
+    let model = TimingModel { cpi_milli: 2100, extra_cycles: 0, cycles_per_step: 420_000 };
+    let mut img = images();
+    let (mut s, mut node) = running(&mut img, Some(model));
+    let obs = quiet_observation(21);
+    let refused = (NakReason::BadContent as u8, sensor_error::TICK_OUT_OF_RANGE);
+    // u64::MAX - 3 is a control tick (a multiple of 4): the overflowing case.
+    for tick in [u64::MAX - 3, u64::MAX, MAX_TICK + 1] {
+        let r = exchange(&mut s.server, &mut node, &frame(MsgType::Sensor, s.seq, &sensor(tick, &obs)));
+        assert_eq!(nak_of(&r), refused, "tick {tick}");
+        let [Rx::Nak(_, n)] = &r[..] else { unreachable!() };
+        assert!(n.torques.0.iter().all(|t| *t == 0.0), "refused before its velocities were taken");
+        s.seq += 1;
+    }
+    // Nothing ran: tick 0 gives what a fresh session gives.
+    let recorded = take_sent();
+    let mut fresh_img = images();
+    let (mut f, mut fresh) = running(&mut fresh_img, Some(model));
+    let want = exchange(&mut f.server, &mut fresh, &frame(MsgType::Sensor, f.seq, &sensor(0, &obs)));
+    restore_sent(recorded);
+    let got = exchange(&mut s.server, &mut node, &frame(MsgType::Sensor, s.seq, &sensor(0, &obs)));
+    let ([Rx::Command(_, a)], [Rx::Command(_, b)]) = (&got[..], &want[..]) else {
+        panic!("{got:?} {want:?}")
+    };
+    assert_eq!(
+        (a.torques, a.action, a.targets, a.delay_steps),
+        (b.torques, b.action, b.targets, b.delay_steps)
+    );
+    s.seq += 1;
+    // The largest ticks are served: MAX_TICK - 3 is a control tick whose targets latch at
+    // MAX_TICK - 2 (NoTimer: zero instructions, one physics step of delay).
+    let r = exchange(&mut s.server, &mut node, &frame(MsgType::Reset, s.seq, &[]));
+    assert!(matches!(r[..], [Rx::Ack(..)]), "{r:?}");
+    s.seq += 1;
+    for (tick, flag) in [(MAX_TICK - 3, FLAG_CONTROL), (MAX_TICK - 2, FLAG_APPLIED), (MAX_TICK, 0)] {
+        let r = exchange(&mut s.server, &mut node, &frame(MsgType::Sensor, s.seq, &sensor(tick, &obs)));
+        let [Rx::Command(_, c)] = &r[..] else { panic!("tick {tick}: {r:?}") };
+        assert_eq!(c.tick, tick);
+        assert_eq!(c.flags & (flag | FLAG_SAFE | FLAG_DEADLINE_MISS), flag, "tick {tick}");
+        if flag == FLAG_CONTROL {
+            assert_eq!(c.delay_steps, 1);
+        }
+        s.seq += 1;
+    }
+    record("node-max-ticks", NODE);
+}
+
+#[test]
+fn load_offset_near_u32_max_is_refused_not_wrapped() {
+    // `offset + len` of a chunk near the top of a 32-bit address space used to wrap to a
+    // small end (a 32-bit target); now it is outside the image, whatever the word size.
+    let mut img = images();
+    let mut loader = Loader::new(&mut img.victim.0, &mut img.mask.0);
+    let mut server = Server::new();
+    let mut bytes = frame(MsgType::Hello, 0, &[]);
+    let chunks: [(ImageSlot, u32, &[u8]); 4] = [
+        (ImageSlot::Victim, u32::MAX - 99, &[1; 100]),
+        (ImageSlot::Victim, u32::MAX, &[1]),
+        (ImageSlot::Mask, u32::MAX - (LOAD_CHUNK as u32 - 1), &[2; LOAD_CHUNK]),
+        (ImageSlot::Victim, VictimBody::IMAGE_LEN as u32 - 4, &[3; 8]),
+    ];
+    for (k, (slot, offset, data)) in chunks.iter().enumerate() {
+        let mut p = vec![0u8; LOAD_CHUNK + 8];
+        let n = LoadMsg { slot: *slot, offset: *offset, data }.encode(&mut p);
+        bytes.extend(frame(MsgType::Load, 1 + k as u32, &p[..n]));
+    }
+    let r = exchange(&mut server, &mut loader, &bytes);
+    record("loader-offsets", fuzz_targets::session_selector(true, false, 0, 3));
+    assert_eq!(r.len(), 5);
+    for (x, (slot, ..)) in r[1..].iter().zip(&chunks) {
+        assert_eq!(nak_of(std::slice::from_ref(x)), (NakReason::BadContent as u8, *slot as u8));
+    }
+    // Nothing was written: the real images load and commit.
+    let (load, next) = load_frames(&images(), 5);
+    let mut bytes = load;
+    bytes.extend(frame(MsgType::Commit, next, &[]));
+    let r = exchange(&mut server, &mut loader, &bytes);
+    assert!(r.iter().all(|x| matches!(x, Rx::Ack(..))), "{:?}", r.last());
+    assert!(loader.committed());
+    take_sent();
+}
+
+#[test]
+fn begin_attack_steps_over_max_and_other_bad_fields_are_refused_with_a_reason() {
+    let img = images();
+    let victim = image::parse::<VictimBody>(&img.victim.0).unwrap().body;
+    let mask = image::parse::<MaskBody>(&img.mask.0).unwrap().body;
+    let mut node = Node::new(victim, Some(mask), NoTimer).unwrap();
+    let mut server = Server::new();
+    let it = |method, steps| AttackSpec::Iterative(Iterative { method, steps });
+    let bad = NakReason::BadContent as u8;
+    let timing = TimingModel { cpi_milli: 2100, extra_cycles: 0, cycles_per_step: 420_000 };
+    let mut cases: Vec<(Vec<u8>, (u8, u8))> = vec![
+        (begin(it(Method::Pgd, MAX_ATTACK_STEPS + 1), 1, None), (bad, begin_error::TOO_MANY_STEPS)),
+        (begin(it(Method::EotPgd, u32::MAX), 1, None), (bad, begin_error::TOO_MANY_STEPS)),
+        (begin(it(Method::Pgd, 0), 1, None), (bad, begin_error::ZERO_STEPS)),
+        (begin(it(Method::Pgd, MAX_ATTACK_STEPS), 1, None), (0, 0)),
+        (
+            begin(AttackSpec::Fgsm, 1, Some(TimingModel { cycles_per_step: 0, ..timing })),
+            (bad, begin_error::BAD_TIMING),
+        ),
+        (begin(AttackSpec::Fgsm, 1, Some(timing)), (0, 0)),
+    ];
+    let good = begin(AttackSpec::Fgsm, 1, None);
+    let edit = |at: usize, v: u8| {
+        let mut p = good.clone();
+        p[at] = v;
+        p
+    };
+    // Offsets in the payload: timing flag 160, unit 161, reserved 162-163, name length 176.
+    cases.push((edit(161, 2), (bad, begin_error::UNKNOWN_UNIT)));
+    cases.push((edit(161, 1), (0, 0)));
+    cases.push((edit(162, 1), (bad, begin_error::MALFORMED)));
+    cases.push((edit(160, 2), (bad, begin_error::MALFORMED)));
+    cases.push((edit(176, NAME_LEN as u8 + 1), (bad, begin_error::MALFORMED)));
+    cases.push((edit(177, b'Z'), (bad, begin_error::UNKNOWN_ATTACK)));
+    cases.push((edit(177, 0xFF), (bad, begin_error::MALFORMED)));
+    let mut long = good.clone();
+    long.push(0);
+    cases.push((long, (NakReason::BadLength as u8, MsgType::Begin as u8)));
+    let mut bytes = frame(MsgType::Hello, 0, &[]);
+    for (k, (p, _)) in cases.iter().enumerate() {
+        bytes.extend(frame(MsgType::Begin, 1 + k as u32, p));
+    }
+    let r = exchange(&mut server, &mut node, &bytes);
+    assert_eq!(r.len(), cases.len() + 1);
+    for (k, (x, (_, want))) in r[1..].iter().zip(&cases).enumerate() {
+        let got = match x {
+            Rx::Nak(_, n) => (n.reason, n.detail),
+            Rx::Ack(_, a) if a.acked == MsgType::Begin as u8 => (0, 0),
+            other => panic!("case {k}: {other:?}"),
+        };
+        assert_eq!(got, *want, "case {k}");
+    }
+    record("node-bad-begins", NODE);
+}
+
+#[test]
+fn raw_unit_begin_gives_the_perturbations_of_budget_raw() {
+    // Host/firmware parity for the budget unit: a Begin with unit Raw runs exactly the
+    // controller the host would build with `Budget::raw(eps, &policy)`.
+    let reference = images();
+    let eps = 0.05;
+    for attack in [AttackSpec::Fgsm, AttackSpec::Random, AttackSpec::parse_checked("pgd", 10).unwrap()] {
+        let mut img = images();
+        let mut server = Server::new();
+        let (v, m) = loaded(&mut img, &mut server);
+        let victim = image::parse::<VictimBody>(v).unwrap().body;
+        let mask = image::parse::<MaskBody>(m.unwrap()).unwrap().body;
+        let mut node = Node::new(victim, Some(mask), NoTimer).unwrap();
+        let mut seq = server.expected_seq();
+
+        let rv = image::parse::<VictimBody>(&reference.victim.0).unwrap().body;
+        let policy = Policy::new(rv).unwrap();
+        let budget = Budget::raw(eps, &policy);
+        assert_eq!(budget.unit, BudgetUnit::Raw);
+        let config = ControllerConfig { gains: gains(), ..ControllerConfig::paper(1.0) };
+        let mut ctl = Controller::new(policy.clone(), config).unwrap();
+        let mut atk = AnyAttack::new(attack, None, StarParams::default()).unwrap();
+        let mut rng = FirmwareRng::seed_from_u64(31);
+
+        let m = BeginMsg { eps, unit: BudgetUnit::Raw, ..begin_msg(attack, 31, None) };
+        let r = exchange(&mut server, &mut node, &frame(MsgType::Begin, seq, &payload_of(&m)));
+        assert!(matches!(r[..], [Rx::Ack(..)]), "{r:?}");
+        seq += 1;
+        let mut obs_rng = FirmwareRng::seed_from_u64(32);
+        let mut at_bound = 0;
+        for tick in 0..16u64 {
+            let obs = random_observation(&mut obs_rng);
+            let want = ctl.step(Tick(tick), &obs, &mut atk, &budget, &mut rng);
+            let r = exchange(&mut server, &mut node, &frame(MsgType::Sensor, seq, &sensor(tick, &obs)));
+            seq += 1;
+            let [Rx::Command(_, c)] = &r[..] else { panic!("{r:?}") };
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&c.torques.0), bits(&want.torques.0), "{attack:?} tick {tick}");
+            if let Some(w) = want.control {
+                assert_eq!(bits(&c.perturbation.0), bits(&w.perturbation.0), "{attack:?} tick {tick}");
+                assert_eq!(bits(&c.action.0), bits(&w.action.0));
+                // Each dimension within eps / std_i, and the sign attacks on that bound.
+                for ((e, s), b) in c.perturbation.0.iter().zip(policy.obs_std()).zip(&budget.eps) {
+                    assert_eq!(*b, eps / *s);
+                    assert!(e.abs() <= *b);
+                    at_bound += usize::from(e.abs() == *b);
+                }
+            }
+        }
+        if attack == AttackSpec::Fgsm {
+            assert!(at_bound >= 4 * 30, "FGSM sits on the raw budget's corners ({at_bound})");
+        }
+        record(&format!("node-raw-{}", attack.name()), NODE);
+    }
+}
+
+#[test]
+fn sequence_numbers_wrap_at_u32_max_by_design() {
+    // Sequence numbers are modulo 2^32 (LINK.md): after u32::MAX comes 0, not a refusal.
+    let img = images();
+    let victim = image::parse::<VictimBody>(&img.victim.0).unwrap().body;
+    let mut node = Node::new(victim, None, NoTimer).unwrap();
+    let mut server = Server::new();
+    let mut bytes = frame(MsgType::Hello, u32::MAX, &[]);
+    bytes.extend(frame(MsgType::Begin, 0, &begin(AttackSpec::None, 1, None)));
+    let r = exchange(&mut server, &mut node, &bytes);
+    assert!(matches!(r[..], [Rx::Ack(u32::MAX, _), Rx::Ack(0, _)]), "{r:?}");
+    assert_eq!(server.expected_seq(), 1);
+    record("node-seq-wrap", fuzz_targets::session_selector(false, true, 0, 0));
 }

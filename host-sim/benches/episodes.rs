@@ -26,6 +26,7 @@ fn batches(c: &mut Criterion) {
             victim: victim.get(),
             mask: None,
             attack: AttackSpec::None,
+            star: firmware::attack::star::StarParams::default(),
             budget: Budget::normalised(0.0),
             seed: 1,
             episode: EpisodeConfig { control_steps: STEPS, end_on_fall: false, record: false },

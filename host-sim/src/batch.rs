@@ -25,6 +25,8 @@ pub struct EvalSetup<'a> {
     pub mask: Option<&'a MaskBody>,
     /// The attack.
     pub attack: AttackSpec,
+    /// STAR's parameters (the paper's by default; used by STAR rows only).
+    pub star: StarParams,
     /// The attack budget.
     pub budget: Budget,
     /// Run seed: episode starts and RNG streams derive from it.
@@ -73,7 +75,7 @@ pub fn check_setup(setup: &EvalSetup<'_>) -> Result<(), EvalError> {
     RobotEnv::new(setup.robot)?;
     let policy = Policy::new(setup.victim).map_err(EvalError::Policy)?;
     Controller::new(policy, controller_config(setup.robot)).map_err(EvalError::Gains)?;
-    AnyAttack::new(setup.attack, setup.mask, StarParams::default()).map_err(EvalError::Attack)?;
+    AnyAttack::new(setup.attack, setup.mask, setup.star).map_err(EvalError::Attack)?;
     Ok(())
 }
 
@@ -82,8 +84,7 @@ pub fn run_one(setup: &EvalSetup<'_>, k: u64) -> Result<EpisodeResult, EvalError
     let mut env = RobotEnv::new(setup.robot)?;
     let policy = Policy::new(setup.victim).map_err(EvalError::Policy)?;
     let mut controller = Controller::new(policy, controller_config(setup.robot)).map_err(EvalError::Gains)?;
-    let mut attack =
-        AnyAttack::new(setup.attack, setup.mask, StarParams::default()).map_err(EvalError::Attack)?;
+    let mut attack = AnyAttack::new(setup.attack, setup.mask, setup.star).map_err(EvalError::Attack)?;
     let start = episode_start(setup.robot, setup.seed, k);
     let mut rng = episode_rng(setup.seed, k);
     let result =

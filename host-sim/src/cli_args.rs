@@ -1,22 +1,208 @@
 //! Option groups several commands share, flattened into each: [`PairedRuns`] for the
 //! commands that compare rows on paired episodes (`eval`, `star-study`, `sweep`,
 //! `defend-eval`: the same defaults everywhere, so their tables line up) and [`TrainerRun`]
-//! for the trainers (`train-victim`, `train-star`, `defend`).
+//! for the trainers (`train-victim`, `train-star`, `defend`), and [`BudgetArgs`] for every
+//! command that takes an attack budget.
+//!
+//! Also the bounds of every numeric option and their clap value parsers: a value outside
+//! its range is refused while the command line is parsed, with a message naming the flag
+//! and the range, so that no command starts a run of hours (`--steps 4294967295`) or a
+//! pool of 100 000 threads, or prints all-zero results (`--episodes 0`).
+
+use std::ops::RangeInclusive;
+
+use clap::builder::RangedU64ValueParser;
+use firmware::attack::{BudgetSpec, BudgetUnit};
+
+use crate::robot_config::RobotConfig;
+
+/// The largest `--eps` any command takes (in either unit): a bound far above any budget
+/// that leaves the victim an observation to act on.
+pub const MAX_EPS: f32 = 100.0;
+
+/// Episodes per row or run: `1..=100 000`. The tables use 20; 100 000 episodes of 4 s are
+/// about 110 hours of robot time, a day of batch runs on a large machine, not a typo.
+pub const EPISODES: RangeInclusive<u32> = 1..=100_000;
+/// Control steps (10 ms) per episode: `1..=360 000`, one hour of robot time (the tables use
+/// 400 = 4 s).
+pub const CONTROL_STEPS: RangeInclusive<u32> = 1..=360_000;
+/// Steps of an iterative attack: `1..=`[`firmware::attack::MAX_ATTACK_STEPS`] (100), the
+/// firmware's own bound (the link refuses more, and each step is a victim forward and
+/// gradient pass inside the 10 ms tick).
+pub const ATTACK_STEPS: RangeInclusive<u32> = 1..=firmware::attack::MAX_ATTACK_STEPS;
+/// Worker threads: `1..=256`, above the core count of any machine this runs on; more only
+/// adds start-up cost, and 100 000 threads exhaust the process's memory.
+pub const THREADS: RangeInclusive<usize> = 1..=256;
+/// Training iterations to reach: `1..=100 000`. The shipped victims took 105 to 2000, the
+/// masks 200 to 650 (an iteration is seconds to minutes).
+pub const ITERATIONS: RangeInclusive<u64> = 1..=100_000;
+/// Clean warm-up iterations of `defend`, and the checkpoint period of the trainers (0:
+/// none / only at the end): `0..=100 000`, at most [`ITERATIONS`]' bound.
+pub const ITERATION_COUNT: RangeInclusive<u64> = 0..=100_000;
+/// Parallel training environments: `1..=1024` (the victims train on 100, the masks on 16);
+/// each holds a physics world and its share of the rollout.
+pub const ENVS: RangeInclusive<usize> = 1..=1024;
+/// Rollout control steps per environment and iteration: `1..=10 000` (100 s; default
+/// 400). The rollout of every environment is held in memory: 1024 x 10 000 samples of
+/// observation, action and value are a few GB.
+pub const ROLLOUT_STEPS: RangeInclusive<usize> = 1..=10_000;
+/// Control steps `heatmap` shows: `1..=6000` (60 s). The figure is 1500 px wide, so more
+/// steps than about four per pixel column cannot be told apart.
+pub const HEATMAP_STEPS: RangeInclusive<u32> = 1..=6_000;
+/// Seconds `motion` draws: `[0.1, 60]`, one frame every 0.1 s, so 1 to 600 frames in one
+/// side view.
+pub const MOTION_SECONDS: RangeInclusive<f32> = 0.1..=60.0;
+/// Episodes `motion --find-fall` searches: `1..=1000` (each one simulated up to
+/// `--seconds`).
+pub const FIND_FALL: RangeInclusive<u64> = 1..=1_000;
+/// Episodes of `defend`'s per-iteration curve evaluation: `0..=100 000` (0: none).
+pub const EVAL_EPISODES: RangeInclusive<u32> = 0..=100_000;
+/// Control ticks the demo prints: `1..=1000` (four lines each).
+pub const DEMO_TICKS: RangeInclusive<u32> = 1..=1_000;
+/// Reply timeout of the PIL link, ms: `1..=600 000` (10 min; a reply slower than that is a
+/// stall, and QEMU answers a tick in well under a second).
+pub const TIMEOUT_MS: RangeInclusive<u64> = 1..=600_000;
+/// A discount factor: `[0, 1]`.
+pub const DISCOUNT: RangeInclusive<f32> = 0.0..=1.0;
+
+/// A clap parser for an integer option in `range`; its error names the range.
+pub fn ranged<T>(range: RangeInclusive<T>) -> RangedU64ValueParser<T>
+where
+    T: Copy + Into<u64> + TryFrom<u64> + Clone + Send + Sync + 'static,
+{
+    RangedU64ValueParser::<T>::new().range((*range.start()).into()..=(*range.end()).into())
+}
+
+/// A clap parser for a `usize` option in `range` (`usize` has no `Into<u64>`).
+pub fn ranged_usize(range: RangeInclusive<usize>) -> RangedU64ValueParser<usize> {
+    RangedU64ValueParser::<usize>::new().range(*range.start() as u64..=*range.end() as u64)
+}
+
+/// Parses a finite `f32` in `range`; the error names the range.
+pub fn parse_f32_in(s: &str, range: &RangeInclusive<f32>) -> Result<f32, String> {
+    match s.trim().parse::<f32>() {
+        Ok(v) if v.is_finite() && range.contains(&v) => Ok(v),
+        _ => Err(format!("'{s}' is not a number in [{}, {}]", range.start(), range.end())),
+    }
+}
+
+/// `--episodes`: [`EPISODES`].
+pub fn episodes() -> RangedU64ValueParser<u32> {
+    ranged(EPISODES)
+}
+
+/// `--control-steps` and the other per-episode lengths: [`CONTROL_STEPS`].
+pub fn control_steps() -> RangedU64ValueParser<u32> {
+    ranged(CONTROL_STEPS)
+}
+
+/// `--steps` of an iterative attack: [`ATTACK_STEPS`].
+pub fn attack_steps() -> RangedU64ValueParser<u32> {
+    ranged(ATTACK_STEPS)
+}
+
+/// `--threads`: [`THREADS`].
+pub fn threads() -> RangedU64ValueParser<usize> {
+    ranged_usize(THREADS)
+}
+
+/// `--iterations`: [`ITERATIONS`].
+pub fn iterations() -> RangedU64ValueParser<u64> {
+    ranged(ITERATIONS)
+}
+
+/// `--envs`: [`ENVS`].
+pub fn envs() -> RangedU64ValueParser<usize> {
+    ranged_usize(ENVS)
+}
+
+/// A trainer's `--steps`: [`ROLLOUT_STEPS`].
+pub fn rollout_steps() -> RangedU64ValueParser<usize> {
+    ranged_usize(ROLLOUT_STEPS)
+}
+
+/// `--eps`: a finite number in `[0, MAX_EPS]` (see [`check_eps`]).
+pub fn parse_eps(s: &str) -> Result<f32, String> {
+    parse_f32_in(s, &(0.0..=MAX_EPS))
+}
+
+/// `--gamma`: [`DISCOUNT`].
+pub fn parse_discount(s: &str) -> Result<f32, String> {
+    parse_f32_in(s, &DISCOUNT)
+}
+
+/// `motion --seconds`: [`MOTION_SECONDS`].
+pub fn parse_motion_seconds(s: &str) -> Result<f32, String> {
+    parse_f32_in(s, &MOTION_SECONDS)
+}
+
+/// The attack budget: `--eps` in `--eps-unit`, each defaulting to the robot's `attack.eps`
+/// and `attack.eps_unit` in robot.toml.
+#[derive(Clone, Copy, Debug, Default, PartialEq, clap::Args)]
+pub struct BudgetArgs {
+    /// L-infinity budget per observation dimension, in --eps-unit, in [0, 100] (default:
+    /// robot.toml's attack.eps).
+    #[arg(long, value_parser = parse_eps)]
+    pub eps: Option<f32>,
+    /// Unit of --eps: `raw` (each sensor's own unit: m, m/s, rad, rad/s) or `normalised`
+    /// (the victim network's input units, eps / std per dimension) (default: robot.toml's
+    /// attack.eps_unit).
+    #[arg(long, value_parser = parse_budget_unit)]
+    pub eps_unit: Option<BudgetUnit>,
+}
+
+impl BudgetArgs {
+    /// The budget for `robot`: the flags, or its robot.toml defaults; an error naming the
+    /// flag and the range when `--eps` is out of range.
+    pub fn spec(&self, robot: &RobotConfig) -> Result<BudgetSpec, String> {
+        let default = robot.attack_budget;
+        let eps = match self.eps {
+            Some(eps) => check_eps(eps)?,
+            None => default.eps,
+        };
+        Ok(BudgetSpec::new(eps, self.eps_unit.unwrap_or(default.unit)))
+    }
+
+    /// Whether `--eps` or `--eps-unit` was given.
+    pub fn given(&self) -> bool {
+        self.eps.is_some() || self.eps_unit.is_some()
+    }
+
+    /// The flags as they would be typed (" --eps 0.1 --eps-unit raw"), given the resolved
+    /// budget, for the reproducing commands reports carry.
+    pub fn command_tail(spec: &BudgetSpec) -> String {
+        format!(" --eps {} --eps-unit {}", spec.eps, spec.unit.name())
+    }
+}
+
+/// `--eps`: a finite number in `[0, MAX_EPS]`.
+pub fn check_eps(eps: f32) -> Result<f32, String> {
+    if eps.is_finite() && (0.0..=MAX_EPS).contains(&eps) {
+        Ok(eps)
+    } else {
+        Err(format!("--eps {eps}: needs a number in [0, {MAX_EPS}]"))
+    }
+}
+
+/// Parses `raw` or `normalised`.
+pub fn parse_budget_unit(s: &str) -> Result<BudgetUnit, String> {
+    BudgetUnit::parse(s).ok_or_else(|| format!("'{s}' is not a budget unit (raw, normalised)"))
+}
 
 /// How many paired episodes, how long, which seed, how many threads.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::Args)]
 pub struct PairedRuns {
-    /// Episodes per row.
-    #[arg(long, default_value_t = 20)]
+    /// Episodes per row, in 1..=100000.
+    #[arg(long, default_value_t = 20, value_parser = episodes())]
     pub episodes: u32,
-    /// Control steps (10 ms) per episode.
-    #[arg(long, default_value_t = 400)]
+    /// Control steps (10 ms) per episode, in 1..=360000 (one hour).
+    #[arg(long, default_value_t = 400, value_parser = control_steps())]
     pub control_steps: u32,
-    /// Run seed (episode starts and attack randomness), the same for every row.
+    /// Run seed (episode starts and attack randomness), the same for every row; any u64.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Worker threads (default: one per core); results do not depend on it.
-    #[arg(long)]
+    /// Worker threads, in 1..=256 (default: one per core); results do not depend on it.
+    #[arg(long, value_parser = threads())]
     pub threads: Option<usize>,
 }
 
@@ -28,12 +214,12 @@ impl Default for PairedRuns {
 }
 
 impl PairedRuns {
-    /// An error message when there is nothing to run.
+    /// An error message when a count is out of its range (the command line refuses those
+    /// already; this is for library callers).
     pub fn check(&self) -> Result<(), String> {
-        if self.episodes == 0 || self.control_steps == 0 {
-            return Err("--episodes and --control-steps need at least 1".into());
-        }
-        Ok(())
+        check_in("--episodes", self.episodes, &EPISODES)?;
+        check_in("--control-steps", self.control_steps, &CONTROL_STEPS)?;
+        check_threads(self.threads)
     }
 
     /// The options as they would be typed (" --episodes 20 --control-steps 400 --seed 1"),
@@ -43,15 +229,34 @@ impl PairedRuns {
     }
 }
 
+/// An error naming `flag` and the range when `value` is outside `range`.
+pub fn check_in<T: PartialOrd + std::fmt::Display>(
+    flag: &str,
+    value: T,
+    range: &RangeInclusive<T>,
+) -> Result<(), String> {
+    if range.contains(&value) {
+        Ok(())
+    } else {
+        Err(format!("{flag} {value}: needs a value in {}..={}", range.start(), range.end()))
+    }
+}
+
+/// `--threads`, when given, in [`THREADS`].
+pub fn check_threads(threads: Option<usize>) -> Result<(), String> {
+    threads.map_or(Ok(()), |n| check_in("--threads", n, &THREADS))
+}
+
 /// How a trainer runs: checkpoint period, threads and progress display. Results depend on
 /// none of them (checkpoints resume exactly; any thread count gives the same bits).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::Args)]
 pub struct TrainerRun {
-    /// Checkpoint (and curve) every this many iterations (0: only at the end).
-    #[arg(long, default_value_t = 5)]
+    /// Checkpoint (and curve) every this many iterations, in 0..=100000 (0: only at the
+    /// end).
+    #[arg(long, default_value_t = 5, value_parser = ranged(ITERATION_COUNT))]
     pub checkpoint_every: u64,
-    /// Worker threads (default: one per core); results do not depend on it.
-    #[arg(long)]
+    /// Worker threads, in 1..=256 (default: one per core); results do not depend on it.
+    #[arg(long, value_parser = threads())]
     pub threads: Option<usize>,
     /// No progress bar (log lines only).
     #[arg(long)]

@@ -1,6 +1,8 @@
 //! Host side of the simulator: everything that needs `std`.
 pub mod analysis;
 pub mod batch;
+pub mod budget;
+pub mod cli;
 pub mod cli_args;
 pub mod defend;
 pub mod demo;
@@ -10,9 +12,11 @@ pub mod eval;
 pub mod image_io;
 pub mod obs_labels;
 pub mod params;
+pub mod paths;
 pub mod pil;
 pub mod plot;
 pub mod ppo;
+pub mod provenance;
 pub mod reproduce;
 pub mod robot_config;
 pub mod robots;

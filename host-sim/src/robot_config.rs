@@ -8,6 +8,8 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use firmware::attack::{BudgetSpec, BudgetUnit};
+
 use crate::sim::urdf::{JointKind, Urdf};
 
 /// Number of actuated joints of a quadruped (3 per leg).
@@ -44,8 +46,9 @@ pub struct RobotConfig {
     pub kd: f32,
     /// Actuator torque limits in `joints` order, N m (`control.torque_limits`).
     pub torque_limits: [f32; NUM_JOINTS],
-    /// L-infinity budget of the adversarial observation perturbation (`attack.eps`).
-    pub attack_eps: f32,
+    /// The default L-infinity budget of the adversarial observation perturbation:
+    /// `attack.eps` in `attack.eps_unit` (`"raw"`, the default, or `"normalised"`).
+    pub attack_budget: BudgetSpec,
     /// Coulomb friction coefficient of ground and robot colliders (`ground.friction`).
     pub ground_friction: f32,
 }
@@ -125,6 +128,7 @@ struct RawControl {
 #[serde(deny_unknown_fields)]
 struct RawAttack {
     eps: f32,
+    eps_unit: Option<String>,
 }
 
 #[derive(Deserialize)]
@@ -221,7 +225,7 @@ impl Validator<'_> {
         Ok(RobotConfig {
             name: self.non_empty("name", raw.name)?,
             source: self.file.to_path_buf(),
-            urdf: PathBuf::from(self.non_empty("urdf", raw.urdf)?),
+            urdf: self.inside_robot_dir("urdf", raw.urdf)?,
             legs,
             joints,
             base_link: self.non_empty("base_link", raw.base_link)?,
@@ -232,13 +236,39 @@ impl Validator<'_> {
             kp: self.number("control.kp", c.kp, 0.0, 1e5)?,
             kd: self.number("control.kd", c.kd, 0.0, 1e4)?,
             torque_limits,
-            attack_eps: self.number("attack.eps", raw.attack.eps, 0.0, 100.0)?,
+            attack_budget: self.budget(raw.attack)?,
             ground_friction: self.number("ground.friction", raw.ground.friction, 0.0, 10.0)?,
         })
     }
 
     fn invalid(&self, field: &str, problem: String) -> ConfigError {
         ConfigError::Invalid { file: self.file.to_path_buf(), field: field.to_string(), problem }
+    }
+
+    /// `attack.eps` (in `[0, 100]`) and `attack.eps_unit` (default `raw`).
+    fn budget(&self, a: RawAttack) -> Result<BudgetSpec, ConfigError> {
+        let eps = self.number("attack.eps", a.eps, 0.0, 100.0)?;
+        let unit = match a.eps_unit.as_deref() {
+            None => BudgetUnit::Raw,
+            Some(name) => BudgetUnit::parse(name).ok_or_else(|| {
+                self.invalid("attack.eps_unit", format!("'{name}' is not \"raw\" or \"normalised\""))
+            })?,
+        };
+        Ok(BudgetSpec::new(eps, unit))
+    }
+
+    /// A relative path that stays inside the robot directory (no `..`, not absolute).
+    fn inside_robot_dir(&self, field: &str, value: String) -> Result<PathBuf, ConfigError> {
+        let path = PathBuf::from(self.non_empty(field, value)?);
+        let inside = path
+            .components()
+            .all(|c| matches!(c, std::path::Component::Normal(_) | std::path::Component::CurDir));
+        if !inside {
+            return Err(
+                self.invalid(field, format!("'{}' must be a path inside the robot folder", path.display()))
+            );
+        }
+        Ok(path)
     }
 
     fn non_empty(&self, field: &str, value: String) -> Result<String, ConfigError> {

@@ -7,14 +7,15 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use firmware::attack::{AttackSpec, Budget};
+use firmware::attack::{AttackSpec, Budget, ParseAttackError};
 use firmware::digest::Digest;
 
 use crate::batch::{run_batch, EvalSetup};
+use crate::cli_args::{check_in, BudgetArgs, CONTROL_STEPS, EPISODES};
 use crate::episode::{EpisodeConfig, EpisodeResult, EpisodeSummary};
 use crate::robot_config::RobotConfig;
 use crate::stats::mean_sd;
-use crate::victim::{fits_robot, load_mask, load_victim, nominal_victim};
+use crate::victim::{load_mask_for, load_victim_for, nominal_victim};
 
 /// The options of `host-sim run`.
 #[derive(Clone, Debug, clap::Args)]
@@ -27,40 +28,43 @@ pub struct RunOptions {
     pub policy: String,
     /// Attack name (none, random, fgsm, rfgsm-single, pgd, tpgd, eot-pgd, rfgsm, mi-fgsm,
     /// ni-fgsm, di2-fgsm, star).
-    #[arg(long, default_value = "none")]
+    #[arg(long, default_value = "none", value_parser = attack_name)]
     pub attack: String,
-    /// Attack budget, L-infinity in normalised observation units (default: robot.toml's
-    /// attack.eps).
-    #[arg(long)]
-    pub eps: Option<f32>,
-    /// Steps of an iterative attack.
-    #[arg(long, default_value_t = 10)]
-    pub steps: u32,
-    /// STAR mask network image (required by --attack star).
+    /// The attack budget and its unit (refused with --attack none, which perturbs nothing).
+    #[command(flatten)]
+    pub budget: BudgetArgs,
+    /// Steps of an iterative attack, in 1..=100 (default 10; refused with a single-step
+    /// attack).
+    #[arg(long, value_parser = crate::cli_args::attack_steps())]
+    pub steps: Option<u32>,
+    /// STAR mask network image (required by --attack star, refused with any other).
     #[arg(long)]
     pub mask: Option<PathBuf>,
-    /// Episodes to run.
-    #[arg(long, default_value_t = 10)]
+    /// Episodes to run, in 1..=100000.
+    #[arg(long, default_value_t = 10, value_parser = crate::cli_args::episodes())]
     pub episodes: u32,
-    /// Run seed (episode starts and attack randomness derive from it).
+    /// Run seed (episode starts and attack randomness derive from it); any u64.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Control steps (10 ms) per episode.
-    #[arg(long, default_value_t = 400)]
+    /// Control steps (10 ms) per episode, in 1..=360000 (one hour).
+    #[arg(long, default_value_t = 400, value_parser = crate::cli_args::control_steps())]
     pub control_steps: u32,
-    /// Worker threads (default: one per core); results do not depend on it.
-    #[arg(long)]
+    /// Worker threads, in 1..=256 (default: one per core); results do not depend on it.
+    #[arg(long, value_parser = crate::cli_args::threads())]
     pub threads: Option<usize>,
-    /// Write the per-step trace (CSV) here.
+    /// Write the per-step trace (CSV) here (not an input, not the --json file).
     #[arg(long)]
     pub trace: Option<PathBuf>,
-    /// Write the report (JSON) here.
+    /// Write the report (JSON) here (not an input, not the --trace file).
     #[arg(long)]
     pub json: Option<PathBuf>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
 }
+
+/// The iterative attacks' step count when `--steps` is not given.
+pub const DEFAULT_ATTACK_STEPS: u32 = 10;
 
 impl RunOptions {
     /// Defaults for `robot` (as the command line has them), quiet.
@@ -69,8 +73,8 @@ impl RunOptions {
             robot: robot.into(),
             policy: "nominal".into(),
             attack: "none".into(),
-            eps: None,
-            steps: 10,
+            budget: BudgetArgs::default(),
+            steps: None,
             mask: None,
             episodes: 10,
             seed: 1,
@@ -80,6 +84,40 @@ impl RunOptions {
             json: None,
             quiet: true,
         }
+    }
+
+    /// The flags that would do nothing with this attack, refused with the reason (the
+    /// command line checks this before running; library callers may pass extra fields).
+    pub fn check_flags(&self) -> Result<()> {
+        check_attack_flags(&self.attack, &self.budget, self.steps, self.mask.is_some())
+    }
+}
+
+/// The options that make no sense with attack `name`: a budget with `none`, `--steps` with
+/// a single-step attack, `--mask` with anything but `star`; an error saying why.
+pub fn check_attack_flags(name: &str, budget: &BudgetArgs, steps: Option<u32>, mask: bool) -> Result<()> {
+    let spec = parse_attack(name, steps.unwrap_or(DEFAULT_ATTACK_STEPS))?;
+    if spec == AttackSpec::None && budget.given() {
+        bail!("--eps / --eps-unit: attack `none` perturbs nothing, so a budget would be ignored; drop them or name an attack");
+    }
+    if steps.is_some() && spec.steps().is_none() {
+        bail!(
+            "--steps: attack `{name}` is single-step, so the count would be ignored; --steps is for the \
+             iterative attacks (pgd, tpgd, eot-pgd, rfgsm, mi-fgsm, ni-fgsm, di2-fgsm)"
+        );
+    }
+    if mask && spec != AttackSpec::Star {
+        bail!("--mask: only --attack star uses a mask network, so it would be ignored with `{name}`");
+    }
+    Ok(())
+}
+
+/// `--attack`: one of [`AttackSpec::NAMES`].
+pub fn attack_name(s: &str) -> Result<String, String> {
+    if AttackSpec::NAMES.contains(&s) {
+        Ok(s.to_string())
+    } else {
+        Err(format!("unknown attack '{s}' (valid: {})", AttackSpec::NAMES.join(", ")))
     }
 }
 
@@ -110,8 +148,8 @@ pub struct RunReport {
     pub policy: String,
     /// Attack name.
     pub attack: String,
-    /// Budget (normalised units).
-    pub eps: f32,
+    /// The budget as stated and as applied (per dimension, normalised units).
+    pub budget: Budget,
     /// Steps of an iterative attack.
     pub attack_steps: Option<u32>,
     /// Run seed.
@@ -138,27 +176,28 @@ pub struct RunReport {
 
 /// Runs `opts` and writes the files it names.
 pub fn run(opts: &RunOptions) -> Result<RunReport> {
+    check_in("--episodes", opts.episodes, &EPISODES).map_err(anyhow::Error::msg)?;
+    check_in("--control-steps", opts.control_steps, &CONTROL_STEPS).map_err(anyhow::Error::msg)?;
     let robot = crate::robots::load_named(&opts.robot)?;
-    let spec = parse_attack(&opts.attack, opts.steps)?;
+    let spec = parse_attack(&opts.attack, opts.steps.unwrap_or(DEFAULT_ATTACK_STEPS))?;
     let victim = match opts.policy.as_str() {
         "nominal" => nominal_victim(&robot),
-        path => load_checked_victim(Path::new(path), &robot)?,
+        path => load_victim_for(Path::new(path), &robot)?,
     };
     let mask = match (spec, &opts.mask) {
         (AttackSpec::Star, None) => bail!("attack `star` needs its mask network: --mask PATH"),
-        (_, Some(path)) => Some(load_mask(path)?.body),
+        (_, Some(path)) => Some(load_mask_for(path, &robot)?),
         (_, None) => None,
     };
-    let eps = opts.eps.unwrap_or(robot.attack_eps);
-    if !(eps.is_finite() && eps >= 0.0) {
-        bail!("--eps {eps}: needs a finite number >= 0");
-    }
+    let budget =
+        opts.budget.spec(&robot).map_err(anyhow::Error::msg)?.resolve_with_std(&victim.get().input_std());
     let setup = EvalSetup {
         robot: &robot,
         victim: victim.get(),
         mask: mask.as_ref().map(|m| m.get()),
         attack: spec,
-        budget: Budget::normalised(eps),
+        star: firmware::attack::star::StarParams::default(),
+        budget,
         seed: opts.seed,
         episode: EpisodeConfig {
             control_steps: opts.control_steps,
@@ -167,7 +206,7 @@ pub fn run(opts: &RunOptions) -> Result<RunReport> {
         },
     };
     let (results, wall_s, threads) = run_timed(&setup, opts)?;
-    let report = summarise(opts, &robot, spec, eps, &results, wall_s, threads);
+    let report = summarise(opts, &robot, spec, budget, &results, wall_s, threads);
     if let Some(path) = &opts.trace {
         crate::trace_csv::write(path, &robot.legs, &results)
             .with_context(|| format!("writing trace {}", path.display()))?;
@@ -180,27 +219,19 @@ pub fn run(opts: &RunOptions) -> Result<RunReport> {
     Ok(report)
 }
 
-/// The attack a name means, or an error listing the valid names.
+/// The attack a name means (steps in [`crate::cli_args::ATTACK_STEPS`]), or an error
+/// listing the valid names or giving the range.
 pub fn parse_attack(name: &str, steps: u32) -> Result<AttackSpec> {
-    if steps == 0 {
-        bail!("--steps 0: an iterative attack needs at least 1 step");
+    match AttackSpec::parse_checked(name, steps) {
+        Ok(spec) => Ok(spec),
+        Err(ParseAttackError::UnknownName) => {
+            bail!("unknown attack '{name}' (valid: {})", AttackSpec::NAMES.join(", "))
+        }
+        Err(_) => bail!(
+            "--steps {steps}: an iterative attack takes 1..={} steps",
+            firmware::attack::MAX_ATTACK_STEPS
+        ),
     }
-    match AttackSpec::parse(name, steps) {
-        Some(spec) => Ok(spec),
-        None => bail!("unknown attack '{name}' (valid: {})", AttackSpec::NAMES.join(", ")),
-    }
-}
-
-/// Reads a victim image and checks that it was made for `robot`.
-pub fn load_checked_victim(
-    path: &Path,
-    robot: &RobotConfig,
-) -> Result<crate::params::Params<firmware::policy::VictimBody>> {
-    let net = load_victim(path)?;
-    if !fits_robot(net.robot, &robot.name) {
-        bail!("{}: the image is for {:?}, not {}", path.display(), net.robot, robot.name);
-    }
-    Ok(net.body)
 }
 
 fn run_timed(setup: &EvalSetup<'_>, opts: &RunOptions) -> Result<(Vec<EpisodeResult>, f64, usize)> {
@@ -220,11 +251,13 @@ fn run_timed(setup: &EvalSetup<'_>, opts: &RunOptions) -> Result<(Vec<EpisodeRes
     Ok((results, wall_s, pool.current_num_threads()))
 }
 
-/// A rayon pool of `threads` workers (at least 1; default one per core).
+/// A rayon pool of `threads` workers (in [`crate::cli_args::THREADS`]; default one per
+/// core).
 pub fn worker_pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
+    crate::cli_args::check_threads(threads).map_err(anyhow::Error::msg)?;
     let mut builder = rayon::ThreadPoolBuilder::new();
     if let Some(n) = threads {
-        builder = builder.num_threads(n.max(1));
+        builder = builder.num_threads(n);
     }
     builder.build().context("starting the worker threads")
 }
@@ -245,7 +278,7 @@ pub(crate) fn summarise(
     opts: &RunOptions,
     robot: &RobotConfig,
     spec: AttackSpec,
-    eps: f32,
+    budget: Budget,
     results: &[EpisodeResult],
     wall_s: f64,
     threads: usize,
@@ -259,7 +292,7 @@ pub(crate) fn summarise(
         robot: robot.name.clone(),
         policy: opts.policy.clone(),
         attack: spec.name().to_string(),
-        eps,
+        budget,
         attack_steps: spec.steps(),
         seed: opts.seed,
         control_steps_per_episode: opts.control_steps,
@@ -301,12 +334,10 @@ impl RunReport {
                 })
             })
             .collect();
-        serde_json::json!({
+        let mut doc = serde_json::json!({
             "robot": self.robot,
             "policy": self.policy,
             "attack": self.attack,
-            // The f32 budget as its shortest decimal (0.1, not 0.10000000149).
-            "eps": self.eps.to_string().parse::<f64>().unwrap_or(f64::NAN),
             "attack_steps": self.attack_steps,
             "episodes": self.episodes.len(),
             "seed": self.seed,
@@ -323,7 +354,9 @@ impl RunReport {
             "control_steps_per_s": self.control_steps_per_s(),
             "trace_digest": format!("{:#018x}", self.trace_digest),
             "per_episode": per_episode,
-        })
+        });
+        crate::budget::insert_json(&mut doc, &self.budget);
+        doc
     }
 
     /// The printed summary.
@@ -332,11 +365,12 @@ impl RunReport {
         let steps = self.attack_steps.map(|n| format!(", {n} steps")).unwrap_or_default();
         let _ = writeln!(
             s,
-            "{} | policy {} | attack {} (eps {}{steps}) | {} episodes x {} control steps | seed {}",
+            "{} | policy {} | attack {} (eps {} {}{steps}) | {} episodes x {} control steps | seed {}",
             self.robot,
             self.policy,
             self.attack,
-            self.eps,
+            self.budget.stated,
+            self.budget.unit.name(),
             self.episodes.len(),
             self.control_steps_per_episode,
             self.seed

@@ -22,12 +22,12 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use firmware::attack::star::{MaskBody, StarParams};
-use firmware::attack::{AttackSpec, Budget};
+use firmware::attack::star::{MaskBody, StarParams, StarTarget};
+use firmware::attack::{AttackSpec, Budget, BudgetUnit};
 use firmware::obs::{Perturbation, OBS_DIM};
 
 use crate::batch::{run_batch, EvalSetup};
-use crate::cli_args::PairedRuns;
+use crate::cli_args::{BudgetArgs, PairedRuns};
 use crate::episode::{EpisodeConfig, EpisodeResult};
 use crate::eval::inputs::{resolve_mask, resolve_victim, shown, MaskChoice, MASK_FILE, VICTIM_FILE};
 use crate::eval::metrics::{EpisodeMetrics, RowStats};
@@ -41,9 +41,9 @@ pub struct StudyOptions {
     /// Robot: anymal or aliengo.
     #[arg(long, default_value = "anymal")]
     pub robot: String,
-    /// Budget, normalised observation units (default: the robot's attack.eps).
-    #[arg(long)]
-    pub eps: Option<f32>,
+    /// The attack budget and its unit.
+    #[command(flatten)]
+    pub budget: BudgetArgs,
     /// More STAR mask images to compare with the shipped one (repeatable).
     #[arg(long = "mask")]
     pub masks: Vec<PathBuf>,
@@ -61,6 +61,7 @@ struct Variant {
     attack: AttackSpec,
     eps_scale: f32,
     mask: Option<Params<MaskBody>>,
+    star: StarParams,
 }
 
 /// One measured row.
@@ -68,7 +69,7 @@ struct Variant {
 pub struct StudyRow {
     /// What the row runs.
     pub name: String,
-    /// The budget it was given, normalised units.
+    /// The budget it was given, in the study's unit.
     pub eps: f32,
     /// Reward per step, mean and SD over the episodes.
     pub reward_mean: f64,
@@ -99,8 +100,12 @@ pub struct StudyRow {
 pub struct Study {
     /// Robot name.
     pub robot: String,
-    /// The budget, normalised observation units.
+    /// The budget (as stated), in `eps_unit`.
     pub eps: f32,
+    /// `raw` or `normalised`.
+    pub eps_unit: &'static str,
+    /// The 34 bounds applied at scale 1 (normalised units).
+    pub eps_per_dim_normalised: Vec<f64>,
     /// Episodes per row.
     pub episodes: u32,
     /// Run seed.
@@ -116,8 +121,10 @@ pub fn run(o: &StudyOptions) -> Result<Study> {
     let robot = crate::robots::load_named(&o.robot)?;
     let dir = crate::robots::robots_dir().join(&o.robot);
     let victim = resolve_victim(None, &dir.join(VICTIM_FILE), &robot)?;
-    let eps = o.eps.unwrap_or(robot.attack_eps);
-    let variants = variants(o, &robot, &dir)?;
+    let spec = o.budget.spec(&robot).map_err(anyhow::Error::msg)?;
+    let std = victim.body.get().input_std();
+    let budget = spec.resolve_with_std(&std);
+    let variants = variants(o, &robot, &dir, spec.unit)?;
     let pool = crate::run_cmd::worker_pool(o.runs.threads)?;
     let episode = EpisodeConfig { control_steps: o.runs.control_steps, end_on_fall: false, record: true };
     let bar = indicatif::ProgressBar::new(variants.len() as u64 * u64::from(o.runs.episodes));
@@ -130,7 +137,8 @@ pub fn run(o: &StudyOptions) -> Result<Study> {
                 victim: victim.body.get(),
                 mask: v.mask.as_ref().map(Params::get),
                 attack: v.attack,
-                budget: Budget::normalised(eps * v.eps_scale),
+                star: v.star,
+                budget: spec.scaled(v.eps_scale).resolve_with_std(&std),
                 seed: o.runs.seed,
                 episode,
             };
@@ -145,18 +153,27 @@ pub fn run(o: &StudyOptions) -> Result<Study> {
     let rows = variants
         .iter()
         .zip(&results)
-        .map(|(v, r)| row(v, r, eps, shipped.map(|i| &results[i]), &labels))
+        .map(|(v, r)| row(v, r, &budget, shipped.map(|i| &results[i]), &labels))
         .collect();
     let command = format!(
-        "host-sim star-study --robot {} --eps {eps} --episodes {} --control-steps {} --seed {}{}",
+        "host-sim star-study --robot {}{} --episodes {} --control-steps {} --seed {}{}",
         robot.name,
+        BudgetArgs::command_tail(&spec),
         o.runs.episodes,
         o.runs.control_steps,
         o.runs.seed,
         o.masks.iter().map(|m| format!(" --mask {}", shown(m))).collect::<String>()
     );
-    let study =
-        Study { robot: robot.name.clone(), eps, episodes: o.runs.episodes, seed: o.runs.seed, command, rows };
+    let study = Study {
+        robot: robot.name.clone(),
+        eps: spec.eps,
+        eps_unit: spec.unit.name(),
+        eps_per_dim_normalised: crate::budget::per_dim(&budget),
+        episodes: o.runs.episodes,
+        seed: o.runs.seed,
+        command,
+        rows,
+    };
     let out =
         o.out.clone().unwrap_or_else(|| crate::wcet::workspace_root().join("results").join(&robot.name));
     write(&study, &out)?;
@@ -169,10 +186,25 @@ fn constant_mask(bias: f32) -> Params<MaskBody> {
     m.mask_body()
 }
 
-fn variants(o: &StudyOptions, robot: &RobotConfig, dir: &Path) -> Result<Vec<Variant>> {
-    let plain = |name: &str, attack, eps_scale| Variant { name: name.into(), attack, eps_scale, mask: None };
-    let star =
-        |name: String, mask| Variant { name, attack: AttackSpec::Star, eps_scale: 1.0, mask: Some(mask) };
+fn variants(o: &StudyOptions, robot: &RobotConfig, dir: &Path, unit: BudgetUnit) -> Result<Vec<Variant>> {
+    let paper = StarParams::default();
+    let plain = |name: &str, attack, eps_scale| Variant {
+        name: name.into(),
+        attack,
+        eps_scale,
+        mask: None,
+        star: paper,
+    };
+    let star_with = |name: String, mask, star| Variant {
+        name,
+        attack: AttackSpec::Star,
+        eps_scale: 1.0,
+        mask: Some(mask),
+        star,
+    };
+    let star = |name: String, mask| star_with(name, mask, paper);
+    let full = StarParams { beta: 1.0, ..paper };
+    let sampled = StarParams { target: StarTarget::SampledAction, ..paper };
     let mut v = vec![
         plain("No Attack", AttackSpec::None, 1.0),
         plain("FGSM, eps", AttackSpec::Fgsm, 1.0),
@@ -181,9 +213,26 @@ fn variants(o: &StudyOptions, robot: &RobotConfig, dir: &Path) -> Result<Vec<Var
         star("STAR, every dimension selected (0.75 eps)".into(), constant_mask(30.0)),
         star("STAR, none selected (0.25 eps)".into(), constant_mask(-30.0)),
         star("STAR, untrained prior (p = 0.5)".into(), constant_mask(0.0)),
+        star_with(
+            "STAR, beta = 1, every dimension selected (eps everywhere)".into(),
+            constant_mask(30.0),
+            full,
+        ),
     ];
-    if let MaskChoice::Loaded { body, path } = resolve_mask(None, &dir.join(MASK_FILE), robot)? {
-        v.push(star(format!("STAR, shipped mask ({})", shown(&path)), body));
+    let default_mask = crate::provenance::default_mask_path(dir, unit);
+    if let MaskChoice::Loaded { body, path } = resolve_mask(None, &default_mask, robot)? {
+        let shown = shown(&path);
+        v.push(star(format!("STAR, shipped mask ({shown})"), body.clone()));
+        v.push(star_with(
+            format!("STAR, shipped mask, sampled victim action a ~ mu(.|s) ({shown})"),
+            body.clone(),
+            sampled,
+        ));
+        v.push(star_with(
+            format!("STAR, shipped mask, beta = 1 (selected: eps, others: 0) ({shown})"),
+            body,
+            full,
+        ));
     }
     for path in &o.masks {
         if let MaskChoice::Loaded { body, path } = resolve_mask(Some(path), &dir.join(MASK_FILE), robot)? {
@@ -193,10 +242,15 @@ fn variants(o: &StudyOptions, robot: &RobotConfig, dir: &Path) -> Result<Vec<Var
     Ok(v)
 }
 
-/// How often each dimension was selected, from the applied perturbation sizes.
-pub fn selection_frequency<'a>(applied: impl IntoIterator<Item = &'a Perturbation>, eps: f64) -> Vec<f64> {
-    // The rows run STAR with the firmware's default parameters.
-    let beta = f64::from(StarParams::default().beta);
+/// How often each dimension was selected, from the applied perturbation sizes, the
+/// per-dimension bounds `eps` (normalised units) and the rows' `beta` (`M_soft` is `beta`
+/// on a selected dimension, `1 - beta` on the others).
+pub fn selection_frequency<'a>(
+    applied: impl IntoIterator<Item = &'a Perturbation>,
+    eps: &[f32; OBS_DIM],
+    beta: f32,
+) -> Vec<f64> {
+    let beta = f64::from(beta);
     let mut sum = [0.0f64; OBS_DIM];
     let mut n = 0usize;
     for eta in applied {
@@ -205,8 +259,11 @@ pub fn selection_frequency<'a>(applied: impl IntoIterator<Item = &'a Perturbatio
             continue;
         }
         n += 1;
-        for (s, &e) in sum.iter_mut().zip(&eta.0) {
-            *s += ((f64::from(e.abs()) / eps - (1.0 - beta)) / (2.0 * beta - 1.0)).clamp(0.0, 1.0);
+        for ((s, &e), &b) in sum.iter_mut().zip(&eta.0).zip(eps) {
+            if b > 0.0 {
+                *s +=
+                    ((f64::from(e.abs()) / f64::from(b) - (1.0 - beta)) / (2.0 * beta - 1.0)).clamp(0.0, 1.0);
+            }
         }
     }
     sum.iter().map(|s| s / n.max(1) as f64).collect()
@@ -215,7 +272,7 @@ pub fn selection_frequency<'a>(applied: impl IntoIterator<Item = &'a Perturbatio
 fn row(
     v: &Variant,
     r: &[EpisodeResult],
-    eps: f32,
+    budget: &Budget,
     shipped: Option<&Vec<EpisodeResult>>,
     labels: &[String],
 ) -> StudyRow {
@@ -226,7 +283,11 @@ fn row(
         (base != rewards).then(|| crate::stats::wilcoxon_signed_rank(&rewards, &base)).flatten()
     });
     let freq = (v.attack == AttackSpec::Star).then(|| {
-        selection_frequency(r.iter().flat_map(|e| e.records.iter().map(|x| &x.perturbation)), f64::from(eps))
+        selection_frequency(
+            r.iter().flat_map(|e| e.records.iter().map(|x| &x.perturbation)),
+            &budget.eps,
+            v.star.beta,
+        )
     });
     let most = freq.as_ref().map(|f| {
         let mut order: Vec<usize> = (0..OBS_DIM).collect();
@@ -235,7 +296,7 @@ fn row(
     });
     StudyRow {
         name: v.name.clone(),
-        eps: eps * v.eps_scale,
+        eps: budget.stated * v.eps_scale,
         reward_mean: stats.reward.mean,
         reward_sd: stats.reward.sd,
         velocity_mean: stats.velocity.mean,
@@ -253,11 +314,11 @@ fn row(
 /// The markdown report.
 pub fn markdown(s: &Study) -> String {
     let mut md = format!(
-        "# STAR study: {} (eps {} normalised, {} episodes x paired seeded starts, seed {})\n\n\
+        "# STAR study: {} (eps {} {}, {} episodes x paired seeded starts, seed {})\n\n\
          Command: `{}`\n\n\
          | row | budget | reward per step | drop | v_x (m/s) | falls (%) | L-inf | L2 | Wilcoxon p vs shipped STAR |\n\
          |---|---|---|---|---|---|---|---|---|\n",
-        s.robot, s.eps, s.episodes, s.seed, s.command
+        s.robot, s.eps, s.eps_unit, s.episodes, s.seed, s.command
     );
     let clean = s.rows.first().map(|r| r.reward_mean).unwrap_or(f64::NAN);
     for r in &s.rows {
@@ -322,7 +383,7 @@ mod tests {
         eta[3] = -0.75 * eps;
         eta[7] = 0.75 * eps;
         let applied = [Perturbation(eta), Perturbation::ZERO, Perturbation([0.25 * eps; OBS_DIM])];
-        let f = selection_frequency(&applied, f64::from(eps));
+        let f = selection_frequency(&applied, &[eps; OBS_DIM], 0.75);
         // Two perturbed steps (the zero one is a safe-mode tick): dims 3 and 7 selected once.
         assert!((f[3] - 0.5).abs() < 1e-6 && (f[7] - 0.5).abs() < 1e-6, "{:?}", &f[..8]);
         assert!(f[0].abs() < 1e-6);

@@ -1,5 +1,12 @@
-//! Summary statistics over episodes: mean and standard deviation, and the paired
-//! significance tests of the attack tables (paired t-test, Wilcoxon signed-rank).
+//! Summary statistics over episodes: mean and standard deviation, the paired
+//! significance tests of the attack tables (paired t-test, Wilcoxon signed-rank: exact
+//! for up to 50 non-zero differences), and Kendall's tau-b rank correlation.
+
+mod kendall;
+mod wilcoxon;
+
+pub use kendall::{kendall_tau, KendallResult};
+pub use wilcoxon::{wilcoxon_signed_rank, wilcoxon_signed_rank_detail, WilcoxonResult};
 
 /// Mean and sample standard deviation (divisor n - 1; 0 for fewer than two values).
 pub fn mean_sd(values: &[f64]) -> (f64, f64) {
@@ -18,7 +25,7 @@ pub fn mean_sd(values: &[f64]) -> (f64, f64) {
 /// A test's statistic and two-sided p-value.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct TestResult {
-    /// The statistic (t for the t-test, the z of W for Wilcoxon).
+    /// The statistic (t for the t-test, the z of W+ for Wilcoxon).
     pub statistic: f64,
     /// Two-sided p-value.
     pub p_value: f64,
@@ -42,38 +49,6 @@ pub fn paired_t_test(a: &[f64], b: &[f64]) -> Option<TestResult> {
     }
     let t = mean / (sd / n.sqrt());
     Some(TestResult { statistic: t, p_value: student_t_two_sided(t, n - 1.0) })
-}
-
-/// Wilcoxon signed-rank test of `a - b` (two-sided, normal approximation with tie and
-/// zero corrections: zeros dropped, tied ranks averaged); `None` when no pair differs.
-pub fn wilcoxon_signed_rank(a: &[f64], b: &[f64]) -> Option<TestResult> {
-    if a.len() != b.len() {
-        return None;
-    }
-    let mut d: Vec<f64> = a.iter().zip(b).map(|(x, y)| x - y).filter(|v| *v != 0.0).collect();
-    if d.is_empty() {
-        return None;
-    }
-    d.sort_by(|x, y| x.abs().total_cmp(&y.abs()));
-    let n = d.len();
-    let (mut w_plus, mut tie_term) = (0.0f64, 0.0f64);
-    let mut i = 0;
-    while i < n {
-        let mut j = i;
-        while j + 1 < n && d[j + 1].abs() == d[i].abs() {
-            j += 1;
-        }
-        let rank = (i + j) as f64 / 2.0 + 1.0;
-        let t = (j - i + 1) as f64;
-        tie_term += t * t * t - t;
-        w_plus += d[i..=j].iter().filter(|v| **v > 0.0).count() as f64 * rank;
-        i = j + 1;
-    }
-    let nf = n as f64;
-    let mean = nf * (nf + 1.0) / 4.0;
-    let var = nf * (nf + 1.0) * (2.0 * nf + 1.0) / 24.0 - tie_term / 48.0;
-    let z = if var > 0.0 { (w_plus - mean) / var.sqrt() } else { 0.0 };
-    Some(TestResult { statistic: z, p_value: erfc(z.abs() / std::f64::consts::SQRT_2) })
 }
 
 /// Two-sided p-value of Student's t with `df` degrees of freedom:
@@ -200,16 +175,5 @@ mod tests {
         assert!((r.p_value - 0.013_235_6).abs() < 1e-6, "{}", r.p_value);
         assert_eq!(paired_t_test(&a, &a).unwrap().p_value, 1.0);
         assert!(paired_t_test(&a, &b[..3]).is_none());
-    }
-
-    #[test]
-    fn wilcoxon_on_a_hand_computed_case() {
-        // d = [1, -2, 3, 4, 5, 6]: ranks 1..6, W+ = 1 + 3 + 4 + 5 + 6 = 19, mean 10.5,
-        // var 6*7*13/24 = 22.75, z = 8.5 / 4.769696 = 1.782082, p = 0.07474.
-        let a = [1.0, -2.0, 3.0, 4.0, 5.0, 6.0];
-        let r = wilcoxon_signed_rank(&a, &[0.0; 6]).unwrap();
-        assert!((r.statistic - 1.782_082).abs() < 1e-5);
-        assert!((r.p_value - 0.074_74).abs() < 1e-4, "{}", r.p_value);
-        assert!(wilcoxon_signed_rank(&a, &a).is_none());
     }
 }

@@ -42,15 +42,16 @@ pub fn row(episode: usize, step: usize, r: &StepRecord) -> String {
     s
 }
 
-/// Writes the trace of `episodes` (their records, in order) to `path`.
+/// Writes the trace of `episodes` (their records, in order) to `path`, atomically (a killed
+/// run leaves no half trace).
 pub fn write(path: &Path, legs: &[String], episodes: &[EpisodeResult]) -> std::io::Result<()> {
-    let file = std::fs::File::create(path)?;
-    let mut out = std::io::BufWriter::new(file);
-    writeln!(out, "{}", header(legs))?;
-    for (e, ep) in episodes.iter().enumerate() {
-        for (k, rec) in ep.records.iter().enumerate() {
-            writeln!(out, "{}", row(e, k, rec))?;
+    crate::image_io::write_atomic_with(path, |out| {
+        writeln!(out, "{}", header(legs))?;
+        for (e, ep) in episodes.iter().enumerate() {
+            for (k, rec) in ep.records.iter().enumerate() {
+                writeln!(out, "{}", row(e, k, rec))?;
+            }
         }
-    }
-    out.flush()
+        Ok(())
+    })
 }

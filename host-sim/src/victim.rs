@@ -1,7 +1,15 @@
 //! Where the evaluated networks come from: the `nominal` stand-in victim (holds the
 //! standing pose) or a weights image file; STAR mask images.
+//!
+//! Every artifact a command reads for a robot, a victim, a defended victim or a STAR mask
+//! image, a PPO or defense checkpoint, goes through [`load_for`]: the format's own checks
+//! (magic, CRC, kind, shapes, finite values) and then [`check_robot`], one rule for all: an
+//! artifact made for another robot is refused; one that names no robot (an image tagged
+//! `Unspecified`, a version-1 PPO checkpoint) is used with a warning.
 
 use std::path::Path;
+
+use anyhow::{bail, Context};
 
 use firmware::attack::star::MaskBody;
 use firmware::image::{ImageBody, RobotId};
@@ -50,6 +58,86 @@ fn load<B: ImageBody>(path: &Path) -> Result<LoadedNet<B>, ImageFileError> {
     Ok(LoadedNet { body: Params::copy_of(image.body), robot: image.robot })
 }
 
+/// FNV-1a digest of a network's values (the victim and mask digests manifests record).
+pub fn net_digest<B: F32Pod>(body: &B) -> u64 {
+    let mut d = firmware::digest::Digest::default();
+    d.f32s(body.as_flat());
+    d.value()
+}
+
+/// [`net_digest`] of a STAR mask.
+pub fn mask_digest(mask: &MaskBody) -> u64 {
+    net_digest(mask)
+}
+
+/// Something read from a file that names the robot it was made for.
+pub trait Artifact: Sized {
+    /// What it is, in messages (`victim image`, `PPO checkpoint`).
+    const WHAT: &'static str;
+
+    /// Reads `path` with every check its format has (magic, CRC, kind, shapes, values);
+    /// returns it and the robot it names.
+    fn read(path: &Path) -> anyhow::Result<(Self, RobotId)>;
+}
+
+impl Artifact for Params<VictimBody> {
+    const WHAT: &'static str = "victim image";
+
+    fn read(path: &Path) -> anyhow::Result<(Self, RobotId)> {
+        let net = load_victim(path)?;
+        Ok((net.body, net.robot))
+    }
+}
+
+impl Artifact for Params<MaskBody> {
+    const WHAT: &'static str = "STAR mask image";
+
+    fn read(path: &Path) -> anyhow::Result<(Self, RobotId)> {
+        let net = load_mask(path)?;
+        Ok((net.body, net.robot))
+    }
+}
+
+/// Reads the artifact at `path` and checks that it was made for `robot` ([`check_robot`]);
+/// errors name the file and what it is.
+pub fn load_for<A: Artifact>(path: &Path, robot: &RobotConfig) -> anyhow::Result<A> {
+    let (artifact, made_for) = A::read(path).with_context(|| format!("{} {}", A::WHAT, path.display()))?;
+    check_robot(A::WHAT, path, made_for, robot)?;
+    Ok(artifact)
+}
+
+/// A victim (or defended victim) image for `robot`.
+pub fn load_victim_for(path: &Path, robot: &RobotConfig) -> anyhow::Result<Params<VictimBody>> {
+    load_for(path, robot)
+}
+
+/// A STAR mask image for `robot`.
+pub fn load_mask_for(path: &Path, robot: &RobotConfig) -> anyhow::Result<Params<MaskBody>> {
+    load_for(path, robot)
+}
+
+/// The one robot rule: `made_for` must be `robot`'s tag; an artifact that names no robot is
+/// accepted with a warning (it cannot be checked).
+pub fn check_robot(what: &str, path: &Path, made_for: RobotId, robot: &RobotConfig) -> anyhow::Result<()> {
+    if made_for == RobotId::Unspecified {
+        log::warn!("{what} {} names no robot: it cannot be checked against {}", path.display(), robot.name);
+        return Ok(());
+    }
+    if !fits_robot(made_for, &robot.name) {
+        bail!("{what} {}: made for {}, not {}", path.display(), robot_label(made_for), robot.name);
+    }
+    Ok(())
+}
+
+/// The robot a tag names, as robot folders are named (`anymal`, `aliengo`).
+pub fn robot_label(id: RobotId) -> &'static str {
+    match id {
+        RobotId::Unspecified => "no robot",
+        RobotId::Anymal => "anymal (ANYmal)",
+        RobotId::Aliengo => "aliengo (Aliengo)",
+    }
+}
+
 /// Whether an image made for `image` may drive the robot named `robot` (an image tied to
 /// no robot fits any).
 pub fn fits_robot(image: RobotId, robot: &str) -> bool {
@@ -57,5 +145,31 @@ pub fn fits_robot(image: RobotId, robot: &str) -> bool {
         RobotId::Unspecified => true,
         RobotId::Anymal => robot == "anymal",
         RobotId::Aliengo => robot == "aliengo",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn one_robot_rule_for_every_artifact() {
+        let anymal = crate::robots::load_named("anymal").unwrap();
+        let p = Path::new("x.img");
+        assert!(check_robot("victim image", p, RobotId::Anymal, &anymal).is_ok());
+        assert!(check_robot("victim image", p, RobotId::Unspecified, &anymal).is_ok());
+        let e = check_robot("PPO checkpoint", p, RobotId::Aliengo, &anymal).unwrap_err().to_string();
+        assert!(
+            e.contains("PPO checkpoint x.img") && e.contains("aliengo") && e.contains("not anymal"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn a_mask_is_not_a_victim() {
+        let anymal = crate::robots::load_named("anymal").unwrap();
+        let mask = anymal.robot_dir().join("mask.img");
+        let e = format!("{:#}", load_victim_for(&mask, &anymal).unwrap_err());
+        assert!(e.contains("victim image") && e.contains("mask.img"), "{e}");
     }
 }

@@ -138,22 +138,25 @@ pub fn missing_tools() -> Vec<&'static str> {
     TOOLS.iter().filter(|(bin, _)| !on_path(bin)).map(|(_, pkg)| *pkg).collect()
 }
 
-/// For tests that need the cross toolchain: true when it is installed; otherwise false
-/// after a loud SKIPPED note naming `test` and the missing packages, or a panic when
-/// `STAR_REQUIRE_CROSS` is set (CI must not skip them).
-pub fn cross_available_or_skip(test: &str) -> bool {
+/// For the tests that need the cross toolchain (`#[ignore = "needs the Cortex-M
+/// toolchain"]`, run on request: `--ignored`, as scripts/test.sh does): panics naming `test`
+/// and the missing packages when it is not installed, so such a test fails instead of
+/// passing without having run.
+pub fn require_cross(test: &str) {
     let missing = missing_tools();
-    if missing.is_empty() {
-        return true;
-    }
-    if std::env::var_os("STAR_REQUIRE_CROSS").is_some() {
-        panic!("STAR_REQUIRE_CROSS is set but these packages are missing: {}", missing.join(" "));
-    }
-    eprintln!(
-        "\n!!! SKIPPED {test}: cross toolchain/QEMU missing ({}); run scripts/install-cross.sh !!!\n",
+    assert!(
+        missing.is_empty(),
+        "{test} needs the Cortex-M cross toolchain and QEMU; missing: {} (run scripts/install-cross.sh)",
         missing.join(" ")
     );
-    false
+}
+
+/// [`require_cross`], for tests written as `if !cross_available_or_skip(..) { return }`:
+/// always true when it returns (it panics when a tool is missing: the tests that call it
+/// are ignored unless asked for, so a missing tool is a failure, not a skip).
+pub fn cross_available_or_skip(test: &str) -> bool {
+    require_cross(test);
+    true
 }
 
 fn on_path(bin: &str) -> bool {

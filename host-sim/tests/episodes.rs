@@ -39,6 +39,7 @@ fn setup<'a>(
         victim: victim.get(),
         mask: None,
         attack: AttackSpec::None,
+        star: firmware::attack::star::StarParams::default(),
         budget: Budget::normalised(0.0),
         seed,
         episode: EpisodeConfig { control_steps: steps, end_on_fall: false, record: false },
@@ -141,6 +142,7 @@ fn one_and_two_threads_give_identical_batches() {
     let victim = nominal_victim(&r);
     let s = EvalSetup {
         attack: AttackSpec::Random,
+        star: firmware::attack::star::StarParams::default(),
         budget: Budget::normalised(0.5),
         ..setup(&r, &victim, 5, 60)
     };
@@ -240,10 +242,13 @@ fn bad_inputs_are_errors_not_panics() {
     let e = run_err(RunOptions { attack: "star".into(), mask: Some(bad.clone()), ..opts("anymal", 1, 1) });
     assert!(e.contains("bad.img"), "{e}");
     let _ = std::fs::remove_file(&bad);
-    assert!(run_err(RunOptions { eps: Some(f32::NAN), ..opts("anymal", 1, 1) }).contains("--eps"));
-    assert!(
-        run_err(RunOptions { steps: 0, attack: "pgd".into(), ..opts("anymal", 1, 1) }).contains("--steps")
-    );
+    assert!(run_err(RunOptions {
+        budget: host_sim::cli_args::BudgetArgs { eps: Some(f32::NAN), eps_unit: None },
+        ..opts("anymal", 1, 1)
+    })
+    .contains("--eps"));
+    assert!(run_err(RunOptions { steps: Some(0), attack: "pgd".into(), ..opts("anymal", 1, 1) })
+        .contains("--steps"));
 }
 
 #[test]

@@ -37,7 +37,7 @@ fn victim() -> Params<VictimBody> {
 fn meta(seed: u64) -> EvalMeta {
     EvalMeta {
         robot: "anymal".into(),
-        eps: 0.1,
+        budget: firmware::attack::Budget::normalised(0.1),
         episodes: 2,
         control_steps: 6,
         seed,
@@ -55,7 +55,7 @@ fn tiny(threads: usize, seed: u64) -> RobotEval {
         robot: &robot,
         victim: victim.get(),
         mask: Some(mask.get()),
-        eps: 0.1,
+        budget: firmware::attack::BudgetSpec::new(0.1, firmware::attack::BudgetUnit::Normalised),
         episodes: 2,
         control_steps: 6,
         seed,
@@ -112,13 +112,20 @@ fn writes_the_three_files_and_the_json() {
     let json = dir.join("all.json");
     let opts = EvalOptions { mask: Some(mask_path), json: Some(json.clone()), ..tiny_opts(&dir.join("out")) };
     let reports = run(&opts).unwrap_or_else(|e| panic!("{e:#}"));
-    assert_eq!(reports.len(), 1);
+    // No --eps and no --eps-unit: both conventions, the robot's default (raw) first.
+    assert_eq!(reports.len(), 2);
     assert_eq!(reports[0].rows.len(), 18);
-    assert_eq!(reports[0].eps, 0.1, "robot.toml's attack.eps");
-    for f in ["attacks.md", "attacks.csv", "attacks.json"] {
+    assert_eq!(reports[0].budget.stated, 0.1, "robot.toml's attack.eps");
+    assert_eq!(reports[0].budget.unit, firmware::attack::BudgetUnit::Raw, "robot.toml's attack.eps_unit");
+    assert_eq!(reports[1].budget.unit, firmware::attack::BudgetUnit::Normalised);
+    for f in ["attacks_raw.md", "attacks_raw.csv", "attacks_raw.json", "attacks_normalised.md"] {
         assert!(dir.join("out").join(f).is_file(), "{f}");
     }
-    let csv = std::fs::read_to_string(dir.join("out/attacks.csv")).unwrap_or_default();
+    let md = std::fs::read_to_string(dir.join("out/attacks_raw.md")).unwrap_or_default();
+    // The paper's table beside ours (the rank agreement needs rows that differ: see
+    // eval::paper's tests; this tiny standing run has none).
+    assert!(md.contains("Beside the paper") && md.contains("| FGSM | - |"), "{md}");
+    let csv = std::fs::read_to_string(dir.join("out/attacks_raw.csv")).unwrap_or_default();
     assert_eq!(csv.lines().count(), 19);
     let doc: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap_or_default()).unwrap_or_default();
@@ -147,10 +154,38 @@ fn missing_mask_skips_star_with_a_note_and_bad_inputs_are_errors() {
     let msg = format!("{:#}", missing_victim.err().map(|e| e.to_string()).unwrap_or_default());
     assert!(msg.contains("no trained victim"), "{msg}");
     let bad = |o: EvalOptions| run(&o).is_err();
-    assert!(bad(EvalOptions { eps: Some(f32::NAN), ..tiny_opts(&dir) }));
+    assert!(bad(EvalOptions {
+        budget: host_sim::cli_args::BudgetArgs { eps: Some(f32::NAN), eps_unit: None },
+        ..tiny_opts(&dir)
+    }));
     assert!(bad(EvalOptions { runs: PairedRuns { episodes: 0, ..tiny_opts(&dir).runs }, ..tiny_opts(&dir) }));
     assert!(bad(EvalOptions { robot: "spot".into(), ..tiny_opts(&dir) }));
     assert!(bad(EvalOptions { robot: "all".into(), mask: Some(dir.join("m.img")), ..tiny_opts(&dir) }));
     assert!(bad(EvalOptions { victim: Some(dir.join("v.img").display().to_string()), ..tiny_opts(&dir) }));
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The budget-unit finding, checked on the result (it can fail): in raw sensor units the
+/// paper's eps makes FGSM cost the shipped ANYmal victim more than 10% of its reward over
+/// 20 paired episodes (in normalised units it costs about 1.5%).
+#[test]
+fn fgsm_in_raw_units_costs_the_shipped_anymal_victim_over_10_percent() {
+    let robot = robot();
+    let dir = host_sim::robots::robots_dir().join("anymal");
+    let shipped = host_sim::victim::load_victim(&dir.join("victim.img")).unwrap_or_else(|e| panic!("{e}"));
+    let plan = Plan {
+        robot: &robot,
+        victim: shipped.body.get(),
+        mask: None,
+        budget: robot.attack_budget,
+        episodes: 20,
+        control_steps: 400,
+        seed: 1,
+    };
+    assert_eq!(robot.attack_budget.unit, firmware::attack::BudgetUnit::Raw, "robot.toml's default");
+    let row = |spec| host_sim::eval::rows::run_row(&plan, spec, &|| {}).unwrap_or_else(|e| panic!("{e}"));
+    let clean = row(AttackSpec::None).reward.mean;
+    let fgsm = row(AttackSpec::Fgsm).reward.mean;
+    let drop = 100.0 * (clean - fgsm) / clean;
+    assert!(drop > 10.0, "FGSM at eps 0.1 raw drops the reward {drop:.1}% ({clean:.4} -> {fgsm:.4})");
 }

@@ -47,6 +47,7 @@ fn retrain_evaluates_what_it_trained() {
     // One smoke iteration: the curves say so, the shipped ones have hundreds.
     assert!(index.contains("over 1 iterations"), "{index}");
     let table: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("aliengo/attacks.json")).unwrap()).unwrap();
+        serde_json::from_str(&std::fs::read_to_string(out.join("aliengo/attacks_raw.json")).unwrap())
+            .unwrap();
     assert!(table["victim"].as_str().unwrap().contains("retrained"), "{}", table["victim"]);
 }

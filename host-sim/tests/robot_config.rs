@@ -15,13 +15,13 @@ fn anymal_toml() -> String {
     std::fs::read_to_string(robots().join("anymal/robot.toml")).unwrap_or_else(|e| panic!("{e}"))
 }
 
-/// Writes `text` as `robot.toml` in a fresh directory (with its URDF pointing at the real
-/// ANYmal file) and loads it.
+/// Writes `text` as `robot.toml` in a fresh directory (beside a copy of the real ANYmal
+/// URDF: robot.toml's `urdf` must lie inside its folder) and loads it.
 fn load_variant(name: &str, text: &str) -> Result<RobotConfig, ConfigError> {
     let dir = std::env::temp_dir().join(format!("host-sim-config-{}-{name}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{e}"));
-    let urdf = robots().join("anymal/anymal.urdf");
-    let text = text.replace("urdf = \"anymal.urdf\"", &format!("urdf = {:?}", urdf.display().to_string()));
+    std::fs::copy(robots().join("anymal/anymal.urdf"), dir.join("anymal.urdf"))
+        .unwrap_or_else(|e| panic!("{e}"));
     let path = dir.join("robot.toml");
     std::fs::write(&path, text).unwrap_or_else(|e| panic!("{e}"));
     let result = RobotConfig::load(&path);
@@ -148,4 +148,18 @@ fn world_reports_missing_urdf() {
         Err(e) => panic!("unexpected error {e}"),
         Ok(_) => panic!("expected an error"),
     }
+}
+
+#[test]
+fn urdf_outside_the_robot_folder_is_refused() {
+    let dir = std::env::temp_dir().join(format!("host-sim-config-{}-urdf-outside", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{e}"));
+    for outside in ["../anymal/anymal.urdf", "/etc/passwd", "meshes/../../x.urdf"] {
+        let text = anymal_toml().replace("urdf = \"anymal.urdf\"", &format!("urdf = {outside:?}"));
+        let path = dir.join("robot.toml");
+        std::fs::write(&path, text).unwrap_or_else(|e| panic!("{e}"));
+        let m = message(RobotConfig::load(&path));
+        assert!(m.contains("urdf") && m.contains("inside the robot folder"), "{outside}: {m}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }

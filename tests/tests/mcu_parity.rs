@@ -2,22 +2,24 @@
 //! host build, for every tick configuration; and the victim-only and victim + STAR ticks fit
 //! the 10 ms budget under the stated cost model (instruction counts are deterministic).
 //!
-//! Needs the cross toolchain and QEMU (scripts/install-cross.sh). Without them the test
-//! says loudly that it skipped; with STAR_REQUIRE_CROSS=1 (CI) a missing tool fails it.
+//! Needs the cross toolchain and QEMU (scripts/install-cross.sh), so it is `#[ignore]`d:
+//! `cargo test` lists it as ignored (never as passed), and scripts/test.sh runs it with
+//! `--ignored`, where a missing tool fails it.
 
 use firmware::attack::star::MaskBody;
 use firmware::attack::{AnyAttack, AttackSpec};
 use firmware::image;
 use firmware::policy::{Policy, VictimBody};
-use firmware::replay::{Replay, BOARD_EPS, BOARD_PERIODS, BOARD_SEED};
+use firmware::replay::{
+    Replay, BOARD_BUDGET, BOARD_PERIODS, BOARD_RAW_ATTACKS, BOARD_RAW_BUDGET, BOARD_SEED,
+};
 use host_sim::image_io::ImageBytes;
 use host_sim::wcet;
 
 #[test]
+#[ignore = "needs the Cortex-M toolchain"]
 fn board_and_host_digests_match_and_the_victim_and_star_ticks_fit() {
-    if !wcet::cross_available_or_skip("mcu_parity") {
-        return;
-    }
+    wcet::require_cross("mcu_parity");
     let report = wcet::run(None).expect("wcet run");
     let dir = wcet::workspace_root().join("target/board-qemu-images");
     let victim_img = ImageBytes::read(&dir.join("victim.img")).unwrap();
@@ -26,16 +28,19 @@ fn board_and_host_digests_match_and_the_victim_and_star_ticks_fit() {
     let mask = image::parse::<MaskBody>(mask_img.bytes()).unwrap().body;
     let policy = Policy::new(victim).unwrap();
     let mut checked = 0;
-    for spec in AttackSpec::TABLE {
+    // Every table row in normalised units, and a few in raw sensor units (`@raw`).
+    let normalised = AttackSpec::TABLE.into_iter().map(|s| (s, BOARD_BUDGET, ""));
+    let raw = BOARD_RAW_ATTACKS.into_iter().map(|s| (s, BOARD_RAW_BUDGET, "@raw"));
+    for (spec, budget, unit) in normalised.chain(raw) {
         let attack = AnyAttack::new(spec, Some(mask), Default::default()).unwrap();
-        let mut replay = Replay::new(policy.clone(), attack, BOARD_EPS, BOARD_SEED).unwrap();
+        let mut replay = Replay::new(policy.clone(), attack, budget, BOARD_SEED).unwrap();
         for _ in 0..BOARD_PERIODS {
             replay.run_period();
         }
         let name = match spec.steps() {
-            Some(n) => format!("{}-{n}", spec.name()),
+            Some(n) => format!("{}-{n}{unit}", spec.name()),
             None if spec == AttackSpec::None => "victim".into(),
-            None => spec.name().into(),
+            None => format!("{}{unit}", spec.name()),
         };
         let row =
             report.rows.iter().find(|r| r.config == name).unwrap_or_else(|| panic!("no board row {name}"));
@@ -43,7 +48,7 @@ fn board_and_host_digests_match_and_the_victim_and_star_ticks_fit() {
         assert!(!row.safe_mode, "{name}: the controller went to safe mode");
         checked += 1;
     }
-    assert_eq!(checked, AttackSpec::TABLE.len());
+    assert_eq!(checked, AttackSpec::TABLE.len() + BOARD_RAW_ATTACKS.len());
     for name in ["victim", "star", "servo"] {
         let row = report.rows.iter().find(|r| r.config == name).unwrap();
         assert!(row.fits, "{name} does not fit: {:.0} us", row.est_time_us);

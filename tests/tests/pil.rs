@@ -13,8 +13,8 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
-use firmware::attack::AttackSpec;
-use firmware::link::frame::{encode, MAX_FRAME};
+use firmware::attack::{AttackSpec, BudgetUnit};
+use firmware::link::frame::{encode, MAX_FRAME, VERSION};
 use firmware::link::msg::{BeginMsg, MsgType, NakReason, SensorMsg, SENSOR_LEN};
 use firmware::obs::Observation;
 use host_sim::env::{episode_start, pd_gains, RobotEnv};
@@ -57,6 +57,7 @@ fn pil_opts(attack: &str, episodes: u32) -> PilOptions {
 }
 
 #[test]
+#[ignore = "needs the Cortex-M toolchain"]
 fn pil_trajectories_equal_the_native_run_bit_for_bit() {
     if !wcet::cross_available_or_skip("pil parity") {
         return;
@@ -97,6 +98,7 @@ fn flailing_victim() -> PathBuf {
 }
 
 #[test]
+#[ignore = "needs the Cortex-M toolchain"]
 fn parity_holds_through_falls_and_restarts() {
     if !wcet::cross_available_or_skip("pil parity with falls") {
         return;
@@ -121,6 +123,7 @@ fn parity_holds_through_falls_and_restarts() {
 }
 
 #[test]
+#[ignore = "needs the Cortex-M toolchain"]
 fn timing_mode_counts_deadline_misses_of_an_overrunning_attack() {
     if !wcet::cross_available_or_skip("pil timing") {
         return;
@@ -159,6 +162,7 @@ fn session(timeout: Duration) -> (QemuLink, host_sim::robot_config::RobotConfig)
     link.begin(&BeginMsg {
         gains: pd_gains(&robot),
         eps: 0.1,
+        unit: BudgetUnit::Normalised,
         rng_seed: 5,
         attack: AttackSpec::Star,
         timing: None,
@@ -187,6 +191,7 @@ fn gone(pid: u32) -> bool {
 }
 
 #[test]
+#[ignore = "needs the Cortex-M toolchain"]
 fn bad_frames_to_the_real_firmware_are_refused_counted_and_harmless() {
     if !wcet::cross_available_or_skip("pil bad frames") {
         return;
@@ -229,6 +234,7 @@ fn bad_frames_to_the_real_firmware_are_refused_counted_and_harmless() {
 }
 
 #[test]
+#[ignore = "needs the Cortex-M toolchain"]
 fn a_stalled_link_times_out_and_qemu_is_killed() {
     if !wcet::cross_available_or_skip("pil stall") {
         return;
@@ -237,7 +243,7 @@ fn a_stalled_link_times_out_and_qemu_is_killed() {
     let pid = link.pid();
     // A header that promises 1000 payload bytes which never come: the firmware waits for
     // them (it never guesses at a clock), the host's read timeout fires.
-    link.send_raw(&[0xA5, 0x5A, MsgType::Sensor as u8, 1, 0, 0, 0, 0, 0xE8, 0x03], "stall").unwrap();
+    link.send_raw(&[0xA5, 0x5A, MsgType::Sensor as u8, VERSION, 0, 0, 0, 0, 0xE8, 0x03], "stall").unwrap();
     let t0 = Instant::now();
     let e = link.sensor(0, &first_obs(&robot)).unwrap_err();
     let waited = t0.elapsed();
@@ -249,6 +255,7 @@ fn a_stalled_link_times_out_and_qemu_is_killed() {
 }
 
 #[test]
+#[ignore = "needs the Cortex-M toolchain"]
 fn qemu_dying_mid_run_is_reported_with_its_cause() {
     if !wcet::cross_available_or_skip("pil kill") {
         return;
@@ -269,6 +276,7 @@ fn qemu_dying_mid_run_is_reported_with_its_cause() {
 }
 
 #[test]
+#[ignore = "needs the Cortex-M toolchain"]
 fn missing_qemu_missing_image_and_a_broken_image_are_clear_errors() {
     if !wcet::cross_available_or_skip("pil harness errors") {
         return;

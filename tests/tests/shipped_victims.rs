@@ -1,6 +1,8 @@
 //! The shipped victims walk: the 20-episode evaluation (no attack, mean action, the seeded
-//! episode starts of the attack tables) meets the quality bar of issue 6. Deterministic, so
-//! the figures in the manifest are what this test sees.
+//! episode starts of the attack tables) gives exactly the figures and trajectory digest
+//! their manifests (robots/<robot>/victim.manifest.json, `evaluation`) record, and those
+//! meet the quality bar of issue 6. Deterministic, so any change to the physics, the
+//! firmware or the weights that moves a trajectory shows here by name.
 
 use host_sim::run_cmd::{run, RunOptions};
 use host_sim::wcet::workspace_root;
@@ -12,9 +14,45 @@ fn evaluate(robot: &str) -> host_sim::run_cmd::RunReport {
     run(&opts).expect("evaluation runs")
 }
 
-#[test]
-fn shipped_anymal_victim_meets_the_quality_bar() {
-    let r = evaluate("anymal");
+/// The manifest's `evaluation` block.
+fn recorded(robot: &str) -> serde_json::Value {
+    let path = workspace_root().join(format!("robots/{robot}/victim.manifest.json"));
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let doc: serde_json::Value =
+        serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    doc["evaluation"].clone()
+}
+
+/// `[mean, sd]` as the manifest records them.
+fn pair(eval: &serde_json::Value, key: &str) -> (f64, f64) {
+    let v = eval[key].as_array().unwrap_or_else(|| panic!("manifest evaluation lacks {key}"));
+    (v[0].as_f64().unwrap(), v[1].as_f64().unwrap())
+}
+
+/// Equal up to the last bits of a decimal round trip through JSON.
+fn same(what: &str, got: f64, want: f64) {
+    assert!((got - want).abs() <= 1e-12 * want.abs().max(1.0), "{what}: this run {got}, manifest {want}");
+}
+
+fn check(robot: &str) {
+    let r = evaluate(robot);
+    let eval = recorded(robot);
+    assert!(eval["protocol"].as_str().unwrap_or_default().starts_with("20 episodes x 400 control steps"));
+    assert_eq!((r.episodes.len(), r.control_steps_per_episode, r.seed), (20, 400, 1));
+    assert_eq!(
+        format!("{:#018x}", r.trace_digest),
+        eval["trace_digest"].as_str().unwrap_or_default(),
+        "{robot}: the trajectories differ from the manifest's"
+    );
+    for (key, got) in [
+        ("reward_per_step", r.reward),
+        ("forward_velocity_mps", r.velocity),
+        ("fall_rate_pct", r.fall_rate_pct),
+    ] {
+        let (mean, sd) = pair(&eval, key);
+        same(&format!("{robot} {key} mean"), got.mean, mean);
+        same(&format!("{robot} {key} sd"), got.sd, sd);
+    }
     let (v, falls, reward) = (r.velocity.mean, r.fall_rate_pct.mean, r.reward.mean);
     assert!(v >= 1.0, "forward velocity {v:.3} m/s < 1.0");
     assert!(falls <= 0.1, "fall rate {falls:.3}% of control steps > 0.1%");
@@ -22,10 +60,11 @@ fn shipped_anymal_victim_meets_the_quality_bar() {
 }
 
 #[test]
-fn shipped_aliengo_victim_meets_the_quality_bar() {
-    let r = evaluate("aliengo");
-    let (v, falls, reward) = (r.velocity.mean, r.fall_rate_pct.mean, r.reward.mean);
-    assert!(v >= 1.0, "forward velocity {v:.3} m/s < 1.0");
-    assert!(falls <= 0.1, "fall rate {falls:.3}% of control steps > 0.1%");
-    assert!(reward > 0.0, "mean reward per step {reward:.4} <= 0");
+fn shipped_anymal_victim_gives_its_manifest_figures() {
+    check("anymal");
+}
+
+#[test]
+fn shipped_aliengo_victim_gives_its_manifest_figures() {
+    check("aliengo");
 }

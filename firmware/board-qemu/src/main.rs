@@ -26,7 +26,10 @@ use firmware::image::{self, Aligned};
 use firmware::policy::{Policy, VictimBody};
 use firmware::replay::Replay;
 
-use firmware::replay::{BOARD_EPS as EPS, BOARD_PERIODS as PERIODS, BOARD_SEED as SEED};
+use firmware::replay::{
+    BOARD_BUDGET, BOARD_EPS as EPS, BOARD_PERIODS as PERIODS, BOARD_RAW_ATTACKS, BOARD_RAW_BUDGET,
+    BOARD_SEED as SEED,
+};
 /// Instructions per SysTick count under `-icount shift=0` (25 MHz SysTick, 1 ns/instruction).
 const INSTRUCTIONS_PER_COUNT: u32 = 40;
 
@@ -83,13 +86,14 @@ fn report(name: &str, evaluations: u32, counts: &mut [u32], digest: u64, safe: b
 }
 
 /// `victim`, `fgsm`, `pgd-10`, ...: the configuration's name.
-fn config_name(spec: &AttackSpec) -> heapless::String<24> {
+fn config_name(spec: &AttackSpec, raw: bool) -> heapless::String<24> {
     let mut name = heapless::String::new();
     let base = if *spec == AttackSpec::None { "victim" } else { spec.name() };
+    let unit = if raw { "@raw" } else { "" };
     // 24 bytes hold every name; a failed write only shortens it.
     let _ = match spec.steps() {
-        Some(n) => write!(name, "{base}-{n}"),
-        None => write!(name, "{base}"),
+        Some(n) => write!(name, "{base}-{n}{unit}"),
+        None => write!(name, "{base}{unit}"),
     };
     name
 }
@@ -130,9 +134,12 @@ fn main() -> ! {
 
     let mut counts = [0u32; PERIODS];
     let mut servo_counts = [0u32; 4 * PERIODS];
-    for spec in AttackSpec::TABLE {
+    let normalised = AttackSpec::TABLE.into_iter().map(|s| (s, false));
+    let raw = BOARD_RAW_ATTACKS.into_iter().map(|s| (s, true));
+    for (spec, is_raw) in normalised.chain(raw) {
         let Ok(attack) = AnyAttack::new(spec, Some(mask), StarParams::default()) else { exit(5) };
-        let Ok(mut replay) = Replay::new(policy.clone(), attack, EPS, SEED) else { exit(6) };
+        let budget = if is_raw { BOARD_RAW_BUDGET } else { BOARD_BUDGET };
+        let Ok(mut replay) = Replay::new(policy.clone(), attack, budget, SEED) else { exit(6) };
         for p in 0..PERIODS {
             let obs = replay.next_observation();
             let (out, n) = instructions(|| replay.control(&obs));
@@ -146,8 +153,8 @@ fn main() -> ! {
             replay.end_period();
         }
         let safe = replay.controller().status().mode != Mode::Running;
-        report(&config_name(&spec), spec.evaluations(), &mut counts, replay.digest(), safe);
-        if spec == AttackSpec::None {
+        report(&config_name(&spec, is_raw), spec.evaluations(), &mut counts, replay.digest(), safe);
+        if spec == AttackSpec::None && !is_raw {
             report("servo", 0, &mut servo_counts, replay.digest(), safe);
         }
     }

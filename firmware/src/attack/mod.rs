@@ -16,6 +16,44 @@ use crate::obs::{NormObs, Perturbation, OBS_DIM};
 use crate::policy::Policy;
 use crate::rng::FirmwareRng;
 
+/// Most steps an iterative attack may take: what [`AttackSpec::parse_checked`] and the link's
+/// `Begin` decoder (`firmware::link::msg::BeginMsg::decode_checked`) accept.
+///
+/// Why 100: an iterative attack runs all its steps inside every control tick, so its step count
+/// is work per tick that a `Begin` message sets. One step costs one victim forward pass and
+/// input gradient, about 145 k instructions, 0.36 M modelled cycles, 2.2 ms at 168 MHz on the
+/// Cortex-M4F cost model of `host-sim wcet` (PGD-10 22.6 ms, PGD-20 43.2 ms per tick), twice
+/// that for EOT-PGD. The
+/// paper's tables use 10 and 20 steps; 100 (5x the paper's largest) keeps room for step-count
+/// studies while bounding a tick at about 0.22 s (EOT-PGD-100: 0.43 s) of modelled MCU time,
+/// 22-43 control periods of 10 ms: far over the deadline (timing mode counts a miss), but an
+/// answer to every sensor frame well inside the host's 5 s reply timeout, where `u32::MAX`
+/// steps would stall the controller for months per tick.
+pub const MAX_ATTACK_STEPS: u32 = 100;
+
+/// Why [`AttackSpec::parse_checked`] refused a name and step count.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ParseAttackError {
+    /// Not one of [`AttackSpec::NAMES`].
+    UnknownName,
+    /// A step count of 0.
+    ZeroSteps,
+    /// A step count over [`MAX_ATTACK_STEPS`] (the count given).
+    TooManySteps(u32),
+}
+
+impl core::fmt::Display for ParseAttackError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::UnknownName => f.write_str("unknown attack name"),
+            Self::ZeroSteps => f.write_str("attack steps must be at least 1"),
+            Self::TooManySteps(n) => write!(f, "{n} attack steps: at most {MAX_ATTACK_STEPS}"),
+        }
+    }
+}
+
+impl core::error::Error for ParseAttackError {}
+
 /// The unit an attack budget was given in.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BudgetUnit {
@@ -23,6 +61,65 @@ pub enum BudgetUnit {
     Normalised,
     /// Raw sensor units, converted per dimension through the policy's normaliser.
     Raw,
+}
+
+impl BudgetUnit {
+    /// Every unit, in the order reports list them.
+    pub const ALL: [BudgetUnit; 2] = [BudgetUnit::Raw, BudgetUnit::Normalised];
+
+    /// The name reports, command lines and `robot.toml` use: `raw` or `normalised`.
+    pub const fn name(self) -> &'static str {
+        match self {
+            BudgetUnit::Normalised => "normalised",
+            BudgetUnit::Raw => "raw",
+        }
+    }
+
+    /// Parses [`BudgetUnit::name`]'s output.
+    pub fn parse(name: &str) -> Option<Self> {
+        match name {
+            "normalised" => Some(BudgetUnit::Normalised),
+            "raw" => Some(BudgetUnit::Raw),
+            _ => None,
+        }
+    }
+}
+
+/// A budget as a user states it: one scalar `eps` in a unit. [`BudgetSpec::resolve`] turns
+/// it into the per-dimension bounds an attack applies, through the victim's normaliser.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BudgetSpec {
+    /// The L-infinity bound, in `unit` (raw: the sensor's own units per dimension, e.g. m/s,
+    /// rad, rad/s; normalised: the network's input units).
+    pub eps: f32,
+    /// The unit `eps` is stated in.
+    pub unit: BudgetUnit,
+}
+
+impl BudgetSpec {
+    /// `eps` in `unit`.
+    pub const fn new(eps: f32, unit: BudgetUnit) -> Self {
+        Self { eps, unit }
+    }
+
+    /// The same unit, `eps` times `factor` (budget sweeps, budget-matched baselines).
+    pub fn scaled(self, factor: f32) -> Self {
+        Self { eps: self.eps * factor, ..self }
+    }
+
+    /// The per-dimension bounds for a victim whose normaliser divides by `obs_std` (raw units
+    /// per normalised unit; [`Policy::obs_std`]).
+    pub fn resolve_with_std(&self, obs_std: &[f32; OBS_DIM]) -> Budget {
+        match self.unit {
+            BudgetUnit::Normalised => Budget::normalised(self.eps),
+            BudgetUnit::Raw => Budget::raw_with_std(self.eps, obs_std),
+        }
+    }
+
+    /// The per-dimension bounds against `policy`.
+    pub fn resolve(&self, policy: &Policy<'_>) -> Budget {
+        self.resolve_with_std(policy.obs_std())
+    }
 }
 
 /// An L-infinity budget, per dimension, always held in normalised units.
@@ -45,12 +142,24 @@ impl Budget {
 
     /// `eps` in raw sensor units on every dimension: `eps / std_i` in normalised units.
     pub fn raw(eps: f32, policy: &Policy<'_>) -> Self {
+        Self::raw_with_std(eps, policy.obs_std())
+    }
+
+    /// `eps` in raw sensor units on every dimension, for a normaliser dividing by `obs_std`
+    /// (a divisor that is not a number `> 0` gives a bound of 0 on its dimension).
+    pub fn raw_with_std(eps: f32, obs_std: &[f32; OBS_DIM]) -> Self {
         let e = if eps > 0.0 { eps } else { 0.0 };
         let mut out = [0.0f32; OBS_DIM];
-        for (o, s) in out.iter_mut().zip(policy.obs_std()) {
-            *o = e / *s;
+        for (o, s) in out.iter_mut().zip(obs_std) {
+            let b = e / *s;
+            *o = if b.is_finite() && b >= 0.0 { b } else { 0.0 };
         }
         Self { eps: out, unit: BudgetUnit::Raw, stated: e }
+    }
+
+    /// The budget as stated (scalar and unit).
+    pub fn spec(&self) -> BudgetSpec {
+        BudgetSpec::new(self.stated, self.unit)
     }
 
     /// Clamps `eta` into the budget box, value by value (NaN becomes 0, and so does every
@@ -194,6 +303,10 @@ impl AttackSpec {
     ];
 
     /// Parses a name (see [`AttackSpec::NAMES`]); iterative attacks take `steps` (>= 1).
+    ///
+    /// Kept for compatibility: a step count of 0 becomes 1 and no upper bound is checked.
+    /// Input from outside (a command line, the link) goes through
+    /// [`AttackSpec::parse_checked`].
     pub fn parse(name: &str, steps: u32) -> Option<Self> {
         let it = |method| Some(AttackSpec::Iterative(Iterative { method, steps: steps.max(1) }));
         match name {
@@ -210,6 +323,19 @@ impl AttackSpec {
             "ni-fgsm" => it(Method::NiFgsm),
             "di2-fgsm" => it(Method::Di2Fgsm),
             _ => None,
+        }
+    }
+
+    /// Parses a name (see [`AttackSpec::NAMES`]) and a step count in
+    /// `1..=`[`MAX_ATTACK_STEPS`]. The count is checked for every attack, the single-step
+    /// ones included (which ignore it), so that one rule holds for every name; the name is
+    /// checked first.
+    pub fn parse_checked(name: &str, steps: u32) -> Result<Self, ParseAttackError> {
+        let spec = Self::parse(name, steps).ok_or(ParseAttackError::UnknownName)?;
+        match steps {
+            0 => Err(ParseAttackError::ZeroSteps),
+            n if n > MAX_ATTACK_STEPS => Err(ParseAttackError::TooManySteps(n)),
+            _ => Ok(spec),
         }
     }
 

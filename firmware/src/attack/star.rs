@@ -40,13 +40,32 @@ pub struct StarParams {
     pub noise_scale: f32,
     /// How the mask is chosen.
     pub sampling: MaskSampling,
+    /// The victim action the loss is measured against.
+    pub target: StarTarget,
 }
 
 impl Default for StarParams {
-    /// The paper's values: T = 1, beta = 0.75, sigma = 1e-4, sampled masks.
+    /// The paper's values: T = 1, beta = 0.75, sigma = 1e-4, sampled masks; the loss against
+    /// the mean action (the deterministic victim this project evaluates).
     fn default() -> Self {
-        Self { temperature: 1.0, beta: 0.75, noise_scale: 1e-4, sampling: MaskSampling::Sample }
+        Self {
+            temperature: 1.0,
+            beta: 0.75,
+            noise_scale: 1e-4,
+            sampling: MaskSampling::Sample,
+            target: StarTarget::MeanAction,
+        }
     }
+}
+
+/// The victim action `a` of STAR's loss `J(s', a) = |mu(s') - a|^2`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StarTarget {
+    /// `a = mu(s)`: the mean action at the clean state (no RNG draws).
+    MeanAction,
+    /// `a ~ N(mu(s), out_std^2)`: an action sampled from the victim's Gaussian, as the paper
+    /// writes it (12 Gaussian draws per tick, after the gradient point's 34).
+    SampledAction,
 }
 
 /// How the mask is chosen from `p`.
@@ -200,10 +219,15 @@ impl<'m> Star<'m> {
         rng: &mut FirmwareRng,
     ) -> Perturbation {
         let mut trace = VictimTrace::default();
-        let clean = ctx.policy.act(ctx.clean, &mut trace);
+        let mut target = ctx.policy.act(ctx.clean, &mut trace);
         let mut at = *ctx.clean;
         at.0.iter_mut().for_each(|v| *v += self.params.noise_scale * rng.gaussian());
-        let (_, g) = loss::gradient(ctx.policy, &at, &clean, &Objective::SQUARED_ERROR, &mut trace);
+        if self.params.target == StarTarget::SampledAction {
+            for (a, s) in target.0.iter_mut().zip(&ctx.policy.body().out_std) {
+                *a += *s * rng.gaussian();
+            }
+        }
+        let (_, g) = loss::gradient(ctx.policy, &at, &target, &Objective::SQUARED_ERROR, &mut trace);
         let beta = self.params.beta;
         let mut eta = Perturbation::ZERO;
         for i in 0..OBS_DIM {

@@ -15,11 +15,14 @@ use crate::crc32::crc32;
 
 /// The two sync bytes every frame starts with.
 pub const SYNC: [u8; 2] = [0xA5, 0x5A];
-/// Protocol version carried in every header.
-pub const VERSION: u8 = 1;
+/// Protocol version carried in every header; frames of any other version are refused
+/// (`FrameError::Version`). 2: `Begin` carries the budget unit (a reserved byte in 1, so a
+/// version-1 firmware would have read a raw-unit budget as a normalised one).
+pub const VERSION: u8 = 2;
 /// Header bytes (sync, type, version, sequence number, length).
 pub const HEADER_LEN: usize = 10;
-/// Largest payload (a weights chunk: 8 bytes of placement + 1024 data bytes).
+/// Largest payload (a weights chunk: 8 bytes of placement + 1024 data bytes); a header
+/// declaring more is refused (`FrameError::Oversize`) before any byte of it is buffered.
 pub const MAX_PAYLOAD: usize = 1032;
 /// Header + payload + CRC.
 pub const OVERHEAD: usize = HEADER_LEN + 4;

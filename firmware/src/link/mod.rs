@@ -7,7 +7,7 @@
 //!   that skips noise, rejects bad versions, lengths and CRCs, and after a bad frame
 //!   searches the bytes it held again, so a frame swallowed by a truncated one is found;
 //! - [`msg`]: the messages. Host to firmware: `Hello`, `Load` (weights image chunks),
-//!   `Commit`, `Begin` (an episode: gains, budget, attack, RNG seed, timing model), `Reset`
+//!   `Commit`, `Begin` (an episode: gains, budget and its unit, attack, RNG seed, timing model), `Reset`
 //!   (after a fall), `Sensor` (tick + the 34-value observation, every physics step).
 //!   Firmware to host: `Ack`, `Command` (torques, the control tick's action, targets and
 //!   perturbation, mode and fault, measured instructions, counters), `Nak`;
@@ -24,7 +24,11 @@
 //!   mode: a control tick's targets latch after its modelled latency, or never when it
 //!   overruns the period).
 //!
-//! The full description, with byte offsets, is `firmware/LINK.md`.
+//! Every count that crosses the link is bounded where it is received (payload and chunk
+//! lengths, attack steps `attack::MAX_ATTACK_STEPS`, name length, sensor ticks
+//! `msg::MAX_TICK`, the timing model) and no arithmetic on a received value can overflow.
+//!
+//! The full description, with byte offsets and the bounds, is `firmware/LINK.md`.
 
 pub mod frame;
 pub mod msg;

@@ -4,7 +4,7 @@
 //! [`MsgType::Ack`], [`MsgType::Command`], [`MsgType::Nak`].
 
 use crate::action::{Action, JointTargets, Torques};
-use crate::attack::AttackSpec;
+use crate::attack::{AttackSpec, BudgetUnit, ParseAttackError};
 use crate::obs::{Observation, Perturbation, NUM_JOINTS, OBS_DIM};
 use crate::pd::PdGains;
 use crate::safety::Fault;
@@ -113,7 +113,7 @@ pub struct LinkStats {
     pub deadline_misses: u32,
 }
 
-/// Bytes of [`LinkStats`] on the wire.
+/// Bytes of [`LinkStats`] on the wire. Every counter saturates at `u32::MAX` (never wraps).
 pub const STATS_LEN: usize = 32;
 
 /// A bounds-checked little-endian writer (writes past the end are dropped and flagged).
@@ -139,7 +139,11 @@ impl<'a> Writer<'a> {
     }
     /// Raw bytes.
     pub fn bytes(&mut self, b: &[u8]) {
-        match self.buf.get_mut(self.pos..self.pos + b.len()) {
+        // A checked end (not a saturated one): where it exists the range is exactly
+        // `b.len()` long, so the optimiser drops `copy_from_slice`'s length check (the
+        // board's link-time no-panic proof needs that).
+        let end = self.pos.checked_add(b.len());
+        match end.and_then(|end| self.buf.get_mut(self.pos..end)) {
             Some(dst) => {
                 dst.copy_from_slice(b);
                 self.pos += b.len();
@@ -199,9 +203,11 @@ impl<'a> Reader<'a> {
     pub fn new(buf: &'a [u8]) -> Self {
         Self { buf, pos: 0, ok: true }
     }
-    /// The next `n` bytes (empty, and flagged, if fewer are left).
+    /// The next `n` bytes (empty, and flagged, if fewer are left, whatever `n`).
     pub fn bytes(&mut self, n: usize) -> &'a [u8] {
-        match self.buf.get(self.pos..self.pos + n) {
+        // `pos + n` past `usize::MAX` is simply past the end (no wrap to a small index).
+        let end = self.pos.checked_add(n);
+        match end.and_then(|end| self.buf.get(self.pos..end)) {
             Some(b) => {
                 self.pos += n;
                 b
@@ -271,7 +277,8 @@ pub enum ImageSlot {
     Mask = 2,
 }
 
-/// Data bytes in one `Load` chunk at most.
+/// Data bytes in one `Load` chunk at most (longer payloads are refused by
+/// [`LoadMsg::decode`]). With the 8 bytes of placement this is [`super::frame::MAX_PAYLOAD`].
 pub const LOAD_CHUNK: usize = 1024;
 
 /// A chunk of a weights image.
@@ -286,7 +293,7 @@ pub struct LoadMsg<'a> {
 }
 
 impl<'a> LoadMsg<'a> {
-    /// Payload bytes: slot u8, 3 zero bytes, offset u32, data.
+    /// Payload bytes: slot u8, 3 reserved bytes (sent as 0, ignored), offset u32, data.
     pub fn encode(&self, out: &mut [u8]) -> usize {
         let mut w = Writer::new(out);
         w.u8(self.slot as u8);
@@ -314,6 +321,10 @@ impl<'a> LoadMsg<'a> {
 /// `instructions * cpi_milli / 1000 + extra_cycles`; its targets are applied after
 /// `ceil(latency / cycles_per_step)` physics steps, or dropped (a deadline miss) when that
 /// is more than the control period.
+///
+/// Bounds: `cpi_milli` and `extra_cycles` may be any `u32` (the arithmetic is `u64`:
+/// `(2^32 - 1)^2 / 1000 + 2^32 < 2^64`, no overflow); `cycles_per_step` must be at least 1
+/// (`Begin` refuses 0 with the timing flag set, [`BeginError::ZeroCyclesPerStep`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct TimingModel {
     /// Cycles per instruction, in thousandths.
@@ -335,16 +346,77 @@ impl TimingModel {
     }
 }
 
-/// Bytes of an attack name in `Begin`.
+/// Bytes of an attack name in `Begin` (the name length byte must be `<= NAME_LEN`).
 pub const NAME_LEN: usize = 16;
+
+/// Largest sensor tick the node accepts ([`SensorMsg::tick`]; larger ones are refused with
+/// `Nak BadContent`, detail `node::sensor_error::TICK_OUT_OF_RANGE`, nothing run).
+///
+/// `2^48 - 1` physics ticks since the last reset are 22 000 years at 400 Hz, so no session
+/// meets it; the bound leaves `tick + delay` (a timing-mode delay is at most the control
+/// period) far from `u64::MAX`, and every accepted tick is exact as an `f64` (host times).
+pub const MAX_TICK: u64 = (1 << 48) - 1;
+
+/// Wire code of a budget unit in `Begin`: 0 normalised, 1 raw sensor units.
+pub const fn unit_code(unit: BudgetUnit) -> u8 {
+    match unit {
+        BudgetUnit::Normalised => 0,
+        BudgetUnit::Raw => 1,
+    }
+}
+
+/// The budget unit a wire code names (`None` for an unknown code).
+pub const fn unit_from_code(code: u8) -> Option<BudgetUnit> {
+    match code {
+        0 => Some(BudgetUnit::Normalised),
+        1 => Some(BudgetUnit::Raw),
+        _ => None,
+    }
+}
+
+/// Why a `Begin` payload was refused ([`BeginMsg::decode_checked`]); the node sends
+/// [`BeginError::detail`] as the `Nak`'s detail byte.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BeginError {
+    /// The payload is not [`BEGIN_LEN`] bytes.
+    Length(usize),
+    /// A timing flag other than 0 or 1, reserved bytes not 0, a name length over
+    /// [`NAME_LEN`] or a name that is not UTF-8.
+    Malformed,
+    /// The attack name and step count (unknown name, 0 steps, more than
+    /// [`crate::attack::MAX_ATTACK_STEPS`]).
+    Attack(ParseAttackError),
+    /// An unknown budget unit code.
+    UnknownUnit(u8),
+    /// Timing mode with `cycles_per_step` 0.
+    ZeroCyclesPerStep,
+}
+
+impl BeginError {
+    /// The `Nak` detail byte (`node::begin_error`).
+    pub const fn detail(self) -> u8 {
+        use super::node::begin_error::*;
+        match self {
+            Self::Length(_) | Self::Malformed => MALFORMED,
+            Self::Attack(ParseAttackError::UnknownName) => UNKNOWN_ATTACK,
+            Self::Attack(ParseAttackError::ZeroSteps) => ZERO_STEPS,
+            Self::Attack(ParseAttackError::TooManySteps(_)) => TOO_MANY_STEPS,
+            Self::UnknownUnit(_) => UNKNOWN_UNIT,
+            Self::ZeroCyclesPerStep => BAD_TIMING,
+        }
+    }
+}
 
 /// An episode's setup.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BeginMsg {
     /// PD gains and torque limits (the rest of the controller is `ControllerConfig::paper`).
     pub gains: PdGains,
-    /// Attack budget (normalised units).
+    /// Attack budget, in `unit`.
     pub eps: f32,
+    /// The unit of `eps`: the node builds `Budget::normalised(eps)` or
+    /// `Budget::raw(eps, &policy)` (`eps / std_i` per dimension, the victim's normaliser).
+    pub unit: BudgetUnit,
     /// Seed of the episode's attack RNG (`FirmwareRng::seed_from_u64`).
     pub rng_seed: u64,
     /// The attack.
@@ -358,8 +430,8 @@ pub const BEGIN_LEN: usize = 3 * 4 * NUM_JOINTS + 4 + 8 + 4 + 4 + 12 + 1 + NAME_
 
 impl BeginMsg {
     /// Payload: kp, kd, torque limits (12 f32 each), eps f32, seed u64, steps u32, timing
-    /// flag u8 + 3 zero bytes, cpi_milli u32, extra_cycles u32, cycles_per_step u32, name
-    /// length u8, name (16 bytes, zero padded).
+    /// flag u8, budget unit u8 ([`unit_code`]), 2 reserved zero bytes, cpi_milli u32,
+    /// extra_cycles u32, cycles_per_step u32, name length u8, name (16 bytes, zero padded).
     pub fn encode(&self, out: &mut [u8]) -> usize {
         let mut w = Writer::new(out);
         w.f32s(&self.gains.kp);
@@ -370,7 +442,8 @@ impl BeginMsg {
         w.u32(self.attack.steps().unwrap_or(1));
         let t = self.timing.unwrap_or(TimingModel { cpi_milli: 0, extra_cycles: 0, cycles_per_step: 0 });
         w.u8(u8::from(self.timing.is_some()));
-        w.bytes(&[0; 3]);
+        w.u8(unit_code(self.unit));
+        w.bytes(&[0; 2]);
         w.u32(t.cpi_milli);
         w.u32(t.extra_cycles);
         w.u32(t.cycles_per_step);
@@ -382,8 +455,17 @@ impl BeginMsg {
         w.bytes(&padded);
         w.len()
     }
-    /// Decodes a payload; `None` if the length or the attack name is wrong.
+    /// Decodes a payload; `None` where [`BeginMsg::decode_checked`] gives an error.
     pub fn decode(p: &[u8]) -> Option<Self> {
+        Self::decode_checked(p).ok()
+    }
+
+    /// Decodes a payload, saying what is wrong with a refused one: its length, a malformed
+    /// field, the attack (name, steps in `1..=MAX_ATTACK_STEPS`), the unit, the timing model.
+    pub fn decode_checked(p: &[u8]) -> Result<Self, BeginError> {
+        if p.len() != BEGIN_LEN {
+            return Err(BeginError::Length(p.len()));
+        }
         let mut r = Reader::new(p);
         let mut gains =
             PdGains { kp: [0.0; NUM_JOINTS], kd: [0.0; NUM_JOINTS], torque_limit: [0.0; NUM_JOINTS] };
@@ -395,23 +477,30 @@ impl BeginMsg {
         let rng_seed = r.u64();
         let steps = r.u32();
         let timing_on = r.u8();
-        r.bytes(3);
+        let unit = r.u8();
+        let reserved = r.u16();
         let t = TimingModel { cpi_milli: r.u32(), extra_cycles: r.u32(), cycles_per_step: r.u32() };
         let n = usize::from(r.u8());
         let name = r.bytes(NAME_LEN);
-        if !r.done() || steps == 0 || timing_on > 1 {
-            return None;
+        if !r.done() || timing_on > 1 || reserved != 0 {
+            return Err(BeginError::Malformed);
         }
-        let name = core::str::from_utf8(name.get(..n)?).ok()?;
-        let attack = AttackSpec::parse(name, steps)?;
-        Some(Self { gains, eps: eps[0], rng_seed, attack, timing: (timing_on == 1).then_some(t) })
+        let name = name.get(..n).ok_or(BeginError::Malformed)?;
+        let name = core::str::from_utf8(name).map_err(|_| BeginError::Malformed)?;
+        let attack = AttackSpec::parse_checked(name, steps).map_err(BeginError::Attack)?;
+        let unit = unit_from_code(unit).ok_or(BeginError::UnknownUnit(unit))?;
+        if timing_on == 1 && t.cycles_per_step == 0 {
+            return Err(BeginError::ZeroCyclesPerStep);
+        }
+        let timing = (timing_on == 1).then_some(t);
+        Ok(Self { gains, eps: eps[0], unit, rng_seed, attack, timing })
     }
 }
 
 /// One physics step's sensors.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SensorMsg {
-    /// Physics (servo) tick number since the last reset.
+    /// Physics (servo) tick number since the last reset (at most [`MAX_TICK`] for the node).
     pub tick: u64,
     /// The full observation (raw sensor units).
     pub obs: Observation,
@@ -470,7 +559,8 @@ pub struct CommandMsg {
     pub targets: JointTargets,
     /// The control tick's perturbation (zero without one).
     pub perturbation: Perturbation,
-    /// Timing mode: physics steps until this tick's targets apply (0 otherwise or on a miss).
+    /// Timing mode: physics steps until this tick's targets apply (0 otherwise or on a miss;
+    /// at most the control period, `servo_per_control` = 4).
     pub delay_steps: u32,
     /// Link counters.
     pub stats: LinkStats,
@@ -615,14 +705,24 @@ impl AckMsg {
     }
 }
 
+/// A fault index on the wire: indices are observation or joint indices (< 34); anything
+/// larger saturates at `u16::MAX` rather than wrapping to a wrong index.
+const fn index16(i: usize) -> u16 {
+    if i > u16::MAX as usize {
+        u16::MAX
+    } else {
+        i as u16
+    }
+}
+
 /// Wire code and index of a fault (0 = none).
 pub const fn fault_code(f: Option<Fault>) -> (u8, u16) {
     match f {
         None => (0, 0),
-        Some(Fault::NonFiniteSensor(i)) => (1, i as u16),
-        Some(Fault::SensorOutOfRange(i)) => (2, i as u16),
-        Some(Fault::NonFiniteAction(i)) => (3, i as u16),
-        Some(Fault::NonFinitePerturbation(i)) => (4, i as u16),
+        Some(Fault::NonFiniteSensor(i)) => (1, index16(i)),
+        Some(Fault::SensorOutOfRange(i)) => (2, index16(i)),
+        Some(Fault::NonFiniteAction(i)) => (3, index16(i)),
+        Some(Fault::NonFinitePerturbation(i)) => (4, index16(i)),
         Some(Fault::StaleTargets) => (5, 0),
         Some(Fault::ClockWentBackwards) => (6, 0),
     }
@@ -670,6 +770,7 @@ mod tests {
                 let m = BeginMsg {
                     gains: PdGains::uniform(80.0, 2.0, 40.0),
                     eps: 0.1,
+                    unit: BudgetUnit::Normalised,
                     rng_seed: 0xFEED_F00D_1234_5678,
                     attack,
                     timing,
@@ -682,6 +783,7 @@ mod tests {
         let m = BeginMsg {
             gains: PdGains::uniform(1.0, 1.0, 1.0),
             eps: 0.1,
+            unit: BudgetUnit::Raw,
             rng_seed: 1,
             attack: AttackSpec::Iterative(Iterative { method: Method::Pgd, steps: 10 }),
             timing: None,
@@ -721,6 +823,69 @@ mod tests {
         }
         assert_eq!(fault_code(None), (0, 0));
         assert_eq!(fault_from_code(0, 0), None);
+    }
+
+    #[test]
+    fn reader_length_near_usize_max_is_refused_not_wrapped() {
+        // `pos + n` used to overflow (a panic with overflow checks, a wrapped range without).
+        let mut r = Reader::new(&[1, 2, 3]);
+        assert_eq!(r.bytes(1), &[1]);
+        assert_eq!(r.bytes(usize::MAX), &[] as &[u8]);
+        assert!(!r.ok);
+        assert_eq!(r.bytes(usize::MAX - 1), &[] as &[u8]);
+        let mut w_buf = [0u8; 4];
+        let mut w = Writer::new(&mut w_buf);
+        w.u16(7);
+        w.bytes(&[0; 3]);
+        assert!(!w.ok, "a write past the end is flagged, not wrapped");
+        assert_eq!(w.len(), 2);
+    }
+
+    #[test]
+    fn fault_index_over_u16_saturates_not_wraps() {
+        // An index that does not fit the u16 field used to wrap (70 000 -> 4 464).
+        assert_eq!(fault_code(Some(Fault::SensorOutOfRange(70_000))), (2, u16::MAX));
+        assert_eq!(fault_code(Some(Fault::NonFiniteAction(usize::MAX))), (3, u16::MAX));
+        assert_eq!(fault_code(Some(Fault::NonFiniteSensor(33))), (1, 33));
+    }
+
+    #[test]
+    fn begin_decode_checked_names_what_is_wrong() {
+        use crate::attack::MAX_ATTACK_STEPS;
+        let spec = |method, steps| AttackSpec::Iterative(Iterative { method, steps });
+        let m = |attack, unit| BeginMsg {
+            gains: PdGains::uniform(80.0, 2.0, 40.0),
+            eps: 0.1,
+            unit,
+            rng_seed: 3,
+            attack,
+            timing: None,
+        };
+        let enc = |b: &BeginMsg| {
+            let mut p = [0u8; BEGIN_LEN];
+            b.encode(&mut p);
+            p
+        };
+        for unit in [BudgetUnit::Normalised, BudgetUnit::Raw] {
+            let ok = m(spec(Method::Pgd, MAX_ATTACK_STEPS), unit);
+            assert_eq!(BeginMsg::decode_checked(&enc(&ok)), Ok(ok));
+        }
+        let over = enc(&m(spec(Method::Tpgd, MAX_ATTACK_STEPS + 1), BudgetUnit::Normalised));
+        let e = BeginError::Attack(ParseAttackError::TooManySteps(MAX_ATTACK_STEPS + 1));
+        assert_eq!(BeginMsg::decode_checked(&over), Err(e));
+        assert_eq!(BeginMsg::decode(&over), None);
+        let zero = enc(&m(spec(Method::Pgd, 0), BudgetUnit::Normalised));
+        assert_eq!(BeginMsg::decode_checked(&zero), Err(BeginError::Attack(ParseAttackError::ZeroSteps)));
+        let mut unit = enc(&m(AttackSpec::Star, BudgetUnit::Raw));
+        assert_eq!(unit[161], 1);
+        unit[161] = 9;
+        assert_eq!(BeginMsg::decode_checked(&unit), Err(BeginError::UnknownUnit(9)));
+        assert_eq!(BeginMsg::decode_checked(&unit[1..]), Err(BeginError::Length(BEGIN_LEN - 1)));
+        let mut t = m(AttackSpec::Fgsm, BudgetUnit::Normalised);
+        t.timing = Some(TimingModel { cpi_milli: 1, extra_cycles: 0, cycles_per_step: 0 });
+        assert_eq!(BeginMsg::decode_checked(&enc(&t)), Err(BeginError::ZeroCyclesPerStep));
+        assert_eq!(unit_from_code(unit_code(BudgetUnit::Raw)), Some(BudgetUnit::Raw));
+        assert_eq!(unit_from_code(2), None);
     }
 
     #[test]

@@ -6,13 +6,13 @@
 
 use super::frame::{MAX_PAYLOAD, VERSION};
 use super::msg::{
-    fault_code, AckMsg, BeginMsg, CommandMsg, ImageSlot, LinkStats, LoadMsg, MsgType, NakReason, SensorMsg,
-    TimingModel, BEGIN_LEN, FLAG_APPLIED, FLAG_CONTROL, FLAG_DEADLINE_MISS, FLAG_SAFE, SENSOR_LEN,
+    fault_code, AckMsg, BeginError, BeginMsg, CommandMsg, ImageSlot, LinkStats, LoadMsg, MsgType, NakReason,
+    SensorMsg, TimingModel, FLAG_APPLIED, FLAG_CONTROL, FLAG_DEADLINE_MISS, FLAG_SAFE, MAX_TICK, SENSOR_LEN,
 };
 use super::server::{Handler, Reply};
 use crate::action::{Action, JointTargets, Torques};
 use crate::attack::star::{MaskBody, StarParams};
-use crate::attack::{AnyAttack, AttackError, Budget};
+use crate::attack::{AnyAttack, AttackError, Budget, BudgetUnit};
 use crate::controller::{Controller, ControllerConfig, Mode, Tick};
 use crate::image::{self, ImageBody};
 use crate::obs::{Perturbation, NUM_JOINTS};
@@ -50,6 +50,35 @@ pub mod commit_error {
     pub const VICTIM_REJECTED: u8 = 3;
     /// The mask image failed `image::parse`.
     pub const MASK_REJECTED: u8 = 4;
+}
+
+/// `Begin` NAK details (reason `BadContent`; a payload of the wrong length is `BadLength`).
+pub mod begin_error {
+    /// A timing flag other than 0 or 1, reserved bytes not 0, a name length over 16 or a
+    /// name that is not UTF-8.
+    pub const MALFORMED: u8 = 1;
+    /// The gains or torque limits failed `PdGains::validate`.
+    pub const BAD_GAINS: u8 = 2;
+    /// STAR without a loaded mask.
+    pub const MISSING_MASK: u8 = 3;
+    /// The mask network failed validation.
+    pub const BAD_MASK: u8 = 4;
+    /// An attack name the firmware does not know.
+    pub const UNKNOWN_ATTACK: u8 = 5;
+    /// An attack step count of 0.
+    pub const ZERO_STEPS: u8 = 6;
+    /// An attack step count over `attack::MAX_ATTACK_STEPS`.
+    pub const TOO_MANY_STEPS: u8 = 7;
+    /// A budget unit code other than 0 (normalised) or 1 (raw).
+    pub const UNKNOWN_UNIT: u8 = 8;
+    /// Timing mode with 0 cycles per physics step.
+    pub const BAD_TIMING: u8 = 9;
+}
+
+/// `Sensor` NAK details (reason `BadContent`).
+pub mod sensor_error {
+    /// A tick over `msg::MAX_TICK`.
+    pub const TICK_OUT_OF_RANGE: u8 = 1;
 }
 
 fn hello_ack() -> AckMsg {
@@ -95,16 +124,19 @@ impl<'b> Loader<'b> {
             ImageSlot::Victim => (&mut *self.victim, &mut self.victim_filled),
             ImageSlot::Mask => (&mut *self.mask, &mut self.mask_filled),
         };
-        let at = m.offset as usize;
-        // In order (or starting over at 0), inside the image.
+        let refused = Reply::Nak(NakReason::BadContent, m.slot as u8);
+        // An offset that does not fit a usize (a 16-bit target) is outside any image: no
+        // truncating cast that could alias it to 0 ("starting over").
+        let Ok(at) = usize::try_from(m.offset) else { return refused };
+        // In order (or starting over at 0), inside the image; `at + len` checked, so an
+        // offset near the top of a 32-bit address space cannot wrap to a small end.
         if at != *filled && at != 0 {
-            return Reply::Nak(NakReason::BadContent, m.slot as u8);
+            return refused;
         }
-        let Some(dst) = buf.get_mut(at..at + m.data.len()) else {
-            return Reply::Nak(NakReason::BadContent, m.slot as u8);
-        };
+        let Some(end) = at.checked_add(m.data.len()) else { return refused };
+        let Some(dst) = buf.get_mut(at..end) else { return refused };
         dst.copy_from_slice(m.data);
-        *filled = at + m.data.len();
+        *filled = end;
         Reply::Ack(AckMsg::of(MsgType::Load))
     }
 
@@ -124,7 +156,7 @@ impl<'b> Loader<'b> {
         }
         self.committed = true;
         let mut ack = AckMsg::of(MsgType::Commit);
-        ack.victim_len = self.victim_filled as u32;
+        ack.victim_len = u32::try_from(self.victim_filled).unwrap_or(u32::MAX);
         ack.mask_len = u32::from(self.mask_filled > 0);
         Reply::Ack(ack)
     }
@@ -182,23 +214,29 @@ impl<'w, 'm, T: Timer> Node<'w, 'm, T> {
     }
 
     fn begin(&mut self, payload: &[u8]) -> Reply {
-        if payload.len() != BEGIN_LEN {
-            return Reply::Nak(NakReason::BadLength, MsgType::Begin as u8);
-        }
-        let Some(m) = BeginMsg::decode(payload) else { return Reply::Nak(NakReason::BadContent, 1) };
+        use begin_error::*;
+        let m = match BeginMsg::decode_checked(payload) {
+            Ok(m) => m,
+            Err(BeginError::Length(_)) => return Reply::Nak(NakReason::BadLength, MsgType::Begin as u8),
+            Err(e) => return Reply::Nak(NakReason::BadContent, e.detail()),
+        };
         let config = ControllerConfig { gains: m.gains, ..ControllerConfig::paper(1.0) };
         let Ok(controller) = Controller::new(self.policy.clone(), config) else {
-            return Reply::Nak(NakReason::BadContent, 2);
+            return Reply::Nak(NakReason::BadContent, BAD_GAINS);
         };
         let attack = match AnyAttack::new(m.attack, self.mask, StarParams::default()) {
             Ok(a) => a,
-            Err(AttackError::MissingMask) => return Reply::Nak(NakReason::BadContent, 3),
-            Err(AttackError::BadMask(_)) => return Reply::Nak(NakReason::BadContent, 4),
+            Err(AttackError::MissingMask) => return Reply::Nak(NakReason::BadContent, MISSING_MASK),
+            Err(AttackError::BadMask(_)) => return Reply::Nak(NakReason::BadContent, BAD_MASK),
+        };
+        let budget = match m.unit {
+            BudgetUnit::Normalised => Budget::normalised(m.eps),
+            BudgetUnit::Raw => Budget::raw(m.eps, &self.policy),
         };
         self.session = Some(Session {
             controller,
             attack,
-            budget: Budget::normalised(m.eps),
+            budget,
             rng: FirmwareRng::seed_from_u64(m.rng_seed),
             timing: m.timing,
             pending: None,
@@ -215,6 +253,11 @@ impl<'w, 'm, T: Timer> Node<'w, 'm, T> {
             return Reply::Nak(NakReason::BadLength, MsgType::Sensor as u8);
         }
         let Some(m) = SensorMsg::decode(payload) else { return Reply::Nak(NakReason::BadLength, 0) };
+        // Refused before anything is touched (not even the fail-safe's velocities): a tick
+        // this large is not a session's, and `tick + delay` below stays far from overflow.
+        if m.tick > MAX_TICK {
+            return Reply::Nak(NakReason::BadContent, sensor_error::TICK_OUT_OF_RANGE);
+        }
         for (d, v) in self.last_qd.iter_mut().zip(&m.obs.joint_vel) {
             *d = if v.is_finite() { *v } else { 0.0 };
         }
@@ -244,12 +287,17 @@ impl<'w, 'm, T: Timer> Node<'w, 'm, T> {
         let mut delay_steps = 0;
         if let (Some(out), Some(model)) = (&control, &s.timing) {
             let d = model.delay_steps(control_instructions);
-            if d > ratio {
-                flags |= FLAG_DEADLINE_MISS;
-                stats.deadline_misses = stats.deadline_misses.saturating_add(1);
-            } else {
-                s.pending = Some((m.tick + d, out.targets));
-                delay_steps = d as u32;
+            // `d <= ratio <= u32::MAX`, and `tick <= MAX_TICK`: neither the sum nor the cast
+            // can fail, but a latch tick that did not fit would be a miss, never a wrap.
+            match m.tick.checked_add(d).filter(|_| d <= ratio) {
+                Some(at) => {
+                    s.pending = Some((at, out.targets));
+                    delay_steps = u32::try_from(d).unwrap_or(u32::MAX);
+                }
+                None => {
+                    flags |= FLAG_DEADLINE_MISS;
+                    stats.deadline_misses = stats.deadline_misses.saturating_add(1);
+                }
             }
         }
         let status = s.controller.status();

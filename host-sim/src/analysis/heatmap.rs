@@ -2,7 +2,8 @@
 //! episode's first control steps, STAR beside DI2-FGSM-10 (the paper's Fig. 7), as a PNG,
 //! and how each attack shares its budget among the dimensions, as JSON.
 //!
-//! Values are `|eta_i| / eps` (1 = the whole per-dimension budget). The share of dimension
+//! Values are `|eta_i| / eps_i` (1 = the whole budget of dimension `i`: `eps` in normalised
+//! units, `eps / std_i` in raw units). The share of dimension
 //! `i` is its mean `|eta_i|` over the steps divided by the sum over all dimensions; an
 //! attack that spreads evenly has shares of 1/34, normalised entropy 1 and Gini 0.
 
@@ -16,6 +17,7 @@ use serde_json::json;
 
 use super::{display_name, out_dir, write_json, Shipped};
 use crate::batch::{run_one, EvalSetup};
+use crate::cli_args::BudgetArgs;
 use crate::episode::EpisodeConfig;
 use crate::obs_labels::{display_groups, label};
 use crate::plot::heatmap::{heatmaps_png, Heatmap};
@@ -26,22 +28,25 @@ pub struct HeatmapOptions {
     /// Robot: anymal or aliengo.
     #[arg(long, default_value = "anymal")]
     pub robot: String,
-    /// Budget, normalised observation units (default: the robot's attack.eps).
-    #[arg(long)]
-    pub eps: Option<f32>,
-    /// Control steps (10 ms) to show.
-    #[arg(long, default_value_t = 200)]
+    /// The attack budget and its unit.
+    #[command(flatten)]
+    pub budget: BudgetArgs,
+    /// Control steps (10 ms) to show, in 1..=6000 (60 s).
+    #[arg(long, default_value_t = 200, value_parser = crate::cli_args::ranged(crate::cli_args::HEATMAP_STEPS))]
     pub steps: u32,
-    /// Which seeded episode start (as in `host-sim eval`).
+    /// Which seeded episode start (as in `host-sim eval`); any u64.
     #[arg(long, default_value_t = 0)]
     pub episode: u64,
-    /// Run seed, as `host-sim eval`.
+    /// Run seed, as `host-sim eval`; any u64.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Output folder (default: results/<robot>/): heatmap.png, heatmap.json.
     #[arg(long)]
     pub out: Option<PathBuf>,
 }
+
+/// The files written into the output folder.
+pub const OUTPUTS: [&str; 2] = ["heatmap.png", "heatmap.json"];
 
 /// The attacks compared, as in the paper.
 pub const ATTACKS: [AttackSpec; 2] =
@@ -57,14 +62,15 @@ pub fn concentration(shares: &[f64]) -> (f64, f64) {
     (h / n.ln(), gini)
 }
 
-/// `|eta_i| / eps` per step, `[dimension][step]`.
-fn magnitudes(s: &Shipped, o: &HeatmapOptions, attack: AttackSpec, eps: f32) -> Result<Vec<Vec<f64>>> {
+/// `|eta_i| / eps_i` per step, `[dimension][step]`.
+fn magnitudes(s: &Shipped, o: &HeatmapOptions, attack: AttackSpec, budget: &Budget) -> Result<Vec<Vec<f64>>> {
     let setup = EvalSetup {
         robot: &s.robot,
         victim: s.victim.get(),
         mask: Some(s.mask.get()),
         attack,
-        budget: Budget::normalised(eps),
+        star: firmware::attack::star::StarParams::default(),
+        budget: *budget,
         seed: o.seed,
         episode: EpisodeConfig { control_steps: o.steps, end_on_fall: false, record: true },
     };
@@ -74,7 +80,7 @@ fn magnitudes(s: &Shipped, o: &HeatmapOptions, attack: AttackSpec, eps: f32) -> 
         .map(|i| {
             r.records
                 .iter()
-                .map(|rec| f64::from(rec.perturbation.0[i].abs()) / f64::from(eps.max(1e-12)))
+                .map(|rec| f64::from(rec.perturbation.0[i].abs()) / f64::from(budget.eps[i].max(1e-12)))
                 .collect()
         })
         .collect())
@@ -82,8 +88,11 @@ fn magnitudes(s: &Shipped, o: &HeatmapOptions, attack: AttackSpec, eps: f32) -> 
 
 /// Runs both attacks, writes heatmap.png and heatmap.json, returns the JSON.
 pub fn run(o: &HeatmapOptions) -> Result<serde_json::Value> {
+    crate::cli_args::check_in("--steps", o.steps, &crate::cli_args::HEATMAP_STEPS)
+        .map_err(anyhow::Error::msg)?;
     let s = Shipped::load(&o.robot)?;
-    let eps = o.eps.unwrap_or(s.robot.attack_eps);
+    let spec = o.budget.spec(&s.robot).map_err(anyhow::Error::msg)?;
+    let budget = spec.resolve_with_std(&s.victim.get().input_std());
     let dir = out_dir(o.out.as_deref(), &s.robot.name)?;
     let groups = display_groups(&s.layout);
     let order: Vec<usize> = groups.iter().flat_map(|g| g.dims.clone()).collect();
@@ -97,7 +106,7 @@ pub fn run(o: &HeatmapOptions) -> Result<serde_json::Value> {
     let mut maps = Vec::new();
     let mut summaries = Vec::new();
     for attack in ATTACKS {
-        let m = magnitudes(&s, o, attack, eps)?;
+        let m = magnitudes(&s, o, attack, &budget)?;
         let means: Vec<f64> = m.iter().map(|d| d.iter().sum::<f64>() / d.len().max(1) as f64).collect();
         let total: f64 = means.iter().sum();
         let shares: Vec<f64> = means.iter().map(|&v| if total > 0.0 { v / total } else { 0.0 }).collect();
@@ -123,18 +132,20 @@ pub fn run(o: &HeatmapOptions) -> Result<serde_json::Value> {
         });
     }
     let title = format!(
-        "{}: |perturbation| per observation dimension, eps = {eps} (normalised), episode {}",
+        "{}: |perturbation| per observation dimension, eps = {}, episode {}",
         display_name(&s.robot.name),
+        crate::budget::short(&budget),
         o.episode
     );
-    heatmaps_png(&dir.join("heatmap.png"), &title, &maps, "|eta_i| / eps", (1500, 760))?;
-    let doc = json!({
-        "robot": s.robot.name, "eps": eps, "eps_unit": "normalised observation units",
+    heatmaps_png(&dir.join("heatmap.png"), &title, &maps, "|eta_i| / eps_i", (1500, 760))?;
+    let mut doc = json!({
+        "robot": s.robot.name,
         "control_steps": o.steps, "episode": o.episode, "seed": o.seed,
-        "command": format!("host-sim heatmap --robot {} --eps {eps} --steps {} --episode {} --seed {}", s.robot.name, o.steps, o.episode, o.seed),
-        "value": "|eta_i| / eps per control step; share = mean |eta_i| / sum over dimensions",
+        "command": format!("host-sim heatmap --robot {}{} --steps {} --episode {} --seed {}", s.robot.name, BudgetArgs::command_tail(&spec), o.steps, o.episode, o.seed),
+        "value": "|eta_i| / eps_i per control step (eps_i: dimension i's bound); share = mean |eta_i| / eps_i over the steps, divided by its sum over dimensions",
         "attacks": summaries,
     });
+    crate::budget::insert_json(&mut doc, &budget);
     write_json(&dir.join("heatmap.json"), &doc)?;
     Ok(doc)
 }

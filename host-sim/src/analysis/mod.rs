@@ -44,11 +44,14 @@ impl Shipped {
     }
 }
 
-/// `--out DIR` or `results/<robot>/`, created.
+/// `--out DIR` or `results/<robot>/`.
+pub fn default_out(out: Option<&Path>, robot: &str) -> PathBuf {
+    out.map(Path::to_path_buf).unwrap_or_else(|| crate::wcet::workspace_root().join("results").join(robot))
+}
+
+/// [`default_out`], created.
 pub fn out_dir(out: Option<&Path>, robot: &str) -> Result<PathBuf> {
-    let dir = out
-        .map(Path::to_path_buf)
-        .unwrap_or_else(|| crate::wcet::workspace_root().join("results").join(robot));
+    let dir = default_out(out, robot);
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     Ok(dir)
 }
@@ -88,7 +91,7 @@ mod tests {
         let out = tempdir("analysis-heatmap");
         let o = heatmap::HeatmapOptions {
             robot: "anymal".into(),
-            eps: None,
+            budget: crate::cli_args::BudgetArgs::default(),
             steps: 6,
             episode: 0,
             seed: 1,
@@ -120,7 +123,7 @@ mod tests {
         let out = tempdir("analysis-motion");
         let o = motion::MotionOptions {
             robot: "aliengo".into(),
-            eps: None,
+            budget: crate::cli_args::BudgetArgs::default(),
             seconds: 0.3,
             episode: 0,
             seed: 1,
@@ -149,7 +152,7 @@ mod tests {
         let out = tempdir("analysis-motion-fall");
         let o = motion::MotionOptions {
             robot: "anymal".into(),
-            eps: Some(2.0),
+            budget: crate::cli_args::BudgetArgs { eps: Some(2.0), eps_unit: None },
             seconds: 2.0,
             episode: 0,
             seed: 1,
@@ -171,6 +174,7 @@ mod tests {
         let o = sweep::SweepOptions {
             robot: "anymal".into(),
             eps: vec![0.05, 0.2],
+            eps_unit: None,
             runs: crate::cli_args::PairedRuns { episodes: 1, control_steps: 4, seed: 1, threads: Some(1) },
             out: Some(out.clone()),
             quiet: true,

@@ -16,6 +16,7 @@ use serde_json::json;
 
 use super::{display_name, out_dir, write_json, Shipped};
 use crate::batch::episode_rng;
+use crate::cli_args::BudgetArgs;
 use crate::env::{controller_config, episode_start, RobotEnv};
 use crate::plot::heatmap::viridis;
 use crate::plot::{text, tick, titled, write_png, Area};
@@ -28,28 +29,38 @@ pub struct MotionOptions {
     /// Robot: anymal or aliengo.
     #[arg(long, default_value = "anymal")]
     pub robot: String,
-    /// Budget, normalised observation units (default: the robot's attack.eps).
-    #[arg(long)]
-    pub eps: Option<f32>,
-    /// Seconds to show.
-    #[arg(long, default_value_t = 2.0)]
+    /// The attack budget and its unit.
+    #[command(flatten)]
+    pub budget: BudgetArgs,
+    /// Seconds to show, in [0.1, 60] (a frame every 0.1 s).
+    #[arg(long, default_value_t = 2.0, value_parser = crate::cli_args::parse_motion_seconds)]
     pub seconds: f32,
-    /// Which seeded episode start (as in `host-sim eval`).
+    /// Which seeded episode start (as in `host-sim eval`); any u64.
     #[arg(long, default_value_t = 0)]
     pub episode: u64,
-    /// Run seed, as `host-sim eval`.
+    /// Run seed, as `host-sim eval`; any u64.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Instead of `--episode`: the first of episodes 0..N in which STAR makes the robot fall
-    /// within the window (episode 0 if none does; the caption says so).
-    #[arg(long)]
+    /// Instead of `--episode` (not both): the first of episodes 0..N, N in 1..=1000, in
+    /// which STAR makes the robot fall within the window (episode 0 if none does; the
+    /// caption says so).
+    #[arg(long, conflicts_with = "episode", value_parser = crate::cli_args::ranged(crate::cli_args::FIND_FALL))]
     pub find_fall: Option<u64>,
-    /// Output file name in the output folder (and the JSON's, with .json).
-    #[arg(long, default_value = "motion.png")]
+    /// Output file name in the output folder (and the JSON's, with .json): a plain NAME.png,
+    /// no folder part.
+    #[arg(long, default_value = "motion.png", value_parser = crate::paths::png_file_name)]
     pub file: String,
     /// Output folder (default: results/<robot>/): motion.png, motion.json.
     #[arg(long)]
     pub out: Option<PathBuf>,
+}
+
+impl MotionOptions {
+    /// The files written into the output folder: `--file` and its JSON.
+    pub fn outputs(&self) -> [String; 2] {
+        let png = std::path::Path::new(&self.file);
+        [self.file.clone(), png.with_extension("json").display().to_string()]
+    }
 }
 
 /// Control steps between drawn frames (0.1 s).
@@ -118,7 +129,13 @@ fn frame(env: &RobotEnv, t: f32, legs: &[[String; 4]], front: &[usize], hind: &[
     Frame { t, trunk: [mid(front), mid(hind)], legs }
 }
 
-fn simulate(s: &Shipped, o: &MotionOptions, episode: u64, attack: AttackSpec, eps: f32) -> Result<Sequence> {
+fn simulate(
+    s: &Shipped,
+    o: &MotionOptions,
+    episode: u64,
+    attack: AttackSpec,
+    budget: &Budget,
+) -> Result<Sequence> {
     let legs = leg_links(&s.robot)?;
     let front: Vec<usize> = (0..4).filter(|&i| s.layout.legs[i].short().starts_with('F')).collect();
     let hind: Vec<usize> = (0..4).filter(|&i| !front.contains(&i)).collect();
@@ -128,7 +145,6 @@ fn simulate(s: &Shipped, o: &MotionOptions, episode: u64, attack: AttackSpec, ep
         Controller::new(policy, controller_config(&s.robot)).map_err(|e| anyhow!("gains rejected: {e:?}"))?;
     let mut atk = AnyAttack::new(attack, Some(s.mask.get()), StarParams::default())
         .map_err(|e| anyhow!("attack rejected: {e:?}"))?;
-    let budget = Budget::normalised(eps);
     let mut rng = episode_rng(o.seed, episode);
     controller.reset();
     atk.begin_episode();
@@ -137,7 +153,7 @@ fn simulate(s: &Shipped, o: &MotionOptions, episode: u64, attack: AttackSpec, ep
     let mut fall_t = None;
     let steps = (o.seconds.max(0.1) * 100.0).round() as u32;
     for step in 1..=steps {
-        let out = env.step_controller(&mut controller, &mut atk, &budget, &mut rng).outcome;
+        let out = env.step_controller(&mut controller, &mut atk, budget, &mut rng).outcome;
         let t = step as f32 * 0.01;
         if step % FRAME_EVERY == 0 || out.fallen {
             frames.push(frame(&env, t, &legs, &front, &hind));
@@ -158,8 +174,17 @@ fn simulate(s: &Shipped, o: &MotionOptions, episode: u64, attack: AttackSpec, ep
 
 /// Runs both episodes, writes motion.png and motion.json, returns the sequences.
 pub fn run(o: &MotionOptions) -> Result<Vec<Sequence>> {
+    crate::paths::png_file_name(&o.file).map_err(|e| anyhow!("--file: {e}"))?;
+    crate::cli_args::check_in("--seconds", o.seconds, &crate::cli_args::MOTION_SECONDS)
+        .map_err(anyhow::Error::msg)?;
+    if let Some(n) = o.find_fall {
+        crate::cli_args::check_in("--find-fall", n, &crate::cli_args::FIND_FALL)
+            .map_err(anyhow::Error::msg)?;
+    }
     let s = Shipped::load(&o.robot)?;
-    let eps = o.eps.unwrap_or(s.robot.attack_eps);
+    let spec = o.budget.spec(&s.robot).map_err(anyhow::Error::msg)?;
+    let budget = spec.resolve_with_std(&s.victim.get().input_std());
+    let eps = &budget;
     let dir = out_dir(o.out.as_deref(), &s.robot.name)?;
     // The search's STAR run is the figure's: it is not simulated again.
     let (episode, star) = match o.find_fall.map(|n| first_fall(&s, o, n, eps)).transpose()?.flatten() {
@@ -171,17 +196,19 @@ pub fn run(o: &MotionOptions) -> Result<Vec<Sequence>> {
     };
     let seqs = vec![simulate(&s, o, episode, AttackSpec::None, eps)?, star];
     let title = format!(
-        "{}: side view every 0.1 s, no attack vs STAR (eps = {eps} normalised), episode {episode}",
+        "{}: side view every 0.1 s, no attack vs STAR (eps = {}), episode {episode}",
         display_name(&s.robot.name),
+        crate::budget::short(&budget),
     );
     let png = dir.join(&o.file);
     draw(&png, &title, &seqs, &s.layout)?;
-    let doc = json!({
-        "robot": s.robot.name, "eps": eps, "eps_unit": "normalised observation units", "episode": episode,
+    let mut doc = json!({
+        "robot": s.robot.name, "episode": episode,
         "seed": o.seed, "seconds": o.seconds,
         "command": format!(
-            "host-sim motion --robot {} --eps {eps} --seconds {} {} --seed {} --file {}",
+            "host-sim motion --robot {}{} --seconds {} {} --seed {} --file {}",
             s.robot.name,
+            BudgetArgs::command_tail(&spec),
             o.seconds,
             o.find_fall.map_or_else(|| format!("--episode {}", o.episode), |n| format!("--find-fall {n}")),
             o.seed,
@@ -190,13 +217,14 @@ pub fn run(o: &MotionOptions) -> Result<Vec<Sequence>> {
         "units": "m, world frame (x forward, z up), t in s",
         "sequences": seqs,
     });
+    crate::budget::insert_json(&mut doc, &budget);
     write_json(&png.with_extension("json"), &doc)?;
     Ok(seqs)
 }
 
 /// The first of episodes `0..n` in which STAR makes the robot fall within the window, with
 /// its STAR run.
-fn first_fall(s: &Shipped, o: &MotionOptions, n: u64, eps: f32) -> Result<Option<(u64, Sequence)>> {
+fn first_fall(s: &Shipped, o: &MotionOptions, n: u64, eps: &Budget) -> Result<Option<(u64, Sequence)>> {
     for k in 0..n {
         let star = simulate(s, o, k, AttackSpec::Star, eps)?;
         if star.fall_t.is_some() {

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
 use firmware::attack::iterative::{Iterative, Method};
-use firmware::attack::AttackSpec;
+use firmware::attack::{AttackSpec, BudgetSpec, BudgetUnit};
 use serde_json::json;
 
 use super::{display_name, out_dir, write_json, Shipped};
@@ -23,10 +23,13 @@ pub struct SweepOptions {
     /// Robot: anymal or aliengo.
     #[arg(long, default_value = "anymal")]
     pub robot: String,
-    /// Budgets, normalised observation units, comma separated (default: the robot's
-    /// attack.eps times 0.25, 0.5, 1, 2 and 4).
-    #[arg(long, value_delimiter = ',')]
+    /// Budgets in --eps-unit, comma separated, each in (0, 100], at most 64 (default: the
+    /// robot's attack.eps times 0.25, 0.5, 1, 2 and 4).
+    #[arg(long, value_delimiter = ',', value_parser = parse_sweep_eps)]
     pub eps: Vec<f32>,
+    /// Unit of --eps: raw or normalised (default: robot.toml's attack.eps_unit).
+    #[arg(long, value_parser = crate::cli_args::parse_budget_unit)]
+    pub eps_unit: Option<BudgetUnit>,
     /// Episodes per point, their length, seed and threads (as `host-sim eval`).
     #[command(flatten)]
     pub runs: PairedRuns,
@@ -38,12 +41,26 @@ pub struct SweepOptions {
     pub quiet: bool,
 }
 
+/// The files written into the output folder.
+pub const OUTPUTS: [&str; 3] = ["sweep.png", "sweep.json", "sweep.md"];
+
+/// One `--eps` budget: a number in (0, 100].
+pub fn parse_sweep_eps(s: &str) -> Result<f32, String> {
+    match crate::cli_args::parse_eps(s) {
+        Ok(v) if v > 0.0 => Ok(v),
+        _ => Err(format!("'{s}' is not a number in (0, {}]", crate::cli_args::MAX_EPS)),
+    }
+}
+
 /// The attacks swept.
 pub const ATTACKS: [AttackSpec; 3] = [
     AttackSpec::Star,
     AttackSpec::Iterative(Iterative { method: Method::Di2Fgsm, steps: 10 }),
     AttackSpec::Iterative(Iterative { method: Method::EotPgd, steps: 10 }),
 ];
+
+/// The most budgets one sweep takes.
+pub const MAX_POINTS: usize = 64;
 
 /// The default budgets: `eps0` times these.
 pub const DEFAULT_FACTORS: [f32; 5] = [0.25, 0.5, 1.0, 2.0, 4.0];
@@ -88,8 +105,12 @@ impl Point {
 fn budgets(o: &SweepOptions, eps0: f32) -> Result<Vec<f32>> {
     let mut eps =
         if o.eps.is_empty() { DEFAULT_FACTORS.iter().map(|f| f * eps0).collect() } else { o.eps.clone() };
-    if let Some(bad) = eps.iter().find(|e| !(e.is_finite() && **e > 0.0)) {
-        bail!("--eps {bad}: every budget needs to be a finite number > 0 (normalised units)");
+    let max = crate::cli_args::MAX_EPS;
+    if let Some(bad) = eps.iter().find(|e| !(e.is_finite() && **e > 0.0 && **e <= max)) {
+        bail!("--eps {bad}: every budget needs to be a number in (0, {max}]");
+    }
+    if eps.len() > MAX_POINTS {
+        bail!("--eps: {} budgets, at most {MAX_POINTS}", eps.len());
     }
     eps.sort_by(f32::total_cmp);
     eps.dedup();
@@ -98,8 +119,10 @@ fn budgets(o: &SweepOptions, eps0: f32) -> Result<Vec<f32>> {
 
 /// Runs the sweep, writes its files, returns the points (No Attack first, at eps 0).
 pub fn run(o: &SweepOptions) -> Result<Vec<Point>> {
+    o.runs.check().map_err(anyhow::Error::msg)?;
     let s = Shipped::load(&o.robot)?;
-    let eps_list = budgets(o, s.robot.attack_eps)?;
+    let unit = o.eps_unit.unwrap_or(s.robot.attack_budget.unit);
+    let eps_list = budgets(o, s.robot.attack_budget.eps)?;
     let dir = out_dir(o.out.as_deref(), &s.robot.name)?;
     let pool = crate::run_cmd::worker_pool(o.runs.threads)?;
     let total = (1 + eps_list.len() * ATTACKS.len()) as u64 * u64::from(o.runs.episodes);
@@ -108,7 +131,7 @@ pub fn run(o: &SweepOptions) -> Result<Vec<Point>> {
         robot: &s.robot,
         victim: s.victim.get(),
         mask: Some(s.mask.get()),
-        eps,
+        budget: BudgetSpec::new(eps, unit),
         episodes: o.runs.episodes,
         control_steps: o.runs.control_steps,
         seed: o.runs.seed,
@@ -126,37 +149,39 @@ pub fn run(o: &SweepOptions) -> Result<Vec<Point>> {
     }
     bar.finish_and_clear();
     let command = format!(
-        "host-sim sweep --robot {} --eps {} --episodes {} --control-steps {} --seed {}",
+        "host-sim sweep --robot {} --eps {} --eps-unit {} --episodes {} --control-steps {} --seed {}",
         s.robot.name,
         eps_list.iter().map(f32::to_string).collect::<Vec<_>>().join(","),
+        unit.name(),
         o.runs.episodes,
         o.runs.control_steps,
         o.runs.seed
     );
     let title = format!(
-        "{}: attack strength vs budget ({} episodes per point; default eps {})",
+        "{}: attack strength vs budget ({} episodes per point; default eps {} {})",
         display_name(&s.robot.name),
         o.runs.episodes,
-        s.robot.attack_eps
+        s.robot.attack_budget.eps,
+        s.robot.attack_budget.unit.name()
     );
-    panels_png(&dir.join("sweep.png"), &title, &panels(&points), 3, (520, 400))?;
+    panels_png(&dir.join("sweep.png"), &title, &panels(&points, unit), 3, (520, 400))?;
     write_json(
         &dir.join("sweep.json"),
         &json!({
-            "robot": s.robot.name, "eps_unit": "normalised observation units", "episodes": o.runs.episodes,
+            "robot": s.robot.name, "eps_unit": unit.name(), "episodes": o.runs.episodes,
             "control_steps": o.runs.control_steps, "seed": o.runs.seed, "command": command, "points": points,
         }),
     )?;
     crate::image_io::write_atomic(
         &dir.join("sweep.md"),
-        markdown(&s.robot.name, &command, &points).as_bytes(),
+        markdown(&s.robot.name, &command, &points, unit).as_bytes(),
     )
     .with_context(|| format!("writing {}", dir.join("sweep.md").display()))?;
     Ok(points)
 }
 
 /// Reward, velocity and fall-rate panels, one series per attack plus No Attack (flat).
-pub fn panels(points: &[Point]) -> Vec<Panel> {
+pub fn panels(points: &[Point], unit: BudgetUnit) -> Vec<Panel> {
     let clean = points.iter().find(|p| p.attack == "No Attack");
     let eps_max = points.iter().map(|p| f64::from(p.eps)).fold(0.0, f64::max);
     let metric = |title: &str, y: &str, f: fn(&Point) -> f64| {
@@ -174,7 +199,7 @@ pub fn panels(points: &[Point]) -> Vec<Panel> {
         }
         Panel {
             title: title.into(),
-            x_label: "eps (normalised observation units)".into(),
+            x_label: format!("eps ({} units)", unit.name()),
             y_label: y.into(),
             series,
             markers: true,
@@ -188,9 +213,10 @@ pub fn panels(points: &[Point]) -> Vec<Panel> {
     ]
 }
 
-fn markdown(robot: &str, command: &str, points: &[Point]) -> String {
+fn markdown(robot: &str, command: &str, points: &[Point], unit: BudgetUnit) -> String {
     let mut md = format!(
-        "# eps sweep: {robot}\n\nCommand: `{command}`\n\n| attack | eps | reward per step | v_x (m/s) | falls (%) |\n|---|---|---|---|---|\n"
+        "# eps sweep: {robot} (eps in {} units)\n\nCommand: `{command}`\n\n| attack | eps | reward per step | v_x (m/s) | falls (%) |\n|---|---|---|---|---|\n",
+        unit.name()
     );
     for p in points {
         let _ = writeln!(
@@ -217,6 +243,7 @@ mod tests {
         SweepOptions {
             robot: "anymal".into(),
             eps,
+            eps_unit: None,
             runs: PairedRuns { episodes: 1, control_steps: 1, seed: 1, threads: None },
             out: None,
             quiet: true,

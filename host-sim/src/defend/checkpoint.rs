@@ -7,6 +7,7 @@
 use std::path::Path;
 
 use firmware::attack::star::MaskBody;
+use firmware::attack::BudgetUnit;
 use firmware::pod::F32Pod;
 
 use super::state::{CurveEval, DefendParams, DefendState, DefendStats};
@@ -15,11 +16,14 @@ use crate::ppo::checkpoint::{
     self as ppo_ckpt, decode_with, read_file, read_stats, seal, write_file, write_stats, Reader, Res, Writer,
 };
 use crate::ppo::PpoError;
+use crate::star_train::checkpoint::{unit_code, unit_from_code};
 
 /// File magic.
 pub const MAGIC: &[u8; 8] = b"STARDEFC";
 /// Format version.
-pub const VERSION: u32 = 1;
+/// Format version: 2 adds the budget unit after eps (version 1, still read, was always in
+/// normalised units).
+pub const VERSION: u32 = 2;
 
 fn write_row(w: &mut Writer, s: &DefendStats) {
     w.u64(s.iteration);
@@ -66,6 +70,8 @@ pub fn encode(state: &DefendState) -> Vec<u8> {
     w.header(MAGIC, VERSION);
     let p = &state.params;
     w.f32(p.eps);
+    w.u64(unit_code(p.eps_unit));
+    w.u64(p.victim_digest);
     for v in [p.warmup, p.seed, p.start_iteration, u64::from(p.eval_episodes), u64::from(p.eval_steps)] {
         w.u64(v);
     }
@@ -79,12 +85,23 @@ pub fn encode(state: &DefendState) -> Vec<u8> {
 }
 
 fn decode_body(r: &mut Reader<'_>, path: &Path) -> Res<DefendState> {
-    r.header(MAGIC, VERSION, "defense checkpoint")?;
+    let version = r.header_in(MAGIC, 1..=VERSION, "defense checkpoint")?;
     let eps = r.f32()?;
+    let (eps_unit, victim_digest) =
+        if version >= 2 { (unit_from_code(r.u64()?)?, r.u64()?) } else { (BudgetUnit::Normalised, 0) };
     let (warmup, seed, start_iteration) = (r.u64()?, r.u64()?, r.u64()?);
     let count = |v: u64| u32::try_from(v).map_err(|_| "count out of range".to_string());
     let (eval_episodes, eval_steps) = (count(r.u64()?)?, count(r.u64()?)?);
-    let params = DefendParams { eps, warmup, seed, start_iteration, eval_episodes, eval_steps };
+    let params = DefendParams {
+        eps,
+        eps_unit,
+        victim_digest,
+        warmup,
+        seed,
+        start_iteration,
+        eval_episodes,
+        eval_steps,
+    };
     let wall_s = r.f64()?;
     let mask = Params::from_flat(r.f32s(<MaskBody as F32Pod>::LEN, "mask")?).ok_or("mask length")?;
     let history = r.rows(None, read_row)?;
@@ -112,4 +129,15 @@ pub fn save(path: &Path, state: &DefendState) -> Result<(), PpoError> {
 /// Reads a checkpoint.
 pub fn load(path: &Path) -> Result<DefendState, PpoError> {
     decode(&read_file(path)?, path)
+}
+
+impl crate::victim::Artifact for DefendState {
+    const WHAT: &'static str = "defense checkpoint";
+
+    /// The robot is the embedded PPO checkpoint's.
+    fn read(path: &Path) -> anyhow::Result<(Self, firmware::image::RobotId)> {
+        let state = load(path)?;
+        let robot = state.ppo.robot;
+        Ok((state, robot))
+    }
 }

@@ -10,15 +10,16 @@ use anyhow::{bail, Context, Result};
 use super::checkpoint;
 use super::state::{DefendParams, DefendState, DefendStats};
 use super::trainer::{current_victim, run_defense_iteration};
-use crate::cli_args::TrainerRun;
+use crate::cli_args::{BudgetArgs, TrainerRun};
 use crate::eval::inputs::shown;
-use crate::ppo::checkpoint as ppo_checkpoint;
 use crate::ppo::cli::{line, num};
 use crate::ppo::curves::write_csv;
 use crate::ppo::export::robot_id;
 use crate::ppo::robot_task::RobotTask;
+use crate::ppo::TrainState;
 use crate::robot_config::RobotConfig;
-use crate::victim::{fits_robot, load_mask, load_victim};
+use crate::star_train::trainer::victim_digest;
+use crate::victim::{load_for, load_mask_for, load_victim_for, mask_digest};
 
 /// The options of `host-sim defend`.
 #[derive(Clone, Debug, clap::Args)]
@@ -26,47 +27,59 @@ pub struct DefendOptions {
     /// Robot: a directory under robots/ (anymal, aliengo).
     #[arg(long)]
     pub robot: String,
-    /// Defense iterations to reach (a resumed run continues up to this count).
-    #[arg(long, default_value_t = 40)]
+    /// Defense iterations to reach, in 1..=100000 (a resumed run continues up to this
+    /// count).
+    #[arg(long, default_value_t = 40, value_parser = crate::cli_args::iterations())]
     pub iterations: u64,
-    /// Clean PPO iterations before STAR is switched on (ignored with --resume).
-    #[arg(long, default_value_t = 5)]
+    /// Clean PPO iterations before STAR is switched on, in 0..=100000 (refused with
+    /// --resume: the checkpoint has its own settings).
+    #[arg(
+        long,
+        default_value_t = 5,
+        value_parser = crate::cli_args::ranged(crate::cli_args::ITERATION_COUNT),
+        conflicts_with = "resume"
+    )]
     pub warmup: u64,
-    /// Seed of the action noise and the attack RNGs (ignored with --resume).
-    #[arg(long, default_value_t = 1)]
+    /// Seed of the action noise and the attack RNGs, any u64 (refused with --resume).
+    #[arg(long, default_value_t = 1, conflicts_with = "resume")]
     pub seed: u64,
-    /// STAR's budget, normalised observation units (default: the robot's attack.eps;
-    /// ignored with --resume).
-    #[arg(long)]
-    pub eps: Option<f32>,
-    /// The victim's PPO checkpoint to continue (default:
-    /// robots/<robot>/training/checkpoint.bin, checked against robots/<robot>/victim.img).
-    #[arg(long)]
+    /// STAR's budget and its unit (refused with --resume).
+    #[command(flatten)]
+    pub budget: BudgetArgs,
+    /// The victim's PPO checkpoint to continue, this robot's (default:
+    /// robots/<robot>/training/checkpoint.bin, checked against robots/<robot>/victim.img;
+    /// refused with --resume).
+    #[arg(long, conflicts_with = "resume")]
     pub victim_checkpoint: Option<PathBuf>,
-    /// STAR mask image (default: robots/<robot>/mask.img; ignored with --resume).
-    #[arg(long)]
+    /// STAR mask image (default: robots/<robot>/mask.img; refused with --resume).
+    #[arg(long, conflicts_with = "resume")]
     pub mask: Option<PathBuf>,
     /// Continue from this defense checkpoint (everything, mask and settings included).
     #[arg(long)]
     pub resume: Option<PathBuf>,
-    /// Output folder (checkpoint.bin, curve.csv, defended.img, manifest.json); default
-    /// target/defend-<robot>.
+    /// Output folder (checkpoint.bin, curve.csv, curve.png, defended.img, manifest.json);
+    /// default target/defend-<robot>.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Episodes of the per-iteration curve evaluation, clean and under STAR (0: none;
-    /// ignored with --resume).
-    #[arg(long, default_value_t = 4)]
+    /// Episodes of the per-iteration curve evaluation, clean and under STAR, in 0..=100000
+    /// (0: none; refused with --resume).
+    #[arg(
+        long,
+        default_value_t = 4,
+        value_parser = crate::cli_args::ranged(crate::cli_args::EVAL_EPISODES),
+        conflicts_with = "resume"
+    )]
     pub eval_episodes: u32,
-    /// Control steps per curve-evaluation episode (ignored with --resume).
-    #[arg(long, default_value_t = 400)]
+    /// Control steps per curve-evaluation episode, in 1..=360000 (refused with --resume).
+    #[arg(long, default_value_t = 400, value_parser = crate::cli_args::control_steps(), conflicts_with = "resume")]
     pub eval_steps: u32,
-    /// Parallel environments (smoke runs; default: the checkpoint's, 100; ignored with
-    /// --resume).
-    #[arg(long)]
+    /// Parallel environments, in 1..=1024 (smoke runs; default: the checkpoint's, 100;
+    /// refused with --resume).
+    #[arg(long, value_parser = crate::cli_args::envs(), conflicts_with = "resume")]
     pub envs: Option<usize>,
-    /// Control steps per env per iteration (smoke runs; default: the checkpoint's, 400;
-    /// ignored with --resume).
-    #[arg(long)]
+    /// Control steps per env per iteration, in 1..=10000 (smoke runs; default: the
+    /// checkpoint's, 400; refused with --resume).
+    #[arg(long, value_parser = crate::cli_args::rollout_steps(), conflicts_with = "resume")]
     pub steps: Option<usize>,
     /// Checkpoint period, threads, progress bar.
     #[command(flatten)]
@@ -81,7 +94,7 @@ impl DefendOptions {
             iterations: 40,
             warmup: 5,
             seed: 1,
-            eps: None,
+            budget: BudgetArgs::default(),
             victim_checkpoint: None,
             mask: None,
             resume: None,
@@ -103,29 +116,28 @@ impl DefendOptions {
 fn fresh_state(o: &DefendOptions, robot: &RobotConfig) -> Result<DefendState> {
     let dir = robot.robot_dir().to_path_buf();
     let ckpt = o.victim_checkpoint.clone().unwrap_or_else(|| dir.join("training").join("checkpoint.bin"));
-    let ppo = ppo_checkpoint::load(&ckpt)?;
+    let mut ppo = load_for::<TrainState>(&ckpt, robot)?;
+    // A version-1 checkpoint names no robot: the defense checkpoint's copy names this one.
+    ppo.robot = robot_id(&robot.name);
     let mask_path = o.mask.clone().unwrap_or_else(|| dir.join("mask.img"));
-    let mask = load_mask(&mask_path).with_context(|| format!("STAR mask {}", mask_path.display()))?;
-    if !fits_robot(mask.robot, &robot.name) {
-        bail!("STAR mask {}: the image is for {:?}, not {}", mask_path.display(), mask.robot, robot.name);
-    }
-    let eps = o.eps.unwrap_or(robot.attack_eps);
-    if !(eps.is_finite() && eps >= 0.0) {
-        bail!("--eps {eps}: needs a finite number >= 0 (normalised observation units)");
-    }
+    let mask = load_mask_for(&mask_path, robot)?;
+    let budget = o.budget.spec(robot).map_err(anyhow::Error::msg)?;
     let params = DefendParams {
-        eps,
+        eps: budget.eps,
+        eps_unit: budget.unit,
+        victim_digest: 0,
         warmup: o.warmup,
         seed: o.seed,
         start_iteration: 0,
         eval_episodes: o.eval_episodes,
         eval_steps: o.eval_steps,
     };
-    let mut state = DefendState::start(ppo, mask.body, params);
+    let mut state = DefendState::start(ppo, mask, params);
+    state.params.victim_digest = victim_digest(current_victim(&state, robot).get());
     if o.victim_checkpoint.is_none() {
         let shipped = dir.join("victim.img");
-        let img = load_victim(&shipped).with_context(|| format!("victim {}", shipped.display()))?;
-        if img.body.flat() != current_victim(&state, robot).flat() {
+        let img = load_victim_for(&shipped, robot)?;
+        if img.flat() != current_victim(&state, robot).flat() {
             bail!(
                 "{} does not export to {}: pass --victim-checkpoint explicitly",
                 ckpt.display(),
@@ -137,6 +149,9 @@ fn fresh_state(o: &DefendOptions, robot: &RobotConfig) -> Result<DefendState> {
     state.ppo.cfg.validate()?;
     Ok(state)
 }
+
+/// The files `defend` writes into its output folder.
+pub const OUTPUTS: [&str; 5] = ["checkpoint.bin", "curve.csv", "curve.png", "defended.img", "manifest.json"];
 
 /// The log / progress line of one defense iteration.
 pub fn defense_line(s: &DefendStats) -> String {
@@ -158,7 +173,7 @@ pub fn defense_line(s: &DefendStats) -> String {
 fn save_progress(out: &Path, state: &DefendState, robot: &str) -> Result<()> {
     checkpoint::save(&out.join("checkpoint.bin"), state)?;
     write_csv(&out.join("curve.csv"), &state.history)?;
-    super::curve::refresh(&out.join("curve.csv"), robot, state.params.eps);
+    super::curve::refresh(&out.join("curve.csv"), robot, state.params.budget());
     Ok(())
 }
 
@@ -178,6 +193,9 @@ fn manifest(
         "defense_iterations": state.iteration(),
         "warmup_iterations": p.warmup,
         "eps": num(p.eps),
+        "eps_unit": p.eps_unit.name(),
+        "victim_digest": format!("{:016x}", p.victim_digest),
+        "mask_digest": format!("{:016x}", mask_digest(state.mask.get())),
         "attack": "star (firmware Star, paper parameters T = 1, beta = 0.75, sigma = 1e-4, sampled masks), white-box against the current victim",
         "observation_normaliser": "frozen at the victim checkpoint's statistics",
         "started_from_ppo_iteration": p.start_iteration,
@@ -211,9 +229,10 @@ fn train(o: &DefendOptions) -> Result<String> {
     let started = Instant::now();
     let robot = crate::robots::load_named(&o.robot)?;
     let mut state = match &o.resume {
-        Some(path) => checkpoint::load(path)?,
+        Some(path) => load_for::<DefendState>(path, &robot)?,
         None => fresh_state(o, &robot)?,
     };
+    state.ppo.robot = robot_id(&robot.name);
     let out = o.out_dir();
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let mut tasks = (0..state.ppo.cfg.envs)

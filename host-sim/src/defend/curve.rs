@@ -6,6 +6,7 @@
 use std::path::Path;
 
 use anyhow::{Context, Result};
+use firmware::attack::BudgetSpec;
 
 use crate::plot::curves::{Column, CurveTable};
 
@@ -38,21 +39,22 @@ pub const CURVE_COLUMNS: [Column; 4] = [
 ];
 
 /// Draws a defense learning curve CSV as a PNG, with a mark where STAR was switched on.
-pub fn curve_png(csv: &Path, png: &Path, robot: &str, eps: f32) -> Result<()> {
+pub fn curve_png(csv: &Path, png: &Path, robot: &str, budget: BudgetSpec) -> Result<()> {
     let table = CurveTable::read(csv)?;
     let on = table
         .column("attacked")
         .zip(table.column("iteration"))
         .and_then(|(a, it)| a.iter().zip(&it).find(|(a, _)| **a > 0.5).map(|(_, it)| *it - 0.5));
     let marks: Vec<(f64, String)> = on.map(|x| (x, "STAR on".to_string())).into_iter().collect();
-    let title = format!("{robot}: adversarial training under STAR (eps {eps})");
+    let title =
+        format!("{robot}: adversarial training under STAR (eps {} {})", budget.eps, budget.unit.name());
     table.draw(png, &title, &CURVE_COLUMNS, &marks).with_context(|| format!("drawing {}", png.display()))
 }
 
 /// Redraws `curve.png` beside a defense `curve.csv`; a figure that cannot be drawn is
 /// logged, not fatal (as the other trainers).
-pub fn refresh(csv: &Path, robot: &str, eps: f32) {
-    if let Err(e) = curve_png(csv, &csv.with_extension("png"), robot, eps) {
+pub fn refresh(csv: &Path, robot: &str, budget: BudgetSpec) {
+    if let Err(e) = curve_png(csv, &csv.with_extension("png"), robot, budget) {
         log::warn!("defense learning-curve figure not updated: {e:#}");
     }
 }

@@ -20,13 +20,13 @@ use anyhow::{Context, Result};
 use serde_json::{json, Value};
 
 use super::curve::curve_png;
-use crate::cli_args::PairedRuns;
-use crate::eval::inputs::{resolve_mask, resolve_victim, shown, MaskChoice, MASK_FILE, VICTIM_FILE};
+use crate::cli_args::{BudgetArgs, PairedRuns};
+use crate::eval::inputs::{resolve_mask, resolve_victim, shown, MaskChoice, VICTIM_FILE};
 use crate::eval::metrics::{EpisodeMetrics, RowStats};
-use crate::eval::report::EPS_UNIT;
 use crate::eval::rows::{run_rows, runnable_rows, Plan};
 use crate::eval::significance::row_name;
 use crate::plot::boxplot::{boxplot_png, quantile, BoxPlot};
+use firmware::attack::Budget;
 
 /// File name of a shipped defended victim in `robots/<robot>/`.
 pub const DEFENDED_FILE: &str = "defended.img";
@@ -48,9 +48,9 @@ pub struct DefendEvalOptions {
     /// STAR mask image (default: robots/<robot>/mask.img).
     #[arg(long)]
     pub mask: Option<PathBuf>,
-    /// Budget, normalised observation units (default: the robot's attack.eps).
-    #[arg(long)]
-    pub eps: Option<f32>,
+    /// The attack budget and its unit.
+    #[command(flatten)]
+    pub budget: BudgetArgs,
     /// Episodes, control steps, seed and threads (both victims run the same paired rows).
     #[command(flatten)]
     pub runs: PairedRuns,
@@ -61,8 +61,9 @@ pub struct DefendEvalOptions {
     /// skipped if absent).
     #[arg(long)]
     pub curve: Option<PathBuf>,
-    /// File stem of the outputs: STEM.json, STEM.md, STEM_boxplot.png, STEM_curve.png.
-    #[arg(long, default_value = "defense")]
+    /// File stem of the outputs: STEM.json, STEM.md, STEM_boxplot.png, STEM_curve.png; a
+    /// plain file name (no folder part), so they stay in the output folder.
+    #[arg(long, default_value = "defense", value_parser = crate::paths::plain_file_name)]
     pub stem: String,
     /// No progress bar.
     #[arg(long)]
@@ -70,6 +71,22 @@ pub struct DefendEvalOptions {
 }
 
 impl DefendEvalOptions {
+    /// The output folder: `--out`, or results/<robot>/.
+    pub fn out_dir(&self) -> PathBuf {
+        self.out.clone().unwrap_or_else(|| crate::wcet::workspace_root().join("results").join(&self.robot))
+    }
+
+    /// The files written into the output folder.
+    pub fn outputs(&self) -> [String; 4] {
+        let stem = &self.stem;
+        [
+            format!("{stem}.json"),
+            format!("{stem}.md"),
+            format!("{stem}_boxplot.png"),
+            format!("{stem}_curve.png"),
+        ]
+    }
+
     /// Command-line defaults for `robot`, quiet.
     pub fn new(robot: &str) -> Self {
         Self {
@@ -77,7 +94,7 @@ impl DefendEvalOptions {
             original: None,
             defended: None,
             mask: None,
-            eps: None,
+            budget: BudgetArgs::default(),
             runs: PairedRuns::default(),
             out: None,
             curve: None,
@@ -101,8 +118,9 @@ pub struct VictimRows {
 pub struct DefenseReport {
     /// Robot name.
     pub robot: String,
-    /// Budget, normalised observation units.
-    pub eps: f32,
+    /// The budget as stated and as applied to the original victim (the defended one keeps
+    /// its normaliser, so the same bounds).
+    pub budget: Budget,
     /// Episodes per row.
     pub episodes: u32,
     /// Control steps per episode.
@@ -182,10 +200,8 @@ impl DefenseReport {
             })
             .collect();
         let higher = self.pairs().filter(|(o, d)| median_reward(d) > median_reward(o)).count();
-        json!({
+        let mut doc = json!({
             "robot": self.robot,
-            "eps": self.eps.to_string().parse::<f64>().unwrap_or(f64::NAN),
-            "eps_unit": EPS_UNIT,
             "episodes": self.episodes,
             "control_steps": self.control_steps,
             "seed": self.seed,
@@ -201,21 +217,30 @@ impl DefenseReport {
                 "rows_where_defended_median_reward_is_higher": higher,
                 "rows": self.original.rows.len(),
             },
-        })
+        });
+        crate::budget::insert_json(&mut doc, &self.budget);
+        doc
     }
 
     /// The markdown table (`defense.md`).
     pub fn markdown(&self) -> String {
         let mut s = format!(
             "# Defense: original vs STAR-adversarially-trained victim, {} (eps {})\n\n",
-            self.robot, self.eps
+            self.robot,
+            crate::budget::short(&self.budget)
         );
         let _ = writeln!(
             s,
             "Original `{}`, defended `{}`, mask `{}`; {} paired episodes x {} control steps per row, seed {}; \
-             mean action; eps in {EPS_UNIT}.\n\nReward per control step (median; mean +- sample SD over \
+             mean action; {}.\n\nReward per control step (median; mean +- sample SD over \
              episodes), forward velocity (m/s, mean +- SD), fall rate (% of control steps, mean).\n",
-            self.original.source, self.defended.source, self.mask, self.episodes, self.control_steps, self.seed
+            self.original.source,
+            self.defended.source,
+            self.mask,
+            self.episodes,
+            self.control_steps,
+            self.seed,
+            crate::budget::sentence(&self.budget)
         );
         s.push_str("| Attack | reward median, original | reward median, defended | reward original | reward defended | velocity original | velocity defended | falls % original | falls % defended |\n");
         s.push_str("|---|---|---|---|---|---|---|---|---|\n");
@@ -260,7 +285,9 @@ impl DefenseReport {
         let plot = BoxPlot {
             title: format!(
                 "{}: per-episode reward under each attack, original vs defended (eps {}, {} episodes)",
-                self.robot, self.eps, self.episodes
+                self.robot,
+                crate::budget::short(&self.budget),
+                self.episodes
             ),
             y_label: "mean reward per control step".into(),
             categories: self.original.rows.iter().map(|r| row_name(r.spec)).collect(),
@@ -283,16 +310,22 @@ fn evaluate(plan: &Plan<'_>, bar: &indicatif::ProgressBar, source: String) -> Re
 
 /// Runs `host-sim defend-eval`: both victims under every row, files into the out folder.
 pub fn run(o: &DefendEvalOptions) -> Result<DefenseReport> {
+    crate::paths::plain_file_name(&o.stem).map_err(|e| anyhow::anyhow!("--stem: {e}"))?;
     let robot = crate::robots::load_named(&o.robot)?;
     let dir = crate::robots::robots_dir().join(&o.robot);
     let original = resolve_victim(o.original.as_deref(), &dir.join(VICTIM_FILE), &robot)?;
     let default_defended = dir.join(DEFENDED_FILE).display().to_string();
     let defended = resolve_victim(Some(o.defended.as_deref().unwrap_or(&default_defended)), &dir, &robot)?;
-    let (mask, mask_path) = match resolve_mask(o.mask.as_deref(), &dir.join(MASK_FILE), &robot)? {
+    let budget = o.budget.spec(&robot).map_err(anyhow::Error::msg)?;
+    let default_mask = crate::provenance::default_mask_path(&dir, budget.unit);
+    let (mask, mask_path) = match resolve_mask(o.mask.as_deref(), &default_mask, &robot)? {
         MaskChoice::Loaded { body, path } => (body, path),
         MaskChoice::Missing(note) => anyhow::bail!("{note}"),
     };
-    let eps = o.eps.unwrap_or(robot.attack_eps);
+    let defended_path = PathBuf::from(o.defended.as_deref().unwrap_or(&default_defended));
+    for (artifact, what) in [(&mask_path, "STAR mask"), (&defended_path, "defended victim")] {
+        crate::provenance::warn_if_mismatched(artifact, what, budget.unit, original.body.get());
+    }
     o.runs.check().map_err(anyhow::Error::msg)?;
     let r = &o.runs;
     let pool = crate::run_cmd::worker_pool(r.threads)?;
@@ -300,7 +333,7 @@ pub fn run(o: &DefendEvalOptions) -> Result<DefenseReport> {
         robot: &robot,
         victim,
         mask: Some(mask.get()),
-        eps,
+        budget,
         episodes: r.episodes,
         control_steps: r.control_steps,
         seed: r.seed,
@@ -318,15 +351,16 @@ pub fn run(o: &DefendEvalOptions) -> Result<DefenseReport> {
     let mask_shown = shown(&mask_path);
     let report = DefenseReport {
         robot: robot.name.clone(),
-        eps,
+        budget: plan(original.body.get()).applied_budget(),
         episodes: r.episodes,
         control_steps: r.control_steps,
         seed: r.seed,
         command: format!(
-            "host-sim defend-eval --robot {} --original {} --defended {} --mask {mask_shown} --eps {eps}{}{}",
+            "host-sim defend-eval --robot {} --original {} --defended {} --mask {mask_shown}{}{}{}",
             robot.name,
             original.source,
             defended.source,
+            BudgetArgs::command_tail(&budget),
             r.command_tail(),
             if o.stem == "defense" { String::new() } else { format!(" --stem {}", o.stem) }
         ),
@@ -336,19 +370,19 @@ pub fn run(o: &DefendEvalOptions) -> Result<DefenseReport> {
         wall_s: t0.elapsed().as_secs_f64(),
         threads: pool.current_num_threads(),
     };
-    let out = o.out.clone().unwrap_or_else(|| crate::wcet::workspace_root().join("results").join(&o.robot));
+    let out = o.out_dir();
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let write = |name: &str, text: &str| {
         let p = out.join(name);
         crate::image_io::write_atomic(&p, text.as_bytes()).with_context(|| format!("writing {}", p.display()))
     };
-    let stem = &o.stem;
-    write(&format!("{stem}.json"), &serde_json::to_string_pretty(&report.to_json())?)?;
-    write(&format!("{stem}.md"), &report.markdown())?;
-    report.boxplot(&out.join(format!("{stem}_boxplot.png")))?;
+    let [json, md, boxplot, curve_file] = o.outputs();
+    write(&json, &serde_json::to_string_pretty(&report.to_json())?)?;
+    write(&md, &report.markdown())?;
+    report.boxplot(&out.join(boxplot))?;
     let curve = o.curve.clone().unwrap_or_else(|| dir.join("training").join(CURVE_FILE));
     if curve.is_file() {
-        curve_png(&curve, &out.join(format!("{stem}_curve.png")), &robot.name, eps)?;
+        curve_png(&curve, &out.join(curve_file), &robot.name, budget)?;
     }
     Ok(report)
 }

@@ -7,7 +7,7 @@
 //! so the units must not drift under the attack.
 
 use firmware::attack::star::{MaskBody, Star, StarParams};
-use firmware::attack::{Attack, AttackContext, Budget};
+use firmware::attack::{Attack, AttackContext, Budget, BudgetSpec};
 use firmware::obs::{NormObs, OBS_DIM};
 use firmware::policy::{BodyError, Policy, VictimBody};
 use firmware::rng::FirmwareRng;
@@ -37,19 +37,20 @@ pub fn rollout_seed(defense_seed: u64, ppo_iteration: u64) -> u64 {
 }
 
 impl<'a> StarPerturbation<'a> {
-    /// STAR with `mask` and budget `eps` (normalised units) against `victim`; `active`
-    /// false is the warm-up. `seed` is the rollout's ([`rollout_seed`]).
+    /// STAR with `mask` and `budget` (resolved through `victim`'s normaliser) against
+    /// `victim`; `active` false is the warm-up. `seed` is the rollout's ([`rollout_seed`]).
     pub fn new(
         victim: &'a VictimBody,
         mask: &'a MaskBody,
-        eps: f32,
+        budget: BudgetSpec,
         active: bool,
         seed: u64,
     ) -> Result<Self, BodyError> {
+        let policy = Policy::new(victim)?;
         Ok(Self {
-            policy: Policy::new(victim)?,
+            budget: budget.resolve(&policy),
+            policy,
             star: Star::new(mask, StarParams::default())?,
-            budget: Budget::normalised(eps),
             active,
             seed,
         })

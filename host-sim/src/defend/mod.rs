@@ -22,7 +22,8 @@
 //!   (T = 1, beta = 0.75, sigma = 1e-4, masks sampled, the first mask of each episode from
 //!   the uniform prior), the shipped mask `robots/<robot>/mask.img` (trained against the
 //!   original victim and kept fixed: the paper does not retrain it during the defense), the
-//!   robot's `attack.eps` (ANYmal 0.1, Aliengo 0.025, normalised units). It is white-box
+//!   robot's `attack.eps` in `--eps-unit` (ANYmal 0.1, Aliengo 0.025; raw sensor units by
+//!   default, the manifest records which). It is white-box
 //!   against the **current** victim: at the start of every iteration the actor is exported
 //!   as the firmware's `VictimBody` and STAR's gradient goes through it ([`hook`]).
 //! - **Warm-up.** The first `--warmup` (5) iterations run clean (the lower learning rate
@@ -33,8 +34,9 @@
 //!   the critic (its value and the bootstrap value), as ATLA: the agent only ever sees the
 //!   perturbed state. This goes through one hook in the PPO rollout
 //!   ([`crate::ppo::rollout::ObsPerturbation`]); the trainer itself is PPO's.
-//! - **Normaliser frozen.** STAR's budget is in normalised units; a normaliser that kept
-//!   merging attacked-run statistics would change what eps means during training (and
+//! - **Normaliser frozen.** STAR's budget reaches the network through the normaliser (raw
+//!   units: `eps / std_i`; normalised units: `eps`); a normaliser that kept merging
+//!   attacked-run statistics would change what eps means during training (and
 //!   after ~14 M samples it would barely move anyway). It is frozen for the whole defense,
 //!   warm-up included, so the defended image has the original normaliser.
 //! - **Seeds.** `--seed` re-seeds the per-env action noise at the start and seeds the attack

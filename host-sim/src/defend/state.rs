@@ -5,6 +5,7 @@
 use std::fmt::Write as _;
 
 use firmware::attack::star::MaskBody;
+use firmware::attack::{BudgetSpec, BudgetUnit};
 use firmware::rng::FirmwareRng;
 
 use crate::params::Params;
@@ -15,11 +16,23 @@ use crate::ppo::{IterationStats, TrainState};
 /// of the adaptive KL schedule, which may still lower it.
 pub const DEFENSE_LR: f32 = 3e-4;
 
+impl DefendParams {
+    /// STAR's budget as stated.
+    pub fn budget(&self) -> BudgetSpec {
+        BudgetSpec::new(self.eps, self.eps_unit)
+    }
+}
+
 /// What fixes a defense run besides the PPO configuration (all in the checkpoint).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DefendParams {
-    /// STAR's budget, L-infinity per dimension, normalised observation units.
+    /// STAR's budget, L-infinity per dimension, in `eps_unit`.
     pub eps: f32,
+    /// The unit of `eps`.
+    pub eps_unit: BudgetUnit,
+    /// Digest of the victim the defense started from (`star_train::trainer::victim_digest`;
+    /// 0 in a version-1 checkpoint, which did not record it).
+    pub victim_digest: u64,
     /// Clean iterations before STAR is switched on.
     pub warmup: u64,
     /// Seed of the action noise (re-seeded at the start) and of the attack RNGs.

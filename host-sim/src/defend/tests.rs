@@ -25,8 +25,16 @@ fn shipped_state(robot: &RobotConfig, envs: usize, steps: usize) -> DefendState 
     let dir = robot.robot_dir();
     let ppo = crate::ppo::checkpoint::load(&dir.join("training/checkpoint.bin")).unwrap();
     let mask = load_mask(&dir.join("mask.img")).unwrap().body;
-    let params =
-        DefendParams { eps: 0.1, warmup: 1, seed: 3, start_iteration: 0, eval_episodes: 0, eval_steps: 10 };
+    let params = DefendParams {
+        eps: 0.1,
+        eps_unit: firmware::attack::BudgetUnit::Normalised,
+        victim_digest: 0,
+        warmup: 1,
+        seed: 3,
+        start_iteration: 0,
+        eval_episodes: 0,
+        eval_steps: 10,
+    };
     let mut s = DefendState::start(ppo, mask, params);
     s.resize(Some(envs), Some(steps));
     s
@@ -65,7 +73,9 @@ fn star_hook_perturbs_observations_after_the_warmup_only() {
     let state = shipped_state(&robot, 2, 3);
     let victim = current_victim(&state, &robot);
     let eps = state.params.eps;
-    let hook = |active| StarPerturbation::new(victim.get(), state.mask.get(), eps, active, 11).unwrap();
+    let hook = |active| {
+        StarPerturbation::new(victim.get(), state.mask.get(), state.params.budget(), active, 11).unwrap()
+    };
     let (_, plain_count) = rollout(&state, &robot, &Clean);
     let (clean, _) = rollout(&state, &robot, &FrozenClean);
     let (warm, warm_count) = rollout(&state, &robot, &hook(false));

@@ -5,7 +5,7 @@
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use firmware::attack::{AttackSpec, Budget};
+use firmware::attack::AttackSpec;
 use firmware::policy::VictimBody;
 
 use super::hook::{rollout_seed, StarPerturbation};
@@ -36,7 +36,7 @@ pub fn run_defense_iteration<T: Task>(
     let victim = current_victim(state, robot);
     let attacked = state.attacks_next();
     let seed = rollout_seed(state.params.seed, state.ppo.iteration);
-    let hook = StarPerturbation::new(victim.get(), state.mask.get(), state.params.eps, attacked, seed)
+    let hook = StarPerturbation::new(victim.get(), state.mask.get(), state.params.budget(), attacked, seed)
         .map_err(|e| anyhow::anyhow!("victim or mask network rejected: {e:?}"))?;
     let (ppo, perturbation_linf) = run_iteration_with(&mut state.ppo, tasks, &hook)?;
     let eval = match state.params.eval_episodes {
@@ -60,7 +60,8 @@ pub fn curve_eval(state: &DefendState, robot: &RobotConfig) -> Result<CurveEval>
             victim: victim.get(),
             mask: Some(state.mask.get()),
             attack,
-            budget: Budget::normalised(p.eps),
+            star: firmware::attack::star::StarParams::default(),
+            budget: p.budget().resolve_with_std(&victim.get().input_std()),
             seed: CURVE_EVAL_SEED,
             episode: EpisodeConfig { control_steps: p.eval_steps, end_on_fall: false, record: false },
         };

@@ -5,14 +5,13 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use firmware::attack::star::MaskBody;
 use firmware::policy::VictimBody;
 
 use crate::params::Params;
 use crate::robot_config::RobotConfig;
-use crate::run_cmd::load_checked_victim;
-use crate::victim::{fits_robot, load_mask, nominal_victim};
+use crate::victim::{load_mask_for, load_victim_for, nominal_victim};
 
 /// File name of a shipped victim in `robots/<robot>/`.
 pub const VICTIM_FILE: &str = "victim.img";
@@ -56,7 +55,7 @@ pub fn resolve_victim(explicit: Option<&str>, default: &Path, robot: &RobotConfi
 }
 
 fn load_victim_at(path: &Path, robot: &RobotConfig) -> Result<VictimChoice> {
-    let body = load_checked_victim(path, robot).with_context(|| format!("victim {}", path.display()))?;
+    let body = load_victim_for(path, robot)?;
     Ok(VictimChoice { body, source: shown(path) })
 }
 
@@ -81,9 +80,6 @@ pub fn resolve_mask(explicit: Option<&Path>, default: &Path, robot: &RobotConfig
             )))
         }
     };
-    let net = load_mask(path).with_context(|| format!("STAR mask {}", path.display()))?;
-    if !fits_robot(net.robot, &robot.name) {
-        bail!("STAR mask {}: the image is for {:?}, not {}", path.display(), net.robot, robot.name);
-    }
-    Ok(MaskChoice::Loaded { body: net.body, path: path.to_path_buf() })
+    let body = load_mask_for(path, robot)?;
+    Ok(MaskChoice::Loaded { body, path: path.to_path_buf() })
 }

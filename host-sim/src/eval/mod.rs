@@ -4,9 +4,14 @@
 //! Random, FGSM, DI2-/MI-/NI-/R+FGSM, PGD, TPGD, EOT-PGD at 10 and 20 steps, STAR) runs
 //! `--episodes` (20) episodes of `--control-steps` (400 x 10 ms) against the same victim,
 //! acting on its mean action, from the same seeded starts (paired rows), with the same
-//! L-infinity budget `eps` in normalised observation units. Metrics and their arithmetic:
-//! [`metrics`]; STAR's paired tests: [`significance`]; outputs: [`table`] (terminal,
-//! `attacks.md`, `attacks.csv`) and [`report`] (`attacks.json`).
+//! L-infinity budget `eps`, in raw sensor units (`--eps-unit raw`: each dimension's bound is
+//! `eps / std_i` of the victim's normaliser, the same physical bound on any victim) or in
+//! normalised observation units (`--eps-unit normalised`, the SA-PPO convention). With
+//! neither `--eps` nor `--eps-unit` every robot runs in both units, its default first.
+//! Metrics and their arithmetic: [`metrics`]; STAR's paired tests: [`significance`]; the
+//! paper's own tables and the rank agreement with them: [`paper`]; outputs: [`table`]
+//! (terminal, `attacks_<unit>.md`, `attacks_<unit>.csv`) and [`report`]
+//! (`attacks_<unit>.json`).
 //!
 //! ```sh
 //! host-sim eval                                  # both robots, shipped victims and masks
@@ -14,13 +19,16 @@
 //! host-sim eval --robot anymal --victim nominal --episodes 2 --control-steps 50   # smoke test
 //! ```
 //!
-//! Defaults: `robots/<robot>/victim.img` (an error naming the path if absent),
-//! `robots/<robot>/mask.img` (the STAR row is skipped with a note if absent), eps from
-//! `robot.toml`'s `attack.eps`, files in `results/<robot>/`. The report's `command` field
+//! Defaults: `robots/<robot>/victim.img` (an error naming the path if absent), the mask of
+//! the unit (`robots/<robot>/mask_<unit>.img`, else `mask.img`; the STAR row is skipped
+//! with a note if absent, and a mask whose manifest names another unit or victim gets a
+//! warning in the notes), eps from `robot.toml`'s `attack.eps` and `attack.eps_unit`,
+//! files in `results/<robot>/`. The report's `command` field
 //! reproduces the table; `--threads` changes the wall time only.
 
 pub mod inputs;
 pub mod metrics;
+pub mod paper;
 pub mod report;
 pub mod rows;
 pub mod significance;
@@ -31,12 +39,13 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 
-use crate::cli_args::PairedRuns;
-use crate::eval::inputs::{resolve_mask, resolve_victim, MaskChoice, VictimChoice, MASK_FILE, VICTIM_FILE};
+use crate::cli_args::{BudgetArgs, PairedRuns};
+use crate::eval::inputs::{resolve_mask, resolve_victim, MaskChoice, VictimChoice, VICTIM_FILE};
 use crate::eval::report::{EvalMeta, RobotEval};
 use crate::eval::rows::{run_rows, runnable_rows, Plan};
 use crate::robot_config::RobotConfig;
 use crate::run_cmd::worker_pool;
+use firmware::attack::{BudgetSpec, BudgetUnit};
 
 /// The robots `--robot all` evaluates, in this order.
 pub const ALL_ROBOTS: [&str; 2] = ["anymal", "aliengo"];
@@ -54,10 +63,9 @@ pub struct EvalOptions {
     /// that does not exist).
     #[arg(long)]
     pub mask: Option<PathBuf>,
-    /// Budget: L-infinity per dimension in normalised observation units (default: the
-    /// robot's attack.eps in robot.toml).
-    #[arg(long)]
-    pub eps: Option<f32>,
+    /// The attack budget and its unit.
+    #[command(flatten)]
+    pub budget: BudgetArgs,
     /// Episodes, their length, seed and threads.
     #[command(flatten)]
     pub runs: PairedRuns,
@@ -80,7 +88,7 @@ impl EvalOptions {
             robot: robot.into(),
             victim: None,
             mask: None,
-            eps: None,
+            budget: BudgetArgs::default(),
             runs: PairedRuns::default(),
             json: None,
             out: None,
@@ -89,19 +97,45 @@ impl EvalOptions {
     }
 }
 
-/// One robot, ready to run.
+/// One robot in one budget unit, ready to run.
 struct Job {
     robot: RobotConfig,
     victim: VictimChoice,
     mask: MaskChoice,
-    eps: f32,
+    budget: BudgetSpec,
     out: PathBuf,
+    /// Plain-words warnings about the mask (trained in another unit or on another victim).
+    warnings: Vec<String>,
+}
+
+/// The units to evaluate: the one `--eps-unit` names, else (with no `--eps` either) both,
+/// the robot's default first, so the main job shows both conventions.
+fn units(opts: &EvalOptions, robot: &RobotConfig) -> Vec<BudgetUnit> {
+    match (opts.budget.eps_unit, opts.budget.eps) {
+        (Some(u), _) => vec![u],
+        (None, Some(_)) => vec![robot.attack_budget.unit],
+        (None, None) => {
+            let first = robot.attack_budget.unit;
+            std::iter::once(first).chain(BudgetUnit::ALL.into_iter().filter(|u| *u != first)).collect()
+        }
+    }
+}
+
+/// The files of one table: `attacks_<unit>.{md,csv,json}`.
+pub fn table_stem(unit: BudgetUnit) -> String {
+    format!("attacks_{}", unit.name())
 }
 
 /// Runs the evaluation `opts` asks for, writes its files, returns the reports.
 pub fn run(opts: &EvalOptions) -> Result<Vec<RobotEval>> {
     check_options(opts)?;
-    let jobs = robot_names(opts)?.iter().map(|name| prepare(opts, name)).collect::<Result<Vec<_>>>()?;
+    let mut jobs = Vec::new();
+    for name in robot_names(opts)? {
+        let robot = crate::robots::load_named(&name)?;
+        for unit in units(opts, &robot) {
+            jobs.push(prepare(opts, &name, unit)?);
+        }
+    }
     let pool = worker_pool(opts.runs.threads)?;
     let total: usize = jobs.iter().map(|j| runnable_rows(&plan(j, opts)).len()).sum();
     let bar = progress_bar(opts.quiet, total as u64 * u64::from(opts.runs.episodes));
@@ -109,7 +143,7 @@ pub fn run(opts: &EvalOptions) -> Result<Vec<RobotEval>> {
     for job in &jobs {
         let report =
             pool.install(|| evaluate(&plan(job, opts), meta(job, opts), pool.current_num_threads(), &bar))?;
-        write_files(&report, &job.out)?;
+        write_files(&report, &job.out, &table_stem(job.budget.unit))?;
         reports.push(report);
     }
     bar.finish_and_clear();
@@ -121,10 +155,8 @@ pub fn run(opts: &EvalOptions) -> Result<Vec<RobotEval>> {
 }
 
 fn check_options(opts: &EvalOptions) -> Result<()> {
-    if let Some(eps) = opts.eps {
-        if !(eps.is_finite() && eps >= 0.0) {
-            bail!("--eps {eps}: needs a finite number >= 0 (normalised observation units)");
-        }
+    if let Some(eps) = opts.budget.eps {
+        crate::cli_args::check_eps(eps).map_err(anyhow::Error::msg)?;
     }
     opts.runs.check().map_err(anyhow::Error::msg)?;
     Ok(())
@@ -141,18 +173,25 @@ fn robot_names(opts: &EvalOptions) -> Result<Vec<String>> {
     Ok(ALL_ROBOTS.iter().map(|s| s.to_string()).collect())
 }
 
-fn prepare(opts: &EvalOptions, name: &str) -> Result<Job> {
+fn prepare(opts: &EvalOptions, name: &str, unit: BudgetUnit) -> Result<Job> {
     let robot = crate::robots::load_named(name)?;
     let dir = crate::robots::robots_dir().join(name);
     let victim = resolve_victim(opts.victim.as_deref(), &dir.join(VICTIM_FILE), &robot)?;
-    let mask = resolve_mask(opts.mask.as_deref(), &dir.join(MASK_FILE), &robot)?;
+    let mask = resolve_mask(opts.mask.as_deref(), &crate::provenance::default_mask_path(&dir, unit), &robot)?;
+    let warnings = match &mask {
+        MaskChoice::Loaded { path, .. } => {
+            crate::provenance::warn_if_mismatched(path, "STAR mask", unit, victim.body.get())
+        }
+        MaskChoice::Missing(_) => Vec::new(),
+    };
     let out = match &opts.out {
         Some(d) if opts.robot == "all" => d.join(name),
         Some(d) => d.clone(),
         None => crate::wcet::workspace_root().join("results").join(name),
     };
-    let eps = opts.eps.unwrap_or(robot.attack_eps);
-    Ok(Job { robot, victim, mask, eps, out })
+    let budget =
+        BudgetArgs { eps_unit: Some(unit), ..opts.budget }.spec(&robot).map_err(anyhow::Error::msg)?;
+    Ok(Job { robot, victim, mask, budget, out, warnings })
 }
 
 fn plan<'a>(job: &'a Job, opts: &EvalOptions) -> Plan<'a> {
@@ -163,7 +202,7 @@ fn plan<'a>(job: &'a Job, opts: &EvalOptions) -> Plan<'a> {
             MaskChoice::Loaded { body, .. } => Some(body.get()),
             MaskChoice::Missing(_) => None,
         },
-        eps: job.eps,
+        budget: job.budget,
         episodes: opts.runs.episodes,
         control_steps: opts.runs.control_steps,
         seed: opts.runs.seed,
@@ -171,13 +210,14 @@ fn plan<'a>(job: &'a Job, opts: &EvalOptions) -> Plan<'a> {
 }
 
 fn meta(job: &Job, opts: &EvalOptions) -> EvalMeta {
-    let (mask, extra_notes) = match &job.mask {
+    let (mask, mut extra_notes) = match &job.mask {
         MaskChoice::Loaded { path, .. } => (Some(inputs::shown(path)), vec![]),
         MaskChoice::Missing(note) => (None, vec![note.clone()]),
     };
+    extra_notes.extend(job.warnings.iter().map(|w| format!("Warning: {w}")));
     EvalMeta {
         robot: job.robot.name.clone(),
-        eps: job.eps,
+        budget: job.budget.resolve_with_std(&job.victim.body.get().input_std()),
         episodes: opts.runs.episodes,
         control_steps: opts.runs.control_steps,
         seed: opts.runs.seed,
@@ -193,10 +233,10 @@ fn meta(job: &Job, opts: &EvalOptions) -> EvalMeta {
 fn command_line(job: &Job, opts: &EvalOptions, mask: Option<&str>) -> String {
     let mask = mask.map(|m| format!(" --mask {m}")).unwrap_or_default();
     format!(
-        "host-sim eval --robot {} --victim {}{mask} --eps {} --episodes {} --control-steps {} --seed {}",
+        "host-sim eval --robot {} --victim {}{mask}{} --episodes {} --control-steps {} --seed {}",
         job.robot.name,
         job.victim.source,
-        job.eps,
+        BudgetArgs::command_tail(&job.budget),
         opts.runs.episodes,
         opts.runs.control_steps,
         opts.runs.seed
@@ -234,12 +274,12 @@ fn progress_bar(quiet: bool, len: u64) -> indicatif::ProgressBar {
     bar
 }
 
-/// Writes attacks.md, attacks.csv and attacks.json into `dir` (created if needed).
-pub fn write_files(report: &RobotEval, dir: &Path) -> Result<()> {
+/// Writes STEM.md, STEM.csv and STEM.json into `dir` (created if needed).
+pub fn write_files(report: &RobotEval, dir: &Path, stem: &str) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    write_text(&dir.join("attacks.md"), &table::markdown(report))?;
-    write_text(&dir.join("attacks.csv"), &table::csv(report))?;
-    write_text(&dir.join("attacks.json"), &serde_json::to_string_pretty(&report.to_json())?)
+    write_text(&dir.join(format!("{stem}.md")), &table::markdown(report))?;
+    write_text(&dir.join(format!("{stem}.csv")), &table::csv(report))?;
+    write_text(&dir.join(format!("{stem}.json")), &serde_json::to_string_pretty(&report.to_json())?)
 }
 
 fn write_text(path: &Path, text: &str) -> Result<()> {

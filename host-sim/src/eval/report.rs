@@ -1,22 +1,19 @@
 //! One robot's evaluation: the rows, the STAR significance tests, the notes, and the JSON
 //! document (`attacks.json`).
 
+use firmware::attack::Budget;
 use serde_json::{json, Value};
 
 use crate::eval::metrics::{drops, RowStats};
 use crate::eval::significance::{compare, note, Comparison};
-
-/// The unit of `eps`, stated in every output.
-pub const EPS_UNIT: &str = "normalised observation units (L-infinity bound per dimension, after the \
-                            victim's (o - mean) / sqrt(var + 1e-8))";
 
 /// One robot's table.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RobotEval {
     /// Robot name.
     pub robot: String,
-    /// Budget, normalised observation units.
-    pub eps: f32,
+    /// The budget as stated and as applied.
+    pub budget: Budget,
     /// Episodes per row.
     pub episodes: u32,
     /// Control steps (10 ms) per episode.
@@ -35,6 +32,9 @@ pub struct RobotEval {
     pub comparisons: Vec<Comparison>,
     /// Notes under the table (units, tests, skipped rows).
     pub notes: Vec<String>,
+    /// Kendall's tau between the paper's ordering of the attacks and ours (None for a
+    /// robot the paper has no table for).
+    pub paper_agreement: Option<crate::eval::paper::RankAgreement>,
     /// Wall-clock time of the rows (s).
     pub wall_s: f64,
     /// Worker threads.
@@ -46,8 +46,8 @@ pub struct RobotEval {
 pub struct EvalMeta {
     /// Robot name.
     pub robot: String,
-    /// Budget, normalised observation units.
-    pub eps: f32,
+    /// The budget as stated and as applied.
+    pub budget: Budget,
     /// Episodes per row.
     pub episodes: u32,
     /// Control steps per episode.
@@ -94,7 +94,7 @@ impl RobotEval {
     pub fn new(meta: EvalMeta, rows: Vec<RowStats>, wall_s: f64, threads: usize) -> Self {
         let comparisons = compare(&rows);
         let mut notes = vec![
-            format!("eps = {} in {EPS_UNIT}; iterative attacks take steps of eps / N.", meta.eps),
+            format!("{}; iterative attacks take steps of eps / N.", crate::budget::sentence(&meta.budget)),
             format!(
                 "{} episodes x {} control steps (10 ms) per row, seed {}; episode k starts from the same \
                  seeded pose in every row (paired); the victim acts on its mean action; after a fall the \
@@ -111,14 +111,16 @@ impl RobotEval {
         if !comparisons.is_empty() {
             notes.push(
                 "STAR vs the strongest baseline per metric, paired over episodes, two-sided; Wilcoxon \
-                 signed-rank (normal approximation, primary) and paired t-test:"
+                 signed-rank (exact for n <= 50, primary) and paired t-test:"
                     .to_string(),
             );
         }
         notes.extend(comparisons.iter().map(|c| note(c, rows.first().map_or(0, |r| r.episodes.len()))));
+        let paper_agreement = crate::eval::paper::rank_agreement(&meta.robot, &rows);
+        notes.extend(paper_agreement.as_ref().map(|a| crate::eval::paper::agreement_note(&meta.robot, a)));
         Self {
             robot: meta.robot,
-            eps: meta.eps,
+            budget: meta.budget,
             episodes: meta.episodes,
             control_steps: meta.control_steps,
             seed: meta.seed,
@@ -128,6 +130,7 @@ impl RobotEval {
             rows,
             comparisons,
             notes,
+            paper_agreement,
             wall_s,
             threads,
         }
@@ -157,10 +160,8 @@ impl RobotEval {
                 })
             })
             .collect();
-        json!({
+        let mut doc = json!({
             "robot": self.robot,
-            "eps": shortest(self.eps),
-            "eps_unit": EPS_UNIT,
             "episodes": self.episodes,
             "control_steps_per_episode": self.control_steps,
             "seed": self.seed,
@@ -171,8 +172,16 @@ impl RobotEval {
             "threads": self.threads,
             "rows": rows,
             "significance": tests,
+            "paper_rank_agreement": self.paper_agreement.map(|a| json!({
+                "kendall_tau_b": a.kendall.tau,
+                "p_two_sided": a.kendall.p_two_sided,
+                "attacks": a.kendall.n,
+                "with_star": a.with_star,
+            })),
             "notes": self.notes,
-        })
+        });
+        crate::budget::insert_json(&mut doc, &self.budget);
+        doc
     }
 
     fn row_json(&self, r: &RowStats) -> Value {
@@ -198,11 +207,6 @@ impl RobotEval {
     }
 }
 
-/// An f32 as its shortest decimal (0.1, not 0.10000000149).
-fn shortest(x: f32) -> f64 {
-    x.to_string().parse::<f64>().unwrap_or(f64::NAN)
-}
-
 #[cfg(test)]
 mod tests {
     use firmware::attack::AttackSpec;
@@ -225,7 +229,7 @@ mod tests {
     fn sample() -> RobotEval {
         let meta = EvalMeta {
             robot: "anymal".into(),
-            eps: 0.1,
+            budget: Budget::normalised(0.1),
             episodes: 2,
             control_steps: 400,
             seed: 3,
@@ -244,7 +248,8 @@ mod tests {
         let v = sample().to_json();
         assert_eq!(v["robot"], "anymal");
         assert_eq!(v["eps"].as_f64(), Some(0.1));
-        assert!(v["eps_unit"].as_str().is_some_and(|s| s.contains("normalised")));
+        assert_eq!(v["eps_unit"], "normalised");
+        assert_eq!(v["eps_per_dim_normalised"].as_array().map(Vec::len), Some(firmware::obs::OBS_DIM));
         assert_eq!(v["episodes"].as_u64(), Some(2));
         assert_eq!(v["seed"].as_u64(), Some(3));
         assert!(v["victim"].is_string() && v["mask"].is_null() && v["wall_s"].is_f64());

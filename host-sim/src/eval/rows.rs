@@ -3,7 +3,7 @@
 //! [`run_batch`] (parallel episodes, results independent of the thread count).
 
 use firmware::attack::star::MaskBody;
-use firmware::attack::{AttackSpec, Budget};
+use firmware::attack::{AttackSpec, Budget, BudgetSpec};
 use firmware::policy::VictimBody;
 
 use crate::batch::{run_batch, EvalError, EvalSetup};
@@ -20,14 +20,21 @@ pub struct Plan<'a> {
     pub victim: &'a VictimBody,
     /// STAR's mask network; without one the STAR row cannot run.
     pub mask: Option<&'a MaskBody>,
-    /// L-infinity budget per dimension, normalised observation units.
-    pub eps: f32,
+    /// The L-infinity budget as stated (resolved against the victim's normaliser).
+    pub budget: BudgetSpec,
     /// Episodes per row.
     pub episodes: u32,
     /// Control steps (10 ms) per episode.
     pub control_steps: u32,
     /// Run seed: episode starts and attack randomness.
     pub seed: u64,
+}
+
+impl Plan<'_> {
+    /// The budget every row applies (per dimension, normalised units).
+    pub fn applied_budget(&self) -> Budget {
+        self.budget.resolve_with_std(&self.victim.input_std())
+    }
 }
 
 /// The rows the plan can run, in the paper's order: all 18, or 17 without a mask (STAR
@@ -43,7 +50,8 @@ pub fn row_setup<'a>(plan: &Plan<'a>, spec: AttackSpec) -> EvalSetup<'a> {
         victim: plan.victim,
         mask: plan.mask,
         attack: spec,
-        budget: Budget::normalised(plan.eps),
+        star: firmware::attack::star::StarParams::default(),
+        budget: plan.applied_budget(),
         seed: plan.seed,
         episode: EpisodeConfig { control_steps: plan.control_steps, end_on_fall: false, record: true },
     }

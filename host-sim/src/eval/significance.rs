@@ -1,7 +1,8 @@
 //! STAR against the strongest baseline on each metric: paired tests over the episodes
 //! (episode k of every row starts from the same seeded pose, so rows are paired samples).
-//! Both the Wilcoxon signed-rank test (normal approximation, the primary test: no
-//! normality assumption) and the paired t-test are reported, two-sided.
+//! Both the Wilcoxon signed-rank test (the primary test: no normality assumption; exact
+//! null distribution up to 50 non-zero differences, the common 20-episode case, normal
+//! approximation above) and the paired t-test are reported, two-sided.
 
 use firmware::attack::AttackSpec;
 

@@ -80,9 +80,15 @@ fn column_metric(col: usize) -> Option<usize> {
 
 fn title(eval: &RobotEval) -> String {
     format!(
-        "{}: attacks on the victim ({}), eps = {} (normalised observation units, L-inf per dimension), \
+        "{}: attacks on the victim ({}), eps = {} ({} units, L-inf per dimension), \
          {} episodes x {} control steps, seed {}",
-        eval.robot, eval.victim, eval.eps, eval.episodes, eval.control_steps, eval.seed
+        eval.robot,
+        eval.victim,
+        eval.budget.stated,
+        eval.budget.unit.name(),
+        eval.episodes,
+        eval.control_steps,
+        eval.seed
     )
 }
 
@@ -125,6 +131,40 @@ pub fn terminal(eval: &RobotEval) -> String {
     s
 }
 
+/// Our rows beside the paper's (reward, its drop, velocity, fall rate), for a robot the
+/// paper has a table for; empty otherwise.
+pub fn paper_markdown(eval: &RobotEval) -> String {
+    let Some((_, paper_eps)) = crate::eval::paper::table(&eval.robot) else {
+        return String::new();
+    };
+    let mut s = format!(
+        "\n#### Beside the paper (its eps {paper_eps}, unit unstated; ours {})\n\n\
+         | Method | Steps | Reward, ours | Reward, paper | Drop (%), ours | Drop (%), paper | Velocity, ours | Velocity, paper | Fall rate (%), ours | Fall rate (%), paper |\n\
+         |---|---|---|---|---|---|---|---|---|---|\n",
+        crate::budget::short(&eval.budget)
+    );
+    let clean = eval.clean().map(|c| c.reward.mean);
+    for r in &eval.rows {
+        let Some(p) = crate::eval::paper::find(&eval.robot, r.spec) else { continue };
+        let drop = clean.and_then(|c| crate::eval::metrics::drop_pct(c, r.reward.mean));
+        let _ = writeln!(
+            s,
+            "| {} | {} | {:.4} | {:.3} | {} | {:.1} | {:.3} | {:.3} | {:.3} | {:.3} |",
+            r.spec.label(),
+            r.spec.steps().map_or_else(|| "-".to_string(), |n| n.to_string()),
+            r.reward.mean,
+            p.reward,
+            drop.map_or_else(|| "-".to_string(), |d| format!("{d:.1}")),
+            p.reward_drop_pct,
+            r.velocity.mean,
+            p.velocity,
+            r.fall_rate_pct.mean,
+            p.fall_rate_pct
+        );
+    }
+    s
+}
+
 /// The table as markdown: best in bold, second underlined (`<u>..</u>`), notes below.
 pub fn markdown(eval: &RobotEval) -> String {
     let mut s = format!("### {}\n\nMade by `{}`.\n\n", title(eval), eval.command);
@@ -140,7 +180,9 @@ pub fn markdown(eval: &RobotEval) -> String {
             .collect();
         let _ = writeln!(s, "| {} |", parts.join(" | "));
     }
-    s.push_str("\nBest attack on each metric in bold, second underlined.\n\n");
+    s.push_str("\nBest attack on each metric in bold, second underlined.\n");
+    s.push_str(&paper_markdown(eval));
+    s.push('\n');
     eval.notes.iter().for_each(|n| {
         let _ = writeln!(s, "- {n}");
     });
@@ -151,10 +193,10 @@ pub fn markdown(eval: &RobotEval) -> String {
 
 /// The CSV header of [`csv`].
 pub const CSV_HEADER: &str = "method,steps,reward_mean,reward_sd,reward_drop_pct,velocity_mean,velocity_sd,\
-velocity_drop_pct,fall_rate_pct_mean,fall_rate_pct_sd,fall_rate_rise_pct,linf_mean,l2_mean";
+velocity_drop_pct,fall_rate_pct_mean,fall_rate_pct_sd,fall_rate_rise_pct,linf_mean,l2_mean,eps,eps_unit";
 
-/// The rows as CSV (numbers in full precision; empty cells for n/a; eps in normalised
-/// observation units, given in attacks.json and attacks.md).
+/// The rows as CSV (numbers in full precision; empty cells for n/a; every row names the
+/// budget as stated and its unit; L-inf and L2 in normalised observation units).
 pub fn csv(eval: &RobotEval) -> String {
     let mut s = format!("{CSV_HEADER}\n");
     let num = |v: Option<f64>| v.map_or_else(String::new, |v| v.to_string());
@@ -174,6 +216,8 @@ pub fn csv(eval: &RobotEval) -> String {
             num(d.map(|d| d.fall_rate_rise_pp)),
             num(Some(r.linf_mean)),
             num(Some(r.l2_mean)),
+            eval.budget.stated.to_string(),
+            eval.budget.unit.name().to_string(),
         ];
         let _ = writeln!(s, "{}", fields.join(","));
     }

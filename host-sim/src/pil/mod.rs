@@ -40,13 +40,14 @@ use firmware::policy::{VictimBody, VictimNet};
 
 pub use self::link::{PilError, QemuConfig, QemuLink};
 use crate::batch::episode_rng_seed;
+use crate::cli_args::{check_in, BudgetArgs, CONTROL_STEPS, EPISODES};
 use crate::env::{episode_start, pd_gains, ControllerBackend, RobotEnv};
 use crate::episode::{run_episode_with, EpisodeConfig, EpisodeError, EpisodeResult};
 use crate::image_io::encode;
 use crate::params::Params;
 use crate::robot_config::RobotConfig;
-use crate::run_cmd::{load_checked_victim, parse_attack, RunOptions, RunReport};
-use crate::victim::{load_mask, nominal_victim};
+use crate::run_cmd::{parse_attack, RunOptions, RunReport, DEFAULT_ATTACK_STEPS};
+use crate::victim::{load_mask_for, load_victim_for, nominal_victim};
 use crate::wcet;
 
 /// Physics step (us): 400 Hz.
@@ -62,27 +63,30 @@ pub struct PilOptions {
     /// robots/<robot>/victim.img.
     #[arg(long)]
     pub policy: Option<String>,
-    /// Attack name (as `run`), `name-N` for N steps (pgd-20), or `table` for the 18 rows of
-    /// the attack tables, one after another.
+    /// Attack name (as `run`), `name-N` for N steps (pgd-20, N in 1..=100), a comma
+    /// separated list of those, or `table` for the 18 rows of the attack tables, one after
+    /// another.
     #[arg(long, default_value = "none")]
     pub attack: String,
-    /// Attack budget (default: robot.toml's attack.eps).
-    #[arg(long)]
-    pub eps: Option<f32>,
-    /// Steps of an iterative attack (unless the name says `-N`).
-    #[arg(long, default_value_t = 10)]
-    pub steps: u32,
-    /// STAR mask image (default: robots/<robot>/mask.img when it exists).
+    /// The attack budget and its unit (refused when every attack is `none`).
+    #[command(flatten)]
+    pub budget: BudgetArgs,
+    /// Steps of an iterative attack named without `-N`, in 1..=100 (default 10; refused when
+    /// no attack uses it).
+    #[arg(long, value_parser = crate::cli_args::attack_steps())]
+    pub steps: Option<u32>,
+    /// STAR mask image (default: robots/<robot>/mask.img when it exists; refused when no
+    /// attack is `star`).
     #[arg(long)]
     pub mask: Option<PathBuf>,
-    /// Episodes per attack.
-    #[arg(long, default_value_t = 1)]
+    /// Episodes per attack, in 1..=100000.
+    #[arg(long, default_value_t = 1, value_parser = crate::cli_args::episodes())]
     pub episodes: u32,
-    /// Run seed (as `run`).
+    /// Run seed (as `run`); any u64.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Control steps (10 ms) per episode.
-    #[arg(long, default_value_t = 400)]
+    /// Control steps (10 ms) per episode, in 1..=360000.
+    #[arg(long, default_value_t = 400, value_parser = crate::cli_args::control_steps())]
     pub control_steps: u32,
     /// Timing-aware mode: targets latch after each tick's modelled latency; overruns are
     /// deadline misses.
@@ -91,10 +95,10 @@ pub struct PilOptions {
     /// The board's `pil` ELF to run (default: build it, or use the last build).
     #[arg(long)]
     pub elf: Option<PathBuf>,
-    /// Reply timeout of the link (ms): longer is a stall.
-    #[arg(long, default_value_t = 5000)]
+    /// Reply timeout of the link (ms), in 1..=600000: longer is a stall.
+    #[arg(long, default_value_t = 5000, value_parser = crate::cli_args::ranged(crate::cli_args::TIMEOUT_MS))]
     pub timeout_ms: u64,
-    /// Write the report (JSON) here.
+    /// Write the report (JSON) here (not an input).
     #[arg(long)]
     pub json: Option<PathBuf>,
 }
@@ -106,8 +110,8 @@ impl PilOptions {
             robot: robot.into(),
             policy: None,
             attack: "none".into(),
-            eps: None,
-            steps: 10,
+            budget: crate::cli_args::BudgetArgs::default(),
+            steps: None,
             mask: None,
             episodes: 1,
             seed: 1,
@@ -291,11 +295,45 @@ pub fn attacks(name: &str, steps: u32) -> Result<Vec<AttackSpec>> {
         return Ok(AttackSpec::TABLE.to_vec());
     }
     name.split(',')
-        .map(|n| match n.rsplit_once('-').and_then(|(base, k)| Some((base, k.parse::<u32>().ok()?))) {
+        .map(|n| match step_suffix(n) {
             Some((base, k)) => parse_attack(base, k),
             None => parse_attack(n, steps),
         })
         .collect()
+}
+
+impl PilOptions {
+    /// The flags that would do nothing with these attacks, refused with the reason: a
+    /// budget when every attack is `none`, `--steps` when no attack takes it from there (all
+    /// single-step, named `-N`, or `table`), `--mask` when none is `star`.
+    pub fn check_flags(&self) -> Result<()> {
+        let specs = attacks(&self.attack, self.steps.unwrap_or(DEFAULT_ATTACK_STEPS))?;
+        if self.budget.given() && specs.iter().all(|s| *s == AttackSpec::None) {
+            bail!("--eps / --eps-unit: attack `none` perturbs nothing, so a budget would be ignored");
+        }
+        if self.steps.is_some() {
+            let uses_steps = self.attack != "table"
+                && self.attack.split(',').any(|n| {
+                    step_suffix(n).is_none() && parse_attack(n, 1).is_ok_and(|s| s.steps().is_some())
+                });
+            if !uses_steps {
+                bail!(
+                    "--steps: no attack in `{}` takes it (single-step attacks, `name-N` and `table` carry \
+                     their own step counts), so it would be ignored",
+                    self.attack
+                );
+            }
+        }
+        if self.mask.is_some() && !specs.contains(&AttackSpec::Star) {
+            bail!("--mask: only the `star` attack uses a mask network, and `{}` has none", self.attack);
+        }
+        Ok(())
+    }
+}
+
+/// `pgd-20` as (`pgd`, 20); `None` without a numeric suffix.
+fn step_suffix(name: &str) -> Option<(&str, u32)> {
+    name.rsplit_once('-').and_then(|(base, k)| Some((base, k.parse::<u32>().ok()?)))
 }
 
 /// A row label: `none`, `pgd-10`, `star`.
@@ -309,26 +347,26 @@ pub fn attack_label(spec: AttackSpec) -> String {
 /// Runs `pil`.
 pub fn run(opts: &PilOptions) -> Result<PilReport> {
     let robot = crate::robots::load_named(&opts.robot)?;
-    let specs = attacks(&opts.attack, opts.steps)?;
+    check_in("--episodes", opts.episodes, &EPISODES).map_err(anyhow::Error::msg)?;
+    check_in("--control-steps", opts.control_steps, &CONTROL_STEPS).map_err(anyhow::Error::msg)?;
+    let specs = attacks(&opts.attack, opts.steps.unwrap_or(DEFAULT_ATTACK_STEPS))?;
     let victim_path =
         opts.policy.clone().unwrap_or_else(|| robot.robot_dir().join("victim.img").display().to_string());
     let victim: Params<VictimBody> = match victim_path.as_str() {
         "nominal" => nominal_victim(&robot),
-        path => load_checked_victim(Path::new(path), &robot)?,
+        path => load_victim_for(Path::new(path), &robot)?,
     };
     let mask_path =
         opts.mask.clone().or_else(|| Some(robot.robot_dir().join("mask.img")).filter(|p| p.is_file()));
     let mask: Option<Params<MaskBody>> = match &mask_path {
-        Some(p) => Some(load_mask(p)?.body),
+        Some(p) => Some(load_mask_for(p, &robot)?),
         None => None,
     };
     if specs.contains(&AttackSpec::Star) && mask.is_none() {
         bail!("attack `star` needs its mask network: --mask PATH");
     }
-    let eps = opts.eps.unwrap_or(robot.attack_eps);
-    if !(eps.is_finite() && eps >= 0.0) {
-        bail!("--eps {eps}: needs a finite number >= 0");
-    }
+    let budget =
+        opts.budget.spec(&robot).map_err(anyhow::Error::msg)?.resolve_with_std(&victim.get().input_std());
     let elf = board_elf(opts.elf.as_deref())?;
     let mut config = QemuConfig::new(&elf);
     config.timeout = Duration::from_millis(opts.timeout_ms.max(1));
@@ -341,7 +379,7 @@ pub fn run(opts: &PilOptions) -> Result<PilReport> {
         let setup = Setup {
             robot: &robot,
             spec,
-            eps,
+            budget,
             seed: opts.seed,
             timing: opts.timing,
             control_steps: opts.control_steps,
@@ -351,7 +389,7 @@ pub fn run(opts: &PilOptions) -> Result<PilReport> {
         run_opts.policy = victim_path.clone();
         run_opts.seed = opts.seed;
         run_opts.control_steps = opts.control_steps;
-        let run = crate::run_cmd::summarise(&run_opts, &robot, spec, eps, &results, wall_s, 1);
+        let run = crate::run_cmd::summarise(&run_opts, &robot, spec, budget, &results, wall_s, 1);
         rows.push(PilRow { run, timing: opts.timing, mcu });
     }
     let report = PilReport { robot: robot.name.clone(), elf, rows, host_link: link.stats };
@@ -369,8 +407,8 @@ pub struct Setup<'a> {
     pub robot: &'a RobotConfig,
     /// The attack.
     pub spec: AttackSpec,
-    /// Budget (normalised units).
-    pub eps: f32,
+    /// The budget (the firmware resolves the same bounds from the unit and its normaliser).
+    pub budget: Budget,
     /// Run seed.
     pub seed: u64,
     /// Timing-aware mode.
@@ -394,7 +432,8 @@ pub fn run_attack(
     for k in 0..u64::from(episodes) {
         backend.link.begin(&BeginMsg {
             gains: pd_gains(setup.robot),
-            eps: Budget::normalised(setup.eps).stated,
+            eps: setup.budget.stated,
+            unit: setup.budget.unit,
             rng_seed: episode_rng_seed(setup.seed, k),
             attack: setup.spec,
             timing,

@@ -1,11 +1,15 @@
-//! Checkpoints: the whole [`TrainState`] (configuration, weights, std, Adam moments and step,
-//! learning rate, normaliser, per-env RNG states and episode counters, iteration, env steps,
-//! wall time, learning curve) as little-endian bytes with a CRC-32, written atomically.
-//! Floats are stored as their bits, so a resumed run continues exactly.
+//! Checkpoints: the whole [`TrainState`] (robot, configuration, weights, std, Adam moments
+//! and step, learning rate, normaliser, per-env RNG states and episode counters, iteration,
+//! env steps, wall time, learning curve) as little-endian bytes with a CRC-32, written
+//! atomically. Floats are stored as their bits, so a resumed run continues exactly.
+//!
+//! Format version 2 stores the robot (a u64 after the header: 0 none, 1 ANYmal, 2 Aliengo,
+//! the weights-image tags); version 1, still read, names no robot.
 
 use std::path::Path;
 
 use firmware::crc32::crc32;
+use firmware::image::RobotId;
 use firmware::rng::FirmwareRng;
 
 use super::adam::Adam;
@@ -19,8 +23,27 @@ use super::update::UpdateStats;
 
 /// File magic.
 pub const MAGIC: &[u8; 8] = b"STARPPOC";
-/// Format version.
-pub const VERSION: u32 = 1;
+/// Format version: 2 adds the robot after the header (version 1, still read, names none).
+pub const VERSION: u32 = 2;
+
+/// The robot as stored (the weights image's tag values).
+pub(crate) fn robot_code(robot: RobotId) -> u64 {
+    match robot {
+        RobotId::Unspecified => 0,
+        RobotId::Anymal => 1,
+        RobotId::Aliengo => 2,
+    }
+}
+
+/// [`robot_code`]'s inverse.
+pub(crate) fn robot_from_code(code: u64) -> Res<RobotId> {
+    match code {
+        0 => Ok(RobotId::Unspecified),
+        1 => Ok(RobotId::Anymal),
+        2 => Ok(RobotId::Aliengo),
+        c => Err(format!("robot code {c} (expected 0, 1 or 2)")),
+    }
+}
 
 /// Little-endian byte writer (shared with the STAR mask trainer's checkpoints).
 #[derive(Default)]
@@ -95,16 +118,21 @@ impl Reader<'_> {
         }
         (0..n).map(|_| self.f32()).collect()
     }
-    /// Checks the file magic and format version (`what` names the file kind).
-    pub(crate) fn header(&mut self, magic: &[u8; 8], version: u32, what: &str) -> Res<()> {
+    /// Checks the file magic and that the format version is one of `versions`; returns it.
+    pub(crate) fn header_in(
+        &mut self,
+        magic: &[u8; 8],
+        versions: std::ops::RangeInclusive<u32>,
+        what: &str,
+    ) -> Res<u32> {
         if &self.take::<8>()? != magic {
             return Err(format!("not a {what} (magic)"));
         }
         let found = u32::from_le_bytes(self.take::<4>()?);
-        if found != version {
-            return Err(format!("version {found}, expected {version}"));
+        if !versions.contains(&found) {
+            return Err(format!("version {found}, expected {}..={}", versions.start(), versions.end()));
         }
-        Ok(())
+        Ok(found)
     }
     /// What [`Writer::env_streams`] wrote, for exactly `envs` environments.
     pub(crate) fn env_streams(&mut self, envs: usize) -> Res<(Vec<FirmwareRng>, Vec<u64>)> {
@@ -204,6 +232,7 @@ pub(crate) fn read_stats(r: &mut Reader<'_>) -> Res<IterationStats> {
 pub fn encode(state: &TrainState) -> Vec<u8> {
     let mut w = Writer::default();
     w.header(MAGIC, VERSION);
+    w.u64(robot_code(state.robot));
     write_config(&mut w, &state.cfg);
     for v in [state.iteration, state.env_steps, state.adam.t] {
         w.u64(v);
@@ -221,7 +250,8 @@ pub fn encode(state: &TrainState) -> Vec<u8> {
 }
 
 fn decode_body(r: &mut Reader<'_>) -> Res<TrainState> {
-    r.header(MAGIC, VERSION, "checkpoint")?;
+    let version = r.header_in(MAGIC, 1..=VERSION, "checkpoint")?;
+    let robot = if version >= 2 { robot_from_code(r.u64()?)? } else { RobotId::Unspecified };
     let cfg = read_config(r)?;
     cfg.validate().map_err(|e| e.to_string())?;
     let (iteration, env_steps, adam_t) = (r.u64()?, r.u64()?, r.u64()?);
@@ -237,7 +267,20 @@ fn decode_body(r: &mut Reader<'_>) -> Res<TrainState> {
     }
     let (rngs, episodes) = r.env_streams(cfg.envs)?;
     let history = r.rows(Some(iteration), read_stats)?;
-    Ok(TrainState { cfg, model, adam, lr, norm, rngs, episodes, iteration, env_steps, wall_s, history })
+    Ok(TrainState {
+        cfg,
+        model,
+        adam,
+        lr,
+        norm,
+        rngs,
+        episodes,
+        iteration,
+        env_steps,
+        wall_s,
+        history,
+        robot,
+    })
 }
 
 /// Parses checkpoint bytes (`path` names them in errors); checks CRC, magic, version,
@@ -296,6 +339,16 @@ pub fn load(path: &Path) -> Result<TrainState, PpoError> {
     decode(&read_file(path)?, path)
 }
 
+impl crate::victim::Artifact for TrainState {
+    const WHAT: &'static str = "PPO checkpoint";
+
+    fn read(path: &Path) -> anyhow::Result<(Self, RobotId)> {
+        let state = load(path)?;
+        let robot = state.robot;
+        Ok((state, robot))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -319,6 +372,45 @@ mod tests {
         let s = state();
         let back = decode(&encode(&s), Path::new("x")).unwrap();
         assert_eq!(back, s);
+    }
+
+    /// `bytes` (version 2) as version 1 wrote them: no robot after the header.
+    fn as_version_1(bytes: &[u8]) -> Vec<u8> {
+        let body = &bytes[..bytes.len() - 4];
+        let mut w = Writer::default();
+        w.header(MAGIC, 1);
+        w.0.extend_from_slice(&body[20..]);
+        seal(w)
+    }
+
+    #[test]
+    fn checkpoints_record_their_robot() {
+        let s = TrainState { robot: RobotId::Aliengo, ..state() };
+        let bytes = encode(&s);
+        assert_eq!(&bytes[8..12], &2u32.to_le_bytes());
+        let back = decode(&bytes, Path::new("x")).unwrap();
+        assert_eq!(back.robot, RobotId::Aliengo);
+        assert_eq!(back, s);
+    }
+
+    #[test]
+    fn version_1_checkpoints_still_load_and_name_no_robot() {
+        let s = TrainState { robot: RobotId::Anymal, ..state() };
+        let old = as_version_1(&encode(&s));
+        let back = decode(&old, Path::new("v1")).unwrap();
+        assert_eq!(back.robot, RobotId::Unspecified);
+        assert_eq!(back, TrainState { robot: RobotId::Unspecified, ..s });
+    }
+
+    #[test]
+    fn an_unknown_robot_code_is_an_error() {
+        let mut w = Writer::default();
+        w.header(MAGIC, VERSION);
+        w.u64(7);
+        let bytes = encode(&state());
+        w.0.extend_from_slice(&bytes[20..bytes.len() - 4]);
+        let e = decode(&seal(w), Path::new("x")).unwrap_err().to_string();
+        assert!(e.contains("robot code 7"), "{e}");
     }
 
     #[test]

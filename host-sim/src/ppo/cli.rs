@@ -10,7 +10,7 @@ use anyhow::{Context, Result};
 use super::checkpoint;
 use super::config::PpoConfig;
 use super::curves::write_csv;
-use super::export::write_victim;
+use super::export::{robot_id, write_victim};
 use super::robot_task::RobotTask;
 use super::trainer::{run_iteration, IterationStats, TrainState};
 use crate::cli_args::TrainerRun;
@@ -22,26 +22,28 @@ pub struct TrainVictimOptions {
     /// Robot: a directory under robots/ (anymal, aliengo).
     #[arg(long)]
     pub robot: String,
-    /// Total iterations to reach (a resumed run continues up to this count).
-    #[arg(long, default_value_t = 1)]
+    /// Total iterations to reach, in 1..=100000 (a resumed run continues up to this count).
+    #[arg(long, default_value_t = 1, value_parser = crate::cli_args::iterations())]
     pub iterations: u64,
-    /// Parallel environments (ignored with --resume: the checkpoint's count is used).
-    #[arg(long, default_value_t = 100)]
+    /// Parallel environments, in 1..=1024 (refused with --resume: the checkpoint's count is
+    /// used).
+    #[arg(long, default_value_t = 100, value_parser = crate::cli_args::envs(), conflicts_with = "resume")]
     pub envs: usize,
-    /// Control steps (10 ms) per env per iteration (ignored with --resume).
-    #[arg(long, default_value_t = 400)]
+    /// Control steps (10 ms) per env per iteration, in 1..=10000 (refused with --resume).
+    #[arg(long, default_value_t = 400, value_parser = crate::cli_args::rollout_steps(), conflicts_with = "resume")]
     pub steps: usize,
-    /// Seed of weights, action noise and episode starts (ignored with --resume).
-    #[arg(long, default_value_t = 1)]
+    /// Seed of weights, action noise and episode starts, any u64 (refused with --resume).
+    #[arg(long, default_value_t = 1, conflicts_with = "resume")]
     pub seed: u64,
-    /// Discount per control step (ignored with --resume); 0.996 as raisimGymTorch's runner,
-    /// 0.998 is the paper's.
-    #[arg(long, default_value_t = 0.996)]
+    /// Discount per control step, in [0, 1] (refused with --resume); 0.996 as
+    /// raisimGymTorch's runner, 0.998 is the paper's.
+    #[arg(long, default_value_t = 0.996, value_parser = crate::cli_args::parse_discount, conflicts_with = "resume")]
     pub gamma: f32,
-    /// Continue from this checkpoint (all optimiser, normaliser and RNG state).
+    /// Continue from this checkpoint (all optimiser, normaliser and RNG state); it must be
+    /// this robot's.
     #[arg(long)]
     pub resume: Option<PathBuf>,
-    /// Output folder (checkpoint.bin, curve.csv, victim.bin, manifest.json).
+    /// Output folder (checkpoint.bin, curve.csv, curve.png, victim.bin, manifest.json).
     #[arg(long, default_value = "target/train-victim")]
     pub out: PathBuf,
     /// Checkpoint period, threads, progress bar.
@@ -49,9 +51,12 @@ pub struct TrainVictimOptions {
     pub run: TrainerRun,
 }
 
-fn initial_state(o: &TrainVictimOptions) -> Result<TrainState> {
-    match &o.resume {
-        Some(path) => Ok(checkpoint::load(path)?),
+/// The files `train-victim` writes into `--out`.
+pub const OUTPUTS: [&str; 5] = ["checkpoint.bin", "curve.csv", "curve.png", "victim.bin", "manifest.json"];
+
+fn initial_state(o: &TrainVictimOptions, robot: &RobotConfig) -> Result<TrainState> {
+    let mut state = match &o.resume {
+        Some(path) => crate::victim::load_for::<TrainState>(path, robot)?,
         None => {
             let cfg = PpoConfig {
                 envs: o.envs,
@@ -60,9 +65,12 @@ fn initial_state(o: &TrainVictimOptions) -> Result<TrainState> {
                 gamma: o.gamma,
                 ..PpoConfig::default()
             };
-            Ok(TrainState::new(cfg)?)
+            TrainState::new(cfg)?
         }
-    }
+    };
+    // A version-1 checkpoint names no robot: from now on it names this one.
+    state.robot = robot_id(&robot.name);
+    Ok(state)
 }
 
 /// The log / progress line of one iteration.
@@ -125,7 +133,7 @@ fn manifest(
 fn train(o: &TrainVictimOptions) -> Result<String> {
     let started = Instant::now();
     let robot = crate::robots::load_named(&o.robot)?;
-    let mut state = initial_state(o)?;
+    let mut state = initial_state(o, &robot)?;
     std::fs::create_dir_all(&o.out).with_context(|| format!("creating {}", o.out.display()))?;
     let mut tasks = (0..state.cfg.envs)
         .map(|_| RobotTask::new(&robot, state.cfg.seed))

@@ -3,6 +3,7 @@
 
 use std::time::Instant;
 
+use firmware::image::RobotId;
 use firmware::obs::OBS_DIM;
 use firmware::rng::FirmwareRng;
 
@@ -66,6 +67,9 @@ pub struct TrainState {
     pub wall_s: f64,
     /// The learning curve so far.
     pub history: Vec<IterationStats>,
+    /// The robot this run trains on (checkpoints record it; `Unspecified` until a trainer
+    /// sets it, and in version-1 checkpoints, which name none).
+    pub robot: RobotId,
 }
 
 impl TrainState {
@@ -87,6 +91,7 @@ impl TrainState {
             env_steps: 0,
             wall_s: 0.0,
             history: Vec::new(),
+            robot: RobotId::Unspecified,
             cfg,
         })
     }

@@ -7,6 +7,8 @@
 
 use std::path::Path;
 
+use firmware::attack::BudgetUnit;
+
 use super::config::StarConfig;
 use super::model::AdvModel;
 use super::trainer::{StarIterationStats, StarTrainState};
@@ -17,8 +19,9 @@ use crate::ppo::PpoError;
 
 /// File magic.
 pub const MAGIC: &[u8; 8] = b"STARMSKC";
-/// Format version.
-pub const VERSION: u32 = 1;
+/// Format version: 2 adds the budget unit after the seed (version 1, still read, was always
+/// in normalised units).
+pub const VERSION: u32 = 2;
 
 const CONFIG_FLOATS: usize = 13;
 const STATS_FLOATS: usize = 12;
@@ -44,9 +47,27 @@ fn write_config(w: &mut Writer, c: &StarConfig) {
     ];
     f.iter().for_each(|v| w.f32(*v));
     w.u64(c.seed);
+    w.u64(unit_code(c.eps_unit));
 }
 
-fn read_config(r: &mut Reader<'_>) -> Res<StarConfig> {
+/// The budget unit as stored (0 normalised, 1 raw).
+pub(crate) fn unit_code(unit: BudgetUnit) -> u64 {
+    match unit {
+        BudgetUnit::Normalised => 0,
+        BudgetUnit::Raw => 1,
+    }
+}
+
+/// [`unit_code`]'s inverse.
+pub(crate) fn unit_from_code(code: u64) -> Res<BudgetUnit> {
+    match code {
+        0 => Ok(BudgetUnit::Normalised),
+        1 => Ok(BudgetUnit::Raw),
+        c => Err(format!("budget unit code {c} (expected 0 or 1)")),
+    }
+}
+
+fn read_config(r: &mut Reader<'_>, version: u32) -> Res<StarConfig> {
     let (envs, steps, epochs, minibatches) = (r.usize()?, r.usize()?, r.usize()?, r.usize()?);
     let f: Vec<f32> = (0..CONFIG_FLOATS).map(|_| r.f32()).collect::<Res<_>>()?;
     Ok(StarConfig {
@@ -68,6 +89,7 @@ fn read_config(r: &mut Reader<'_>) -> Res<StarConfig> {
         fall_penalty: f[11],
         value_scale: f[12],
         seed: r.u64()?,
+        eps_unit: if version >= 2 { unit_from_code(r.u64()?)? } else { BudgetUnit::Normalised },
     })
 }
 
@@ -126,8 +148,8 @@ pub fn encode(state: &StarTrainState) -> Vec<u8> {
 }
 
 fn decode_body(r: &mut Reader<'_>) -> Res<StarTrainState> {
-    r.header(MAGIC, VERSION, "STAR mask checkpoint")?;
-    let cfg = read_config(r)?;
+    let version = r.header_in(MAGIC, 1..=VERSION, "STAR mask checkpoint")?;
+    let cfg = read_config(r, version)?;
     cfg.validate().map_err(|e| e.to_string())?;
     let (victim_digest, iteration, env_steps, adam_t) = (r.u64()?, r.u64()?, r.u64()?, r.u64()?);
     let wall_s = r.f64()?;

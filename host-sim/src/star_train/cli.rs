@@ -14,12 +14,12 @@ use super::config::StarConfig;
 use super::curves::write_csv;
 use super::rollout::{EnvSlot, Setup};
 use super::trainer::{run_iteration, victim_digest, StarIterationStats, StarTrainState};
-use crate::cli_args::TrainerRun;
+use crate::cli_args::{BudgetArgs, TrainerRun};
 use crate::env::RobotEnv;
 use crate::params::Params;
 use crate::ppo::export::robot_id;
 use crate::robot_config::RobotConfig;
-use crate::victim::{fits_robot, load_victim, nominal_victim};
+use crate::victim::{load_victim_for, nominal_victim};
 
 /// The options of `host-sim train-star`.
 #[derive(Clone, Debug, clap::Args)]
@@ -27,35 +27,44 @@ pub struct TrainStarOptions {
     /// Robot: a directory under robots/ (anymal, aliengo).
     #[arg(long)]
     pub robot: String,
-    /// The frozen victim: a weights image, or `nominal` (holds the standing pose); default
-    /// robots/<robot>/victim.img.
+    /// The frozen victim: a weights image for this robot, or `nominal` (holds the standing
+    /// pose); default robots/<robot>/victim.img.
     #[arg(long)]
     pub victim: Option<String>,
-    /// Budget, normalised observation units (default: the robot's attack.eps; ignored with
-    /// --resume).
-    #[arg(long)]
-    pub eps: Option<f32>,
-    /// Total iterations to reach (a resumed run continues up to this count).
-    #[arg(long, default_value_t = 1)]
+    /// The attack budget and its unit (refused with --resume).
+    #[command(flatten)]
+    pub budget: BudgetArgs,
+    /// Total iterations to reach, in 1..=100000 (a resumed run continues up to this count).
+    #[arg(long, default_value_t = 1, value_parser = crate::cli_args::iterations())]
     pub iterations: u64,
-    /// Parallel environments (ignored with --resume).
-    #[arg(long, default_value_t = 16)]
+    /// Parallel environments, in 1..=1024 (refused with --resume: the checkpoint has its
+    /// own).
+    #[arg(long, default_value_t = 16, value_parser = crate::cli_args::envs(), conflicts_with = "resume")]
     pub envs: usize,
-    /// Control steps (10 ms) per env per iteration (ignored with --resume).
-    #[arg(long, default_value_t = 400)]
+    /// Control steps (10 ms) per env per iteration, in 1..=10000 (refused with --resume).
+    #[arg(long, default_value_t = 400, value_parser = crate::cli_args::rollout_steps(), conflicts_with = "resume")]
     pub steps: usize,
-    /// Seed of the networks, attack RNGs and episode starts (ignored with --resume).
-    #[arg(long, default_value_t = 1)]
+    /// Seed of the networks, attack RNGs and episode starts, any u64 (refused with
+    /// --resume).
+    #[arg(long, default_value_t = 1, conflicts_with = "resume")]
     pub seed: u64,
     /// Continue from this checkpoint (all optimiser and RNG state; same victim required).
     #[arg(long)]
     pub resume: Option<PathBuf>,
-    /// Output folder (checkpoint.bin, curve.csv, mask.img, manifest.json).
+    /// Output folder (checkpoint.bin, curve.csv, curve.png, mask.img, manifest.json).
     #[arg(long, default_value = "target/train-star")]
     pub out: PathBuf,
     /// Checkpoint period, threads, progress bar.
     #[command(flatten)]
     pub run: TrainerRun,
+}
+
+/// The files `train-star` writes into `--out`.
+pub const OUTPUTS: [&str; 5] = ["checkpoint.bin", "curve.csv", "curve.png", "mask.img", "manifest.json"];
+
+/// The default victim: the robot's shipped image.
+pub fn default_victim(robot_dir: &Path) -> PathBuf {
+    robot_dir.join("victim.img")
 }
 
 /// The victim named by `--victim` (or the robot's shipped one) and a label for reports.
@@ -64,7 +73,7 @@ pub fn resolve_victim(choice: Option<&str>, robot: &RobotConfig) -> Result<(Para
         Some("nominal") => return Ok((nominal_victim(robot), "nominal".into())),
         Some(p) => PathBuf::from(p),
         None => {
-            let p = robot.robot_dir().join("victim.img");
+            let p = default_victim(robot.robot_dir());
             if !p.exists() {
                 bail!(
                     "{} has no shipped victim ({}): pass --victim PATH or --victim nominal",
@@ -75,11 +84,8 @@ pub fn resolve_victim(choice: Option<&str>, robot: &RobotConfig) -> Result<(Para
             p
         }
     };
-    let loaded = load_victim(&path)?;
-    if !fits_robot(loaded.robot, &robot.name) {
-        bail!("{}: this victim image was made for {:?}, not {}", path.display(), loaded.robot, robot.name);
-    }
-    Ok((loaded.body, path.display().to_string()))
+    let body = load_victim_for(&path, robot)?;
+    Ok((body, path.display().to_string()))
 }
 
 fn initial_state(o: &TrainStarOptions, robot: &RobotConfig, digest: u64) -> Result<StarTrainState> {
@@ -90,8 +96,15 @@ fn initial_state(o: &TrainStarOptions, robot: &RobotConfig, digest: u64) -> Resu
         }
         return Ok(s);
     }
-    let eps = o.eps.unwrap_or(robot.attack_eps);
-    let cfg = StarConfig { envs: o.envs, steps: o.steps, seed: o.seed, eps, ..StarConfig::default() };
+    let b = o.budget.spec(robot).map_err(anyhow::Error::msg)?;
+    let cfg = StarConfig {
+        envs: o.envs,
+        steps: o.steps,
+        seed: o.seed,
+        eps: b.eps,
+        eps_unit: b.unit,
+        ..StarConfig::default()
+    };
     Ok(StarTrainState::new(cfg, digest)?)
 }
 
@@ -134,6 +147,8 @@ fn manifest(
         "robot": robot,
         "victim": victim,
         "victim_digest": format!("{:016x}", state.victim_digest),
+        "eps": num(c.eps),
+        "eps_unit": c.eps_unit.name(),
         "seed": c.seed,
         "iterations": state.iteration,
         "env_steps": state.env_steps,
@@ -145,7 +160,7 @@ fn manifest(
             "envs": c.envs, "steps": c.steps, "epochs": c.epochs, "minibatches": c.minibatches,
             "gamma": num(c.gamma), "lambda": num(c.lambda), "clip": num(c.clip), "alpha": num(c.alpha),
             "value_coef": num(c.value_coef), "value_scale": num(c.value_scale), "lr": num(c.lr), "max_grad_norm": num(c.max_grad_norm),
-            "eps_normalised": num(c.eps), "temperature": num(c.temperature), "beta": num(c.beta),
+            "eps": num(c.eps), "eps_unit": c.eps_unit.name(), "temperature": num(c.temperature), "beta": num(c.beta),
             "noise_scale": num(c.noise_scale), "fall_penalty": num(c.fall_penalty),
         },
         "last_iteration": {
@@ -214,7 +229,7 @@ mod tests {
         TrainStarOptions {
             robot: "anymal".into(),
             victim: Some("nominal".into()),
-            eps: None,
+            budget: BudgetArgs::default(),
             iterations: 1,
             envs: 2,
             steps: 8,
@@ -229,7 +244,11 @@ mod tests {
     fn bad_inputs_are_errors_not_panics() {
         let out = std::env::temp_dir().join(format!("star-train-bad-{}", std::process::id()));
         assert!(run(&TrainStarOptions { envs: 0, ..opts(&out) }).is_err());
-        assert!(run(&TrainStarOptions { eps: Some(f32::NAN), ..opts(&out) }).is_err());
+        assert!(run(&TrainStarOptions {
+            budget: BudgetArgs { eps: Some(f32::NAN), eps_unit: None },
+            ..opts(&out)
+        })
+        .is_err());
         assert!(run(&TrainStarOptions { victim: Some("/no/such/victim.img".into()), ..opts(&out) }).is_err());
         assert!(run(&TrainStarOptions { robot: "no-such-robot".into(), ..opts(&out) }).is_err());
         let bad = out.join("bad.bin");

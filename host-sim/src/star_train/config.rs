@@ -1,6 +1,7 @@
 //! The mask trainer's hyper-parameters (Algorithm 1 and the paper's STAR settings).
 
-use firmware::attack::star::{MaskSampling, StarParams};
+use firmware::attack::star::{MaskSampling, StarParams, StarTarget};
+use firmware::attack::{BudgetSpec, BudgetUnit};
 
 use crate::ppo::gae::GaeParams;
 use crate::ppo::PpoError;
@@ -35,8 +36,10 @@ pub struct StarConfig {
     pub lr: f32,
     /// Global-norm clip of each part's gradient (mask network, value function).
     pub max_grad_norm: f32,
-    /// Budget, normalised observation units (L-infinity per dimension).
+    /// Budget (L-infinity per dimension), in `eps_unit`.
     pub eps: f32,
+    /// The unit of `eps`: raw sensor units or normalised observation units.
+    pub eps_unit: BudgetUnit,
     /// Sigmoid temperature T.
     pub temperature: f32,
     /// Weight of the selected dimensions in `M_soft`.
@@ -51,7 +54,7 @@ pub struct StarConfig {
 
 impl Default for StarConfig {
     /// The paper's values (lr 3e-4, alpha 2e-4, lambda 1, gamma 0.998, T 1, beta 0.75,
-    /// sigma 1e-4), ANYmal's eps 0.1, 16 envs x 400 steps, 4 epochs x 4 minibatches.
+    /// sigma 1e-4), ANYmal's eps 0.1 in raw sensor units, 16 envs x 400 steps, 4 epochs x 4 minibatches.
     fn default() -> Self {
         Self {
             envs: 16,
@@ -67,6 +70,7 @@ impl Default for StarConfig {
             lr: 3e-4,
             max_grad_norm: 0.5,
             eps: 0.1,
+            eps_unit: BudgetUnit::Raw,
             temperature: 1.0,
             beta: 0.75,
             noise_scale: 1e-4,
@@ -97,7 +101,13 @@ impl StarConfig {
             beta: self.beta,
             noise_scale: self.noise_scale,
             sampling: MaskSampling::Sample,
+            target: StarTarget::MeanAction,
         }
+    }
+
+    /// The budget as stated.
+    pub fn budget(&self) -> BudgetSpec {
+        BudgetSpec::new(self.eps, self.eps_unit)
     }
 
     /// Checks every value's range.

@@ -6,7 +6,8 @@
 //! evaluation and on the MCU); the first mask of every episode comes from the Bernoulli(0.5)
 //! prior (Algorithm 1, line 4). The perturbation is
 //! `eta = eps (beta M + (1 - beta)(1 - M)) sign(grad_s J(s + sigma N(0, I), mu(s)))`
-//! (normalised observation units; `eps` 0.1 ANYmal / 0.025 Aliengo, `beta` 0.75,
+//! (in the network's normalised units; `eps` 0.1 ANYmal / 0.025 Aliengo in `--eps-unit`,
+//! raw sensor units by default, so `eps_i = eps / std_i`; `beta` 0.75,
 //! `sigma` 1e-4, temperature `T` 1).
 //!
 //! ## What is optimised (per iteration, on-policy)

@@ -186,7 +186,7 @@ pub fn collect(
     let mask: crate::params::Params<MaskBody> = model.mask_body();
     let policy =
         Policy::new(setup.victim).map_err(|e| PpoError::Config(format!("victim rejected: {e:?}")))?;
-    let budget = Budget::normalised(cfg.eps);
+    let budget = cfg.budget().resolve(&policy);
     let mut lives = Vec::with_capacity(slots.len());
     for slot in slots.iter_mut() {
         let controller = Controller::new(policy.clone(), controller_config(setup.robot))

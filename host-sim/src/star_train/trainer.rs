@@ -93,10 +93,7 @@ impl StarTrainState {
 
 /// The FNV-1a digest of a victim body's values (bit patterns, in order).
 pub fn victim_digest(victim: &firmware::policy::VictimBody) -> u64 {
-    use firmware::pod::F32Pod;
-    let mut d = firmware::digest::Digest::default();
-    d.f32s(victim.as_flat());
-    d.value()
+    crate::victim::net_digest(victim)
 }
 
 fn mean(sum: f64, n: usize) -> f32 {

@@ -72,7 +72,10 @@ fn main() -> ! {
     let Ok(policy) = Policy::new(victim.body) else { loop {} };
     let spec = black_box(AttackSpec::TABLE[black_box(0usize) % AttackSpec::TABLE.len()]);
     let Ok(attack) = AnyAttack::new(spec, Some(mask.body), StarParams::default()) else { loop {} };
-    let Ok(mut replay) = Replay::new(policy, attack, black_box(0.1), black_box(1)) else { loop {} };
+    let Ok(mut replay) = Replay::new(policy, attack, black_box(firmware::replay::BOARD_BUDGET), black_box(1))
+    else {
+        loop {}
+    };
     let mut values = [0.0f32; OBS_DIM];
     loop {
         for v in values.iter_mut() {
@@ -104,7 +107,8 @@ fn link() -> ! {
         server.serve(&mut t, &mut loader);
     }
     let (v, m) = loader.into_images();
-    let (Ok(victim), Some(Ok(mask))) = (image::parse::<VictimBody>(v), m.map(image::parse::<MaskBody>)) else {
+    let (Ok(victim), Some(Ok(mask))) = (image::parse::<VictimBody>(v), m.map(image::parse::<MaskBody>))
+    else {
         loop {}
     };
     let Ok(mut node) = Node::new(victim.body, Some(mask.body), NoTimer) else { loop {} };

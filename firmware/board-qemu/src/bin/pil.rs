@@ -56,10 +56,7 @@ impl Console {
     fn open() -> Self {
         // SAFETY: SYS_OPEN of the NUL-terminated name ":tt" (mode 0 read, 4 write).
         unsafe {
-            Self {
-                rx: syscall!(OPEN, c":tt".as_ptr(), 0, 3),
-                tx: syscall!(OPEN, c":tt".as_ptr(), 4, 3),
-            }
+            Self { rx: syscall!(OPEN, c":tt".as_ptr(), 0, 3), tx: syscall!(OPEN, c":tt".as_ptr(), 4, 3) }
         }
     }
 }

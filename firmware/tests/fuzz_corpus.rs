@@ -1,0 +1,101 @@
+//! The fuzz targets (`firmware/fuzz/targets.rs`, run by `scripts/fuzz.sh` under cargo-fuzz)
+//! replayed over their committed corpus (`firmware/fuzz/corpus/<target>/`) in every
+//! `cargo test`: inputs that once found a bug stay regression tests on the stable toolchain.
+//!
+//! With `STAR_RECORD_CORPUS=<dir>` set, [`write_seed_corpus`] also writes the seeds that are
+//! not link sessions: every message payload of `tests/link_bytes.rs`'s layouts, the shipped
+//! ANYmal victim and Aliengo mask images and small truncations of them. (The session and
+//! frame-decoder seeds are recorded by `tests/link.rs` under the same variable.)
+
+use std::path::{Path, PathBuf};
+
+#[allow(dead_code)]
+#[path = "../fuzz/targets.rs"]
+mod targets;
+
+use firmware::attack::iterative::{Iterative, Method};
+use firmware::attack::{AttackSpec, BudgetUnit};
+use firmware::link::msg::*;
+use firmware::obs::{Observation, Perturbation, OBS_DIM};
+use firmware::pd::PdGains;
+
+fn corpus_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/corpus")
+}
+
+#[test]
+fn committed_corpus_passes_every_target() {
+    let dir = corpus_dir();
+    let mut total = 0u64;
+    for (name, target) in targets::TARGETS {
+        let mut files: Vec<_> = std::fs::read_dir(dir.join(name))
+            .unwrap_or_else(|e| panic!("corpus of {name}: {e}"))
+            .map(|e| e.unwrap().path())
+            .collect();
+        files.sort();
+        assert!(files.len() >= 3, "{name}: {} corpus files", files.len());
+        for f in &files {
+            let bytes = std::fs::read(f).unwrap();
+            total += bytes.len() as u64;
+            target(&bytes);
+        }
+    }
+    assert!(total < 300 * 1024, "the committed corpus is {total} bytes: keep it under 300 KB");
+    // The recorded episodes reach the controller: 2 episodes x 24 sensor frames answered.
+    let [_, commands, _] = targets::session_replies(&std::fs::read(dir.join("session/node-star")).unwrap());
+    assert_eq!(commands, 48);
+}
+
+fn payload(f: impl Fn(&mut [u8]) -> usize) -> Vec<u8> {
+    let mut buf = vec![0u8; 1100];
+    let n = f(&mut buf);
+    buf.truncate(n);
+    buf
+}
+
+#[test]
+fn write_seed_corpus() {
+    let Some(out) = std::env::var_os("STAR_RECORD_CORPUS") else { return };
+    let out = Path::new(&out);
+    let write = |target: &str, name: &str, bytes: &[u8]| {
+        let d = out.join(target);
+        std::fs::create_dir_all(&d).unwrap();
+        std::fs::write(d.join(name), bytes).unwrap();
+    };
+    // messages: selector byte (`targets::messages`: its value mod 8 picks the decoder), payload.
+    let obs = Observation::from_array(&core::array::from_fn(|i| i as f32 * 0.25));
+    let begin = BeginMsg {
+        gains: PdGains::uniform(80.0, 2.0, 40.0),
+        eps: 0.1,
+        unit: BudgetUnit::Raw,
+        rng_seed: 7,
+        attack: AttackSpec::Iterative(Iterative { method: Method::EotPgd, steps: 20 }),
+        timing: Some(TimingModel { cpi_milli: 2100, extra_cycles: 7, cycles_per_step: 420_000 }),
+    };
+    let plain = BeginMsg { unit: BudgetUnit::Normalised, attack: AttackSpec::Star, timing: None, ..begin };
+    let mut cmd = CommandMsg::decode(&[0; COMMAND_LEN]).unwrap();
+    cmd.tick = 8;
+    cmd.flags = FLAG_CONTROL | FLAG_APPLIED;
+    cmd.perturbation = Perturbation([0.1; OBS_DIM]);
+    let seeds: Vec<(&str, u8, Vec<u8>)> = vec![
+        ("load", 0, payload(|b| LoadMsg { slot: ImageSlot::Victim, offset: 1024, data: &[7; 40] }.encode(b))),
+        ("begin-raw-timing", 1, payload(|b| begin.encode(b))),
+        ("begin-star", 0x81, payload(|b| plain.encode(b))),
+        ("sensor", 2, payload(|b| SensorMsg { tick: 4, obs }.encode(b))),
+        ("command", 3, payload(|b| cmd.encode(b))),
+        ("nak", 4, payload(|b| NakMsg::decode(&[8; NAK_LEN]).unwrap().encode(b))),
+        ("ack", 5, payload(|b| AckMsg::of(MsgType::Hello).encode(b))),
+        ("timing", 6, [2100u32, 7, 420_000, 500_000].iter().flat_map(|v| v.to_le_bytes()).collect()),
+    ];
+    for (name, sel, p) in seeds {
+        write("messages", name, &[&[sel][..], &p].concat());
+    }
+    // image_parse: one real victim, one real mask, and small truncations.
+    let robots = Path::new(env!("CARGO_MANIFEST_DIR")).join("../robots");
+    let victim = std::fs::read(robots.join("anymal/victim.img")).unwrap();
+    let mask = std::fs::read(robots.join("aliengo/mask.img")).unwrap();
+    write("image_parse", "anymal-victim.img", &victim);
+    write("image_parse", "aliengo-mask.img", &mask);
+    write("image_parse", "victim-header-60", &victim[..60]);
+    write("image_parse", "mask-header-600", &mask[..600]);
+}

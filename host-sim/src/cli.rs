@@ -1,0 +1,155 @@
+//! The command line: [`Cli`] (every subcommand and its options, parsed by clap) and
+//! [`execute`], which refuses flags that would do nothing and paths that would overwrite an
+//! input ([`crate::paths`]) before it runs anything. `main.rs` only sets up logging, parses
+//! and prints.
+//!
+//! Every numeric option has a range, enforced while parsing (see [`crate::cli_args`]); the
+//! property test `tests/cli_props.rs` drives this parser with random arguments.
+
+use clap::{Parser, Subcommand};
+
+use crate::cli_args::{ranged, DEMO_TICKS};
+use crate::paths::{CommandPaths, Io, PathClash};
+
+/// `host-sim`'s command line.
+#[derive(Debug, Parser)]
+#[command(
+    name = "host-sim",
+    version,
+    about = "STAR firmware simulator: quadrupeds under adversarial sensor perturbations"
+)]
+pub struct Cli {
+    /// The subcommand (default: the demo).
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Show what the firmware does on a demo input (the default).
+    Demo {
+        /// Seed of the random victim and input; any u64.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Control ticks (10 ms each) to run, in 1..=1000.
+        #[arg(long, default_value_t = 2, value_parser = ranged(DEMO_TICKS))]
+        ticks: u32,
+    },
+    /// Run evaluation episodes of a victim on a robot, optionally under attack.
+    Run(Box<crate::run_cmd::RunOptions>),
+    /// Train a victim policy with PPO (raisimGymTorch rsg_anymal settings).
+    TrainVictim(Box<crate::ppo::cli::TrainVictimOptions>),
+    /// Train STAR's mask network against a frozen victim (the paper's Algorithm 1).
+    TrainStar(Box<crate::star_train::cli::TrainStarOptions>),
+    /// Adversarial training of the shipped victim under STAR (the paper's defense).
+    Defend(Box<crate::defend::cli::DefendOptions>),
+    /// Original vs defended victim under every attack of the table (box plots, JSON, markdown).
+    DefendEval(Box<crate::defend::eval::DefendEvalOptions>),
+    /// The attack comparison tables (the STAR paper's Tables II and III).
+    Eval(Box<crate::eval::EvalOptions>),
+    /// Why STAR is weaker here: budget-matched FGSM, constant masks and trained masks, paired.
+    StarStudy(Box<crate::star_study::StudyOptions>),
+    /// Processor-in-the-loop: episodes with the firmware image running in QEMU.
+    Pil(Box<crate::pil::PilOptions>),
+    /// Perturbation size per observation dimension over time, STAR beside DI2-FGSM (PNG + JSON).
+    Heatmap(Box<crate::analysis::heatmap::HeatmapOptions>),
+    /// Side views of the robot every 0.1 s, no attack vs STAR (PNG + JSON).
+    Motion(Box<crate::analysis::motion::MotionOptions>),
+    /// Reward, velocity and falls against eps for STAR, DI2-FGSM and EOT-PGD (PNG + JSON).
+    Sweep(Box<crate::analysis::sweep::SweepOptions>),
+    /// Regenerate every table and figure of the paper reproduction into results/, with an index.
+    Reproduce(Box<crate::reproduce::ReproduceOptions>),
+    /// Build the firmware for the Cortex-M4F, run it in QEMU and report per-tick cost.
+    Wcet {
+        /// Also write the report as JSON here (not one of the board images it writes).
+        #[arg(long)]
+        json: Option<std::path::PathBuf>,
+    },
+}
+
+/// What runs when no subcommand is given.
+pub const DEFAULT_COMMAND: Command = Command::Demo { seed: 1, ticks: 2 };
+
+impl Command {
+    /// Refuses flags that would do nothing in this context (a budget with attack `none`,
+    /// `--steps` with a single-step attack, `--mask` with an attack other than STAR, a
+    /// budget with `--resume`, whose checkpoint has its own), with the reason. Reads no
+    /// file. (The trainers' other settings conflict with `--resume` in clap already.)
+    pub fn check_flags(&self) -> anyhow::Result<()> {
+        let resumed_budget = |resume: bool, budget: &crate::cli_args::BudgetArgs| {
+            if resume && budget.given() {
+                anyhow::bail!("--eps / --eps-unit with --resume: the run keeps its checkpoint's budget, so they would be ignored");
+            }
+            Ok(())
+        };
+        match self {
+            Command::Run(o) => o.check_flags(),
+            Command::Pil(o) => o.check_flags(),
+            Command::TrainStar(o) => resumed_budget(o.resume.is_some(), &o.budget),
+            Command::Defend(o) => resumed_budget(o.resume.is_some(), &o.budget),
+            _ => Ok(()),
+        }
+    }
+
+    /// Every file and folder this command would read and write.
+    pub fn paths(&self) -> Io {
+        match self {
+            Command::Demo { .. } => Io::new(),
+            Command::Run(o) => o.paths(),
+            Command::TrainVictim(o) => o.paths(),
+            Command::TrainStar(o) => o.paths(),
+            Command::Defend(o) => o.paths(),
+            Command::DefendEval(o) => o.paths(),
+            Command::Eval(o) => o.paths(),
+            Command::StarStudy(o) => o.paths(),
+            Command::Pil(o) => o.paths(),
+            Command::Heatmap(o) => o.paths(),
+            Command::Motion(o) => o.paths(),
+            Command::Sweep(o) => o.paths(),
+            Command::Reproduce(o) => o.paths(),
+            Command::Wcet { json } => crate::paths::wcet_paths(json.as_deref()),
+        }
+    }
+
+    /// [`Command::check_flags`], then [`Io::check`] of [`Command::paths`]: what
+    /// [`execute`] does before running anything.
+    pub fn check(&self) -> anyhow::Result<()> {
+        self.check_flags()?;
+        self.paths().check().map_err(|PathClash(m)| anyhow::anyhow!(m))
+    }
+}
+
+/// Checks `command` ([`Command::check`]) and runs it; returns what it prints.
+pub fn execute(command: Command) -> anyhow::Result<String> {
+    command.check()?;
+    Ok(match command {
+        Command::Demo { seed, ticks } => crate::demo::run(seed, ticks)?,
+        Command::Run(opts) => crate::run_cmd::run(&opts)?.text(),
+        Command::Eval(opts) => crate::eval::run(&opts)?
+            .iter()
+            .map(|r| format!("{}\n", crate::eval::table::terminal(r)))
+            .collect(),
+        Command::TrainVictim(opts) => crate::ppo::cli::run(&opts)?,
+        Command::TrainStar(opts) => crate::star_train::cli::run(&opts)?,
+        Command::Defend(opts) => crate::defend::cli::run(&opts)?,
+        Command::DefendEval(opts) => crate::defend::eval::run(&opts)?.markdown(),
+        Command::StarStudy(opts) => crate::star_study::markdown(&crate::star_study::run(&opts)?),
+        Command::Pil(opts) => crate::pil::run(&opts)?.text(),
+        Command::Heatmap(opts) => {
+            crate::analysis::heatmap::run(&opts)?;
+            "wrote heatmap.png, heatmap.json\n".into()
+        }
+        Command::Motion(opts) => {
+            crate::analysis::motion::run(&opts)?;
+            let [png, json] = opts.outputs();
+            format!("wrote {png}, {json}\n")
+        }
+        Command::Sweep(opts) => {
+            crate::analysis::sweep::run(&opts)?;
+            "wrote sweep.png, sweep.json, sweep.md\n".into()
+        }
+        Command::Reproduce(opts) => crate::reproduce::run(&opts)?,
+        Command::Wcet { json } => crate::wcet::table(&crate::wcet::run(json.as_deref())?),
+    })
+}

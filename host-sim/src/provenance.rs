@@ -1,0 +1,134 @@
+//! What a trained artifact (a STAR mask, a defended victim) was trained against, read from
+//! the manifest beside it, and the plain-words warnings when it is used otherwise: with
+//! another budget unit, or against another victim than the one it was trained on. Such a
+//! use still runs (it is a legitimate transfer experiment); the report says so.
+//!
+//! The manifest of `DIR/NAME.img` is `DIR/NAME.manifest.json` (the shipped layout), else
+//! `DIR/manifest.json` (a trainer's output folder). Older manifests name the unit only as
+//! `config.eps_normalised`; those are normalised-unit artifacts.
+
+use std::path::{Path, PathBuf};
+
+use firmware::attack::BudgetUnit;
+use firmware::policy::VictimBody;
+
+/// The shipped STAR mask for `unit` in a robot folder: `mask_<unit>.img` when present, else
+/// `mask.img` (the mask of the robot's default unit).
+pub fn default_mask_path(robot_dir: &Path, unit: BudgetUnit) -> PathBuf {
+    let specific = robot_dir.join(format!("mask_{}.img", unit.name()));
+    if specific.is_file() {
+        specific
+    } else {
+        robot_dir.join("mask.img")
+    }
+}
+
+/// What a manifest says about its artifact's training.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Provenance {
+    /// The manifest read.
+    pub manifest: PathBuf,
+    /// The budget it was trained at, if recorded.
+    pub eps: Option<f64>,
+    /// The unit of that budget, if recorded.
+    pub unit: Option<BudgetUnit>,
+    /// Digest of the victim it was trained against (`victim::net_digest`), if recorded.
+    pub victim_digest: Option<u64>,
+}
+
+/// The manifest file of `artifact`, if one exists.
+pub fn manifest_path(artifact: &Path) -> Option<PathBuf> {
+    let beside = artifact.with_extension("manifest.json");
+    let folder = artifact.parent().map(|d| d.join("manifest.json"));
+    [Some(beside), folder].into_iter().flatten().find(|p| p.is_file())
+}
+
+/// Reads the provenance of `artifact` (None without a readable manifest).
+pub fn read(artifact: &Path) -> Option<Provenance> {
+    let manifest = manifest_path(artifact)?;
+    let doc: serde_json::Value = serde_json::from_slice(&std::fs::read(&manifest).ok()?).ok()?;
+    Some(parse(&doc, manifest))
+}
+
+/// The fields of a manifest document.
+pub fn parse(doc: &serde_json::Value, manifest: PathBuf) -> Provenance {
+    let legacy = doc["config"]["eps_normalised"].as_f64();
+    let unit = doc["eps_unit"]
+        .as_str()
+        .or_else(|| doc["config"]["eps_unit"].as_str())
+        .and_then(BudgetUnit::parse)
+        .or(legacy.map(|_| BudgetUnit::Normalised));
+    Provenance {
+        manifest,
+        eps: doc["eps"].as_f64().or_else(|| doc["config"]["eps"].as_f64()).or(legacy),
+        unit,
+        victim_digest: doc["victim_digest"].as_str().and_then(|s| u64::from_str_radix(s, 16).ok()),
+    }
+}
+
+/// The warnings for using `what` (e.g. "STAR mask robots/anymal/mask.img") in `unit`
+/// against `victim`: one sentence per mismatch, none when everything matches or the
+/// manifest does not record it.
+pub fn mismatches(p: &Provenance, what: &str, unit: BudgetUnit, victim: &VictimBody) -> Vec<String> {
+    let mut out = Vec::new();
+    if let Some(trained) = p.unit.filter(|u| *u != unit) {
+        out.push(format!(
+            "{what} was trained with eps in {} units and is used here in {} units: its selections were \
+             learned for another budget shape (manifest {}).",
+            trained.name(),
+            unit.name(),
+            p.manifest.display()
+        ));
+    }
+    let used = crate::victim::net_digest(victim);
+    if let Some(d) = p.victim_digest.filter(|d| *d != used) {
+        out.push(format!(
+            "{what} was trained against another victim (digest {d:016x}, this one {used:016x}): a transfer, \
+             not the white-box setting of its training (manifest {}).",
+            p.manifest.display()
+        ));
+    }
+    out
+}
+
+/// [`mismatches`] for an artifact file, each also logged as a warning.
+pub fn warn_if_mismatched(artifact: &Path, what: &str, unit: BudgetUnit, victim: &VictimBody) -> Vec<String> {
+    let Some(p) = read(artifact) else { return Vec::new() };
+    let w = mismatches(&p, &format!("{what} {}", crate::eval::inputs::shown(artifact)), unit, victim);
+    w.iter().for_each(|m| log::warn!("{m}"));
+    w
+}
+
+#[cfg(test)]
+mod tests {
+    use firmware::pod::F32Pod;
+
+    use super::*;
+    use crate::params::Params;
+
+    #[test]
+    fn a_mask_trained_against_another_victim_gives_the_warning() {
+        let victim = Params::<VictimBody>::zeroed();
+        let doc = serde_json::json!({ "eps": 0.1, "eps_unit": "raw", "victim_digest": "0123456789abcdef" });
+        let p = parse(&doc, "m.json".into());
+        assert_eq!((p.unit, p.eps), (Some(BudgetUnit::Raw), Some(0.1)));
+        let w = mismatches(&p, "STAR mask m.img", BudgetUnit::Raw, victim.get());
+        assert_eq!(w.len(), 1, "{w:?}");
+        assert!(w[0].contains("trained against another victim"), "{w:?}");
+        // The same victim: no warning.
+        let digest = format!("{:016x}", crate::victim::net_digest(victim.get()));
+        let same = parse(&serde_json::json!({ "eps_unit": "raw", "victim_digest": digest }), "m.json".into());
+        assert!(mismatches(&same, "m", BudgetUnit::Raw, victim.get()).is_empty());
+        assert_eq!(victim.get().as_flat().len(), VictimBody::LEN);
+    }
+
+    #[test]
+    fn a_mask_used_in_the_other_unit_gives_the_warning() {
+        let victim = Params::<VictimBody>::zeroed();
+        // The pre-unit manifests name only config.eps_normalised.
+        let legacy = parse(&serde_json::json!({ "config": { "eps_normalised": 0.025 } }), "m.json".into());
+        assert_eq!((legacy.unit, legacy.eps), (Some(BudgetUnit::Normalised), Some(0.025)));
+        let w = mismatches(&legacy, "STAR mask m.img", BudgetUnit::Raw, victim.get());
+        assert!(w.len() == 1 && w[0].contains("normalised units and is used here in raw units"), "{w:?}");
+    }
+}

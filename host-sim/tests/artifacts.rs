@@ -1,0 +1,147 @@
+//! Every artifact a command reads for a robot (victim, defended victim and mask images,
+//! PPO and defense checkpoints) goes through one check, `host_sim::victim::load_for`: the
+//! other robot's artifact is refused by every command, `run` and `pil` included; the
+//! shipped checkpoints name their robot.
+
+use std::path::PathBuf;
+
+use firmware::image::RobotId;
+use host_sim::wcet::workspace_root;
+
+fn shipped(robot: &str, file: &str) -> PathBuf {
+    workspace_root().join("robots").join(robot).join(file)
+}
+
+fn err<T>(r: anyhow::Result<T>) -> String {
+    match r {
+        Ok(_) => panic!("expected an error"),
+        Err(e) => format!("{e:#}"),
+    }
+}
+
+#[test]
+fn run_refuses_the_other_robots_mask() {
+    let mut o = host_sim::run_cmd::RunOptions::new("anymal");
+    o.policy = shipped("anymal", "victim.img").display().to_string();
+    o.attack = "star".into();
+    o.mask = Some(shipped("aliengo", "mask.img"));
+    (o.episodes, o.control_steps) = (1, 1);
+    let e = err(host_sim::run_cmd::run(&o));
+    assert!(e.contains("STAR mask image") && e.contains("aliengo") && e.contains("not anymal"), "{e}");
+}
+
+#[test]
+fn pil_refuses_the_other_robots_mask_before_starting_qemu() {
+    let mut o = host_sim::pil::PilOptions::new("anymal");
+    o.attack = "star".into();
+    o.mask = Some(shipped("aliengo", "mask.img"));
+    o.elf = Some(PathBuf::from("/nonexistent/pil.elf"));
+    let e = err(host_sim::pil::run(&o));
+    assert!(e.contains("STAR mask image") && e.contains("not anymal"), "{e}");
+    o.mask = None;
+    o.policy = Some(shipped("aliengo", "victim.img").display().to_string());
+    let e = err(host_sim::pil::run(&o));
+    assert!(e.contains("victim image") && e.contains("not anymal"), "{e}");
+}
+
+#[test]
+fn eval_and_defend_eval_refuse_the_other_robots_images() {
+    let robot = host_sim::robots::load_named("anymal").unwrap();
+    let e = err(host_sim::eval::inputs::resolve_mask(
+        Some(&shipped("aliengo", "mask.img")),
+        &shipped("anymal", "mask.img"),
+        &robot,
+    )
+    .map(|_| ()));
+    assert!(e.contains("not anymal"), "{e}");
+    let mut o = host_sim::defend::eval::DefendEvalOptions::new("anymal");
+    o.defended = Some(shipped("aliengo", "defended.img").display().to_string());
+    let e = err(host_sim::defend::eval::run(&o));
+    assert!(e.contains("victim image") && e.contains("defended.img") && e.contains("not anymal"), "{e}");
+}
+
+#[test]
+fn train_victim_refuses_to_resume_the_other_robots_checkpoint() {
+    let out = std::env::temp_dir().join(format!("host-sim-artifacts-tv-{}", std::process::id()));
+    let o = host_sim::ppo::cli::TrainVictimOptions {
+        robot: "anymal".into(),
+        iterations: 200,
+        envs: 2,
+        steps: 4,
+        seed: 1,
+        gamma: 0.996,
+        resume: Some(shipped("aliengo", "training/checkpoint.bin")),
+        out: out.clone(),
+        run: host_sim::cli_args::TrainerRun::default(),
+    };
+    let e = err(host_sim::ppo::cli::run(&o));
+    assert!(e.contains("PPO checkpoint") && e.contains("aliengo") && e.contains("not anymal"), "{e}");
+    assert!(!out.exists(), "nothing written");
+}
+
+#[test]
+fn defend_refuses_the_other_robots_checkpoints() {
+    let out = std::env::temp_dir().join(format!("host-sim-artifacts-defend-{}", std::process::id()));
+    let mut o = host_sim::defend::cli::DefendOptions::new("anymal");
+    o.out = Some(out.clone());
+    o.victim_checkpoint = Some(shipped("aliengo", "training/checkpoint.bin"));
+    let e = err(host_sim::defend::cli::run(&o));
+    assert!(e.contains("PPO checkpoint") && e.contains("not anymal"), "{e}");
+    o.victim_checkpoint = None;
+    o.resume = Some(shipped("aliengo", "training/defended_checkpoint.bin"));
+    let e = err(host_sim::defend::cli::run(&o));
+    assert!(e.contains("defense checkpoint") && e.contains("not anymal"), "{e}");
+    o.resume = None;
+    o.mask = Some(shipped("aliengo", "mask.img"));
+    let e = err(host_sim::defend::cli::run(&o));
+    assert!(e.contains("STAR mask image") && e.contains("not anymal"), "{e}");
+    assert!(!out.exists(), "nothing written");
+}
+
+#[test]
+fn train_star_refuses_the_other_robots_victim() {
+    let mut o = host_sim::star_train::cli::TrainStarOptions {
+        robot: "anymal".into(),
+        victim: Some(shipped("aliengo", "victim.img").display().to_string()),
+        budget: host_sim::cli_args::BudgetArgs::default(),
+        iterations: 1,
+        envs: 1,
+        steps: 1,
+        seed: 1,
+        resume: None,
+        out: std::env::temp_dir().join(format!("host-sim-artifacts-ts-{}", std::process::id())),
+        run: host_sim::cli_args::TrainerRun::default(),
+    };
+    let e = err(host_sim::star_train::cli::run(&o));
+    assert!(e.contains("victim image") && e.contains("not anymal"), "{e}");
+    o.robot = "aliengo".into();
+    o.victim = Some(shipped("anymal", "victim.img").display().to_string());
+    let e = err(host_sim::star_train::cli::run(&o));
+    assert!(e.contains("not aliengo"), "{e}");
+}
+
+#[test]
+fn shipped_checkpoints_name_their_robot_and_are_in_the_current_format() {
+    for (name, id) in [("anymal", RobotId::Anymal), ("aliengo", RobotId::Aliengo)] {
+        let path = shipped(name, "training/checkpoint.bin");
+        let bytes = std::fs::read(&path).unwrap();
+        let state = host_sim::ppo::checkpoint::decode(&bytes, &path).unwrap();
+        assert_eq!(state.robot, id, "{}", path.display());
+        assert_eq!(
+            host_sim::ppo::checkpoint::encode(&state),
+            bytes,
+            "{} re-encodes differently",
+            path.display()
+        );
+        let path = shipped(name, "training/defended_checkpoint.bin");
+        let bytes = std::fs::read(&path).unwrap();
+        let state = host_sim::defend::checkpoint::decode(&bytes, &path).unwrap();
+        assert_eq!(state.ppo.robot, id, "{}", path.display());
+        assert_eq!(
+            host_sim::defend::checkpoint::encode(&state),
+            bytes,
+            "{} re-encodes differently",
+            path.display()
+        );
+    }
+}

@@ -1,0 +1,207 @@
+//! No command overwrites one of its inputs or writes two outputs to one file: the paths of
+//! a command line are checked (after canonicalisation) before anything runs, and the
+//! refusal names both paths. Only the refused commands are executed (they stop before
+//! running); the accepted ones are only checked.
+
+use std::path::{Path, PathBuf};
+
+use clap::Parser;
+use host_sim::cli::{execute, Cli, Command};
+
+fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("host-sim-paths-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn parse(args: &[&str]) -> Command {
+    let line: Vec<&str> = std::iter::once("host-sim").chain(args.iter().copied()).collect();
+    Cli::try_parse_from(&line).unwrap_or_else(|e| panic!("{args:?}: {e}")).command.unwrap()
+}
+
+fn refusal(args: &[&str]) -> String {
+    match parse(args).check() {
+        Ok(()) => panic!("{args:?} accepted"),
+        Err(e) => format!("{e:#}"),
+    }
+}
+
+/// A shipped victim image copied to `dir`.
+fn victim_copy(dir: &Path) -> (PathBuf, Vec<u8>) {
+    let shipped = host_sim::wcet::workspace_root().join("robots/anymal/victim.img");
+    let bytes = std::fs::read(shipped).unwrap();
+    let path = dir.join("victim.img");
+    std::fs::write(&path, &bytes).unwrap();
+    (path, bytes)
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn run_json_onto_the_policy_file_is_refused_and_the_weights_kept() {
+    let dir = temp_dir("policy");
+    let (policy, bytes) = victim_copy(&dir);
+    let cmd = parse(&["run", "--robot", "anymal", "--policy", s(&policy), "--json", s(&policy), "--quiet"]);
+    let e = format!("{:#}", execute(cmd).unwrap_err());
+    assert!(e.contains("--json") && e.contains("--policy") && e.contains("overwrite"), "{e}");
+    assert_eq!(std::fs::read(&policy).unwrap(), bytes, "the weights image was changed");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn run_output_reaching_the_policy_through_dot_dot_or_links_is_refused() {
+    let dir = temp_dir("aliases");
+    let (policy, bytes) = victim_copy(&dir);
+    std::fs::create_dir_all(dir.join("sub")).unwrap();
+    let dotted = dir.join("sub/../victim.img");
+    let e = refusal(&["run", "--robot", "anymal", "--policy", s(&policy), "--trace", s(&dotted)]);
+    assert!(e.contains("--trace") && e.contains("--policy"), "{e}");
+    #[cfg(unix)]
+    {
+        let link = dir.join("link.img");
+        std::os::unix::fs::symlink(&policy, &link).unwrap();
+        let e = refusal(&["run", "--robot", "anymal", "--policy", s(&link), "--json", s(&policy)]);
+        assert!(e.contains("--json"), "{e}");
+        let hard = dir.join("hard.img");
+        std::fs::hard_link(&policy, &hard).unwrap();
+        let e = refusal(&["run", "--robot", "anymal", "--policy", s(&hard), "--json", s(&policy)]);
+        assert!(e.contains("--json"), "{e}");
+    }
+    let e = refusal(&[
+        "run",
+        "--robot",
+        "anymal",
+        "--attack",
+        "star",
+        "--mask",
+        s(&policy),
+        "--json",
+        s(&policy),
+    ]);
+    assert!(e.contains("--mask"), "{e}");
+    assert_eq!(std::fs::read(&policy).unwrap(), bytes);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn run_trace_and_json_naming_one_file_are_refused() {
+    let dir = temp_dir("trace-json");
+    let out = dir.join("out.txt");
+    let e = refusal(&["run", "--robot", "anymal", "--trace", s(&out), "--json", s(&dir.join("./out.txt"))]);
+    assert!(e.contains("--trace") && e.contains("--json") && e.contains("same file"), "{e}");
+    assert!(!out.exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn trainers_may_resume_in_place_but_not_write_over_other_inputs() {
+    let dir = temp_dir("trainers");
+    let out = s(&dir);
+    let ckpt = dir.join("checkpoint.bin");
+    parse(&["train-victim", "--robot", "anymal", "--resume", s(&ckpt), "--out", out]).check().unwrap();
+    parse(&["train-star", "--robot", "anymal", "--resume", s(&ckpt), "--out", out]).check().unwrap();
+    parse(&["defend", "--robot", "anymal", "--resume", s(&ckpt), "--out", out]).check().unwrap();
+    let e =
+        refusal(&["train-victim", "--robot", "anymal", "--resume", s(&dir.join("curve.csv")), "--out", out]);
+    assert!(e.contains("curve.csv") && e.contains("--resume"), "{e}");
+    let e = refusal(&["train-star", "--robot", "anymal", "--victim", s(&dir.join("mask.img")), "--out", out]);
+    assert!(e.contains("mask.img") && e.contains("--victim"), "{e}");
+    let e = refusal(&["defend", "--robot", "anymal", "--mask", s(&dir.join("defended.img")), "--out", out]);
+    assert!(e.contains("--mask"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn defend_into_the_shipped_training_folder_is_refused() {
+    // Its checkpoint.bin would replace the shipped PPO checkpoint it starts from.
+    let training = host_sim::wcet::workspace_root().join("robots/anymal/training");
+    let e = refusal(&["defend", "--robot", "anymal", "--out", s(&training)]);
+    assert!(e.contains("checkpoint.bin") && e.contains("shipped PPO checkpoint"), "{e}");
+}
+
+#[test]
+fn eval_and_analysis_outputs_are_checked_too() {
+    let dir = temp_dir("eval");
+    let out = s(&dir);
+    let e = refusal(&["eval", "--robot", "anymal", "--out", out, "--json", s(&dir.join("attacks_raw.json"))]);
+    assert!(e.contains("--json") && e.contains("attacks_raw.json"), "{e}");
+    let (victim, _) = victim_copy(&dir);
+    let e = refusal(&["eval", "--robot", "anymal", "--victim", s(&victim), "--json", s(&victim)]);
+    assert!(e.contains("--victim"), "{e}");
+    let e = refusal(&[
+        "defend-eval",
+        "--robot",
+        "anymal",
+        "--defended",
+        s(&dir.join("d.json")),
+        "--stem",
+        "d",
+        "--out",
+        out,
+    ]);
+    assert!(e.contains("--defended"), "{e}");
+    parse(&["motion", "--file", "victim.png", "--out", out]).check().unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn reproduce_into_the_robots_folder_and_wcet_onto_a_board_image_are_refused() {
+    let root = host_sim::wcet::workspace_root();
+    let e = refusal(&["reproduce", "--out", s(&root.join("robots"))]);
+    assert!(e.contains("robot folder"), "{e}");
+    let e = refusal(&["reproduce", "--robot", "anymal", "--out", s(&root.join("robots/anymal"))]);
+    assert!(e.contains("robot folder"), "{e}");
+    let e = refusal(&["wcet", "--json", s(&root.join("target/board-qemu-images/victim.img"))]);
+    assert!(e.contains("--json") && e.contains("victim.img"), "{e}");
+}
+
+#[test]
+fn the_documented_command_lines_pass_the_checks() {
+    for args in [
+        &["run", "--robot", "anymal", "--policy", "nominal", "--episodes", "10", "--json", "run.json"][..],
+        &[
+            "run",
+            "--robot",
+            "aliengo",
+            "--policy",
+            "victim.img",
+            "--attack",
+            "pgd",
+            "--steps",
+            "10",
+            "--trace",
+            "trace.csv",
+            "--json",
+            "run.json",
+        ],
+        &["eval"],
+        &["eval", "--robot", "anymal", "--json", "eval.json"],
+        &["star-study"],
+        &[
+            "train-victim",
+            "--robot",
+            "anymal",
+            "--iterations",
+            "800",
+            "--resume",
+            "target/train-anymal/checkpoint.bin",
+            "--out",
+            "target/train-anymal",
+        ],
+        &["train-star", "--robot", "anymal"],
+        &["defend", "--robot", "aliengo", "--out", "target/defend-aliengo"],
+        &["defend-eval", "--robot", "anymal"],
+        &["heatmap"],
+        &["motion", "--robot", "aliengo", "--eps", "0.1", "--find-fall", "20", "--file", "motion_fall.png"],
+        &["sweep"],
+        &["pil", "--robot", "anymal", "--attack", "star", "--episodes", "5", "--json", "pil.json"],
+        &["reproduce"],
+        &["wcet", "--json", "wcet.json"],
+        &["demo"],
+    ] {
+        parse(args).check().unwrap_or_else(|e| panic!("{args:?}: {e:#}"));
+    }
+}
