@@ -12,6 +12,9 @@
 //! `STACK peak=<bytes> size=<bytes>` and a final `DONE`.
 #![no_std]
 #![no_main]
+// `loop {}` after QEMU's exit call (or in the link-only no-panic program) never runs: there
+// is nothing to wait for, so no `wfi`.
+#![allow(clippy::empty_loop)]
 
 use core::fmt::Write as _;
 use core::ptr::addr_of;

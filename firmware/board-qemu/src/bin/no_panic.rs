@@ -7,6 +7,9 @@
 //! `firmware_tick_reached_a_panic_path`. Built (not run) by `host-sim wcet` and the tests.
 #![no_std]
 #![no_main]
+// `loop {}` after QEMU's exit call (or in the link-only no-panic program) never runs: there
+// is nothing to wait for, so no `wfi`.
+#![allow(clippy::empty_loop)]
 
 use core::hint::black_box;
 

@@ -13,6 +13,9 @@
 //! images failed to parse, 4 the victim network was rejected.
 #![no_std]
 #![no_main]
+// `loop {}` after QEMU's exit call (or in the link-only no-panic program) never runs: there
+// is nothing to wait for, so no `wfi`.
+#![allow(clippy::empty_loop)]
 
 use core::ptr::addr_of_mut;
 
