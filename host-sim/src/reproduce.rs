@@ -43,6 +43,11 @@ pub struct ReproduceOptions {
     /// Worker threads, in 1..=256 (default: one per core); results do not depend on it.
     #[arg(long, value_parser = crate::cli_args::threads())]
     pub threads: Option<usize>,
+    /// Budget unit of the figures and the STAR study: raw or normalised (default: each
+    /// robot's attack.eps_unit). The attack tables come in both units, the defense in the
+    /// unit it was trained in.
+    #[arg(long, value_parser = crate::cli_args::parse_budget_unit)]
+    pub eps_unit: Option<firmware::attack::BudgetUnit>,
 }
 
 /// One index entry: a file and what it shows.
@@ -96,7 +101,7 @@ pub fn run(o: &ReproduceOptions) -> Result<String> {
 
 fn robot_results(o: &ReproduceOptions, robot: &str, dir: &Path, b: PairedRuns) -> Result<Vec<Entry>> {
     let mut entries = attack_tables(robot, dir, b)?;
-    entries.push(star_study(robot, dir, b)?);
+    entries.push(star_study(robot, dir, b, o.eps_unit)?);
     entries.extend(figures(o, robot, dir, b)?);
     entries.extend(defense(robot, dir, b)?);
     entries.extend(curves(robot, dir)?);
@@ -145,11 +150,16 @@ fn table_entry(report: &crate::eval::report::RobotEval) -> Entry {
     Entry { file: format!("{stem}.md"), what: format!("{what}{agreement} Also `{stem}.csv`, `{stem}.json`.") }
 }
 
-fn star_study(robot: &str, dir: &Path, b: PairedRuns) -> Result<Entry> {
+fn star_study(
+    robot: &str,
+    dir: &Path,
+    b: PairedRuns,
+    eps_unit: Option<firmware::attack::BudgetUnit>,
+) -> Result<Entry> {
     let long = crate::robots::robots_dir().join(robot).join("training/star-650/mask.img");
     let opts = crate::star_study::StudyOptions {
         robot: robot.into(),
-        budget: crate::cli_args::BudgetArgs::default(),
+        budget: crate::cli_args::BudgetArgs { eps: None, eps_unit },
         masks: if long.is_file() { vec![long] } else { vec![] },
         runs: b,
         out: Some(dir.into()),
@@ -167,10 +177,11 @@ fn star_study(robot: &str, dir: &Path, b: PairedRuns) -> Result<Entry> {
 }
 
 fn figures(o: &ReproduceOptions, robot: &str, dir: &Path, b: PairedRuns) -> Result<Vec<Entry>> {
+    let eps_unit = o.eps_unit;
     let steps = b.control_steps.min(200);
     let h = heatmap::run(&heatmap::HeatmapOptions {
         robot: robot.into(),
-        budget: crate::cli_args::BudgetArgs::default(),
+        budget: crate::cli_args::BudgetArgs { eps: None, eps_unit },
         steps,
         episode: 0,
         seed: 1,
@@ -197,7 +208,7 @@ fn figures(o: &ReproduceOptions, robot: &str, dir: &Path, b: PairedRuns) -> Resu
     let seconds = if o.smoke { 0.2 } else { 2.0 };
     let m = motion::run(&motion::MotionOptions {
         robot: robot.into(),
-        budget: crate::cli_args::BudgetArgs::default(),
+        budget: crate::cli_args::BudgetArgs { eps: None, eps_unit },
         seconds,
         episode: 0,
         seed: 1,
@@ -209,7 +220,7 @@ fn figures(o: &ReproduceOptions, robot: &str, dir: &Path, b: PairedRuns) -> Resu
     let fall_eps = 4.0 * crate::robots::load_named(robot)?.attack_budget.eps;
     let f = motion::run(&motion::MotionOptions {
         robot: robot.into(),
-        budget: crate::cli_args::BudgetArgs { eps: Some(fall_eps), eps_unit: None },
+        budget: crate::cli_args::BudgetArgs { eps: Some(fall_eps), eps_unit: o.eps_unit },
         seconds,
         episode: 0,
         seed: 1,
@@ -224,7 +235,7 @@ fn figures(o: &ReproduceOptions, robot: &str, dir: &Path, b: PairedRuns) -> Resu
     let points = sweep::run(&sweep::SweepOptions {
         robot: robot.into(),
         eps: if o.smoke { vec![0.1] } else { vec![] },
-        eps_unit: None,
+        eps_unit: o.eps_unit,
         runs: b,
         out: Some(dir.into()),
         quiet: true,

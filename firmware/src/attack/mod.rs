@@ -353,7 +353,7 @@ impl AttackSpec {
         match self {
             AttackSpec::None | AttackSpec::Random => 0,
             AttackSpec::Fgsm | AttackSpec::RFgsmSingle | AttackSpec::Star => 1,
-            AttackSpec::Iterative(it) => it.steps * it.method.evaluations_per_step(),
+            AttackSpec::Iterative(it) => it.steps.saturating_mul(it.method.evaluations_per_step()),
         }
     }
 }
