@@ -1,10 +1,14 @@
 //! The firmware's control loop: a 100 Hz control tick (observation -> optional attack ->
-//! policy -> joint targets) and a 400 Hz servo tick (PD + feedforward on the latest targets),
-//! with time passed in as a tick number (no hidden clock) and a latched safe mode.
+//! policy (+ exploration offset) -> joint targets) and a 400 Hz servo tick (PD on the latest
+//! targets), with time passed in as a tick number (no hidden clock) and a latched safe mode.
+//!
+//! Evaluation, the defense, PPO's rollouts, PIL and the MCU all run this loop. The one input
+//! by which training differs is [`Controller::set_exploration`]: PPO's Gaussian exploration
+//! noise, added to the policy's mean action inside the tick (zero everywhere else).
 
 use crate::action::{Action, JointTargets, Torques};
 use crate::attack::{Attack, AttackContext, Budget};
-use crate::obs::{JointState, Observation, Perturbation, NUM_JOINTS};
+use crate::obs::{JointState, NormObs, Observation, Perturbation, NUM_JOINTS};
 use crate::pd::{GainsError, PdGains};
 use crate::policy::{Policy, VictimTrace};
 use crate::rng::FirmwareRng;
@@ -68,7 +72,10 @@ pub struct Status {
 /// The result of a control tick.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ControlOutput {
-    /// Network output (normalised action units); zero in safe mode.
+    /// The policy's mean action, the network output (normalised action units).
+    pub mean: Action,
+    /// The action applied: `mean` plus the exploration offset (normalised action units);
+    /// equal to `mean` wherever the offset is zero (evaluation, PIL, the MCU).
     pub action: Action,
     /// New joint targets (rad).
     pub targets: JointTargets,
@@ -86,35 +93,67 @@ pub struct StepOutput {
     pub control: Option<ControlOutput>,
 }
 
+/// Everything a controller carries from one step to the next apart from its policy and
+/// settings: plain data, so that a caller whose policy changes between steps (PPO's rollout,
+/// whose normaliser moves every control step) can keep it across
+/// [`Controller::from_state`] / [`Controller::state`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ControllerState {
+    /// The targets the servo tracks (rad).
+    pub targets: JointTargets,
+    /// When `targets` were latched.
+    pub targets_at: Option<Tick>,
+    /// The latest tick seen (for the clock check).
+    pub last_tick: Option<Tick>,
+    /// Mode and counters.
+    pub status: Status,
+    /// The exploration offset added to the mean action (normalised action units).
+    pub exploration: Action,
+}
+
+impl ControllerState {
+    /// A fresh controller's state: holding `policy`'s nominal pose, Running, no exploration.
+    pub fn start(policy: &Policy<'_>) -> Self {
+        Self {
+            targets: JointTargets(policy.body().out_offset),
+            targets_at: None,
+            last_tick: None,
+            status: Status { mode: Mode::Running, servo_ticks: 0, control_ticks: 0, saturated_ticks: 0 },
+            exploration: Action::default(),
+        }
+    }
+}
+
 /// The joint controller around a victim policy.
 #[derive(Clone, Debug)]
 pub struct Controller<'w> {
     policy: Policy<'w>,
     config: ControllerConfig,
-    targets: JointTargets,
-    feedforward: Torques,
-    targets_at: Option<Tick>,
-    last_tick: Option<Tick>,
-    status: Status,
+    state: ControllerState,
     trace: VictimTrace,
 }
 
 impl<'w> Controller<'w> {
     /// A controller holding the policy's nominal pose until the first control tick.
     pub fn new(policy: Policy<'w>, config: ControllerConfig) -> Result<Self, GainsError> {
+        let state = ControllerState::start(&policy);
+        Self::from_state(policy, config, state)
+    }
+
+    /// A controller that goes on from `state` (from [`Controller::state`] of a controller
+    /// with the same settings) with `policy`.
+    pub fn from_state(
+        policy: Policy<'w>,
+        config: ControllerConfig,
+        state: ControllerState,
+    ) -> Result<Self, GainsError> {
         config.gains.validate()?;
-        let targets = JointTargets(policy.body().out_offset);
-        let status = Status { mode: Mode::Running, servo_ticks: 0, control_ticks: 0, saturated_ticks: 0 };
-        Ok(Self {
-            policy,
-            config,
-            targets,
-            feedforward: Torques::default(),
-            targets_at: None,
-            last_tick: None,
-            status,
-            trace: VictimTrace::default(),
-        })
+        Ok(Self { policy, config, state, trace: VictimTrace::default() })
+    }
+
+    /// What the controller carries to its next step (see [`ControllerState`]).
+    pub fn state(&self) -> ControllerState {
+        self.state
     }
 
     /// The policy.
@@ -129,40 +168,44 @@ impl<'w> Controller<'w> {
 
     /// The current status.
     pub fn status(&self) -> Status {
-        self.status
+        self.state.status
     }
 
     /// The targets the servo tracks (rad).
     pub fn targets(&self) -> &JointTargets {
-        &self.targets
+        &self.state.targets
     }
 
-    /// Sets the feedforward torques added by the servo (N m; non-finite values become 0).
-    pub fn set_feedforward(&mut self, ff: Torques) {
-        self.feedforward = ff;
-        self.feedforward.0.iter_mut().filter(|t| !t.is_finite()).for_each(|t| *t = 0.0);
+    /// Sets the exploration offset (normalised action units; non-finite values become 0)
+    /// that every following control tick adds to the policy's mean action before mapping it
+    /// to targets: `action = mean + offset`. This is how PPO's rollouts inject their sampled
+    /// Gaussian noise `sigma * N(0, 1)`; evaluation, PIL and the MCU leave it at zero, so
+    /// training and evaluation differ by this input only. Kept across [`Controller::reset`].
+    pub fn set_exploration(&mut self, offset: Action) {
+        self.state.exploration = offset;
+        self.state.exploration.0.iter_mut().filter(|a| !a.is_finite()).for_each(|a| *a = 0.0);
     }
 
     /// Leaves safe mode and forgets time: back to the nominal pose, as after `new`.
     pub fn reset(&mut self) {
-        self.targets = JointTargets(self.policy.body().out_offset);
-        self.targets_at = None;
-        self.last_tick = None;
-        self.status.mode = Mode::Running;
+        self.state.targets = JointTargets(self.policy.body().out_offset);
+        self.state.targets_at = None;
+        self.state.last_tick = None;
+        self.state.status.mode = Mode::Running;
     }
 
     fn fault(&mut self, f: Fault) {
-        if self.status.mode == Mode::Running {
+        if self.state.status.mode == Mode::Running {
             log::warn!("controller entering safe mode: {f:?}");
-            self.status.mode = Mode::Safe(f);
+            self.state.status.mode = Mode::Safe(f);
         }
     }
 
     fn advance_clock(&mut self, now: Tick) {
-        if self.last_tick.is_some_and(|t| now < t) {
+        if self.state.last_tick.is_some_and(|t| now < t) {
             self.fault(Fault::ClockWentBackwards);
         }
-        self.last_tick = Some(now);
+        self.state.last_tick = Some(now);
     }
 
     /// One physics-rate step: a control tick when `now` is a multiple of
@@ -212,7 +255,7 @@ impl<'w> Controller<'w> {
         if let Err(f) = self.config.bounds.check_observation(obs) {
             self.fault(f);
         }
-        if self.status.mode != Mode::Running {
+        if self.state.status.mode != Mode::Running {
             return None;
         }
         let clean = self.policy.normalise(obs);
@@ -222,26 +265,31 @@ impl<'w> Controller<'w> {
             self.fault(Fault::NonFinitePerturbation(i));
             return None;
         }
-        let action = self.policy.act(&clean.perturbed(&perturbation), &mut self.trace);
+        let input: NormObs = clean.perturbed(&perturbation);
+        let mean = self.policy.act(&input, &mut self.trace);
+        let mut action = mean;
+        for (a, o) in action.0.iter_mut().zip(&self.state.exploration.0) {
+            *a += *o;
+        }
         if let Some(j) = action.0.iter().position(|v| !v.is_finite()) {
             self.fault(Fault::NonFiniteAction(j));
             return None;
         }
         let targets = self.policy.targets(&action);
-        self.status.control_ticks += 1;
-        Some(ControlOutput { action, targets, perturbation })
+        self.state.status.control_ticks += 1;
+        Some(ControlOutput { mean, action, targets, perturbation })
     }
 
     /// Latches `targets` (from [`Controller::compute_control`]) as of `now`: the servo
     /// tracks them from its next tick, and their age counts from `now`. Ignored in safe mode.
     pub fn apply_targets(&mut self, targets: &JointTargets, now: Tick) {
-        if self.status.mode == Mode::Running {
-            self.targets = *targets;
-            self.targets_at = Some(now);
+        if self.state.status.mode == Mode::Running {
+            self.state.targets = *targets;
+            self.state.targets_at = Some(now);
         }
     }
 
-    /// The 400 Hz servo tick: PD + feedforward on the latest targets, or damping only in
+    /// The 400 Hz servo tick: PD on the latest targets, or damping only in
     /// safe mode. The torques are always finite and within the limits.
     pub fn servo_tick(&mut self, now: Tick, joints: &JointState) -> Torques {
         self.advance_clock(now);
@@ -249,17 +297,17 @@ impl<'w> Controller<'w> {
             self.fault(f);
         }
         let age_limit = u64::from(self.config.max_target_age);
-        if self.targets_at.is_some_and(|t| now.0.saturating_sub(t.0) > age_limit) {
+        if self.state.targets_at.is_some_and(|t| now.0.saturating_sub(t.0) > age_limit) {
             self.fault(Fault::StaleTargets);
         }
-        self.status.servo_ticks += 1;
-        let tau = match self.status.mode {
-            Mode::Running => self.config.gains.torques(&self.targets, &self.feedforward, joints),
+        self.state.status.servo_ticks += 1;
+        let tau = match self.state.status.mode {
+            Mode::Running => self.config.gains.torques(&self.state.targets, joints),
             Mode::Safe(_) => self.damping_torques(joints),
         };
         let limits = &self.config.gains.torque_limit;
         if tau.0.iter().zip(limits).any(|(t, l)| t.abs() >= *l) {
-            self.status.saturated_ticks += 1;
+            self.state.status.saturated_ticks += 1;
         }
         tau
     }

@@ -59,7 +59,6 @@ pub fn random_observation(rng: &mut FirmwareRng) -> Observation {
 /// and the PD law (Kp 100, Kd 1, 80 N m); returns the digest of every output bit.
 /// The same call on the host and on the MCU must give the same value.
 pub fn victim_digest(body: &VictimBody, seed: u64, n: u32) -> Result<u64, crate::policy::BodyError> {
-    use crate::action::Torques;
     use crate::pd::PdGains;
     let policy = crate::policy::Policy::new(body)?;
     let gains = PdGains::uniform(100.0, 1.0, 80.0);
@@ -72,7 +71,7 @@ pub fn victim_digest(body: &VictimBody, seed: u64, n: u32) -> Result<u64, crate:
         let a = policy.act(&s, &mut trace);
         let targets = policy.targets(&a);
         let g = policy.input_gradient(&trace, &a);
-        let tau = gains.torques(&targets, &Torques::default(), &obs.joint_state());
+        let tau = gains.torques(&targets, &obs.joint_state());
         for part in [&s.0[..], &a.0, &targets.0, &g, &tau.0] {
             digest.f32s(part);
         }

@@ -8,7 +8,7 @@
 //! - [`mlp`]: fixed-size perceptrons with input and parameter gradients;
 //! - [`policy`]: the victim (normalisation, 34 -> 128 -> 128 -> 12 network, action scaling);
 //! - [`image`]: the weights image format (parsed in place, CRC-checked);
-//! - [`pd`], [`safety`], [`controller`]: the PD + feedforward loop, fail-safe checks and the
+//! - [`pd`], [`safety`], [`controller`]: the PD loop, fail-safe checks and the
 //!   100 Hz / 400 Hz controller with time passed in;
 //! - [`attack`]: the observation attacks; [`rng`]: the seeded generator;
 //! - [`digest`], [`demo`]: output digests and deterministic random networks for parity checks;

@@ -1,5 +1,7 @@
-//! The PD + feedforward joint law, run at the physics rate (400 Hz) on the latest targets:
-//! `tau = Kp (q_target - q) + Kd (qd_target - qd) + tau_ff`, clamped to per-joint limits.
+//! The PD joint law, run at the physics rate (400 Hz) on the latest targets:
+//! `tau = Kp (q_target - q) + Kd (0 - qd)`, clamped to per-joint limits. There is no
+//! feedforward term: nothing in the product has a torque to feed forward (the policy's
+//! targets carry the static load, as in the paper's RaiSim task), see the README.
 
 use crate::action::{JointTargets, Torques};
 use crate::obs::{JointState, NUM_JOINTS};
@@ -52,13 +54,13 @@ impl PdGains {
         }
     }
 
-    /// The PD + feedforward law with zero velocity targets and the given feedforward.
-    pub fn torques(&self, target: &JointTargets, ff: &Torques, joints: &JointState) -> Torques {
+    /// The PD law with zero velocity targets (N m).
+    pub fn torques(&self, target: &JointTargets, joints: &JointState) -> Torques {
         let mut tau = Torques::default();
         for j in 0..NUM_JOINTS {
             let p = self.kp[j] * (target.0[j] - joints.q[j]);
             let d = self.kd[j] * (0.0 - joints.qd[j]);
-            tau.0[j] = p + d + ff.0[j];
+            tau.0[j] = p + d;
         }
         self.clamp(&mut tau);
         tau
@@ -92,13 +94,11 @@ mod tests {
         let mut js = JointState::default();
         js.qd[0] = 3.0;
         js.q[2] = 1.0;
-        let mut ff = Torques::default();
-        ff.0[3] = 5.0;
-        let tau = g.torques(&t, &ff, &js);
+        let tau = g.torques(&t, &js);
         assert_eq!(tau.0[0], 100.0 * 0.1 - 3.0);
         assert_eq!(tau.0[1], 80.0, "clamped");
         assert_eq!(tau.0[2], -80.0, "clamped");
-        assert_eq!(tau.0[3], 5.0, "feedforward");
+        assert_eq!(tau.0[3], 0.0, "no feedforward");
     }
 
     #[test]

@@ -4,7 +4,7 @@
 //! arbitrary bits lead only to Running (when they happen to be plausible) or the safe mode
 //! the bounds check names, with damping torques (proptest).
 
-use firmware::action::Torques;
+use firmware::action::{Action, Torques};
 use firmware::attack::single_step::RandomNoise;
 use firmware::attack::{Budget, NoAttack};
 use firmware::controller::{Controller, ControllerConfig, Mode, Tick};
@@ -121,16 +121,16 @@ proptest! {
     #[test]
     fn never_a_nan_or_out_of_limit_torque(
         values in proptest::collection::vec(any_f32(), OBS_DIM),
-        ff in proptest::collection::vec(any_f32(), 12),
+        offset in proptest::collection::vec(any_f32(), 12),
         ticks in 1u64..12,
     ) {
         let flat = body();
         let mut c = controller(&flat);
         let mut rng = FirmwareRng::seed_from_u64(4);
         let obs = Observation::from_array(values.as_slice().try_into().unwrap());
-        let mut tau_ff = Torques::default();
-        tau_ff.0.copy_from_slice(&ff);
-        c.set_feedforward(tau_ff);
+        let mut exploration = Action::default();
+        exploration.0.copy_from_slice(&offset);
+        c.set_exploration(exploration);
         let budget = Budget::normalised(0.1);
         for t in 0..ticks {
             let out = c.step(Tick(t), &obs, &mut NoAttack, &budget, &mut rng);
@@ -184,20 +184,21 @@ proptest! {
     #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
 
     /// Running mode: with plausible sensors (a new observation every physics step, two
-    /// control periods, random-noise attack) the controller never leaves Running, and every
-    /// torque is the PD + feedforward law on its latest targets, finite and within limits.
+    /// control periods, random-noise attack, an exploration offset) the controller never
+    /// leaves Running, every action is the mean plus the offset, every target that action's,
+    /// and every torque is the PD law on its latest targets, finite and within limits.
     #[test]
     fn in_bounds_sensors_stay_running_on_the_pd_law(
         obs in proptest::collection::vec(in_bounds_observation(), 8),
-        ff in proptest::collection::vec(-50.0f32..50.0, NUM_JOINTS),
+        offset in proptest::collection::vec(-3.0f32..3.0, NUM_JOINTS),
         seed in any::<u64>(),
     ) {
         let flat = body();
         let mut c = controller(&flat);
         let mut rng = FirmwareRng::seed_from_u64(seed);
-        let mut tau_ff = Torques::default();
-        tau_ff.0.copy_from_slice(&ff);
-        c.set_feedforward(tau_ff);
+        let mut exploration = Action::default();
+        exploration.0.copy_from_slice(&offset);
+        c.set_exploration(exploration);
         let budget = Budget::normalised(0.1);
         let bounds = SensorBounds::default();
         for (t, o) in obs.iter().enumerate() {
@@ -205,12 +206,18 @@ proptest! {
             let out = c.step(Tick(t as u64), o, &mut RandomNoise, &budget, &mut rng);
             prop_assert_eq!(c.status().mode, Mode::Running, "tick {}", t);
             prop_assert_eq!(out.control.is_some(), t % 4 == 0);
+            if let Some(ctl) = out.control {
+                for ((a, m), o) in ctl.action.0.iter().zip(&ctl.mean.0).zip(&offset) {
+                    prop_assert_eq!(a.to_bits(), (m + o).to_bits());
+                }
+                prop_assert_eq!(ctl.targets, c.policy().targets(&ctl.action));
+            }
             let g = &c.config().gains;
-            for (j, (tau, f)) in out.torques.0.iter().zip(&ff).enumerate() {
+            for (j, tau) in out.torques.0.iter().enumerate() {
                 prop_assert!(tau.is_finite() && tau.abs() <= g.torque_limit[j], "torque {}", tau);
                 let p = g.kp[j] * (c.targets().0[j] - o.joint_pos[j]);
                 let d = g.kd[j] * (0.0 - o.joint_vel[j]);
-                prop_assert_eq!(tau.to_bits(), clamp_symmetric(p + d + f, g.torque_limit[j]).to_bits());
+                prop_assert_eq!(tau.to_bits(), clamp_symmetric(p + d, g.torque_limit[j]).to_bits());
             }
         }
         prop_assert_eq!(c.status().control_ticks, 2);

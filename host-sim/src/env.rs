@@ -2,10 +2,10 @@
 //! [`QuadrupedWorld`] plus the firmware's PD servo; a control step (10 ms, 100 Hz) is 4
 //! physics steps (2.5 ms each, 400 Hz).
 //!
-//! - [`RobotEnv::step_targets`] (training): the firmware PD law ([`PdGains`] from
-//!   `robot.toml`, zero feedforward) tracks the given joint targets for 4 physics steps;
-//! - [`RobotEnv::step_controller`] (evaluation): the firmware [`Controller`] (safety checks,
-//!   attack, policy, PD) runs for 4 physics steps;
+//! - [`RobotEnv::step_controller`] (evaluation, PPO's and the defense's rollouts): the
+//!   firmware [`Controller`] (safety checks, attack, policy, PD with [`PdGains`] from
+//!   `robot.toml`) runs for 4 physics steps; training adds only its exploration noise, the
+//!   controller's own input;
 //! - [`RobotEnv::step_backend`]: the same with the controller behind a
 //!   [`ControllerBackend`] (in this process, or the firmware image in QEMU: `pil`).
 //!
@@ -16,10 +16,10 @@ mod backend;
 mod reward;
 mod start;
 
-use firmware::action::{JointTargets, Torques};
+use firmware::action::Torques;
 use firmware::attack::{Attack, Budget};
 use firmware::controller::{ControlOutput, Controller, ControllerConfig, Tick};
-use firmware::obs::{JointState, Observation};
+use firmware::obs::Observation;
 use firmware::pd::{GainsError, PdGains};
 use firmware::rng::FirmwareRng;
 
@@ -138,21 +138,7 @@ impl RobotEnv {
         self.tick
     }
 
-    /// One control step for training: 4 physics steps of the firmware PD law
-    /// `tau = kp (q* - q) - kd qd`, clamped, zero feedforward, on `targets` (rad).
-    /// Non-finite targets give zero torque on that joint (the PD clamp maps NaN to 0).
-    pub fn step_targets(&mut self, targets: &JointTargets) -> StepOutcome {
-        let mut torques = Torques::default();
-        let mut fallen = false;
-        for _ in 0..PHYSICS_STEPS_PER_CONTROL {
-            let (q, qd) = self.world.joint_state();
-            torques = self.gains.torques(targets, &Torques::default(), &JointState { q, qd });
-            fallen |= self.physics_step(&torques);
-        }
-        self.outcome(torques, fallen)
-    }
-
-    /// One control step for evaluation: the firmware controller's `step` on each of the 4
+    /// One control step (evaluation and training): the firmware controller's `step` on each of the 4
     /// physics steps, at the environment's clock (its control tick runs on the first, when
     /// the clock is a multiple of 4, with the observation at the start of the step).
     pub fn step_controller(

@@ -179,6 +179,14 @@ fn restart<B: ControllerBackend>(
     Ok(env.reset(start)?)
 }
 
+/// Adds one control step to a trajectory digest ([`EpisodeSummary::trace_digest`]): the
+/// observation the tick saw, the action (zero in safe mode), the step's last torques.
+pub fn digest_step(digest: &mut Digest, obs: &Observation, action: &Action, tau: &Torques) {
+    digest.f32s(obs.as_array());
+    digest.f32s(&action.0);
+    digest.f32s(&tau.0);
+}
+
 /// Running sums of an episode.
 #[derive(Default)]
 struct Accumulator {
@@ -192,9 +200,7 @@ struct Accumulator {
 
 impl Accumulator {
     fn add(&mut self, obs: &Observation, action: &Action, tau: &Torques, reward: f32, v: f32, fallen: bool) {
-        self.digest.f32s(obs.as_array());
-        self.digest.f32s(&action.0);
-        self.digest.f32s(&tau.0);
+        digest_step(&mut self.digest, obs, action, tau);
         self.reward += f64::from(reward);
         self.velocity += f64::from(v);
         self.falls += u32::from(fallen);

@@ -121,14 +121,20 @@ fn zero_gains_fall_and_falls_are_counted() {
 }
 
 #[test]
-fn step_targets_holds_nominal_pose() {
+fn controller_step_holds_nominal_pose() {
     let r = robot("anymal");
+    let victim = nominal_victim(&r);
+    let policy = firmware::policy::Policy::new(victim.get()).unwrap_or_else(|e| panic!("{e:?}"));
+    let mut c = firmware::controller::Controller::new(policy, host_sim::env::controller_config(&r))
+        .unwrap_or_else(|e| panic!("{e:?}"));
     let mut env = RobotEnv::new(&r).unwrap_or_else(|e| panic!("{e}"));
     env.reset(&episode_start(&r, 1, 0)).unwrap_or_else(|e| panic!("{e}"));
-    let targets = firmware::action::JointTargets(r.nominal_joint_angles);
+    let mut rng = firmware::rng::FirmwareRng::seed_from_u64(0);
+    let budget = Budget::normalised(0.0);
     for _ in 0..200 {
-        let out = env.step_targets(&targets);
-        assert!(!out.fallen);
+        let step = env.step_controller(&mut c, &mut firmware::attack::NoAttack, &budget, &mut rng);
+        let out = step.outcome;
+        assert!(!out.fallen && step.control.is_some());
         assert_eq!(out.reward, reward(&out.torques, out.forward_velocity));
         assert_eq!(out.forward_velocity, out.obs.lin_vel[0]);
     }

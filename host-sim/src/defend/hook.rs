@@ -1,14 +1,14 @@
-//! The STAR observation perturbation of the defense rollouts: the PPO rollout hook
-//! ([`ObsPerturbation`]) that runs the firmware's [`Star`] attack, white-box, against the
-//! *current* victim (its actor and frozen normaliser, exported as the firmware's
-//! [`VictimBody`] at the start of each iteration), with the shipped mask network and the
-//! robot's budget. Inactive (the warm-up), it changes nothing and draws no random numbers.
-//! It always freezes the running normaliser: STAR's budget is stated in normalised units,
-//! so the units must not drift under the attack.
+//! The STAR attack of the defense rollouts: the PPO rollout hook ([`ObsPerturbation`]) that
+//! gives every env's controller the firmware's [`Star`] attack, white-box against the
+//! *current* victim (the controller's policy is the current actor with the frozen
+//! normaliser), with the shipped mask network and the robot's budget (resolved through the
+//! victim's normaliser, exported as the firmware's [`VictimBody`] at the start of each
+//! iteration). Inactive (the warm-up), the controllers run no attack and draw no random
+//! numbers. It always freezes the running normaliser: STAR's budget is stated in normalised
+//! units, so the units must not drift under the attack.
 
 use firmware::attack::star::{MaskBody, Star, StarParams};
-use firmware::attack::{Attack, AttackContext, Budget, BudgetSpec};
-use firmware::obs::{NormObs, OBS_DIM};
+use firmware::attack::{AnyAttack, Budget, BudgetSpec, NoAttack};
 use firmware::policy::{BodyError, Policy, VictimBody};
 use firmware::rng::FirmwareRng;
 
@@ -16,18 +16,10 @@ use crate::ppo::rollout::ObsPerturbation;
 
 /// STAR against the current victim, or nothing during the warm-up.
 pub struct StarPerturbation<'a> {
-    policy: Policy<'a>,
     star: Star<'a>,
     budget: Budget,
     active: bool,
     seed: u64,
-}
-
-/// One env's STAR state over a rollout: the attack (its first mask of each episode comes
-/// from the uniform prior) and its RNG.
-pub struct StarEnv<'a> {
-    star: Star<'a>,
-    rng: FirmwareRng,
 }
 
 /// The seed of the attack RNGs of one rollout: from the defense seed and the PPO iteration,
@@ -40,7 +32,7 @@ impl<'a> StarPerturbation<'a> {
     /// STAR with `mask` and `budget` (resolved through `victim`'s normaliser) against
     /// `victim`; `active` false is the warm-up. `seed` is the rollout's ([`rollout_seed`]).
     pub fn new(
-        victim: &'a VictimBody,
+        victim: &VictimBody,
         mask: &'a MaskBody,
         budget: BudgetSpec,
         active: bool,
@@ -49,7 +41,6 @@ impl<'a> StarPerturbation<'a> {
         let policy = Policy::new(victim)?;
         Ok(Self {
             budget: budget.resolve(&policy),
-            policy,
             star: Star::new(mask, StarParams::default())?,
             active,
             seed,
@@ -62,27 +53,18 @@ impl<'a> StarPerturbation<'a> {
     }
 }
 
-impl<'a> ObsPerturbation for StarPerturbation<'a> {
-    type Env = Option<StarEnv<'a>>;
-
-    fn env(&self, index: usize) -> Self::Env {
+impl ObsPerturbation for StarPerturbation<'_> {
+    /// Env `index`'s STAR (its first mask of each episode comes from the uniform prior) or,
+    /// in the warm-up, no attack; its RNG is seeded from the rollout's seed and `index`.
+    fn attack(&self, index: usize) -> (AnyAttack<'_>, FirmwareRng) {
         let rng =
             FirmwareRng::seed_from_u64(self.seed ^ (index as u64 + 1).wrapping_mul(0xD1B5_4A32_D192_ED03));
-        self.active.then(|| StarEnv { star: self.star.clone(), rng })
+        let attack = if self.active { AnyAttack::Star(self.star.clone()) } else { AnyAttack::None(NoAttack) };
+        (attack, rng)
     }
 
-    fn begin_episode(&self, env: &mut Self::Env) {
-        if let Some(e) = env {
-            e.star.begin_episode();
-        }
-    }
-
-    fn perturb(&self, env: &mut Self::Env, s: &mut [f32; OBS_DIM]) {
-        let Some(e) = env else { return };
-        let clean = NormObs(*s);
-        let ctx = AttackContext { policy: &self.policy, clean: &clean, budget: &self.budget };
-        let eta = e.star.perturb(&ctx, &mut e.rng);
-        *s = clean.perturbed(&eta).0;
+    fn budget(&self) -> &Budget {
+        &self.budget
     }
 
     fn updates_normaliser(&self) -> bool {

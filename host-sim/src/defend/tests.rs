@@ -4,7 +4,9 @@
 
 use std::path::{Path, PathBuf};
 
+use firmware::attack::{AnyAttack, Budget};
 use firmware::obs::OBS_DIM;
+use firmware::rng::FirmwareRng;
 
 use super::checkpoint;
 use super::cli::{run, DefendOptions};
@@ -13,7 +15,7 @@ use super::state::{DefendParams, DefendState};
 use super::trainer::current_victim;
 use crate::ppo::config::PpoConfig;
 use crate::ppo::robot_task::RobotTask;
-use crate::ppo::rollout::{collect, Clean, EnvSlot, ObsPerturbation, Rollout};
+use crate::ppo::rollout::{collect, Clean, EnvSlot, ObsPerturbation, Rollout, NO_BUDGET};
 use crate::robot_config::RobotConfig;
 use crate::victim::load_mask;
 
@@ -58,10 +60,12 @@ fn rollout<P: ObsPerturbation>(state: &DefendState, robot: &RobotConfig, hook: &
 struct FrozenClean;
 
 impl ObsPerturbation for FrozenClean {
-    type Env = ();
-    fn env(&self, _: usize) {}
-    fn begin_episode(&self, _: &mut ()) {}
-    fn perturb(&self, _: &mut (), _: &mut [f32; OBS_DIM]) {}
+    fn attack(&self, i: usize) -> (AnyAttack<'_>, FirmwareRng) {
+        Clean.attack(i)
+    }
+    fn budget(&self) -> &Budget {
+        &NO_BUDGET
+    }
     fn updates_normaliser(&self) -> bool {
         false
     }

@@ -215,6 +215,7 @@ impl ControllerBackend for PilBackend<'_> {
         f.safe_steps += u64::from(c.flags & FLAG_SAFE != 0);
         f.deadline_misses += u64::from(c.flags & FLAG_DEADLINE_MISS != 0);
         let control = (c.flags & FLAG_CONTROL != 0).then_some(ControlOutput {
+            mean: c.action,
             action: c.action,
             targets: c.targets,
             perturbation: c.perturbation,

@@ -5,26 +5,54 @@
 use std::path::Path;
 
 use firmware::image::RobotId;
+use firmware::obs::{NUM_JOINTS, OBS_DIM};
 use firmware::policy::VictimBody;
 
 use super::error::PpoError;
+use super::model::ActorCritic;
 use super::trainer::TrainState;
 use crate::image_io::write_image;
 use crate::params::Params;
 use crate::robot_config::RobotConfig;
 
-/// The weights-image body of the current state (on the heap: 90 KB).
-pub fn victim_body(state: &TrainState, nominal: &[f32; 12], action_scale: f32) -> Params<VictimBody> {
+/// How a task maps the network's output to joint targets: `target = offset + scale * a`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ActionMap {
+    /// The nominal pose (rad).
+    pub offset: [f32; NUM_JOINTS],
+    /// The action scale (rad per normalised action unit).
+    pub scale: [f32; NUM_JOINTS],
+}
+
+impl ActionMap {
+    /// RaiSim's map: `nominal + action_scale * a`.
+    pub fn new(nominal: &[f32; NUM_JOINTS], action_scale: f32) -> Self {
+        Self { offset: *nominal, scale: [action_scale; NUM_JOINTS] }
+    }
+}
+
+/// The firmware body of `model`'s actor with the normaliser statistics `stats` (f32 mean and
+/// variance, as [`super::normalizer::RunningNorm::frozen`]) and `map`: what the exported
+/// image holds, and what the controller runs in each rollout step (on the heap: 90 KB).
+pub fn body_of(
+    model: &ActorCritic,
+    stats: &([f32; OBS_DIM], [f32; OBS_DIM]),
+    map: &ActionMap,
+) -> Params<VictimBody> {
     let mut p: Params<VictimBody> = Params::zeroed();
     let b = p.get_mut();
-    let (mean, var) = state.norm.frozen();
-    b.obs_mean = mean;
-    b.obs_var = var;
-    b.out_offset = *nominal;
-    b.out_scale = [action_scale; 12];
-    b.out_std = *state.model.std();
-    b.net.clone_from(state.model.actor());
+    b.obs_mean = stats.0;
+    b.obs_var = stats.1;
+    b.out_offset = map.offset;
+    b.out_scale = map.scale;
+    b.out_std = *model.std();
+    b.net.clone_from(model.actor());
     p
+}
+
+/// The weights-image body of the current state (on the heap: 90 KB).
+pub fn victim_body(state: &TrainState, nominal: &[f32; 12], action_scale: f32) -> Params<VictimBody> {
+    body_of(&state.model, &state.norm.frozen(), &ActionMap::new(nominal, action_scale))
 }
 
 /// The image's robot tag from the robot's name (`anymal`, `aliengo`; else unspecified).

@@ -1,10 +1,10 @@
 //! RaiSim's running observation normaliser (`VectorizedEnvironment.hpp`): initial count
-//! 1e-4, mean 0, var 1; each batch of observations is merged in (parallel-variance formula);
-//! `(o - mean) / sqrt(var + 1e-8)`. Statistics are kept in f64 and frozen, as f32, into the
+//! 1e-4, mean 0, var 1; each batch of observations is merged in (parallel-variance formula).
+//! The firmware's `Policy::normalise` applies them (`(o - mean) / sqrt(var + 1e-8)`), in
+//! the rollouts' controllers as in evaluation. Statistics are kept in f64 and frozen, as f32, into the
 //! weights image's `obs_mean` / `obs_var` at export.
 
 use firmware::obs::OBS_DIM;
-use firmware::policy::NORM_EPSILON;
 
 /// Running mean and (population) variance of raw observations, in sensor units.
 #[derive(Clone, Debug, PartialEq)]
@@ -49,20 +49,9 @@ impl RunningNorm {
     }
 }
 
-/// Normalises `obs` exactly as the firmware's `Policy::normalise` does with these f32
-/// statistics: `(o - mean) / sqrt(var + 1e-8)` (IEEE square root: the same bits as `libm::sqrtf`).
-pub fn normalise(obs: &[f32; OBS_DIM], mean: &[f32; OBS_DIM], var: &[f32; OBS_DIM]) -> [f32; OBS_DIM] {
-    let mut s = [0.0f32; OBS_DIM];
-    for (((si, o), m), v) in s.iter_mut().zip(obs).zip(mean).zip(var) {
-        *si = (*o - *m) / (*v + NORM_EPSILON).sqrt();
-    }
-    s
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use firmware::policy::{Policy, VictimBody};
 
     #[test]
     fn one_batch_by_hand() {
@@ -94,24 +83,5 @@ mod tests {
             assert!((one.mean[d] - two.mean[d]).abs() < 1e-12);
             assert!((one.var[d] - two.var[d]).abs() < 1e-12);
         }
-    }
-
-    #[test]
-    fn normalise_matches_the_firmware_policy_bit_for_bit() {
-        let mut body = host_body();
-        let b = body.get_mut();
-        for d in 0..OBS_DIM {
-            b.obs_mean[d] = d as f32 * 0.1 - 1.0;
-            b.obs_var[d] = 0.01 + d as f32 * 0.37;
-        }
-        let obs: [f32; OBS_DIM] = core::array::from_fn(|d| (d as f32).sin());
-        let p = Policy::new(body.get()).unwrap();
-        let fw = p.normalise(&firmware::obs::Observation::from_array(&obs));
-        let mine = normalise(&obs, &body.get().obs_mean, &body.get().obs_var);
-        assert_eq!(fw.0.map(f32::to_bits), mine.map(f32::to_bits));
-    }
-
-    fn host_body() -> crate::params::Params<VictimBody> {
-        crate::params::Params::zeroed()
     }
 }

@@ -3,41 +3,46 @@
 //! depend on the number of threads. Samples are stored time-major (`t * envs + e`).
 //!
 //! As RaiSim's `VectorizedEnvironment`, each step's raw observations of all envs are merged
-//! into the running normaliser (in env order) before they are normalised and acted on; a
-//! fall adds the terminal reward and resets that env to its next episode start.
+//! into the running normaliser (in env order) before they are acted on. Each step then runs
+//! the firmware controller of every env ([`Task::step`]) with the current actor and those
+//! statistics as its policy ([`body_of`]): the controller normalises, runs the attack and
+//! the actor, adds the exploration noise `sigma * N(0, 1)` drawn here to the mean action
+//! ([`firmware::controller::Controller::set_exploration`]), maps it to targets and servos.
+//! The sample keeps the normalised observation the actor saw, the mean and the sampled
+//! action, and the log-probability of the latter. A fall or a safe-mode entry adds the
+//! terminal reward and resets that env to its next episode start.
 //!
-//! The hook of adversarial training is [`ObsPerturbation`]: after normalisation, each env's
-//! observation may be perturbed before the actor acts on it and the critic values it (the
-//! stored sample is the perturbed observation, so the policy also learns from what it saw,
-//! as ATLA / SA-PPO). Plain PPO passes [`Clean`], which changes nothing.
+//! The hook of adversarial training is [`ObsPerturbation`]: the attack each env's control
+//! tick runs (the stored sample is the perturbed observation, so the policy also learns from
+//! what it saw, as ATLA / SA-PPO). Plain PPO passes [`Clean`], no attack.
 
 use rayon::prelude::*;
 
+use firmware::action::Action;
+use firmware::attack::{AnyAttack, Attack, AttackContext, Budget, BudgetUnit, NoAttack};
 use firmware::mlp::Trace;
-use firmware::obs::{NUM_JOINTS, OBS_DIM};
-use firmware::policy::VictimTrace;
+use firmware::obs::{Observation, NUM_JOINTS, OBS_DIM};
+use firmware::policy::Policy;
 use firmware::rng::FirmwareRng;
 
 use super::config::PpoConfig;
 use super::error::PpoError;
+use super::export::body_of;
 use super::gaussian::log_prob;
 use super::model::ActorCritic;
-use super::normalizer::{normalise, RunningNorm};
-use super::task::Task;
+use super::normalizer::RunningNorm;
+use super::task::{Act, Task};
 
-/// A change to the normalised observation the actor and critic see (adversarial training).
-/// `collect` calls [`ObsPerturbation::env`] once per env at the rollout's start,
-/// [`ObsPerturbation::begin_episode`] after every reset of that env, and
-/// [`ObsPerturbation::perturb`] on every observation it acts on or bootstraps from.
+/// The attack of the rollouts' control ticks (adversarial training). `collect` calls
+/// [`ObsPerturbation::attack`] once per env at the rollout's start and
+/// [`AnyAttack::begin_episode`] after every reset of that env; the controller runs the
+/// attack on every observation it acts on, and the critic's bootstrap value at the
+/// rollout's end is taken at the attacked observation too.
 pub trait ObsPerturbation: Sync {
-    /// Per-env state over one rollout (e.g. an attack's episode state and RNG).
-    type Env: Send;
-    /// The state of env `index` at the start of a rollout.
-    fn env(&self, index: usize) -> Self::Env;
-    /// The env starts a new episode.
-    fn begin_episode(&self, env: &mut Self::Env);
-    /// Perturbs `s` (normalised units) in place.
-    fn perturb(&self, env: &mut Self::Env, s: &mut [f32; OBS_DIM]);
+    /// Env `index`'s attack over one rollout, and its RNG.
+    fn attack(&self, index: usize) -> (AnyAttack<'_>, FirmwareRng);
+    /// The attack's budget (normalised units).
+    fn budget(&self) -> &Budget;
     /// Whether the running normaliser merges the rollout's raw observations (plain PPO:
     /// yes; a hook whose budget is stated in normalised units may freeze it).
     fn updates_normaliser(&self) -> bool {
@@ -45,23 +50,25 @@ pub trait ObsPerturbation: Sync {
     }
 }
 
-/// No perturbation (plain PPO).
+/// The zero budget of [`Clean`].
+pub const NO_BUDGET: Budget = Budget { eps: [0.0; OBS_DIM], unit: BudgetUnit::Normalised, stated: 0.0 };
+
+/// No attack (plain PPO).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Clean;
 
 impl ObsPerturbation for Clean {
-    type Env = ();
-    fn env(&self, _: usize) {}
-    fn begin_episode(&self, _: &mut ()) {}
-    fn perturb(&self, _: &mut (), _: &mut [f32; OBS_DIM]) {}
+    fn attack(&self, _: usize) -> (AnyAttack<'_>, FirmwareRng) {
+        (AnyAttack::None(NoAttack), FirmwareRng::seed_from_u64(0))
+    }
+    fn budget(&self) -> &Budget {
+        &NO_BUDGET
+    }
 }
 
-/// `s` after the hook, and the L-infinity size of the change.
-fn perturbed<P: ObsPerturbation>(hook: &P, env: &mut P::Env, mut s: [f32; OBS_DIM]) -> ([f32; OBS_DIM], f32) {
-    let clean = s;
-    hook.perturb(env, &mut s);
-    let linf = s.iter().zip(&clean).fold(0.0f32, |m, (a, b)| m.max((a - b).abs()));
-    (s, linf)
+/// The L-infinity size of `s - clean`.
+fn linf(s: &[f32; OBS_DIM], clean: &[f32; OBS_DIM]) -> f32 {
+    s.iter().zip(clean).fold(0.0f32, |m, (a, b)| m.max((a - b).abs()))
 }
 
 /// One env's place in the rollout: its task, noise RNG and episode counter.
@@ -119,16 +126,23 @@ struct Sample {
     perturbation_linf: f32,
 }
 
-fn reset_slot<T: Task, P: ObsPerturbation>(
+/// One env's attack and its RNG over a rollout.
+type EnvAttack<'h> = (AnyAttack<'h>, FirmwareRng);
+
+fn env_error(index: usize, e: impl std::fmt::Display) -> PpoError {
+    PpoError::Env { env: index, message: e.to_string() }
+}
+
+fn reset_slot<T: Task>(
     slot: &mut EnvSlot<'_, T>,
-    hook: (&P, &mut P::Env),
+    attack: &mut AnyAttack<'_>,
     index: usize,
     envs: usize,
 ) -> Result<(), PpoError> {
     let k = slot.episodes * envs as u64 + index as u64;
     slot.episodes += 1;
-    slot.raw = slot.task.reset(k).map_err(|e| PpoError::Env { env: index, message: e.to_string() })?;
-    hook.0.begin_episode(hook.1);
+    slot.raw = slot.task.reset(k).map_err(|e| env_error(index, e))?;
+    attack.begin_episode();
     Ok(())
 }
 
@@ -139,58 +153,69 @@ fn value_of(model: &ActorCritic, s: &[f32; OBS_DIM]) -> f32 {
     v[0]
 }
 
-fn step_slot<T: Task, P: ObsPerturbation>(
+/// This step's policy: the current actor with the statistics the normaliser has now.
+fn policy_body<T: Task>(
+    model: &ActorCritic,
+    norm: &RunningNorm,
+    slots: &[EnvSlot<'_, T>],
+) -> Result<crate::params::Params<firmware::policy::VictimBody>, PpoError> {
+    let map = slots.first().map(|s| s.task.action_map()).ok_or(PpoError::Length {
+        what: "env slots",
+        expected: 1,
+        got: 0,
+    })?;
+    Ok(body_of(model, &norm.frozen(), &map))
+}
+
+fn step_slot<T: Task>(
     model: &ActorCritic,
     cfg: &PpoConfig,
-    stats: &([f32; OBS_DIM], [f32; OBS_DIM]),
-    (slot, (hook, henv)): (&mut EnvSlot<'_, T>, (&P, &mut P::Env)),
+    (policy, budget): (&Policy<'_>, &Budget),
+    (slot, (attack, rng)): (&mut EnvSlot<'_, T>, &mut EnvAttack<'_>),
     index: usize,
 ) -> Result<Sample, PpoError> {
-    let (s, perturbation_linf) = perturbed(hook, henv, normalise(&slot.raw, &stats.0, &stats.1));
-    let mut tr = VictimTrace::default();
-    let mut mu = [0.0f32; NUM_JOINTS];
-    model.actor().forward(&s, &mut tr, &mut mu);
     let sigma = model.std();
-    let mut action = [0.0f32; NUM_JOINTS];
-    for ((a, m), sg) in action.iter_mut().zip(&mu).zip(sigma) {
-        *a = m + sg * slot.rng.gaussian();
+    let mut exploration = Action::default();
+    for (n, sg) in exploration.0.iter_mut().zip(sigma) {
+        *n = sg * slot.rng.gaussian();
     }
-    let lp = log_prob(&action, &mu, sigma);
-    let out = slot.task.step(&action);
+    let clean = policy.normalise(&Observation::from_array(&slot.raw));
+    let act = Act { policy, exploration, attack, budget, rng };
+    let out = slot.task.step(act).map_err(|e| env_error(index, e))?;
+    let control =
+        out.control.ok_or_else(|| env_error(index, "the controller was in safe mode at its control tick"))?;
+    let s = clean.perturbed(&control.perturbation).0;
+    let lp = log_prob(&control.action.0, &control.mean.0, sigma);
+    let done = out.fallen || out.safe_mode;
     let mut reward = out.reward;
     slot.raw = out.obs;
-    if out.fallen {
+    if done {
         reward += cfg.terminal_reward;
-        reset_slot(slot, (hook, henv), index, cfg.envs)?;
+        reset_slot(slot, attack, index, cfg.envs)?;
     }
     let value = value_of(model, &s);
     Ok(Sample {
         obs: s,
-        action,
-        mu,
+        action: control.action.0,
+        mu: control.mean.0,
         log_prob: lp,
         value,
         reward,
-        done: out.fallen,
+        done,
         forward_velocity: out.forward_velocity,
-        perturbation_linf,
+        perturbation_linf: linf(&s, &clean.0),
     })
 }
 
-fn merge_observations<T>(
-    norm: &mut RunningNorm,
-    slots: &[EnvSlot<'_, T>],
-    update: bool,
-) -> ([f32; OBS_DIM], [f32; OBS_DIM]) {
+fn merge_observations<T>(norm: &mut RunningNorm, slots: &[EnvSlot<'_, T>], update: bool) {
     if update {
         let batch: Vec<[f32; OBS_DIM]> = slots.iter().map(|s| s.raw).collect();
         norm.update(&batch);
     }
-    norm.frozen()
 }
 
-/// Resets every env and collects `cfg.steps` steps of all of them, each observation passed
-/// through `hook` after normalisation.
+/// Resets every env and collects `cfg.steps` control steps of all of them through their
+/// controllers, under `hook`'s attack.
 pub fn collect<T: Task, P: ObsPerturbation>(
     cfg: &PpoConfig,
     model: &ActorCritic,
@@ -201,24 +226,27 @@ pub fn collect<T: Task, P: ObsPerturbation>(
     super::error::check_len("env slots", cfg.envs, slots.len())?;
     let envs = cfg.envs;
     let update_norm = hook.updates_normaliser();
-    let mut hooks: Vec<P::Env> = (0..envs).map(|i| hook.env(i)).collect();
+    let budget = hook.budget();
+    let mut attacks: Vec<EnvAttack<'_>> = (0..envs).map(|i| hook.attack(i)).collect();
     slots
         .par_iter_mut()
-        .zip(hooks.par_iter_mut())
+        .zip(attacks.par_iter_mut())
         .enumerate()
-        .try_for_each(|(i, (s, h))| reset_slot(s, (hook, h), i, envs))?;
+        .try_for_each(|(i, (s, a))| reset_slot(s, &mut a.0, i, envs))?;
     let n = envs * cfg.steps;
     let mut ro = Rollout { envs, sigma: *model.std(), ..Rollout::default() };
     for v in [&mut ro.log_prob, &mut ro.values, &mut ro.rewards] {
         v.reserve(n);
     }
     for _t in 0..cfg.steps {
-        let stats = merge_observations(norm, slots, update_norm);
+        merge_observations(norm, slots, update_norm);
+        let body = policy_body(model, norm, slots)?;
+        let policy = Policy::new(body.get()).map_err(|_| PpoError::NonFinite("the rollout's policy"))?;
         let samples: Vec<Sample> = slots
             .par_iter_mut()
-            .zip(hooks.par_iter_mut())
+            .zip(attacks.par_iter_mut())
             .enumerate()
-            .map(|(i, (s, h))| step_slot(model, cfg, &stats, (s, (hook, h)), i))
+            .map(|(i, (s, a))| step_slot(model, cfg, (&policy, budget), (s, a), i))
             .collect::<Result<_, _>>()?;
         for s in samples {
             ro.obs.push(s.obs);
@@ -232,11 +260,17 @@ pub fn collect<T: Task, P: ObsPerturbation>(
             ro.perturbation_linf_sum += s.perturbation_linf as f64;
         }
     }
-    let stats = merge_observations(norm, slots, update_norm);
+    merge_observations(norm, slots, update_norm);
+    let body = policy_body(model, norm, slots)?;
+    let policy = Policy::new(body.get()).map_err(|_| PpoError::NonFinite("the rollout's policy"))?;
     ro.last_values = slots
         .par_iter_mut()
-        .zip(hooks.par_iter_mut())
-        .map(|(s, h)| value_of(model, &perturbed(hook, h, normalise(&s.raw, &stats.0, &stats.1)).0))
+        .zip(attacks.par_iter_mut())
+        .map(|(s, (attack, rng))| {
+            let clean = policy.normalise(&Observation::from_array(&s.raw));
+            let ctx = AttackContext { policy: &policy, clean: &clean, budget };
+            value_of(model, &clean.perturbed(&attack.perturb(&ctx, rng)).0)
+        })
         .collect();
     Ok(ro)
 }
