@@ -1,5 +1,5 @@
 //! `robot.toml`: the per-robot settings beside each URDF (joint order, nominal pose, servo
-//! gains, torque limits, foot links, attack budget, ground friction).
+//! gains, torque limits, foot links, attack budget, ground friction, the motor model).
 //!
 //! Loading never panics: a missing field, a value of the wrong type, a number out of range
 //! or a name the URDF does not have is a [`ConfigError`] naming the file and the field.
@@ -10,6 +10,7 @@ use serde::Deserialize;
 
 use firmware::attack::{BudgetSpec, BudgetUnit};
 
+use crate::sim::actuator::{ActuatorModel, Actuators, DcMotor};
 use crate::sim::urdf::{JointKind, Urdf};
 
 /// Number of actuated joints of a quadruped (3 per leg).
@@ -51,6 +52,8 @@ pub struct RobotConfig {
     pub attack_budget: BudgetSpec,
     /// Coulomb friction coefficient of ground and robot colliders (`ground.friction`).
     pub ground_friction: f32,
+    /// The motor model the plant applies (`[actuator]`; `ideal` when the table is absent).
+    pub actuators: Actuators,
 }
 
 /// Why a `robot.toml` could not be used.
@@ -106,6 +109,25 @@ struct RawConfig {
     control: RawControl,
     attack: RawAttack,
     ground: RawGround,
+    actuator: Option<RawActuator>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawActuator {
+    model: String,
+    dc_motor: Option<RawDcMotor>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawDcMotor {
+    saturation_torque: Vec<f32>,
+    effort_limit: Vec<f32>,
+    velocity_limit: Vec<f32>,
+    armature: Vec<f32>,
+    viscous_friction: Vec<f32>,
+    coulomb_friction: Vec<f32>,
 }
 
 #[derive(Deserialize)]
@@ -238,6 +260,37 @@ impl Validator<'_> {
             torque_limits,
             attack_budget: self.budget(raw.attack)?,
             ground_friction: self.number("ground.friction", raw.ground.friction, 0.0, 10.0)?,
+            actuators: raw.actuator.map(|a| self.actuators(a)).transpose()?.unwrap_or_default(),
+        })
+    }
+
+    /// `actuator.model` (`"ideal"` or `"dc-motor"`) and `[actuator.dc_motor]` (required by
+    /// `dc-motor`; checked whenever present).
+    fn actuators(&self, a: RawActuator) -> Result<Actuators, ConfigError> {
+        let model = ActuatorModel::parse(&a.model).ok_or_else(|| {
+            self.invalid("actuator.model", format!("'{}' is not \"ideal\" or \"dc-motor\"", a.model))
+        })?;
+        let dc_motor = a.dc_motor.map(|d| self.dc_motor(d)).transpose()?;
+        if model == ActuatorModel::DcMotor && dc_motor.is_none() {
+            return Err(self.invalid("actuator.dc_motor", "\"dc-motor\" needs this table".into()));
+        }
+        Ok(Actuators { model, dc_motor })
+    }
+
+    fn dc_motor(&self, d: RawDcMotor) -> Result<DcMotor, ConfigError> {
+        let f = "actuator.dc_motor";
+        Ok(DcMotor {
+            saturation_torque: self.numbers(
+                &format!("{f}.saturation_torque"),
+                d.saturation_torque,
+                1e-3,
+                1e4,
+            )?,
+            effort_limit: self.numbers(&format!("{f}.effort_limit"), d.effort_limit, 1e-3, 1e4)?,
+            velocity_limit: self.numbers(&format!("{f}.velocity_limit"), d.velocity_limit, 1e-3, 1e4)?,
+            armature: self.numbers(&format!("{f}.armature"), d.armature, 0.0, 100.0)?,
+            viscous_friction: self.numbers(&format!("{f}.viscous_friction"), d.viscous_friction, 0.0, 1e3)?,
+            coulomb_friction: self.numbers(&format!("{f}.coulomb_friction"), d.coulomb_friction, 0.0, 1e3)?,
         })
     }
 

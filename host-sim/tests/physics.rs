@@ -55,14 +55,18 @@ struct StandingRun {
 
 /// 4 s of PD hold of the nominal pose after a drop of `drop` metres.
 fn stand(robot: &str, drop: f32) -> StandingRun {
-    let config = load(robot);
-    let mut w = world(&config, PhysicsSettings::default());
+    stand_with(&load(robot), drop)
+}
+
+/// [`stand`] with an explicit configuration.
+fn stand_with(config: &RobotConfig, drop: f32) -> StandingRun {
+    let mut w = world(config, PhysicsSettings::default());
     let start = InitialState { height_offset: drop, ..Default::default() };
     w.reset(&start).unwrap_or_else(|e| panic!("{e}"));
     let mut run =
         StandingRun { late_height: (f32::MAX, f32::MIN), fell_at: None, feet: [false; 4], max_anchor: 0.0 };
     for step in 0..steps(4.0) {
-        let tau = pd(&config, &w, &config.nominal_joint_angles);
+        let tau = pd(config, &w, &config.nominal_joint_angles);
         w.apply_torques_and_step(&tau);
         if w.fallen() && run.fell_at.is_none() {
             run.fell_at = Some(step);
@@ -78,7 +82,10 @@ fn stand(robot: &str, drop: f32) -> StandingRun {
 }
 
 fn check_standing(robot: &str) {
-    let run = stand(robot, 0.02);
+    check_run(robot, &stand(robot, 0.02));
+}
+
+fn check_run(robot: &str, run: &StandingRun) {
     let (lo, hi) = run.late_height;
     println!(
         "{robot}: height over last 2 s {lo:.4}..{hi:.4} m, anchor error max {:.3} mm",
@@ -89,6 +96,18 @@ fn check_standing(robot: &str) {
     assert!(hi - lo < 0.01, "{robot}: height not steady: {lo}..{hi}");
     assert!(lo > 0.3, "{robot}: trunk sank to {lo} m");
     assert!(run.max_anchor < 1e-3, "{robot}: joint anchor drift {} m", run.max_anchor);
+}
+
+/// The `dc-motor` plant (torque-speed envelope, friction, armature) of both robots, with the
+/// parameters documented in their robot.toml, holds the nominal pose as the ideal one does.
+#[test]
+fn dc_motor_plant_stands_after_a_small_drop() {
+    for robot in ["anymal", "aliengo"] {
+        let mut config = load(robot);
+        assert!(config.actuators.dc_motor.is_some(), "{robot}: dc-motor parameters documented");
+        config.actuators.model = host_sim::sim::actuator::ActuatorModel::DcMotor;
+        check_run(robot, &stand_with(&config, 0.02));
+    }
 }
 
 #[test]

@@ -24,13 +24,19 @@ pub struct Assembly {
 }
 
 impl Assembly {
-    /// A fresh world: every body at the origin at rest (the caller places them), ground
+    /// A fresh world: every body at the origin at rest (the caller places them), with the
+    /// mass properties `masses` (one per model body: the model's, plus any armature), ground
     /// friction `friction` (also on every robot collider), restitution 0.
-    pub fn new(model: &RobotModel, settings: &PhysicsSettings, friction: f32) -> Self {
+    pub fn new(
+        model: &RobotModel,
+        masses: &[MassProperties],
+        settings: &PhysicsSettings,
+        friction: f32,
+    ) -> Self {
         let mut physics = PhysicsWorld::new();
         physics.gravity = Vector::new(0.0, 0.0, -GRAVITY);
         physics.integration_parameters = settings.integration_parameters();
-        let bodies = insert_bodies(&mut physics, model, friction, settings.fixed_base);
+        let bodies = insert_bodies(&mut physics, model, masses, friction, settings.fixed_base);
         insert_joints(&mut physics, model, &bodies);
         let ground = insert_ground(&mut physics, friction);
         Self { physics, bodies, ground }
@@ -40,14 +46,15 @@ impl Assembly {
 fn insert_bodies(
     physics: &mut PhysicsWorld,
     model: &RobotModel,
+    masses: &[MassProperties],
     friction: f32,
     fixed_base: bool,
 ) -> Vec<RigidBodyHandle> {
     let mut handles = Vec::with_capacity(model.bodies.len());
-    for (index, body) in model.bodies.iter().enumerate() {
+    for (index, (body, mass)) in model.bodies.iter().zip(masses).enumerate() {
         let kind = if index == 0 && fixed_base { RigidBodyType::Fixed } else { RigidBodyType::Dynamic };
         let rb = RigidBodyBuilder::new(kind)
-            .additional_mass_properties(body.mass)
+            .additional_mass_properties(*mass)
             .can_sleep(false)
             .user_data(index as u128)
             .build();

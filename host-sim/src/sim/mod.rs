@@ -2,8 +2,10 @@
 //!
 //! - [`urdf`]: a small URDF reader (primitive shapes, revolute/continuous/fixed joints);
 //! - [`model`]: the URDF as rigid bodies (fixed links merged) and revolute joints;
+//! - [`actuator`]: the motor model the plant applies (`ideal` or `dc-motor`);
 //! - [`world`]: [`QuadrupedWorld`], the rapier world and its step/observe API.
 
+pub mod actuator;
 mod assembly;
 pub mod body_pose;
 mod contacts;

@@ -7,6 +7,7 @@ use std::path::Path;
 
 use rapier3d::prelude::*;
 
+use super::actuator::{with_armature, DcMotor};
 use super::assembly::Assembly;
 use super::body_pose::BodyPose;
 use super::contacts::for_each_touching_body;
@@ -43,6 +44,11 @@ pub struct QuadrupedWorld {
     nominal: [f32; NUM_JOINTS],
     trunk_height: f32,
     torque_limits: [f32; NUM_JOINTS],
+    /// The DC motor model when `robot.toml` makes it active (`None`: ideal actuators).
+    motor: Option<DcMotor>,
+    /// Mass properties of each model body as rapier gets them (the model's, plus the
+    /// armature of the joint that drives it under the DC motor model).
+    masses: Vec<MassProperties>,
     /// Model joint index of each config joint.
     joint_order: [usize; NUM_JOINTS],
     /// Model body index of each leg's foot link.
@@ -68,7 +74,9 @@ impl QuadrupedWorld {
         let model = RobotModel::build(&urdf)?;
         let joint_order = config_joint_order(config, &model)?;
         let foot_bodies = config_foot_bodies(config, &model)?;
-        let assembly = Assembly::new(&model, &settings, config.ground_friction);
+        let motor = config.actuators.active_dc_motor().copied();
+        let masses = body_masses(&model, &joint_order, motor.as_ref());
+        let assembly = Assembly::new(&model, &masses, &settings, config.ground_friction);
         let mut world = Self {
             model,
             settings,
@@ -76,6 +84,8 @@ impl QuadrupedWorld {
             nominal: config.nominal_joint_angles,
             trunk_height: config.trunk_height,
             torque_limits: config.torque_limits,
+            motor,
+            masses,
             joint_order,
             foot_bodies,
             assembly,
@@ -88,7 +98,7 @@ impl QuadrupedWorld {
     /// episodes) with the robot in the nominal pose perturbed by `initial`.
     pub fn reset(&mut self, initial: &InitialState) -> Result<(), WorldError> {
         initial.check()?;
-        self.assembly = Assembly::new(&self.model, &self.settings, self.friction);
+        self.assembly = Assembly::new(&self.model, &self.masses, &self.settings, self.friction);
         let base = BaseState {
             pose: Pose::from_parts(
                 Vector::new(0.0, 0.0, self.trunk_height + initial.height_offset),
@@ -123,7 +133,9 @@ impl QuadrupedWorld {
     /// Each torque is an equal and opposite couple on the child and parent bodies about the
     /// joint axis, cleared after the step. A torque beyond the actuator limit of
     /// `robot.toml` is clamped to it (the motor cannot give more); a non-finite torque
-    /// counts as 0.
+    /// counts as 0. Under the `dc-motor` model the joint then receives
+    /// [`DcMotor::joint_torque`] of that command at the joint's speed at the start of the
+    /// step (the torque-speed envelope and the joint friction).
     pub fn apply_torques_and_step(&mut self, tau: &[f32; NUM_JOINTS]) {
         let torques = self.body_torques(tau);
         let bodies = &mut self.assembly.physics.bodies;
@@ -139,9 +151,13 @@ impl QuadrupedWorld {
     /// Net torque on each body (world frame, N m) from the joint torques `tau`.
     fn body_torques(&self, tau: &[f32; NUM_JOINTS]) -> Vec<Vector> {
         let mut torques = vec![Vector::ZERO; self.model.bodies.len()];
+        let speeds = self.motor.map(|m| (m, self.joint_state().1));
         for (k, &j) in self.joint_order.iter().enumerate() {
             let limit = self.torque_limits[k];
-            let t = if tau[k].is_finite() { tau[k].clamp(-limit, limit) } else { 0.0 };
+            let mut t = if tau[k].is_finite() { tau[k].clamp(-limit, limit) } else { 0.0 };
+            if let Some((motor, qd)) = &speeds {
+                t = motor.joint_torque(k, t, qd[k]);
+            }
             let joint = &self.model.joints[j];
             let axis = self.body(joint.parent).rotation() * (joint.frame_in_parent.rotation * Vector::X);
             torques[joint.child] += axis * t;
@@ -269,6 +285,24 @@ impl QuadrupedWorld {
         // Handles come from the assembly built with the model: every index is present.
         &self.assembly.physics.bodies[self.assembly.bodies[index]]
     }
+}
+
+/// The model's body masses, with each actuated joint's armature added to its child body
+/// about the joint axis under the DC motor model (unchanged for ideal actuators).
+fn body_masses(
+    model: &RobotModel,
+    joint_order: &[usize; NUM_JOINTS],
+    motor: Option<&DcMotor>,
+) -> Vec<MassProperties> {
+    let mut masses: Vec<MassProperties> = model.bodies.iter().map(|b| b.mass).collect();
+    if let Some(m) = motor {
+        for (k, &j) in joint_order.iter().enumerate() {
+            let joint = &model.joints[j];
+            let axis = joint.frame_in_child.rotation * Vector::X;
+            masses[joint.child] = with_armature(&masses[joint.child], axis, m.armature[k]);
+        }
+    }
+    masses
 }
 
 fn config_joint_order(config: &RobotConfig, model: &RobotModel) -> Result<[usize; NUM_JOINTS], ConfigError> {
