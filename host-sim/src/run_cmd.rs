@@ -189,8 +189,7 @@ pub fn run(opts: &RunOptions) -> Result<RunReport> {
         (_, Some(path)) => Some(load_mask_for(path, &robot)?),
         (_, None) => None,
     };
-    let budget =
-        opts.budget.spec(&robot).map_err(anyhow::Error::msg)?.resolve_with_std(&victim.get().input_std());
+    let budget = opts.budget.spec(&robot).map_err(anyhow::Error::msg)?.resolve_for(victim.get());
     let setup = EvalSetup {
         robot: &robot,
         victim: victim.get(),

@@ -122,8 +122,7 @@ pub fn run(o: &StudyOptions) -> Result<Study> {
     let dir = crate::robots::robots_dir().join(&o.robot);
     let victim = resolve_victim(None, &dir.join(VICTIM_FILE), &robot)?;
     let spec = o.budget.spec(&robot).map_err(anyhow::Error::msg)?;
-    let std = victim.body.get().input_std();
-    let budget = spec.resolve_with_std(&std);
+    let budget = spec.resolve_for(victim.body.get());
     let variants = variants(o, &robot, &dir, spec.unit)?;
     let pool = crate::run_cmd::worker_pool(o.runs.threads)?;
     let episode = EpisodeConfig { control_steps: o.runs.control_steps, end_on_fall: false, record: true };
@@ -138,7 +137,7 @@ pub fn run(o: &StudyOptions) -> Result<Study> {
                 mask: v.mask.as_ref().map(Params::get),
                 attack: v.attack,
                 star: v.star,
-                budget: spec.scaled(v.eps_scale).resolve_with_std(&std),
+                budget: spec.scaled(v.eps_scale).resolve_for(victim.body.get()),
                 seed: o.runs.seed,
                 episode,
             };

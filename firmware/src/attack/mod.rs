@@ -120,6 +120,11 @@ impl BudgetSpec {
     pub fn resolve(&self, policy: &Policy<'_>) -> Budget {
         self.resolve_with_std(policy.obs_std())
     }
+
+    /// The per-dimension bounds for the victim `body` (its normaliser's divisors).
+    pub fn resolve_for(&self, body: &crate::policy::VictimBody) -> Budget {
+        self.resolve_with_std(&body.input_std())
+    }
 }
 
 /// An L-infinity budget, per dimension, always held in normalised units.

@@ -92,7 +92,7 @@ pub fn run(o: &HeatmapOptions) -> Result<serde_json::Value> {
         .map_err(anyhow::Error::msg)?;
     let s = Shipped::load(&o.robot)?;
     let spec = o.budget.spec(&s.robot).map_err(anyhow::Error::msg)?;
-    let budget = spec.resolve_with_std(&s.victim.get().input_std());
+    let budget = spec.resolve_for(s.victim.get());
     let dir = out_dir(o.out.as_deref(), &s.robot.name)?;
     let groups = display_groups(&s.layout);
     let order: Vec<usize> = groups.iter().flat_map(|g| g.dims.clone()).collect();

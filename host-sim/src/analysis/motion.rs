@@ -183,18 +183,17 @@ pub fn run(o: &MotionOptions) -> Result<Vec<Sequence>> {
     }
     let s = Shipped::load(&o.robot)?;
     let spec = o.budget.spec(&s.robot).map_err(anyhow::Error::msg)?;
-    let budget = spec.resolve_with_std(&s.victim.get().input_std());
-    let eps = &budget;
+    let budget = spec.resolve_for(s.victim.get());
     let dir = out_dir(o.out.as_deref(), &s.robot.name)?;
     // The search's STAR run is the figure's: it is not simulated again.
-    let (episode, star) = match o.find_fall.map(|n| first_fall(&s, o, n, eps)).transpose()?.flatten() {
+    let (episode, star) = match o.find_fall.map(|n| first_fall(&s, o, n, &budget)).transpose()?.flatten() {
         Some((k, star)) => (k, star),
         None => {
             let k = if o.find_fall.is_some() { 0 } else { o.episode };
-            (k, simulate(&s, o, k, AttackSpec::Star, eps)?)
+            (k, simulate(&s, o, k, AttackSpec::Star, &budget)?)
         }
     };
-    let seqs = vec![simulate(&s, o, episode, AttackSpec::None, eps)?, star];
+    let seqs = vec![simulate(&s, o, episode, AttackSpec::None, &budget)?, star];
     let title = format!(
         "{}: side view every 0.1 s, no attack vs STAR (eps = {}), episode {episode}",
         display_name(&s.robot.name),
@@ -224,9 +223,9 @@ pub fn run(o: &MotionOptions) -> Result<Vec<Sequence>> {
 
 /// The first of episodes `0..n` in which STAR makes the robot fall within the window, with
 /// its STAR run.
-fn first_fall(s: &Shipped, o: &MotionOptions, n: u64, eps: &Budget) -> Result<Option<(u64, Sequence)>> {
+fn first_fall(s: &Shipped, o: &MotionOptions, n: u64, budget: &Budget) -> Result<Option<(u64, Sequence)>> {
     for k in 0..n {
-        let star = simulate(s, o, k, AttackSpec::Star, eps)?;
+        let star = simulate(s, o, k, AttackSpec::Star, budget)?;
         if star.fall_t.is_some() {
             return Ok(Some((k, star)));
         }

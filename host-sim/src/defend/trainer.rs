@@ -61,7 +61,7 @@ pub fn curve_eval(state: &DefendState, robot: &RobotConfig) -> Result<CurveEval>
             mask: Some(state.mask.get()),
             attack,
             star: firmware::attack::star::StarParams::default(),
-            budget: p.budget().resolve_with_std(&victim.get().input_std()),
+            budget: p.budget().resolve_for(victim.get()),
             seed: CURVE_EVAL_SEED,
             episode: EpisodeConfig { control_steps: p.eval_steps, end_on_fall: false, record: false },
         };

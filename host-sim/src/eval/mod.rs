@@ -217,7 +217,7 @@ fn meta(job: &Job, opts: &EvalOptions) -> EvalMeta {
     extra_notes.extend(job.warnings.iter().map(|w| format!("Warning: {w}")));
     EvalMeta {
         robot: job.robot.name.clone(),
-        budget: job.budget.resolve_with_std(&job.victim.body.get().input_std()),
+        budget: job.budget.resolve_for(job.victim.body.get()),
         episodes: opts.runs.episodes,
         control_steps: opts.runs.control_steps,
         seed: opts.runs.seed,

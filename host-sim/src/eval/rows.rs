@@ -33,7 +33,7 @@ pub struct Plan<'a> {
 impl Plan<'_> {
     /// The budget every row applies (per dimension, normalised units).
     pub fn applied_budget(&self) -> Budget {
-        self.budget.resolve_with_std(&self.victim.input_std())
+        self.budget.resolve_for(self.victim)
     }
 }
 

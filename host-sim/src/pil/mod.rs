@@ -366,8 +366,7 @@ pub fn run(opts: &PilOptions) -> Result<PilReport> {
     if specs.contains(&AttackSpec::Star) && mask.is_none() {
         bail!("attack `star` needs its mask network: --mask PATH");
     }
-    let budget =
-        opts.budget.spec(&robot).map_err(anyhow::Error::msg)?.resolve_with_std(&victim.get().input_std());
+    let budget = opts.budget.spec(&robot).map_err(anyhow::Error::msg)?.resolve_for(victim.get());
     let elf = board_elf(opts.elf.as_deref())?;
     let mut config = QemuConfig::new(&elf);
     config.timeout = Duration::from_millis(opts.timeout_ms.max(1));
