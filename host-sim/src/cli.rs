@@ -58,6 +58,9 @@ pub enum Command {
     Motion(Box<crate::analysis::motion::MotionOptions>),
     /// Reward, velocity and falls against eps for STAR, DI2-FGSM and EOT-PGD (PNG + JSON).
     Sweep(Box<crate::analysis::sweep::SweepOptions>),
+    /// Joint speeds against the motor limits, power, torque cost, and the victim under +-20%
+    /// ground friction and trunk mass (markdown + JSON).
+    Plant(Box<crate::analysis::plant::PlantOptions>),
     /// Regenerate every table and figure of the paper reproduction into results/, with an index.
     Reproduce(Box<crate::reproduce::ReproduceOptions>),
     /// Build the firmware for the Cortex-M4F, run it in QEMU and report per-tick cost.
@@ -107,6 +110,7 @@ impl Command {
             Command::Heatmap(o) => o.paths(),
             Command::Motion(o) => o.paths(),
             Command::Sweep(o) => o.paths(),
+            Command::Plant(o) => o.paths(),
             Command::Reproduce(o) => o.paths(),
             Command::Wcet { json } => crate::paths::wcet_paths(json.as_deref()),
         }
@@ -149,6 +153,7 @@ pub fn execute(command: Command) -> anyhow::Result<String> {
             crate::analysis::sweep::run(&opts)?;
             "wrote sweep.png, sweep.json, sweep.md\n".into()
         }
+        Command::Plant(opts) => crate::analysis::plant::run(&opts)?.markdown(),
         Command::Reproduce(opts) => crate::reproduce::run(&opts)?,
         Command::Wcet { json } => crate::wcet::table(&crate::wcet::run(json.as_deref())?),
     })

@@ -184,6 +184,12 @@ pub fn check_eps(eps: f32) -> Result<f32, String> {
     }
 }
 
+/// `--actuator`: `ideal` or `dc-motor`.
+pub fn parse_actuator(s: &str) -> Result<crate::sim::actuator::ActuatorModel, String> {
+    crate::sim::actuator::ActuatorModel::parse(s)
+        .ok_or_else(|| format!("'{s}' is not a motor model (ideal, dc-motor)"))
+}
+
 /// Parses `raw` or `normalised`.
 pub fn parse_budget_unit(s: &str) -> Result<BudgetUnit, String> {
     BudgetUnit::parse(s).ok_or_else(|| format!("'{s}' is not a budget unit (raw, normalised)"))

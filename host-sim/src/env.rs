@@ -61,8 +61,13 @@ pub struct StepOutcome {
     pub fallen: bool,
     /// Body-frame forward velocity `v_x` after the step (m/s; observation index 16).
     pub forward_velocity: f32,
-    /// Torques applied in the step's last physics step (N m, joint order).
+    /// Torques applied in the step's last physics step (N m, joint order): the firmware's
+    /// commands, which the reward's torque term uses.
     pub torques: Torques,
+    /// Mean over the step's 4 physics steps of the mechanical power the motors put out,
+    /// `sum_j |tau_j qd_j|` (W), with each joint's delivered torque (after the motor model)
+    /// and its speed at the start of the physics step.
+    pub mechanical_power: f32,
 }
 
 /// A [`StepOutcome`] of the evaluation path plus the controller's output.
@@ -164,26 +169,25 @@ impl RobotEnv {
         let mut torques = Torques::default();
         let mut fallen = false;
         let mut control = None;
+        let mut energy = 0.0;
         for _ in 0..PHYSICS_STEPS_PER_CONTROL {
             let obs = self.observation();
             let out = backend.step(Tick(self.tick), &obs)?;
             control = out.control.or(control);
             torques = out.torques;
-            fallen |= self.physics_step(&torques);
+            let delivered = self.world.apply_torques_and_step(&torques.0);
+            self.tick += 1;
+            fallen |= self.world.fallen();
+            energy += delivered.iter().zip(&obs.joint_vel).map(|(t, qd)| (t * qd).abs()).sum::<f32>();
         }
-        Ok(ControllerStep { outcome: self.outcome(torques, fallen), control })
+        let mechanical_power = energy / PHYSICS_STEPS_PER_CONTROL as f32;
+        Ok(ControllerStep { outcome: self.outcome(torques, fallen, mechanical_power), control })
     }
 
-    /// Applies `torques` for one physics step; returns whether the robot has fallen.
-    fn physics_step(&mut self, torques: &Torques) -> bool {
-        self.world.apply_torques_and_step(&torques.0);
-        self.tick += 1;
-        self.world.fallen()
-    }
-
-    fn outcome(&self, torques: Torques, fallen: bool) -> StepOutcome {
+    fn outcome(&self, torques: Torques, fallen: bool, mechanical_power: f32) -> StepOutcome {
         let obs = self.observation();
         let forward_velocity = obs.lin_vel[0];
-        StepOutcome { obs, reward: reward(&torques, forward_velocity), fallen, forward_velocity, torques }
+        let reward = reward(&torques, forward_velocity);
+        StepOutcome { obs, reward, fallen, forward_velocity, torques, mechanical_power }
     }
 }

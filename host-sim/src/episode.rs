@@ -51,6 +51,9 @@ pub struct StepRecord {
     pub reward: f32,
     /// Body-frame forward velocity after the step (m/s).
     pub forward_velocity: f32,
+    /// Mean mechanical power of the motors over the step (W; see
+    /// [`crate::env::StepOutcome::mechanical_power`]).
+    pub mechanical_power: f32,
     /// Whether the robot fell in this step (and was reset after it).
     pub fallen: bool,
 }
@@ -154,6 +157,7 @@ pub fn run_episode_with<B: ControllerBackend>(
                 feet,
                 reward: out.reward,
                 forward_velocity: out.forward_velocity,
+                mechanical_power: out.mechanical_power,
                 fallen: out.fallen,
             });
         }

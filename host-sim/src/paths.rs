@@ -20,7 +20,7 @@ use std::path::{Component, Path, PathBuf};
 
 use firmware::attack::BudgetUnit;
 
-use crate::analysis::{default_out, heatmap, motion, sweep};
+use crate::analysis::{default_out, heatmap, motion, plant, sweep};
 use crate::defend::cli::DefendOptions;
 use crate::defend::eval::{DefendEvalOptions, CURVE_FILE, DEFENDED_FILE};
 use crate::eval::inputs::{MASK_FILE, VICTIM_FILE};
@@ -488,6 +488,16 @@ impl CommandPaths for motion::MotionOptions {
             &default_out(self.out.as_deref(), &self.robot),
             &outputs.each_ref().map(String::as_str),
         );
+        io
+    }
+}
+
+impl CommandPaths for plant::PlantOptions {
+    fn paths(&self) -> Io {
+        let mut io = Io::new();
+        robot_toml(&mut io, &self.robot);
+        victim_input(&mut io, "--policy", self.policy.as_deref(), robot_dir(&self.robot).join(VICTIM_FILE));
+        io.outputs_in("--out", &default_out(self.out.as_deref(), &self.robot), &plant::OUTPUTS);
         io
     }
 }

@@ -91,6 +91,64 @@ pub fn mismatches(p: &Provenance, what: &str, unit: BudgetUnit, victim: &VictimB
     out
 }
 
+/// A trained artifact in a robot folder whose manifest names another victim than the
+/// folder's `victim.img`: results made with it would be passed off as the shipped victim's.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Stale {
+    /// The artifact.
+    pub artifact: PathBuf,
+    /// The victim digest its manifest names.
+    pub trained_against: u64,
+}
+
+/// The artifacts (`*.img` beside `victim.img` and one folder below it, e.g. `training/*/`)
+/// whose manifests name a victim digest other than `victim`'s, in path order. An artifact
+/// whose manifest records no digest is not judged.
+pub fn stale_artifacts(robot_dir: &Path, victim: &VictimBody) -> Vec<Stale> {
+    let shipped = crate::victim::net_digest(victim);
+    let mut images = images_in(robot_dir);
+    for sub in ["training"] {
+        let Ok(dirs) = std::fs::read_dir(robot_dir.join(sub)) else { continue };
+        for d in dirs.flatten() {
+            images.extend(images_in(&d.path()));
+        }
+    }
+    images.sort();
+    images
+        .into_iter()
+        .filter(|p| p.file_name().is_some_and(|n| n != "victim.img"))
+        .filter_map(|artifact| {
+            let d = read(&artifact)?.victim_digest.filter(|d| *d != shipped)?;
+            Some(Stale { artifact, trained_against: d })
+        })
+        .collect()
+}
+
+fn images_in(dir: &Path) -> Vec<PathBuf> {
+    let Ok(entries) = std::fs::read_dir(dir) else { return Vec::new() };
+    entries.flatten().map(|e| e.path()).filter(|p| p.extension().is_some_and(|x| x == "img")).collect()
+}
+
+/// The error for [`stale_artifacts`]: which files, which victim they name, which is shipped.
+pub fn stale_message(robot_dir: &Path, victim: &VictimBody, stale: &[Stale]) -> String {
+    let shipped = crate::victim::net_digest(victim);
+    let mut s = format!(
+        "{}: {} trained artifact(s) name another victim than the shipped victim.img (digest {shipped:016x}); \
+         results made with them would describe a victim that is not shipped. Retrain them against it \
+         (scripts/retrain.sh), or remove them:",
+        crate::eval::inputs::shown(robot_dir),
+        stale.len()
+    );
+    for x in stale {
+        s.push_str(&format!(
+            "\n  {} (trained against {:016x})",
+            crate::eval::inputs::shown(&x.artifact),
+            x.trained_against
+        ));
+    }
+    s
+}
+
 /// [`mismatches`] for an artifact file, each also logged as a warning.
 pub fn warn_if_mismatched(artifact: &Path, what: &str, unit: BudgetUnit, victim: &VictimBody) -> Vec<String> {
     let Some(p) = read(artifact) else { return Vec::new() };
@@ -120,6 +178,37 @@ mod tests {
         let same = parse(&serde_json::json!({ "eps_unit": "raw", "victim_digest": digest }), "m.json".into());
         assert!(mismatches(&same, "m", BudgetUnit::Raw, victim.get()).is_empty());
         assert_eq!(victim.get().as_flat().len(), VictimBody::LEN);
+    }
+
+    #[test]
+    fn stale_artifacts_are_named_and_matching_ones_are_not() {
+        let dir = std::env::temp_dir().join(format!("provenance-stale-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(dir.join("training/old")).unwrap();
+        let victim = Params::<VictimBody>::zeroed();
+        let ours = format!("{:016x}", crate::victim::net_digest(victim.get()));
+        let write = |rel: &str, digest: Option<&str>| {
+            let img = dir.join(rel);
+            std::fs::write(&img, b"x").unwrap();
+            let doc = match digest {
+                Some(d) => serde_json::json!({ "victim_digest": d }),
+                None => serde_json::json!({}),
+            };
+            std::fs::write(img.with_extension("manifest.json"), doc.to_string()).unwrap();
+        };
+        write("victim.img", Some("0123456789abcdef"));
+        write("mask.img", Some(&ours));
+        write("defended.img", Some("0123456789abcdef"));
+        write("undated.img", None);
+        write("training/old/mask.img", Some("00000000000000ff"));
+        let stale = stale_artifacts(&dir, victim.get());
+        let names: Vec<_> =
+            stale.iter().map(|s| s.artifact.strip_prefix(&dir).unwrap().to_path_buf()).collect();
+        assert_eq!(names, [PathBuf::from("defended.img"), PathBuf::from("training/old/mask.img")]);
+        assert_eq!(stale[1].trained_against, 0xff);
+        let m = stale_message(&dir, victim.get(), &stale);
+        assert!(m.contains("defended.img") && m.contains("00000000000000ff") && m.contains(&ours), "{m}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

@@ -4,8 +4,9 @@
 //!
 //! Per robot: the attack table (`eval`), the STAR study (`star-study`), the heatmap, motion
 //! sequence and eps sweep (`heatmap`, `motion`, `sweep`), the defense comparison
-//! (`defend-eval`, when a defended victim is shipped) and the learning curves of the
-//! shipped trainings. Nothing is trained unless `--retrain` is given: then victims, masks
+//! (`defend-eval`, when a defended victim is shipped), the plant report (`plant`) and the
+//! learning curves of the shipped trainings. It refuses to start when a shipped mask or
+//! defended victim names, in its manifest, another victim than the shipped `victim.img`. Nothing is trained unless `--retrain` is given: then victims, masks
 //! and defended victims are trained from scratch with the seeds and iteration counts in the
 //! shipped manifests (hours on a 2-core machine), into `DIR/retrained/robots/`, and
 //! everything is evaluated on those instead.
@@ -100,12 +101,67 @@ pub fn run(o: &ReproduceOptions) -> Result<String> {
 }
 
 fn robot_results(o: &ReproduceOptions, robot: &str, dir: &Path, b: PairedRuns) -> Result<Vec<Entry>> {
+    refuse_stale_artifacts(robot)?;
     let mut entries = attack_tables(robot, dir, b)?;
     entries.push(star_study(robot, dir, b, o.eps_unit)?);
     entries.extend(figures(o, robot, dir, b)?);
+    entries.push(plant(robot, dir, b)?);
     entries.extend(defense(robot, dir, b)?);
     entries.extend(curves(robot, dir)?);
     Ok(entries)
+}
+
+/// Stops before anything is measured when a trained artifact of the robot names another
+/// victim than the shipped one (issue 14): which, and against what.
+fn refuse_stale_artifacts(robot: &str) -> Result<()> {
+    let robot_dir = crate::robots::robots_dir().join(robot);
+    let config = crate::robots::load_named(robot)?;
+    let victim: crate::params::Params<firmware::policy::VictimBody> =
+        crate::victim::load_for(&robot_dir.join(crate::eval::inputs::VICTIM_FILE), &config)?;
+    let stale = crate::provenance::stale_artifacts(&robot_dir, victim.get());
+    if !stale.is_empty() {
+        bail!("{}", crate::provenance::stale_message(&robot_dir, victim.get(), &stale));
+    }
+    Ok(())
+}
+
+/// The plant report: joint speeds against the motor limits, power, +-20% variations.
+fn plant(robot: &str, dir: &Path, runs: PairedRuns) -> Result<Entry> {
+    let r = crate::analysis::plant::run(&crate::analysis::plant::PlantOptions {
+        robot: robot.into(),
+        policy: None,
+        actuator: None,
+        runs,
+        out: Some(dir.into()),
+        quiet: true,
+    })?;
+    let n = r.nominal();
+    let worst = n.worst_joint().map_or("no limits given".into(), |(j, ratio)| {
+        format!(
+            "the fastest joint ({}) reaches {:.0}% of its motor's velocity limit at the 99.9th percentile",
+            j.joint,
+            100.0 * ratio
+        )
+    });
+    let spread = |f: fn(&crate::analysis::plant::VariationRow) -> f64| {
+        let v: Vec<f64> = r.rows[1..].iter().map(f).collect();
+        (v.iter().copied().fold(f64::INFINITY, f64::min), v.iter().copied().fold(f64::NEG_INFINITY, f64::max))
+    };
+    let (lo, hi) = spread(|x| x.reward.mean);
+    let (_, falls) = spread(|x| x.fall_rate_pct.mean);
+    Ok(Entry {
+        file: "plant.md".into(),
+        what: format!(
+            "what the victim asks of the `{}` motors in clean episodes: {worst}, {} safe-mode entries, {:.0} W mean \
+             mechanical power, torque cost {:.3} per step; with ground friction or trunk mass moved by +-20% the reward \
+             per step is {lo:.3}-{hi:.3} (nominal {:.3}) and the fall rate at most {falls:.2}% (`plant.json`).",
+            r.actuator.name(),
+            n.safe_mode_entries,
+            n.mechanical_power_w,
+            n.torque_cost_per_step,
+            n.reward.mean
+        ),
+    })
 }
 
 /// Both units' tables (the robot's default first).

@@ -54,6 +54,9 @@ pub struct RobotConfig {
     pub ground_friction: f32,
     /// The motor model the plant applies (`[actuator]`; `ideal` when the table is absent).
     pub actuators: Actuators,
+    /// Factor on the root (trunk) body's mass and inertia, 1 as read from `robot.toml`: the
+    /// plant check (`host-sim plant`) moves it by +-20% as a proxy for model error.
+    pub trunk_mass_scale: f32,
 }
 
 /// Why a `robot.toml` could not be used.
@@ -160,6 +163,19 @@ struct RawGround {
 }
 
 impl RobotConfig {
+    /// This configuration with the plant's motor model set to `model` (`--actuator`): an
+    /// error naming the file when `dc-motor` is asked of a file without its table.
+    pub fn with_actuator_model(mut self, model: ActuatorModel) -> Result<Self, String> {
+        if model == ActuatorModel::DcMotor && self.actuators.dc_motor.is_none() {
+            return Err(format!(
+                "{}: --actuator dc-motor needs an [actuator.dc_motor] table",
+                self.source.display()
+            ));
+        }
+        self.actuators.model = model;
+        Ok(self)
+    }
+
     /// Reads `path`, validates it, and checks every joint and link name against the URDF
     /// it names (resolved relative to the file's directory).
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
@@ -261,6 +277,7 @@ impl Validator<'_> {
             attack_budget: self.budget(raw.attack)?,
             ground_friction: self.number("ground.friction", raw.ground.friction, 0.0, 10.0)?,
             actuators: raw.actuator.map(|a| self.actuators(a)).transpose()?.unwrap_or_default(),
+            trunk_mass_scale: 1.0,
         })
     }
 

@@ -40,6 +40,10 @@ pub struct RunOptions {
     /// STAR mask network image (required by --attack star, refused with any other).
     #[arg(long)]
     pub mask: Option<PathBuf>,
+    /// Motor model instead of robot.toml's: ideal (the plant before issue 14, bit for bit)
+    /// or dc-motor (needs the file's [actuator.dc_motor] table).
+    #[arg(long, value_parser = crate::cli_args::parse_actuator)]
+    pub actuator: Option<crate::sim::actuator::ActuatorModel>,
     /// Episodes to run, in 1..=100000.
     #[arg(long, default_value_t = 10, value_parser = crate::cli_args::episodes())]
     pub episodes: u32,
@@ -76,6 +80,7 @@ impl RunOptions {
             budget: BudgetArgs::default(),
             steps: None,
             mask: None,
+            actuator: None,
             episodes: 10,
             seed: 1,
             control_steps: 400,
@@ -122,7 +127,7 @@ pub fn attack_name(s: &str) -> Result<String, String> {
 }
 
 /// Mean and sample SD over episodes.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct MeanSd {
     /// Mean.
     pub mean: f64,
@@ -144,6 +149,8 @@ impl MeanSd {
 pub struct RunReport {
     /// Robot name.
     pub robot: String,
+    /// The plant's motor model (`ideal`, `dc-motor`).
+    pub actuator: &'static str,
     /// `nominal` or the image path.
     pub policy: String,
     /// Attack name.
@@ -178,7 +185,10 @@ pub struct RunReport {
 pub fn run(opts: &RunOptions) -> Result<RunReport> {
     check_in("--episodes", opts.episodes, &EPISODES).map_err(anyhow::Error::msg)?;
     check_in("--control-steps", opts.control_steps, &CONTROL_STEPS).map_err(anyhow::Error::msg)?;
-    let robot = crate::robots::load_named(&opts.robot)?;
+    let mut robot = crate::robots::load_named(&opts.robot)?;
+    if let Some(model) = opts.actuator {
+        robot = robot.with_actuator_model(model).map_err(anyhow::Error::msg)?;
+    }
     let spec = parse_attack(&opts.attack, opts.steps.unwrap_or(DEFAULT_ATTACK_STEPS))?;
     let victim = match opts.policy.as_str() {
         "nominal" => nominal_victim(&robot),
@@ -289,6 +299,7 @@ pub(crate) fn summarise(
     }
     RunReport {
         robot: robot.name.clone(),
+        actuator: robot.actuators.model.name(),
         policy: opts.policy.clone(),
         attack: spec.name().to_string(),
         budget,
@@ -335,6 +346,7 @@ impl RunReport {
             .collect();
         let mut doc = serde_json::json!({
             "robot": self.robot,
+            "actuator": self.actuator,
             "policy": self.policy,
             "attack": self.attack,
             "attack_steps": self.attack_steps,
@@ -364,8 +376,9 @@ impl RunReport {
         let steps = self.attack_steps.map(|n| format!(", {n} steps")).unwrap_or_default();
         let _ = writeln!(
             s,
-            "{} | policy {} | attack {} (eps {} {}{steps}) | {} episodes x {} control steps | seed {}",
+            "{} ({} motors) | policy {} | attack {} (eps {} {}{steps}) | {} episodes x {} control steps | seed {}",
             self.robot,
+            self.actuator,
             self.policy,
             self.attack,
             self.budget.stated,

@@ -12,17 +12,23 @@ use host_sim::params::Params;
 use host_sim::robot_config::RobotConfig;
 use host_sim::robots::load_named;
 use host_sim::run_cmd::{run, RunOptions};
+use host_sim::sim::actuator::ActuatorModel;
 use host_sim::victim::nominal_victim;
 
 /// Trace digest of `golden_run()`: 2 episodes x 100 control steps of the nominal policy on
-/// ANYmal, seed 7, no attack.
+/// ANYmal, seed 7, no attack, on robot.toml's plant (the dc-motor model).
 ///
 /// Re-bless (only when the physics, the controller, the start perturbations or the digest
 /// layout change on purpose): run
 /// `cargo test -p host-sim --test episodes golden -- --nocapture`, check that the other
 /// tests in this file still pass (the robots still stand), and paste the printed
 /// `actual` value here, saying in the commit message what changed.
-const GOLDEN_DIGEST: u64 = 0xda12_dc14_33d2_a85e;
+const GOLDEN_DIGEST: u64 = 0x458c_252b_f63d_892c;
+
+/// `golden_run()` with `--actuator ideal`: the digest the plant had before the motor model
+/// (issue 14) existed, kept so that `ideal` reproduces the old plant bit for bit. Never
+/// re-blessed for a motor change.
+const GOLDEN_DIGEST_IDEAL: u64 = 0xda12_dc14_33d2_a85e;
 
 fn robot(name: &str) -> RobotConfig {
     load_named(name).unwrap_or_else(|e| panic!("{e}"))
@@ -159,15 +165,23 @@ fn one_and_two_threads_give_identical_batches() {
     assert!(digests.windows(2).all(|w| w[0] != w[1]), "episodes differ: {digests:x?}");
 }
 
-fn golden_run() -> host_sim::run_cmd::RunReport {
-    run(&RunOptions { seed: 7, ..opts("anymal", 2, 100) }).unwrap_or_else(|e| panic!("{e:#}"))
+fn golden_run(actuator: Option<ActuatorModel>) -> host_sim::run_cmd::RunReport {
+    run(&RunOptions { seed: 7, actuator, ..opts("anymal", 2, 100) }).unwrap_or_else(|e| panic!("{e:#}"))
 }
 
 #[test]
 fn golden_digest_of_a_short_nominal_run() {
-    let report = golden_run();
+    let report = golden_run(None);
     println!("actual: {:#018x}", report.trace_digest);
     assert_eq!(report.trace_digest, GOLDEN_DIGEST, "see GOLDEN_DIGEST for how to re-bless");
+}
+
+#[test]
+fn ideal_actuators_reproduce_the_pre_motor_digest() {
+    let report = golden_run(Some(ActuatorModel::Ideal));
+    assert_eq!(report.actuator, "ideal");
+    assert_eq!(report.trace_digest, GOLDEN_DIGEST_IDEAL, "actual {:#018x}", report.trace_digest);
+    assert_ne!(golden_run(Some(ActuatorModel::DcMotor)).trace_digest, GOLDEN_DIGEST_IDEAL, "the motor acts");
 }
 
 fn tmp(name: &str) -> PathBuf {

@@ -165,17 +165,16 @@ fn urdf_outside_the_robot_folder_is_refused() {
 }
 
 #[test]
-fn shipped_robots_keep_the_ideal_plant_and_document_the_dc_motor() {
+fn shipped_robots_run_the_dc_motor_plant() {
     use host_sim::sim::actuator::ActuatorModel;
     for robot in ["anymal", "aliengo"] {
         let c = RobotConfig::load(&robots().join(robot).join("robot.toml")).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(
             c.actuators.model,
-            ActuatorModel::Ideal,
-            "{robot}: the shipped victims were trained on ideal"
+            ActuatorModel::DcMotor,
+            "{robot}: the shipped victims were trained on the dc-motor plant"
         );
-        assert!(c.actuators.active_dc_motor().is_none());
-        let m = c.actuators.dc_motor.unwrap_or_else(|| panic!("{robot}: no [actuator.dc_motor]"));
+        let m = *c.actuators.active_dc_motor().unwrap_or_else(|| panic!("{robot}: no [actuator.dc_motor]"));
         for k in 0..12 {
             assert!(m.effort_limit[k] <= m.saturation_torque[k], "{robot}: joint {k}");
             assert!(m.effort_limit[k] >= c.torque_limits[k] - 1e-3, "{robot}: joint {k}");
@@ -185,14 +184,14 @@ fn shipped_robots_keep_the_ideal_plant_and_document_the_dc_motor() {
 
 #[test]
 fn unknown_actuator_model_is_named() {
-    let text = anymal_toml().replace("model = \"ideal\"", "model = \"hydraulic\"");
+    let text = anymal_toml().replace("model = \"dc-motor\"", "model = \"hydraulic\"");
     let m = message(load_variant("actuator-model", &text));
     assert!(m.contains("actuator.model") && m.contains("hydraulic"), "{m}");
 }
 
 #[test]
 fn dc_motor_without_its_table_is_an_error() {
-    let text = anymal_toml().replace("model = \"ideal\"", "model = \"dc-motor\"");
+    let text = anymal_toml();
     let cut = text.find("[actuator.dc_motor]").unwrap_or(text.len());
     let m = message(load_variant("actuator-table", &text[..cut]));
     assert!(m.contains("actuator.dc_motor"), "{m}");

@@ -68,3 +68,36 @@ fn shipped_anymal_victim_gives_its_manifest_figures() {
 fn shipped_aliengo_victim_gives_its_manifest_figures() {
     check("aliengo");
 }
+
+/// Issue 14's goals on the shipped plant (the dc-motor model), from the same 20 clean
+/// episodes: no safe-mode entry, and every joint's 99.9th percentile of |qd| at the control
+/// ticks within its motor's velocity limit.
+fn check_plant(robot: &str) {
+    use host_sim::analysis::plant::{measure, NOMINAL, SPEED_PERCENTILE};
+    let config = host_sim::robots::load_named(robot).unwrap_or_else(|e| panic!("{e}"));
+    let path = workspace_root().join(format!("robots/{robot}/victim.img"));
+    let victim: host_sim::params::Params<firmware::policy::VictimBody> =
+        host_sim::victim::load_for(&path, &config).unwrap_or_else(|e| panic!("{e:#}"));
+    let runs = host_sim::cli_args::PairedRuns::default();
+    let row = measure(&config, victim.get(), &runs, NOMINAL, &|| {}).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(row.safe_mode_entries, 0, "{robot}: safe-mode entries in 20 clean episodes");
+    for j in &row.joints {
+        let limit = j.limit.unwrap_or_else(|| panic!("{robot}: {} has no velocity limit", j.joint));
+        assert!(
+            j.p999 <= limit,
+            "{robot} {}: p{SPEED_PERCENTILE} |qd| {:.2} rad/s beyond the limit {limit}",
+            j.joint,
+            j.p999
+        );
+    }
+}
+
+#[test]
+fn shipped_anymal_victim_keeps_its_joints_within_the_motor_limits() {
+    check_plant("anymal");
+}
+
+#[test]
+fn shipped_aliengo_victim_keeps_its_joints_within_the_motor_limits() {
+    check_plant("aliengo");
+}

@@ -1,9 +1,11 @@
 //! The paper's behaviour figures on the shipped artifacts (issue 8): where attacks put their
 //! budget ([`heatmap`]), what the robot does under attack ([`motion`]) and how strength grows
 //! with the budget ([`sweep`]). Each command writes a PNG and a JSON into `results/<robot>/`.
+//! [`plant`] (issue 14) reports what the victim asks of the motors, as markdown and JSON.
 
 pub mod heatmap;
 pub mod motion;
+pub mod plant;
 pub mod sweep;
 
 use std::path::{Path, PathBuf};

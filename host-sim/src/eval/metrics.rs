@@ -215,6 +215,7 @@ mod tests {
             feet: [true; 4],
             reward: 0.0,
             forward_velocity: 0.0,
+            mechanical_power: 0.0,
             fallen: false,
         }
     }

@@ -75,7 +75,7 @@ impl QuadrupedWorld {
         let joint_order = config_joint_order(config, &model)?;
         let foot_bodies = config_foot_bodies(config, &model)?;
         let motor = config.actuators.active_dc_motor().copied();
-        let masses = body_masses(&model, &joint_order, motor.as_ref());
+        let masses = body_masses(&model, &joint_order, motor.as_ref(), config.trunk_mass_scale);
         let assembly = Assembly::new(&model, &masses, &settings, config.ground_friction);
         let mut world = Self {
             model,
@@ -135,9 +135,11 @@ impl QuadrupedWorld {
     /// `robot.toml` is clamped to it (the motor cannot give more); a non-finite torque
     /// counts as 0. Under the `dc-motor` model the joint then receives
     /// [`DcMotor::joint_torque`] of that command at the joint's speed at the start of the
-    /// step (the torque-speed envelope and the joint friction).
-    pub fn apply_torques_and_step(&mut self, tau: &[f32; NUM_JOINTS]) {
-        let torques = self.body_torques(tau);
+    /// step (the torque-speed envelope and the joint friction). Returns what each joint
+    /// received (N m, config joint order): the command after the clamp and the motor.
+    pub fn apply_torques_and_step(&mut self, tau: &[f32; NUM_JOINTS]) -> [f32; NUM_JOINTS] {
+        let delivered = self.delivered_torques(tau);
+        let torques = self.body_torques(&delivered);
         let bodies = &mut self.assembly.physics.bodies;
         for (&handle, torque) in self.assembly.bodies.iter().zip(torques) {
             if let Some(body) = bodies.get_mut(handle) {
@@ -146,18 +148,29 @@ impl QuadrupedWorld {
             }
         }
         self.assembly.physics.step();
+        delivered
     }
 
-    /// Net torque on each body (world frame, N m) from the joint torques `tau`.
-    fn body_torques(&self, tau: &[f32; NUM_JOINTS]) -> Vec<Vector> {
-        let mut torques = vec![Vector::ZERO; self.model.bodies.len()];
+    /// The torque each joint receives for the command `tau` (N m, config joint order): the
+    /// clamp to the actuator limit (non-finite counts as 0), then the DC motor, if active, at
+    /// the joints' current speeds.
+    fn delivered_torques(&self, tau: &[f32; NUM_JOINTS]) -> [f32; NUM_JOINTS] {
         let speeds = self.motor.map(|m| (m, self.joint_state().1));
-        for (k, &j) in self.joint_order.iter().enumerate() {
+        core::array::from_fn(|k| {
             let limit = self.torque_limits[k];
-            let mut t = if tau[k].is_finite() { tau[k].clamp(-limit, limit) } else { 0.0 };
-            if let Some((motor, qd)) = &speeds {
-                t = motor.joint_torque(k, t, qd[k]);
+            let t = if tau[k].is_finite() { tau[k].clamp(-limit, limit) } else { 0.0 };
+            match &speeds {
+                Some((motor, qd)) => motor.joint_torque(k, t, qd[k]),
+                None => t,
             }
+        })
+    }
+
+    /// Net torque on each body (world frame, N m) from the joint torques `joint_torques`.
+    fn body_torques(&self, joint_torques: &[f32; NUM_JOINTS]) -> Vec<Vector> {
+        let mut torques = vec![Vector::ZERO; self.model.bodies.len()];
+        for (k, &j) in self.joint_order.iter().enumerate() {
+            let t = joint_torques[k];
             let joint = &self.model.joints[j];
             let axis = self.body(joint.parent).rotation() * (joint.frame_in_parent.rotation * Vector::X);
             torques[joint.child] += axis * t;
@@ -293,8 +306,19 @@ fn body_masses(
     model: &RobotModel,
     joint_order: &[usize; NUM_JOINTS],
     motor: Option<&DcMotor>,
+    trunk_mass_scale: f32,
 ) -> Vec<MassProperties> {
     let mut masses: Vec<MassProperties> = model.bodies.iter().map(|b| b.mass).collect();
+    if let Some(root) = masses.first_mut() {
+        // The same shape, denser: mass and inertia scale together.
+        if trunk_mass_scale != 1.0 {
+            *root = MassProperties::with_inertia_matrix(
+                root.local_com,
+                root.mass() * trunk_mass_scale,
+                root.reconstruct_inertia_matrix() * trunk_mass_scale,
+            );
+        }
+    }
     if let Some(m) = motor {
         for (k, &j) in joint_order.iter().enumerate() {
             let joint = &model.joints[j];
