@@ -316,6 +316,13 @@ impl PlantReport {
             "| plant | reward/step | velocity (m/s) | fall rate (%) | safe-mode entries | torque cost/step | \
              power (W) | worst p99.9 \\|qd\\| / limit |\n|---|---|---|---|---|---|---|---|\n",
         );
+        if let Some(p) = crate::eval::paper::find(&self.robot, AttackSpec::None) {
+            let _ = writeln!(
+                s,
+                "| the paper's clean row (RaiSim) | {:.3} | {:.2} | {:.3} | - | - | - | - |",
+                p.reward, p.velocity, p.fall_rate_pct
+            );
+        }
         for r in &self.rows {
             let worst = r.worst_joint().map_or("-".into(), |(j, ratio)| format!("{ratio:.2} ({})", j.joint));
             let _ = writeln!(

@@ -5,8 +5,9 @@
 //!
 //! - `ideal`: the command, clamped to `control.torque_limits`, at any speed; no friction,
 //!   no rotor inertia. The plant the shipped victims were trained on.
-//! - `dc-motor`: Isaac Lab's `DCMotor` torque-speed envelope (saturation torque, effort
-//!   limit, velocity limit), viscous and Coulomb joint friction, and the armature (the
+//! - `dc-motor`: a DC motor's torque-speed line (saturation torque, effort limit, velocity
+//!   limit; Isaac Lab's `DCMotor`, except that past the velocity limit the motor brakes
+//!   rather than coasts), viscous and Coulomb joint friction, and the armature (the
 //!   rotor's inertia reflected through the gearbox, `J_rotor * ratio^2`) added to the
 //!   joint's child body about the joint axis.
 
@@ -62,17 +63,24 @@ pub struct DcMotor {
 
 impl DcMotor {
     /// The torque the motor of joint `j` gives for `command` (N m) at joint speed `qd`
-    /// (rad/s), as Isaac Lab's `DCMotor`: `command` clipped to
-    /// `[clip(s (-1 - qd / v), -e, 0), clip(s (1 - qd / v), 0, e)]` (`s` saturation torque,
-    /// `e` effort limit, `v` velocity limit). At `qd = v` nothing drives further in `+`, at
-    /// `qd = -v` nothing in `-`; braking is always possible. A NaN command or speed gives 0.
+    /// (rad/s): `command` clipped to `[clip(s (-1 - qd / v), -e, e), clip(s (1 - qd / v),
+    /// -e, e)]` (`s` saturation torque, `e` effort limit, `v` velocity limit), the DC motor's
+    /// torque-speed line at full supply voltage in both directions. At `qd = v` nothing
+    /// drives further in `+`, at `qd = -v` nothing in `-`; braking is always possible.
+    /// Beyond the limit the line goes negative: the back-EMF exceeds the supply and the motor
+    /// brakes even under a full forward command, at most at the effort limit.
+    ///
+    /// Isaac Lab's `DCMotor` clips the bound at zero instead (the motor coasts past its
+    /// limit). With that, the hind knees of a gait trained on it free-wheeled at up to 1.8x
+    /// their limit, whipped by the swinging thigh (`host-sim plant`, issue 14); the line
+    /// itself keeps them near it. A NaN command or speed gives 0.
     pub fn drive_torque(&self, j: usize, command: f32, qd: f32) -> f32 {
         let (s, e, v) = (self.saturation_torque[j], self.effort_limit[j], self.velocity_limit[j]);
         if command.is_nan() || qd.is_nan() {
             return 0.0;
         }
-        let hi = (s * (1.0 - qd / v)).max(0.0).min(e);
-        let lo = (s * (-1.0 - qd / v)).min(0.0).max(-e);
+        let hi = (s * (1.0 - qd / v)).clamp(-e, e);
+        let lo = (s * (-1.0 - qd / v)).clamp(-e, e);
         command.max(lo).min(hi)
     }
 
@@ -161,7 +169,10 @@ mod tests {
         for j in 0..NUM_JOINTS {
             assert_eq!(m.drive_torque(j, 80.0, 15.0), 0.0, "no drive along +qd at +v");
             assert_eq!(m.drive_torque(j, -80.0, -15.0), 0.0, "no drive along -qd at -v");
-            assert_eq!(m.drive_torque(j, 500.0, 20.0), 0.0, "nor beyond it");
+            let beyond = 120.0 * (1.0 - 20.0 / 15.0);
+            assert!((m.drive_torque(j, 500.0, 20.0) - beyond).abs() < 1e-4, "beyond it the motor brakes");
+            assert!((m.drive_torque(j, -500.0, -20.0) + beyond).abs() < 1e-4, "in both directions");
+            assert_eq!(m.drive_torque(j, 500.0, 60.0), -80.0, "braking at most at the effort limit");
             assert_eq!(m.drive_torque(j, -80.0, 15.0), -80.0, "braking at +v: the full effort");
             assert_eq!(m.drive_torque(j, 80.0, -15.0), 80.0, "braking at -v: the full effort");
         }
