@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Every shipped trained artifact, in dependency order, with the recipes the manifests record:
-#   victims  train-victim (PPO, seed 1; ANYmal 100 and Aliengo 100 iterations), on the
+#   victims  train-victim (PPO, seed 1, 80 iterations each), on the
 #            dc-motor plant through the firmware controller;
 #   masks    train-star against each victim, in raw units (the shipped mask.img: ANYmal 300
 #            iterations, Aliengo 200) and in normalised units (mask_normalised.img, same
@@ -18,7 +18,7 @@ B=${2:-target/release/host-sim}
 O=target/retrain
 mkdir -p "$O"
 both() { "$@" anymal & local a=$!; "$@" aliengo & local b=$!; wait "$a" && wait "$b"; }
-iters() { case "$1:$2" in victim:*) echo 100 ;; star:anymal) echo 300 ;; star:aliengo) echo 200 ;; esac; }
+iters() { case "$1:$2" in victim:*) echo 80 ;; star:anymal) echo 300 ;; star:aliengo) echo 200 ;; esac; }
 
 victim() {
   "$B" train-victim --robot "$1" --iterations "$(iters victim "$1")" --seed 1 --threads 1 \
@@ -28,6 +28,12 @@ mask() {
   local unit=$1 r=$2
   "$B" train-star --robot "$r" --iterations "$(iters star "$r")" --seed 1 --eps-unit "$unit" \
     --threads 1 --out "$O/star-$unit-$r" --quiet
+}
+# Two chains of equal length (300 + 200 iterations), one per core.
+masks() {
+  (mask raw anymal && mask normalised aliengo) & local a=$!
+  (mask raw aliengo && mask normalised anymal) & local b=$!
+  wait "$a" && wait "$b"
 }
 defense() {
   "$B" defend --robot "$1" --iterations 50 --warmup 5 --seed 1 --eps-unit raw \
@@ -40,9 +46,9 @@ control() {
 
 case "$STAGE" in
   victims) both victim ;;
-  masks) both mask raw; both mask normalised ;;
+  masks) masks ;;
   defense) both defense; both control ;;
-  all) both victim; both mask raw; both mask normalised; both defense; both control ;;
+  all) both victim; masks; both defense; both control ;;
   *) echo "usage: $0 [victims|masks|defense|all] [host-sim binary]" >&2; exit 2 ;;
 esac
 echo "$STAGE: done"

@@ -55,9 +55,10 @@ fn eval_and_defend_eval_refuse_the_other_robots_images() {
     .map(|_| ()));
     assert!(e.contains("not anymal"), "{e}");
     let mut o = host_sim::defend::eval::DefendEvalOptions::new("anymal");
-    o.defended = Some(shipped("aliengo", "defended.img").display().to_string());
+    // Any victim image of the other robot stands in for its defended victim.
+    o.defended = Some(shipped("aliengo", "victim.img").display().to_string());
     let e = err(host_sim::defend::eval::run(&o));
-    assert!(e.contains("victim image") && e.contains("defended.img") && e.contains("not anymal"), "{e}");
+    assert!(e.contains("victim image") && e.contains("victim.img") && e.contains("not anymal"), "{e}");
 }
 
 #[test]

@@ -54,7 +54,9 @@
 //! what remains is `alpha * 2 H(nu)`.
 //!
 //! ## Measured (this 2-core VM, shared with other work; `host-sim run`, 20 episodes x 400
-//! control steps, seed 1, the shipped ANYmal victim, eps 0.1)
+//! control steps, seed 1, the ANYmal victim shipped before issue 14 on the `ideal` plant,
+//! eps 0.1 normalised; that victim and the `star-650` mask below are in git history at
+//! cba41b8, and results/ has the figures of the current artifacts)
 //!
 //! `host-sim train-star --robot anymal --iterations 30 --seed 1` (16 envs x 400 steps, 192k
 //! control steps) took 37 s (about 5k control steps/s). The victim's per-step reward was
@@ -67,7 +69,7 @@
 //! (`tests::experiment_constant_masks_on_the_shipped_victim`, same episodes): every
 //! dimension selected 0.8300, none 0.8382, uniform 0.8359, so the gap a mask can close is
 //! about 0.006 per step (0.7 %). A longer run (the shipped mask continued to 650
-//! iterations, 21.4 min of training in all: `robots/anymal/training/star-650/`) made the
+//! iterations, 21.4 min of training in all, `training/star-650/` then) made the
 //! mask more decisive (12.7 nats) but not stronger: 0.8359 vs 0.8337 per step (Wilcoxon p =
 //! 0.079), both weaker than selecting every dimension (0.8300). To first order a sign step
 //! gains `sum_i M_soft,i |g_i|`, which the all-ones mask maximises in every state, so a
