@@ -274,6 +274,7 @@ fn assert_in_range(cmd: &Command) {
                 assert!(e.is_finite() && *e > 0.0 && *e <= MAX_EPS, "sweep --eps {e} accepted");
             }
         }
+        Command::Plant(o) => paired("plant", &o.runs),
         Command::Reproduce(o) => within_opt("reproduce --threads", o.threads, &THREADS),
         Command::Wcet { .. } => {}
     }
@@ -343,6 +344,7 @@ fn every_subcommand_is_driven() {
         "heatmap",
         "motion",
         "sweep",
+        "plant",
         "reproduce",
         "wcet",
     ] {
@@ -369,6 +371,14 @@ fn hour_long_runs_and_huge_thread_pools_are_refused_with_the_range() {
 }
 
 #[test]
+fn unknown_motor_model_is_refused_with_the_choices() {
+    for cmd in ["run", "plant"] {
+        let e = refused(&[cmd, "--robot", "anymal", "--actuator", "hydraulic"]);
+        assert!(e.contains("--actuator") && e.contains("ideal, dc-motor"), "{cmd}: {e}");
+    }
+}
+
+#[test]
 fn zero_size_runs_are_refused() {
     for args in [
         &["run", "--robot", "anymal", "--episodes", "0"][..],
@@ -378,6 +388,7 @@ fn zero_size_runs_are_refused() {
         &["motion", "--find-fall", "0"],
         &["sweep", "--episodes", "0"],
         &["sweep", "--control-steps", "0"],
+        &["plant", "--episodes", "0"],
         &["pil", "--robot", "anymal", "--episodes", "0"],
         &["pil", "--robot", "anymal", "--control-steps", "0"],
         &["eval", "--episodes", "0"],

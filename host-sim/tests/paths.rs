@@ -197,6 +197,7 @@ fn the_documented_command_lines_pass_the_checks() {
         &["heatmap"],
         &["motion", "--robot", "aliengo", "--eps", "0.1", "--find-fall", "20", "--file", "motion_fall.png"],
         &["sweep"],
+        &["plant", "--robot", "aliengo", "--actuator", "ideal"],
         &["pil", "--robot", "anymal", "--attack", "star", "--episodes", "5", "--json", "pil.json"],
         &["reproduce"],
         &["wcet", "--json", "wcet.json"],
