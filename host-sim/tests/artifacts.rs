@@ -80,8 +80,21 @@ fn train_victim_refuses_to_resume_the_other_robots_checkpoint() {
     assert!(!out.exists(), "nothing written");
 }
 
+/// A one-iteration defense of the shipped `robot` victim (2 envs x 8 steps) in `out`; its
+/// checkpoint. None ships at present (the defense follows the victims it was trained from).
+fn tiny_defense(robot: &str, out: &std::path::Path) -> std::path::PathBuf {
+    let mut o = host_sim::defend::cli::DefendOptions::new(robot);
+    (o.iterations, o.warmup, o.eval_episodes, o.eval_steps) = (1, 1, 1, 10);
+    (o.envs, o.steps, o.out) = (Some(2), Some(8), Some(out.to_path_buf()));
+    host_sim::defend::cli::run(&o).unwrap_or_else(|e| panic!("{e:#}"));
+    out.join("checkpoint.bin")
+}
+
 #[test]
 fn defend_refuses_the_other_robots_checkpoints() {
+    let aliengo =
+        std::env::temp_dir().join(format!("host-sim-artifacts-defend-aliengo-{}", std::process::id()));
+    let aliengo_defense = tiny_defense("aliengo", &aliengo);
     let out = std::env::temp_dir().join(format!("host-sim-artifacts-defend-{}", std::process::id()));
     let mut o = host_sim::defend::cli::DefendOptions::new("anymal");
     o.out = Some(out.clone());
@@ -89,7 +102,7 @@ fn defend_refuses_the_other_robots_checkpoints() {
     let e = err(host_sim::defend::cli::run(&o));
     assert!(e.contains("PPO checkpoint") && e.contains("not anymal"), "{e}");
     o.victim_checkpoint = None;
-    o.resume = Some(shipped("aliengo", "training/defended_checkpoint.bin"));
+    o.resume = Some(aliengo_defense);
     let e = err(host_sim::defend::cli::run(&o));
     assert!(e.contains("defense checkpoint") && e.contains("not anymal"), "{e}");
     o.resume = None;
@@ -97,6 +110,7 @@ fn defend_refuses_the_other_robots_checkpoints() {
     let e = err(host_sim::defend::cli::run(&o));
     assert!(e.contains("STAR mask image") && e.contains("not anymal"), "{e}");
     assert!(!out.exists(), "nothing written");
+    let _ = std::fs::remove_dir_all(&aliengo);
 }
 
 #[test]
@@ -134,7 +148,10 @@ fn shipped_checkpoints_name_their_robot_and_are_in_the_current_format() {
             "{} re-encodes differently",
             path.display()
         );
-        let path = shipped(name, "training/defended_checkpoint.bin");
+        // A defense checkpoint of the current format, as `defend` writes it for this robot.
+        let dir =
+            std::env::temp_dir().join(format!("host-sim-artifacts-format-{name}-{}", std::process::id()));
+        let path = tiny_defense(name, &dir);
         let bytes = std::fs::read(&path).unwrap();
         let state = host_sim::defend::checkpoint::decode(&bytes, &path).unwrap();
         assert_eq!(state.ppo.robot, id, "{}", path.display());
@@ -144,5 +161,6 @@ fn shipped_checkpoints_name_their_robot_and_are_in_the_current_format() {
             "{} re-encodes differently",
             path.display()
         );
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }
