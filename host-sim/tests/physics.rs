@@ -272,3 +272,21 @@ fn robots_have_their_reference_masses() {
         assert!(w.link_poses().len() > bodies, "{robot}: merged links are listed");
     }
 }
+
+/// `trunk_mass_scale` (the plant report's +-20% variation) acts: under the same PD hold a
+/// heavier trunk settles lower and a lighter one higher, and both still stand.
+#[test]
+fn heavier_trunk_settles_lower_under_the_same_pd() {
+    for robot in ["anymal", "aliengo"] {
+        let mut config = load(robot);
+        let settle = |scale: f32, config: &mut RobotConfig| {
+            config.trunk_mass_scale = scale;
+            let run = stand_with(config, 0.02);
+            assert_eq!((run.fell_at, run.feet), (None, [true; 4]), "{robot} x{scale}: does not stand");
+            run.late_height.0
+        };
+        let (light, nominal, heavy) =
+            (settle(0.8, &mut config), settle(1.0, &mut config), settle(1.2, &mut config));
+        assert!(light > nominal && nominal > heavy, "{robot}: heights {light} / {nominal} / {heavy} m");
+    }
+}
