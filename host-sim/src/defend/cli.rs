@@ -189,6 +189,7 @@ fn manifest(
     serde_json::json!({
         "command": std::env::args().collect::<Vec<_>>().join(" "),
         "robot": robot.name,
+        "actuator": robot.actuators.model.name(),
         "seed": p.seed,
         "defense_iterations": state.iteration(),
         "warmup_iterations": p.warmup,

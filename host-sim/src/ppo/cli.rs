@@ -108,6 +108,7 @@ fn manifest(
     serde_json::json!({
         "command": std::env::args().collect::<Vec<_>>().join(" "),
         "robot": robot.name,
+        "actuator": robot.actuators.model.name(),
         "seed": c.seed,
         "iterations": state.iteration,
         "env_steps": state.env_steps,
