@@ -7,6 +7,7 @@
 //! `DIR/manifest.json` (a trainer's output folder). Older manifests name the unit only as
 //! `config.eps_normalised`; those are normalised-unit artifacts.
 
+use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use firmware::attack::BudgetUnit;
@@ -107,11 +108,8 @@ pub struct Stale {
 pub fn stale_artifacts(robot_dir: &Path, victim: &VictimBody) -> Vec<Stale> {
     let shipped = crate::victim::net_digest(victim);
     let mut images = images_in(robot_dir);
-    for sub in ["training"] {
-        let Ok(dirs) = std::fs::read_dir(robot_dir.join(sub)) else { continue };
-        for d in dirs.flatten() {
-            images.extend(images_in(&d.path()));
-        }
+    if let Ok(dirs) = std::fs::read_dir(robot_dir.join("training")) {
+        dirs.flatten().for_each(|d| images.extend(images_in(&d.path())));
     }
     images.sort();
     images
@@ -140,11 +138,12 @@ pub fn stale_message(robot_dir: &Path, victim: &VictimBody, stale: &[Stale]) -> 
         stale.len()
     );
     for x in stale {
-        s.push_str(&format!(
+        let _ = write!(
+            s,
             "\n  {} (trained against {:016x})",
             crate::eval::inputs::shown(&x.artifact),
             x.trained_against
-        ));
+        );
     }
     s
 }

@@ -143,12 +143,10 @@ fn plant(robot: &str, dir: &Path, runs: PairedRuns) -> Result<Entry> {
             100.0 * ratio
         )
     });
-    let spread = |f: fn(&crate::analysis::plant::VariationRow) -> f64| {
-        let v: Vec<f64> = r.rows[1..].iter().map(f).collect();
-        (v.iter().copied().fold(f64::INFINITY, f64::min), v.iter().copied().fold(f64::NEG_INFINITY, f64::max))
-    };
-    let (lo, hi) = spread(|x| x.reward.mean);
-    let (_, falls) = spread(|x| x.fall_rate_pct.mean);
+    let varied = || r.rows[1..].iter();
+    let lo = varied().map(|x| x.reward.mean).fold(f64::INFINITY, f64::min);
+    let hi = varied().map(|x| x.reward.mean).fold(f64::NEG_INFINITY, f64::max);
+    let falls = varied().map(|x| x.fall_rate_pct.mean).fold(0.0, f64::max);
     Ok(Entry {
         file: "plant.md".into(),
         what: format!(

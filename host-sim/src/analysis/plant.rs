@@ -166,35 +166,35 @@ impl VariationRow {
     }
 }
 
-/// The `q`-th percentile (0-100) of `values` by the nearest-rank rule (0 when empty).
-pub fn percentile(values: &mut [f32], q: f64) -> f32 {
-    if values.is_empty() {
+/// The `q`-th percentile (0-100) of `sorted` (ascending) by the nearest-rank rule (0 when
+/// empty).
+pub fn percentile(sorted: &[f32], q: f64) -> f32 {
+    if sorted.is_empty() {
         return 0.0;
     }
-    values.sort_unstable_by(f32::total_cmp);
     // Less a hair: 0.999 * 1000 is 999.0000000000001 in f64, and rank 999 is meant.
-    let rank = ((q / 100.0) * values.len() as f64 - 1e-9).ceil() as usize;
-    values[rank.clamp(1, values.len()) - 1]
+    let rank = ((q / 100.0) * sorted.len() as f64 - 1e-9).ceil() as usize;
+    sorted[rank.clamp(1, sorted.len()) - 1]
 }
 
 /// The figures of a variation from its recorded episodes.
 pub fn variation_row(name: &str, robot: &RobotConfig, episodes: &[EpisodeResult]) -> VariationRow {
     let steps: Vec<_> = episodes.iter().flat_map(|e| &e.records).collect();
     let n = steps.len().max(1) as f64;
-    let torque_sq: f64 =
-        steps.iter().map(|r| r.torques.0.iter().map(|t| f64::from(t * t)).sum::<f64>()).sum::<f64>() / n;
+    let torque_sq = steps.iter().map(|r| f64::from(r.torques.sum_sq())).sum::<f64>() / n;
     let power = steps.iter().map(|r| f64::from(r.mechanical_power)).sum::<f64>() / n;
     let limits = robot.actuators.dc_motor.map(|m| m.velocity_limit);
     let joints = (0..NUM_JOINTS)
         .map(|j| {
             let mut speeds: Vec<f32> = steps.iter().map(|r| r.obs.joint_vel[j].abs()).collect();
+            speeds.sort_unstable_by(f32::total_cmp);
             let limit = limits.map(|l| l[j]);
-            let over = limit.map_or(0, |l| speeds.iter().filter(|&&s| s > l).count());
+            let over = limit.map_or(0, |l| speeds.len() - speeds.partition_point(|&s| s <= l));
             JointSpeeds {
                 joint: robot.joints[j].clone(),
                 limit,
-                max: speeds.iter().copied().fold(0.0, f32::max),
-                p999: percentile(&mut speeds, SPEED_PERCENTILE),
+                max: speeds.last().copied().unwrap_or(0.0),
+                p999: percentile(&speeds, SPEED_PERCENTILE),
                 share_over_limit: over as f64 / speeds.len().max(1) as f64,
             }
         })
@@ -365,10 +365,10 @@ mod tests {
 
     #[test]
     fn percentile_takes_the_nearest_rank() {
-        let mut v: Vec<f32> = (1..=1000).map(|i| i as f32).collect();
-        assert_eq!(percentile(&mut v, 99.9), 999.0);
-        assert_eq!(percentile(&mut v, 100.0), 1000.0);
-        assert_eq!(percentile(&mut [3.0, 1.0, 2.0], 50.0), 2.0);
-        assert_eq!(percentile(&mut [], 99.9), 0.0);
+        let v: Vec<f32> = (1..=1000).map(|i| i as f32).collect();
+        assert_eq!(percentile(&v, 99.9), 999.0);
+        assert_eq!(percentile(&v, 100.0), 1000.0);
+        assert_eq!(percentile(&[1.0, 2.0, 3.0], 50.0), 2.0);
+        assert_eq!(percentile(&[], 99.9), 0.0);
     }
 }

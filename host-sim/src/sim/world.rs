@@ -155,7 +155,7 @@ impl QuadrupedWorld {
     /// clamp to the actuator limit (non-finite counts as 0), then the DC motor, if active, at
     /// the joints' current speeds.
     fn delivered_torques(&self, tau: &[f32; NUM_JOINTS]) -> [f32; NUM_JOINTS] {
-        let speeds = self.motor.map(|m| (m, self.joint_state().1));
+        let speeds = self.motor.map(|m| (m, self.joint_velocities()));
         core::array::from_fn(|k| {
             let limit = self.torque_limits[k];
             let t = if tau[k].is_finite() { tau[k].clamp(-limit, limit) } else { 0.0 };
@@ -208,18 +208,24 @@ impl QuadrupedWorld {
 
     /// Joint angles (rad) and velocities (rad/s) in config joint order.
     pub fn joint_state(&self) -> ([f32; NUM_JOINTS], [f32; NUM_JOINTS]) {
-        let mut q = [0.0; NUM_JOINTS];
-        let mut qd = [0.0; NUM_JOINTS];
-        for (k, &j) in self.joint_order.iter().enumerate() {
-            let joint = &self.model.joints[j];
+        let q = core::array::from_fn(|k| {
+            let joint = &self.model.joints[self.joint_order[k]];
+            let parent_frame = self.body(joint.parent).position() * joint.frame_in_parent;
+            let child_frame = self.body(joint.child).position() * joint.frame_in_child;
+            joint_angle(&parent_frame, &child_frame)
+        });
+        (q, self.joint_velocities())
+    }
+
+    /// Joint velocities (rad/s, config joint order) alone: what the motor model needs every
+    /// physics step, without the angles' trigonometry.
+    fn joint_velocities(&self) -> [f32; NUM_JOINTS] {
+        core::array::from_fn(|k| {
+            let joint = &self.model.joints[self.joint_order[k]];
             let (parent, child) = (self.body(joint.parent), self.body(joint.child));
-            let parent_frame = parent.position() * joint.frame_in_parent;
-            let child_frame = child.position() * joint.frame_in_child;
-            q[k] = joint_angle(&parent_frame, &child_frame);
-            let axis = parent_frame.rotation * Vector::X;
-            qd[k] = joint_velocity(parent.angvel(), child.angvel(), axis);
-        }
-        (q, qd)
+            let axis = (parent.position().rotation * joint.frame_in_parent.rotation) * Vector::X;
+            joint_velocity(parent.angvel(), child.angvel(), axis)
+        })
     }
 
     /// Whether any body other than the feet really touches the ground (contact point within
@@ -309,15 +315,14 @@ fn body_masses(
     trunk_mass_scale: f32,
 ) -> Vec<MassProperties> {
     let mut masses: Vec<MassProperties> = model.bodies.iter().map(|b| b.mass).collect();
-    if let Some(root) = masses.first_mut() {
-        // The same shape, denser: mass and inertia scale together.
-        if trunk_mass_scale != 1.0 {
-            *root = MassProperties::with_inertia_matrix(
-                root.local_com,
-                root.mass() * trunk_mass_scale,
-                root.reconstruct_inertia_matrix() * trunk_mass_scale,
-            );
-        }
+    // The same shape, denser: mass and inertia scale together (1 leaves the bits alone).
+    if let Some(root) = masses.first_mut().filter(|_| trunk_mass_scale != 1.0) {
+        let (mass, inertia) = (root.mass(), root.reconstruct_inertia_matrix());
+        *root = MassProperties::with_inertia_matrix(
+            root.local_com,
+            mass * trunk_mass_scale,
+            inertia * trunk_mass_scale,
+        );
     }
     if let Some(m) = motor {
         for (k, &j) in joint_order.iter().enumerate() {
