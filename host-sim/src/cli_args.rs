@@ -190,6 +190,22 @@ pub fn parse_actuator(s: &str) -> Result<crate::sim::actuator::ActuatorModel, St
         .ok_or_else(|| format!("'{s}' is not a motor model (ideal, dc-motor)"))
 }
 
+/// `robot` with the plant overrides of the command line: `--actuator MODEL` and
+/// `--sensors FILE` (a `[sensors]` table, as in robot.toml).
+pub fn plant_overrides(
+    mut robot: crate::robot_config::RobotConfig,
+    actuator: Option<crate::sim::actuator::ActuatorModel>,
+    sensors: Option<&std::path::Path>,
+) -> anyhow::Result<crate::robot_config::RobotConfig> {
+    if let Some(model) = actuator {
+        robot = robot.with_actuator_model(model).map_err(anyhow::Error::msg)?;
+    }
+    if let Some(path) = sensors {
+        robot = robot.with_sensors(crate::robot_config::load_sensors(path)?);
+    }
+    Ok(robot)
+}
+
 /// Parses `raw` or `normalised`.
 pub fn parse_budget_unit(s: &str) -> Result<BudgetUnit, String> {
     BudgetUnit::parse(s).ok_or_else(|| format!("'{s}' is not a budget unit (raw, normalised)"))

@@ -14,6 +14,7 @@
 
 mod backend;
 mod reward;
+pub mod sensors;
 mod start;
 
 use firmware::action::Torques;
@@ -26,6 +27,7 @@ use firmware::rng::FirmwareRng;
 use self::backend::StepOnly;
 pub use self::backend::{ControllerBackend, NativeBackend};
 pub use self::reward::{reward, FORWARD_VELOCITY_CAP, TORQUE_PENALTY, VELOCITY_REWARD};
+pub use self::sensors::{SensorChannel, SensorModel, SensorNoise};
 pub use self::start::{episode_start, StartRanges, START_RANGES};
 use crate::robot_config::{RobotConfig, NUM_LEGS};
 pub use crate::sim::InitialState;
@@ -53,13 +55,15 @@ pub enum EnvError {
 /// What one control step produced.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StepOutcome {
-    /// The observation after the step (what the next control tick sees).
+    /// The observation after the step: what the next control tick reads (through the
+    /// sensor model).
     pub obs: Observation,
     /// [`reward`] of this step's torques and forward velocity.
     pub reward: f32,
     /// Whether a non-foot body touched the ground after any of the 4 physics steps.
     pub fallen: bool,
-    /// Body-frame forward velocity `v_x` after the step (m/s; observation index 16).
+    /// Body-frame forward velocity `v_x` after the step (m/s; observation index 16), the
+    /// plant's exact value (what the reward uses), not the sensors' reading.
     pub forward_velocity: f32,
     /// Torques applied in the step's last physics step (N m, joint order): the firmware's
     /// commands, which the reward's torque term uses.
@@ -80,10 +84,15 @@ pub struct ControllerStep {
     pub control: Option<ControlOutput>,
 }
 
-/// One quadruped world with the firmware's PD servo.
+/// One quadruped world with the firmware's PD servo, read through the robot's sensors.
 pub struct RobotEnv {
     world: QuadrupedWorld,
     gains: PdGains,
+    sensors: SensorChannel,
+    /// The plant's state as of the last physics step (raw units).
+    truth: Observation,
+    /// What the controller reads at the next physics step ([`SensorChannel::sample`]).
+    sensed: Observation,
     /// Physics steps since the last reset (the controller's clock).
     tick: u64,
 }
@@ -107,20 +116,37 @@ impl RobotEnv {
         let gains = pd_gains(robot);
         gains.validate().map_err(|error| EnvError::Gains { robot: robot.name.clone(), error })?;
         let world = QuadrupedWorld::new(robot, robot.robot_dir())?;
-        Ok(Self { world, gains, tick: 0 })
+        let truth = Observation::from_array(&world.observation());
+        let sensors = SensorChannel::new(robot.sensors);
+        Ok(Self { world, gains, sensors, truth, sensed: truth, tick: 0 })
     }
 
-    /// Starts over from `init` (a fresh physics world) and returns the first observation.
+    /// Starts over from `init` (a fresh physics world, the sensors' noise stream of
+    /// `init.sensor_seed`) and returns the first observation the controller reads.
     /// The clock restarts at 0: reset the controller too ([`Controller::reset`]).
     pub fn reset(&mut self, init: &InitialState) -> Result<Observation, EnvError> {
         self.world.reset(init)?;
         self.tick = 0;
-        Ok(self.observation())
+        self.truth = Observation::from_array(&self.world.observation());
+        self.sensed = self.sensors.restart(init.sensor_seed, &self.truth);
+        Ok(self.sensed)
     }
 
-    /// The current observation (raw sensor units).
+    /// What the controller reads at the next physics step (raw sensor units): the plant's
+    /// state through the sensor model (exactly the state with the default, ideal sensors).
     pub fn observation(&self) -> Observation {
-        Observation::from_array(&self.world.observation())
+        self.sensed
+    }
+
+    /// The plant's exact state as of the last physics step (raw units), whatever the sensors
+    /// read.
+    pub fn true_state(&self) -> Observation {
+        self.truth
+    }
+
+    /// The sensor model in use (`robot.toml` `[sensors]`).
+    pub fn sensor_model(&self) -> &SensorModel {
+        self.sensors.model()
     }
 
     /// Whether each leg's foot touches the ground (leg order, as of the last physics step).
@@ -171,23 +197,26 @@ impl RobotEnv {
         let mut control = None;
         let mut energy = 0.0;
         for _ in 0..PHYSICS_STEPS_PER_CONTROL {
-            let obs = self.observation();
-            let out = backend.step(Tick(self.tick), &obs)?;
+            let out = backend.step(Tick(self.tick), &self.sensed)?;
             control = out.control.or(control);
             torques = out.torques;
             let delivered = self.world.apply_torques_and_step(&torques.0);
             self.tick += 1;
             fallen |= self.world.fallen();
-            energy += delivered.iter().zip(&obs.joint_vel).map(|(t, qd)| (t * qd).abs()).sum::<f32>();
+            let qd = &self.truth.joint_vel;
+            energy += delivered.iter().zip(qd).map(|(t, qd)| (t * qd).abs()).sum::<f32>();
+            self.truth = Observation::from_array(&self.world.observation());
+            self.sensed = self.sensors.sample(&self.truth);
         }
         let mechanical_power = energy / PHYSICS_STEPS_PER_CONTROL as f32;
         Ok(ControllerStep { outcome: self.outcome(torques, fallen, mechanical_power), control })
     }
 
+    /// The step's figures come from the plant's exact state; `obs` is what the next
+    /// control tick reads.
     fn outcome(&self, torques: Torques, fallen: bool, mechanical_power: f32) -> StepOutcome {
-        let obs = self.observation();
-        let forward_velocity = obs.lin_vel[0];
+        let forward_velocity = self.truth.lin_vel[0];
         let reward = reward(&torques, forward_velocity);
-        StepOutcome { obs, reward, fallen, forward_velocity, torques, mechanical_power }
+        StepOutcome { obs: self.sensed, reward, fallen, forward_velocity, torques, mechanical_power }
     }
 }

@@ -335,7 +335,7 @@ impl CommandPaths for RunOptions {
         if self.policy != "nominal" {
             io.input("--policy", &self.policy);
         }
-        io.input_opt("--mask", self.mask.as_ref());
+        io.input_opt("--mask", self.mask.as_ref()).input_opt("--sensors", self.sensors.as_ref());
         io.output_opt("--trace", self.trace.as_ref()).output_opt("--json", self.json.as_ref());
         io
     }
@@ -344,6 +344,7 @@ impl CommandPaths for RunOptions {
 impl CommandPaths for EvalOptions {
     fn paths(&self) -> Io {
         let mut io = Io::new();
+        io.input_opt("--sensors", self.sensors.as_ref());
         let names: Vec<&str> =
             if self.robot == "all" { ALL_ROBOTS.to_vec() } else { vec![self.robot.as_str()] };
         for name in names {
@@ -497,6 +498,7 @@ impl CommandPaths for plant::PlantOptions {
         let mut io = Io::new();
         robot_toml(&mut io, &self.robot);
         victim_input(&mut io, "--policy", self.policy.as_deref(), robot_dir(&self.robot).join(VICTIM_FILE));
+        io.input_opt("--sensors", self.sensors.as_ref());
         io.outputs_in("--out", &default_out(self.out.as_deref(), &self.robot), &plant::OUTPUTS);
         io
     }

@@ -131,6 +131,7 @@ fn plant(robot: &str, dir: &Path, runs: PairedRuns) -> Result<Entry> {
         robot: robot.into(),
         policy: None,
         actuator: None,
+        sensors: None,
         runs,
         out: Some(dir.into()),
         quiet: true,

@@ -10,6 +10,7 @@ use serde::Deserialize;
 
 use firmware::attack::{BudgetSpec, BudgetUnit};
 
+use crate::env::sensors::{SensorModel, SensorNoise, MAX_LATENCY_TICKS};
 use crate::sim::actuator::{ActuatorModel, Actuators, DcMotor};
 use crate::sim::urdf::{JointKind, Urdf};
 
@@ -54,6 +55,8 @@ pub struct RobotConfig {
     pub ground_friction: f32,
     /// The motor model the plant applies (`[actuator]`; `ideal` when the table is absent).
     pub actuators: Actuators,
+    /// What the controller reads of the plant's state (`[sensors]`; ideal when absent).
+    pub sensors: SensorModel,
     /// Factor on the root (trunk) body's mass and inertia, 1 as read from `robot.toml`: the
     /// plant check (`host-sim plant`) moves it by +-20% as a proxy for model error.
     pub trunk_mass_scale: f32,
@@ -113,6 +116,25 @@ struct RawConfig {
     attack: RawAttack,
     ground: RawGround,
     actuator: Option<RawActuator>,
+    sensors: Option<RawSensors>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSensors {
+    latency_ticks: Option<u32>,
+    noise_std: Option<RawNoise>,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct RawNoise {
+    height: Option<f32>,
+    up_axis: Option<f32>,
+    joint_pos: Option<f32>,
+    lin_vel: Option<f32>,
+    ang_vel: Option<f32>,
+    joint_vel: Option<f32>,
 }
 
 #[derive(Deserialize)]
@@ -162,7 +184,33 @@ struct RawGround {
     friction: f32,
 }
 
+/// A file holding only a `[sensors]` table (`--sensors FILE`), the schema of robot.toml's.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSensorsFile {
+    sensors: RawSensors,
+}
+
+/// Reads a sensor model from `path`: a TOML file with a `[sensors]` table as in
+/// `robot.toml` (`latency_ticks`, `[sensors.noise_std]`), for `--sensors FILE`.
+pub fn load_sensors(path: &Path) -> Result<SensorModel, ConfigError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|source| ConfigError::Read { file: path.to_path_buf(), source })?;
+    let raw: RawSensorsFile = toml::from_str(&text).map_err(|e| ConfigError::Toml {
+        file: path.to_path_buf(),
+        message: e.to_string().trim_end().to_string(),
+    })?;
+    Validator { file: path }.sensors(raw.sensors)
+}
+
 impl RobotConfig {
+    /// This configuration with the controller reading the plant through `sensors`
+    /// (`--sensors FILE`).
+    pub fn with_sensors(mut self, sensors: SensorModel) -> Self {
+        self.sensors = sensors;
+        self
+    }
+
     /// This configuration with the plant's motor model set to `model` (`--actuator`): an
     /// error naming the file when `dc-motor` is asked of a file without its table.
     pub fn with_actuator_model(mut self, model: ActuatorModel) -> Result<Self, String> {
@@ -277,6 +325,7 @@ impl Validator<'_> {
             attack_budget: self.budget(raw.attack)?,
             ground_friction: self.number("ground.friction", raw.ground.friction, 0.0, 10.0)?,
             actuators: raw.actuator.map(|a| self.actuators(a)).transpose()?.unwrap_or_default(),
+            sensors: raw.sensors.map(|s| self.sensors(s)).transpose()?.unwrap_or_default(),
             trunk_mass_scale: 1.0,
         })
     }
@@ -309,6 +358,29 @@ impl Validator<'_> {
             viscous_friction: self.numbers(&format!("{f}.viscous_friction"), d.viscous_friction, 0.0, 1e3)?,
             coulomb_friction: self.numbers(&format!("{f}.coulomb_friction"), d.coulomb_friction, 0.0, 1e3)?,
         })
+    }
+
+    /// `[sensors]`: `latency_ticks` in `0..=MAX_LATENCY_TICKS` and each `noise_std` entry in
+    /// `[0, 10]` (its group's unit); absent entries are 0.
+    fn sensors(&self, s: RawSensors) -> Result<SensorModel, ConfigError> {
+        let latency_ticks = s.latency_ticks.unwrap_or(0);
+        if latency_ticks > MAX_LATENCY_TICKS {
+            let problem = format!("{latency_ticks} is not a whole number in 0..={MAX_LATENCY_TICKS}");
+            return Err(self.invalid("sensors.latency_ticks", problem));
+        }
+        let n = s.noise_std.unwrap_or_default();
+        let std = |name: &str, v: Option<f32>| {
+            self.number(&format!("sensors.noise_std.{name}"), v.unwrap_or(0.0), 0.0, 10.0)
+        };
+        let noise = SensorNoise {
+            height: std("height", n.height)?,
+            up_axis: std("up_axis", n.up_axis)?,
+            joint_pos: std("joint_pos", n.joint_pos)?,
+            lin_vel: std("lin_vel", n.lin_vel)?,
+            ang_vel: std("ang_vel", n.ang_vel)?,
+            joint_vel: std("joint_vel", n.joint_vel)?,
+        };
+        Ok(SensorModel { noise, latency_ticks })
     }
 
     fn invalid(&self, field: &str, problem: String) -> ConfigError {

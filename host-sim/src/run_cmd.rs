@@ -44,6 +44,10 @@ pub struct RunOptions {
     /// or dc-motor (needs the file's [actuator.dc_motor] table).
     #[arg(long, value_parser = crate::cli_args::parse_actuator)]
     pub actuator: Option<crate::sim::actuator::ActuatorModel>,
+    /// Sensor model instead of robot.toml's ideal one: a TOML file with a [sensors] table
+    /// (seeded noise per sensor group, latency in control ticks; see robot.toml).
+    #[arg(long)]
+    pub sensors: Option<PathBuf>,
     /// Episodes to run, in 1..=100000.
     #[arg(long, default_value_t = 10, value_parser = crate::cli_args::episodes())]
     pub episodes: u32,
@@ -81,6 +85,7 @@ impl RunOptions {
             steps: None,
             mask: None,
             actuator: None,
+            sensors: None,
             episodes: 10,
             seed: 1,
             control_steps: 400,
@@ -151,6 +156,9 @@ pub struct RunReport {
     pub robot: String,
     /// The plant's motor model (`ideal`, `dc-motor`).
     pub actuator: &'static str,
+    /// The sensor model ([`SensorModel::describe`](crate::env::SensorModel::describe):
+    /// `ideal`, or its noise and latency).
+    pub sensors: String,
     /// `nominal` or the image path.
     pub policy: String,
     /// Attack name.
@@ -185,10 +193,8 @@ pub struct RunReport {
 pub fn run(opts: &RunOptions) -> Result<RunReport> {
     check_in("--episodes", opts.episodes, &EPISODES).map_err(anyhow::Error::msg)?;
     check_in("--control-steps", opts.control_steps, &CONTROL_STEPS).map_err(anyhow::Error::msg)?;
-    let mut robot = crate::robots::load_named(&opts.robot)?;
-    if let Some(model) = opts.actuator {
-        robot = robot.with_actuator_model(model).map_err(anyhow::Error::msg)?;
-    }
+    let robot = crate::robots::load_named(&opts.robot)?;
+    let robot = crate::cli_args::plant_overrides(robot, opts.actuator, opts.sensors.as_deref())?;
     let spec = parse_attack(&opts.attack, opts.steps.unwrap_or(DEFAULT_ATTACK_STEPS))?;
     let victim = match opts.policy.as_str() {
         "nominal" => nominal_victim(&robot),
@@ -300,6 +306,7 @@ pub(crate) fn summarise(
     RunReport {
         robot: robot.name.clone(),
         actuator: robot.actuators.model.name(),
+        sensors: robot.sensors.describe(),
         policy: opts.policy.clone(),
         attack: spec.name().to_string(),
         budget,
@@ -347,6 +354,7 @@ impl RunReport {
         let mut doc = serde_json::json!({
             "robot": self.robot,
             "actuator": self.actuator,
+            "sensors": self.sensors,
             "policy": self.policy,
             "attack": self.attack,
             "attack_steps": self.attack_steps,
@@ -387,6 +395,9 @@ impl RunReport {
             self.control_steps_per_episode,
             self.seed
         );
+        if self.sensors != "ideal" {
+            let _ = writeln!(s, "  sensors: {}", self.sensors);
+        }
         let row = |name: &str, m: &MeanSd| format!("  {name:<24} {:>10.4} +- {:.4}\n", m.mean, m.sd);
         s.push_str(&row("reward per step", &self.reward));
         s.push_str(&row("forward velocity (m/s)", &self.velocity));

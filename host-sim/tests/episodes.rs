@@ -165,6 +165,33 @@ fn one_and_two_threads_give_identical_batches() {
     assert!(digests.windows(2).all(|w| w[0] != w[1]), "episodes differ: {digests:x?}");
 }
 
+/// The sensor model (issue 14, item 4): seeded, paired across attack rows, and acting.
+#[test]
+fn noisy_sensors_are_seeded_paired_across_rows_and_act() {
+    use host_sim::env::{SensorModel, SensorNoise};
+    let ideal = robot("anymal");
+    let victim = nominal_victim(&ideal);
+    let noise = SensorNoise { joint_vel: 0.2, ang_vel: 0.05, ..SensorNoise::default() };
+    let mut noisy = ideal.clone();
+    noisy.sensors = SensorModel { noise, latency_ticks: 0 };
+    let mut late = noisy.clone();
+    late.sensors.latency_ticks = 1;
+    let digests = |r: &RobotConfig, attack: AttackSpec, threads: usize| -> Vec<u64> {
+        let s = EvalSetup { attack, ..setup(r, &victim, 3, 80) };
+        batch_on(threads, &s, 2).iter().map(|e| e.summary.trace_digest).collect()
+    };
+    let clean = digests(&noisy, AttackSpec::None, 1);
+    assert_eq!(clean, digests(&noisy, AttackSpec::None, 2), "same seed, same bits, any thread count");
+    // A zero-budget FGSM row draws its own attack randomness but reads the same sensor
+    // noise: the rows stay paired.
+    assert_eq!(clean, digests(&noisy, AttackSpec::Fgsm, 1), "rows share the sensor draw");
+    let exact = digests(&ideal, AttackSpec::None, 1);
+    assert!(clean.iter().zip(&exact).all(|(a, b)| a != b), "noise acts: {clean:x?} vs {exact:x?}");
+    let delayed = digests(&late, AttackSpec::None, 1);
+    assert!(delayed.iter().zip(&clean).all(|(a, b)| a != b), "latency acts");
+    assert_ne!(clean[0], clean[1], "episodes draw their own noise");
+}
+
 fn golden_run(actuator: Option<ActuatorModel>) -> host_sim::run_cmd::RunReport {
     run(&RunOptions { seed: 7, actuator, ..opts("anymal", 2, 100) }).unwrap_or_else(|e| panic!("{e:#}"))
 }
@@ -367,4 +394,31 @@ fn safe_mode_entries_count_each_entry_once() {
     assert!(faulted.safe_mode_entries >= 1, "{faulted:?}");
     // One entry per stretch between restarts: the first, plus one after every fall.
     assert!(faulted.safe_mode_entries <= faulted.falls + 1, "{faulted:?}");
+}
+
+#[test]
+fn run_reads_a_sensors_file_and_names_bad_ones() {
+    let dir = tmp("sensors");
+    let _ = std::fs::create_dir_all(&dir);
+    let file = dir.join("sensors.toml");
+    let write = |text: &str| std::fs::write(&file, text).unwrap_or_else(|e| panic!("{e}"));
+    write("[sensors]\nlatency_ticks = 1\n[sensors.noise_std]\njoint_vel = 0.1\n");
+    let noisy = run(&RunOptions { sensors: Some(file.clone()), ..opts("anymal", 1, 50) })
+        .unwrap_or_else(|e| panic!("{e:#}"));
+    assert!(
+        noisy.sensors.contains("joint vel 0.1 rad/s") && noisy.sensors.contains("latency 1"),
+        "{}",
+        noisy.sensors
+    );
+    assert!(noisy.text().contains("sensors: noise"), "{}", noisy.text());
+    let exact = run(&opts("anymal", 1, 50)).unwrap_or_else(|e| panic!("{e:#}"));
+    assert_eq!(exact.sensors, "ideal");
+    assert_ne!(noisy.trace_digest, exact.trace_digest);
+    write("[sensors.noise_std]\njoint_vel = nan\n");
+    let m = run_err(RunOptions { sensors: Some(file.clone()), ..opts("anymal", 1, 5) });
+    assert!(m.contains("sensors.noise_std.joint_vel") && m.contains("sensors.toml"), "{m}");
+    write("[sensors]\nlatency = 2\n");
+    let m = run_err(RunOptions { sensors: Some(file.clone()), ..opts("anymal", 1, 5) });
+    assert!(m.contains("latency"), "{m}");
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -205,3 +205,29 @@ fn dc_motor_without_its_table_is_an_error() {
     ));
     assert!(m.contains("actuator.dc_motor.coulomb_friction[0]"), "{m}");
 }
+
+#[test]
+fn shipped_robots_read_ideal_sensors() {
+    for robot in ["anymal", "aliengo"] {
+        let c = RobotConfig::load(&robots().join(robot).join("robot.toml")).unwrap_or_else(|e| panic!("{e}"));
+        assert!(c.sensors.is_ideal(), "{robot}: the shipped artifacts were made with ideal sensors");
+    }
+}
+
+#[test]
+fn sensor_settings_load_and_bad_ones_are_named() {
+    let text = anymal_toml()
+        .replace("latency_ticks = 0", "latency_ticks = 2")
+        .replace("joint_vel = 0.0  # joint velocities", "joint_vel = 0.3  # joint velocities");
+    let c = load_variant("sensors-on", &text).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!((c.sensors.latency_ticks, c.sensors.noise.joint_vel, c.sensors.noise.height), (2, 0.3, 0.0));
+    let m = message(load_variant(
+        "sensors-latency",
+        &anymal_toml().replace("latency_ticks = 0", "latency_ticks = 51"),
+    ));
+    assert!(m.contains("sensors.latency_ticks") && m.contains("51"), "{m}");
+    let m = message(load_variant("sensors-std", &anymal_toml().replace("ang_vel = 0.0", "ang_vel = -1.0")));
+    assert!(m.contains("sensors.noise_std.ang_vel"), "{m}");
+    let m = message(load_variant("sensors-key", &anymal_toml().replace("height = 0.0 ", "heigth = 0.0 ")));
+    assert!(m.contains("heigth"), "{m}");
+}

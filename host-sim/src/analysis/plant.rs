@@ -38,6 +38,9 @@ pub struct PlantOptions {
     /// file's [actuator.dc_motor] table).
     #[arg(long, value_parser = crate::cli_args::parse_actuator)]
     pub actuator: Option<ActuatorModel>,
+    /// Sensor model instead of robot.toml's: a TOML file with a [sensors] table.
+    #[arg(long)]
+    pub sensors: Option<std::path::PathBuf>,
     /// Episodes per variation, their length, seed and threads (as `host-sim eval`).
     #[command(flatten)]
     pub runs: PairedRuns,
@@ -224,6 +227,9 @@ pub struct PlantReport {
     pub policy: String,
     /// The motor model in use.
     pub actuator: ActuatorModel,
+    /// The sensor model in use (`describe()`); with noise or latency, the joint speeds
+    /// below are the sensors' readings.
+    pub sensors: String,
     /// The runs.
     pub runs: PairedRuns,
     /// One row per [`VARIATIONS`] entry, nominal first.
@@ -233,10 +239,8 @@ pub struct PlantReport {
 /// Runs the variations, writes plant.md and plant.json, returns the report.
 pub fn run(o: &PlantOptions) -> Result<PlantReport> {
     o.runs.check().map_err(anyhow::Error::msg)?;
-    let mut robot = crate::robots::load_named(&o.robot)?;
-    if let Some(model) = o.actuator {
-        robot = robot.with_actuator_model(model).map_err(anyhow::Error::msg)?;
-    }
+    let robot = crate::robots::load_named(&o.robot)?;
+    let robot = crate::cli_args::plant_overrides(robot, o.actuator, o.sensors.as_deref())?;
     let dir = crate::robots::robots_dir().join(&robot.name);
     let victim = resolve_victim(o.policy.as_deref(), &dir.join(VICTIM_FILE), &robot)?;
     let pool = crate::run_cmd::worker_pool(o.runs.threads)?;
@@ -253,6 +257,7 @@ pub fn run(o: &PlantOptions) -> Result<PlantReport> {
         robot: robot.name.clone(),
         policy: victim.source,
         actuator: robot.actuators.model,
+        sensors: robot.sensors.describe(),
         runs: o.runs,
         rows,
     };
@@ -288,6 +293,7 @@ impl PlantReport {
             "robot": self.robot,
             "policy": self.policy,
             "actuator": self.actuator.name(),
+            "sensors": self.sensors,
             "episodes": self.runs.episodes,
             "control_steps": self.runs.control_steps,
             "seed": self.runs.seed,
@@ -312,6 +318,9 @@ impl PlantReport {
             self.actuator.name(),
             TORQUE_PENALTY
         );
+        if self.sensors != "ideal" {
+            let _ = writeln!(s, "Sensors: {} (speeds are their readings).\n", self.sensors);
+        }
         s.push_str(
             "| plant | reward/step | velocity (m/s) | fall rate (%) | safe-mode entries | torque cost/step | \
              power (W) | worst p99.9 \\|qd\\| / limit |\n|---|---|---|---|---|---|---|---|\n",

@@ -190,6 +190,7 @@ fn manifest(
         "command": std::env::args().collect::<Vec<_>>().join(" "),
         "robot": robot.name,
         "actuator": robot.actuators.model.name(),
+        "sensors": robot.sensors.describe(),
         "seed": p.seed,
         "defense_iterations": state.iteration(),
         "warmup_iterations": p.warmup,

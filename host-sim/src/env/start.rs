@@ -28,7 +28,9 @@ pub const START_RANGES: StartRanges = StartRanges { joint: 0.05, height: 0.02, t
 /// Draws, from a [`FirmwareRng`] seeded with `seed ^ FNV-1a(robot.name) ^ (k * golden)`,
 /// in this order: 12 joint offsets `U(-0.05, 0.05)` rad (joint order), the height offset
 /// `U(0, 0.02)` m, roll then pitch `U(-0.03, 0.03)` rad. Yaw and all velocities are 0.
-/// Independent of the attack, the policy and the number of threads.
+/// The sensors' noise seed is that seed xor a constant (another SplitMix64 expansion, so
+/// another stream). Independent of the attack,
+/// the policy and the number of threads.
 pub fn episode_start(robot: &RobotConfig, seed: u64, k: u64) -> InitialState {
     let mut name = Digest::new();
     name.bytes(robot.name.as_bytes());
@@ -39,5 +41,6 @@ pub fn episode_start(robot: &RobotConfig, seed: u64, k: u64) -> InitialState {
     let height_offset = r.height * rng.uniform();
     let roll = r.tilt * rng.uniform_symmetric();
     let pitch = r.tilt * rng.uniform_symmetric();
-    InitialState { joint_offsets, height_offset, roll, pitch, ..InitialState::default() }
+    let sensor_seed = stream ^ 0xa076_1d64_78bd_642f;
+    InitialState { joint_offsets, height_offset, roll, pitch, sensor_seed, ..InitialState::default() }
 }

@@ -69,6 +69,10 @@ pub struct EvalOptions {
     /// Episodes, their length, seed and threads.
     #[command(flatten)]
     pub runs: PairedRuns,
+    /// Sensor model instead of robot.toml's: a TOML file with a [sensors] table. Every row
+    /// reads the same noise draw (rows stay paired).
+    #[arg(long)]
+    pub sensors: Option<PathBuf>,
     /// Also write every robot's report here as one JSON document `{"robots": [...]}`.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -90,6 +94,7 @@ impl EvalOptions {
             mask: None,
             budget: BudgetArgs::default(),
             runs: PairedRuns::default(),
+            sensors: None,
             json: None,
             out: None,
             quiet: true,
@@ -175,6 +180,7 @@ fn robot_names(opts: &EvalOptions) -> Result<Vec<String>> {
 
 fn prepare(opts: &EvalOptions, name: &str, unit: BudgetUnit) -> Result<Job> {
     let robot = crate::robots::load_named(name)?;
+    let robot = crate::cli_args::plant_overrides(robot, None, opts.sensors.as_deref())?;
     let dir = crate::robots::robots_dir().join(name);
     let victim = resolve_victim(opts.victim.as_deref(), &dir.join(VICTIM_FILE), &robot)?;
     let mask = resolve_mask(opts.mask.as_deref(), &crate::provenance::default_mask_path(&dir, unit), &robot)?;
@@ -215,6 +221,10 @@ fn meta(job: &Job, opts: &EvalOptions) -> EvalMeta {
         MaskChoice::Missing(note) => (None, vec![note.clone()]),
     };
     extra_notes.extend(job.warnings.iter().map(|w| format!("Warning: {w}")));
+    if !job.robot.sensors.is_ideal() {
+        extra_notes
+            .push(format!("Sensors: {}; every row reads the same draw.", job.robot.sensors.describe()));
+    }
     EvalMeta {
         robot: job.robot.name.clone(),
         budget: job.budget.resolve_for(job.victim.body.get()),
@@ -232,8 +242,9 @@ fn meta(job: &Job, opts: &EvalOptions) -> EvalMeta {
 /// count, which does not change the results).
 fn command_line(job: &Job, opts: &EvalOptions, mask: Option<&str>) -> String {
     let mask = mask.map(|m| format!(" --mask {m}")).unwrap_or_default();
+    let sensors = opts.sensors.as_ref().map(|p| format!(" --sensors {}", p.display())).unwrap_or_default();
     format!(
-        "host-sim eval --robot {} --victim {}{mask}{} --episodes {} --control-steps {} --seed {}",
+        "host-sim eval --robot {} --victim {}{mask}{sensors}{} --episodes {} --control-steps {} --seed {}",
         job.robot.name,
         job.victim.source,
         BudgetArgs::command_tail(&job.budget),

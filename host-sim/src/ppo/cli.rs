@@ -109,6 +109,7 @@ fn manifest(
         "command": std::env::args().collect::<Vec<_>>().join(" "),
         "robot": robot.name,
         "actuator": robot.actuators.model.name(),
+        "sensors": robot.sensors.describe(),
         "seed": c.seed,
         "iterations": state.iteration,
         "env_steps": state.env_steps,

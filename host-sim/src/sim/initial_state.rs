@@ -22,6 +22,9 @@ pub struct InitialState {
     pub base_angular_velocity: [f32; 3],
     /// Joint velocities, rad/s, in config joint order.
     pub joint_velocities: [f32; NUM_JOINTS],
+    /// Seed of the sensors' noise stream from this start (unused by ideal sensors; see
+    /// `env::sensors`): a restart from the same start replays the same noise.
+    pub sensor_seed: u64,
 }
 
 /// An [`InitialState`] field that is not a finite number.

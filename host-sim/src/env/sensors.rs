@@ -1,0 +1,252 @@
+//! The plant's sensors: what the controller reads of the robot's state. Off by default
+//! ([`SensorModel::ideal`]: the exact state, no random draws), or seeded Gaussian noise per
+//! sensor group plus a latency of whole control ticks (`robot.toml` `[sensors]`).
+//!
+//! The noise of an episode is a pure function of its seed
+//! ([`InitialState::sensor_seed`](crate::sim::InitialState::sensor_seed)) and of the physics step:
+//! a frame always draws [`OBSERVATION_LEN`] normals, whatever the state, so every row of a
+//! table (same starts, any attack) sees the same noise at the same step, and rows stay
+//! paired. The latency is in whole control ticks of [`PHYSICS_STEPS_PER_CONTROL`] frames:
+//! the controller, policy and servo alike, reads the frame sampled that many physics steps
+//! earlier (one sensor bus into one MCU), and the episode's first frame until there is one.
+
+use std::collections::VecDeque;
+
+use firmware::obs::Observation;
+use firmware::rng::FirmwareRng;
+
+use super::PHYSICS_STEPS_PER_CONTROL;
+use crate::sim::OBSERVATION_LEN;
+
+/// The most latency `robot.toml` accepts, in control ticks (0.5 s at 100 Hz).
+pub const MAX_LATENCY_TICKS: u32 = 50;
+
+/// Standard deviation of the zero-mean Gaussian noise added to each sensor group, in that
+/// group's raw unit. All zero: no noise.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SensorNoise {
+    /// Base height (m).
+    pub height: f32,
+    /// Each component of the up axis in the body frame (unitless; not renormalised).
+    pub up_axis: f32,
+    /// Joint angles (rad).
+    pub joint_pos: f32,
+    /// Body-frame linear velocity (m/s).
+    pub lin_vel: f32,
+    /// Body-frame angular velocity (rad/s).
+    pub ang_vel: f32,
+    /// Joint velocities (rad/s).
+    pub joint_vel: f32,
+}
+
+impl SensorNoise {
+    /// The standard deviation of each observation dimension, in [`Observation::as_array`]
+    /// order.
+    pub fn per_dimension(&self) -> [f32; OBSERVATION_LEN] {
+        let std = Observation {
+            height: self.height,
+            up_in_body: [self.up_axis; 3],
+            joint_pos: [self.joint_pos; 12],
+            lin_vel: [self.lin_vel; 3],
+            ang_vel: [self.ang_vel; 3],
+            joint_vel: [self.joint_vel; 12],
+        };
+        *std.as_array()
+    }
+
+    fn is_zero(&self) -> bool {
+        self.per_dimension().iter().all(|s| *s == 0.0)
+    }
+}
+
+/// The sensor settings of a robot (`[sensors]`).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SensorModel {
+    /// Gaussian noise per group (`[sensors.noise_std]`).
+    pub noise: SensorNoise,
+    /// Whole control ticks (10 ms each) between sampling a frame and the controller reading
+    /// it (`sensors.latency_ticks`, at most [`MAX_LATENCY_TICKS`]).
+    pub latency_ticks: u32,
+}
+
+impl SensorModel {
+    /// Exact, immediate readings (the default, and the plant every shipped artifact was
+    /// trained and evaluated on).
+    pub const fn ideal() -> Self {
+        Self {
+            noise: SensorNoise {
+                height: 0.0,
+                up_axis: 0.0,
+                joint_pos: 0.0,
+                lin_vel: 0.0,
+                ang_vel: 0.0,
+                joint_vel: 0.0,
+            },
+            latency_ticks: 0,
+        }
+    }
+
+    /// Whether the controller reads the exact state at once.
+    pub fn is_ideal(&self) -> bool {
+        self.noise.is_zero() && self.latency_ticks == 0
+    }
+
+    /// One line for reports: `ideal`, or the noise and latency in use.
+    pub fn describe(&self) -> String {
+        if self.is_ideal() {
+            return "ideal".into();
+        }
+        let n = &self.noise;
+        format!(
+            "noise std height {} m, up axis {}, joint pos {} rad, lin vel {} m/s, ang vel {} rad/s, \
+             joint vel {} rad/s; latency {} control tick(s)",
+            n.height, n.up_axis, n.joint_pos, n.lin_vel, n.ang_vel, n.joint_vel, self.latency_ticks
+        )
+    }
+}
+
+/// A robot's sensors during an episode: the noise stream and the frames in flight.
+#[derive(Clone, Debug)]
+pub struct SensorChannel {
+    model: SensorModel,
+    std: [f32; OBSERVATION_LEN],
+    rng: FirmwareRng,
+    /// Frames sampled and not yet superseded, oldest first (at most `delay + 1`).
+    in_flight: VecDeque<Observation>,
+}
+
+impl SensorChannel {
+    /// Sensors of `model`, to be [restarted](Self::restart) before the first sample.
+    pub fn new(model: SensorModel) -> Self {
+        Self {
+            model,
+            std: model.noise.per_dimension(),
+            rng: FirmwareRng::seed_from_u64(0),
+            in_flight: VecDeque::with_capacity(Self::delay(&model) + 1),
+        }
+    }
+
+    /// The model in use.
+    pub fn model(&self) -> &SensorModel {
+        &self.model
+    }
+
+    fn delay(model: &SensorModel) -> usize {
+        model.latency_ticks as usize * PHYSICS_STEPS_PER_CONTROL as usize
+    }
+
+    /// Starts an episode (or its restart after a fall) with the noise stream of `seed`, the
+    /// state `truth` sampled first; returns what the controller reads now.
+    pub fn restart(&mut self, seed: u64, truth: &Observation) -> Observation {
+        self.rng = FirmwareRng::seed_from_u64(seed);
+        self.in_flight.clear();
+        self.sample(truth)
+    }
+
+    /// Samples `truth` (one physics step later than the last sample) and returns the frame
+    /// the controller reads now. Ideal sensors return `truth` itself and draw nothing.
+    pub fn sample(&mut self, truth: &Observation) -> Observation {
+        if self.model.is_ideal() {
+            return *truth;
+        }
+        let mut frame = *truth.as_array();
+        for (x, std) in frame.iter_mut().zip(&self.std) {
+            *x += std * self.rng.gaussian();
+        }
+        self.in_flight.push_back(Observation::from_array(&frame));
+        if self.in_flight.len() > Self::delay(&self.model) + 1 {
+            self.in_flight.pop_front();
+        }
+        self.in_flight.front().copied().unwrap_or(*truth)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn noisy(std: f32, latency_ticks: u32) -> SensorModel {
+        let n = SensorNoise {
+            height: std,
+            up_axis: std,
+            joint_pos: std,
+            lin_vel: std,
+            ang_vel: std,
+            joint_vel: std,
+        };
+        SensorModel { noise: n, latency_ticks }
+    }
+
+    fn state(x: f32) -> Observation {
+        Observation::from_array(&[x; OBSERVATION_LEN])
+    }
+
+    #[test]
+    fn ideal_sensors_read_the_exact_state() {
+        let mut s = SensorChannel::new(SensorModel::ideal());
+        assert_eq!(s.restart(7, &state(1.5)), state(1.5));
+        assert_eq!(s.sample(&state(-2.0)), state(-2.0));
+    }
+
+    #[test]
+    fn latency_delivers_the_frame_from_that_many_control_ticks_ago() {
+        let mut s = SensorChannel::new(SensorModel { latency_ticks: 2, ..SensorModel::ideal() });
+        // Latency alone: exact frames, 8 physics steps late; the first frame until then.
+        assert_eq!(s.restart(1, &state(0.0)), state(0.0));
+        for step in 1..=20 {
+            let read = s.sample(&state(step as f32));
+            let expected = (step - 8).max(0) as f32;
+            assert_eq!(read, state(expected), "physics step {step}");
+        }
+    }
+
+    #[test]
+    fn noise_has_the_configured_spread_per_group() {
+        let mut model = SensorModel::ideal();
+        model.noise.joint_vel = 0.5;
+        model.noise.height = 0.01;
+        let mut s = SensorChannel::new(model);
+        s.restart(3, &state(0.0));
+        let n = 20_000;
+        let (mut sum_sq_qd, mut sum_sq_h, mut max_ang) = (0.0f64, 0.0f64, 0.0f32);
+        for _ in 0..n {
+            let r = s.sample(&state(0.0));
+            sum_sq_qd += f64::from(r.joint_vel[4]).powi(2);
+            sum_sq_h += f64::from(r.height).powi(2);
+            max_ang = max_ang.max(r.ang_vel[0].abs());
+        }
+        let std_qd = (sum_sq_qd / n as f64).sqrt();
+        let std_h = (sum_sq_h / n as f64).sqrt();
+        assert!((std_qd - 0.5).abs() < 0.02, "joint velocity noise std {std_qd}");
+        assert!((std_h - 0.01).abs() < 0.0004, "height noise std {std_h}");
+        assert_eq!(max_ang, 0.0, "a group with zero std stays exact");
+    }
+
+    #[test]
+    fn noise_depends_on_the_seed_and_step_only_so_rows_stay_paired() {
+        // Two rows of a table: different trajectories, same episode seed.
+        let mut a = SensorChannel::new(noisy(0.1, 1));
+        let mut b = SensorChannel::new(noisy(0.1, 1));
+        let (ta, tb) = (state(0.25), state(-3.0));
+        let noise = |read: Observation, truth: Observation| -> Vec<f32> {
+            read.as_array().iter().zip(truth.as_array()).map(|(r, t)| r - t).collect()
+        };
+        let same = |ra: Observation, rb: Observation| {
+            for (x, y) in noise(ra, ta).iter().zip(noise(rb, tb)) {
+                assert!((x - y).abs() < 1e-5, "{x} vs {y}");
+            }
+        };
+        same(a.restart(9, &ta), b.restart(9, &tb));
+        for _ in 0..12 {
+            same(a.sample(&ta), b.sample(&tb));
+        }
+        let mut c = SensorChannel::new(noisy(0.1, 1));
+        assert_ne!(c.restart(10, &ta), a.restart(9, &ta), "another seed, another draw");
+    }
+
+    #[test]
+    fn describe_names_the_settings() {
+        assert_eq!(SensorModel::ideal().describe(), "ideal");
+        assert!(noisy(0.1, 3).describe().contains("latency 3 control tick(s)"));
+    }
+}
