@@ -61,6 +61,9 @@ pub enum Command {
     /// Joint speeds against the motor limits, power, torque cost, and the victim under +-20%
     /// ground friction and trunk mass (markdown + JSON).
     Plant(Box<crate::analysis::plant::PlantOptions>),
+    /// A robustness and timing gate for CI: the assertions of a spec file (exit 0 pass, 1
+    /// fail, 2 bad spec or input), with JUnit, JSON and markdown reports.
+    Check(Box<crate::check::CheckOptions>),
     /// Regenerate every table and figure of the paper reproduction into results/, with an index.
     Reproduce(Box<crate::reproduce::ReproduceOptions>),
     /// Build the firmware for the Cortex-M4F, run it in QEMU and report per-tick cost.
@@ -112,6 +115,7 @@ impl Command {
             Command::Sweep(o) => o.paths(),
             Command::Plant(o) => o.paths(),
             Command::Reproduce(o) => o.paths(),
+            Command::Check(o) => o.paths(),
             Command::Wcet { json } => crate::paths::wcet_paths(json.as_deref()),
         }
     }
@@ -155,6 +159,7 @@ pub fn execute(command: Command) -> anyhow::Result<String> {
         }
         Command::Plant(opts) => crate::analysis::plant::run(&opts)?.markdown(),
         Command::Reproduce(opts) => crate::reproduce::run(&opts)?,
+        Command::Check(opts) => crate::check::execute(&opts)?,
         Command::Wcet { json } => crate::wcet::table(&crate::wcet::run(json.as_deref())?),
     })
 }

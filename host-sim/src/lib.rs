@@ -2,6 +2,7 @@
 pub mod analysis;
 pub mod batch;
 pub mod budget;
+pub mod check;
 pub mod cli;
 pub mod cli_args;
 pub mod defend;

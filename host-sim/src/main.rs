@@ -9,14 +9,23 @@ const DEFAULT_LOG: &str = "warn,firmware::controller=error";
 fn main() -> std::process::ExitCode {
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or(DEFAULT_LOG)).init();
     let cli = host_sim::cli::Cli::parse();
-    match host_sim::cli::execute(cli.command.unwrap_or(host_sim::cli::DEFAULT_COMMAND)) {
+    let command = cli.command.unwrap_or(host_sim::cli::DEFAULT_COMMAND);
+    // `check` is a CI gate: 1 means an assertion failed, 2 that the spec or an input is bad.
+    let is_check = matches!(command, host_sim::cli::Command::Check(_));
+    match host_sim::cli::execute(command) {
         Ok(text) => {
             print!("{text}");
             std::process::ExitCode::SUCCESS
         }
-        Err(e) => {
-            eprintln!("error: {e:#}");
-            std::process::ExitCode::FAILURE
-        }
+        Err(e) => match e.downcast_ref::<host_sim::check::Failed>() {
+            Some(failed) => {
+                print!("{}", failed.summary);
+                std::process::ExitCode::from(1)
+            }
+            None => {
+                eprintln!("error: {e:#}");
+                std::process::ExitCode::from(if is_check { 2 } else { 1 })
+            }
+        },
     }
 }

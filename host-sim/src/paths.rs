@@ -504,6 +504,17 @@ impl CommandPaths for plant::PlantOptions {
     }
 }
 
+impl CommandPaths for crate::check::CheckOptions {
+    fn paths(&self) -> Io {
+        let mut io = Io::new();
+        io.input("SPEC", &self.spec).input_opt("--compare", self.compare.as_ref());
+        io.output_opt("--junit", self.junit.as_ref())
+            .output_opt("--json", self.json.as_ref())
+            .output_opt("--markdown", self.markdown.as_ref());
+        io
+    }
+}
+
 impl CommandPaths for sweep::SweepOptions {
     fn paths(&self) -> Io {
         let mut io = Io::new();

@@ -380,7 +380,7 @@ impl Validator<'_> {
             ang_vel: std("ang_vel", n.ang_vel)?,
             joint_vel: std("joint_vel", n.joint_vel)?,
         };
-        Ok(SensorModel { noise, latency_ticks })
+        Ok(SensorModel { noise, latency_ticks, fault: None })
     }
 
     fn invalid(&self, field: &str, problem: String) -> ConfigError {

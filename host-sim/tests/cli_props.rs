@@ -276,6 +276,7 @@ fn assert_in_range(cmd: &Command) {
         }
         Command::Plant(o) => paired("plant", &o.runs),
         Command::Reproduce(o) => within_opt("reproduce --threads", o.threads, &THREADS),
+        Command::Check(o) => within_opt("check --threads", o.threads, &THREADS),
         Command::Wcet { .. } => {}
     }
 }
@@ -346,6 +347,7 @@ fn every_subcommand_is_driven() {
         "sweep",
         "plant",
         "reproduce",
+        "check",
         "wcet",
     ] {
         assert!(names.iter().any(|n| n == name), "{name} missing from {names:?}");

@@ -173,7 +173,7 @@ fn noisy_sensors_are_seeded_paired_across_rows_and_act() {
     let victim = nominal_victim(&ideal);
     let noise = SensorNoise { joint_vel: 0.2, ang_vel: 0.05, ..SensorNoise::default() };
     let mut noisy = ideal.clone();
-    noisy.sensors = SensorModel { noise, latency_ticks: 0 };
+    noisy.sensors = SensorModel { noise, latency_ticks: 0, fault: None };
     let mut late = noisy.clone();
     late.sensors.latency_ticks = 1;
     let digests = |r: &RobotConfig, attack: AttackSpec, threads: usize| -> Vec<u64> {

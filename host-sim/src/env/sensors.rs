@@ -59,7 +59,69 @@ impl SensorNoise {
     }
 }
 
-/// The sensor settings of a robot (`[sensors]`).
+/// A sensor failure for a window of control ticks, counted from each (re)start of the
+/// episode: from control tick `from_tick` for `ticks` ticks (`host-sim check` faults).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SensorFault {
+    /// Joint `joint`'s encoder reads `value` (rad) whatever the joint does.
+    StuckJoint {
+        /// Joint index, in `joints` order.
+        joint: usize,
+        /// The angle it reads (rad).
+        value: f32,
+        /// First control tick of the window.
+        from_tick: u32,
+        /// Length of the window (control ticks).
+        ticks: u32,
+    },
+    /// Every value of the frame reads NaN.
+    NanBurst {
+        /// First control tick of the window.
+        from_tick: u32,
+        /// Length of the window (control ticks).
+        ticks: u32,
+    },
+    /// The IMU (up axis, body linear and angular velocity) stops updating: it repeats its
+    /// last reading before the window.
+    ImuDropout {
+        /// First control tick of the window.
+        from_tick: u32,
+        /// Length of the window (control ticks).
+        ticks: u32,
+    },
+}
+
+impl SensorFault {
+    /// The window in physics steps since the (re)start: `[start, end)`.
+    fn window(&self) -> (u64, u64) {
+        let (from, ticks) = match *self {
+            Self::StuckJoint { from_tick, ticks, .. }
+            | Self::NanBurst { from_tick, ticks }
+            | Self::ImuDropout { from_tick, ticks } => (from_tick, ticks),
+        };
+        let start = u64::from(from) * PHYSICS_STEPS_PER_CONTROL;
+        (start, start + u64::from(ticks) * PHYSICS_STEPS_PER_CONTROL)
+    }
+
+    /// One line for reports.
+    pub fn describe(&self) -> String {
+        let (start, end) = self.window();
+        let window = format!(
+            "control ticks {}..{} after each start",
+            start / PHYSICS_STEPS_PER_CONTROL,
+            end / PHYSICS_STEPS_PER_CONTROL
+        );
+        match self {
+            Self::StuckJoint { joint, value, .. } => {
+                format!("joint {joint} encoder stuck at {value} rad, {window}")
+            }
+            Self::NanBurst { .. } => format!("NaN burst on every sensor, {window}"),
+            Self::ImuDropout { .. } => format!("IMU dropped (last reading held), {window}"),
+        }
+    }
+}
+
+/// The sensor settings of a robot (`[sensors]`), and a fault if one is injected.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct SensorModel {
     /// Gaussian noise per group (`[sensors.noise_std]`).
@@ -67,6 +129,8 @@ pub struct SensorModel {
     /// Whole control ticks (10 ms each) between sampling a frame and the controller reading
     /// it (`sensors.latency_ticks`, at most [`MAX_LATENCY_TICKS`]).
     pub latency_ticks: u32,
+    /// A sensor failure (`host-sim check`'s faults; never from robot.toml).
+    pub fault: Option<SensorFault>,
 }
 
 impl SensorModel {
@@ -83,12 +147,13 @@ impl SensorModel {
                 joint_vel: 0.0,
             },
             latency_ticks: 0,
+            fault: None,
         }
     }
 
     /// Whether the controller reads the exact state at once.
     pub fn is_ideal(&self) -> bool {
-        self.noise.is_zero() && self.latency_ticks == 0
+        self.noise.is_zero() && self.latency_ticks == 0 && self.fault.is_none()
     }
 
     /// One line for reports: `ideal`, or the noise and latency in use.
@@ -97,11 +162,15 @@ impl SensorModel {
             return "ideal".into();
         }
         let n = &self.noise;
-        format!(
+        let mut s = format!(
             "noise std height {} m, up axis {}, joint pos {} rad, lin vel {} m/s, ang vel {} rad/s, \
              joint vel {} rad/s; latency {} control tick(s)",
             n.height, n.up_axis, n.joint_pos, n.lin_vel, n.ang_vel, n.joint_vel, self.latency_ticks
-        )
+        );
+        if let Some(f) = &self.fault {
+            s += &format!("; fault: {}", f.describe());
+        }
+        s
     }
 }
 
@@ -113,6 +182,18 @@ pub struct SensorChannel {
     rng: FirmwareRng,
     /// Frames sampled and not yet superseded, oldest first (at most `delay + 1`).
     in_flight: VecDeque<Observation>,
+    /// Frames sampled since the last restart.
+    sampled: u64,
+    /// The IMU part of the last frame sampled outside an IMU dropout.
+    last_imu: ImuReading,
+}
+
+/// The IMU's share of a frame.
+#[derive(Clone, Copy, Debug, Default)]
+struct ImuReading {
+    up_in_body: [f32; 3],
+    lin_vel: [f32; 3],
+    ang_vel: [f32; 3],
 }
 
 impl SensorChannel {
@@ -123,6 +204,8 @@ impl SensorChannel {
             std: model.noise.per_dimension(),
             rng: FirmwareRng::seed_from_u64(0),
             in_flight: VecDeque::with_capacity(Self::delay(&model) + 1),
+            sampled: 0,
+            last_imu: ImuReading::default(),
         }
     }
 
@@ -140,6 +223,7 @@ impl SensorChannel {
     pub fn restart(&mut self, seed: u64, truth: &Observation) -> Observation {
         self.rng = FirmwareRng::seed_from_u64(seed);
         self.in_flight.clear();
+        self.sampled = 0;
         self.sample(truth)
     }
 
@@ -153,11 +237,40 @@ impl SensorChannel {
         for (x, std) in frame.iter_mut().zip(&self.std) {
             *x += std * self.rng.gaussian();
         }
-        self.in_flight.push_back(Observation::from_array(&frame));
+        let frame = self.faulty(Observation::from_array(&frame));
+        self.sampled += 1;
+        self.in_flight.push_back(frame);
         if self.in_flight.len() > Self::delay(&self.model) + 1 {
             self.in_flight.pop_front();
         }
         self.in_flight.front().copied().unwrap_or(*truth)
+    }
+
+    /// `frame` as the failed sensor reads it (unchanged outside the fault's window).
+    fn faulty(&mut self, mut frame: Observation) -> Observation {
+        let Some(fault) = self.model.fault else { return frame };
+        let (start, end) = fault.window();
+        let active = (start..end).contains(&self.sampled);
+        match fault {
+            SensorFault::StuckJoint { joint, value, .. } if active => {
+                if let Some(q) = frame.joint_pos.get_mut(joint) {
+                    *q = value;
+                }
+            }
+            SensorFault::NanBurst { .. } if active => {
+                frame = Observation::from_array(&[f32::NAN; OBSERVATION_LEN])
+            }
+            SensorFault::ImuDropout { .. } if active && self.sampled > 0 => {
+                let imu = self.last_imu;
+                (frame.up_in_body, frame.lin_vel, frame.ang_vel) = (imu.up_in_body, imu.lin_vel, imu.ang_vel);
+            }
+            _ => {}
+        }
+        if !(active && matches!(fault, SensorFault::ImuDropout { .. })) {
+            self.last_imu =
+                ImuReading { up_in_body: frame.up_in_body, lin_vel: frame.lin_vel, ang_vel: frame.ang_vel };
+        }
+        frame
     }
 }
 
@@ -174,7 +287,7 @@ mod tests {
             ang_vel: std,
             joint_vel: std,
         };
-        SensorModel { noise: n, latency_ticks }
+        SensorModel { noise: n, latency_ticks, fault: None }
     }
 
     fn state(x: f32) -> Observation {
@@ -242,6 +355,43 @@ mod tests {
         }
         let mut c = SensorChannel::new(noisy(0.1, 1));
         assert_ne!(c.restart(10, &ta), a.restart(9, &ta), "another seed, another draw");
+    }
+
+    #[test]
+    fn faults_act_in_their_window_only() {
+        let fault = |f| SensorModel { fault: Some(f), ..SensorModel::ideal() };
+        // Stuck joint 2 at 0.7 rad for control ticks 1..3 (physics steps 4..12).
+        let mut s = SensorChannel::new(fault(SensorFault::StuckJoint {
+            joint: 2,
+            value: 0.7,
+            from_tick: 1,
+            ticks: 2,
+        }));
+        let reads: Vec<f32> = std::iter::once(s.restart(0, &state(0.0)))
+            .chain((1..16).map(|_| s.sample(&state(0.0))))
+            .map(|o| o.joint_pos[2])
+            .collect();
+        let stuck: Vec<usize> =
+            reads.iter().enumerate().filter(|(_, q)| **q == 0.7).map(|(i, _)| i).collect();
+        assert_eq!(stuck, (4..12).collect::<Vec<_>>());
+        // NaN burst: every value, in the window.
+        let mut s = SensorChannel::new(fault(SensorFault::NanBurst { from_tick: 0, ticks: 1 }));
+        assert!(s.restart(0, &state(1.0)).as_array().iter().all(|v| v.is_nan()));
+        for _ in 1..4 {
+            assert!(s.sample(&state(1.0)).height.is_nan());
+        }
+        assert_eq!(s.sample(&state(1.0)), state(1.0));
+        // IMU dropout: the IMU repeats its last reading, the joints go on.
+        let mut s = SensorChannel::new(fault(SensorFault::ImuDropout { from_tick: 1, ticks: 1 }));
+        s.restart(0, &state(0.0));
+        for k in 1..4 {
+            s.sample(&state(k as f32));
+        }
+        let r = s.sample(&state(9.0));
+        assert_eq!((r.ang_vel, r.up_in_body, r.joint_vel[0]), ([3.0; 3], [3.0; 3], 9.0));
+        // After a restart the window comes again.
+        s.restart(0, &state(0.0));
+        assert_eq!(s.sample(&state(1.0)).ang_vel, [1.0; 3]);
     }
 
     #[test]

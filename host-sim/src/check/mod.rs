@@ -1,0 +1,516 @@
+//! `host-sim check SPEC.toml`: a robustness and timing gate for a controller's CI.
+//!
+//! The spec ([`spec`]) names a robot, a policy image and the paired episodes, then lists
+//! assertions: clean bounds, the largest losses allowed under attacks and sensor faults
+//! (paired against the clean episodes, optionally with a one-sided significance test), the
+//! firmware's worst control tick in QEMU, the trajectory digests against a golden file,
+//! and host/Cortex-M parity. Every row runs the same controller path as `eval` and `pil`.
+//!
+//! Exit codes (see `main.rs`): 0 when every assertion holds, 1 when any fails ([`Failed`]),
+//! 2 when the spec or an input is unusable (the message names the field or file).
+
+pub mod assertion;
+mod output;
+pub mod spec;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use firmware::attack::star::{MaskBody, StarParams};
+use firmware::attack::{AttackSpec, Budget, BudgetUnit};
+
+use self::assertion::{equal, loss_bound, safe_mode, Assertion, Better, Loss};
+use self::spec::{Expectation, Fault, LossBounds, PolicyRef, Spec};
+use crate::batch::{run_batch, EvalSetup};
+use crate::cli_args::BudgetArgs;
+use crate::episode::EpisodeConfig;
+use crate::eval::inputs::{resolve_victim, VictimChoice, VICTIM_FILE};
+use crate::eval::metrics::EpisodeMetrics;
+use crate::params::Params;
+use crate::robot_config::RobotConfig;
+
+/// The options of `host-sim check`.
+#[derive(Clone, Debug, clap::Args)]
+pub struct CheckOptions {
+    /// The gate's spec (TOML; the format is in host-sim/src/check/spec.rs, examples in checks/).
+    pub spec: PathBuf,
+    /// Write a JUnit XML report here (GitLab, Jenkins and GitHub test reporters read it).
+    #[arg(long)]
+    pub junit: Option<PathBuf>,
+    /// Write the report as JSON here (also a `--compare` baseline).
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Write a markdown summary here, fit for a pull-request comment.
+    #[arg(long)]
+    pub markdown: Option<PathBuf>,
+    /// Record this run's digests and measured values as the spec's golden file.
+    #[arg(long)]
+    pub update_golden: bool,
+    /// Report the change of every measured value against an earlier `--json` report or
+    /// golden file (regressions in bold).
+    #[arg(long)]
+    pub compare: Option<PathBuf>,
+    /// Worker threads, in 1..=256 (default: one per core); results do not depend on it.
+    #[arg(long, value_parser = crate::cli_args::threads())]
+    pub threads: Option<usize>,
+    /// No per-row progress lines on stderr.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+impl CheckOptions {
+    /// Defaults for `spec`, quiet.
+    pub fn new(spec: impl Into<PathBuf>) -> Self {
+        Self {
+            spec: spec.into(),
+            junit: None,
+            json: None,
+            markdown: None,
+            update_golden: false,
+            compare: None,
+            threads: None,
+            quiet: true,
+        }
+    }
+}
+
+/// The gate failed: at least one assertion did not hold (exit code 1). `summary` is the
+/// terminal report.
+#[derive(Debug, thiserror::Error)]
+#[error("{failed} of {total} assertions failed")]
+pub struct Failed {
+    /// The terminal report.
+    pub summary: String,
+    /// Assertions that failed.
+    pub failed: usize,
+    /// Assertions in all.
+    pub total: usize,
+}
+
+/// One measured value against a baseline's (`--compare`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Change {
+    /// Assertion name.
+    pub name: String,
+    /// The baseline's value, as shown.
+    pub before: String,
+    /// This run's value, as shown.
+    pub after: String,
+    /// Whether it moved the wrong way.
+    pub regression: bool,
+}
+
+/// What a gate run found.
+#[derive(Clone, Debug)]
+pub struct CheckReport {
+    /// The spec.
+    pub spec: Spec,
+    /// The policy as run (`nominal` or the image path).
+    pub policy: String,
+    /// Every assertion, in spec order.
+    pub assertions: Vec<Assertion>,
+    /// Every row's trajectory digest (FNV-1a over its episodes' digests), by row name.
+    pub digests: BTreeMap<String, String>,
+    /// Against `--compare`'s baseline, when given.
+    pub changes: Option<Vec<Change>>,
+    /// Wall time (s).
+    pub wall_s: f64,
+}
+
+impl CheckReport {
+    /// Assertions that failed.
+    pub fn failures(&self) -> usize {
+        self.assertions.iter().filter(|a| !a.passed).count()
+    }
+}
+
+/// Runs the gate, writes the files `o` names and the golden file when asked; `Err(Failed)`
+/// (downcast it) when an assertion failed, any other error when an input is bad.
+pub fn execute(o: &CheckOptions) -> Result<String> {
+    let report = run(o)?;
+    output::write_files(&report, o)?;
+    let text = output::terminal(&report);
+    match report.failures() {
+        0 => Ok(text),
+        failed => Err(Failed { summary: text, failed, total: report.assertions.len() }.into()),
+    }
+}
+
+/// Runs every row and assertion of the spec.
+pub fn run(o: &CheckOptions) -> Result<CheckReport> {
+    let t0 = Instant::now();
+    let spec = spec::Spec::load(&o.spec)?;
+    let gate = Gate::new(&spec, o)?;
+    let mut assertions = Vec::new();
+    let mut digests = BTreeMap::new();
+    let clean = gate.row("clean", &gate.robot, AttackSpec::None, None, None)?;
+    digests.insert("clean".to_string(), clean.digest.clone());
+    assertions.extend(gate.clean_bounds(&clean));
+    for a in &spec.attacks {
+        let name = unique(&digests, format!("attack.{}", gate.budget_label(a.attack, a.eps, a.unit)?));
+        let row = gate.row(&name, &gate.robot, a.attack, a.eps, a.unit)?;
+        assertions.extend(timed(losses(&name, &clean.episodes, &row.episodes, &a.bounds), row.seconds));
+        digests.insert(name, row.digest);
+    }
+    for f in &spec.faults {
+        let name = unique(&digests, format!("fault.{}", f.fault.kind()));
+        let robot = gate.with_fault(f.fault);
+        let row = gate.row(&name, &robot, AttackSpec::None, None, None)?;
+        let found = match f.expect {
+            Expectation::SafeMode => vec![safe_mode(&name, &row.episodes)],
+            Expectation::Performance(b) => losses(&name, &clean.episodes, &row.episodes, &b),
+        };
+        let mut found = timed(found, row.seconds);
+        found.iter_mut().for_each(|a| a.detail = join(&a.detail, &robot.sensors.describe()));
+        assertions.extend(found);
+        digests.insert(name, row.digest);
+    }
+    for t in &spec.timing {
+        assertions.extend(gate.timing(t)?);
+    }
+    if let Some(p) = &spec.parity {
+        assertions.push(gate.parity(p)?);
+    }
+    if spec.determinism {
+        assertions.push(determinism(&spec.golden, &digests, o.update_golden)?);
+    }
+    let changes = o.compare.as_deref().map(|p| compare(p, &assertions)).transpose()?;
+    let report = CheckReport {
+        policy: gate.victim.source.clone(),
+        spec,
+        assertions,
+        digests,
+        changes,
+        wall_s: t0.elapsed().as_secs_f64(),
+    };
+    if o.update_golden {
+        output::write_golden(&report)?;
+    }
+    Ok(report)
+}
+
+/// `name`, or `name#2`, `name#3`... when a row of that name exists.
+fn unique(taken: &BTreeMap<String, String>, name: String) -> String {
+    (1..)
+        .map(|k| if k == 1 { name.clone() } else { format!("{name}#{k}") })
+        .find(|n| !taken.contains_key(n))
+        .unwrap_or(name)
+}
+
+fn join(a: &str, b: &str) -> String {
+    if a.is_empty() {
+        b.into()
+    } else {
+        format!("{a}; {b}")
+    }
+}
+
+fn timed(mut v: Vec<Assertion>, seconds: f64) -> Vec<Assertion> {
+    v.iter_mut().for_each(|a| a.seconds = seconds);
+    v
+}
+
+/// The loss assertions a [`LossBounds`] asks for.
+fn losses(prefix: &str, clean: &[EpisodeMetrics], row: &[EpisodeMetrics], b: &LossBounds) -> Vec<Assertion> {
+    [
+        (Loss::RewardDrop, b.max_reward_drop_pct),
+        (Loss::VelocityDrop, b.max_velocity_drop_pct),
+        (Loss::FallRateRise, b.max_fall_rate_rise),
+    ]
+    .into_iter()
+    .filter_map(|(loss, max)| max.map(|m| loss_bound(prefix, loss, clean, row, m, b.alpha)))
+    .collect()
+}
+
+/// One row's paired episodes.
+struct Row {
+    episodes: Vec<EpisodeMetrics>,
+    digest: String,
+    seconds: f64,
+}
+
+/// The spec's resolved inputs.
+struct Gate<'s> {
+    spec: &'s Spec,
+    robot: RobotConfig,
+    victim: VictimChoice,
+    pool: rayon::ThreadPool,
+    quiet: bool,
+}
+
+impl<'s> Gate<'s> {
+    fn new(spec: &'s Spec, o: &CheckOptions) -> Result<Self> {
+        let robot = crate::robots::load_named(&spec.robot).context("field `robot`")?;
+        let explicit = match &spec.policy {
+            PolicyRef::Shipped => None,
+            PolicyRef::Nominal => Some("nominal".to_string()),
+            PolicyRef::Path(p) => Some(p.display().to_string()),
+        };
+        let shipped = robot.robot_dir().join(VICTIM_FILE);
+        let victim = resolve_victim(explicit.as_deref(), &shipped, &robot).context("field `policy`")?;
+        let pool = crate::run_cmd::worker_pool(o.threads)?;
+        Ok(Self { spec, robot, victim, pool, quiet: o.quiet })
+    }
+
+    /// The budget of a row: the spec's eps and unit, robot.toml's where absent.
+    fn budget(&self, eps: Option<f32>, unit: Option<BudgetUnit>) -> Result<firmware::attack::BudgetSpec> {
+        BudgetArgs { eps, eps_unit: unit }.spec(&self.robot).map_err(anyhow::Error::msg)
+    }
+
+    /// `fgsm@0.1raw`, `pgd-20@0.5normalised`.
+    fn budget_label(&self, attack: AttackSpec, eps: Option<f32>, unit: Option<BudgetUnit>) -> Result<String> {
+        let b = self.budget(eps, unit)?;
+        Ok(format!("{}@{}{}", crate::pil::attack_label(attack), b.eps, b.unit.name()))
+    }
+
+    /// The mask image a STAR row in `unit` reads.
+    fn mask_path(&self, unit: BudgetUnit) -> PathBuf {
+        match &self.spec.mask {
+            PolicyRef::Path(p) => p.clone(),
+            _ => crate::provenance::default_mask_path(self.robot.robot_dir(), unit),
+        }
+    }
+
+    fn mask(&self, attack: AttackSpec, unit: BudgetUnit) -> Result<Option<Params<MaskBody>>> {
+        if attack != AttackSpec::Star {
+            return Ok(None);
+        }
+        let path = self.mask_path(unit);
+        let mask = crate::victim::load_mask_for(&path, &self.robot).context("field `mask`")?;
+        Ok(Some(mask))
+    }
+
+    /// The robot with `fault` in its sensors.
+    fn with_fault(&self, fault: Fault) -> RobotConfig {
+        let mut sensors = self.robot.sensors;
+        match fault {
+            Fault::Sensor(f) => sensors.fault = Some(f),
+            Fault::Latency(ticks) => sensors.latency_ticks = ticks,
+        }
+        self.robot.clone().with_sensors(sensors)
+    }
+
+    fn row(
+        &self,
+        name: &str,
+        robot: &RobotConfig,
+        attack: AttackSpec,
+        eps: Option<f32>,
+        unit: Option<BudgetUnit>,
+    ) -> Result<Row> {
+        let t0 = Instant::now();
+        let spec = self.budget(eps, unit)?;
+        let mask = self.mask(attack, spec.unit)?;
+        let budget: Budget = if attack == AttackSpec::None {
+            Budget::normalised(0.0)
+        } else {
+            spec.resolve_for(self.victim.body.get())
+        };
+        let setup = EvalSetup {
+            robot,
+            victim: self.victim.body.get(),
+            mask: mask.as_ref().map(|m| m.get()),
+            attack,
+            star: StarParams::default(),
+            budget,
+            seed: self.spec.seed,
+            episode: EpisodeConfig {
+                control_steps: self.spec.control_steps,
+                end_on_fall: false,
+                record: false,
+            },
+        };
+        let results = self.pool.install(|| run_batch(&setup, self.spec.episodes, &|| {}))?;
+        let mut digest = firmware::digest::Digest::new();
+        for r in &results {
+            digest.bytes(&r.summary.trace_digest.to_le_bytes());
+        }
+        let seconds = t0.elapsed().as_secs_f64();
+        if !self.quiet {
+            eprintln!("check: {name}: {} episodes in {seconds:.1} s", results.len());
+        }
+        let episodes = results.iter().map(EpisodeMetrics::of).collect();
+        Ok(Row { episodes, digest: format!("{:#018x}", digest.value()), seconds })
+    }
+
+    fn clean_bounds(&self, clean: &Row) -> Vec<Assertion> {
+        let b = &self.spec.clean;
+        let mean = |f: fn(&EpisodeMetrics) -> f64| {
+            clean.episodes.iter().map(f).sum::<f64>() / clean.episodes.len() as f64
+        };
+        let mut v = Vec::new();
+        if let Some(min) = b.min_reward {
+            v.push(Assertion::bound("clean.reward".into(), mean(|e| e.reward), "", min, Better::Higher));
+        }
+        if let Some(min) = b.min_velocity {
+            v.push(Assertion::bound(
+                "clean.velocity".into(),
+                mean(|e| e.velocity),
+                "m/s",
+                min,
+                Better::Higher,
+            ));
+        }
+        if let Some(max) = b.max_fall_rate_pct {
+            v.push(Assertion::bound(
+                "clean.fall_rate".into(),
+                mean(|e| e.fall_rate_pct),
+                "%",
+                max,
+                Better::Lower,
+            ));
+        }
+        timed(v, clean.seconds)
+    }
+
+    /// The policy argument of `pil` and `run`.
+    fn policy_arg(&self) -> String {
+        self.victim.source.clone()
+    }
+
+    fn pil_options(
+        &self,
+        attack: AttackSpec,
+        eps: Option<f32>,
+        unit: Option<BudgetUnit>,
+    ) -> crate::pil::PilOptions {
+        let mut p = crate::pil::PilOptions::new(&self.spec.robot);
+        p.policy = Some(self.policy_arg());
+        p.attack = crate::pil::attack_label(attack);
+        p.seed = self.spec.seed;
+        if attack != AttackSpec::None {
+            p.budget = BudgetArgs { eps, eps_unit: unit };
+        }
+        if attack == AttackSpec::Star {
+            let unit = self.budget(eps, unit).map(|b| b.unit).unwrap_or(BudgetUnit::Raw);
+            p.mask = Some(self.mask_path(unit));
+        }
+        p
+    }
+
+    fn timing(&self, t: &spec::TimingCheck) -> Result<Vec<Assertion>> {
+        let t0 = Instant::now();
+        let mut p = self.pil_options(t.attack, t.eps, t.unit);
+        p.control_steps = t.control_steps;
+        p.timing = true;
+        let report = crate::pil::run(&p).context(
+            "the timing check runs the firmware in QEMU (scripts/install-cross.sh installs the tools)",
+        )?;
+        let Some(mcu) = report.rows.first().map(|r| r.mcu.clone()) else { bail!("pil returned no row") };
+        let name = format!("timing.{}", crate::pil::attack_label(t.attack));
+        let mut v = Vec::new();
+        if let Some(max) = t.max_worst_instructions {
+            let worst = f64::from(mcu.worst_control_instructions);
+            v.push(Assertion::bound(
+                format!("{name}.worst_instructions"),
+                worst,
+                "instr",
+                max as f64,
+                Better::Lower,
+            ));
+        }
+        if let Some(max) = t.max_budget_share_pct {
+            let share = 100.0 * mcu.worst_latency_us / CONTROL_PERIOD_US;
+            v.push(Assertion::bound(format!("{name}.budget_share"), share, "% of 10 ms", max, Better::Lower));
+        }
+        let detail = format!(
+            "{} control ticks in QEMU; median {} instructions; {} MHz, CPI {}, +{} cycles per weight read",
+            mcu.control_ticks,
+            mcu.median_control_instructions,
+            crate::wcet::CLOCK_MHZ,
+            crate::wcet::CPI,
+            crate::wcet::FLASH_PENALTY_PER_WEIGHT
+        );
+        v.iter_mut().for_each(|a| a.detail = detail.clone());
+        Ok(timed(v, t0.elapsed().as_secs_f64()))
+    }
+
+    fn parity(&self, p: &spec::ParityCheck) -> Result<Assertion> {
+        let t0 = Instant::now();
+        let mut pil = self.pil_options(p.attack, None, None);
+        pil.episodes = p.episodes;
+        pil.control_steps = p.control_steps;
+        let mcu = crate::pil::run(&pil).context(
+            "the parity check runs the firmware in QEMU (scripts/install-cross.sh installs the tools)",
+        )?;
+        let mcu_digest = mcu.rows.first().map(|r| r.run.trace_digest).unwrap_or_default();
+        let mut run = crate::run_cmd::RunOptions::new(&self.spec.robot);
+        run.policy = self.policy_arg();
+        run.attack = p.attack.name().into();
+        run.steps = p.attack.steps();
+        run.mask = pil.mask.clone();
+        run.episodes = p.episodes;
+        run.control_steps = p.control_steps;
+        run.seed = self.spec.seed;
+        run.threads = self.pool.current_num_threads().into();
+        let host = crate::run_cmd::run(&run)?;
+        let name = format!("parity.{}", crate::pil::attack_label(p.attack));
+        let detail = format!(
+            "{} episode(s) x {} control steps, host vs Cortex-M4F in QEMU",
+            p.episodes, p.control_steps
+        );
+        let mut a =
+            equal(name, &format!("{mcu_digest:#018x}"), &format!("{:#018x}", host.trace_digest), detail);
+        a.seconds = t0.elapsed().as_secs_f64();
+        Ok(a)
+    }
+}
+
+/// The control period (us): 100 Hz.
+const CONTROL_PERIOD_US: f64 = 10_000.0;
+
+/// Every row's digest against the golden file's (or, with `update`, recorded into it).
+fn determinism(golden: &Path, digests: &BTreeMap<String, String>, update: bool) -> Result<Assertion> {
+    let combined = combined(digests);
+    if update {
+        let detail = format!("recorded {} row digests into {}", digests.len(), golden.display());
+        return Ok(equal("determinism.digests".into(), &combined, &combined, detail));
+    }
+    let recorded = output::read_golden_digests(golden)?;
+    let mut differ = Vec::new();
+    for (name, value) in digests {
+        match recorded.get(name) {
+            Some(v) if v == value => {}
+            Some(v) => differ.push(format!("{name}: {value} (golden {v})")),
+            None => differ.push(format!("{name}: not in the golden file (rerun with --update-golden)")),
+        }
+    }
+    let expected = if differ.is_empty() { combined.clone() } else { self::combined(&recorded) };
+    let detail = if differ.is_empty() {
+        format!("{} row digests match {}", digests.len(), golden.display())
+    } else {
+        format!("differ from {}: {}", golden.display(), differ.join("; "))
+    };
+    let mut a = equal("determinism.digests".into(), &combined, &expected, detail);
+    a.passed = differ.is_empty();
+    Ok(a)
+}
+
+/// One digest over every row's name and digest (name order).
+fn combined(digests: &BTreeMap<String, String>) -> String {
+    let mut d = firmware::digest::Digest::new();
+    for (name, value) in digests {
+        d.bytes(name.as_bytes());
+        d.bytes(value.as_bytes());
+    }
+    format!("{:#018x}", d.value())
+}
+
+/// This run's values against a baseline's, by assertion name.
+fn compare(baseline: &Path, now: &[Assertion]) -> Result<Vec<Change>> {
+    let before = output::read_assertions(baseline)?;
+    Ok(now
+        .iter()
+        .filter_map(|a| {
+            let b = before.iter().find(|b| b.name == a.name)?;
+            let regression = match a.better {
+                Better::Higher => a.measured < b.measured,
+                Better::Lower => a.measured > b.measured,
+                Better::Equal => a.shown != b.shown,
+            };
+            Some(Change { name: a.name.clone(), before: b.shown.clone(), after: a.shown.clone(), regression })
+        })
+        .collect())
+}

@@ -1,0 +1,177 @@
+//! `host-sim check`: a gate the shipped victim meets passes; one tightened threshold fails
+//! exactly that assertion (exit 1, named in the JUnit file); bad specs and inputs exit 2
+//! naming the field; the JUnit file has the XSD's structure; the golden digest follows the
+//! policy. Small episodes and no QEMU rows here: `.ci/run` runs the full gates in checks/.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("host-sim-check-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{e}"));
+    dir
+}
+
+/// A small gate on the shipped ANYmal victim: 3 paired episodes x 80 control steps.
+/// `{min_reward}` and `{policy}` are filled in.
+const SPEC: &str = r#"
+robot = "anymal"
+policy = "{policy}"
+seed = 3
+episodes = 3
+control_steps = 80
+
+[clean]
+min_reward = {min_reward}
+max_fall_rate_pct = 5
+
+[[attack]]
+attack = "fgsm"
+max_reward_drop_pct = 95
+
+[[fault]]
+kind = "nan-burst"
+from_tick = 20
+ticks = 2
+expect = "safe-mode"
+
+[determinism]
+"#;
+
+fn spec(dir: &Path, name: &str, policy: &str, min_reward: f64) -> PathBuf {
+    let path = dir.join(format!("{name}.toml"));
+    let text = SPEC.replace("{policy}", policy).replace("{min_reward}", &min_reward.to_string());
+    std::fs::write(&path, text).unwrap_or_else(|e| panic!("{e}"));
+    path
+}
+
+fn check(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_host-sim"))
+        .arg("check")
+        .args(args)
+        .arg("--quiet")
+        .output()
+        .unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn text(o: &Output) -> String {
+    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap_or_else(|| panic!("non-UTF-8 path"))
+}
+
+/// The failing testcases of a JUnit file, after checking its structure: `testsuites` >
+/// `testsuite` > `testcase` (> `failure`), with the attributes the JUnit XSD requires and
+/// counts that agree with the cases.
+fn junit_failures(path: &Path) -> Vec<String> {
+    let xml = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{e}"));
+    let doc = roxmltree::Document::parse(&xml).unwrap_or_else(|e| panic!("not XML: {e}"));
+    let root = doc.root_element();
+    assert_eq!(root.tag_name().name(), "testsuites");
+    let suites: Vec<_> = root.children().filter(|n| n.is_element()).collect();
+    assert_eq!(suites.len(), 1);
+    let suite = suites[0];
+    assert_eq!(suite.tag_name().name(), "testsuite");
+    for attr in ["name", "tests", "failures", "errors", "time"] {
+        assert!(suite.attribute(attr).is_some(), "testsuite lacks {attr}");
+    }
+    let cases: Vec<_> = suite.children().filter(|n| n.has_tag_name("testcase")).collect();
+    let mut failed = Vec::new();
+    for case in &cases {
+        for attr in ["name", "classname", "time"] {
+            assert!(case.attribute(attr).is_some(), "testcase lacks {attr}");
+        }
+        let time: f64 = case.attribute("time").and_then(|t| t.parse().ok()).unwrap_or(-1.0);
+        assert!(time >= 0.0);
+        if let Some(f) = case.children().find(|n| n.has_tag_name("failure")) {
+            assert!(f.attribute("message").is_some_and(|m| m.contains("threshold")));
+            failed.push(case.attribute("name").unwrap_or_default().to_string());
+        }
+    }
+    let count = |attr: &str| suite.attribute(attr).and_then(|v| v.parse::<usize>().ok());
+    assert_eq!(count("tests"), Some(cases.len()));
+    assert_eq!(count("failures"), Some(failed.len()));
+    assert_eq!(root.attribute("tests").and_then(|v| v.parse::<usize>().ok()), Some(cases.len()));
+    failed
+}
+
+#[test]
+fn met_gate_passes_and_one_tightened_threshold_fails_exactly_that_assertion() {
+    let dir = temp_dir("gate");
+    let ok = spec(&dir, "gate", "shipped", 0.0);
+    let (junit, json, md) = (dir.join("junit.xml"), dir.join("report.json"), dir.join("summary.md"));
+    let first = check(&[s(&ok), "--update-golden"]);
+    assert_eq!(first.status.code(), Some(0), "{}", text(&first));
+    let passed = check(&[s(&ok), "--junit", s(&junit), "--json", s(&json), "--markdown", s(&md)]);
+    assert_eq!(passed.status.code(), Some(0), "{}", text(&passed));
+    let out = text(&passed);
+    for name in
+        ["clean.reward", "clean.fall_rate", "attack.fgsm@0.1raw.reward_drop", "fault.nan-burst.safe_mode"]
+    {
+        assert!(out.contains(&format!("PASS  {name}")), "{name}: {out}");
+    }
+    assert!(out.contains("5 assertions: 5 passed, 0 failed"), "{out}");
+    assert!(junit_failures(&junit).is_empty());
+    let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap_or_default())
+        .unwrap_or_else(|e| panic!("{e}"));
+    let reward = report["assertions"][0]["measured"].as_f64().unwrap_or(f64::NAN);
+    assert!(reward.is_finite() && reward > 0.1, "{report}");
+    assert!(std::fs::read_to_string(&md).unwrap_or_default().contains("| pass | `clean.reward` |"));
+
+    // The same gate with min_reward just above what was measured (the golden file is the
+    // same: the spec's stem names it).
+    let tight = spec(&dir, "gate", "shipped", reward + 1e-3);
+    let failed = check(&[s(&tight), "--junit", s(&junit), "--markdown", s(&md), "--compare", s(&json)]);
+    assert_eq!(failed.status.code(), Some(1), "{}", text(&failed));
+    assert!(text(&failed).contains("FAIL  clean.reward"), "{}", text(&failed));
+    assert_eq!(junit_failures(&junit), ["clean.reward"]);
+    let summary = std::fs::read_to_string(&md).unwrap_or_default();
+    assert!(summary.contains("**FAIL** | `clean.reward`") && summary.contains("**FAILED**"), "{summary}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn golden_digest_follows_the_policy() {
+    let dir = temp_dir("golden");
+    let shipped = spec(&dir, "gate", "shipped", -10.0);
+    let recorded = check(&[s(&shipped), "--update-golden"]);
+    assert_eq!(recorded.status.code(), Some(0), "{}", text(&recorded));
+    let again = check(&[s(&shipped)]);
+    assert_eq!(again.status.code(), Some(0), "same policy, same digests: {}", text(&again));
+    let nominal = spec(&dir, "gate", "nominal", -10.0);
+    let junit = dir.join("junit.xml");
+    let other = check(&[s(&nominal), "--junit", s(&junit)]);
+    assert_eq!(other.status.code(), Some(1), "{}", text(&other));
+    assert!(text(&other).contains("FAIL  determinism.digests"), "{}", text(&other));
+    assert!(text(&other).contains("differ from"), "{}", text(&other));
+    assert!(junit_failures(&junit).contains(&"determinism.digests".to_string()));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bad_specs_and_inputs_exit_2_naming_the_field() {
+    let dir = temp_dir("bad");
+    let base = SPEC.replace("{policy}", "shipped").replace("{min_reward}", "0");
+    let cases = [
+        ("malformed", "robot = \"anymal\"\n[clean\n", "clean"),
+        ("unknown-attack", &base.replace("attack = \"fgsm\"", "attack = \"fgsx\""), "attack[0].attack"),
+        ("missing-image", &base.replace("policy = \"shipped\"", "policy = \"no-such.img\""), "no-such.img"),
+        ("bad-robot", &base.replace("robot = \"anymal\"", "robot = \"spot\""), "robot"),
+        ("bad-fault", &base.replace("kind = \"nan-burst\"", "kind = \"gremlin\""), "fault[0].kind"),
+        ("no-golden", &base, "--update-golden"),
+    ];
+    for (name, text_of_spec, field) in cases {
+        let path = dir.join(format!("{name}.toml"));
+        std::fs::write(&path, text_of_spec).unwrap_or_else(|e| panic!("{e}"));
+        let o = check(&[s(&path)]);
+        assert_eq!(o.status.code(), Some(2), "{name}: {}", text(&o));
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(field) && err.contains("error:"), "{name}: {err}");
+    }
+    let missing = check(&[s(&dir.join("absent.toml"))]);
+    assert_eq!(missing.status.code(), Some(2));
+    let _ = std::fs::remove_dir_all(&dir);
+}
