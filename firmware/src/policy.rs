@@ -45,6 +45,23 @@ unsafe impl<const I: usize, const H: usize, const O: usize, const M: usize> F32P
 /// What a victim weights image holds.
 pub type VictimBody = NetBody<OBS_DIM, 128, NUM_JOINTS, 1>;
 
+/// [`VictimNet`] as a run-time [`Shape`](crate::shaped::Shape): 34 -> 128 -> 128 -> 12,
+/// LeakyReLU (0.01) on the hidden layers; over `VictimNet::as_flat` it computes the same bits.
+pub fn victim_shape() -> crate::shaped::Shape {
+    use crate::shaped::{Activation, Layer, Shape};
+    let leaky = Activation::LeakyRelu(crate::mlp::LEAKY_SLOPE);
+    let layer = |inputs: usize, outputs: usize, activation| Layer {
+        inputs: inputs as u16,
+        outputs: outputs as u16,
+        activation,
+    };
+    let layers =
+        [layer(OBS_DIM, 128, leaky), layer(128, 128, leaky), layer(128, NUM_JOINTS, Activation::Identity)];
+    // The widths are within the bounds and chain, so this never fails; an empty shape
+    // (rejected by every network) would be the fallback.
+    Shape::new(&layers).unwrap_or(crate::shaped::Shape::EMPTY)
+}
+
 /// Why a network body cannot be used.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BodyError {

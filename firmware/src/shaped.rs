@@ -5,7 +5,7 @@
 //! its own [`Activation`]. [`ShapedMlp`] borrows the flat parameters (from a weights image,
 //! in flash on the MCU): per layer, the weights row-major (`w[out][in]`), then the biases.
 //! [`Workspace`] holds every layer's output for the backward pass; its size is fixed by the
-//! bounds (about 13 KiB), so it lives in a static on the MCU and costs no heap anywhere.
+//! bounds (16 KiB: six layer outputs and two gradient rows of 512 values), so it lives in a static on the MCU and costs no heap anywhere.
 //!
 //! The arithmetic is [`crate::mlp`]'s, in the same order (each row summed in index order,
 //! then the bias; the input gradient adds rows in row order), so a LeakyReLU network of the
@@ -165,6 +165,10 @@ pub struct Shape {
 }
 
 impl Shape {
+    /// No layers: [`ShapedMlp::new`] accepts it only with no parameters, and every call
+    /// with a non-empty buffer is a [`ShapeError::BufferLen`].
+    pub const EMPTY: Shape = Shape { layers: [Layer::NONE; MAX_LAYERS], count: 0 };
+
     /// Checks `layers`: 1 to [`MAX_LAYERS`] of them, widths in `1..=MAX_WIDTH`, each input
     /// width the previous output width, slopes `>= 0` and alphas `> 0` (finite).
     pub fn new(layers: &[Layer]) -> Result<Self, ShapeError> {
@@ -195,7 +199,7 @@ impl Shape {
 
     /// Input width.
     pub fn inputs(&self) -> usize {
-        usize::from(self.layers[0].inputs)
+        self.layers().first().map_or(0, |l| usize::from(l.inputs))
     }
 
     /// Output width.
@@ -251,24 +255,65 @@ fn split_layer<'a>(params: &'a [f32], l: &Layer) -> (&'a [f32], &'a [f32], usize
     (w, b, l.param_len())
 }
 
-/// `y = W x + b`, each row summed in index order, then the bias.
+/// `y = W x + b`, each row summed in index order, then the bias. Four rows share each
+/// load of `x[i]` (as [`crate::mlp`]'s `dot4`; the sums, and so the bits, are unchanged),
+/// and iterators rather than indices keep bounds checks out of the inner loop.
 #[inline(always)]
 fn dense(w: &[f32], b: &[f32], x: &[f32], y: &mut [f32]) {
-    for ((yo, row), bo) in y.iter_mut().zip(w.chunks_exact(x.len().max(1))).zip(b) {
+    let n = x.len().max(1);
+    let quads = w.chunks_exact(4 * n);
+    let rest = quads.remainder();
+    let (y_quads, y_rest) = y.split_at_mut(y.len() - y.len() % 4);
+    for (yq, rows) in y_quads.chunks_exact_mut(4).zip(quads) {
+        let (r0, r) = rows.split_at(n);
+        let (r1, r) = r.split_at(n);
+        let (r2, r3) = r.split_at(n);
+        let mut s = [0.0f32; 4];
+        for ((((xi, a), b), c), d) in x.iter().zip(r0).zip(r1).zip(r2).zip(r3) {
+            s[0] += a * xi;
+            s[1] += b * xi;
+            s[2] += c * xi;
+            s[3] += d * xi;
+        }
+        yq.copy_from_slice(&s);
+    }
+    for (yo, row) in y_rest.iter_mut().zip(rest.chunks_exact(n)) {
         let mut s = 0.0f32;
         for (wi, xi) in row.iter().zip(x) {
             s += wi * xi;
         }
-        *yo = s + bo;
+        *yo = s;
+    }
+    for (yo, bo) in y.iter_mut().zip(b) {
+        *yo += *bo;
     }
 }
 
-/// `dx = W^T dy`, rows added in row order.
+/// `dx = W^T dy`, rows added in row order, four per pass over `dx` (each `dx[i]` sees the
+/// same additions in the same order as one row at a time).
 #[inline(always)]
 fn dense_backward(w: &[f32], dy: &[f32], dx: &mut [f32]) {
     dx.fill(0.0);
-    let n_in = dx.len().max(1);
-    for (row, d) in w.chunks_exact(n_in).zip(dy) {
+    let n = dx.len().max(1);
+    let quads = w.chunks_exact(4 * n);
+    let rest = quads.remainder();
+    let d_quads = dy.chunks_exact(4);
+    let d_rest = d_quads.remainder();
+    for (rows, d) in quads.zip(d_quads) {
+        let (r0, r) = rows.split_at(n);
+        let (r1, r) = r.split_at(n);
+        let (r2, r3) = r.split_at(n);
+        let (d0, d1, d2, d3) = (d[0], d[1], d[2], d[3]);
+        for ((((xi, a), b), c), e) in dx.iter_mut().zip(r0).zip(r1).zip(r2).zip(r3) {
+            let mut v = *xi;
+            v += d0 * a;
+            v += d1 * b;
+            v += d2 * c;
+            v += d3 * e;
+            *xi = v;
+        }
+    }
+    for (row, d) in rest.chunks_exact(n).zip(d_rest) {
         for (xi, wi) in dx.iter_mut().zip(row) {
             *xi += d * wi;
         }
@@ -312,8 +357,9 @@ impl<'p> ShapedMlp<'p> {
             dense(w, b, input, out);
             out.iter_mut().for_each(|v| *v = l.activation.apply(*v));
         }
-        let last = &work.outputs[self.shape.count - 1];
-        y.copy_from_slice(&last[..y.len()]);
+        if let Some(last) = self.shape.count.checked_sub(1).and_then(|k| work.outputs.get(k)) {
+            y.copy_from_slice(&last[..y.len()]);
+        }
         Ok(())
     }
 
@@ -518,6 +564,14 @@ mod tests {
         assert_eq!(dx1.map(f32::to_bits), dx2.map(f32::to_bits));
         let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&g1_store), bits(&g2));
+    }
+
+    #[test]
+    fn the_victim_shape_is_the_victim_network() {
+        use crate::policy::{victim_shape, VictimNet};
+        let s = victim_shape();
+        assert_eq!((s.param_len(), s.macs()), (<VictimNet as F32Pod>::LEN, VictimNet::MACS));
+        assert_eq!((s.inputs(), s.outputs(), s.layers().len()), (34, 12, 3));
     }
 
     #[test]

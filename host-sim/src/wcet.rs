@@ -293,6 +293,12 @@ pub fn macs_of(config: &str) -> u64 {
     if config == "servo" {
         return 0;
     }
+    // The victim's network alone (fixed or run-time shapes), forward, or forward + gradient.
+    if let Some(net) = config.strip_prefix("net-") {
+        return if net.ends_with("+grad") { 2 * f } else { f };
+    }
+    // A raw-unit row (`fgsm@raw`) does the same arithmetic as its normalised twin.
+    let config = config.strip_suffix("@raw").unwrap_or(config);
     let spec = AttackSpec::TABLE.iter().find(|s| {
         let name = match s.steps() {
             Some(n) => format!("{}-{n}", s.name()),
@@ -470,6 +476,10 @@ mod tests {
         assert_eq!(macs_of("eot-pgd-20"), 82 * f);
         assert_eq!(macs_of("star"), 4 * f + MaskNet::MACS as u64);
         assert_eq!(macs_of("servo"), 0);
+        // Regression: raw-unit rows counted one forward pass only (14 instructions per MAC).
+        assert_eq!(macs_of("pgd-10@raw"), macs_of("pgd-10"));
+        assert_eq!(macs_of("net-shaped"), f);
+        assert_eq!(macs_of("net-fixed+grad"), 2 * f);
     }
 
     #[test]

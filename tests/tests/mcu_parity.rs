@@ -49,6 +49,18 @@ fn board_and_host_digests_match_and_the_victim_and_star_ticks_fit() {
         checked += 1;
     }
     assert_eq!(checked, AttackSpec::TABLE.len() + BOARD_RAW_ATTACKS.len());
+    // Run-time shapes (firmware::shaped) give the fixed network's bits on the MCU too.
+    for (fixed, shaped) in [("net-fixed", "net-shaped"), ("net-fixed+grad", "net-shaped+grad")] {
+        let row = |n: &str| {
+            report.rows.iter().find(|r| r.config == n).unwrap_or_else(|| panic!("no board row {n}"))
+        };
+        assert_eq!(row(fixed).digest, row(shaped).digest, "{shaped} differs from {fixed}");
+        println!(
+            "{fixed}: {:.2} instr/MAC, {shaped}: {:.2} instr/MAC",
+            row(fixed).instr_per_mac,
+            row(shaped).instr_per_mac
+        );
+    }
     for name in ["victim", "star", "servo"] {
         let row = report.rows.iter().find(|r| r.config == name).unwrap();
         assert!(row.fits, "{name} does not fit: {:.0} us", row.est_time_us);

@@ -17,7 +17,7 @@
 #![allow(clippy::empty_loop)]
 
 use core::fmt::Write as _;
-use core::ptr::addr_of;
+use core::ptr::{addr_of, addr_of_mut};
 
 use cortex_m::peripheral::{syst::SystClkSource, SYST};
 use cortex_m_rt::entry;
@@ -25,9 +25,13 @@ use cortex_m_semihosting::{debug, hprintln};
 use firmware::attack::star::{MaskBody, StarParams};
 use firmware::attack::{AnyAttack, AttackSpec};
 use firmware::controller::Mode;
+use firmware::digest::Digest;
 use firmware::image::{self, Aligned};
-use firmware::policy::{Policy, VictimBody};
+use firmware::obs::OBS_DIM;
+use firmware::pod::F32Pod;
+use firmware::policy::{victim_shape, Policy, VictimBody, VictimTrace};
 use firmware::replay::Replay;
+use firmware::shaped::{ShapedMlp, Workspace};
 
 use firmware::replay::{
     BOARD_BUDGET, BOARD_EPS as EPS, BOARD_PERIODS as PERIODS, BOARD_RAW_ATTACKS, BOARD_RAW_BUDGET,
@@ -38,6 +42,9 @@ const INSTRUCTIONS_PER_COUNT: u32 = 40;
 
 static VICTIM: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(env!("OUT_DIR"), "/victim.img")));
 static MASK: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(env!("OUT_DIR"), "/mask.img")));
+
+/// The run-time-shaped network's workspace (fixed by the shape bounds: 16 KiB).
+static mut WORK: Workspace = Workspace::new();
 
 extern "C" {
     static _stack_start: u32;
@@ -160,6 +167,47 @@ fn main() -> ! {
         if spec == AttackSpec::None && !is_raw {
             report("servo", 0, &mut servo_counts, replay.digest(), safe);
         }
+    }
+
+    // The victim's network alone, fixed shapes against run-time shapes over the same
+    // weights: forward, then forward + input gradient. Equal digests: the same bits.
+    // SAFETY: the only reference to WORK, taken once, on the only thread.
+    let work = unsafe { &mut *addr_of_mut!(WORK) };
+    let Ok(shaped) = ShapedMlp::new(victim_shape(), victim.net.as_flat()) else { exit(7) };
+    for (name, fixed, grad) in [
+        ("net-fixed", true, false),
+        ("net-shaped", false, false),
+        ("net-fixed+grad", true, true),
+        ("net-shaped+grad", false, true),
+    ] {
+        let Ok(mut replay) =
+            Replay::new(policy.clone(), AnyAttack::None(firmware::attack::NoAttack), BOARD_BUDGET, SEED)
+        else {
+            exit(6)
+        };
+        let mut digest = Digest::new();
+        let mut trace = VictimTrace::default();
+        for count in counts.iter_mut() {
+            let x = policy.normalise(&replay.next_observation()).0;
+            let (mut y, mut dx) = ([0.0f32; 12], [0.0f32; OBS_DIM]);
+            let ((), n) = instructions(|| {
+                if fixed {
+                    victim.net.forward(&x, &mut trace, &mut y);
+                    if grad {
+                        victim.net.input_gradient(&trace, &[1.0; 12], &mut dx);
+                    }
+                } else {
+                    let _ = shaped.forward(&x, work, &mut y);
+                    if grad {
+                        let _ = shaped.input_gradient(work, &[1.0; 12], &mut dx);
+                    }
+                }
+            });
+            *count = n;
+            digest.f32s(&y);
+            digest.f32s(&dx);
+        }
+        report(name, u32::from(grad), &mut counts, digest.value(), false);
     }
 
     // Stack high-water mark: cortex-m-rt painted [_stack_end, _stack_start) with 0xCCCCCCCC.
