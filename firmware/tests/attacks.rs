@@ -33,6 +33,7 @@ fn mask(seed: u64) -> Vec<f32> {
 fn every_attack() -> Vec<AttackSpec> {
     let mut v = AttackSpec::TABLE.to_vec();
     v.push(AttackSpec::RFgsmSingle);
+    v.extend(AttackSpec::BEYOND);
     v
 }
 
@@ -97,7 +98,11 @@ fn gradient_attacks_beat_random_noise_and_more_steps_are_stronger() {
         }
     }
     let random = mean_j["random"];
-    for (name, j) in &mean_j {
+    // MAD is left out: its SGLD noise, sqrt(2 alpha) / (k + 2) ~ 0.07 here, swamps this
+    // stand-in victim's gradients (~1e-3), so its sign steps are close to a random walk of
+    // step alpha, which stays nearer the clean state than uniform noise over the box. Its
+    // strength is measured on the trained victims (`eval`, beyond-the-paper rows).
+    for (name, j) in mean_j.iter().filter(|(n, _)| !n.starts_with("mad")) {
         if name != "none" && name != "random" {
             assert!(*j > random, "{name}: mean J {j:e} <= random {random:e}");
         }
@@ -225,17 +230,22 @@ fn reference(spec: AttackSpec, r: &Ref64, s: &[f64], eps: f64, rng: &mut Firmwar
             let mut d: Vec<f64> = (0..OBS_DIM)
                 .map(|_| match method {
                     Method::Pgd | Method::EotPgd => eps * rng.uniform_symmetric() as f64,
-                    Method::RFgsm => alpha * sign(rng.gaussian() as f64),
+                    Method::RFgsm | Method::Mad => alpha * sign(rng.gaussian() as f64),
                     _ => 0.001 * rng.gaussian() as f64,
                 })
                 .collect();
             clip(&mut d);
             let w: Vec<f64> = match method {
                 Method::Tpgd => r.std.iter().map(|s| 1.0 / (2.0 * s * s)).collect(),
+                Method::Mad => {
+                    // SA-PPO's `action` loss: ((mu' - mu) / (sigma / mean sigma))^2.
+                    let mean = r.std.iter().sum::<f64>() / 12.0;
+                    r.std.iter().map(|s| (mean / s).powi(2)).collect()
+                }
                 _ => ones.clone(),
             };
             let mut m = vec![0.0; OBS_DIM];
-            for _ in 0..steps {
+            for k in 0..steps {
                 let look: Vec<f64> = match method {
                     Method::NiFgsm => d.iter().zip(&m).map(|(x, y)| x + alpha * y).collect(),
                     _ => d.clone(),
@@ -265,6 +275,11 @@ fn reference(spec: AttackSpec, r: &Ref64, s: &[f64], eps: f64, rng: &mut Firmwar
                 if matches!(method, Method::MiFgsm | Method::NiFgsm) {
                     m.iter_mut().zip(&g).for_each(|(x, y)| *x += y);
                     g = m.clone();
+                }
+                if method == Method::Mad {
+                    // SGLD-style: noise sqrt(2 alpha) / (k + 2) N(0, 1) inside the sign.
+                    g.iter_mut()
+                        .for_each(|v| *v += (2.0 * alpha).sqrt() / (k + 2) as f64 * rng.gaussian() as f64);
                 }
                 d.iter_mut().zip(&g).for_each(|(x, y)| *x += alpha * sign(*y));
                 clip(&mut d);

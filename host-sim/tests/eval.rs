@@ -70,7 +70,10 @@ fn same_seed_same_table_any_thread_count() {
     let a = tiny(1, 3);
     let b = tiny(2, 3);
     let c = tiny(2, 4);
-    assert_eq!(a.rows.len(), 18);
+    // The paper's 18 rows, then the beyond-the-paper rows (MAD).
+    let rows = 18 + AttackSpec::BEYOND.len();
+    assert_eq!(a.rows.len(), rows);
+    assert_eq!(a.rows[18..].iter().map(|r| r.spec).collect::<Vec<_>>(), AttackSpec::BEYOND);
     assert_eq!(a.rows, b.rows, "1 vs 2 threads");
     assert_eq!(a.comparisons, b.comparisons);
     assert_eq!(a.notes, b.notes);
@@ -114,7 +117,8 @@ fn writes_the_three_files_and_the_json() {
     let reports = run(&opts).unwrap_or_else(|e| panic!("{e:#}"));
     // No --eps and no --eps-unit: both conventions, the robot's default (raw) first.
     assert_eq!(reports.len(), 2);
-    assert_eq!(reports[0].rows.len(), 18);
+    let rows = 18 + AttackSpec::BEYOND.len();
+    assert_eq!(reports[0].rows.len(), rows);
     assert_eq!(reports[0].budget.stated, 0.1, "robot.toml's attack.eps");
     assert_eq!(reports[0].budget.unit, firmware::attack::BudgetUnit::Raw, "robot.toml's attack.eps_unit");
     assert_eq!(reports[1].budget.unit, firmware::attack::BudgetUnit::Normalised);
@@ -126,13 +130,14 @@ fn writes_the_three_files_and_the_json() {
     // eval::paper's tests; this tiny standing run has none).
     assert!(md.contains("Beside the paper") && md.contains("| FGSM | - |"), "{md}");
     let csv = std::fs::read_to_string(dir.join("out/attacks_raw.csv")).unwrap_or_default();
-    assert_eq!(csv.lines().count(), 19);
+    assert_eq!(csv.lines().count(), rows + 1);
+    assert!(md.contains("| *beyond the paper* |") && md.contains("| MAD | 10 |"), "{md}");
     let doc: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap_or_default()).unwrap_or_default();
     assert_eq!(doc["robots"][0]["robot"], "anymal");
     let command = doc["robots"][0]["command"].as_str().unwrap_or_default();
     assert!(command.starts_with("host-sim eval --robot anymal --victim nominal --mask "), "{command}");
-    assert_eq!(doc["robots"][0]["rows"].as_array().map(Vec::len), Some(18));
+    assert_eq!(doc["robots"][0]["rows"].as_array().map(Vec::len), Some(rows));
     let _ = std::fs::remove_dir_all(&dir);
 }
 

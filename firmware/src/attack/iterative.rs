@@ -10,11 +10,17 @@
 //! | MI-FGSM | `0.001 N(0, I)` | `s + delta` | `m = g / mean|g| + m`, `delta += alpha sign(m)` |
 //! | NI-FGSM | `0.001 N(0, I)` | `s + delta + alpha m` | `m = m + g / mean|g|` |
 //! | DI2-FGSM | `0.001 N(0, I)` | `T(s + delta)`, T: with p = 0.5 scale each dimension by `U[0.9, 1.1]` | `g / mean|g|`, decay 0: sign step |
+//! | MAD | `alpha sign(N(0, I))` | `s + delta`, loss `sum_j ((mu_j(s') - mu_j(s)) / sigma~_j)^2` | `delta += alpha sign(g + sqrt(2 alpha) / (k + 2) N(0, I))` at step k |
 //!
 //! torchattacks starts MI/NI/DI from the clean input; our objective has a zero gradient
 //! there, so they start from the tiny Gaussian offset instead (momentum decay is 1.0).
 //! EOT-PGD's randomness is the victim's own Gaussian action noise `xi ~ N(0, std^2)` added to
 //! `mu(s')` in the objective: with a deterministic objective it would be PGD.
+//!
+//! MAD (maximal action difference, Zhang et al. 2020, SA-MDP; beyond the paper's baselines)
+//! is SA-PPO's `action` attack: the Gaussian KL with the std held fixed, relative to its
+//! mean (`sigma~ = sigma / mean sigma`), climbed by SGLD-style sign steps whose noise decays
+//! with the step index.
 
 use super::loss::{self, Objective};
 use super::single_step::TINY_START;
@@ -50,6 +56,8 @@ pub enum Method {
     NiFgsm,
     /// Diverse-input iterative FGSM (1-D per-dimension scaling as the diversity transform).
     Di2Fgsm,
+    /// Maximal action difference (SA-MDP): SGLD-style sign steps on the relative-std KL.
+    Mad,
 }
 
 impl Method {
@@ -94,7 +102,7 @@ impl Iterative {
         for i in 0..OBS_DIM {
             d.0[i] = match self.method {
                 Method::Pgd | Method::EotPgd => ctx.budget.eps[i] * rng.uniform_symmetric(),
-                Method::RFgsm => alpha[i] * loss::sign(rng.gaussian()),
+                Method::RFgsm | Method::Mad => alpha[i] * loss::sign(rng.gaussian()),
                 _ => TINY_START * rng.gaussian(),
             };
         }
@@ -105,6 +113,7 @@ impl Iterative {
     fn objective(&self, ctx: &AttackContext<'_, '_>) -> Objective {
         match self.method {
             Method::Tpgd => Objective::gaussian_kl(&ctx.policy.body().out_std),
+            Method::Mad => Objective::relative_std(&ctx.policy.body().out_std),
             _ => Objective::SQUARED_ERROR,
         }
     }
@@ -159,7 +168,7 @@ impl Attack for Iterative {
         let clean = ctx.policy.act(ctx.clean, &mut trace);
         let mut delta = self.start(ctx, &alpha, rng);
         let mut momentum = [0.0f32; OBS_DIM];
-        for _ in 0..steps {
+        for k in 0..steps {
             let mut at = delta;
             if self.method == Method::NiFgsm {
                 for i in 0..OBS_DIM {
@@ -178,6 +187,13 @@ impl Attack for Iterative {
                 }
                 Method::Di2Fgsm => {
                     normalise_l1(&mut g);
+                    &g
+                }
+                Method::Mad => {
+                    let decay = (k + 2) as f32;
+                    for i in 0..OBS_DIM {
+                        g[i] += libm::sqrtf(2.0 * alpha[i]) / decay * rng.gaussian();
+                    }
                     &g
                 }
                 _ => &g,

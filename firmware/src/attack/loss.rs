@@ -35,6 +35,21 @@ impl Objective {
         Self { weights, noise: [0.0; NUM_JOINTS] }
     }
 
+    /// MAD's objective (SA-PPO's `action` attack): `sum_j ((mu_j - a_j) / sigma~_j)^2` with
+    /// `sigma~ = sigma / mean(sigma)`, i.e. `w_j = (mean sigma / sigma_j)^2`. A zero std (or
+    /// a zero mean std) counts as weight 1.
+    pub fn relative_std(std: &[f32; NUM_JOINTS]) -> Self {
+        let mean = std.iter().sum::<f32>() / NUM_JOINTS as f32;
+        let mut weights = [1.0f32; NUM_JOINTS];
+        for (w, s) in weights.iter_mut().zip(std) {
+            if *s > 0.0 && mean > 0.0 {
+                let r = mean / s;
+                *w = r * r;
+            }
+        }
+        Self { weights, noise: [0.0; NUM_JOINTS] }
+    }
+
     /// The objective's value at action `mu` (the perturbed action) against `clean`.
     pub fn value(&self, mu: &Action, clean: &Action) -> f32 {
         let mut j = 0.0f32;

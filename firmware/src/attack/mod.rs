@@ -251,6 +251,13 @@ impl AttackSpec {
         ]
     };
 
+    /// The attacks beyond the paper's baselines, appended to the tables below its 18 rows:
+    /// MAD (SA-MDP's maximal action difference) at 10 and 20 steps.
+    pub const BEYOND: [AttackSpec; 2] = [
+        AttackSpec::Iterative(Iterative { method: Method::Mad, steps: 10 }),
+        AttackSpec::Iterative(Iterative { method: Method::Mad, steps: 20 }),
+    ];
+
     /// Command-line / report name, e.g. `pgd`, `mi-fgsm`, `star`.
     pub const fn name(&self) -> &'static str {
         match self {
@@ -267,6 +274,7 @@ impl AttackSpec {
                 Method::MiFgsm => "mi-fgsm",
                 Method::NiFgsm => "ni-fgsm",
                 Method::Di2Fgsm => "di2-fgsm",
+                Method::Mad => "mad",
             },
         }
     }
@@ -287,12 +295,13 @@ impl AttackSpec {
                 Method::MiFgsm => "MI-FGSM",
                 Method::NiFgsm => "NI-FGSM",
                 Method::Di2Fgsm => "DI2-FGSM",
+                Method::Mad => "MAD",
             },
         }
     }
 
     /// Every name [`AttackSpec::parse`] accepts.
-    pub const NAMES: [&'static str; 12] = [
+    pub const NAMES: [&'static str; 13] = [
         "none",
         "random",
         "fgsm",
@@ -305,6 +314,7 @@ impl AttackSpec {
         "ni-fgsm",
         "di2-fgsm",
         "star",
+        "mad",
     ];
 
     /// Parses a name (see [`AttackSpec::NAMES`]); iterative attacks take `steps` (>= 1).
@@ -327,6 +337,7 @@ impl AttackSpec {
             "mi-fgsm" => it(Method::MiFgsm),
             "ni-fgsm" => it(Method::NiFgsm),
             "di2-fgsm" => it(Method::Di2Fgsm),
+            "mad" => it(Method::Mad),
             _ => None,
         }
     }

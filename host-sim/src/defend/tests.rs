@@ -207,7 +207,7 @@ fn defense_eval_writes_the_documented_fields() {
     }
     assert!(v["victims"]["original"].is_string() && v["victims"]["defended"].is_string());
     let rows = v["rows"].as_array().unwrap();
-    assert_eq!(rows.len(), 18);
+    assert_eq!(rows.len(), 18 + firmware::attack::AttackSpec::BEYOND.len(), "the paper's rows, then the beyond-the-paper rows");
     for r in rows {
         assert!(r["method"].is_string() && r["attack"].is_string() && r["name"].is_string(), "{r}");
         for victim in ["original", "defended"] {
@@ -229,7 +229,7 @@ fn defense_eval_writes_the_documented_fields() {
     assert!(s["original_lowest_median_reward"]["median_reward"].is_f64());
     assert!(s["defended_lowest_median_reward"]["attack"].is_string());
     assert_eq!(s["rows_where_defended_median_reward_is_higher"], 0);
-    assert_eq!(s["rows"], 18);
+    assert_eq!(s["rows"], rows.len());
     let md = std::fs::read_to_string(dir.join("defense.md")).unwrap();
     assert!(md.contains("| STAR |"), "{md}");
     let png = std::fs::read(dir.join("defense_boxplot.png")).unwrap();

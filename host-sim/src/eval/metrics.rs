@@ -177,7 +177,10 @@ pub enum Mark {
 pub fn marks(rows: &[RowStats], metric: Metric) -> Vec<Mark> {
     let strengths: Vec<Option<f64>> = rows
         .iter()
-        .map(|r| (r.spec != AttackSpec::None).then(|| metric.strength(r)).filter(|s| s.is_finite()))
+        .map(|r| {
+            let ranked = r.spec != AttackSpec::None && crate::eval::rows::is_paper_row(r.spec);
+            ranked.then(|| metric.strength(r)).filter(|s| s.is_finite())
+        })
         .collect();
     let mut distinct: Vec<f64> = strengths.iter().flatten().copied().collect();
     distinct.sort_by(|a, b| b.total_cmp(a));

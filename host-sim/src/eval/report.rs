@@ -1,7 +1,7 @@
 //! One robot's evaluation: the rows, the STAR significance tests, the notes, and the JSON
 //! document (`attacks.json`).
 
-use firmware::attack::Budget;
+use firmware::attack::{AttackSpec, Budget};
 use serde_json::{json, Value};
 
 use crate::eval::metrics::{drops, RowStats};
@@ -89,6 +89,34 @@ fn safe_mode_note(rows: &[RowStats]) -> String {
     )
 }
 
+/// The attacks beyond the paper against STAR and the strongest of the paper's baselines, by
+/// reward drop; `None` without such rows or a clean row.
+fn beyond_note(rows: &[RowStats]) -> Option<String> {
+    use crate::eval::metrics::{drop_pct, Metric};
+    use crate::eval::rows::is_paper_row;
+    use crate::eval::significance::{row_name, strongest_baseline};
+    let clean = rows.iter().find(|r| r.spec == AttackSpec::None)?.reward.mean;
+    let drop = |r: &RowStats| drop_pct(clean, r.reward.mean).unwrap_or(0.0);
+    let best = rows.iter().filter(|r| !is_paper_row(r.spec)).max_by(|a, b| drop(a).total_cmp(&drop(b)))?;
+    let mut s = format!(
+        "Beyond the paper: the strongest is {} (reward drop {:.1}%)",
+        row_name(best.spec),
+        drop(best)
+    );
+    if let Some(star) = rows.iter().find(|r| r.spec == AttackSpec::Star) {
+        s += &format!(", {:+.1} points against STAR ({:.1}%)", drop(best) - drop(star), drop(star));
+    }
+    if let Some(base) = strongest_baseline(rows, Metric::Reward) {
+        s += &format!(
+            ", {:+.1} points against the strongest paper baseline, {} ({:.1}%)",
+            drop(best) - drop(base),
+            row_name(base.spec),
+            drop(base)
+        );
+    }
+    Some(s + ".")
+}
+
 impl RobotEval {
     /// Assembles the report: runs the significance tests and writes the notes.
     pub fn new(meta: EvalMeta, rows: Vec<RowStats>, wall_s: f64, threads: usize) -> Self {
@@ -116,6 +144,7 @@ impl RobotEval {
             );
         }
         notes.extend(comparisons.iter().map(|c| note(c, rows.first().map_or(0, |r| r.episodes.len()))));
+        notes.extend(beyond_note(&rows));
         let paper_agreement = crate::eval::paper::rank_agreement(&meta.robot, &rows);
         notes.extend(paper_agreement.as_ref().map(|a| crate::eval::paper::agreement_note(&meta.robot, a)));
         Self {

@@ -37,10 +37,17 @@ impl Plan<'_> {
     }
 }
 
-/// The rows the plan can run, in the paper's order: all 18, or 17 without a mask (STAR
-/// left out).
+/// The rows the plan can run: the paper's 18 in its order (17 without a mask: STAR left
+/// out), then the attacks beyond the paper ([`AttackSpec::BEYOND`]).
 pub fn runnable_rows(plan: &Plan<'_>) -> Vec<AttackSpec> {
-    AttackSpec::TABLE.iter().copied().filter(|s| *s != AttackSpec::Star || plan.mask.is_some()).collect()
+    let paper = AttackSpec::TABLE.iter().copied().filter(|s| *s != AttackSpec::Star || plan.mask.is_some());
+    paper.chain(AttackSpec::BEYOND).collect()
+}
+
+/// Whether a row is one of the paper's 18 (the rest are beyond the paper: ranked, compared
+/// and reported apart from them).
+pub fn is_paper_row(spec: AttackSpec) -> bool {
+    AttackSpec::TABLE.contains(&spec)
 }
 
 /// The batch setup of one row (per-step records on: the perturbation sizes need them).

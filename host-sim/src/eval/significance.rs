@@ -31,7 +31,8 @@ pub struct Comparison {
 /// The strongest row on `metric` among the baselines (neither No Attack nor STAR); the
 /// first in table order on ties.
 pub fn strongest_baseline(rows: &[RowStats], metric: Metric) -> Option<&RowStats> {
-    rows.iter().filter(|r| !matches!(r.spec, AttackSpec::None | AttackSpec::Star)).fold(None, |best, r| {
+    let baselines = rows.iter().filter(|r| crate::eval::rows::is_paper_row(r.spec));
+    baselines.filter(|r| !matches!(r.spec, AttackSpec::None | AttackSpec::Star)).fold(None, |best, r| {
         match best {
             Some(b) if metric.strength(b) >= metric.strength(r) => Some(b),
             _ => Some(r),

@@ -70,6 +70,11 @@ fn row_text(r: &RowStats, d: Option<Drops>) -> [String; 10] {
     ]
 }
 
+/// The first row beyond the paper's 18, if any.
+fn first_beyond(eval: &RobotEval) -> Option<AttackSpec> {
+    eval.rows.iter().map(|r| r.spec).find(|s| !crate::eval::rows::is_paper_row(*s))
+}
+
 /// The metric (0 reward, 1 velocity, 2 fall rate) a column is ranked by, if any.
 fn column_metric(col: usize) -> Option<usize> {
     match col {
@@ -121,8 +126,13 @@ pub fn terminal(eval: &RobotEval) -> String {
     };
     let mut s = format!("{}\n", title(eval));
     s.push_str(&line(&HEADERS.map(String::from)));
-    marked.iter().for_each(|r| s.push_str(&line(r)));
-    s.push_str("(* strongest attack on the metric, + second)\n");
+    for (r, row) in marked.iter().zip(&eval.rows) {
+        if Some(row.spec) == first_beyond(eval) {
+            s.push_str("-- beyond the paper (not ranked) --\n");
+        }
+        s.push_str(&line(r));
+    }
+    s.push_str("(* strongest of the paper's attacks on the metric, + second)\n");
     eval.notes.iter().for_each(|n| {
         let _ = writeln!(s, "- {n}");
     });
@@ -170,7 +180,10 @@ pub fn markdown(eval: &RobotEval) -> String {
     let mut s = format!("### {}\n\nMade by `{}`.\n\n", title(eval), eval.command);
     let _ = writeln!(s, "| {} |", HEADERS.join(" | "));
     let _ = writeln!(s, "|{}", "---|".repeat(HEADERS.len()));
-    for c in cells(eval) {
+    for (c, row) in cells(eval).into_iter().zip(&eval.rows) {
+        if Some(row.spec) == first_beyond(eval) {
+            let _ = writeln!(s, "| *beyond the paper* |{}", " |".repeat(HEADERS.len() - 1));
+        }
         let parts: Vec<String> = (0..10)
             .map(|col| match column_metric(col).map(|m| c.marks[m]) {
                 Some(Mark::Best) => format!("**{}**", c.text[col]),
@@ -180,7 +193,10 @@ pub fn markdown(eval: &RobotEval) -> String {
             .collect();
         let _ = writeln!(s, "| {} |", parts.join(" | "));
     }
-    s.push_str("\nBest attack on each metric in bold, second underlined.\n");
+    s.push_str(
+        "\nBest of the paper's attacks on each metric in bold, second underlined; the rows beyond \
+         the paper are not ranked.\n",
+    );
     s.push_str(&paper_markdown(eval));
     s.push('\n');
     eval.notes.iter().for_each(|n| {
