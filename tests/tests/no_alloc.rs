@@ -73,6 +73,7 @@ fn control_and_servo_ticks_never_allocate_under_any_attack() {
     let mut attacks: Vec<AnyAttack> = AttackSpec::TABLE
         .iter()
         .chain([AttackSpec::RFgsmSingle].iter())
+        .chain(AttackSpec::BEYOND.iter())
         .map(|spec| AnyAttack::new(*spec, Some(mask), StarParams::default()).unwrap())
         .collect();
     let mut controllers: Vec<Controller> = attacks
