@@ -175,15 +175,22 @@ fn attack_tables(robot: &str, dir: &Path, b: PairedRuns) -> Result<Vec<Entry>> {
 }
 
 fn table_entry(report: &crate::eval::report::RobotEval) -> Entry {
+    use crate::eval::rows::is_paper_row;
+    use firmware::attack::AttackSpec;
     let clean = report.rows.first().map(|r| r.reward.mean).unwrap_or(f64::NAN);
     let drop = |r: &crate::eval::metrics::RowStats| drop_pct(clean, r.reward.mean).unwrap_or(f64::NAN);
-    let attacked = || report.rows.iter().filter(|r| r.spec != firmware::attack::AttackSpec::None);
-    let baselines = attacked().filter(|r| r.spec != firmware::attack::AttackSpec::Star);
-    let strongest = baselines.max_by(|a, b| drop(a).total_cmp(&drop(b)));
-    let star = attacked().find(|r| r.spec == firmware::attack::AttackSpec::Star);
-    let what = match (strongest, star) {
+    let attacked = || report.rows.iter().filter(|r| r.spec != AttackSpec::None);
+    let strongest_of = |paper: bool| {
+        attacked()
+            .filter(|r| r.spec != AttackSpec::Star && is_paper_row(r.spec) == paper)
+            .max_by(|a, b| drop(a).total_cmp(&drop(b)))
+    };
+    let star = attacked().find(|r| r.spec == AttackSpec::Star);
+    let paper_rows = report.rows.iter().filter(|r| is_paper_row(r.spec)).count();
+    let beyond = report.rows.len() - paper_rows;
+    let mut what = match (strongest_of(true), star) {
         (Some(s), Some(t)) => format!(
-            "the paper's table (18 rows, eps {}): the strongest baseline on reward is {} ({:.1}% drop), STAR drops it {:.1}%{}.",
+            "the paper's table ({paper_rows} rows, eps {}): the strongest baseline on reward is {} ({:.1}% drop), STAR drops it {:.1}%{}.",
             crate::budget::short(&report.budget),
             row_name(s.spec),
             drop(s),
@@ -192,6 +199,13 @@ fn table_entry(report: &crate::eval::report::RobotEval) -> Entry {
         ),
         _ => format!("the paper's table (eps {}).", crate::budget::short(&report.budget)),
     };
+    if let Some(b) = strongest_of(false) {
+        what += &format!(
+            " Beyond the paper ({beyond} rows): the strongest is {} ({:.1}% drop).",
+            row_name(b.spec),
+            drop(b)
+        );
+    }
     let agreement = report
         .paper_agreement
         .map(|a| {

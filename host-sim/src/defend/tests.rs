@@ -207,7 +207,11 @@ fn defense_eval_writes_the_documented_fields() {
     }
     assert!(v["victims"]["original"].is_string() && v["victims"]["defended"].is_string());
     let rows = v["rows"].as_array().unwrap();
-    assert_eq!(rows.len(), 18 + firmware::attack::AttackSpec::BEYOND.len(), "the paper's rows, then the beyond-the-paper rows");
+    assert_eq!(
+        rows.len(),
+        18 + firmware::attack::AttackSpec::BEYOND.len(),
+        "the paper's rows, then the beyond-the-paper rows"
+    );
     for r in rows {
         assert!(r["method"].is_string() && r["attack"].is_string() && r["name"].is_string(), "{r}");
         for victim in ["original", "defended"] {
