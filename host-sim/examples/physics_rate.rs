@@ -1,0 +1,38 @@
+//! Physics steps per second of one standing world, for `benches/peer/run.sh` (the MuJoCo
+//! peer comparison): the physics bench's full step (PD hold of the nominal pose, physics,
+//! fall and foot-contact check), 400 settling steps, then `STEPS` timed ones. Prints
+//! `rapier <robot> <steps/s>`. Usage: `physics_rate ROBOT [STEPS]`.
+
+use std::time::Instant;
+
+use host_sim::robot_config::NUM_JOINTS;
+use host_sim::sim::{InitialState, QuadrupedWorld};
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let mut args = std::env::args().skip(1);
+    let robot = args.next().unwrap_or_else(|| "anymal".into());
+    let steps: u32 = args.next().map(|s| s.parse()).transpose()?.unwrap_or(20_000);
+    let config = host_sim::robots::load_named(&robot)?;
+    let mut world = QuadrupedWorld::new(&config, config.robot_dir())?;
+    world.reset(&InitialState::default())?;
+    let step = |world: &mut QuadrupedWorld| {
+        let (q, qd) = world.joint_state();
+        let tau: [f32; NUM_JOINTS] = std::array::from_fn(|k| {
+            let limit = config.torque_limits[k];
+            (config.kp * (config.nominal_joint_angles[k] - q[k]) - config.kd * qd[k]).clamp(-limit, limit)
+        });
+        world.apply_torques_and_step(&tau);
+        world.fallen() || world.foot_contacts()[0]
+    };
+    for _ in 0..400 {
+        step(&mut world);
+    }
+    let t0 = Instant::now();
+    let mut touched = 0u32;
+    for _ in 0..steps {
+        touched += u32::from(step(&mut world));
+    }
+    let rate = f64::from(steps) / t0.elapsed().as_secs_f64();
+    println!("rapier {robot} {rate:.0} steps/s (LF foot in contact on {touched} of {steps} steps)");
+    Ok(())
+}
