@@ -43,6 +43,7 @@ def build(robot: str):
         g.contype, g.conaffinity = 1, 2
         g.friction = [friction, 0.005, 0.0001]
     ground = spec.worldbody.add_geom()
+    ground.name = "ground"
     ground.type = mujoco.mjtGeom.mjGEOM_PLANE
     ground.size = [0.0, 0.0, 1.0]
     ground.contype, ground.conaffinity = 2, 1
