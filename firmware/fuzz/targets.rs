@@ -74,17 +74,36 @@ fn check_image<B: ImageBody>(bytes: &[u8]) {
     }
 }
 
-/// `image::parse` on arbitrary bytes, as a victim and as a mask, as given and re-signed.
+/// `shaped_image::parse` on arbitrary bytes: what parses writes back to the same bytes, and
+/// its network runs without a non-finite output.
+fn check_shaped(bytes: &[u8]) {
+    if let Ok(img) = firmware::shaped_image::parse(bytes) {
+        let mut out = vec![0u8; firmware::shaped_image::image_len(&img.parts.shape)];
+        let n = firmware::shaped_image::write(img.robot, &img.parts, &mut out)
+            .expect("a parsed image can be written");
+        assert_eq!(&out[..n], bytes, "parse then write gives back the same bytes");
+        let net = img.network().expect("a parsed image's network is valid");
+        let mut work = firmware::shaped::Workspace::new();
+        let x = vec![0.5f32; img.parts.shape.inputs()];
+        let mut y = vec![0.0f32; img.parts.shape.outputs()];
+        net.forward(&x, &mut work, &mut y).expect("buffers of the shape's widths");
+    }
+}
+
+/// `image::parse` on arbitrary bytes, as a victim, a mask and a shaped policy, as given and
+/// re-signed.
 pub fn image_parse(data: &[u8]) {
     let mut buf = AlignedBytes::new(data);
     check_image::<VictimBody>(buf.get());
     check_image::<MaskBody>(buf.get());
+    check_shaped(buf.get());
     if data.len() >= HEADER_LEN + 4 {
         let n = data.len();
         let crc = crc32(&buf.get()[..n - 4]);
         buf.get_mut()[n - 4..].copy_from_slice(&crc.to_le_bytes());
         check_image::<VictimBody>(buf.get());
         check_image::<MaskBody>(buf.get());
+        check_shaped(buf.get());
     }
 }
 

@@ -56,7 +56,7 @@ pub enum RobotId {
 }
 
 impl RobotId {
-    fn from_u16(v: u16) -> Option<Self> {
+    pub(crate) fn from_u16(v: u16) -> Option<Self> {
         match v {
             0 => Some(Self::Unspecified),
             1 => Some(Self::Anymal),
@@ -113,6 +113,8 @@ pub enum ImageError {
     NegativeVariance(usize),
     /// An output standard deviation (output index) is negative.
     NegativeStd(usize),
+    /// Layer `k`'s activation code or parameter is unknown or out of range (shaped images).
+    BadActivation(usize),
     /// The output buffer is too small to write the image.
     BufferTooSmall {
         /// Bytes needed.
@@ -130,9 +132,11 @@ impl fmt::Display for ImageError {
                 write!(f, "weights image has {got} bytes, its header declares {expected}")
             }
             Self::BadMagic => f.write_str("not a weights image (bad magic)"),
-            Self::UnsupportedVersion(v) => {
-                write!(f, "weights image format version {v}, this firmware reads {FORMAT_VERSION}")
-            }
+            Self::UnsupportedVersion(v) => write!(
+                f,
+                "weights image format version {v}, this firmware reads {FORMAT_VERSION} (and {} for shaped policies)",
+                crate::shaped_image::SHAPED_VERSION
+            ),
             Self::CrcMismatch { stored, computed } => {
                 write!(f, "weights image is corrupt: CRC {computed:#010x}, stored {stored:#010x}")
             }
@@ -147,6 +151,7 @@ impl fmt::Display for ImageError {
             Self::NonFinite(i) => write!(f, "weights image value {i} is not finite"),
             Self::NegativeVariance(i) => write!(f, "weights image variance {i} is negative"),
             Self::NegativeStd(i) => write!(f, "weights image output std {i} is negative"),
+            Self::BadActivation(k) => write!(f, "weights image layer {k} has an unknown or invalid activation"),
             Self::BufferTooSmall { needed } => write!(f, "need a {needed}-byte buffer"),
         }
     }
@@ -219,14 +224,14 @@ pub struct Image<'a, B> {
     pub body: &'a B,
 }
 
-fn u16_at(b: &[u8], at: usize) -> u16 {
+pub(crate) fn u16_at(b: &[u8], at: usize) -> u16 {
     match b.get(at..at + 2) {
         Some(&[x, y]) => u16::from_le_bytes([x, y]),
         _ => 0,
     }
 }
 
-fn u32_at(b: &[u8], at: usize) -> u32 {
+pub(crate) fn u32_at(b: &[u8], at: usize) -> u32 {
     match b.get(at..at + 4) {
         Some(&[x, y, z, w]) => u32::from_le_bytes([x, y, z, w]),
         _ => 0,

@@ -6,7 +6,8 @@
 //! - [`obs`]: the 34-value observation, its groups and labels; [`action`]: actions, targets,
 //!   torques;
 //! - [`mlp`]: fixed-size perceptrons with input and parameter gradients; [`shaped`]: the
-//!   same for shapes read at run time (imported policies), within fixed bounds;
+//!   same for shapes read at run time (imported policies), within fixed bounds, and
+//!   [`shaped_image`] their weights image (format version 2);
 //! - [`policy`]: the victim (normalisation, 34 -> 128 -> 128 -> 12 network, action scaling);
 //! - [`image`]: the weights image format (parsed in place, CRC-checked);
 //! - [`pd`], [`safety`], [`controller`]: the PD loop, fail-safe checks and the
@@ -63,3 +64,4 @@ pub mod replay;
 pub mod rng;
 pub mod safety;
 pub mod shaped;
+pub mod shaped_image;

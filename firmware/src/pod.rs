@@ -78,6 +78,20 @@ pub fn from_le_bytes<T: F32Pod>(bytes: &[u8]) -> Result<&T, BytesError> {
     Ok(unsafe { &*bytes.as_ptr().cast::<T>() })
 }
 
+/// Views little-endian bytes as `f32` values in place (a length that is a multiple of 4,
+/// 4-byte aligned; little-endian targets only).
+pub fn f32s_from_le_bytes(bytes: &[u8]) -> Result<&[f32], BytesError> {
+    if !bytes.len().is_multiple_of(4) {
+        return Err(BytesError::WrongLength);
+    }
+    if !(bytes.as_ptr() as usize).is_multiple_of(align_of::<f32>()) {
+        return Err(BytesError::Misaligned);
+    }
+    // SAFETY: aligned, a whole number of f32s, every bit pattern is a valid f32, and the
+    // target is little-endian (checked at compile time above).
+    Ok(unsafe { core::slice::from_raw_parts(bytes.as_ptr().cast::<f32>(), bytes.len() / 4) })
+}
+
 /// The bytes of a value, for writing it out (little-endian targets only).
 pub fn as_le_bytes<T: F32Pod>(value: &T) -> &[u8] {
     let flat = value.as_flat();
