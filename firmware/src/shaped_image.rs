@@ -70,17 +70,21 @@ fn code(a: Activation) -> (f32, f32) {
 
 /// The activation of a code and parameter; `None` for an unknown code, or a parameter on
 /// an activation that takes none. (Slope and alpha ranges are [`Shape::new`]'s to check.)
+///
+/// Codes and empty parameters are compared bit for bit (so `-0.0` is not `0.0`): a parsed
+/// image writes back to the same bytes.
 fn activation(code: f32, param: f32) -> Option<Activation> {
-    let none = param == 0.0;
-    if code == 0.0 && none {
+    let is = |v: f32| code.to_bits() == v.to_bits();
+    let none = param.to_bits() == 0;
+    if is(0.0) && none {
         Some(Activation::Identity)
-    } else if code == 1.0 && none {
+    } else if is(1.0) && none {
         Some(Activation::Relu)
-    } else if code == 2.0 {
+    } else if is(2.0) {
         Some(Activation::LeakyRelu(param))
-    } else if code == 3.0 {
+    } else if is(3.0) {
         Some(Activation::Elu(param))
-    } else if code == 4.0 && none {
+    } else if is(4.0) && none {
         Some(Activation::Tanh)
     } else {
         None
@@ -153,6 +157,10 @@ pub fn parse(bytes: &[u8]) -> Result<ShapedImage<'_>, ImageError> {
 fn shape_of(bytes: &[u8], body: &[f32]) -> Result<Shape, ImageError> {
     let n = usize::from(u16_at(bytes, 14));
     if !(2..=MAX_WIDTHS).contains(&n) || n - 1 > MAX_LAYERS || u32_at(bytes, 52) != 0 {
+        return Err(ImageError::ShapeMismatch);
+    }
+    // The header's unused width slots are 0, as `write` leaves them.
+    if (n..MAX_WIDTHS).any(|k| u32_at(bytes, 16 + 4 * k) != 0) {
         return Err(ImageError::ShapeMismatch);
     }
     let mut layers = [Layer { inputs: 0, outputs: 0, activation: Activation::Identity }; MAX_LAYERS];
@@ -335,6 +343,9 @@ mod tests {
         assert_eq!(check(&|b| put(b, 4 + 5, -1.0), true), Err(ImageError::NegativeVariance(0)));
         let width = |b: &mut [u8]| b[20..24].copy_from_slice(&8u32.to_le_bytes());
         assert_eq!(check(&width, true), Err(ImageError::ShapeMismatch), "widths against the body");
+        let slot = |b: &mut [u8]| b[16 + 4 * 6..20 + 4 * 6].copy_from_slice(&1u32.to_le_bytes());
+        assert_eq!(check(&slot, true), Err(ImageError::ShapeMismatch), "an unused width slot set");
+        assert_eq!(check(&|b| put(b, 0, -0.0), true), Err(ImageError::BadActivation(0)), "-0.0 is no code");
         let v1 = |b: &mut [u8]| b[8..10].copy_from_slice(&1u16.to_le_bytes());
         assert_eq!(check(&v1, true), Err(ImageError::UnsupportedVersion(1)));
         let victim = |b: &mut [u8]| b[10..12].copy_from_slice(&1u16.to_le_bytes());
