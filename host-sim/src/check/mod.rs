@@ -366,8 +366,15 @@ impl<'s> Gate<'s> {
     }
 
     /// The policy argument of `pil` and `run`.
+    /// The policy argument of `pil` and `run`: `nominal`, or the image's full path (the
+    /// report's `source` is shown relative to the workspace, which `pil` and `run` would
+    /// read against the current folder).
     fn policy_arg(&self) -> String {
-        self.victim.source.clone()
+        match &self.spec.policy {
+            PolicyRef::Nominal => "nominal".into(),
+            PolicyRef::Path(p) => p.display().to_string(),
+            PolicyRef::Shipped => self.robot.robot_dir().join(VICTIM_FILE).display().to_string(),
+        }
     }
 
     fn pil_options(
