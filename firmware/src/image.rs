@@ -56,7 +56,7 @@ pub enum RobotId {
 }
 
 impl RobotId {
-    pub(crate) fn from_u16(v: u16) -> Option<Self> {
+    fn from_u16(v: u16) -> Option<Self> {
         match v {
             0 => Some(Self::Unspecified),
             1 => Some(Self::Anymal),
@@ -238,17 +238,23 @@ pub(crate) fn u32_at(b: &[u8], at: usize) -> u32 {
     }
 }
 
-/// Parses and validates an image holding a `B`.
-pub fn parse<B: ImageBody>(bytes: &[u8]) -> Result<Image<'_, B>, ImageError> {
+/// The checks every image shares, in order: length (truncated), magic, `version`, declared
+/// length, CRC, `kind`, robot id. Returns the robot, the declared value count and the body's
+/// bytes (between the header and the CRC).
+pub(crate) fn open_frame(
+    bytes: &[u8],
+    version: u16,
+    kind: u16,
+) -> Result<(RobotId, usize, &[u8]), ImageError> {
     if bytes.len() < HEADER_LEN + 4 {
         return Err(ImageError::Truncated { needed: HEADER_LEN + 4, got: bytes.len() });
     }
     if bytes[..8] != MAGIC {
         return Err(ImageError::BadMagic);
     }
-    let version = u16_at(bytes, 8);
-    if version != FORMAT_VERSION {
-        return Err(ImageError::UnsupportedVersion(version));
+    let found = u16_at(bytes, 8);
+    if found != version {
+        return Err(ImageError::UnsupportedVersion(found));
     }
     let count = u32_at(bytes, 48) as usize;
     let expected = count.saturating_mul(4).saturating_add(HEADER_LEN + 4);
@@ -263,13 +269,19 @@ pub fn parse<B: ImageBody>(bytes: &[u8]) -> Result<Image<'_, B>, ImageError> {
     if stored != computed {
         return Err(ImageError::CrcMismatch { stored, computed });
     }
-    let kind = u16_at(bytes, 10);
-    if kind != B::KIND as u16 {
-        return Err(ImageError::WrongKind { expected: B::KIND as u16, found: kind });
+    let found = u16_at(bytes, 10);
+    if found != kind {
+        return Err(ImageError::WrongKind { expected: kind, found });
     }
     let robot = RobotId::from_u16(u16_at(bytes, 12)).ok_or(ImageError::UnknownRobot(u16_at(bytes, 12)))?;
+    Ok((robot, count, &content[HEADER_LEN..]))
+}
+
+/// Parses and validates an image holding a `B`.
+pub fn parse<B: ImageBody>(bytes: &[u8]) -> Result<Image<'_, B>, ImageError> {
+    let (robot, count, body) = open_frame(bytes, FORMAT_VERSION, B::KIND as u16)?;
     check_shape::<B>(bytes, count)?;
-    let body: &B = match pod::from_le_bytes(&content[HEADER_LEN..]) {
+    let body: &B = match pod::from_le_bytes(body) {
         Ok(b) => b,
         Err(pod::BytesError::Misaligned) => return Err(ImageError::Misaligned),
         Err(pod::BytesError::WrongLength) => return Err(ImageError::ShapeMismatch),

@@ -14,7 +14,7 @@
 //! body is viewed in place, as version-1 images are.
 
 use crate::crc32::crc32;
-use crate::image::{u16_at, u32_at, ImageError, RobotId, HEADER_LEN, MAGIC, MAX_WIDTHS};
+use crate::image::{open_frame, u16_at, u32_at, ImageError, RobotId, HEADER_LEN, MAGIC, MAX_WIDTHS};
 use crate::pod;
 use crate::shaped::{Activation, Layer, Shape, ShapeError, ShapedMlp, MAX_LAYERS};
 
@@ -103,35 +103,8 @@ pub fn image_len(shape: &Shape) -> usize {
 
 /// Parses and validates a shaped policy image.
 pub fn parse(bytes: &[u8]) -> Result<ShapedImage<'_>, ImageError> {
-    if bytes.len() < HEADER_LEN + 4 {
-        return Err(ImageError::Truncated { needed: HEADER_LEN + 4, got: bytes.len() });
-    }
-    if bytes[..8] != MAGIC {
-        return Err(ImageError::BadMagic);
-    }
-    let version = u16_at(bytes, 8);
-    if version != SHAPED_VERSION {
-        return Err(ImageError::UnsupportedVersion(version));
-    }
-    let count = u32_at(bytes, 48) as usize;
-    let expected = count.saturating_mul(4).saturating_add(HEADER_LEN + 4);
-    if bytes.len() < expected {
-        return Err(ImageError::Truncated { needed: expected, got: bytes.len() });
-    }
-    if bytes.len() > expected {
-        return Err(ImageError::TrailingBytes { expected, got: bytes.len() });
-    }
-    let (content, crc) = bytes.split_at(expected - 4);
-    let (stored, computed) = (u32_at(crc, 0), crc32(content));
-    if stored != computed {
-        return Err(ImageError::CrcMismatch { stored, computed });
-    }
-    let kind = u16_at(bytes, 10);
-    if kind != SHAPED_KIND {
-        return Err(ImageError::WrongKind { expected: SHAPED_KIND, found: kind });
-    }
-    let robot = RobotId::from_u16(u16_at(bytes, 12)).ok_or(ImageError::UnknownRobot(u16_at(bytes, 12)))?;
-    let body = match pod::f32s_from_le_bytes(&content[HEADER_LEN..]) {
+    let (robot, _, body) = open_frame(bytes, SHAPED_VERSION, SHAPED_KIND)?;
+    let body = match pod::f32s_from_le_bytes(body) {
         Ok(b) => b,
         Err(pod::BytesError::Misaligned) => return Err(ImageError::Misaligned),
         Err(pod::BytesError::WrongLength) => return Err(ImageError::ShapeMismatch),

@@ -4,7 +4,9 @@
 use std::path::Path;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use host_sim::robot_config::{RobotConfig, NUM_JOINTS};
+use firmware::action::JointTargets;
+use firmware::obs::JointState;
+use host_sim::robot_config::RobotConfig;
 use host_sim::sim::{InitialState, PhysicsSettings, QuadrupedWorld};
 
 fn standing_world(robot: &str, settings: PhysicsSettings) -> (RobotConfig, QuadrupedWorld) {
@@ -15,14 +17,12 @@ fn standing_world(robot: &str, settings: PhysicsSettings) -> (RobotConfig, Quadr
     (config, world)
 }
 
-/// One full step: PD hold of the nominal pose, physics, contact check.
+/// One full step: the firmware's PD holding the nominal pose, physics, contact check.
 fn full_step(config: &RobotConfig, world: &mut QuadrupedWorld) -> bool {
     let (q, qd) = world.joint_state();
-    let tau: [f32; NUM_JOINTS] = std::array::from_fn(|k| {
-        let limit = config.torque_limits[k];
-        (config.kp * (config.nominal_joint_angles[k] - q[k]) - config.kd * qd[k]).clamp(-limit, limit)
-    });
-    world.apply_torques_and_step(&tau);
+    let target = JointTargets(config.nominal_joint_angles);
+    let tau = host_sim::env::pd_gains(config).torques(&target, &JointState { q, qd });
+    world.apply_torques_and_step(&tau.0);
     world.fallen() || world.foot_contacts()[0]
 }
 

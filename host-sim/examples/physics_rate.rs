@@ -1,11 +1,12 @@
 //! Physics steps per second of one standing world, for `benches/peer/run.sh` (the MuJoCo
-//! peer comparison): the physics bench's full step (PD hold of the nominal pose, physics,
+//! peer comparison): the physics bench's full step (the firmware's PD holding the nominal pose, physics,
 //! fall and foot-contact check), 400 settling steps, then `STEPS` timed ones. Prints
 //! `rapier <robot> <steps/s>`. Usage: `physics_rate ROBOT [STEPS]`.
 
 use std::time::Instant;
 
-use host_sim::robot_config::NUM_JOINTS;
+use firmware::action::JointTargets;
+use firmware::obs::JointState;
 use host_sim::sim::{InitialState, QuadrupedWorld};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -15,13 +16,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let config = host_sim::robots::load_named(&robot)?;
     let mut world = QuadrupedWorld::new(&config, config.robot_dir())?;
     world.reset(&InitialState::default())?;
+    let gains = host_sim::env::pd_gains(&config);
     let step = |world: &mut QuadrupedWorld| {
         let (q, qd) = world.joint_state();
-        let tau: [f32; NUM_JOINTS] = std::array::from_fn(|k| {
-            let limit = config.torque_limits[k];
-            (config.kp * (config.nominal_joint_angles[k] - q[k]) - config.kd * qd[k]).clamp(-limit, limit)
-        });
-        world.apply_torques_and_step(&tau);
+        let target = JointTargets(config.nominal_joint_angles);
+        let tau = gains.torques(&target, &JointState { q, qd });
+        world.apply_torques_and_step(&tau.0);
         world.fallen() || world.foot_contacts()[0]
     };
     for _ in 0..400 {

@@ -168,6 +168,11 @@ impl Attack for Iterative {
         let clean = ctx.policy.act(ctx.clean, &mut trace);
         let mut delta = self.start(ctx, &alpha, rng);
         let mut momentum = [0.0f32; OBS_DIM];
+        // MAD's SGLD noise scale per dimension, sqrt(2 alpha_i), before its 1 / (k + 2) decay.
+        let mut sgld = [0.0f32; OBS_DIM];
+        if self.method == Method::Mad {
+            sgld.iter_mut().zip(&alpha).for_each(|(s, a)| *s = libm::sqrtf(2.0 * a));
+        }
         for k in 0..steps {
             let mut at = delta;
             if self.method == Method::NiFgsm {
@@ -192,7 +197,7 @@ impl Attack for Iterative {
                 Method::Mad => {
                     let decay = (k + 2) as f32;
                     for i in 0..OBS_DIM {
-                        g[i] += libm::sqrtf(2.0 * alpha[i]) / decay * rng.gaussian();
+                        g[i] += sgld[i] / decay * rng.gaussian();
                     }
                     &g
                 }

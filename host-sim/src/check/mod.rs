@@ -224,6 +224,9 @@ fn losses(prefix: &str, clean: &[EpisodeMetrics], row: &[EpisodeMetrics], b: &Lo
     .collect()
 }
 
+/// A `[clean]` assertion: name, bound, the episode figure, unit, and which way is better.
+type CleanRow = (&'static str, Option<f64>, fn(&EpisodeMetrics) -> f64, &'static str, Better);
+
 /// One row's paired episodes.
 struct Row {
     episodes: Vec<EpisodeMetrics>,
@@ -340,28 +343,17 @@ impl<'s> Gate<'s> {
         let mean = |f: fn(&EpisodeMetrics) -> f64| {
             clean.episodes.iter().map(f).sum::<f64>() / clean.episodes.len() as f64
         };
-        let mut v = Vec::new();
-        if let Some(min) = b.min_reward {
-            v.push(Assertion::bound("clean.reward".into(), mean(|e| e.reward), "", min, Better::Higher));
-        }
-        if let Some(min) = b.min_velocity {
-            v.push(Assertion::bound(
-                "clean.velocity".into(),
-                mean(|e| e.velocity),
-                "m/s",
-                min,
-                Better::Higher,
-            ));
-        }
-        if let Some(max) = b.max_fall_rate_pct {
-            v.push(Assertion::bound(
-                "clean.fall_rate".into(),
-                mean(|e| e.fall_rate_pct),
-                "%",
-                max,
-                Better::Lower,
-            ));
-        }
+        let rows: [CleanRow; 3] = [
+            ("clean.reward", b.min_reward, |e| e.reward, "", Better::Higher),
+            ("clean.velocity", b.min_velocity, |e| e.velocity, "m/s", Better::Higher),
+            ("clean.fall_rate", b.max_fall_rate_pct, |e| e.fall_rate_pct, "%", Better::Lower),
+        ];
+        let v = rows
+            .into_iter()
+            .filter_map(|(name, bound, f, unit, better)| {
+                bound.map(|x| Assertion::bound(name.into(), mean(f), unit, x, better))
+            })
+            .collect();
         timed(v, clean.seconds)
     }
 

@@ -178,6 +178,8 @@ impl SensorModel {
 #[derive(Clone, Debug)]
 pub struct SensorChannel {
     model: SensorModel,
+    /// `model.is_ideal()`, decided once: `sample` runs on every physics step.
+    ideal: bool,
     std: [f32; OBSERVATION_LEN],
     rng: FirmwareRng,
     /// Frames sampled and not yet superseded, oldest first (at most `delay + 1`).
@@ -201,6 +203,7 @@ impl SensorChannel {
     pub fn new(model: SensorModel) -> Self {
         Self {
             model,
+            ideal: model.is_ideal(),
             std: model.noise.per_dimension(),
             rng: FirmwareRng::seed_from_u64(0),
             in_flight: VecDeque::with_capacity(Self::delay(&model) + 1),
@@ -230,7 +233,7 @@ impl SensorChannel {
     /// Samples `truth` (one physics step later than the last sample) and returns the frame
     /// the controller reads now. Ideal sensors return `truth` itself and draw nothing.
     pub fn sample(&mut self, truth: &Observation) -> Observation {
-        if self.model.is_ideal() {
+        if self.ideal {
             return *truth;
         }
         let mut frame = *truth.as_array();
