@@ -78,7 +78,7 @@ fn check_image<B: ImageBody>(bytes: &[u8]) {
 /// its network runs without a non-finite output.
 fn check_shaped(bytes: &[u8]) {
     if let Ok(img) = firmware::shaped_image::parse(bytes) {
-        let mut out = vec![0u8; firmware::shaped_image::image_len(&img.parts.shape)];
+        let mut out = vec![0u8; firmware::shaped_image::image_len(&img.parts.shape, &img.parts.layout)];
         let n = firmware::shaped_image::write(img.robot, &img.parts, &mut out)
             .expect("a parsed image can be written");
         assert_eq!(&out[..n], bytes, "parse then write gives back the same bytes");

@@ -115,6 +115,17 @@ pub enum ImageError {
     NegativeStd(usize),
     /// Layer `k`'s activation code or parameter is unknown or out of range (shaped images).
     BadActivation(usize),
+    /// Layout source `k`'s code is unknown, or a non-command carries a value (shaped images).
+    BadSource(usize),
+    /// The observation layout is invalid (shaped images).
+    BadLayout(crate::layout::LayoutError),
+    /// The layout builds another number of inputs than the network takes (shaped images).
+    LayoutWidth {
+        /// Values the layout builds.
+        layout: usize,
+        /// The network's input width.
+        inputs: usize,
+    },
     /// The output buffer is too small to write the image.
     BufferTooSmall {
         /// Bytes needed.
@@ -152,6 +163,11 @@ impl fmt::Display for ImageError {
             Self::NegativeVariance(i) => write!(f, "weights image variance {i} is negative"),
             Self::NegativeStd(i) => write!(f, "weights image output std {i} is negative"),
             Self::BadActivation(k) => write!(f, "weights image layer {k} has an unknown or invalid activation"),
+            Self::BadSource(k) => write!(f, "weights image layout source {k} has an unknown code or a stray value"),
+            Self::BadLayout(e) => write!(f, "weights image layout: {e}"),
+            Self::LayoutWidth { layout, inputs } => {
+                write!(f, "the observation layout builds {layout} values, the network takes {inputs}")
+            }
             Self::BufferTooSmall { needed } => write!(f, "need a {needed}-byte buffer"),
         }
     }

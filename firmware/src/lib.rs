@@ -54,6 +54,8 @@ pub mod crc32;
 pub mod demo;
 pub mod digest;
 pub mod image;
+pub mod imported;
+pub mod layout;
 pub mod link;
 pub mod mlp;
 pub mod obs;

@@ -133,7 +133,8 @@ pub struct Layer {
 impl Layer {
     const NONE: Layer = Layer { inputs: 0, outputs: 0, activation: Activation::Identity };
 
-    fn param_len(&self) -> usize {
+    /// Weights and biases of the layer.
+    pub fn param_len(&self) -> usize {
         usize::from(self.inputs) * usize::from(self.outputs) + usize::from(self.outputs)
     }
 }

@@ -1,20 +1,25 @@
 //! Weights images of run-time-shaped policies (imported networks): format version 2,
 //! kind 3. The header is the version-1 header ([`crate::image`]) with version 2 and kind 3;
-//! the layer widths in it give the [`Shape`] (2 to 7 widths: 1 to 6 layers). The body:
+//! the layer widths in it give the [`Shape`] (2 to 7 widths: 1 to 6 layers), and its
+//! reserved word (offset 52, u32) the number of observation-layout sources (1 to 16). The
+//! body:
 //!
 //! | values | field |
 //! |---|---|
 //! | 2 per layer | activation code and parameter: 0 identity, 1 ReLU, 2 LeakyReLU (slope), 3 ELU (alpha), 4 tanh; the parameter is 0 for the others |
+//! | 4 per source | the [`Layout`]: source code ([`SourceKind::code`]), scale, offset, and the constant of a command (0 for the others) |
 //! | I, I | `obs_mean`, `obs_var` (the input normaliser; variance >= 0) |
 //! | O, O, O | `out_offset`, `out_scale`, `out_std` (`result = offset + scale * y`; std >= 0) |
 //! | per layer | weights row-major (`w[out][in]`), then biases |
 //!
 //! Parsing checks what [`crate::image::parse`] checks (length, magic, version, CRC, kind,
-//! robot, alignment, finiteness, variances) plus the shape's bounds and the activations. The
-//! body is viewed in place, as version-1 images are.
+//! robot, alignment, finiteness, variances) plus the shape's bounds, the activations, and a
+//! layout as wide as the network's input. The body is viewed in place, as version-1 images
+//! are.
 
 use crate::crc32::crc32;
 use crate::image::{open_frame, u16_at, u32_at, ImageError, RobotId, HEADER_LEN, MAGIC, MAX_WIDTHS};
+use crate::layout::{Layout, LayoutError, Source, SourceKind, MAX_SOURCES};
 use crate::pod;
 use crate::shaped::{Activation, Layer, Shape, ShapeError, ShapedMlp, MAX_LAYERS};
 
@@ -28,6 +33,8 @@ pub const SHAPED_KIND: u16 = 3;
 pub struct ShapedParts<'a> {
     /// The network's shape.
     pub shape: Shape,
+    /// How the network's input is built (as wide as the shape's input).
+    pub layout: Layout,
     /// Normaliser mean of the raw input (length I).
     pub obs_mean: &'a [f32],
     /// Normaliser variance of the raw input (length I, each >= 0).
@@ -91,14 +98,18 @@ fn activation(code: f32, param: f32) -> Option<Activation> {
     }
 }
 
-/// Values in the body of a shaped image of `shape`.
-pub fn body_len(shape: &Shape) -> usize {
-    2 * shape.layers().len() + 2 * shape.inputs() + 3 * shape.outputs() + shape.param_len()
+/// Values in the body of a shaped image of `shape` with `layout`.
+pub fn body_len(shape: &Shape, layout: &Layout) -> usize {
+    2 * shape.layers().len()
+        + 4 * layout.sources().len()
+        + 2 * shape.inputs()
+        + 3 * shape.outputs()
+        + shape.param_len()
 }
 
-/// Bytes of a shaped image of `shape`.
-pub fn image_len(shape: &Shape) -> usize {
-    HEADER_LEN + 4 * body_len(shape) + 4
+/// Bytes of a shaped image of `shape` with `layout`.
+pub fn image_len(shape: &Shape, layout: &Layout) -> usize {
+    HEADER_LEN + 4 * body_len(shape, layout) + 4
 }
 
 /// Parses and validates a shaped policy image.
@@ -110,13 +121,14 @@ pub fn parse(bytes: &[u8]) -> Result<ShapedImage<'_>, ImageError> {
         Err(pod::BytesError::WrongLength) => return Err(ImageError::ShapeMismatch),
     };
     let shape = shape_of(bytes, body)?;
-    if body.len() != body_len(&shape) {
-        return Err(ImageError::ShapeMismatch);
-    }
     if let Some(i) = body.iter().position(|v| !v.is_finite()) {
         return Err(ImageError::NonFinite(i));
     }
-    let parts = split(shape, body);
+    let layout = layout_of(bytes, body, &shape)?;
+    if body.len() != body_len(&shape, &layout) {
+        return Err(ImageError::ShapeMismatch);
+    }
+    let parts = split(shape, layout, body);
     if let Some(i) = parts.obs_var.iter().position(|v| *v < 0.0) {
         return Err(ImageError::NegativeVariance(i));
     }
@@ -129,7 +141,7 @@ pub fn parse(bytes: &[u8]) -> Result<ShapedImage<'_>, ImageError> {
 /// The shape from the header's widths and the body's activation table.
 fn shape_of(bytes: &[u8], body: &[f32]) -> Result<Shape, ImageError> {
     let n = usize::from(u16_at(bytes, 14));
-    if !(2..=MAX_WIDTHS).contains(&n) || n - 1 > MAX_LAYERS || u32_at(bytes, 52) != 0 {
+    if !(2..=MAX_WIDTHS).contains(&n) || n - 1 > MAX_LAYERS {
         return Err(ImageError::ShapeMismatch);
     }
     // The header's unused width slots are 0, as `write` leaves them.
@@ -153,16 +165,45 @@ fn shape_of(bytes: &[u8], body: &[f32]) -> Result<Shape, ImageError> {
     })
 }
 
-/// The body's parts (its length checked against `shape` first).
-fn split(shape: Shape, body: &[f32]) -> ShapedParts<'_> {
+/// The layout from the header's source count and the body's source table, checked against
+/// the network's input width.
+fn layout_of(bytes: &[u8], body: &[f32], shape: &Shape) -> Result<Layout, ImageError> {
+    let count = u32_at(bytes, 52) as usize;
+    if !(1..=MAX_SOURCES).contains(&count) {
+        return Err(ImageError::BadLayout(LayoutError::SourceCount(count)));
+    }
+    let start = 2 * shape.layers().len();
+    let table = body.get(start..start + 4 * count).ok_or(ImageError::ShapeMismatch)?;
+    let mut sources = [Source::plain(SourceKind::Height); MAX_SOURCES];
+    for (k, (s, v)) in sources.iter_mut().zip(table.chunks_exact(4)).enumerate() {
+        let code = v[0] as u8;
+        // Codes are small integers stored exactly; an empty parameter is +0.0, bit for bit.
+        let kind = match SourceKind::from_code(code, v[3]) {
+            Some(kind) if f32::from(code).to_bits() == v[0].to_bits() => kind,
+            _ => return Err(ImageError::BadSource(k)),
+        };
+        if !matches!(kind, SourceKind::Command(_)) && v[3].to_bits() != 0 {
+            return Err(ImageError::BadSource(k));
+        }
+        *s = Source { kind, scale: v[1], offset: v[2] };
+    }
+    let layout = Layout::new(&sources[..count]).map_err(ImageError::BadLayout)?;
+    if layout.width() != shape.inputs() {
+        return Err(ImageError::LayoutWidth { layout: layout.width(), inputs: shape.inputs() });
+    }
+    Ok(layout)
+}
+
+/// The body's parts (its length checked against `shape` and `layout` first).
+fn split(shape: Shape, layout: Layout, body: &[f32]) -> ShapedParts<'_> {
     let (i, o) = (shape.inputs(), shape.outputs());
-    let rest = body.get(2 * shape.layers().len()..).unwrap_or(&[]);
+    let rest = body.get(2 * shape.layers().len() + 4 * layout.sources().len()..).unwrap_or(&[]);
     let (obs_mean, rest) = rest.split_at(i.min(rest.len()));
     let (obs_var, rest) = rest.split_at(i.min(rest.len()));
     let (out_offset, rest) = rest.split_at(o.min(rest.len()));
     let (out_scale, rest) = rest.split_at(o.min(rest.len()));
     let (out_std, params) = rest.split_at(o.min(rest.len()));
-    ShapedParts { shape, obs_mean, obs_var, out_offset, out_scale, out_std, params }
+    ShapedParts { shape, layout, obs_mean, obs_var, out_offset, out_scale, out_std, params }
 }
 
 /// Writes a shaped image of `parts` into `out`; returns the bytes written
@@ -179,8 +220,12 @@ pub fn write(robot: RobotId, parts: &ShapedParts<'_>, out: &mut [u8]) -> Result<
     if !lengths_ok {
         return Err(ImageError::ShapeMismatch);
     }
-    let len = image_len(shape);
-    let count = u32::try_from(body_len(shape)).map_err(|_| ImageError::ShapeMismatch)?;
+    let layout = &parts.layout;
+    if layout.width() != i {
+        return Err(ImageError::LayoutWidth { layout: layout.width(), inputs: i });
+    }
+    let len = image_len(shape, layout);
+    let count = u32::try_from(body_len(shape, layout)).map_err(|_| ImageError::ShapeMismatch)?;
     let out = out.get_mut(..len).ok_or(ImageError::BufferTooSmall { needed: len })?;
     out.fill(0);
     out[..8].copy_from_slice(&MAGIC);
@@ -194,6 +239,7 @@ pub fn write(robot: RobotId, parts: &ShapedParts<'_>, out: &mut [u8]) -> Result<
         out[16 + 4 * k..20 + 4 * k].copy_from_slice(&u32::from(w).to_le_bytes());
     }
     out[48..52].copy_from_slice(&count.to_le_bytes());
+    out[52..56].copy_from_slice(&(layout.sources().len() as u32).to_le_bytes());
     let mut at = HEADER_LEN;
     let mut put = |v: f32| {
         out[at..at + 4].copy_from_slice(&v.to_le_bytes());
@@ -203,6 +249,9 @@ pub fn write(robot: RobotId, parts: &ShapedParts<'_>, out: &mut [u8]) -> Result<
         let (c, p) = code(l.activation);
         put(c);
         put(p);
+    }
+    for s in layout.sources() {
+        [f32::from(s.kind.code()), s.scale, s.offset, s.kind.param()].into_iter().for_each(&mut put);
     }
     for part in
         [parts.obs_mean, parts.obs_var, parts.out_offset, parts.out_scale, parts.out_std, parts.params]
@@ -229,8 +278,16 @@ mod tests {
             .unwrap_or_else(|e| panic!("{e:?}"))
     }
 
-    /// 2 * 2 activation values + 2 * 5 + 3 * 3 + (5 * 7 + 7) + (7 * 3 + 3) = 89 values.
-    const SMALL_LEN: usize = HEADER_LEN + 4 * 89 + 4;
+    /// Five inputs: the up axis, the height and one command.
+    fn small_layout() -> Layout {
+        let s = |kind, scale| Source { kind, scale, offset: 0.0 };
+        Layout::new(&[s(SourceKind::UpAxis, -1.0), s(SourceKind::Height, 2.0), s(SourceKind::Command(0.5), 1.0)])
+            .unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    /// 2 * 2 activation values + 4 * 3 layout values + 2 * 5 + 3 * 3 + (5 * 7 + 7) + (7 * 3
+    /// + 3) = 101 values.
+    const SMALL_LEN: usize = HEADER_LEN + 4 * 101 + 4;
 
     struct Owned {
         shape: Shape,
@@ -250,6 +307,7 @@ mod tests {
             let v = &self.values;
             ShapedParts {
                 shape: self.shape,
+                layout: if self.shape.inputs() == 5 { small_layout() } else { Layout::victim() },
                 obs_mean: &v[0],
                 obs_var: &v[1],
                 out_offset: &v[2],
@@ -276,7 +334,7 @@ mod tests {
     #[test]
     fn round_trip_keeps_every_value_and_the_shape() {
         let owned = Owned::new(small());
-        assert_eq!(image_len(&owned.shape), SMALL_LEN);
+        assert_eq!(image_len(&owned.shape, &small_layout()), SMALL_LEN);
         let buf = written(&owned);
         let img = parse(&buf.0).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(img.robot, RobotId::Aliengo);
@@ -288,7 +346,8 @@ mod tests {
         let big =
             Shape::new(&[l(48, 512, e), l(512, 256, e), l(256, 128, e), l(128, 12, Activation::Identity)]);
         let big = big.unwrap_or_else(|e| panic!("{e:?}"));
-        assert_eq!(body_len(&big), 2 * 4 + 2 * 48 + 3 * 12 + big.param_len());
+        let legged = Layout::new(&[Source::plain(SourceKind::JointVel); 4]).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(body_len(&big, &legged), 2 * 4 + 4 * 4 + 2 * 48 + 3 * 12 + big.param_len());
     }
 
     #[test]
@@ -313,7 +372,23 @@ mod tests {
             "negative ELU alpha"
         );
         assert!(matches!(check(&|b| put(b, 80, f32::NAN), true), Err(ImageError::NonFinite(80))));
-        assert_eq!(check(&|b| put(b, 4 + 5, -1.0), true), Err(ImageError::NegativeVariance(0)));
+        assert_eq!(check(&|b| put(b, 16 + 5, -1.0), true), Err(ImageError::NegativeVariance(0)));
+        // The layout: an unknown source code, a fractional one, a value on a non-command,
+        // no sources, and one source too few for the network's five inputs.
+        assert_eq!(check(&|b| put(b, 4, 9.0), true), Err(ImageError::BadSource(0)));
+        assert_eq!(check(&|b| put(b, 4, 1.5), true), Err(ImageError::BadSource(0)));
+        assert_eq!(check(&|b| put(b, 4 + 3, 1.0), true), Err(ImageError::BadSource(0)));
+        let sources = |n: u32| move |b: &mut [u8]| b[52..56].copy_from_slice(&n.to_le_bytes());
+        assert_eq!(
+            check(&sources(0), true),
+            Err(ImageError::BadLayout(crate::layout::LayoutError::SourceCount(0)))
+        );
+        assert_eq!(check(&sources(2), true), Err(ImageError::LayoutWidth { layout: 4, inputs: 5 }));
+        let wrong = ShapedParts { layout: Layout::victim(), ..owned.parts() };
+        assert_eq!(
+            write(RobotId::Anymal, &wrong, &mut [0u8; SMALL_LEN]),
+            Err(ImageError::LayoutWidth { layout: 34, inputs: 5 })
+        );
         let width = |b: &mut [u8]| b[20..24].copy_from_slice(&8u32.to_le_bytes());
         assert_eq!(check(&width, true), Err(ImageError::ShapeMismatch), "widths against the body");
         let slot = |b: &mut [u8]| b[16 + 4 * 6..20 + 4 * 6].copy_from_slice(&1u32.to_le_bytes());

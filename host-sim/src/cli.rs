@@ -66,6 +66,11 @@ pub enum Command {
     Check(Box<crate::check::CheckOptions>),
     /// Regenerate every table and figure of the paper reproduction into results/, with an index.
     Reproduce(Box<crate::reproduce::ReproduceOptions>),
+    /// Import a policy trained elsewhere: `.safetensors` + a TOML spec to a checked weights
+    /// image and its manifest.
+    Import(Box<crate::import::ImportOptions>),
+    /// Export a weights image to `.safetensors` + an import spec (`import` gives it back).
+    ExportPolicy(Box<crate::import::export::ExportOptions>),
     /// Build the firmware for the Cortex-M4F, run it in QEMU and report per-tick cost.
     Wcet {
         /// Also write the report as JSON here (not one of the board images it writes).
@@ -116,6 +121,8 @@ impl Command {
             Command::Plant(o) => o.paths(),
             Command::Reproduce(o) => o.paths(),
             Command::Check(o) => o.paths(),
+            Command::Import(o) => o.paths(),
+            Command::ExportPolicy(o) => o.paths(),
             Command::Wcet { json } => crate::paths::wcet_paths(json.as_deref()),
         }
     }
@@ -160,6 +167,8 @@ pub fn execute(command: Command) -> anyhow::Result<String> {
         Command::Plant(opts) => crate::analysis::plant::run(&opts)?.markdown(),
         Command::Reproduce(opts) => crate::reproduce::run(&opts)?,
         Command::Check(opts) => crate::check::execute(&opts)?,
+        Command::Import(opts) => crate::import::run(&opts)?,
+        Command::ExportPolicy(opts) => crate::import::export::run(&opts)?,
         Command::Wcet { json } => crate::wcet::table(&crate::wcet::run(json.as_deref())?),
     })
 }

@@ -11,6 +11,7 @@ pub mod env;
 pub mod episode;
 pub mod eval;
 pub mod image_io;
+pub mod import;
 pub mod obs_labels;
 pub mod params;
 pub mod paths;

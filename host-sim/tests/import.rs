@@ -1,0 +1,216 @@
+//! `host-sim import` and `export-policy` (issue 16): the shipped victims make the round trip
+//! byte for byte; the legged_gym fixture matches its float64 reference; its gradient with
+//! respect to the sensed observation matches finite differences; bad inputs are clear
+//! errors that write nothing.
+
+use std::path::{Path, PathBuf};
+
+use firmware::action::Action;
+use firmware::imported::ImportedPolicy;
+use firmware::obs::{Observation, OBS_DIM};
+use firmware::shaped::Workspace;
+use firmware::shaped_image;
+use host_sim::cli::{execute, Command};
+use host_sim::image_io::ImageBytes;
+use host_sim::import::export::ExportOptions;
+use host_sim::import::{build, Format, ImportOptions};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn fixture() -> PathBuf {
+    root().join("tests/fixtures/legged_gym")
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("host-sim-import-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{e}"));
+    dir
+}
+
+fn export(image: &Path, out: &Path) {
+    let opts = ExportOptions { image: image.to_path_buf(), out: out.to_path_buf() };
+    execute(Command::ExportPolicy(Box::new(opts))).unwrap_or_else(|e| panic!("{e:#}"));
+}
+
+fn import(spec: &Path, out: &Path) -> anyhow::Result<String> {
+    execute(Command::Import(Box::new(ImportOptions { spec: spec.to_path_buf(), out: out.to_path_buf() })))
+}
+
+#[test]
+fn shipped_victims_export_and_import_to_the_same_bytes() {
+    for robot in ["anymal", "aliengo"] {
+        let dir = temp_dir(&format!("round-trip-{robot}"));
+        let shipped = root().join(format!("robots/{robot}/victim.img"));
+        export(&shipped, &dir);
+        let back = dir.join("victim.img");
+        import(&dir.join("policy.import.toml"), &back).unwrap_or_else(|e| panic!("{e:#}"));
+        let (a, b) = (std::fs::read(&shipped).unwrap(), std::fs::read(&back).unwrap());
+        assert!(a == b, "{robot}: the re-imported victim differs from the shipped image");
+        assert!(dir.join("victim.manifest.json").is_file());
+    }
+}
+
+#[test]
+fn the_legged_gym_fixture_round_trips_as_a_shaped_image() {
+    let imported = build(&fixture().join("policy.import.toml")).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(imported.format, Format::Shaped);
+    assert_eq!(imported.shape.macs(), 48 * 512 + 512 * 256 + 256 * 128 + 128 * 12);
+    let dir = temp_dir("fixture-round-trip");
+    let image = dir.join("legged_gym.img");
+    std::fs::write(&image, &imported.bytes).unwrap();
+    export(&image, &dir.join("export"));
+    let again = build(&dir.join("export/policy.import.toml")).unwrap_or_else(|e| panic!("{e}"));
+    assert!(again.bytes == imported.bytes, "export then import changed the shaped image");
+}
+
+fn numbers(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array().unwrap_or_else(|| panic!("{v}")).iter().map(|x| x.as_f64().unwrap()).collect()
+}
+
+fn f32s<const N: usize>(v: &serde_json::Value) -> [f32; N] {
+    let n = numbers(v);
+    std::array::from_fn(|i| n[i] as f32)
+}
+
+/// Float32 firmware results against the float64 reference: within `1e-6 + 1e-6 |ref|`
+/// (the largest action error measured is 9.1e-8: about a tenth of it).
+fn assert_close(what: &str, got: &[f32], want: &[f64]) -> f64 {
+    assert_eq!(got.len(), want.len(), "{what}");
+    let mut worst = 0.0f64;
+    for (i, (g, w)) in got.iter().zip(want).enumerate() {
+        let tol = 1e-6 + 1e-6 * w.abs();
+        assert!((f64::from(*g) - w).abs() <= tol, "{what}[{i}]: {g} against the reference {w}");
+        worst = worst.max((f64::from(*g) - w).abs());
+    }
+    worst
+}
+
+fn fixture_policy(bytes: &ImageBytes) -> ImportedPolicy<'_> {
+    let image = shaped_image::parse(bytes.bytes()).unwrap_or_else(|e| panic!("{e}"));
+    ImportedPolicy::new(&image.parts).unwrap_or_else(|e| panic!("{e}"))
+}
+
+#[test]
+fn the_fixture_matches_its_float64_reference() {
+    let imported = build(&fixture().join("policy.import.toml")).unwrap_or_else(|e| panic!("{e}"));
+    let bytes = ImageBytes::from_bytes(&imported.bytes, "fixture");
+    let policy = fixture_policy(&bytes);
+    let text = std::fs::read_to_string(fixture().join("reference.json")).unwrap();
+    let doc: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let cases = doc["cases"].as_array().unwrap();
+    assert_eq!(cases.len(), 16);
+    let mut work = Workspace::new();
+    let mut worst = 0.0f64;
+    for (k, case) in cases.iter().enumerate() {
+        let obs = Observation::from_array(&f32s::<OBS_DIM>(&case["obs"]));
+        let last = Action(f32s::<12>(&case["last_action"]));
+        let mut input = [0.0f32; 48];
+        policy.input(&obs, &last, &mut input).unwrap();
+        assert_close(&format!("case {k} input"), &input, &numbers(&case["input"]));
+        let a = policy.act(&obs, &last, &mut work).unwrap();
+        worst = worst.max(assert_close(&format!("case {k} action"), &a.0, &numbers(&case["action"])));
+        assert_close(&format!("case {k} target"), &policy.targets(&a).0, &numbers(&case["target"]));
+    }
+    eprintln!("largest action error against the float64 reference: {worst:.3e}");
+}
+
+#[test]
+fn gradient_with_respect_to_the_sensed_observation_matches_finite_differences() {
+    let imported = build(&fixture().join("policy.import.toml")).unwrap_or_else(|e| panic!("{e}"));
+    let bytes = ImageBytes::from_bytes(&imported.bytes, "fixture");
+    let policy = fixture_policy(&bytes);
+    let mut work = Workspace::new();
+    let obs = firmware::demo::random_observation(&mut firmware::rng::FirmwareRng::seed_from_u64(4));
+    let last = Action([0.1; 12]);
+    let da = Action(std::array::from_fn(|i| (i as f32 - 5.5) / 6.0));
+    policy.act(&obs, &last, &mut work).unwrap();
+    let g = policy.obs_gradient(&mut work, &da).unwrap();
+    let objective = |o: &Observation| -> f64 {
+        let a = policy.act(o, &last, &mut Workspace::new()).unwrap();
+        a.0.iter().zip(&da.0).map(|(x, d)| f64::from(*x) * f64::from(*d)).sum()
+    };
+    for j in 0..OBS_DIM {
+        let h = 1e-2f32;
+        let mut v = *obs.as_array();
+        v[j] += h;
+        let up = objective(&Observation::from_array(&v));
+        v[j] -= 2.0 * h;
+        let down = objective(&Observation::from_array(&v));
+        let fd = (up - down) / (2.0 * f64::from(h));
+        let tol = 2e-3 + 2e-2 * fd.abs();
+        assert!((f64::from(g[j]) - fd).abs() <= tol, "d/d obs[{j}]: {} against {fd}", g[j]);
+    }
+    assert_eq!(g[0], 0.0, "legged_gym does not read the body height");
+    let std = policy.obs_std();
+    assert_eq!(std[0], 1.0, "an unread dimension keeps 1 raw unit per normalised unit");
+    assert_eq!(std[16], 0.5, "lin_vel is scaled by 2: 0.5 m/s per input unit");
+    assert_eq!(std[22], 20.0, "joint velocity by 0.05: 20 rad/s per input unit");
+}
+
+/// A copy of the fixture with `edit` applied to its spec and `weights` to its tensors.
+fn broken(name: &str, edit: &dyn Fn(String) -> String, weights: &dyn Fn(&mut Vec<u8>)) -> PathBuf {
+    let dir = temp_dir(name);
+    let spec = std::fs::read_to_string(fixture().join("policy.import.toml")).unwrap();
+    std::fs::write(dir.join("policy.import.toml"), edit(spec)).unwrap();
+    let mut w = std::fs::read(fixture().join("policy.safetensors")).unwrap();
+    weights(&mut w);
+    std::fs::write(dir.join("policy.safetensors"), w).unwrap();
+    dir
+}
+
+fn header_len(w: &[u8]) -> usize {
+    8 + u64::from_le_bytes(w[..8].try_into().unwrap()) as usize
+}
+
+#[test]
+fn bad_inputs_are_clear_errors_and_write_nothing() {
+    let same = |s: String| s;
+    let keep = |_: &mut Vec<u8>| {};
+    let nan = |w: &mut Vec<u8>| {
+        let at = header_len(w);
+        w[at..at + 4].copy_from_slice(&f32::NAN.to_le_bytes());
+    };
+    let cases: [(&str, PathBuf, &str); 7] = [
+        (
+            "missing tensor",
+            broken("missing", &|s| s.replace("actor.4.bias", "actor.5.bias"), &keep),
+            "tensor \"actor.5.bias\" is not in the weights file (it has: actor.0.bias, actor.0.weight",
+        ),
+        (
+            "wrong shape",
+            broken("shape", &|s| s.replace("\"actor.2.bias\"", "\"actor.4.bias\""), &keep),
+            "tensor \"actor.4.bias\" has shape [128], expected [256] for layer 1's bias",
+        ),
+        (
+            "layers that do not chain",
+            broken("chain", &|s| s.replacen("actor.2.weight", "actor.4.weight", 1), &keep),
+            "tensor \"actor.4.weight\" has shape [128, 256], expected [128, 512]: layer 0 has 512 outputs",
+        ),
+        (
+            "unknown activation",
+            broken("activation", &|s| s.replacen("\"elu\"", "\"gelu\"", 1), &keep),
+            "layer 0: activation \"gelu\" is not one of",
+        ),
+        ("NaN weight", broken("nan", &same, &nan), "value 0 is not finite"),
+        (
+            "layout and input width",
+            broken("width", &|s| s.replace("source = \"last_action\"", "source = \"joint_vel\"\n[[layout]]\nsource = \"height\""), &keep),
+            "the layout builds 49 values, the first layer takes 48",
+        ),
+        (
+            "unknown source",
+            broken("source", &|s| s.replace("\"up_axis\"", "\"gravity\""), &keep),
+            "layout source 2: unknown source \"gravity\"",
+        ),
+    ];
+    for (what, dir, message) in cases {
+        let out = dir.join("out.img");
+        let err = import(&dir.join("policy.import.toml"), &out).map(|_| ()).expect_err(what);
+        let text = format!("{err:#}");
+        assert!(text.contains(message), "{what}: {text}");
+        assert!(!out.exists() && !dir.join("out.manifest.json").exists(), "{what}: something was written");
+    }
+}
