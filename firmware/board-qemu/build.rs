@@ -1,6 +1,6 @@
 //! Puts memory.x where the linker finds it and copies the weights images named by
-//! `STAR_BOARD_IMAGES` (a folder with victim.img and mask.img) into OUT_DIR for
-//! `include_bytes!`.
+//! `STAR_BOARD_IMAGES` (a folder with victim.img and mask.img, and optionally an imported
+//! policy's imported.img) into OUT_DIR for `include_bytes!`.
 use std::{env, fs, path::PathBuf};
 
 fn main() {
@@ -19,4 +19,9 @@ fn main() {
         println!("cargo:rerun-if-changed={}", src.display());
         fs::copy(&src, out.join(name)).unwrap_or_else(|e| panic!("{}: {e}", src.display()));
     }
+    // An imported policy's shaped image (optional: `host-sim wcet --policy`); empty if none.
+    let imported = dir.join("imported.img");
+    println!("cargo:rerun-if-changed={}", imported.display());
+    let bytes = fs::read(&imported).unwrap_or_default();
+    fs::write(out.join("imported.img"), bytes).expect("write imported.img");
 }

@@ -87,6 +87,12 @@ fn check_shaped(bytes: &[u8]) {
         let x = vec![0.5f32; img.parts.shape.inputs()];
         let mut y = vec![0.0f32; img.parts.shape.outputs()];
         net.forward(&x, &mut work, &mut y).expect("buffers of the shape's widths");
+        // A policy the robot can run (12 outputs): its control step and gradient.
+        if let Ok(policy) = firmware::imported::ImportedPolicy::new(&img.parts) {
+            let obs = firmware::obs::Observation::default();
+            policy.act(&obs, &Default::default(), &mut work).expect("the policy's own buffers");
+            policy.obs_gradient(&mut work, &Default::default()).expect("the policy's own buffers");
+        }
     }
 }
 

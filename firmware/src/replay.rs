@@ -124,3 +124,51 @@ pub const BOARD_RAW_ATTACKS: [AttackSpec; 3] =
     [AttackSpec::Fgsm, AttackSpec::Iterative(Iterative { method: Method::Pgd, steps: 10 }), AttackSpec::Star];
 /// Seed of the board program's observation sequence and attack draws.
 pub const BOARD_SEED: u64 = 2024;
+
+/// The same replay for an imported policy's network path alone (no attack, no servo loop):
+/// each tick computes the action after the previous one, its joint targets and, with
+/// `grad`, the gradient of the action's sum with respect to the sensed observation; every
+/// output goes into the digest. The board's `imported` and `imported+grad` rows time
+/// [`ImportedReplay::tick`].
+#[derive(Clone, Debug)]
+pub struct ImportedReplay {
+    obs_rng: FirmwareRng,
+    last: crate::action::Action,
+    grad: bool,
+    digest: Digest,
+}
+
+impl ImportedReplay {
+    /// A replay seeded by `seed`; `grad` adds the observation gradient to every tick.
+    pub fn new(seed: u64, grad: bool) -> Self {
+        Self { obs_rng: FirmwareRng::seed_from_u64(seed), last: Default::default(), grad, digest: Digest::new() }
+    }
+
+    /// The next observation (the victims' replay sequence).
+    pub fn next_observation(&mut self) -> Observation {
+        random_observation(&mut self.obs_rng)
+    }
+
+    /// One control tick of `policy` at `obs`; a shape error (a workspace or buffer of the
+    /// wrong size) leaves the digest unchanged.
+    pub fn tick(
+        &mut self,
+        policy: &crate::imported::ImportedPolicy<'_>,
+        obs: &Observation,
+        work: &mut crate::shaped::Workspace,
+    ) -> Result<(), crate::shaped::ShapeError> {
+        let a = policy.act(obs, &self.last, work)?;
+        let targets = policy.targets(&a);
+        let g = if self.grad { policy.obs_gradient(work, &crate::action::Action([1.0; 12]))? } else { [0.0; 34] };
+        self.digest.f32s(&a.0);
+        self.digest.f32s(&targets.0);
+        self.digest.f32s(&g);
+        self.last = a;
+        Ok(())
+    }
+
+    /// The digest of every output so far.
+    pub fn digest(&self) -> u64 {
+        self.digest.value()
+    }
+}

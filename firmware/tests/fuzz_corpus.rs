@@ -98,4 +98,34 @@ fn write_seed_corpus() {
     write("image_parse", "aliengo-mask.img", &mask);
     write("image_parse", "victim-header-60", &victim[..60]);
     write("image_parse", "mask-header-600", &mask[..600]);
+    write("image_parse", "shaped_elu_5_7_3.img", &small_shaped_image());
+}
+
+/// A 5 -> 7 -> 3 ELU network on a 5-value layout (up axis, height, a command), as a shaped
+/// image: the seed of the shaped-image paths.
+fn small_shaped_image() -> Vec<u8> {
+    use firmware::image::RobotId;
+    use firmware::layout::{Layout, Source, SourceKind};
+    use firmware::shaped::{Activation, Layer, Shape};
+    use firmware::shaped_image::{image_len, write, ShapedParts};
+    let l = |i, o, a| Layer { inputs: i, outputs: o, activation: a };
+    let shape = Shape::new(&[l(5, 7, Activation::Elu(1.0)), l(7, 3, Activation::Identity)]).unwrap();
+    let s = |kind, scale| Source { kind, scale, offset: 0.0 };
+    let layout = Layout::new(&[s(SourceKind::UpAxis, -1.0), s(SourceKind::Height, 2.0), s(SourceKind::Command(0.5), 1.0)])
+        .unwrap();
+    let params: Vec<f32> = (0..shape.param_len()).map(|k| ((k % 13) as f32 - 6.0) * 0.05).collect();
+    let parts = ShapedParts {
+        shape,
+        layout,
+        obs_mean: &[0.1; 5],
+        obs_var: &[2.0; 5],
+        out_offset: &[0.5; 3],
+        out_scale: &[0.25; 3],
+        out_std: &[1.0; 3],
+        params: &params,
+    };
+    let mut out = vec![0u8; image_len(&shape, &layout)];
+    let n = write(RobotId::Anymal, &parts, &mut out).unwrap();
+    out.truncate(n);
+    out
 }

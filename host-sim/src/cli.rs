@@ -76,6 +76,10 @@ pub enum Command {
         /// Also write the report as JSON here (not one of the board images it writes).
         #[arg(long)]
         json: Option<std::path::PathBuf>,
+        /// A policy image to time: a victim image (format 1) replaces the stand-in victim
+        /// in every row; an imported shaped image (format 2) adds the `imported` rows.
+        #[arg(long)]
+        policy: Option<std::path::PathBuf>,
     },
 }
 
@@ -123,7 +127,7 @@ impl Command {
             Command::Check(o) => o.paths(),
             Command::Import(o) => o.paths(),
             Command::ExportPolicy(o) => o.paths(),
-            Command::Wcet { json } => crate::paths::wcet_paths(json.as_deref()),
+            Command::Wcet { json, policy } => crate::paths::wcet_paths(json.as_deref(), policy.as_deref()),
         }
     }
 
@@ -169,6 +173,6 @@ pub fn execute(command: Command) -> anyhow::Result<String> {
         Command::Check(opts) => crate::check::execute(&opts)?,
         Command::Import(opts) => crate::import::run(&opts)?,
         Command::ExportPolicy(opts) => crate::import::export::run(&opts)?,
-        Command::Wcet { json } => crate::wcet::table(&crate::wcet::run(json.as_deref())?),
+        Command::Wcet { json, policy } => crate::wcet::table(&crate::wcet::run(json.as_deref(), policy.as_deref())?),
     })
 }

@@ -558,11 +558,12 @@ impl CommandPaths for ReproduceOptions {
     }
 }
 
-/// `wcet --json PATH`: the JSON report beside the board images it writes.
-pub fn wcet_paths(json: Option<&Path>) -> Io {
+/// `wcet --json PATH --policy IMG`: the JSON report beside the board images it writes.
+pub fn wcet_paths(json: Option<&Path>, policy: Option<&Path>) -> Io {
     let mut io = Io::new();
     let images = crate::wcet::workspace_root().join("target/board-qemu-images");
-    io.outputs_in("the board images folder", &images, &["victim.img", "mask.img"]);
+    io.outputs_in("the board images folder", &images, &["victim.img", "mask.img", "imported.img"]);
     io.output_opt("--json", json);
+    io.input_opt("--policy", policy);
     io
 }

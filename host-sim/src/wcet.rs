@@ -94,7 +94,7 @@ pub struct Report {
     pub target: &'static str,
     /// Flash bytes: code + read-only data (weights) + initialised data.
     pub flash_bytes: u64,
-    /// Of which the two weights images (victim + STAR mask).
+    /// Of which the weights images (victim + STAR mask, and an imported policy's).
     pub weights_bytes: u64,
     /// Static RAM bytes (.data + .bss) plus the stack peak.
     pub ram_bytes: u64,
@@ -287,11 +287,15 @@ pub fn parse_board_output(out: &str) -> Result<(Vec<BoardRow>, u64)> {
 }
 
 /// Dense-layer multiply-accumulates of one control tick under `config` (forward and
-/// backward passes count the same: the input gradient touches every weight once).
-pub fn macs_of(config: &str) -> u64 {
+/// backward passes count the same: the input gradient touches every weight once);
+/// `imported` is an imported policy's forward MACs (its `imported` rows).
+pub fn macs_of(config: &str, imported: u64) -> u64 {
     let f = VictimNet::MACS as u64;
-    if config == "servo" {
-        return 0;
+    match config {
+        "servo" => return 0,
+        "imported" => return imported,
+        "imported+grad" => return 2 * imported,
+        _ => {}
     }
     // The victim's network alone (fixed or run-time shapes), forward, or forward + gradient.
     if let Some(net) = config.strip_prefix("net-") {
@@ -344,11 +348,12 @@ pub fn elf_sizes(elf: &Path) -> Result<(u64, u64)> {
     Ok((flash, ram))
 }
 
-/// Turns board rows into report rows under the cost model.
-pub fn report_rows(rows: &[BoardRow]) -> Vec<Row> {
+/// Turns board rows into report rows under the cost model (`imported`: an imported policy's
+/// forward MACs, 0 for none).
+pub fn report_rows(rows: &[BoardRow], imported: u64) -> Vec<Row> {
     rows.iter()
         .map(|r| {
-            let macs = macs_of(&r.name);
+            let macs = macs_of(&r.name, imported);
             let cycles = r.worst as f64 * CPI + macs as f64 * FLASH_PENALTY_PER_WEIGHT;
             let us = cycles / CLOCK_MHZ;
             Row {
@@ -370,10 +375,43 @@ pub fn report_rows(rows: &[BoardRow]) -> Vec<Row> {
         .collect()
 }
 
-/// Builds, runs and reports.
-pub fn run(json: Option<&Path>) -> Result<Report> {
+/// What `--policy` put on the board.
+struct OnBoard {
+    /// Forward MACs of an imported (shaped) policy; 0 for none.
+    imported_macs: u64,
+    /// Bytes of the weights images the board embeds.
+    weights_bytes: u64,
+}
+
+/// Puts `policy` on the board: a victim image (format 1) replaces the stand-in victim, so
+/// every attack row runs on it; a shaped image becomes `imported.img` (the `imported`
+/// rows). Without one, the stand-ins alone.
+fn place_policy(images: &Path, policy: Option<&Path>) -> Result<OnBoard> {
+    let imported = images.join("imported.img");
+    let _ = fs::remove_file(&imported);
+    let mut on = OnBoard { imported_macs: 0, weights_bytes: (VictimBody::IMAGE_LEN + MaskBody::IMAGE_LEN) as u64 };
+    let Some(path) = policy else { return Ok(on) };
+    let bytes = crate::image_io::ImageBytes::read(path)?;
+    if bytes.parse::<VictimBody>().is_ok() {
+        crate::image_io::write_atomic(&images.join("victim.img"), bytes.bytes())?;
+        return Ok(on);
+    }
+    let image = firmware::shaped_image::parse(bytes.bytes())
+        .map_err(|e| anyhow::anyhow!("{}: neither a victim nor a shaped policy image: {e}", path.display()))?;
+    firmware::imported::ImportedPolicy::new(&image.parts)
+        .map_err(|e| anyhow::anyhow!("{}: the firmware cannot run it: {e}", path.display()))?;
+    crate::image_io::write_atomic(&imported, bytes.bytes())?;
+    on.imported_macs = image.parts.shape.macs() as u64;
+    on.weights_bytes += bytes.bytes().len() as u64;
+    Ok(on)
+}
+
+/// Builds, runs and reports; `policy` puts a victim or imported policy image on the board
+/// ([`place_policy`]).
+pub fn run(json: Option<&Path>, policy: Option<&Path>) -> Result<Report> {
     let root = workspace_root();
     let images = write_board_images(&root.join("target/board-qemu-images"))?;
+    let on_board = place_policy(&images, policy)?;
     eprintln!("building the board program (thumbv7em-none-eabihf) ...");
     let elf = build_board(&images)?;
     eprintln!("running it in QEMU (mps2-an386, -icount shift=0) ...");
@@ -383,7 +421,7 @@ pub fn run(json: Option<&Path>) -> Result<Report> {
     let report = Report {
         target: "Cortex-M4F (QEMU mps2-an386), timed for a 168 MHz STM32F4-class part",
         flash_bytes: flash,
-        weights_bytes: (VictimBody::IMAGE_LEN + MaskBody::IMAGE_LEN) as u64,
+        weights_bytes: on_board.weights_bytes,
         ram_bytes: ram + stack,
         stack_peak_bytes: stack,
         cost_model: CostModel {
@@ -394,7 +432,7 @@ pub fn run(json: Option<&Path>) -> Result<Report> {
             note: "instructions counted exactly by QEMU -icount shift=0 (SysTick, 40-instruction granularity); cycles = instructions * CPI + weight reads * flash penalty, both assumed",
         },
         eps: 0.1,
-        rows: report_rows(&rows),
+        rows: report_rows(&rows, on_board.imported_macs),
     };
     if let Some(p) = json {
         crate::image_io::write_atomic(p, serde_json::to_string_pretty(&report)?.as_bytes())
@@ -470,23 +508,25 @@ mod tests {
     fn mac_counts_follow_the_evaluations() {
         let f = VictimNet::MACS as u64;
         assert_eq!(f, 34 * 128 + 128 * 128 + 128 * 12);
-        assert_eq!(macs_of("victim"), f);
-        assert_eq!(macs_of("fgsm"), 4 * f);
-        assert_eq!(macs_of("pgd-10"), 22 * f);
-        assert_eq!(macs_of("eot-pgd-20"), 82 * f);
-        assert_eq!(macs_of("star"), 4 * f + MaskNet::MACS as u64);
-        assert_eq!(macs_of("servo"), 0);
+        assert_eq!(macs_of("victim", 0), f);
+        assert_eq!(macs_of("fgsm", 0), 4 * f);
+        assert_eq!(macs_of("pgd-10", 0), 22 * f);
+        assert_eq!(macs_of("eot-pgd-20", 0), 82 * f);
+        assert_eq!(macs_of("star", 0), 4 * f + MaskNet::MACS as u64);
+        assert_eq!(macs_of("servo", 0), 0);
         // Regression: raw-unit rows counted one forward pass only (14 instructions per MAC).
-        assert_eq!(macs_of("pgd-10@raw"), macs_of("pgd-10"));
-        assert_eq!(macs_of("net-shaped"), f);
-        assert_eq!(macs_of("net-fixed+grad"), 2 * f);
+        assert_eq!(macs_of("pgd-10@raw", 0), macs_of("pgd-10", 0));
+        assert_eq!(macs_of("net-shaped", 0), f);
+        assert_eq!(macs_of("net-fixed+grad", 0), 2 * f);
+        assert_eq!(macs_of("imported", 1000), 1000);
+        assert_eq!(macs_of("imported+grad", 1000), 2000);
     }
 
     #[test]
     fn cost_model_arithmetic() {
         let (rows, _) = parse_board_output(OUT).unwrap();
-        let r = &report_rows(&rows)[0];
-        let cycles = 66280.0 * CPI + macs_of("victim") as f64 * FLASH_PENALTY_PER_WEIGHT;
+        let r = &report_rows(&rows, 0)[0];
+        let cycles = 66280.0 * CPI + macs_of("victim", 0) as f64 * FLASH_PENALTY_PER_WEIGHT;
         assert_eq!(r.est_cycles, cycles);
         assert!((r.est_time_us - cycles / 168.0).abs() < 1e-9);
         assert!(r.fits && r.budget_share < 0.2);

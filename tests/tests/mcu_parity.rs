@@ -1,6 +1,7 @@
 //! The firmware built for the Cortex-M4F and run in QEMU gives the same output bits as the
-//! host build, for every tick configuration; and the victim-only and victim + STAR ticks fit
-//! the 10 ms budget under the stated cost model (instruction counts are deterministic).
+//! host build, for every tick configuration, the imported legged_gym fixture's included;
+//! and the victim-only and victim + STAR ticks fit the 10 ms budget under the stated cost
+//! model (instruction counts are deterministic).
 //!
 //! Needs the cross toolchain and QEMU (scripts/install-cross.sh), so it is `#[ignore]`d:
 //! `cargo test` lists it as ignored (never as passed), and scripts/test.sh runs it with
@@ -11,7 +12,7 @@ use firmware::attack::{AnyAttack, AttackSpec};
 use firmware::image;
 use firmware::policy::{Policy, VictimBody};
 use firmware::replay::{
-    Replay, BOARD_BUDGET, BOARD_PERIODS, BOARD_RAW_ATTACKS, BOARD_RAW_BUDGET, BOARD_SEED,
+    ImportedReplay, Replay, BOARD_BUDGET, BOARD_PERIODS, BOARD_RAW_ATTACKS, BOARD_RAW_BUDGET, BOARD_SEED,
 };
 use host_sim::image_io::ImageBytes;
 use host_sim::wcet;
@@ -20,7 +21,12 @@ use host_sim::wcet;
 #[ignore = "needs the Cortex-M toolchain"]
 fn board_and_host_digests_match_and_the_victim_and_star_ticks_fit() {
     wcet::require_cross("mcu_parity");
-    let report = wcet::run(None).expect("wcet run");
+    // The legged_gym fixture (tests/fixtures/legged_gym), imported, rides along.
+    let fixture = wcet::workspace_root().join("tests/fixtures/legged_gym/policy.import.toml");
+    let imported = host_sim::import::build(&fixture).expect("import the fixture");
+    let imported_path = wcet::workspace_root().join("target/mcu-parity-legged-gym.img");
+    std::fs::write(&imported_path, &imported.bytes).unwrap();
+    let report = wcet::run(None, Some(&imported_path)).expect("wcet run");
     let dir = wcet::workspace_root().join("target/board-qemu-images");
     let victim_img = ImageBytes::read(&dir.join("victim.img")).unwrap();
     let mask_img = ImageBytes::read(&dir.join("mask.img")).unwrap();
@@ -60,6 +66,20 @@ fn board_and_host_digests_match_and_the_victim_and_star_ticks_fit() {
             row(fixed).instr_per_mac,
             row(shaped).instr_per_mac
         );
+    }
+    // The imported network on the MCU: the host's bits, forward and with the gradient.
+    let bytes = ImageBytes::from_bytes(&imported.bytes, "fixture");
+    let image = firmware::shaped_image::parse(bytes.bytes()).unwrap();
+    let policy = firmware::imported::ImportedPolicy::new(&image.parts).unwrap();
+    let mut work = firmware::shaped::Workspace::new();
+    for (name, grad) in [("imported", false), ("imported+grad", true)] {
+        let mut replay = ImportedReplay::new(BOARD_SEED, grad);
+        for _ in 0..BOARD_PERIODS {
+            let obs = replay.next_observation();
+            replay.tick(&policy, &obs, &mut work).unwrap();
+        }
+        let row = report.rows.iter().find(|r| r.config == name).unwrap_or_else(|| panic!("no board row {name}"));
+        assert_eq!(row.digest, format!("{:016x}", replay.digest()), "{name}: MCU and host outputs differ");
     }
     for name in ["victim", "star", "servo"] {
         let row = report.rows.iter().find(|r| r.config == name).unwrap();

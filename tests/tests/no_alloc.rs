@@ -99,3 +99,22 @@ fn control_and_servo_ticks_never_allocate_under_any_attack() {
     let total = servo_ticks * controllers.len() as u64;
     assert_eq!(n, 0, "{n} allocations in {total} servo ticks ({} control ticks)", total / 4);
 }
+
+#[test]
+fn ticks_of_an_imported_network_never_allocate() {
+    let spec = host_sim::wcet::workspace_root().join("tests/fixtures/legged_gym/policy.import.toml");
+    let imported = host_sim::import::build(&spec).unwrap();
+    let bytes = host_sim::image_io::ImageBytes::from_bytes(&imported.bytes, "fixture");
+    let image = firmware::shaped_image::parse(bytes.bytes()).unwrap();
+    let policy = firmware::imported::ImportedPolicy::new(&image.parts).unwrap();
+    let mut work = Box::new(firmware::shaped::Workspace::new());
+    let mut replay = firmware::replay::ImportedReplay::new(7, true);
+    let n = allocations_during(|| {
+        for _ in 0..500 {
+            let obs = replay.next_observation();
+            replay.tick(&policy, &obs, &mut work).unwrap();
+        }
+    });
+    assert_eq!(n, 0, "{n} allocations in 500 ticks of the imported legged_gym network");
+    assert_ne!(replay.digest(), firmware::digest::Digest::new().value(), "the ticks ran");
+}

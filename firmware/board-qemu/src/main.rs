@@ -30,7 +30,9 @@ use firmware::image::{self, Aligned};
 use firmware::obs::OBS_DIM;
 use firmware::pod::F32Pod;
 use firmware::policy::{victim_shape, Policy, VictimBody, VictimTrace};
-use firmware::replay::Replay;
+use firmware::imported::ImportedPolicy;
+use firmware::replay::{ImportedReplay, Replay};
+use firmware::shaped_image;
 use firmware::shaped::{ShapedMlp, Workspace};
 
 use firmware::replay::{
@@ -42,6 +44,8 @@ const INSTRUCTIONS_PER_COUNT: u32 = 40;
 
 static VICTIM: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(env!("OUT_DIR"), "/victim.img")));
 static MASK: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(env!("OUT_DIR"), "/mask.img")));
+/// An imported policy's shaped image, or nothing (`host-sim wcet --policy` puts it there).
+static IMPORTED: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(env!("OUT_DIR"), "/imported.img")));
 
 /// The run-time-shaped network's workspace (fixed by the shape bounds: 16 KiB).
 static mut WORK: Workspace = Workspace::new();
@@ -208,6 +212,25 @@ fn main() -> ! {
             digest.f32s(&dx);
         }
         report(name, u32::from(grad), &mut counts, digest.value(), false);
+    }
+
+    // An imported policy's network path: action, targets, then also the observation
+    // gradient (the shaped network in the same static workspace).
+    if !IMPORTED.0.is_empty() {
+        let Ok(image) = shaped_image::parse(&IMPORTED.0) else { exit(8) };
+        let Ok(imported) = ImportedPolicy::new(&image.parts) else { exit(8) };
+        for (name, grad) in [("imported", false), ("imported+grad", true)] {
+            let mut replay = ImportedReplay::new(SEED, grad);
+            for count in counts.iter_mut() {
+                let obs = replay.next_observation();
+                let (result, n) = instructions(|| replay.tick(&imported, &obs, work));
+                if result.is_err() {
+                    exit(8)
+                }
+                *count = n;
+            }
+            report(name, u32::from(grad), &mut counts, replay.digest(), false);
+        }
     }
 
     // Stack high-water mark: cortex-m-rt painted [_stack_end, _stack_start) with 0xCCCCCCCC.

@@ -586,10 +586,10 @@ mod tests {
     fn the_timing_model_is_the_wcet_cost_model() {
         let none = timing_model(AttackSpec::None);
         assert_eq!((none.cpi_milli, none.cycles_per_step), (2100, 420_000));
-        assert_eq!(u64::from(none.extra_cycles), (wcet::macs_of("victim") as f64 * 1.25).round() as u64);
+        assert_eq!(u64::from(none.extra_cycles), (wcet::macs_of("victim", 0) as f64 * 1.25).round() as u64);
         for spec in AttackSpec::TABLE {
             let label = if spec == AttackSpec::None { "victim".to_string() } else { attack_label(spec) };
-            assert_eq!(control_macs(spec), wcet::macs_of(&label), "{label}");
+            assert_eq!(control_macs(spec), wcet::macs_of(&label, 0), "{label}");
         }
         // 66 280 instructions (the victim's worst in the wcet table): 1 control step.
         assert_eq!(none.delay_steps(66_280), 1);
