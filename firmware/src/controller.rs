@@ -10,7 +10,7 @@ use crate::action::{Action, JointTargets, Torques};
 use crate::attack::{Attack, AttackContext, Budget};
 use crate::obs::{JointState, NormObs, Observation, Perturbation, NUM_JOINTS};
 use crate::pd::{GainsError, PdGains};
-use crate::policy::{Policy, VictimTrace};
+use crate::policy::{ControlPolicy, Policy};
 use crate::rng::FirmwareRng;
 use crate::safety::{Fault, SensorBounds};
 
@@ -113,9 +113,9 @@ pub struct ControllerState {
 
 impl ControllerState {
     /// A fresh controller's state: holding `policy`'s nominal pose, Running, no exploration.
-    pub fn start(policy: &Policy<'_>) -> Self {
+    pub fn start(policy: &impl ControlPolicy) -> Self {
         Self {
-            targets: JointTargets(policy.body().out_offset),
+            targets: policy.nominal(),
             targets_at: None,
             last_tick: None,
             status: Status { mode: Mode::Running, servo_ticks: 0, control_ticks: 0, saturated_ticks: 0 },
@@ -124,31 +124,29 @@ impl ControllerState {
     }
 }
 
-/// The joint controller around a victim policy.
+/// The joint controller around a policy: the shipped victims' ([`Policy`], the default) or
+/// any other [`ControlPolicy`] (an imported one).
 #[derive(Clone, Debug)]
-pub struct Controller<'w> {
-    policy: Policy<'w>,
+pub struct Controller<'w, P: ControlPolicy = Policy<'w>> {
+    policy: P,
     config: ControllerConfig,
     state: ControllerState,
-    trace: VictimTrace,
+    trace: P::Trace,
+    _weights: core::marker::PhantomData<&'w ()>,
 }
 
-impl<'w> Controller<'w> {
+impl<'w, P: ControlPolicy> Controller<'w, P> {
     /// A controller holding the policy's nominal pose until the first control tick.
-    pub fn new(policy: Policy<'w>, config: ControllerConfig) -> Result<Self, GainsError> {
+    pub fn new(policy: P, config: ControllerConfig) -> Result<Self, GainsError> {
         let state = ControllerState::start(&policy);
         Self::from_state(policy, config, state)
     }
 
     /// A controller that goes on from `state` (from [`Controller::state`] of a controller
     /// with the same settings) with `policy`.
-    pub fn from_state(
-        policy: Policy<'w>,
-        config: ControllerConfig,
-        state: ControllerState,
-    ) -> Result<Self, GainsError> {
+    pub fn from_state(policy: P, config: ControllerConfig, state: ControllerState) -> Result<Self, GainsError> {
         config.gains.validate()?;
-        Ok(Self { policy, config, state, trace: VictimTrace::default() })
+        Ok(Self { policy, config, state, trace: P::Trace::default(), _weights: core::marker::PhantomData })
     }
 
     /// What the controller carries to its next step (see [`ControllerState`]).
@@ -157,7 +155,7 @@ impl<'w> Controller<'w> {
     }
 
     /// The policy.
-    pub fn policy(&self) -> &Policy<'w> {
+    pub fn policy(&self) -> &P {
         &self.policy
     }
 
@@ -188,7 +186,8 @@ impl<'w> Controller<'w> {
 
     /// Leaves safe mode and forgets time: back to the nominal pose, as after `new`.
     pub fn reset(&mut self) {
-        self.state.targets = JointTargets(self.policy.body().out_offset);
+        self.policy.reset();
+        self.state.targets = self.policy.nominal();
         self.state.targets_at = None;
         self.state.last_tick = None;
         self.state.status.mode = Mode::Running;
@@ -276,6 +275,7 @@ impl<'w> Controller<'w> {
             return None;
         }
         let targets = self.policy.targets(&action);
+        self.policy.record_action(&action);
         self.state.status.control_ticks += 1;
         Some(ControlOutput { mean, action, targets, perturbation })
     }

@@ -36,8 +36,8 @@
 //! ```
 
 use crate::action::{Action, JointTargets};
-use crate::obs::{Observation, NUM_JOINTS, OBS_DIM};
-use crate::policy::NORM_EPSILON;
+use crate::obs::{NormObs, Observation, NUM_JOINTS, OBS_DIM};
+use crate::policy::{ControlPolicy, NORM_EPSILON};
 use crate::shaped::{ShapeError, ShapedMlp, Workspace, MAX_WIDTH};
 use crate::shaped_image::ShapedParts;
 
@@ -193,5 +193,88 @@ impl<'w> ImportedPolicy<'w> {
         }
         std.iter_mut().filter(|v| !(v.is_finite() && **v > 0.0)).for_each(|v| *v = 1.0);
         std
+    }
+}
+
+/// An imported policy as the controller runs it ([`ControlPolicy`]): it keeps the last
+/// action its layout may read, and works in normalised sensor units `s = obs / obs_std`
+/// ([`ImportedPolicy::obs_std`]: what the network sees of each sensed value), so every
+/// attack, STAR mask and budget of the shipped victims applies to it unchanged.
+#[derive(Clone, Debug)]
+pub struct ImportedControl<'w> {
+    policy: ImportedPolicy<'w>,
+    obs_std: [f32; OBS_DIM],
+    last: Action,
+}
+
+impl<'w> ImportedControl<'w> {
+    /// Wraps a checked imported policy; the last action starts at zero.
+    pub fn new(policy: ImportedPolicy<'w>) -> Self {
+        let obs_std = policy.obs_std();
+        Self { policy, obs_std, last: Action::default() }
+    }
+
+    /// The imported policy.
+    pub fn policy(&self) -> &ImportedPolicy<'w> {
+        &self.policy
+    }
+
+    fn observation(&self, s: &NormObs) -> Observation {
+        let mut raw = [0.0f32; OBS_DIM];
+        for ((r, v), d) in raw.iter_mut().zip(&s.0).zip(&self.obs_std) {
+            *r = *v * *d;
+        }
+        Observation::from_array(&raw)
+    }
+}
+
+impl ControlPolicy for ImportedControl<'_> {
+    type Trace = Workspace;
+
+    fn normalise(&self, obs: &Observation) -> NormObs {
+        let mut s = [0.0f32; OBS_DIM];
+        for ((si, o), d) in s.iter_mut().zip(obs.as_array()).zip(&self.obs_std) {
+            *si = *o / *d;
+        }
+        NormObs(s)
+    }
+
+    /// A non-finite action on a buffer error (never with the policy's own buffers): the
+    /// controller's NaN check then enters safe mode.
+    fn act(&self, s: &NormObs, work: &mut Workspace) -> Action {
+        self.policy.act(&self.observation(s), &self.last, work).unwrap_or(Action([f32::NAN; NUM_JOINTS]))
+    }
+
+    fn input_gradient(&self, work: &mut Workspace, da: &Action) -> [f32; OBS_DIM] {
+        let mut g = self.policy.obs_gradient(work, da).unwrap_or([0.0; OBS_DIM]);
+        for (gj, d) in g.iter_mut().zip(&self.obs_std) {
+            *gj *= *d;
+        }
+        g
+    }
+
+    fn targets(&self, a: &Action) -> JointTargets {
+        self.policy.targets(a)
+    }
+
+    fn obs_std(&self) -> &[f32; OBS_DIM] {
+        &self.obs_std
+    }
+
+    fn out_std(&self) -> &[f32; NUM_JOINTS] {
+        // The policy checked that out_std has NUM_JOINTS values.
+        <&[f32; NUM_JOINTS]>::try_from(self.policy.parts.out_std).unwrap_or(&[0.0; NUM_JOINTS])
+    }
+
+    fn nominal(&self) -> JointTargets {
+        JointTargets(self.policy.nominal())
+    }
+
+    fn record_action(&mut self, action: &Action) {
+        self.last = *action;
+    }
+
+    fn reset(&mut self) {
+        self.last = Action::default();
     }
 }

@@ -98,6 +98,70 @@ impl<const I: usize, const H: usize, const O: usize, const M: usize> NetBody<I, 
     }
 }
 
+/// What the controller and the attacks need of a policy, whatever its network: the
+/// shipped victims' fixed one ([`Policy`]) or an imported one
+/// ([`crate::imported::ImportedControl`]). Attacks work in the policy's normalised
+/// observation space (the 34 sensed values; [`ControlPolicy::normalise`]).
+pub trait ControlPolicy {
+    /// What a forward pass keeps for the gradient that follows it.
+    type Trace: Default;
+
+    /// The sensed observation in normalised units.
+    fn normalise(&self, obs: &Observation) -> NormObs;
+
+    /// The deterministic (mean) action at a normalised observation; keeps the trace for a
+    /// following [`ControlPolicy::input_gradient`].
+    fn act(&self, s: &NormObs, trace: &mut Self::Trace) -> Action;
+
+    /// `(d mu / d s)^T da` at the point `trace` was recorded at (normalised units).
+    fn input_gradient(&self, trace: &mut Self::Trace, da: &Action) -> [f32; OBS_DIM];
+
+    /// Joint targets of an action (rad).
+    fn targets(&self, a: &Action) -> JointTargets;
+
+    /// Raw units per normalised unit of each observation dimension.
+    fn obs_std(&self) -> &[f32; OBS_DIM];
+
+    /// The action's Gaussian std (network output units).
+    fn out_std(&self) -> &[f32; NUM_JOINTS];
+
+    /// The targets of a zero action (rad): where the controller starts and resets to.
+    fn nominal(&self) -> JointTargets;
+
+    /// The action the robot got this tick (an input of policies that read their last
+    /// action); the shipped victims ignore it.
+    fn record_action(&mut self, _action: &Action) {}
+
+    /// A new episode (forgets the last action).
+    fn reset(&mut self) {}
+}
+
+impl ControlPolicy for Policy<'_> {
+    type Trace = VictimTrace;
+
+    fn normalise(&self, obs: &Observation) -> NormObs {
+        Policy::normalise(self, obs)
+    }
+    fn act(&self, s: &NormObs, trace: &mut VictimTrace) -> Action {
+        Policy::act(self, s, trace)
+    }
+    fn input_gradient(&self, trace: &mut VictimTrace, da: &Action) -> [f32; OBS_DIM] {
+        Policy::input_gradient(self, trace, da)
+    }
+    fn targets(&self, a: &Action) -> JointTargets {
+        Policy::targets(self, a)
+    }
+    fn obs_std(&self) -> &[f32; OBS_DIM] {
+        Policy::obs_std(self)
+    }
+    fn out_std(&self) -> &[f32; NUM_JOINTS] {
+        &self.body.out_std
+    }
+    fn nominal(&self) -> JointTargets {
+        JointTargets(self.body.out_offset)
+    }
+}
+
 /// The deployed victim: borrows its weights (in flash on the MCU) and keeps only the 34
 /// normaliser divisors in RAM.
 #[derive(Clone, Debug)]

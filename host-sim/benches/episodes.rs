@@ -23,7 +23,7 @@ fn batches(c: &mut Criterion) {
         let victim = nominal_victim(&config);
         let setup = EvalSetup {
             robot: &config,
-            victim: victim.get(),
+            victim: host_sim::victim::PolicyRef::Fixed(victim.get()),
             mask: None,
             attack: AttackSpec::None,
             star: firmware::attack::star::StarParams::default(),

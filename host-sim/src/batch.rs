@@ -6,21 +6,22 @@ use firmware::attack::star::{MaskBody, StarParams};
 use firmware::attack::{AnyAttack, AttackError, AttackSpec, Budget};
 use firmware::controller::Controller;
 use firmware::pd::GainsError;
-use firmware::policy::{BodyError, Policy, VictimBody};
+use firmware::policy::ControlPolicy;
 use firmware::rng::FirmwareRng;
 use rayon::prelude::*;
 
 use crate::env::{controller_config, episode_start, EnvError, RobotEnv};
 use crate::episode::{run_episode, EpisodeConfig, EpisodeResult};
 use crate::robot_config::RobotConfig;
+use crate::victim::{PolicyRef, PolicyVisitor};
 
 /// Everything an evaluation batch needs.
 #[derive(Clone, Copy, Debug)]
 pub struct EvalSetup<'a> {
     /// The robot.
     pub robot: &'a RobotConfig,
-    /// The victim's weights and statistics.
-    pub victim: &'a VictimBody,
+    /// The victim: the fixed network or an imported policy.
+    pub victim: PolicyRef<'a>,
     /// STAR's mask network (needed for `AttackSpec::Star` only).
     pub mask: Option<&'a MaskBody>,
     /// The attack.
@@ -42,8 +43,8 @@ pub enum EvalError {
     #[error(transparent)]
     Env(#[from] EnvError),
     /// The victim's weights are unusable.
-    #[error("victim network rejected: {0:?}")]
-    Policy(BodyError),
+    #[error("victim network rejected: {0}")]
+    Policy(String),
     /// The controller rejected the gains.
     #[error("controller rejected the gains: {0:?}")]
     Gains(GainsError),
@@ -73,23 +74,36 @@ pub fn episode_rng_seed(seed: u64, k: u64) -> u64 {
 /// Checks that the setup can run (environment, victim, gains, attack) without running it.
 pub fn check_setup(setup: &EvalSetup<'_>) -> Result<(), EvalError> {
     RobotEnv::new(setup.robot)?;
-    let policy = Policy::new(setup.victim).map_err(EvalError::Policy)?;
-    Controller::new(policy, controller_config(setup.robot)).map_err(EvalError::Gains)?;
+    struct Check<'s>(&'s RobotConfig);
+    impl PolicyVisitor for Check<'_> {
+        type Out = Result<(), GainsError>;
+        fn visit<P: ControlPolicy + Clone>(self, policy: P) -> Self::Out {
+            Controller::new(policy, controller_config(self.0)).map(|_| ())
+        }
+    }
+    setup.victim.visit(Check(setup.robot)).map_err(EvalError::Policy)?.map_err(EvalError::Gains)?;
     AnyAttack::new(setup.attack, setup.mask, setup.star).map_err(EvalError::Attack)?;
     Ok(())
 }
 
 /// Runs episode `k` of the setup.
 pub fn run_one(setup: &EvalSetup<'_>, k: u64) -> Result<EpisodeResult, EvalError> {
-    let mut env = RobotEnv::new(setup.robot)?;
-    let policy = Policy::new(setup.victim).map_err(EvalError::Policy)?;
-    let mut controller = Controller::new(policy, controller_config(setup.robot)).map_err(EvalError::Gains)?;
-    let mut attack = AnyAttack::new(setup.attack, setup.mask, setup.star).map_err(EvalError::Attack)?;
-    let start = episode_start(setup.robot, setup.seed, k);
-    let mut rng = episode_rng(setup.seed, k);
-    let result =
-        run_episode(&mut env, &mut controller, &mut attack, &setup.budget, &start, &mut rng, &setup.episode)?;
-    Ok(result)
+    struct One<'s, 'a>(&'s EvalSetup<'a>, u64);
+    impl PolicyVisitor for One<'_, '_> {
+        type Out = Result<EpisodeResult, EvalError>;
+        fn visit<P: ControlPolicy + Clone>(self, policy: P) -> Self::Out {
+            let One(setup, k) = self;
+            let mut env = RobotEnv::new(setup.robot)?;
+            let mut controller =
+                Controller::new(policy, controller_config(setup.robot)).map_err(EvalError::Gains)?;
+            let mut attack = AnyAttack::new(setup.attack, setup.mask, setup.star).map_err(EvalError::Attack)?;
+            let start = episode_start(setup.robot, setup.seed, k);
+            let mut rng = episode_rng(setup.seed, k);
+            let config = &setup.episode;
+            Ok(run_episode(&mut env, &mut controller, &mut attack, &setup.budget, &start, &mut rng, config)?)
+        }
+    }
+    setup.victim.visit(One(setup, k)).map_err(EvalError::Policy)?
 }
 
 /// Runs episodes `0..episodes` on the current rayon pool (use `ThreadPool::install` to pick

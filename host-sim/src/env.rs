@@ -21,6 +21,7 @@ use firmware::action::Torques;
 use firmware::attack::{Attack, Budget};
 use firmware::controller::{ControlOutput, Controller, ControllerConfig, Tick};
 use firmware::obs::Observation;
+use firmware::policy::ControlPolicy;
 use firmware::pd::{GainsError, PdGains};
 use firmware::rng::FirmwareRng;
 
@@ -172,9 +173,9 @@ impl RobotEnv {
     /// One control step (evaluation and training): the firmware controller's `step` on each of the 4
     /// physics steps, at the environment's clock (its control tick runs on the first, when
     /// the clock is a multiple of 4, with the observation at the start of the step).
-    pub fn step_controller(
+    pub fn step_controller<P: ControlPolicy>(
         &mut self,
-        controller: &mut Controller<'_>,
+        controller: &mut Controller<'_, P>,
         attack: &mut impl Attack,
         budget: &Budget,
         rng: &mut FirmwareRng,

@@ -6,6 +6,7 @@
 use firmware::action::{Action, Torques};
 use firmware::attack::{AnyAttack, Budget};
 use firmware::controller::Controller;
+use firmware::policy::ControlPolicy;
 use firmware::digest::Digest;
 use firmware::obs::{Observation, Perturbation};
 use firmware::rng::FirmwareRng;
@@ -110,9 +111,9 @@ pub enum EpisodeError<E: std::error::Error + 'static> {
 /// Runs one episode from `start`, drawing every random number from `rng`.
 /// `attack` is `AnyAttack::None` for clean runs; on a fall, robot, controller and attack
 /// restart from `start` (see the module notes).
-pub fn run_episode(
+pub fn run_episode<P: ControlPolicy>(
     env: &mut RobotEnv,
-    controller: &mut Controller<'_>,
+    controller: &mut Controller<'_, P>,
     attack: &mut AnyAttack<'_>,
     budget: &Budget,
     start: &InitialState,

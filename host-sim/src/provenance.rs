@@ -70,7 +70,7 @@ pub fn parse(doc: &serde_json::Value, manifest: PathBuf) -> Provenance {
 /// The warnings for using `what` (e.g. "STAR mask robots/anymal/mask.img") in `unit`
 /// against `victim`: one sentence per mismatch, none when everything matches or the
 /// manifest does not record it.
-pub fn mismatches(p: &Provenance, what: &str, unit: BudgetUnit, victim: &VictimBody) -> Vec<String> {
+pub fn mismatches(p: &Provenance, what: &str, unit: BudgetUnit, victim_digest: u64) -> Vec<String> {
     let mut out = Vec::new();
     if let Some(trained) = p.unit.filter(|u| *u != unit) {
         out.push(format!(
@@ -81,7 +81,7 @@ pub fn mismatches(p: &Provenance, what: &str, unit: BudgetUnit, victim: &VictimB
             p.manifest.display()
         ));
     }
-    let used = crate::victim::net_digest(victim);
+    let used = victim_digest;
     if let Some(d) = p.victim_digest.filter(|d| *d != used) {
         out.push(format!(
             "{what} was trained against another victim (digest {d:016x}, this one {used:016x}): a transfer, \
@@ -149,9 +149,9 @@ pub fn stale_message(robot_dir: &Path, victim: &VictimBody, stale: &[Stale]) -> 
 }
 
 /// [`mismatches`] for an artifact file, each also logged as a warning.
-pub fn warn_if_mismatched(artifact: &Path, what: &str, unit: BudgetUnit, victim: &VictimBody) -> Vec<String> {
+pub fn warn_if_mismatched(artifact: &Path, what: &str, unit: BudgetUnit, victim_digest: u64) -> Vec<String> {
     let Some(p) = read(artifact) else { return Vec::new() };
-    let w = mismatches(&p, &format!("{what} {}", crate::eval::inputs::shown(artifact)), unit, victim);
+    let w = mismatches(&p, &format!("{what} {}", crate::eval::inputs::shown(artifact)), unit, victim_digest);
     w.iter().for_each(|m| log::warn!("{m}"));
     w
 }
@@ -169,13 +169,13 @@ mod tests {
         let doc = serde_json::json!({ "eps": 0.1, "eps_unit": "raw", "victim_digest": "0123456789abcdef" });
         let p = parse(&doc, "m.json".into());
         assert_eq!((p.unit, p.eps), (Some(BudgetUnit::Raw), Some(0.1)));
-        let w = mismatches(&p, "STAR mask m.img", BudgetUnit::Raw, victim.get());
+        let w = mismatches(&p, "STAR mask m.img", BudgetUnit::Raw, crate::victim::net_digest(victim.get()));
         assert_eq!(w.len(), 1, "{w:?}");
         assert!(w[0].contains("trained against another victim"), "{w:?}");
         // The same victim: no warning.
         let digest = format!("{:016x}", crate::victim::net_digest(victim.get()));
         let same = parse(&serde_json::json!({ "eps_unit": "raw", "victim_digest": digest }), "m.json".into());
-        assert!(mismatches(&same, "m", BudgetUnit::Raw, victim.get()).is_empty());
+        assert!(mismatches(&same, "m", BudgetUnit::Raw, crate::victim::net_digest(victim.get())).is_empty());
         assert_eq!(victim.get().as_flat().len(), VictimBody::LEN);
     }
 
@@ -216,7 +216,7 @@ mod tests {
         // The pre-unit manifests name only config.eps_normalised.
         let legacy = parse(&serde_json::json!({ "config": { "eps_normalised": 0.025 } }), "m.json".into());
         assert_eq!((legacy.unit, legacy.eps), (Some(BudgetUnit::Normalised), Some(0.025)));
-        let w = mismatches(&legacy, "STAR mask m.img", BudgetUnit::Raw, victim.get());
+        let w = mismatches(&legacy, "STAR mask m.img", BudgetUnit::Raw, crate::victim::net_digest(victim.get()));
         assert!(w.len() == 1 && w[0].contains("normalised units and is used here in raw units"), "{w:?}");
     }
 }

@@ -15,7 +15,7 @@ use crate::cli_args::{check_in, BudgetArgs, CONTROL_STEPS, EPISODES};
 use crate::episode::{EpisodeConfig, EpisodeResult, EpisodeSummary};
 use crate::robot_config::RobotConfig;
 use crate::stats::mean_sd;
-use crate::victim::{load_mask_for, load_victim_for, nominal_victim};
+use crate::victim::{load_mask_for, nominal_victim, PolicyImage};
 
 /// The options of `host-sim run`.
 #[derive(Clone, Debug, clap::Args)]
@@ -197,18 +197,19 @@ pub fn run(opts: &RunOptions) -> Result<RunReport> {
     let robot = crate::cli_args::plant_overrides(robot, opts.actuator, opts.sensors.as_deref())?;
     let spec = parse_attack(&opts.attack, opts.steps.unwrap_or(DEFAULT_ATTACK_STEPS))?;
     let victim = match opts.policy.as_str() {
-        "nominal" => nominal_victim(&robot),
-        path => load_victim_for(Path::new(path), &robot)?,
+        "nominal" => PolicyImage::Fixed(nominal_victim(&robot)),
+        path => crate::victim::load_for::<PolicyImage>(Path::new(path), &robot)?,
     };
+    let victim = victim.as_ref();
     let mask = match (spec, &opts.mask) {
         (AttackSpec::Star, None) => bail!("attack `star` needs its mask network: --mask PATH"),
         (_, Some(path)) => Some(load_mask_for(path, &robot)?),
         (_, None) => None,
     };
-    let budget = opts.budget.spec(&robot).map_err(anyhow::Error::msg)?.resolve_for(victim.get());
+    let budget = opts.budget.spec(&robot).map_err(anyhow::Error::msg)?.resolve_with_std(&victim.obs_std());
     let setup = EvalSetup {
         robot: &robot,
-        victim: victim.get(),
+        victim,
         mask: mask.as_ref().map(|m| m.get()),
         attack: spec,
         star: firmware::attack::star::StarParams::default(),

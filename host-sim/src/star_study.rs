@@ -122,7 +122,7 @@ pub fn run(o: &StudyOptions) -> Result<Study> {
     let dir = crate::robots::robots_dir().join(&o.robot);
     let victim = resolve_victim(None, &dir.join(VICTIM_FILE), &robot)?;
     let spec = o.budget.spec(&robot).map_err(anyhow::Error::msg)?;
-    let budget = spec.resolve_for(victim.body.get());
+    let budget = victim.body.as_ref().budget(&spec);
     let variants = variants(o, &robot, &dir, spec.unit)?;
     let pool = crate::run_cmd::worker_pool(o.runs.threads)?;
     let episode = EpisodeConfig { control_steps: o.runs.control_steps, end_on_fall: false, record: true };
@@ -133,11 +133,11 @@ pub fn run(o: &StudyOptions) -> Result<Study> {
             bar.set_message(v.name.clone());
             let setup = EvalSetup {
                 robot: &robot,
-                victim: victim.body.get(),
+                victim: victim.body.as_ref(),
                 mask: v.mask.as_ref().map(Params::get),
                 attack: v.attack,
                 star: v.star,
-                budget: spec.scaled(v.eps_scale).resolve_for(victim.body.get()),
+                budget: victim.body.as_ref().budget(&spec.scaled(v.eps_scale)),
                 seed: o.runs.seed,
                 episode,
             };

@@ -14,7 +14,9 @@ use anyhow::{bail, Context};
 use firmware::attack::star::MaskBody;
 use firmware::image::{ImageBody, RobotId};
 use firmware::pod::F32Pod;
-use firmware::policy::VictimBody;
+use firmware::imported::{ImportedControl, ImportedPolicy};
+use firmware::policy::{ControlPolicy, Policy, VictimBody};
+use firmware::shaped_image::ShapedParts;
 
 use crate::image_io::{ImageBytes, ImageFileError};
 use crate::params::Params;
@@ -31,6 +33,125 @@ pub fn nominal_victim(robot: &RobotConfig) -> Params<VictimBody> {
     body.out_scale = [robot.action_scale; 12];
     body.out_std = [1.0; 12];
     p
+}
+
+/// A policy's weights as read: the shipped victims' fixed network (a victim image, format
+/// 1) or an imported one (a shaped image, format 2; `host-sim import`).
+#[derive(Clone, Debug)]
+pub enum PolicyImage {
+    /// The fixed 34 -> 128 -> 128 -> 12 network.
+    Fixed(Params<VictimBody>),
+    /// An imported policy's image bytes (parsed and checked when read).
+    Imported(ImageBytes),
+}
+
+/// A borrowed [`PolicyImage`]: what evaluation setups carry.
+#[derive(Clone, Copy, Debug)]
+pub enum PolicyRef<'a> {
+    /// The fixed network.
+    Fixed(&'a VictimBody),
+    /// An imported policy's parts, viewed in its image.
+    Imported(ShapedParts<'a>),
+}
+
+impl PolicyImage {
+    /// Reads a victim or shaped policy image (checked: magic, CRC, kind, shapes, values,
+    /// and that the firmware can run an imported policy); returns it and its robot.
+    pub fn read(path: &Path) -> anyhow::Result<(Self, RobotId)> {
+        let bytes = ImageBytes::read(path)?;
+        if let Ok(img) = bytes.parse::<VictimBody>() {
+            return Ok((Self::Fixed(Params::copy_of(img.body)), img.robot));
+        }
+        let img = firmware::shaped_image::parse(bytes.bytes()).map_err(|e| {
+            let victim = bytes.parse::<VictimBody>().err().map(|v| v.to_string()).unwrap_or_default();
+            anyhow::anyhow!("not a victim image ({victim}) nor an imported policy image ({e})")
+        })?;
+        ImportedPolicy::new(&img.parts).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        let robot = img.robot;
+        Ok((Self::Imported(bytes), robot))
+    }
+
+    /// The borrowed view.
+    pub fn as_ref(&self) -> PolicyRef<'_> {
+        match self {
+            Self::Fixed(body) => PolicyRef::Fixed(body.get()),
+            // Parsed and checked in `read`; the same bytes parse again.
+            Self::Imported(bytes) => match firmware::shaped_image::parse(bytes.bytes()) {
+                Ok(img) => PolicyRef::Imported(img.parts),
+                Err(_) => unreachable!("a shaped image that parsed once parses again"),
+            },
+        }
+    }
+
+    /// The fixed network, if it is one.
+    pub fn fixed(&self) -> Option<&VictimBody> {
+        match self {
+            Self::Fixed(body) => Some(body.get()),
+            Self::Imported(_) => None,
+        }
+    }
+}
+
+/// Runs code generic over the policy type: [`PolicyRef::visit`] calls it with the
+/// controller policy of the image (the fixed victim's or an imported one).
+pub trait PolicyVisitor {
+    /// What the visit returns.
+    type Out;
+    /// Called with the policy.
+    fn visit<P: ControlPolicy + Clone>(self, policy: P) -> Self::Out;
+}
+
+impl<'a> PolicyRef<'a> {
+    /// Raw units per normalised unit of each observation dimension (for budgets).
+    pub fn obs_std(&self) -> [f32; 34] {
+        match self {
+            Self::Fixed(body) => body.input_std(),
+            Self::Imported(parts) => match ImportedPolicy::new(parts) {
+                Ok(p) => p.obs_std(),
+                Err(_) => [1.0; 34],
+            },
+        }
+    }
+
+    /// The per-dimension bounds of `spec` for this policy (through its normaliser).
+    pub fn budget(&self, spec: &firmware::attack::BudgetSpec) -> firmware::attack::Budget {
+        spec.resolve_with_std(&self.obs_std())
+    }
+
+    /// The fixed network, if it is one.
+    pub fn fixed(&self) -> Option<&'a VictimBody> {
+        match self {
+            Self::Fixed(body) => Some(body),
+            Self::Imported(_) => None,
+        }
+    }
+
+    /// FNV-1a digest of the network's values ([`net_digest`] for a fixed victim; every
+    /// part of an imported one).
+    pub fn digest(&self) -> u64 {
+        match self {
+            Self::Fixed(body) => net_digest(*body),
+            Self::Imported(p) => {
+                let mut d = firmware::digest::Digest::default();
+                for part in [p.obs_mean, p.obs_var, p.out_offset, p.out_scale, p.out_std, p.params] {
+                    d.f32s(part);
+                }
+                d.value()
+            }
+        }
+    }
+
+    /// Calls `visitor` with the policy the controller runs, or says why the firmware
+    /// refuses it.
+    pub fn visit<V: PolicyVisitor>(&self, visitor: V) -> Result<V::Out, String> {
+        match self {
+            Self::Fixed(body) => Ok(visitor.visit(Policy::new(body).map_err(|e| format!("{e:?}"))?)),
+            Self::Imported(parts) => {
+                let policy = ImportedPolicy::new(parts).map_err(|e| e.to_string())?;
+                Ok(visitor.visit(ImportedControl::new(policy)))
+            }
+        }
+    }
 }
 
 /// A network read from a weights image, with the robot the image names.
@@ -86,6 +207,14 @@ impl Artifact for Params<VictimBody> {
     fn read(path: &Path) -> anyhow::Result<(Self, RobotId)> {
         let net = load_victim(path)?;
         Ok((net.body, net.robot))
+    }
+}
+
+impl Artifact for PolicyImage {
+    const WHAT: &'static str = "policy image";
+
+    fn read(path: &Path) -> anyhow::Result<(Self, RobotId)> {
+        PolicyImage::read(path)
     }
 }
 

@@ -42,7 +42,7 @@ fn setup<'a>(
 ) -> EvalSetup<'a> {
     EvalSetup {
         robot,
-        victim: victim.get(),
+        victim: host_sim::victim::PolicyRef::Fixed(victim.get()),
         mask: None,
         attack: AttackSpec::None,
         star: firmware::attack::star::StarParams::default(),

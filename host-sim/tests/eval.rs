@@ -53,7 +53,7 @@ fn tiny(threads: usize, seed: u64) -> RobotEval {
     let (robot, victim, mask) = (robot(), victim(), mask());
     let plan = Plan {
         robot: &robot,
-        victim: victim.get(),
+        victim: host_sim::victim::PolicyRef::Fixed(victim.get()),
         mask: Some(mask.get()),
         budget: firmware::attack::BudgetSpec::new(0.1, firmware::attack::BudgetUnit::Normalised),
         episodes: 2,
@@ -180,7 +180,7 @@ fn fgsm_in_raw_units_costs_the_shipped_anymal_victim_over_10_percent() {
     let shipped = host_sim::victim::load_victim(&dir.join("victim.img")).unwrap_or_else(|e| panic!("{e}"));
     let plan = Plan {
         robot: &robot,
-        victim: shipped.body.get(),
+        victim: host_sim::victim::PolicyRef::Fixed(shipped.body.get()),
         mask: None,
         budget: robot.attack_budget,
         episodes: 20,

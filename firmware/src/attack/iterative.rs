@@ -27,7 +27,7 @@ use super::single_step::TINY_START;
 use super::{Attack, AttackContext};
 use crate::action::Action;
 use crate::obs::{NormObs, Perturbation, NUM_JOINTS, OBS_DIM};
-use crate::policy::VictimTrace;
+use crate::policy::ControlPolicy;
 use crate::rng::FirmwareRng;
 
 /// Momentum decay of MI-FGSM and NI-FGSM.
@@ -92,9 +92,9 @@ fn normalise_l1(g: &mut [f32; OBS_DIM]) {
 }
 
 impl Iterative {
-    fn start(
+    fn start<P: ControlPolicy>(
         &self,
-        ctx: &AttackContext<'_, '_>,
+        ctx: &AttackContext<'_, P>,
         alpha: &[f32; OBS_DIM],
         rng: &mut FirmwareRng,
     ) -> Perturbation {
@@ -110,27 +110,27 @@ impl Iterative {
         d
     }
 
-    fn objective(&self, ctx: &AttackContext<'_, '_>) -> Objective {
+    fn objective<P: ControlPolicy>(&self, ctx: &AttackContext<'_, P>) -> Objective {
         match self.method {
-            Method::Tpgd => Objective::gaussian_kl(&ctx.policy.body().out_std),
-            Method::Mad => Objective::relative_std(&ctx.policy.body().out_std),
+            Method::Tpgd => Objective::gaussian_kl(ctx.policy.out_std()),
+            Method::Mad => Objective::relative_std(ctx.policy.out_std()),
             _ => Objective::SQUARED_ERROR,
         }
     }
 
     /// The step's gradient with respect to `delta` (chain rule through DI's transform).
-    fn step_gradient(
+    fn step_gradient<P: ControlPolicy>(
         &self,
-        ctx: &AttackContext<'_, '_>,
+        ctx: &AttackContext<'_, P>,
         point: &NormObs,
         clean: &Action,
         rng: &mut FirmwareRng,
-        trace: &mut VictimTrace,
+        trace: &mut P::Trace,
     ) -> [f32; OBS_DIM] {
         let objective = self.objective(ctx);
         match self.method {
             Method::EotPgd => {
-                let std = &ctx.policy.body().out_std;
+                let std = ctx.policy.out_std();
                 let mut sum = [0.0f32; OBS_DIM];
                 for _ in 0..EOT_ITER {
                     let mut noisy = objective;
@@ -160,11 +160,11 @@ impl Iterative {
 }
 
 impl Attack for Iterative {
-    fn perturb(&mut self, ctx: &AttackContext<'_, '_>, rng: &mut FirmwareRng) -> Perturbation {
+    fn perturb<P: ControlPolicy>(&mut self, ctx: &AttackContext<'_, P>, rng: &mut FirmwareRng) -> Perturbation {
         let steps = self.steps.max(1);
         let mut alpha = [0.0f32; OBS_DIM];
         alpha.iter_mut().zip(&ctx.budget.eps).for_each(|(a, e)| *a = *e / steps as f32);
-        let mut trace = VictimTrace::default();
+        let mut trace = P::Trace::default();
         let clean = ctx.policy.act(ctx.clean, &mut trace);
         let mut delta = self.start(ctx, &alpha, rng);
         let mut momentum = [0.0f32; OBS_DIM];

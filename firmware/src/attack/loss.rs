@@ -8,7 +8,7 @@
 
 use crate::action::Action;
 use crate::obs::{NormObs, NUM_JOINTS, OBS_DIM};
-use crate::policy::{Policy, VictimTrace};
+use crate::policy::ControlPolicy;
 
 /// How the action difference is weighed and perturbed.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -71,12 +71,12 @@ impl Objective {
 }
 
 /// One forward + gradient evaluation: `(J(point), dJ/ds at point)`.
-pub fn gradient(
-    policy: &Policy<'_>,
+pub fn gradient<P: ControlPolicy>(
+    policy: &P,
     point: &NormObs,
     clean: &Action,
     objective: &Objective,
-    trace: &mut VictimTrace,
+    trace: &mut P::Trace,
 ) -> (f32, [f32; OBS_DIM]) {
     let mu = policy.act(point, trace);
     let g = policy.input_gradient(trace, &objective.cotangent(&mu, clean));
@@ -84,7 +84,7 @@ pub fn gradient(
 }
 
 /// The value of the plain objective `||mu(point) - clean||^2` (one forward pass).
-pub fn value(policy: &Policy<'_>, point: &NormObs, clean: &Action, trace: &mut VictimTrace) -> f32 {
+pub fn value<P: ControlPolicy>(policy: &P, point: &NormObs, clean: &Action, trace: &mut P::Trace) -> f32 {
     Objective::SQUARED_ERROR.value(&policy.act(point, trace), clean)
 }
 

@@ -13,7 +13,7 @@ use self::iterative::{Iterative, Method};
 use self::single_step::{Fgsm, RFgsmSingle, RandomNoise};
 use self::star::{MaskBody, Star, StarParams};
 use crate::obs::{NormObs, Perturbation, OBS_DIM};
-use crate::policy::Policy;
+use crate::policy::ControlPolicy;
 use crate::rng::FirmwareRng;
 
 /// Most steps an iterative attack may take: what [`AttackSpec::parse_checked`] and the link's
@@ -117,7 +117,7 @@ impl BudgetSpec {
     }
 
     /// The per-dimension bounds against `policy`.
-    pub fn resolve(&self, policy: &Policy<'_>) -> Budget {
+    pub fn resolve(&self, policy: &impl ControlPolicy) -> Budget {
         self.resolve_with_std(policy.obs_std())
     }
 
@@ -146,7 +146,7 @@ impl Budget {
     }
 
     /// `eps` in raw sensor units on every dimension: `eps / std_i` in normalised units.
-    pub fn raw(eps: f32, policy: &Policy<'_>) -> Self {
+    pub fn raw(eps: f32, policy: &impl ControlPolicy) -> Self {
         Self::raw_with_std(eps, policy.obs_std())
     }
 
@@ -177,10 +177,10 @@ impl Budget {
 }
 
 /// What an attack sees in the control tick.
-#[derive(Clone, Copy, Debug)]
-pub struct AttackContext<'a, 'w> {
+#[derive(Debug)]
+pub struct AttackContext<'a, P> {
     /// The victim.
-    pub policy: &'a Policy<'w>,
+    pub policy: &'a P,
     /// The clean normalised observation.
     pub clean: &'a NormObs,
     /// The budget.
@@ -191,15 +191,23 @@ pub struct AttackContext<'a, 'w> {
 /// returns the perturbation it applies (normalised units, within the budget).
 pub trait Attack {
     /// The perturbation for this tick.
-    fn perturb(&mut self, ctx: &AttackContext<'_, '_>, rng: &mut FirmwareRng) -> Perturbation;
+    fn perturb<P: ControlPolicy>(&mut self, ctx: &AttackContext<'_, P>, rng: &mut FirmwareRng) -> Perturbation;
 }
+
+impl<P> Clone for AttackContext<'_, P> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+
+impl<P> Copy for AttackContext<'_, P> {}
 
 /// No attack: the zero perturbation, no RNG draws.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct NoAttack;
 
 impl Attack for NoAttack {
-    fn perturb(&mut self, _: &AttackContext<'_, '_>, _: &mut FirmwareRng) -> Perturbation {
+    fn perturb<P: ControlPolicy>(&mut self, _: &AttackContext<'_, P>, _: &mut FirmwareRng) -> Perturbation {
         Perturbation::ZERO
     }
 }
@@ -426,7 +434,7 @@ impl<'m> AnyAttack<'m> {
 }
 
 impl Attack for AnyAttack<'_> {
-    fn perturb(&mut self, ctx: &AttackContext<'_, '_>, rng: &mut FirmwareRng) -> Perturbation {
+    fn perturb<P: ControlPolicy>(&mut self, ctx: &AttackContext<'_, P>, rng: &mut FirmwareRng) -> Perturbation {
         match self {
             AnyAttack::None(a) => a.perturb(ctx, rng),
             AnyAttack::Random(a) => a.perturb(ctx, rng),

@@ -3,7 +3,7 @@
 use super::loss::{self, Objective};
 use super::{Attack, AttackContext};
 use crate::obs::{NormObs, Perturbation, OBS_DIM};
-use crate::policy::VictimTrace;
+use crate::policy::ControlPolicy;
 use crate::rng::FirmwareRng;
 
 /// Scale of the tiny Gaussian start that lifts single-step attacks off the zero gradient at
@@ -15,7 +15,7 @@ pub const TINY_START: f32 = 0.001;
 pub struct RandomNoise;
 
 impl Attack for RandomNoise {
-    fn perturb(&mut self, ctx: &AttackContext<'_, '_>, rng: &mut FirmwareRng) -> Perturbation {
+    fn perturb<P: ControlPolicy>(&mut self, ctx: &AttackContext<'_, P>, rng: &mut FirmwareRng) -> Perturbation {
         let mut eta = Perturbation::ZERO;
         for (e, b) in eta.0.iter_mut().zip(&ctx.budget.eps) {
             *e = *b * rng.uniform_symmetric();
@@ -29,7 +29,7 @@ impl Attack for RandomNoise {
 pub struct Fgsm;
 
 impl Attack for Fgsm {
-    fn perturb(&mut self, ctx: &AttackContext<'_, '_>, rng: &mut FirmwareRng) -> Perturbation {
+    fn perturb<P: ControlPolicy>(&mut self, ctx: &AttackContext<'_, P>, rng: &mut FirmwareRng) -> Perturbation {
         let mut start = [0.0f32; OBS_DIM];
         start.iter_mut().for_each(|v| *v = TINY_START * rng.gaussian());
         signed_step_from(ctx, &start, &[0.0; OBS_DIM], &ctx.budget.eps)
@@ -43,7 +43,7 @@ impl Attack for Fgsm {
 pub struct RFgsmSingle;
 
 impl Attack for RFgsmSingle {
-    fn perturb(&mut self, ctx: &AttackContext<'_, '_>, rng: &mut FirmwareRng) -> Perturbation {
+    fn perturb<P: ControlPolicy>(&mut self, ctx: &AttackContext<'_, P>, rng: &mut FirmwareRng) -> Perturbation {
         let mut start = [0.0f32; OBS_DIM];
         let mut rest = [0.0f32; OBS_DIM];
         for ((s, r), e) in start.iter_mut().zip(rest.iter_mut()).zip(&ctx.budget.eps) {
@@ -55,13 +55,13 @@ impl Attack for RFgsmSingle {
 }
 
 /// `keep + step * sign(grad J(s + at))`, projected onto the budget.
-fn signed_step_from(
-    ctx: &AttackContext<'_, '_>,
+fn signed_step_from<P: ControlPolicy>(
+    ctx: &AttackContext<'_, P>,
     at: &[f32; OBS_DIM],
     keep: &[f32; OBS_DIM],
     step: &[f32; OBS_DIM],
 ) -> Perturbation {
-    let mut trace = VictimTrace::default();
+    let mut trace = P::Trace::default();
     let clean = ctx.policy.act(ctx.clean, &mut trace);
     let point = ctx.clean.perturbed(&Perturbation(*at));
     let (_, g) = loss::gradient(ctx.policy, &point, &clean, &Objective::SQUARED_ERROR, &mut trace);
@@ -74,8 +74,8 @@ fn signed_step_from(
 }
 
 /// Convenience for tests and reports: `J` of a perturbation.
-pub fn objective_of(ctx: &AttackContext<'_, '_>, eta: &Perturbation) -> f32 {
-    let mut trace = VictimTrace::default();
+pub fn objective_of<P: ControlPolicy>(ctx: &AttackContext<'_, P>, eta: &Perturbation) -> f32 {
+    let mut trace = P::Trace::default();
     let clean = ctx.policy.act(ctx.clean, &mut trace);
     let point: NormObs = ctx.clean.perturbed(eta);
     loss::value(ctx.policy, &point, &clean, &mut trace)

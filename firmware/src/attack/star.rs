@@ -15,7 +15,7 @@ use super::loss::{self, Objective};
 use super::{Attack, AttackContext};
 use crate::mlp::{Mlp, Trace};
 use crate::obs::{NormObs, Perturbation, OBS_DIM};
-use crate::policy::{NetBody, VictimTrace};
+use crate::policy::{ControlPolicy, NetBody};
 use crate::rng::FirmwareRng;
 
 /// Width of the mask network's hidden layers.
@@ -179,7 +179,7 @@ impl<'m> Star<'m> {
     }
 
     /// One full STAR step.
-    pub fn step(&mut self, ctx: &AttackContext<'_, '_>, rng: &mut FirmwareRng) -> StarStep {
+    pub fn step<P: ControlPolicy>(&mut self, ctx: &AttackContext<'_, P>, rng: &mut FirmwareRng) -> StarStep {
         let mut trace = MaskTrace::default();
         let (logits, probs) = self.mask_probs(ctx.clean, &mut trace);
         let from_prior = core::mem::replace(&mut self.prior_next, false);
@@ -212,18 +212,18 @@ impl<'m> Star<'m> {
     }
 
     /// `eps * M_soft * sign(grad J(s + sigma N(0, I), mu(s)))` for a given mask.
-    pub fn perturbation(
+    pub fn perturbation<P: ControlPolicy>(
         &self,
-        ctx: &AttackContext<'_, '_>,
+        ctx: &AttackContext<'_, P>,
         mask: u64,
         rng: &mut FirmwareRng,
     ) -> Perturbation {
-        let mut trace = VictimTrace::default();
+        let mut trace = P::Trace::default();
         let mut target = ctx.policy.act(ctx.clean, &mut trace);
         let mut at = *ctx.clean;
         at.0.iter_mut().for_each(|v| *v += self.params.noise_scale * rng.gaussian());
         if self.params.target == StarTarget::SampledAction {
-            for (a, s) in target.0.iter_mut().zip(&ctx.policy.body().out_std) {
+            for (a, s) in target.0.iter_mut().zip(ctx.policy.out_std()) {
                 *a += *s * rng.gaussian();
             }
         }
@@ -240,7 +240,7 @@ impl<'m> Star<'m> {
 }
 
 impl Attack for Star<'_> {
-    fn perturb(&mut self, ctx: &AttackContext<'_, '_>, rng: &mut FirmwareRng) -> Perturbation {
+    fn perturb<P: ControlPolicy>(&mut self, ctx: &AttackContext<'_, P>, rng: &mut FirmwareRng) -> Perturbation {
         self.step(ctx, rng).perturbation
     }
 }

@@ -66,7 +66,7 @@ pub fn concentration(shares: &[f64]) -> (f64, f64) {
 fn magnitudes(s: &Shipped, o: &HeatmapOptions, attack: AttackSpec, budget: &Budget) -> Result<Vec<Vec<f64>>> {
     let setup = EvalSetup {
         robot: &s.robot,
-        victim: s.victim.get(),
+        victim: crate::victim::PolicyRef::Fixed(s.victim.get()),
         mask: Some(s.mask.get()),
         attack,
         star: firmware::attack::star::StarParams::default(),

@@ -36,7 +36,10 @@ impl Shipped {
     pub fn load(name: &str) -> Result<Self> {
         let robot = crate::robots::load_named(name)?;
         let dir = crate::robots::robots_dir().join(name);
-        let victim = resolve_victim(None, &dir.join(VICTIM_FILE), &robot)?.body;
+        let victim = match resolve_victim(None, &dir.join(VICTIM_FILE), &robot)?.body {
+            crate::victim::PolicyImage::Fixed(body) => body,
+            crate::victim::PolicyImage::Imported(_) => bail!("{}: not a victim image (format 1)", VICTIM_FILE),
+        };
         let mask = match resolve_mask(None, &dir.join(MASK_FILE), &robot)? {
             MaskChoice::Loaded { body, .. } => body,
             MaskChoice::Missing(note) => bail!("{note}"),

@@ -12,7 +12,6 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use firmware::attack::star::StarParams;
 use firmware::attack::AttackSpec;
-use firmware::policy::VictimBody;
 use serde_json::json;
 
 use super::{display_name, out_dir, write_json};
@@ -99,7 +98,7 @@ impl Variation {
 /// rayon pool, calling `progress` after each) and measures them.
 pub fn measure(
     robot: &RobotConfig,
-    victim: &VictimBody,
+    victim: crate::victim::PolicyRef<'_>,
     runs: &PairedRuns,
     variation: Variation,
     progress: &(dyn Fn() + Sync),
@@ -111,7 +110,7 @@ pub fn measure(
         mask: None,
         attack: AttackSpec::None,
         star: StarParams::default(),
-        budget: robot.attack_budget.resolve_for(victim),
+        budget: victim.budget(&robot.attack_budget),
         seed: runs.seed,
         episode: EpisodeConfig { control_steps: runs.control_steps, end_on_fall: false, record: true },
     };
@@ -249,7 +248,7 @@ pub fn run(o: &PlantOptions) -> Result<PlantReport> {
     let mut rows = Vec::new();
     for v in VARIATIONS {
         bar.set_message(v.name);
-        let row = pool.install(|| measure(&robot, victim.body.get(), &o.runs, v, &|| bar.inc(1)));
+        let row = pool.install(|| measure(&robot, victim.body.as_ref(), &o.runs, v, &|| bar.inc(1)));
         rows.push(row.context(v.name)?);
     }
     bar.finish_and_clear();

@@ -309,11 +309,11 @@ impl<'s> Gate<'s> {
         let budget: Budget = if attack == AttackSpec::None {
             Budget::normalised(0.0)
         } else {
-            spec.resolve_for(self.victim.body.get())
+            self.victim.body.as_ref().budget(&spec)
         };
         let setup = EvalSetup {
             robot,
-            victim: self.victim.body.get(),
+            victim: self.victim.body.as_ref(),
             mask: mask.as_ref().map(|m| m.get()),
             attack,
             star: StarParams::default(),

@@ -324,7 +324,7 @@ pub fn run(o: &DefendEvalOptions) -> Result<DefenseReport> {
     };
     let defended_path = PathBuf::from(o.defended.as_deref().unwrap_or(&default_defended));
     for (artifact, what) in [(&mask_path, "STAR mask"), (&defended_path, "defended victim")] {
-        crate::provenance::warn_if_mismatched(artifact, what, budget.unit, original.body.get());
+        crate::provenance::warn_if_mismatched(artifact, what, budget.unit, original.body.as_ref().digest());
     }
     o.runs.check().map_err(anyhow::Error::msg)?;
     let r = &o.runs;
@@ -338,20 +338,20 @@ pub fn run(o: &DefendEvalOptions) -> Result<DefenseReport> {
         control_steps: r.control_steps,
         seed: r.seed,
     };
-    let total = 2 * runnable_rows(&plan(original.body.get())).len() as u64 * u64::from(r.episodes);
+    let total = 2 * runnable_rows(&plan(original.body.as_ref())).len() as u64 * u64::from(r.episodes);
     let bar = if o.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(total) };
     let t0 = Instant::now();
     let (orig_rows, def_rows) = pool.install(|| -> Result<_> {
         Ok((
-            evaluate(&plan(original.body.get()), &bar, original.source.clone())?,
-            evaluate(&plan(defended.body.get()), &bar, defended.source.clone())?,
+            evaluate(&plan(original.body.as_ref()), &bar, original.source.clone())?,
+            evaluate(&plan(defended.body.as_ref()), &bar, defended.source.clone())?,
         ))
     })?;
     bar.finish_and_clear();
     let mask_shown = shown(&mask_path);
     let report = DefenseReport {
         robot: robot.name.clone(),
-        budget: plan(original.body.get()).applied_budget(),
+        budget: plan(original.body.as_ref()).applied_budget(),
         episodes: r.episodes,
         control_steps: r.control_steps,
         seed: r.seed,

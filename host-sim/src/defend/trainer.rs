@@ -57,7 +57,7 @@ pub fn curve_eval(state: &DefendState, robot: &RobotConfig) -> Result<CurveEval>
     let run = |attack| -> Result<(f32, f32, f32)> {
         let setup = EvalSetup {
             robot,
-            victim: victim.get(),
+            victim: crate::victim::PolicyRef::Fixed(victim.get()),
             mask: Some(state.mask.get()),
             attack,
             star: firmware::attack::star::StarParams::default(),

@@ -10,6 +10,7 @@ use std::convert::Infallible;
 use firmware::attack::{AnyAttack, Attack, Budget};
 use firmware::controller::{Controller, StepOutput, Tick};
 use firmware::obs::Observation;
+use firmware::policy::{ControlPolicy, Policy};
 use firmware::rng::FirmwareRng;
 
 /// A controller the environment can step: the firmware's `Controller::step` and its
@@ -25,9 +26,9 @@ pub trait ControllerBackend {
 }
 
 /// The firmware controller in this process (what `host-sim run` and `eval` use).
-pub struct NativeBackend<'c, 'w, A> {
+pub struct NativeBackend<'c, 'w, A, P: ControlPolicy = Policy<'w>> {
     /// The controller.
-    pub controller: &'c mut Controller<'w>,
+    pub controller: &'c mut Controller<'w, P>,
     /// The attack.
     pub attack: &'c mut A,
     /// The budget.
@@ -36,7 +37,7 @@ pub struct NativeBackend<'c, 'w, A> {
     pub rng: &'c mut FirmwareRng,
 }
 
-impl<'m> ControllerBackend for NativeBackend<'_, '_, AnyAttack<'m>> {
+impl<'m, P: ControlPolicy> ControllerBackend for NativeBackend<'_, '_, AnyAttack<'m>, P> {
     type Error = Infallible;
 
     fn restart(&mut self) -> Result<(), Infallible> {
@@ -51,9 +52,9 @@ impl<'m> ControllerBackend for NativeBackend<'_, '_, AnyAttack<'m>> {
 }
 
 /// Steps a controller under any [`Attack`] (no restart: only for stepping).
-pub(crate) struct StepOnly<'c, 'w, A>(pub NativeBackend<'c, 'w, A>);
+pub(crate) struct StepOnly<'c, 'w, A, P: ControlPolicy = Policy<'w>>(pub NativeBackend<'c, 'w, A, P>);
 
-impl<A: Attack> ControllerBackend for StepOnly<'_, '_, A> {
+impl<A: Attack, P: ControlPolicy> ControllerBackend for StepOnly<'_, '_, A, P> {
     type Error = Infallible;
 
     fn restart(&mut self) -> Result<(), Infallible> {

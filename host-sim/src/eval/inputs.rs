@@ -11,7 +11,7 @@ use firmware::policy::VictimBody;
 
 use crate::params::Params;
 use crate::robot_config::RobotConfig;
-use crate::victim::{load_mask_for, load_victim_for, nominal_victim};
+use crate::victim::{load_mask_for, nominal_victim, PolicyImage};
 
 /// File name of a shipped victim in `robots/<robot>/`.
 pub const VICTIM_FILE: &str = "victim.img";
@@ -20,10 +20,23 @@ pub const MASK_FILE: &str = "mask.img";
 
 /// A victim and where it came from.
 pub struct VictimChoice {
-    /// The weights.
-    pub body: Params<VictimBody>,
+    /// The weights: the fixed network or an imported policy.
+    pub body: PolicyImage,
     /// `nominal` or the image path.
     pub source: String,
+}
+
+impl VictimChoice {
+    /// The fixed network, for commands that run only it (`command` names the command in
+    /// the error an imported policy gets).
+    pub fn fixed(&self, command: &str) -> Result<&VictimBody> {
+        self.body.fixed().ok_or_else(|| {
+            anyhow::anyhow!(
+                "{command} runs the shipped victims' network (a victim image, format 1); {} is an imported                  policy (format 2), which `run`, `eval`, `check` and `wcet --policy` take",
+                self.source
+            )
+        })
+    }
 }
 
 /// The mask, or why there is none.
@@ -42,7 +55,7 @@ pub enum MaskChoice {
 /// The victim: `explicit` (a path or `nominal`) or the shipped `default` image.
 pub fn resolve_victim(explicit: Option<&str>, default: &Path, robot: &RobotConfig) -> Result<VictimChoice> {
     match explicit {
-        Some("nominal") => Ok(VictimChoice { body: nominal_victim(robot), source: "nominal".into() }),
+        Some("nominal") => Ok(VictimChoice { body: PolicyImage::Fixed(nominal_victim(robot)), source: "nominal".into() }),
         Some(path) => load_victim_at(Path::new(path), robot),
         None if default.is_file() => load_victim_at(default, robot),
         None => bail!(
@@ -55,7 +68,7 @@ pub fn resolve_victim(explicit: Option<&str>, default: &Path, robot: &RobotConfi
 }
 
 fn load_victim_at(path: &Path, robot: &RobotConfig) -> Result<VictimChoice> {
-    let body = load_victim_for(path, robot)?;
+    let body = crate::victim::load_for::<PolicyImage>(path, robot)?;
     Ok(VictimChoice { body, source: shown(path) })
 }
 

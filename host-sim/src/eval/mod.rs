@@ -186,7 +186,7 @@ fn prepare(opts: &EvalOptions, name: &str, unit: BudgetUnit) -> Result<Job> {
     let mask = resolve_mask(opts.mask.as_deref(), &crate::provenance::default_mask_path(&dir, unit), &robot)?;
     let warnings = match &mask {
         MaskChoice::Loaded { path, .. } => {
-            crate::provenance::warn_if_mismatched(path, "STAR mask", unit, victim.body.get())
+            crate::provenance::warn_if_mismatched(path, "STAR mask", unit, victim.body.as_ref().digest())
         }
         MaskChoice::Missing(_) => Vec::new(),
     };
@@ -203,7 +203,7 @@ fn prepare(opts: &EvalOptions, name: &str, unit: BudgetUnit) -> Result<Job> {
 fn plan<'a>(job: &'a Job, opts: &EvalOptions) -> Plan<'a> {
     Plan {
         robot: &job.robot,
-        victim: job.victim.body.get(),
+        victim: job.victim.body.as_ref(),
         mask: match &job.mask {
             MaskChoice::Loaded { body, .. } => Some(body.get()),
             MaskChoice::Missing(_) => None,
@@ -227,7 +227,7 @@ fn meta(job: &Job, opts: &EvalOptions) -> EvalMeta {
     }
     EvalMeta {
         robot: job.robot.name.clone(),
-        budget: job.budget.resolve_for(job.victim.body.get()),
+        budget: job.victim.body.as_ref().budget(&job.budget),
         episodes: opts.runs.episodes,
         control_steps: opts.runs.control_steps,
         seed: opts.runs.seed,

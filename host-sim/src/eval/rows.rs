@@ -4,7 +4,7 @@
 
 use firmware::attack::star::MaskBody;
 use firmware::attack::{AttackSpec, Budget, BudgetSpec};
-use firmware::policy::VictimBody;
+use crate::victim::PolicyRef;
 
 use crate::batch::{run_batch, EvalError, EvalSetup};
 use crate::episode::EpisodeConfig;
@@ -17,7 +17,7 @@ pub struct Plan<'a> {
     /// The robot.
     pub robot: &'a RobotConfig,
     /// The victim (acts on its mean action: the firmware controller is deterministic).
-    pub victim: &'a VictimBody,
+    pub victim: PolicyRef<'a>,
     /// STAR's mask network; without one the STAR row cannot run.
     pub mask: Option<&'a MaskBody>,
     /// The L-infinity budget as stated (resolved against the victim's normaliser).
@@ -33,7 +33,7 @@ pub struct Plan<'a> {
 impl Plan<'_> {
     /// The budget every row applies (per dimension, normalised units).
     pub fn applied_budget(&self) -> Budget {
-        self.budget.resolve_for(self.victim)
+        self.victim.budget(&self.budget)
     }
 }
 

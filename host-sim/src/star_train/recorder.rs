@@ -3,6 +3,7 @@
 //! probabilities, log-prob, entropy, prior flag). The perturbation is the STAR step's,
 //! unchanged.
 
+use firmware::policy::ControlPolicy;
 use firmware::attack::star::{Star, StarStep};
 use firmware::attack::{Attack, AttackContext};
 use firmware::obs::{NormObs, Perturbation};
@@ -34,7 +35,7 @@ impl<'m> RecordingStar<'m> {
 }
 
 impl Attack for RecordingStar<'_> {
-    fn perturb(&mut self, ctx: &AttackContext<'_, '_>, rng: &mut FirmwareRng) -> Perturbation {
+    fn perturb<P: ControlPolicy>(&mut self, ctx: &AttackContext<'_, P>, rng: &mut FirmwareRng) -> Perturbation {
         let step = self.star.step(ctx, rng);
         self.record = Some(StepRecord { clean: *ctx.clean, step });
         step.perturbation
