@@ -14,11 +14,13 @@ the action and the joint targets. `cargo test -p host-sim --test import` checks 
 firmware's float32 results against it.
 """
 import json
-import struct
 import sys
 from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from export_policy import safetensors_bytes  # noqa: E402  (one safetensors writer)
 
 SEED = 16
 WIDTHS = [48, 512, 256, 128, 12]
@@ -28,19 +30,6 @@ ACTION_SCALE = 0.5
 COMMAND = [1.0, 0.0, 0.0]  # vx (m/s), vy (m/s), yaw rate (rad/s)
 # legged_gym obs_scales: lin_vel 2.0, ang_vel 0.25, dof_pos 1.0, dof_vel 0.05; commands
 # [2.0, 2.0, 0.25]; projected gravity is minus the up axis.
-
-
-def safetensors_bytes(tensors):
-    """The safetensors encoding of {name: float32 array} (names sorted, header padded to 8)."""
-    header, blobs, offset = {}, [], 0
-    for name in sorted(tensors):
-        data = np.ascontiguousarray(tensors[name], dtype="<f4").tobytes()
-        header[name] = {"dtype": "F32", "shape": list(tensors[name].shape), "data_offsets": [offset, offset + len(data)]}
-        blobs.append(data)
-        offset += len(data)
-    text = json.dumps(header, separators=(",", ":")).encode()
-    text += b" " * (-len(text) % 8)
-    return struct.pack("<Q", len(text)) + text + b"".join(blobs)
 
 
 def layout(obs, last):

@@ -144,7 +144,11 @@ impl<'w, P: ControlPolicy> Controller<'w, P> {
 
     /// A controller that goes on from `state` (from [`Controller::state`] of a controller
     /// with the same settings) with `policy`.
-    pub fn from_state(policy: P, config: ControllerConfig, state: ControllerState) -> Result<Self, GainsError> {
+    pub fn from_state(
+        policy: P,
+        config: ControllerConfig,
+        state: ControllerState,
+    ) -> Result<Self, GainsError> {
         config.gains.validate()?;
         Ok(Self { policy, config, state, trace: P::Trace::default(), _weights: core::marker::PhantomData })
     }

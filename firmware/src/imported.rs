@@ -159,7 +159,9 @@ impl<'w> ImportedPolicy<'w> {
     /// `target = offset + scale * action` (rad).
     pub fn targets(&self, a: &Action) -> JointTargets {
         let mut t = [0.0f32; NUM_JOINTS];
-        for (((ti, ai), off), sc) in t.iter_mut().zip(&a.0).zip(self.parts.out_offset).zip(self.parts.out_scale) {
+        for (((ti, ai), off), sc) in
+            t.iter_mut().zip(&a.0).zip(self.parts.out_offset).zip(self.parts.out_scale)
+        {
             *ti = *off + *sc * *ai;
         }
         JointTargets(t)

@@ -141,7 +141,12 @@ pub struct ImportedReplay {
 impl ImportedReplay {
     /// A replay seeded by `seed`; `grad` adds the observation gradient to every tick.
     pub fn new(seed: u64, grad: bool) -> Self {
-        Self { obs_rng: FirmwareRng::seed_from_u64(seed), last: Default::default(), grad, digest: Digest::new() }
+        Self {
+            obs_rng: FirmwareRng::seed_from_u64(seed),
+            last: Default::default(),
+            grad,
+            digest: Digest::new(),
+        }
     }
 
     /// The next observation (the victims' replay sequence).
@@ -159,7 +164,8 @@ impl ImportedReplay {
     ) -> Result<(), crate::shaped::ShapeError> {
         let a = policy.act(obs, &self.last, work)?;
         let targets = policy.targets(&a);
-        let g = if self.grad { policy.obs_gradient(work, &crate::action::Action([1.0; 12]))? } else { [0.0; 34] };
+        let g =
+            if self.grad { policy.obs_gradient(work, &crate::action::Action([1.0; 12]))? } else { [0.0; 34] };
         self.digest.f32s(&a.0);
         self.digest.f32s(&targets.0);
         self.digest.f32s(&g);

@@ -281,8 +281,12 @@ mod tests {
     /// Five inputs: the up axis, the height and one command.
     fn small_layout() -> Layout {
         let s = |kind, scale| Source { kind, scale, offset: 0.0 };
-        Layout::new(&[s(SourceKind::UpAxis, -1.0), s(SourceKind::Height, 2.0), s(SourceKind::Command(0.5), 1.0)])
-            .unwrap_or_else(|e| panic!("{e}"))
+        Layout::new(&[
+            s(SourceKind::UpAxis, -1.0),
+            s(SourceKind::Height, 2.0),
+            s(SourceKind::Command(0.5), 1.0),
+        ])
+        .unwrap_or_else(|e| panic!("{e}"))
     }
 
     /// 2 * 2 activation values + 4 * 3 layout values + 2 * 5 + 3 * 3 + (5 * 7 + 7) + (7 * 3

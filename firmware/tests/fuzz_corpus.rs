@@ -111,8 +111,12 @@ fn small_shaped_image() -> Vec<u8> {
     let l = |i, o, a| Layer { inputs: i, outputs: o, activation: a };
     let shape = Shape::new(&[l(5, 7, Activation::Elu(1.0)), l(7, 3, Activation::Identity)]).unwrap();
     let s = |kind, scale| Source { kind, scale, offset: 0.0 };
-    let layout = Layout::new(&[s(SourceKind::UpAxis, -1.0), s(SourceKind::Height, 2.0), s(SourceKind::Command(0.5), 1.0)])
-        .unwrap();
+    let layout = Layout::new(&[
+        s(SourceKind::UpAxis, -1.0),
+        s(SourceKind::Height, 2.0),
+        s(SourceKind::Command(0.5), 1.0),
+    ])
+    .unwrap();
     let params: Vec<f32> = (0..shape.param_len()).map(|k| ((k % 13) as f32 - 6.0) * 0.05).collect();
     let parts = ShapedParts {
         shape,

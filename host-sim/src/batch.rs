@@ -96,7 +96,8 @@ pub fn run_one(setup: &EvalSetup<'_>, k: u64) -> Result<EpisodeResult, EvalError
             let mut env = RobotEnv::new(setup.robot)?;
             let mut controller =
                 Controller::new(policy, controller_config(setup.robot)).map_err(EvalError::Gains)?;
-            let mut attack = AnyAttack::new(setup.attack, setup.mask, setup.star).map_err(EvalError::Attack)?;
+            let mut attack =
+                AnyAttack::new(setup.attack, setup.mask, setup.star).map_err(EvalError::Attack)?;
             let start = episode_start(setup.robot, setup.seed, k);
             let mut rng = episode_rng(setup.seed, k);
             let config = &setup.episode;

@@ -173,6 +173,8 @@ pub fn execute(command: Command) -> anyhow::Result<String> {
         Command::Check(opts) => crate::check::execute(&opts)?,
         Command::Import(opts) => crate::import::run(&opts)?,
         Command::ExportPolicy(opts) => crate::import::export::run(&opts)?,
-        Command::Wcet { json, policy } => crate::wcet::table(&crate::wcet::run(json.as_deref(), policy.as_deref())?),
+        Command::Wcet { json, policy } => {
+            crate::wcet::table(&crate::wcet::run(json.as_deref(), policy.as_deref())?)
+        }
     })
 }

@@ -21,8 +21,8 @@ use firmware::action::Torques;
 use firmware::attack::{Attack, Budget};
 use firmware::controller::{ControlOutput, Controller, ControllerConfig, Tick};
 use firmware::obs::Observation;
-use firmware::policy::ControlPolicy;
 use firmware::pd::{GainsError, PdGains};
+use firmware::policy::ControlPolicy;
 use firmware::rng::FirmwareRng;
 
 use self::backend::StepOnly;

@@ -6,9 +6,9 @@
 use firmware::action::{Action, Torques};
 use firmware::attack::{AnyAttack, Budget};
 use firmware::controller::Controller;
-use firmware::policy::ControlPolicy;
 use firmware::digest::Digest;
 use firmware::obs::{Observation, Perturbation};
+use firmware::policy::ControlPolicy;
 use firmware::rng::FirmwareRng;
 
 use crate::env::{ControllerBackend, EnvError, InitialState, NativeBackend, RobotEnv};

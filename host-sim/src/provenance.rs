@@ -216,7 +216,8 @@ mod tests {
         // The pre-unit manifests name only config.eps_normalised.
         let legacy = parse(&serde_json::json!({ "config": { "eps_normalised": 0.025 } }), "m.json".into());
         assert_eq!((legacy.unit, legacy.eps), (Some(BudgetUnit::Normalised), Some(0.025)));
-        let w = mismatches(&legacy, "STAR mask m.img", BudgetUnit::Raw, crate::victim::net_digest(victim.get()));
+        let w =
+            mismatches(&legacy, "STAR mask m.img", BudgetUnit::Raw, crate::victim::net_digest(victim.get()));
         assert!(w.len() == 1 && w[0].contains("normalised units and is used here in raw units"), "{w:?}");
     }
 }

@@ -13,8 +13,8 @@ use anyhow::{bail, Context};
 
 use firmware::attack::star::MaskBody;
 use firmware::image::{ImageBody, RobotId};
-use firmware::pod::F32Pod;
 use firmware::imported::{ImportedControl, ImportedPolicy};
+use firmware::pod::F32Pod;
 use firmware::policy::{ControlPolicy, Policy, VictimBody};
 use firmware::shaped_image::ShapedParts;
 
@@ -47,6 +47,9 @@ pub enum PolicyImage {
 
 /// A borrowed [`PolicyImage`]: what evaluation setups carry.
 #[derive(Clone, Copy, Debug)]
+// The imported view carries its shape and layout inline (a few hundred bytes, copied with the
+// setup), so that it borrows nothing but the image.
+#[allow(clippy::large_enum_variant)]
 pub enum PolicyRef<'a> {
     /// The fixed network.
     Fixed(&'a VictimBody),
@@ -211,7 +214,7 @@ impl Artifact for Params<VictimBody> {
 }
 
 impl Artifact for PolicyImage {
-    const WHAT: &'static str = "policy image";
+    const WHAT: &'static str = "victim image";
 
     fn read(path: &Path) -> anyhow::Result<(Self, RobotId)> {
         PolicyImage::read(path)

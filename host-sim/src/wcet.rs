@@ -389,15 +389,17 @@ struct OnBoard {
 fn place_policy(images: &Path, policy: Option<&Path>) -> Result<OnBoard> {
     let imported = images.join("imported.img");
     let _ = fs::remove_file(&imported);
-    let mut on = OnBoard { imported_macs: 0, weights_bytes: (VictimBody::IMAGE_LEN + MaskBody::IMAGE_LEN) as u64 };
+    let mut on =
+        OnBoard { imported_macs: 0, weights_bytes: (VictimBody::IMAGE_LEN + MaskBody::IMAGE_LEN) as u64 };
     let Some(path) = policy else { return Ok(on) };
     let bytes = crate::image_io::ImageBytes::read(path)?;
     if bytes.parse::<VictimBody>().is_ok() {
         crate::image_io::write_atomic(&images.join("victim.img"), bytes.bytes())?;
         return Ok(on);
     }
-    let image = firmware::shaped_image::parse(bytes.bytes())
-        .map_err(|e| anyhow::anyhow!("{}: neither a victim nor a shaped policy image: {e}", path.display()))?;
+    let image = firmware::shaped_image::parse(bytes.bytes()).map_err(|e| {
+        anyhow::anyhow!("{}: neither a victim nor a shaped policy image: {e}", path.display())
+    })?;
     firmware::imported::ImportedPolicy::new(&image.parts)
         .map_err(|e| anyhow::anyhow!("{}: the firmware cannot run it: {e}", path.display()))?;
     crate::image_io::write_atomic(&imported, bytes.bytes())?;

@@ -197,7 +197,16 @@ fn bad_inputs_are_clear_errors_and_write_nothing() {
         ("NaN weight", broken("nan", &same, &nan), "value 0 is not finite"),
         (
             "layout and input width",
-            broken("width", &|s| s.replace("source = \"last_action\"", "source = \"joint_vel\"\n[[layout]]\nsource = \"height\""), &keep),
+            broken(
+                "width",
+                &|s| {
+                    s.replace(
+                        "source = \"last_action\"",
+                        "source = \"joint_vel\"\n[[layout]]\nsource = \"height\"",
+                    )
+                },
+                &keep,
+            ),
             "the layout builds 49 values, the first layer takes 48",
         ),
         (

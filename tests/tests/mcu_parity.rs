@@ -78,7 +78,8 @@ fn board_and_host_digests_match_and_the_victim_and_star_ticks_fit() {
             let obs = replay.next_observation();
             replay.tick(&policy, &obs, &mut work).unwrap();
         }
-        let row = report.rows.iter().find(|r| r.config == name).unwrap_or_else(|| panic!("no board row {name}"));
+        let row =
+            report.rows.iter().find(|r| r.config == name).unwrap_or_else(|| panic!("no board row {name}"));
         assert_eq!(row.digest, format!("{:016x}", replay.digest()), "{name}: MCU and host outputs differ");
     }
     for name in ["victim", "star", "servo"] {

@@ -27,13 +27,13 @@ use firmware::attack::{AnyAttack, AttackSpec};
 use firmware::controller::Mode;
 use firmware::digest::Digest;
 use firmware::image::{self, Aligned};
+use firmware::imported::ImportedPolicy;
 use firmware::obs::OBS_DIM;
 use firmware::pod::F32Pod;
 use firmware::policy::{victim_shape, Policy, VictimBody, VictimTrace};
-use firmware::imported::ImportedPolicy;
 use firmware::replay::{ImportedReplay, Replay};
-use firmware::shaped_image;
 use firmware::shaped::{ShapedMlp, Workspace};
+use firmware::shaped_image;
 
 use firmware::replay::{
     BOARD_BUDGET, BOARD_EPS as EPS, BOARD_PERIODS as PERIODS, BOARD_RAW_ATTACKS, BOARD_RAW_BUDGET,

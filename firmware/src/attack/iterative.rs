@@ -160,7 +160,11 @@ impl Iterative {
 }
 
 impl Attack for Iterative {
-    fn perturb<P: ControlPolicy>(&mut self, ctx: &AttackContext<'_, P>, rng: &mut FirmwareRng) -> Perturbation {
+    fn perturb<P: ControlPolicy>(
+        &mut self,
+        ctx: &AttackContext<'_, P>,
+        rng: &mut FirmwareRng,
+    ) -> Perturbation {
         let steps = self.steps.max(1);
         let mut alpha = [0.0f32; OBS_DIM];
         alpha.iter_mut().zip(&ctx.budget.eps).for_each(|(a, e)| *a = *e / steps as f32);

@@ -191,7 +191,11 @@ pub struct AttackContext<'a, P> {
 /// returns the perturbation it applies (normalised units, within the budget).
 pub trait Attack {
     /// The perturbation for this tick.
-    fn perturb<P: ControlPolicy>(&mut self, ctx: &AttackContext<'_, P>, rng: &mut FirmwareRng) -> Perturbation;
+    fn perturb<P: ControlPolicy>(
+        &mut self,
+        ctx: &AttackContext<'_, P>,
+        rng: &mut FirmwareRng,
+    ) -> Perturbation;
 }
 
 impl<P> Clone for AttackContext<'_, P> {
@@ -434,7 +438,11 @@ impl<'m> AnyAttack<'m> {
 }
 
 impl Attack for AnyAttack<'_> {
-    fn perturb<P: ControlPolicy>(&mut self, ctx: &AttackContext<'_, P>, rng: &mut FirmwareRng) -> Perturbation {
+    fn perturb<P: ControlPolicy>(
+        &mut self,
+        ctx: &AttackContext<'_, P>,
+        rng: &mut FirmwareRng,
+    ) -> Perturbation {
         match self {
             AnyAttack::None(a) => a.perturb(ctx, rng),
             AnyAttack::Random(a) => a.perturb(ctx, rng),

@@ -15,7 +15,11 @@ pub const TINY_START: f32 = 0.001;
 pub struct RandomNoise;
 
 impl Attack for RandomNoise {
-    fn perturb<P: ControlPolicy>(&mut self, ctx: &AttackContext<'_, P>, rng: &mut FirmwareRng) -> Perturbation {
+    fn perturb<P: ControlPolicy>(
+        &mut self,
+        ctx: &AttackContext<'_, P>,
+        rng: &mut FirmwareRng,
+    ) -> Perturbation {
         let mut eta = Perturbation::ZERO;
         for (e, b) in eta.0.iter_mut().zip(&ctx.budget.eps) {
             *e = *b * rng.uniform_symmetric();
@@ -29,7 +33,11 @@ impl Attack for RandomNoise {
 pub struct Fgsm;
 
 impl Attack for Fgsm {
-    fn perturb<P: ControlPolicy>(&mut self, ctx: &AttackContext<'_, P>, rng: &mut FirmwareRng) -> Perturbation {
+    fn perturb<P: ControlPolicy>(
+        &mut self,
+        ctx: &AttackContext<'_, P>,
+        rng: &mut FirmwareRng,
+    ) -> Perturbation {
         let mut start = [0.0f32; OBS_DIM];
         start.iter_mut().for_each(|v| *v = TINY_START * rng.gaussian());
         signed_step_from(ctx, &start, &[0.0; OBS_DIM], &ctx.budget.eps)
@@ -43,7 +51,11 @@ impl Attack for Fgsm {
 pub struct RFgsmSingle;
 
 impl Attack for RFgsmSingle {
-    fn perturb<P: ControlPolicy>(&mut self, ctx: &AttackContext<'_, P>, rng: &mut FirmwareRng) -> Perturbation {
+    fn perturb<P: ControlPolicy>(
+        &mut self,
+        ctx: &AttackContext<'_, P>,
+        rng: &mut FirmwareRng,
+    ) -> Perturbation {
         let mut start = [0.0f32; OBS_DIM];
         let mut rest = [0.0f32; OBS_DIM];
         for ((s, r), e) in start.iter_mut().zip(rest.iter_mut()).zip(&ctx.budget.eps) {

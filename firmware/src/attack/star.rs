@@ -240,7 +240,11 @@ impl<'m> Star<'m> {
 }
 
 impl Attack for Star<'_> {
-    fn perturb<P: ControlPolicy>(&mut self, ctx: &AttackContext<'_, P>, rng: &mut FirmwareRng) -> Perturbation {
+    fn perturb<P: ControlPolicy>(
+        &mut self,
+        ctx: &AttackContext<'_, P>,
+        rng: &mut FirmwareRng,
+    ) -> Perturbation {
         self.step(ctx, rng).perturbation
     }
 }

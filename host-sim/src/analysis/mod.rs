@@ -38,7 +38,9 @@ impl Shipped {
         let dir = crate::robots::robots_dir().join(name);
         let victim = match resolve_victim(None, &dir.join(VICTIM_FILE), &robot)?.body {
             crate::victim::PolicyImage::Fixed(body) => body,
-            crate::victim::PolicyImage::Imported(_) => bail!("{}: not a victim image (format 1)", VICTIM_FILE),
+            crate::victim::PolicyImage::Imported(_) => {
+                bail!("{}: not a victim image (format 1)", VICTIM_FILE)
+            }
         };
         let mask = match resolve_mask(None, &dir.join(MASK_FILE), &robot)? {
             MaskChoice::Loaded { body, .. } => body,

@@ -55,7 +55,9 @@ pub enum MaskChoice {
 /// The victim: `explicit` (a path or `nominal`) or the shipped `default` image.
 pub fn resolve_victim(explicit: Option<&str>, default: &Path, robot: &RobotConfig) -> Result<VictimChoice> {
     match explicit {
-        Some("nominal") => Ok(VictimChoice { body: PolicyImage::Fixed(nominal_victim(robot)), source: "nominal".into() }),
+        Some("nominal") => {
+            Ok(VictimChoice { body: PolicyImage::Fixed(nominal_victim(robot)), source: "nominal".into() })
+        }
         Some(path) => load_victim_at(Path::new(path), robot),
         None if default.is_file() => load_victim_at(default, robot),
         None => bail!(

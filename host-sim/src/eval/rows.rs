@@ -2,9 +2,9 @@
 //! victim, the same seeded episode starts (paired rows) and the same budget, through
 //! [`run_batch`] (parallel episodes, results independent of the thread count).
 
+use crate::victim::PolicyRef;
 use firmware::attack::star::MaskBody;
 use firmware::attack::{AttackSpec, Budget, BudgetSpec};
-use crate::victim::PolicyRef;
 
 use crate::batch::{run_batch, EvalError, EvalSetup};
 use crate::episode::EpisodeConfig;

@@ -12,8 +12,8 @@ use safetensors::tensor::{Dtype, View};
 
 use firmware::image::RobotId;
 use firmware::layout::SourceKind;
-use firmware::policy::{victim_shape, VictimBody};
 use firmware::pod::F32Pod;
+use firmware::policy::{victim_shape, VictimBody};
 use firmware::shaped::{Activation, Shape};
 use firmware::shaped_image;
 
@@ -60,7 +60,8 @@ fn read(path: &Path) -> anyhow::Result<Policy> {
     let image = ImageBytes::read(path)?;
     if let Ok(img) = image.parse::<VictimBody>() {
         let b = img.body;
-        let stats = [&b.obs_mean[..], &b.obs_var, &b.out_offset, &b.out_scale, &b.out_std].map(<[f32]>::to_vec);
+        let stats =
+            [&b.obs_mean[..], &b.obs_var, &b.out_offset, &b.out_scale, &b.out_std].map(<[f32]>::to_vec);
         return Ok(Policy {
             robot: img.robot,
             shape: victim_shape(),
@@ -126,7 +127,10 @@ fn spec_text(p: &Policy, weights: &str) -> anyhow::Result<String> {
             Activation::LeakyRelu(s) => ("leaky_relu", Some(s)),
             Activation::Elu(a) => ("elu", Some(a)),
         };
-        writeln!(s, "[[layers]]\nweight = \"layers.{k}.weight\"\nbias = \"layers.{k}.bias\"\nactivation = \"{name}\"")?;
+        writeln!(
+            s,
+            "[[layers]]\nweight = \"layers.{k}.weight\"\nbias = \"layers.{k}.bias\"\nactivation = \"{name}\""
+        )?;
         if let Some(v) = param {
             writeln!(s, "param = {v:?}")?;
         }
@@ -135,7 +139,13 @@ fn spec_text(p: &Policy, weights: &str) -> anyhow::Result<String> {
     writeln!(s, "[normaliser]\nmean = \"obs_mean\"\nvar = \"obs_var\"\n")?;
     writeln!(s, "[action]\noffset = \"action_offset\"\nscale = \"action_scale\"\nstd = \"action_std\"\n")?;
     for src in p.layout.iter().flat_map(|l| l.sources()) {
-        writeln!(s, "[[layout]]\nsource = \"{}\"\nscale = {:?}\noffset = {:?}", src.kind.name(), src.scale, src.offset)?;
+        writeln!(
+            s,
+            "[[layout]]\nsource = \"{}\"\nscale = {:?}\noffset = {:?}",
+            src.kind.name(),
+            src.scale,
+            src.offset
+        )?;
         if let SourceKind::Command(v) = src.kind {
             writeln!(s, "value = {v:?}")?;
         }
@@ -175,7 +185,8 @@ pub fn run(opts: &ExportOptions) -> anyhow::Result<String> {
         .map_err(|e| anyhow::anyhow!("encoding safetensors: {e}"))?;
     std::fs::create_dir_all(&opts.out).with_context(|| format!("creating {}", opts.out.display()))?;
     let (weights, spec_path) = (opts.out.join(WEIGHTS), opts.out.join(SPEC));
-    crate::image_io::write_atomic(&weights, &bytes).with_context(|| format!("writing {}", weights.display()))?;
+    crate::image_io::write_atomic(&weights, &bytes)
+        .with_context(|| format!("writing {}", weights.display()))?;
     crate::image_io::write_atomic(&spec_path, spec.as_bytes())
         .with_context(|| format!("writing {}", spec_path.display()))?;
     Ok(format!("exported {} -> {} and {}\n", opts.image.display(), weights.display(), spec_path.display()))

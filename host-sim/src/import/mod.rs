@@ -166,7 +166,9 @@ impl Weights<'_> {
             ImportError::MissingTensor { name: name.into(), available: names.join(", ") }
         })?;
         let values: Vec<f32> = match view.dtype() {
-            Dtype::F32 => view.data().chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect(),
+            Dtype::F32 => {
+                view.data().chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect()
+            }
             Dtype::F64 => view
                 .data()
                 .chunks_exact(8)
@@ -182,7 +184,13 @@ impl Weights<'_> {
 
     /// `n` values from a tensor (of `n` elements: `[n]`, `[1, n]` or `[n, 1]`), one number,
     /// or a list; `default` when absent.
-    fn values(&self, what: &str, given: Option<&Values>, n: usize, default: &[f32]) -> Result<Vec<f32>, ImportError> {
+    fn values(
+        &self,
+        what: &str,
+        given: Option<&Values>,
+        n: usize,
+        default: &[f32],
+    ) -> Result<Vec<f32>, ImportError> {
         let values = match given {
             None => default.to_vec(),
             Some(Values::Scalar(v)) => vec![*v; n],
@@ -239,8 +247,13 @@ fn network(spec: &ImportSpec, weights: &Weights<'_>) -> Result<(Shape, Vec<f32>)
                 expected: format!("[{outputs}] for layer {k}'s bias"),
             });
         }
-        let width = |n: usize| u16::try_from(n).map_err(|_| ImportError::Network(format!("layer {k}: width {n}")));
-        layers.push(Layer { inputs: width(inputs)?, outputs: width(outputs)?, activation: spec.activation(k)? });
+        let width =
+            |n: usize| u16::try_from(n).map_err(|_| ImportError::Network(format!("layer {k}: width {n}")));
+        layers.push(Layer {
+            inputs: width(inputs)?,
+            outputs: width(outputs)?,
+            activation: spec.activation(k)?,
+        });
         params.extend_from_slice(&w);
         params.extend_from_slice(&b);
     }
@@ -302,8 +315,9 @@ pub fn build(spec_path: &Path) -> Result<Imported, ImportError> {
 fn encode(robot: RobotId, parts: &ShapedParts<'_>) -> Result<(Vec<u8>, Format), ImportError> {
     let refused = |e: &dyn std::fmt::Display| ImportError::Refused(e.to_string());
     if parts.shape == victim_shape() && parts.layout == Layout::victim() {
-        let flat: Vec<f32> = [parts.obs_mean, parts.obs_var, parts.out_offset, parts.out_scale, parts.out_std, parts.params]
-            .concat();
+        let flat: Vec<f32> =
+            [parts.obs_mean, parts.obs_var, parts.out_offset, parts.out_scale, parts.out_std, parts.params]
+                .concat();
         let body = Params::<VictimBody>::from_flat(flat).ok_or_else(|| refused(&"victim body length"))?;
         Policy::new(body.get()).map_err(|e| refused(&format!("{e:?}")))?;
         let bytes = crate::image_io::encode(robot, body.get());
@@ -369,7 +383,8 @@ fn manifest_doc(opts: &ImportOptions, imported: &Imported) -> serde_json::Value 
     let widths: Vec<u16> = std::iter::once(imported.shape.layers()[0].inputs)
         .chain(imported.shape.layers().iter().map(|l| l.outputs))
         .collect();
-    let activations: Vec<String> = imported.shape.layers().iter().map(|l| format!("{:?}", l.activation)).collect();
+    let activations: Vec<String> =
+        imported.shape.layers().iter().map(|l| format!("{:?}", l.activation)).collect();
     let layout: Vec<serde_json::Value> = imported
         .layout
         .sources()

@@ -136,7 +136,8 @@ impl ImportSpec {
     pub fn read(path: &Path) -> Result<Self, ImportError> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| ImportError::Io { path: path.to_path_buf(), message: e.to_string() })?;
-        toml::from_str(&text).map_err(|e| ImportError::Spec { path: path.to_path_buf(), message: e.to_string() })
+        toml::from_str(&text)
+            .map_err(|e| ImportError::Spec { path: path.to_path_buf(), message: e.to_string() })
     }
 
     /// Layer `k`'s activation.
@@ -158,7 +159,9 @@ impl ImportSpec {
         let sources = match &self.layout {
             LayoutSpec::Preset(name) if name == "victim" => return Ok(Layout::victim()),
             LayoutSpec::Preset(name) => {
-                return Err(ImportError::Layout(format!("unknown layout preset {name:?} (the one preset is \"victim\")")))
+                return Err(ImportError::Layout(format!(
+                    "unknown layout preset {name:?} (the one preset is \"victim\")"
+                )))
             }
             LayoutSpec::Sources(s) => s,
         };
@@ -167,7 +170,9 @@ impl ImportSpec {
             let kind = match (s.source.as_str(), s.value) {
                 ("command", Some(v)) => SourceKind::Command(v),
                 ("command", None) => {
-                    return Err(ImportError::Layout(format!("layout source {k}: a command needs its `value`")))
+                    return Err(ImportError::Layout(format!(
+                        "layout source {k}: a command needs its `value`"
+                    )))
                 }
                 (name, None) => SourceKind::parse(name, 0.0).ok_or_else(|| {
                     ImportError::Layout(format!(
@@ -176,7 +181,9 @@ impl ImportSpec {
                     ))
                 })?,
                 (name, Some(_)) => {
-                    return Err(ImportError::Layout(format!("layout source {k}: `value` is for commands, not {name:?}")))
+                    return Err(ImportError::Layout(format!(
+                        "layout source {k}: `value` is for commands, not {name:?}"
+                    )))
                 }
             };
             out.push(Source { kind, scale: s.scale, offset: s.offset });

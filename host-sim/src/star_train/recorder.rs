@@ -3,10 +3,10 @@
 //! probabilities, log-prob, entropy, prior flag). The perturbation is the STAR step's,
 //! unchanged.
 
-use firmware::policy::ControlPolicy;
 use firmware::attack::star::{Star, StarStep};
 use firmware::attack::{Attack, AttackContext};
 use firmware::obs::{NormObs, Perturbation};
+use firmware::policy::ControlPolicy;
 use firmware::rng::FirmwareRng;
 
 /// What one control tick's STAR step saw and decided.
@@ -35,7 +35,11 @@ impl<'m> RecordingStar<'m> {
 }
 
 impl Attack for RecordingStar<'_> {
-    fn perturb<P: ControlPolicy>(&mut self, ctx: &AttackContext<'_, P>, rng: &mut FirmwareRng) -> Perturbation {
+    fn perturb<P: ControlPolicy>(
+        &mut self,
+        ctx: &AttackContext<'_, P>,
+        rng: &mut FirmwareRng,
+    ) -> Perturbation {
         let step = self.star.step(ctx, rng);
         self.record = Some(StepRecord { clean: *ctx.clean, step });
         step.perturbation
