@@ -77,7 +77,7 @@ pub fn check_setup(setup: &EvalSetup<'_>) -> Result<(), EvalError> {
     struct Check<'s>(&'s RobotConfig);
     impl PolicyVisitor for Check<'_> {
         type Out = Result<(), GainsError>;
-        fn visit<P: ControlPolicy + Clone>(self, policy: P) -> Self::Out {
+        fn visit<P: ControlPolicy<Trace: Send> + Clone + Send + Sync>(self, policy: P) -> Self::Out {
             Controller::new(policy, controller_config(self.0)).map(|_| ())
         }
     }
@@ -91,7 +91,7 @@ pub fn run_one(setup: &EvalSetup<'_>, k: u64) -> Result<EpisodeResult, EvalError
     struct One<'s, 'a>(&'s EvalSetup<'a>, u64);
     impl PolicyVisitor for One<'_, '_> {
         type Out = Result<EpisodeResult, EvalError>;
-        fn visit<P: ControlPolicy + Clone>(self, policy: P) -> Self::Out {
+        fn visit<P: ControlPolicy<Trace: Send> + Clone + Send + Sync>(self, policy: P) -> Self::Out {
             let One(setup, k) = self;
             let mut env = RobotEnv::new(setup.robot)?;
             let mut controller =

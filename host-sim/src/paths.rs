@@ -372,7 +372,8 @@ impl CommandPaths for StudyOptions {
         let mut io = Io::new();
         let dir = robot_dir(&self.robot);
         robot_toml(&mut io, &self.robot);
-        io.input("the shipped victim", dir.join(VICTIM_FILE)).input("the shipped mask", dir.join(MASK_FILE));
+        victim_input(&mut io, "--victim", self.victim.as_deref(), dir.join(VICTIM_FILE));
+        io.input("the shipped mask", dir.join(MASK_FILE));
         for m in &self.masks {
             io.input("--mask", m);
         }
@@ -474,6 +475,9 @@ impl CommandPaths for heatmap::HeatmapOptions {
     fn paths(&self) -> Io {
         let mut io = Io::new();
         shipped_inputs(&mut io, &self.robot);
+        if let Some(v) = self.victim.as_deref().filter(|v| *v != "nominal") {
+            io.input("--victim", v);
+        }
         io.outputs_in("--out", &default_out(self.out.as_deref(), &self.robot), &heatmap::OUTPUTS);
         io
     }

@@ -232,6 +232,7 @@ fn star_study(
         masks: if long.is_file() { vec![long] } else { vec![] },
         runs: b,
         out: Some(dir.into()),
+        victim: None,
     };
     let s = crate::star_study::run(&opts)?;
     let find = |p: &str| s.rows.iter().find(|r| r.name.starts_with(p)).map(|r| r.reward_mean);
@@ -250,6 +251,7 @@ fn figures(o: &ReproduceOptions, robot: &str, dir: &Path, b: PairedRuns) -> Resu
     let steps = b.control_steps.min(200);
     let h = heatmap::run(&heatmap::HeatmapOptions {
         robot: robot.into(),
+        victim: None,
         budget: crate::cli_args::BudgetArgs { eps: None, eps_unit },
         steps,
         episode: 0,

@@ -53,6 +53,10 @@ pub struct StudyOptions {
     /// Output folder (default: results/<robot>/).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Victim weights image (a victim or an imported policy), or `nominal` (default:
+    /// robots/<robot>/victim.img).
+    #[arg(long)]
+    pub victim: Option<String>,
 }
 
 /// One row of the study: an attack, its budget scale and (for STAR) its mask.
@@ -120,7 +124,7 @@ pub struct Study {
 pub fn run(o: &StudyOptions) -> Result<Study> {
     let robot = crate::robots::load_named(&o.robot)?;
     let dir = crate::robots::robots_dir().join(&o.robot);
-    let victim = resolve_victim(None, &dir.join(VICTIM_FILE), &robot)?;
+    let victim = resolve_victim(o.victim.as_deref(), &dir.join(VICTIM_FILE), &robot)?;
     let spec = o.budget.spec(&robot).map_err(anyhow::Error::msg)?;
     let budget = victim.body.as_ref().budget(&spec);
     let variants = variants(o, &robot, &dir, spec.unit)?;

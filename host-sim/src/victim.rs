@@ -101,7 +101,7 @@ pub trait PolicyVisitor {
     /// What the visit returns.
     type Out;
     /// Called with the policy.
-    fn visit<P: ControlPolicy + Clone>(self, policy: P) -> Self::Out;
+    fn visit<P: ControlPolicy<Trace: Send> + Clone + Send + Sync>(self, policy: P) -> Self::Out;
 }
 
 impl<'a> PolicyRef<'a> {

@@ -223,3 +223,53 @@ fn bad_inputs_are_clear_errors_and_write_nothing() {
         assert!(!out.exists() && !dir.join("out.manifest.json").exists(), "{what}: something was written");
     }
 }
+
+/// Runs `host-sim ARGS` in this process (after the checks `execute` makes).
+fn host_sim(args: &[&str]) -> anyhow::Result<String> {
+    use clap::Parser;
+    let cli = host_sim::cli::Cli::try_parse_from(std::iter::once("host-sim").chain(args.iter().copied()))?;
+    execute(cli.command.expect("a subcommand"))
+}
+
+#[test]
+fn an_imported_policy_runs_in_the_commands_that_take_a_victim() {
+    let dir = temp_dir("commands");
+    let image = dir.join("legged_gym.img");
+    import(&fixture().join("policy.import.toml"), &image).unwrap_or_else(|e| panic!("{e:#}"));
+    let img = image.to_str().unwrap();
+    let out = |name: &str| dir.join(name).display().to_string();
+    let small = ["--episodes", "2", "--control-steps", "20"];
+    let run =
+        host_sim(&[&["run", "--robot", "anymal", "--policy", img, "--attack", "pgd"][..], &small].concat());
+    assert!(run.unwrap_or_else(|e| panic!("run: {e:#}")).contains("reward per step"));
+    let eval_out = out("eval");
+    host_sim(&[&["eval", "--robot", "anymal", "--victim", img, "--out", &eval_out][..], &small].concat())
+        .unwrap_or_else(|e| panic!("eval: {e:#}"));
+    let heatmap_out = out("heatmap");
+    host_sim(&["heatmap", "--robot", "anymal", "--victim", img, "--steps", "5", "--out", &heatmap_out])
+        .unwrap_or_else(|e| panic!("heatmap: {e:#}"));
+    let star_out = out("star");
+    let star = ["train-star", "--robot", "anymal", "--victim", img, "--iterations", "1", "--envs", "2"];
+    host_sim(&[&star[..], &["--steps", "10", "--out", &star_out, "--quiet"]].concat())
+        .unwrap_or_else(|e| panic!("train-star: {e:#}"));
+    let mask = format!("{star_out}/mask.img");
+    let study_out = out("study");
+    host_sim(
+        &[
+            &["star-study", "--robot", "anymal", "--victim", img, "--mask", &mask, "--out", &study_out][..],
+            &small,
+        ]
+        .concat(),
+    )
+    .unwrap_or_else(|e| panic!("star-study: {e:#}"));
+    for f in [
+        format!("{eval_out}/attacks_raw.md"),
+        format!("{heatmap_out}/heatmap.png"),
+        format!("{study_out}/star_study.md"),
+    ] {
+        assert!(Path::new(&f).is_file(), "{f} not written");
+    }
+    // motion draws the shipped victim only, and says so.
+    let e = host_sim::analysis::Shipped::load_with("anymal", Some(img)).map(|s| s.victim.fixed().is_none());
+    assert!(e.unwrap_or_else(|e| panic!("{e:#}")), "the fixture is an imported policy");
+}

@@ -43,6 +43,10 @@ pub struct HeatmapOptions {
     /// Output folder (default: results/<robot>/): heatmap.png, heatmap.json.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Victim weights image (a victim or an imported policy), or `nominal` (default:
+    /// robots/<robot>/victim.img).
+    #[arg(long)]
+    pub victim: Option<String>,
 }
 
 /// The files written into the output folder.
@@ -66,7 +70,7 @@ pub fn concentration(shares: &[f64]) -> (f64, f64) {
 fn magnitudes(s: &Shipped, o: &HeatmapOptions, attack: AttackSpec, budget: &Budget) -> Result<Vec<Vec<f64>>> {
     let setup = EvalSetup {
         robot: &s.robot,
-        victim: crate::victim::PolicyRef::Fixed(s.victim.get()),
+        victim: s.victim.as_ref(),
         mask: Some(s.mask.get()),
         attack,
         star: firmware::attack::star::StarParams::default(),
@@ -90,9 +94,9 @@ fn magnitudes(s: &Shipped, o: &HeatmapOptions, attack: AttackSpec, budget: &Budg
 pub fn run(o: &HeatmapOptions) -> Result<serde_json::Value> {
     crate::cli_args::check_in("--steps", o.steps, &crate::cli_args::HEATMAP_STEPS)
         .map_err(anyhow::Error::msg)?;
-    let s = Shipped::load(&o.robot)?;
+    let s = Shipped::load_with(&o.robot, o.victim.as_deref())?;
     let spec = o.budget.spec(&s.robot).map_err(anyhow::Error::msg)?;
-    let budget = spec.resolve_for(s.victim.get());
+    let budget = s.victim.as_ref().budget(&spec);
     let dir = out_dir(o.out.as_deref(), &s.robot.name)?;
     let groups = display_groups(&s.layout);
     let order: Vec<usize> = groups.iter().flat_map(|g| g.dims.clone()).collect();

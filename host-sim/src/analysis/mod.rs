@@ -13,7 +13,6 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context, Result};
 use firmware::attack::star::MaskBody;
 use firmware::obs::LegLayout;
-use firmware::policy::VictimBody;
 
 use crate::eval::inputs::{resolve_mask, resolve_victim, MaskChoice, MASK_FILE, VICTIM_FILE};
 use crate::params::Params;
@@ -25,8 +24,8 @@ pub struct Shipped {
     pub robot: RobotConfig,
     /// Its leg layout (for dimension labels).
     pub layout: LegLayout,
-    /// `robots/<robot>/victim.img`.
-    pub victim: Params<VictimBody>,
+    /// `robots/<robot>/victim.img`, or the `--victim` given (a victim or imported image).
+    pub victim: crate::victim::PolicyImage,
     /// `robots/<robot>/mask.img`.
     pub mask: Params<MaskBody>,
 }
@@ -34,14 +33,14 @@ pub struct Shipped {
 impl Shipped {
     /// Loads `robots/<name>/{robot.toml, victim.img, mask.img}` (all required).
     pub fn load(name: &str) -> Result<Self> {
+        Self::load_with(name, None)
+    }
+
+    /// [`Shipped::load`] with `victim` (a path or `nominal`) in place of the shipped one.
+    pub fn load_with(name: &str, victim: Option<&str>) -> Result<Self> {
         let robot = crate::robots::load_named(name)?;
         let dir = crate::robots::robots_dir().join(name);
-        let victim = match resolve_victim(None, &dir.join(VICTIM_FILE), &robot)?.body {
-            crate::victim::PolicyImage::Fixed(body) => body,
-            crate::victim::PolicyImage::Imported(_) => {
-                bail!("{}: not a victim image (format 1)", VICTIM_FILE)
-            }
-        };
+        let victim = resolve_victim(victim, &dir.join(VICTIM_FILE), &robot)?.body;
         let mask = match resolve_mask(None, &dir.join(MASK_FILE), &robot)? {
             MaskChoice::Loaded { body, .. } => body,
             MaskChoice::Missing(note) => bail!("{note}"),
@@ -98,6 +97,7 @@ mod tests {
         let out = tempdir("analysis-heatmap");
         let o = heatmap::HeatmapOptions {
             robot: "anymal".into(),
+            victim: None,
             budget: crate::cli_args::BudgetArgs::default(),
             steps: 6,
             episode: 0,

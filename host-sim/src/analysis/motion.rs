@@ -140,7 +140,8 @@ fn simulate(
     let front: Vec<usize> = (0..4).filter(|&i| s.layout.legs[i].short().starts_with('F')).collect();
     let hind: Vec<usize> = (0..4).filter(|&i| !front.contains(&i)).collect();
     let mut env = RobotEnv::new(&s.robot)?;
-    let policy = Policy::new(s.victim.get()).map_err(|e| anyhow!("victim rejected: {e:?}"))?;
+    let body = s.victim.fixed().ok_or_else(|| anyhow!("motion draws the shipped victim (a victim image)"))?;
+    let policy = Policy::new(body).map_err(|e| anyhow!("victim rejected: {e:?}"))?;
     let mut controller =
         Controller::new(policy, controller_config(&s.robot)).map_err(|e| anyhow!("gains rejected: {e:?}"))?;
     let mut atk = AnyAttack::new(attack, Some(s.mask.get()), StarParams::default())
@@ -183,7 +184,7 @@ pub fn run(o: &MotionOptions) -> Result<Vec<Sequence>> {
     }
     let s = Shipped::load(&o.robot)?;
     let spec = o.budget.spec(&s.robot).map_err(anyhow::Error::msg)?;
-    let budget = spec.resolve_for(s.victim.get());
+    let budget = s.victim.as_ref().budget(&spec);
     let dir = out_dir(o.out.as_deref(), &s.robot.name)?;
     // The search's STAR run is the figure's: it is not simulated again.
     let (episode, star) = match o.find_fall.map(|n| first_fall(&s, o, n, &budget)).transpose()?.flatten() {

@@ -129,7 +129,7 @@ pub fn run(o: &SweepOptions) -> Result<Vec<Point>> {
     let bar = if o.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(total) };
     let plan = |eps| Plan {
         robot: &s.robot,
-        victim: crate::victim::PolicyRef::Fixed(s.victim.get()),
+        victim: s.victim.as_ref(),
         mask: Some(s.mask.get()),
         budget: BudgetSpec::new(eps, unit),
         episodes: o.runs.episodes,

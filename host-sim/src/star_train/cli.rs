@@ -7,19 +7,16 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 
-use firmware::policy::VictimBody;
-
 use super::checkpoint;
 use super::config::StarConfig;
 use super::curves::write_csv;
 use super::rollout::{EnvSlot, Setup};
-use super::trainer::{run_iteration, victim_digest, StarIterationStats, StarTrainState};
+use super::trainer::{run_iteration, StarIterationStats, StarTrainState};
 use crate::cli_args::{BudgetArgs, TrainerRun};
 use crate::env::RobotEnv;
-use crate::params::Params;
 use crate::ppo::export::robot_id;
 use crate::robot_config::RobotConfig;
-use crate::victim::{load_victim_for, nominal_victim};
+use crate::victim::{nominal_victim, PolicyImage};
 
 /// The options of `host-sim train-star`.
 #[derive(Clone, Debug, clap::Args)]
@@ -68,9 +65,9 @@ pub fn default_victim(robot_dir: &Path) -> PathBuf {
 }
 
 /// The victim named by `--victim` (or the robot's shipped one) and a label for reports.
-pub fn resolve_victim(choice: Option<&str>, robot: &RobotConfig) -> Result<(Params<VictimBody>, String)> {
+pub fn resolve_victim(choice: Option<&str>, robot: &RobotConfig) -> Result<(PolicyImage, String)> {
     let path = match choice {
-        Some("nominal") => return Ok((nominal_victim(robot), "nominal".into())),
+        Some("nominal") => return Ok((PolicyImage::Fixed(nominal_victim(robot)), "nominal".into())),
         Some(p) => PathBuf::from(p),
         None => {
             let p = default_victim(robot.robot_dir());
@@ -84,7 +81,7 @@ pub fn resolve_victim(choice: Option<&str>, robot: &RobotConfig) -> Result<(Para
             p
         }
     };
-    let body = load_victim_for(&path, robot)?;
+    let body = crate::victim::load_for::<PolicyImage>(&path, robot)?;
     Ok((body, path.display().to_string()))
 }
 
@@ -193,13 +190,13 @@ fn train(o: &TrainStarOptions) -> Result<String> {
     let started = Instant::now();
     let robot = crate::robots::load_named(&o.robot)?;
     let (victim, victim_label) = resolve_victim(o.victim.as_deref(), &robot)?;
-    let mut state = initial_state(o, &robot, victim_digest(victim.get()))?;
+    let mut state = initial_state(o, &robot, victim.as_ref().digest())?;
     std::fs::create_dir_all(&o.out).with_context(|| format!("creating {}", o.out.display()))?;
     let mut slots = (0..state.cfg.envs)
         .map(|i| Ok(EnvSlot { env: RobotEnv::new(&robot)?, rng: state.rngs[i].clone(), episodes: 0 }))
         .collect::<Result<Vec<_>, crate::env::EnvError>>()
         .with_context(|| format!("building the {} environments", robot.name))?;
-    let setup = Setup { robot: &robot, victim: victim.get() };
+    let setup = Setup { robot: &robot, victim: victim.as_ref() };
     o.run.drive(
         &mut state,
         o.iterations,

@@ -10,7 +10,7 @@ use firmware::attack::star::{MaskBody, Star};
 use firmware::attack::Budget;
 use firmware::controller::Controller;
 use firmware::obs::{Observation, OBS_DIM};
-use firmware::policy::{Policy, VictimBody};
+use firmware::policy::ControlPolicy;
 use firmware::rng::FirmwareRng;
 
 use super::bernoulli;
@@ -20,6 +20,7 @@ use super::recorder::RecordingStar;
 use crate::env::{controller_config, episode_start, RobotEnv};
 use crate::ppo::PpoError;
 use crate::robot_config::RobotConfig;
+use crate::victim::{PolicyRef, PolicyVisitor};
 
 /// One env's lasting state: its world, attack RNG (checkpointed) and episode counter
 /// (checkpointed; episode start `k = episodes * envs + index`, unique over the run).
@@ -37,8 +38,8 @@ pub struct EnvSlot {
 pub struct Setup<'a> {
     /// The robot.
     pub robot: &'a RobotConfig,
-    /// The frozen victim.
-    pub victim: &'a VictimBody,
+    /// The frozen victim (the fixed network or an imported policy).
+    pub victim: PolicyRef<'a>,
 }
 
 /// The stored samples of one iteration (time-major).
@@ -72,9 +73,9 @@ pub struct StarRollout {
     pub selected_sum: f64,
 }
 
-struct Live<'s, 'w> {
+struct Live<'s, 'w, P: ControlPolicy> {
     slot: &'s mut EnvSlot,
-    controller: Controller<'w>,
+    controller: Controller<'w, P>,
     attack: RecordingStar<'w>,
     obs: Observation,
 }
@@ -96,8 +97,8 @@ fn env_err(index: usize, e: impl std::fmt::Display) -> PpoError {
     PpoError::Env { env: index, message: e.to_string() }
 }
 
-fn start_episode(
-    live: &mut Live<'_, '_>,
+fn start_episode<P: ControlPolicy>(
+    live: &mut Live<'_, '_, P>,
     setup: &Setup<'_>,
     cfg: &StarConfig,
     index: usize,
@@ -111,8 +112,8 @@ fn start_episode(
     Ok(())
 }
 
-fn step_live(
-    live: &mut Live<'_, '_>,
+fn step_live<P: ControlPolicy>(
+    live: &mut Live<'_, '_, P>,
     setup: &Setup<'_>,
     cfg: &StarConfig,
     model: &AdvModel,
@@ -183,9 +184,30 @@ pub fn collect(
     slots: &mut [EnvSlot],
 ) -> Result<StarRollout, PpoError> {
     crate::ppo::error::check_len("env slots", cfg.envs, slots.len())?;
+    struct Collect<'x, 'a, 's> {
+        cfg: &'x StarConfig,
+        setup: &'x Setup<'a>,
+        model: &'x AdvModel,
+        slots: &'s mut [EnvSlot],
+    }
+    impl PolicyVisitor for Collect<'_, '_, '_> {
+        type Out = Result<StarRollout, PpoError>;
+        fn visit<P: ControlPolicy<Trace: Send> + Clone + Send + Sync>(self, policy: P) -> Self::Out {
+            collect_with(policy, self.cfg, self.setup, self.model, self.slots)
+        }
+    }
+    let visit = Collect { cfg, setup, model, slots };
+    setup.victim.visit(visit).map_err(|e| PpoError::Config(format!("victim rejected: {e}")))?
+}
+
+fn collect_with<P: ControlPolicy<Trace: Send> + Clone + Send + Sync>(
+    policy: P,
+    cfg: &StarConfig,
+    setup: &Setup<'_>,
+    model: &AdvModel,
+    slots: &mut [EnvSlot],
+) -> Result<StarRollout, PpoError> {
     let mask: crate::params::Params<MaskBody> = model.mask_body();
-    let policy =
-        Policy::new(setup.victim).map_err(|e| PpoError::Config(format!("victim rejected: {e:?}")))?;
     let budget = cfg.budget().resolve(&policy);
     let mut lives = Vec::with_capacity(slots.len());
     for slot in slots.iter_mut() {

@@ -174,7 +174,7 @@ fn tiny_run(iterations: u64, from: Option<StarTrainState>, threads: usize) -> St
                 episodes: 0,
             })
             .collect();
-        let setup = Setup { robot: &robot, victim: victim.get() };
+        let setup = Setup { robot: &robot, victim: crate::victim::PolicyRef::Fixed(victim.get()) };
         while state.iteration < iterations {
             run_iteration(&mut state, &setup, &mut slots).unwrap();
         }
