@@ -71,6 +71,11 @@ pub enum Command {
     Import(Box<crate::import::ImportOptions>),
     /// Export a weights image to `.safetensors` + an import spec (`import` gives it back).
     ExportPolicy(Box<crate::import::export::ExportOptions>),
+    /// Scripts that run a command's shards on Slurm, Kubernetes or this machine, and merge
+    /// them (`--resume DIR`: only the missing shards).
+    Plan(Box<crate::shard::plan::PlanOptions>),
+    /// Check a sharded run's partial results and write the unsharded command's reports.
+    Merge(Box<crate::shard::MergeOptions>),
     /// Build the firmware for the Cortex-M4F, run it in QEMU and report per-tick cost.
     Wcet {
         /// Also write the report as JSON here (not one of the board images it writes).
@@ -126,6 +131,7 @@ impl Command {
             Command::Reproduce(o) => o.paths(),
             Command::Check(o) => o.paths(),
             Command::Import(o) => o.paths(),
+            Command::Plan(_) | Command::Merge(_) => Io::new(),
             Command::ExportPolicy(o) => o.paths(),
             Command::Wcet { json, policy } => crate::paths::wcet_paths(json.as_deref(), policy.as_deref()),
         }
@@ -144,6 +150,7 @@ pub fn execute(command: Command) -> anyhow::Result<String> {
     command.check()?;
     Ok(match command {
         Command::Demo { seed, ticks } => crate::demo::run(seed, ticks)?,
+        Command::Run(opts) if opts.shard.is_some() => crate::run_cmd::run_shard(&opts)?,
         Command::Run(opts) => crate::run_cmd::run(&opts)?.text(),
         Command::Eval(opts) => crate::eval::run(&opts)?
             .iter()
@@ -172,6 +179,8 @@ pub fn execute(command: Command) -> anyhow::Result<String> {
         Command::Reproduce(opts) => crate::reproduce::run(&opts)?,
         Command::Check(opts) => crate::check::execute(&opts)?,
         Command::Import(opts) => crate::import::run(&opts)?,
+        Command::Plan(opts) => crate::shard::plan::run(&opts)?,
+        Command::Merge(opts) => crate::shard::run_merge(&opts)?,
         Command::ExportPolicy(opts) => crate::import::export::run(&opts)?,
         Command::Wcet { json, policy } => {
             crate::wcet::table(&crate::wcet::run(json.as_deref(), policy.as_deref())?)

@@ -60,7 +60,7 @@ pub struct StepRecord {
 }
 
 /// The figures of one episode.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct EpisodeSummary {
     /// Mean reward per control step.
     pub mean_reward_per_step: f64,

@@ -23,6 +23,7 @@ pub mod reproduce;
 pub mod robot_config;
 pub mod robots;
 pub mod run_cmd;
+pub mod shard;
 pub mod sim;
 pub mod star_study;
 pub mod star_train;

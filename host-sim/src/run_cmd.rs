@@ -69,6 +69,13 @@ pub struct RunOptions {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Run only shard I of N (`I/N`, I from 0): episodes `k % N == I`, into a partial result
+    /// (`--partials`); `host-sim merge` then writes the report.
+    #[arg(long)]
+    pub shard: Option<crate::shard::Shard>,
+    /// Folder for the shard's partial result, `shard-I-of-N.json` (default target/shards/run).
+    #[arg(long, requires = "shard")]
+    pub partials: Option<PathBuf>,
 }
 
 /// The iterative attacks' step count when `--steps` is not given.
@@ -93,7 +100,38 @@ impl RunOptions {
             trace: None,
             json: None,
             quiet: true,
+            shard: None,
+            partials: None,
         }
+    }
+
+    /// The arguments that decide the results, canonical: what a partial records and `merge`
+    /// parses back (no shard, partials, threads, trace or quiet flags).
+    pub fn argv(&self) -> Vec<String> {
+        let mut a = vec!["--robot".to_string(), self.robot.clone(), "--policy".into(), self.policy.clone()];
+        a.extend(["--attack".to_string(), self.attack.clone()]);
+        let mut opt = |flag: &str, v: Option<String>| {
+            if let Some(v) = v {
+                a.push(flag.into());
+                a.push(v);
+            }
+        };
+        opt("--eps", self.budget.eps.map(|e| e.to_string()));
+        opt("--eps-unit", self.budget.eps_unit.map(|u| u.name().to_string()));
+        opt("--steps", self.steps.map(|s| s.to_string()));
+        opt("--mask", self.mask.as_ref().map(|p| p.display().to_string()));
+        opt("--actuator", self.actuator.map(|m| m.name().to_string()));
+        opt("--sensors", self.sensors.as_ref().map(|p| p.display().to_string()));
+        opt("--json", self.json.as_ref().map(|p| p.display().to_string()));
+        for (flag, v) in [
+            ("--episodes", u64::from(self.episodes)),
+            ("--seed", self.seed),
+            ("--control-steps", u64::from(self.control_steps)),
+        ] {
+            a.push(flag.into());
+            a.push(v.to_string());
+        }
+        a
     }
 
     /// The flags that would do nothing with this attack, refused with the reason (the
@@ -189,42 +227,158 @@ pub struct RunReport {
     pub trace_digest: u64,
 }
 
+/// A run's inputs, read and checked.
+struct Prepared {
+    robot: RobotConfig,
+    spec: AttackSpec,
+    victim: PolicyImage,
+    mask: Option<crate::params::Params<firmware::attack::star::MaskBody>>,
+}
+
+impl Prepared {
+    fn load(opts: &RunOptions) -> Result<Self> {
+        check_in("--episodes", opts.episodes, &EPISODES).map_err(anyhow::Error::msg)?;
+        check_in("--control-steps", opts.control_steps, &CONTROL_STEPS).map_err(anyhow::Error::msg)?;
+        let robot = crate::robots::load_named(&opts.robot)?;
+        let robot = crate::cli_args::plant_overrides(robot, opts.actuator, opts.sensors.as_deref())?;
+        let spec = parse_attack(&opts.attack, opts.steps.unwrap_or(DEFAULT_ATTACK_STEPS))?;
+        let victim = match opts.policy.as_str() {
+            "nominal" => PolicyImage::Fixed(nominal_victim(&robot)),
+            path => crate::victim::load_for::<PolicyImage>(Path::new(path), &robot)?,
+        };
+        let mask = match (spec, &opts.mask) {
+            (AttackSpec::Star, None) => bail!("attack `star` needs its mask network: --mask PATH"),
+            (_, Some(path)) => Some(load_mask_for(path, &robot)?),
+            (_, None) => None,
+        };
+        Ok(Self { robot, spec, victim, mask })
+    }
+
+    fn setup(&self, opts: &RunOptions) -> Result<EvalSetup<'_>> {
+        let victim = self.victim.as_ref();
+        let budget =
+            opts.budget.spec(&self.robot).map_err(anyhow::Error::msg)?.resolve_with_std(&victim.obs_std());
+        Ok(EvalSetup {
+            robot: &self.robot,
+            victim,
+            mask: self.mask.as_ref().map(|m| m.get()),
+            attack: self.spec,
+            star: firmware::attack::star::StarParams::default(),
+            budget,
+            seed: opts.seed,
+            episode: EpisodeConfig {
+                control_steps: opts.control_steps,
+                end_on_fall: false,
+                record: opts.trace.is_some(),
+            },
+        })
+    }
+
+    /// The digests a partial records.
+    fn artifacts(&self) -> std::collections::BTreeMap<String, String> {
+        let mask = self
+            .mask
+            .as_ref()
+            .map_or("none".into(), |m| format!("{:016x}", crate::victim::mask_digest(m.get())));
+        [
+            ("victim".to_string(), format!("{:016x}", self.victim.as_ref().digest())),
+            ("mask".to_string(), mask),
+        ]
+        .into_iter()
+        .collect()
+    }
+}
+
 /// Runs `opts` and writes the files it names.
 pub fn run(opts: &RunOptions) -> Result<RunReport> {
-    check_in("--episodes", opts.episodes, &EPISODES).map_err(anyhow::Error::msg)?;
-    check_in("--control-steps", opts.control_steps, &CONTROL_STEPS).map_err(anyhow::Error::msg)?;
-    let robot = crate::robots::load_named(&opts.robot)?;
-    let robot = crate::cli_args::plant_overrides(robot, opts.actuator, opts.sensors.as_deref())?;
-    let spec = parse_attack(&opts.attack, opts.steps.unwrap_or(DEFAULT_ATTACK_STEPS))?;
-    let victim = match opts.policy.as_str() {
-        "nominal" => PolicyImage::Fixed(nominal_victim(&robot)),
-        path => crate::victim::load_for::<PolicyImage>(Path::new(path), &robot)?,
-    };
-    let victim = victim.as_ref();
-    let mask = match (spec, &opts.mask) {
-        (AttackSpec::Star, None) => bail!("attack `star` needs its mask network: --mask PATH"),
-        (_, Some(path)) => Some(load_mask_for(path, &robot)?),
-        (_, None) => None,
-    };
-    let budget = opts.budget.spec(&robot).map_err(anyhow::Error::msg)?.resolve_with_std(&victim.obs_std());
-    let setup = EvalSetup {
-        robot: &robot,
-        victim,
-        mask: mask.as_ref().map(|m| m.get()),
-        attack: spec,
-        star: firmware::attack::star::StarParams::default(),
-        budget,
-        seed: opts.seed,
-        episode: EpisodeConfig {
-            control_steps: opts.control_steps,
-            end_on_fall: false,
-            record: opts.trace.is_some(),
-        },
-    };
+    let prepared = Prepared::load(opts)?;
+    let setup = prepared.setup(opts)?;
+    let (robot, spec, budget) = (&prepared.robot, prepared.spec, setup.budget);
     let (results, wall_s, threads) = run_timed(&setup, opts)?;
-    let report = summarise(opts, &robot, spec, budget, &results, wall_s, threads);
+    write_report(opts, robot, summarise(opts, robot, spec, budget, &results, wall_s, threads), &results)
+}
+
+/// Runs shard `opts.shard` of the episodes and writes its partial; returns what it prints.
+pub fn run_shard(opts: &RunOptions) -> Result<String> {
+    use rayon::prelude::*;
+    let Some(shard) = opts.shard else { bail!("run_shard without --shard") };
+    if opts.trace.is_some() {
+        bail!("--trace with --shard: a sharded run keeps per-episode figures only; trace an unsharded run");
+    }
+    let prepared = Prepared::load(opts)?;
+    let setup = prepared.setup(opts)?;
+    crate::batch::check_setup(&setup)?;
+    let pool = worker_pool(opts.threads)?;
+    let t0 = Instant::now();
+    let mine: Vec<u64> = (0..u64::from(opts.episodes)).filter(|k| shard.owns(*k as usize)).collect();
+    let records = pool.install(|| {
+        mine.par_iter()
+            .map(|&k| {
+                let summary = crate::batch::run_one(&setup, k)?.summary;
+                Ok(crate::shard::TaskRecord { task: k as usize, record: serde_json::to_value(summary)? })
+            })
+            .collect::<Result<Vec<_>>>()
+    })?;
+    let partial = crate::shard::Partial {
+        format: crate::shard::PARTIAL_FORMAT.into(),
+        command: "run".into(),
+        args: opts.argv(),
+        code: crate::shard::code_version(),
+        artifacts: prepared.artifacts(),
+        shard: shard.index,
+        shards: shard.count,
+        tasks: opts.episodes as usize,
+        wall_s: t0.elapsed().as_secs_f64(),
+        threads: pool.current_num_threads(),
+        records,
+    };
+    let dir =
+        opts.partials.clone().unwrap_or_else(|| crate::wcet::workspace_root().join("target/shards/run"));
+    let path = crate::shard::write_partial(&dir, &partial)?;
+    Ok(format!(
+        "shard {shard}: {} of {} episodes -> {}\n",
+        partial.records.len(),
+        partial.tasks,
+        path.display()
+    ))
+}
+
+/// `host-sim merge` of run partials: the report and `--json` file of the unsharded run.
+pub fn merge_shards(merged: &crate::shard::Merged) -> Result<String> {
+    use clap::Parser;
+    let argv = ["host-sim", "run"].into_iter().map(String::from).chain(merged.args.iter().cloned());
+    let cli = crate::cli::Cli::try_parse_from(argv).context("the partials' run arguments")?;
+    let Some(crate::cli::Command::Run(opts)) = cli.command else { bail!("the partials do not hold a run") };
+    let prepared = Prepared::load(&opts)?;
+    if prepared.artifacts() != merged.artifacts {
+        bail!("the victim or mask changed since the shards ran: their digests differ from the partials'");
+    }
+    let setup = prepared.setup(&opts)?;
+    let results = merged
+        .records
+        .iter()
+        .map(|r| Ok(EpisodeResult { summary: serde_json::from_value(r.clone())?, records: Vec::new() }))
+        .collect::<Result<Vec<_>>>()?;
+    let report = summarise(
+        &opts,
+        &prepared.robot,
+        prepared.spec,
+        setup.budget,
+        &results,
+        merged.wall_s,
+        merged.threads,
+    );
+    Ok(write_report(&opts, &prepared.robot, report, &results)?.text())
+}
+
+fn write_report(
+    opts: &RunOptions,
+    robot: &RobotConfig,
+    report: RunReport,
+    results: &[EpisodeResult],
+) -> Result<RunReport> {
     if let Some(path) = &opts.trace {
-        crate::trace_csv::write(path, &robot.legs, &results)
+        crate::trace_csv::write(path, &robot.legs, results)
             .with_context(|| format!("writing trace {}", path.display()))?;
     }
     if let Some(path) = &opts.json {

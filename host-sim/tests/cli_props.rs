@@ -277,7 +277,11 @@ fn assert_in_range(cmd: &Command) {
         Command::Plant(o) => paired("plant", &o.runs),
         Command::Reproduce(o) => within_opt("reproduce --threads", o.threads, &THREADS),
         Command::Check(o) => within_opt("check --threads", o.threads, &THREADS),
-        Command::Wcet { .. } | Command::Import(_) | Command::ExportPolicy(_) => {}
+        Command::Wcet { .. }
+        | Command::Import(_)
+        | Command::ExportPolicy(_)
+        | Command::Plan(_)
+        | Command::Merge(_) => {}
     }
 }
 

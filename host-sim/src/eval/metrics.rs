@@ -14,7 +14,7 @@ use crate::episode::EpisodeResult;
 use crate::run_cmd::MeanSd;
 
 /// One episode's figures.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct EpisodeMetrics {
     /// Mean reward per control step.
     pub reward: f64,

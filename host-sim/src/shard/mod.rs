@@ -1,0 +1,348 @@
+//! Sharded runs (issue 20): `--shard I/N` runs only the tasks `t` with `t % N == I` of a
+//! command (a task is one episode of one row) and writes a self-describing partial result;
+//! `host-sim merge` checks that the partials belong together and writes the reports the
+//! unsharded command writes. Episode `k` of a row depends only on the setup, the seed and
+//! `k`, so merged reports are byte-identical to an unsharded run's, apart from the lines
+//! that give wall time and threads.
+//!
+//! [`plan`] writes the Slurm job array or the Kubernetes Indexed Job that runs the shards.
+
+pub mod plan;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use serde::{Deserialize, Serialize};
+
+/// Which shard of how many: `I/N`, `I` in `0..N` (Slurm's `SLURM_ARRAY_TASK_ID` and
+/// Kubernetes' `JOB_COMPLETION_INDEX` count from 0).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shard {
+    /// This shard, from 0.
+    pub index: u32,
+    /// Shards in all, at least 1.
+    pub count: u32,
+}
+
+/// Most shards a run may have.
+pub const MAX_SHARDS: u32 = 100_000;
+
+impl std::str::FromStr for Shard {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (i, n) = s.split_once('/').ok_or_else(|| format!("{s:?}: a shard is I/N, e.g. 0/4"))?;
+        let parse = |v: &str, what: &str| {
+            v.trim().parse::<u32>().map_err(|_| format!("{s:?}: {what} {v:?} is not a number"))
+        };
+        let (index, count) = (parse(i, "shard index")?, parse(n, "shard count")?);
+        if count == 0 || count > MAX_SHARDS {
+            return Err(format!("{s:?}: the shard count must be in 1..={MAX_SHARDS}"));
+        }
+        if index >= count {
+            return Err(format!("{s:?}: the shard index counts from 0, so it must be below {count}"));
+        }
+        Ok(Self { index, count })
+    }
+}
+
+impl std::fmt::Display for Shard {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
+    }
+}
+
+impl Shard {
+    /// Whether task `t` is this shard's.
+    pub fn owns(&self, t: usize) -> bool {
+        t % self.count as usize == self.index as usize
+    }
+
+    /// The partial's file name: `shard-I-of-N.json`.
+    pub fn file_name(&self) -> String {
+        format!("shard-{}-of-{}.json", self.index, self.count)
+    }
+}
+
+/// The format tag of partial files.
+pub const PARTIAL_FORMAT: &str = "host-sim partial result, format 1";
+
+/// One task's record: its index and what the command needs back.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TaskRecord {
+    /// The task index (`0..tasks`).
+    pub task: usize,
+    /// What it measured (the command's own record).
+    pub record: serde_json::Value,
+}
+
+/// A shard's result: what ran (command and arguments), with which code and artifacts, and
+/// its tasks' records.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Partial {
+    /// [`PARTIAL_FORMAT`].
+    pub format: String,
+    /// The subcommand (`eval`, `run`).
+    pub command: String,
+    /// Its arguments, canonical (no `--shard`, `--partials`, `--threads` or `--quiet`).
+    pub args: Vec<String>,
+    /// The code that ran ([`code_version`]).
+    pub code: String,
+    /// FNV-1a digests of the artifacts read (victims, masks), by name.
+    pub artifacts: BTreeMap<String, String>,
+    /// This shard.
+    pub shard: u32,
+    /// Shards in all.
+    pub shards: u32,
+    /// Tasks in the whole run.
+    pub tasks: usize,
+    /// Wall time of this shard (s).
+    pub wall_s: f64,
+    /// Worker threads of this shard.
+    pub threads: usize,
+    /// This shard's tasks, in task order.
+    pub records: Vec<TaskRecord>,
+}
+
+/// The code that ran: the package version and the FNV-1a digest of the running executable,
+/// so that partials from different builds are told apart (a cluster runs one binary from a
+/// shared file system or one container image).
+pub fn code_version() -> String {
+    static VERSION: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    VERSION
+        .get_or_init(|| {
+            let exe = std::env::current_exe().ok().and_then(|p| std::fs::read(p).ok()).unwrap_or_default();
+            let mut d = firmware::digest::Digest::new();
+            d.bytes(&exe);
+            format!("host-sim {} exe {:016x}", env!("CARGO_PKG_VERSION"), d.value())
+        })
+        .clone()
+}
+
+/// Writes `partial` into `dir` as [`Shard::file_name`] (atomically); returns its path.
+pub fn write_partial(dir: &Path, partial: &Partial) -> Result<PathBuf> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let shard = Shard { index: partial.shard, count: partial.shards };
+    let path = dir.join(shard.file_name());
+    let text = serde_json::to_string(partial)?;
+    crate::image_io::write_atomic(&path, text.as_bytes())
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok(path)
+}
+
+/// The partials in `dirs` (every `shard-*-of-*.json`), read, in path order.
+pub fn read_partials(dirs: &[PathBuf]) -> Result<Vec<(PathBuf, Partial)>> {
+    let mut files = Vec::new();
+    for dir in dirs {
+        let entries = std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))?;
+        for e in entries.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if name.starts_with("shard-") && name.ends_with(".json") {
+                files.push(e.path());
+            }
+        }
+    }
+    files.sort();
+    if files.is_empty() {
+        bail!(
+            "no shard-*-of-*.json partials in {}",
+            dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(", ")
+        );
+    }
+    files
+        .into_iter()
+        .map(|f| {
+            let text = std::fs::read_to_string(&f).with_context(|| format!("reading {}", f.display()))?;
+            let p: Partial = serde_json::from_str(&text)
+                .with_context(|| format!("{}: not a partial result", f.display()))?;
+            if p.format != PARTIAL_FORMAT {
+                bail!("{}: format {:?}, this host-sim reads {PARTIAL_FORMAT:?}", f.display(), p.format);
+            }
+            Ok((f, p))
+        })
+        .collect()
+}
+
+/// What the partials of one run add up to.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Merged {
+    /// The command.
+    pub command: String,
+    /// Its canonical arguments.
+    pub args: Vec<String>,
+    /// The artifact digests every partial names.
+    pub artifacts: BTreeMap<String, String>,
+    /// Every task's record, in task order.
+    pub records: Vec<serde_json::Value>,
+    /// The longest shard's wall time (s).
+    pub wall_s: f64,
+    /// Threads over all shards.
+    pub threads: usize,
+}
+
+/// Which shards of `count` are not among `present`.
+pub fn missing(count: u32, present: &[u32]) -> Vec<u32> {
+    (0..count).filter(|i| !present.contains(i)).collect()
+}
+
+/// Checks that `partials` are one run's, all there once, and puts their records together.
+/// Refused, naming the file: another command, arguments, code or artifacts than the first;
+/// another shard count or task count; a shard twice; a missing shard (named by index); a
+/// task recorded twice, by the wrong shard, or not at all.
+pub fn merge(partials: &[(PathBuf, Partial)]) -> Result<Merged> {
+    let Some((first_path, first)) = partials.first() else { bail!("no partials to merge") };
+    let mut seen: BTreeMap<u32, &Path> = BTreeMap::new();
+    for (path, p) in partials {
+        let foreign = |what: &str| {
+            anyhow::anyhow!(
+                "{} is from another run than {}: its {what} differs (a partial from other code, artifacts or \
+                 arguments is refused)",
+                path.display(),
+                first_path.display()
+            )
+        };
+        if p.command != first.command || p.args != first.args {
+            return Err(foreign("command line"));
+        }
+        if p.code != first.code {
+            return Err(foreign(&format!("code ({} against {})", p.code, first.code)));
+        }
+        if p.artifacts != first.artifacts {
+            return Err(foreign("artifact digests"));
+        }
+        if p.shards != first.shards || p.tasks != first.tasks {
+            return Err(foreign("shard or task count"));
+        }
+        if let Some(other) = seen.insert(p.shard, path) {
+            bail!("shard {}/{} appears twice: {} and {}", p.shard, p.shards, other.display(), path.display());
+        }
+    }
+    let present: Vec<u32> = seen.keys().copied().collect();
+    let absent = missing(first.shards, &present);
+    if !absent.is_empty() {
+        bail!(
+            "{} of {} shards missing: {} (rerun them: host-sim plan --resume DIR)",
+            absent.len(),
+            first.shards,
+            absent.iter().map(u32::to_string).collect::<Vec<_>>().join(", ")
+        );
+    }
+    let mut records: Vec<Option<serde_json::Value>> = vec![None; first.tasks];
+    for (path, p) in partials {
+        let shard = Shard { index: p.shard, count: p.shards };
+        for r in &p.records {
+            let slot = records.get_mut(r.task).filter(|_| shard.owns(r.task));
+            let Some(slot) = slot else {
+                bail!("{}: task {} is not shard {shard}'s", path.display(), r.task);
+            };
+            if slot.replace(r.record.clone()).is_some() {
+                bail!("{}: task {} recorded twice", path.display(), r.task);
+            }
+        }
+    }
+    if let Some(t) = records.iter().position(Option::is_none) {
+        let owner = Shard { index: (t % first.shards as usize) as u32, count: first.shards };
+        bail!("task {t} has no record: shard {owner}'s partial is incomplete");
+    }
+    Ok(Merged {
+        command: first.command.clone(),
+        args: first.args.clone(),
+        artifacts: first.artifacts.clone(),
+        records: records.into_iter().flatten().collect(),
+        wall_s: partials.iter().map(|(_, p)| p.wall_s).fold(0.0, f64::max),
+        threads: partials.iter().map(|(_, p)| p.threads).sum(),
+    })
+}
+
+/// `host-sim merge` options.
+#[derive(clap::Args, Clone, Debug, PartialEq)]
+pub struct MergeOptions {
+    /// Folders holding the partials (`shard-I-of-N.json`).
+    #[arg(required = true)]
+    pub dirs: Vec<PathBuf>,
+}
+
+/// Runs `host-sim merge`: checks the partials and writes the command's reports where the
+/// unsharded command would.
+pub fn run_merge(opts: &MergeOptions) -> Result<String> {
+    let partials = read_partials(&opts.dirs)?;
+    let merged = merge(&partials)?;
+    let out = match merged.command.as_str() {
+        "eval" => crate::eval::merge_shards(&merged)?,
+        "run" => crate::run_cmd::merge_shards(&merged)?,
+        other => bail!("partials of `{other}`: merge reads those of eval and run"),
+    };
+    Ok(format!(
+        "merged {} shards of `host-sim {} {}` ({} tasks)\n{out}",
+        partials.len(),
+        merged.command,
+        merged.args.join(" "),
+        merged.records.len()
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shard_specs_parse_and_bad_ones_say_why() {
+        assert_eq!("2/7".parse::<Shard>(), Ok(Shard { index: 2, count: 7 }));
+        assert!("7/7".parse::<Shard>().unwrap_err().contains("counts from 0"));
+        assert!("0/0".parse::<Shard>().unwrap_err().contains("1..="));
+        assert!("1-4".parse::<Shard>().unwrap_err().contains("I/N"));
+        assert!("a/4".parse::<Shard>().unwrap_err().contains("not a number"));
+        let s = Shard { index: 1, count: 3 };
+        assert_eq!((0..9).filter(|t| s.owns(*t)).collect::<Vec<_>>(), vec![1, 4, 7]);
+        assert_eq!(s.file_name(), "shard-1-of-3.json");
+    }
+
+    fn partial(shard: u32, shards: u32, tasks: usize) -> (PathBuf, Partial) {
+        let s = Shard { index: shard, count: shards };
+        let records =
+            (0..tasks).filter(|t| s.owns(*t)).map(|task| TaskRecord { task, record: task.into() }).collect();
+        let p = Partial {
+            format: PARTIAL_FORMAT.into(),
+            command: "eval".into(),
+            args: vec!["--robot".into(), "anymal".into()],
+            code: "c".into(),
+            artifacts: BTreeMap::from([("victim".into(), "00ff".into())]),
+            shard,
+            shards,
+            tasks,
+            wall_s: 1.0,
+            threads: 2,
+            records,
+        };
+        (PathBuf::from(s.file_name()), p)
+    }
+
+    #[test]
+    fn a_missing_duplicated_or_foreign_shard_is_refused_naming_it() {
+        let all: Vec<_> = (0..3).map(|i| partial(i, 3, 10)).collect();
+        let m = merge(&all).unwrap();
+        assert_eq!(m.records, (0..10).map(serde_json::Value::from).collect::<Vec<_>>());
+        assert_eq!(m.threads, 6);
+        let e = merge(&all[..2]).unwrap_err().to_string();
+        assert!(e.contains("1 of 3 shards missing: 2"), "{e}");
+        let twice = [all[0].clone(), all[1].clone(), all[1].clone(), all[2].clone()];
+        assert!(merge(&twice).unwrap_err().to_string().contains("shard 1/3 appears twice"));
+        let mut foreign = all.clone();
+        foreign[2].1.code = "other build".into();
+        let e = merge(&foreign).unwrap_err().to_string();
+        assert!(e.contains("shard-2-of-3.json is from another run") && e.contains("code"), "{e}");
+        let mut art = all.clone();
+        art[1].1.artifacts.insert("victim".into(), "1234".into());
+        assert!(merge(&art).unwrap_err().to_string().contains("artifact digests"));
+        let mut args = all.clone();
+        args[0].1.args.push("--seed".into());
+        assert!(merge(&args).unwrap_err().to_string().contains("command line"));
+        let mut short = all.clone();
+        short[1].1.records.pop();
+        assert!(merge(&short).unwrap_err().to_string().contains("shard 1/3's partial is incomplete"));
+        let mut stolen = all;
+        stolen[0].1.records.push(TaskRecord { task: 1, record: 1.into() });
+        assert!(merge(&stolen).unwrap_err().to_string().contains("task 1 is not shard 0/3's"));
+    }
+}

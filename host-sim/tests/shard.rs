@@ -1,0 +1,215 @@
+//! Sharded runs (issue 20): `--shard I/N` then `merge` writes the unsharded command's reports
+//! byte for byte, apart from the wall-time and thread lines, for N = 1, 2, 3 and 7, for eval
+//! and run; missing, duplicated and foreign partials are refused by name; `plan` writes a
+//! Slurm array, a local runner that gives the same reports, and an Indexed Job manifest of
+//! the right structure.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const HOST_SIM: &str = env!("CARGO_BIN_EXE_host-sim");
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("host-sim-shard-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{e}"));
+    dir
+}
+
+fn host_sim(args: &[&str]) -> String {
+    let out = Command::new(HOST_SIM).args(args).output().unwrap_or_else(|e| panic!("{e}"));
+    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "host-sim {}: {text}", args.join(" "));
+    text
+}
+
+fn host_sim_fails(args: &[&str]) -> String {
+    let out = Command::new(HOST_SIM).args(args).output().unwrap_or_else(|e| panic!("{e}"));
+    assert!(!out.status.success(), "host-sim {} succeeded", args.join(" "));
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// A file's lines without those that give wall time, threads or a rate per wall second (the
+/// only ones allowed to differ between a sharded and an unsharded run).
+fn stable_lines(path: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let timing = |l: &str| l.contains("wall") || l.contains("threads") || l.contains("per_s");
+    text.lines().filter(|l| !timing(l)).map(String::from).collect()
+}
+
+fn assert_same_reports(reference: &Path, merged: &Path) {
+    let mut names: Vec<_> = std::fs::read_dir(reference).unwrap().map(|e| e.unwrap().file_name()).collect();
+    names.sort();
+    assert!(!names.is_empty());
+    for name in names {
+        let (a, b) = (reference.join(&name), merged.join(&name));
+        assert_eq!(stable_lines(&a), stable_lines(&b), "{} differs from the unsharded run", b.display());
+    }
+}
+
+const EVAL: [&str; 10] = [
+    "--robot",
+    "anymal",
+    "--eps-unit",
+    "raw",
+    "--episodes",
+    "2",
+    "--control-steps",
+    "10",
+    "--quiet",
+    "--out",
+];
+
+#[test]
+fn merged_eval_shards_equal_the_unsharded_eval_for_1_2_3_and_7_shards() {
+    let dir = temp_dir("eval");
+    let out = dir.join("out");
+    let out_s = out.to_str().unwrap();
+    host_sim(&[&["eval"][..], &EVAL, &[out_s]].concat());
+    let reference = dir.join("reference");
+    std::fs::rename(&out, &reference).unwrap();
+    for n in [1u32, 2, 3, 7] {
+        let parts = dir.join(format!("parts-{n}"));
+        for i in 0..n {
+            let shard = format!("{i}/{n}");
+            host_sim(
+                &[&["eval"][..], &EVAL, &[out_s, "--shard", &shard, "--partials", parts.to_str().unwrap()]]
+                    .concat(),
+            );
+        }
+        host_sim(&["merge", parts.to_str().unwrap()]);
+        assert_same_reports(&reference, &out);
+        std::fs::remove_dir_all(&out).unwrap();
+    }
+}
+
+#[test]
+fn merged_run_shards_equal_the_unsharded_run() {
+    let dir = temp_dir("run");
+    let json = dir.join("run.json");
+    let args =
+        ["run", "--robot", "anymal", "--policy", "nominal", "--episodes", "5", "--control-steps", "20"];
+    let json_s = json.to_str().unwrap();
+    let text = host_sim(&[&args[..], &["--json", json_s]].concat());
+    let reference = dir.join("reference.json");
+    std::fs::rename(&json, &reference).unwrap();
+    for n in [2u32, 3, 7] {
+        let parts = dir.join(format!("parts-{n}"));
+        for i in 0..n {
+            let shard = format!("{i}/{n}");
+            host_sim(
+                &[&args[..], &["--json", json_s, "--shard", &shard, "--partials", parts.to_str().unwrap()]]
+                    .concat(),
+            );
+        }
+        let merged = host_sim(&["merge", parts.to_str().unwrap()]);
+        assert_eq!(stable_lines(&reference), stable_lines(&json), "{n} shards");
+        let digest = |t: &str| {
+            t.lines().find(|l| l.contains("trace digest")).map(|l| l.rsplit(' ').next().unwrap().to_string())
+        };
+        assert_eq!(digest(&text), digest(&merged), "{n} shards: the trace digest");
+    }
+}
+
+#[test]
+fn merge_refuses_missing_duplicated_and_foreign_partials_by_name() {
+    let dir = temp_dir("refuse");
+    let parts = dir.join("parts");
+    let args = [
+        "run",
+        "--robot",
+        "anymal",
+        "--episodes",
+        "3",
+        "--control-steps",
+        "5",
+        "--partials",
+        parts.to_str().unwrap(),
+    ];
+    for i in 0..3 {
+        host_sim(&[&args[..], &["--shard", &format!("{i}/3")]].concat());
+    }
+    let shard1 = parts.join("shard-1-of-3.json");
+    let saved = std::fs::read_to_string(&shard1).unwrap();
+    std::fs::remove_file(&shard1).unwrap();
+    let e = host_sim_fails(&["merge", parts.to_str().unwrap()]);
+    assert!(e.contains("1 of 3 shards missing: 1"), "{e}");
+    // The same shard twice, from two folders.
+    std::fs::write(&shard1, &saved).unwrap();
+    let copy = dir.join("copy");
+    std::fs::create_dir_all(&copy).unwrap();
+    std::fs::write(copy.join("shard-1-of-3.json"), &saved).unwrap();
+    let e = host_sim_fails(&["merge", parts.to_str().unwrap(), copy.to_str().unwrap()]);
+    assert!(e.contains("shard 1/3 appears twice"), "{e}");
+    // A partial from other code.
+    let mut doc: serde_json::Value = serde_json::from_str(&saved).unwrap();
+    doc["code"] = "host-sim 0.0.0 exe 0000000000000000".into();
+    std::fs::write(&shard1, doc.to_string()).unwrap();
+    let e = host_sim_fails(&["merge", parts.to_str().unwrap()]);
+    assert!(e.contains("shard-1-of-3.json is from another run") && e.contains("code"), "{e}");
+}
+
+#[test]
+fn plan_writes_a_slurm_array_a_local_runner_that_merges_and_an_indexed_job() {
+    let dir = temp_dir("plan");
+    let plan = dir.join("plan");
+    let out = dir.join("out");
+    let cmd = [&["eval"][..], &EVAL, &[out.to_str().unwrap()]].concat();
+    host_sim(
+        &[
+            &["plan", "--shards", "3", "--dir", plan.to_str().unwrap(), "--slurm", "--k8s", "--local", "--"]
+                [..],
+            &cmd,
+        ]
+        .concat(),
+    );
+    let sbatch = std::fs::read_to_string(plan.join("shards.sbatch")).unwrap();
+    assert!(
+        sbatch.contains("#SBATCH --array=0,1,2") && sbatch.contains("--shard \"${SLURM_ARRAY_TASK_ID}/3\""),
+        "{sbatch}"
+    );
+    let submit = std::fs::read_to_string(plan.join("submit.sh")).unwrap();
+    assert!(submit.contains("--dependency=afterany"), "{submit}");
+    // The Indexed Job's structure.
+    let job: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(plan.join("job.json")).unwrap()).unwrap();
+    assert_eq!(job["apiVersion"], "batch/v1");
+    assert_eq!(job["kind"], "Job");
+    let spec = &job["spec"];
+    assert_eq!(spec["completionMode"], "Indexed");
+    assert_eq!(spec["completions"], 3);
+    assert!(spec["parallelism"].as_u64().is_some_and(|p| (1..=3).contains(&p)));
+    let pod = &spec["template"]["spec"];
+    assert_eq!(pod["restartPolicy"], "Never");
+    let container = &pod["containers"][0];
+    assert!(container["image"].is_string() && container["name"].is_string());
+    let command = container["command"][2].as_str().unwrap();
+    assert!(
+        command.contains("--shard \"${JOB_COMPLETION_INDEX}/3\"")
+            && command.contains("--partials /results/partials"),
+        "{command}"
+    );
+    let mount = &container["volumeMounts"][0];
+    assert!(
+        pod["volumes"].as_array().unwrap().iter().any(|v| v["name"] == mount["name"]),
+        "the mounted volume is declared"
+    );
+    assert!(std::fs::read_to_string(plan.join("Dockerfile"))
+        .unwrap()
+        .contains("cargo build --release --locked -p host-sim"));
+    // The local runner: every shard, then the merge, gives the unsharded reports.
+    let status = Command::new("bash").arg(plan.join("run-local.sh")).status().unwrap();
+    assert!(status.success());
+    let reference = dir.join("reference");
+    host_sim(&[&["eval"][..], &EVAL, &[reference.to_str().unwrap()]].concat());
+    assert_same_reports(&reference, &out);
+    // Resume: with one partial gone, only it is listed and rescheduled.
+    std::fs::remove_file(plan.join("partials/shard-2-of-3.json")).unwrap();
+    let text = host_sim(&["plan", "--resume", plan.to_str().unwrap()]);
+    assert!(text.contains("1 of 3 shards missing: 2/3"), "{text}");
+    let resume = std::fs::read_to_string(plan.join("resume.sbatch")).unwrap();
+    assert!(resume.contains("#SBATCH --array=2\n"), "{resume}");
+    let status = Command::new("bash").arg(plan.join("resume-local.sh")).status().unwrap();
+    assert!(status.success());
+    assert!(host_sim(&["plan", "--resume", plan.to_str().unwrap()]).contains("all 3 shards are there"));
+}
