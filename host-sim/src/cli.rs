@@ -159,6 +159,7 @@ pub fn execute(command: Command) -> anyhow::Result<String> {
         Command::TrainVictim(opts) => crate::ppo::cli::run(&opts)?,
         Command::TrainStar(opts) => crate::star_train::cli::run(&opts)?,
         Command::Defend(opts) => crate::defend::cli::run(&opts)?,
+        Command::DefendEval(opts) if opts.shard.is_some() => crate::defend::eval::run_shard(&opts)?,
         Command::DefendEval(opts) => crate::defend::eval::run(&opts)?.markdown(),
         Command::StarStudy(opts) => crate::star_study::markdown(&crate::star_study::run(&opts)?),
         Command::Pil(opts) => crate::pil::run(&opts)?.text(),

@@ -108,30 +108,20 @@ impl RunOptions {
     /// The arguments that decide the results, canonical: what a partial records and `merge`
     /// parses back (no shard, partials, threads, trace or quiet flags).
     pub fn argv(&self) -> Vec<String> {
-        let mut a = vec!["--robot".to_string(), self.robot.clone(), "--policy".into(), self.policy.clone()];
-        a.extend(["--attack".to_string(), self.attack.clone()]);
-        let mut opt = |flag: &str, v: Option<String>| {
-            if let Some(v) = v {
-                a.push(flag.into());
-                a.push(v);
-            }
-        };
-        opt("--eps", self.budget.eps.map(|e| e.to_string()));
-        opt("--eps-unit", self.budget.eps_unit.map(|u| u.name().to_string()));
-        opt("--steps", self.steps.map(|s| s.to_string()));
-        opt("--mask", self.mask.as_ref().map(|p| p.display().to_string()));
-        opt("--actuator", self.actuator.map(|m| m.name().to_string()));
-        opt("--sensors", self.sensors.as_ref().map(|p| p.display().to_string()));
-        opt("--json", self.json.as_ref().map(|p| p.display().to_string()));
-        for (flag, v) in [
-            ("--episodes", u64::from(self.episodes)),
-            ("--seed", self.seed),
-            ("--control-steps", u64::from(self.control_steps)),
-        ] {
-            a.push(flag.into());
-            a.push(v.to_string());
-        }
-        a
+        crate::shard::Argv::default()
+            .arg("--robot", &self.robot)
+            .arg("--policy", &self.policy)
+            .arg("--attack", &self.attack)
+            .budget(&self.budget)
+            .opt("--steps", self.steps)
+            .path("--mask", self.mask.as_deref())
+            .opt("--actuator", self.actuator.map(|m| m.name()))
+            .path("--sensors", self.sensors.as_deref())
+            .path("--json", self.json.as_deref())
+            .arg("--episodes", self.episodes)
+            .arg("--seed", self.seed)
+            .arg("--control-steps", self.control_steps)
+            .into_vec()
     }
 
     /// The flags that would do nothing with this attack, refused with the reason (the
@@ -309,7 +299,7 @@ pub fn run_shard(opts: &RunOptions) -> Result<String> {
     let setup = prepared.setup(opts)?;
     crate::batch::check_setup(&setup)?;
     let pool = worker_pool(opts.threads)?;
-    let t0 = Instant::now();
+    let started = Instant::now();
     let mine: Vec<u64> = (0..u64::from(opts.episodes)).filter(|k| shard.owns(*k as usize)).collect();
     let records = pool.install(|| {
         mine.par_iter()
@@ -319,36 +309,23 @@ pub fn run_shard(opts: &RunOptions) -> Result<String> {
             })
             .collect::<Result<Vec<_>>>()
     })?;
-    let partial = crate::shard::Partial {
-        format: crate::shard::PARTIAL_FORMAT.into(),
-        command: "run".into(),
+    let run = crate::shard::ShardRun {
+        command: "run",
         args: opts.argv(),
-        code: crate::shard::code_version(),
         artifacts: prepared.artifacts(),
-        shard: shard.index,
-        shards: shard.count,
+        shard,
         tasks: opts.episodes as usize,
-        wall_s: t0.elapsed().as_secs_f64(),
+        started,
         threads: pool.current_num_threads(),
-        records,
     };
-    let dir =
-        opts.partials.clone().unwrap_or_else(|| crate::wcet::workspace_root().join("target/shards/run"));
-    let path = crate::shard::write_partial(&dir, &partial)?;
-    Ok(format!(
-        "shard {shard}: {} of {} episodes -> {}\n",
-        partial.records.len(),
-        partial.tasks,
-        path.display()
-    ))
+    crate::shard::Partial::new(run, records).write_into(opts.partials.as_deref())
 }
 
 /// `host-sim merge` of run partials: the report and `--json` file of the unsharded run.
 pub fn merge_shards(merged: &crate::shard::Merged) -> Result<String> {
-    use clap::Parser;
-    let argv = ["host-sim", "run"].into_iter().map(String::from).chain(merged.args.iter().cloned());
-    let cli = crate::cli::Cli::try_parse_from(argv).context("the partials' run arguments")?;
-    let Some(crate::cli::Command::Run(opts)) = cli.command else { bail!("the partials do not hold a run") };
+    let crate::cli::Command::Run(opts) = crate::shard::parse_args("run", &merged.args)? else {
+        bail!("the partials do not hold a run")
+    };
     let prepared = Prepared::load(&opts)?;
     if prepared.artifacts() != merged.artifacts {
         bail!("the victim or mask changed since the shards ran: their digests differ from the partials'");

@@ -32,7 +32,10 @@ fn host_sim_fails(args: &[&str]) -> String {
 /// A file's lines without those that give wall time, threads or a rate per wall second (the
 /// only ones allowed to differ between a sharded and an unsharded run).
 fn stable_lines(path: &Path) -> Vec<String> {
-    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let Ok(text) = String::from_utf8(bytes.clone()) else {
+        return vec![format!("{bytes:?}")]; // a figure: every byte
+    };
     let timing = |l: &str| l.contains("wall") || l.contains("threads") || l.contains("per_s");
     text.lines().filter(|l| !timing(l)).map(String::from).collect()
 }
@@ -109,6 +112,27 @@ fn merged_run_shards_equal_the_unsharded_run() {
         };
         assert_eq!(digest(&text), digest(&merged), "{n} shards: the trace digest");
     }
+}
+
+#[test]
+fn merged_defend_eval_shards_equal_the_unsharded_defend_eval() {
+    let dir = temp_dir("defend");
+    let out = dir.join("out");
+    let args =
+        ["defend-eval", "--robot", "anymal", "--episodes", "2", "--control-steps", "10", "--quiet", "--out"];
+    host_sim(&[&args[..], &[out.to_str().unwrap()]].concat());
+    let reference = dir.join("reference");
+    std::fs::rename(&out, &reference).unwrap();
+    let parts = dir.join("parts");
+    for i in 0..3 {
+        let shard = format!("{i}/3");
+        host_sim(
+            &[&args[..], &[out.to_str().unwrap(), "--shard", &shard, "--partials", parts.to_str().unwrap()]]
+                .concat(),
+        );
+    }
+    host_sim(&["merge", parts.to_str().unwrap()]);
+    assert_same_reports(&reference, &out);
 }
 
 #[test]

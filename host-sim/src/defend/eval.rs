@@ -68,9 +68,31 @@ pub struct DefendEvalOptions {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Run only shard I of N (`I/N`, I from 0) of both victims' episodes, into a partial
+    /// result (`--partials`); `host-sim merge` then writes the files.
+    #[arg(long)]
+    pub shard: Option<crate::shard::Shard>,
+    /// Folder for the shard's partial result (default target/shards/defend-eval).
+    #[arg(long, requires = "shard")]
+    pub partials: Option<PathBuf>,
 }
 
 impl DefendEvalOptions {
+    /// The arguments that decide the results, canonical (what a partial records).
+    pub fn argv(&self) -> Vec<String> {
+        crate::shard::Argv::default()
+            .arg("--robot", &self.robot)
+            .opt("--original", self.original.as_ref())
+            .opt("--defended", self.defended.as_ref())
+            .path("--mask", self.mask.as_deref())
+            .budget(&self.budget)
+            .path("--out", self.out.as_deref())
+            .path("--curve", self.curve.as_deref())
+            .arg("--stem", &self.stem)
+            .runs(&self.runs)
+            .into_vec()
+    }
+
     /// The output folder: `--out`, or results/<robot>/.
     pub fn out_dir(&self) -> PathBuf {
         self.out.clone().unwrap_or_else(|| crate::wcet::workspace_root().join("results").join(&self.robot))
@@ -100,6 +122,8 @@ impl DefendEvalOptions {
             curve: None,
             stem: "defense".into(),
             quiet: true,
+            shard: None,
+            partials: None,
         }
     }
 }
@@ -308,50 +332,141 @@ fn evaluate(plan: &Plan<'_>, bar: &indicatif::ProgressBar, source: String) -> Re
     Ok(VictimRows { source, rows })
 }
 
+/// What defend-eval reads, checked.
+struct Inputs {
+    robot: crate::robot_config::RobotConfig,
+    dir: PathBuf,
+    original: crate::eval::inputs::VictimChoice,
+    defended: crate::eval::inputs::VictimChoice,
+    budget: firmware::attack::BudgetSpec,
+    mask: crate::params::Params<firmware::attack::star::MaskBody>,
+    mask_path: PathBuf,
+}
+
+impl Inputs {
+    fn load(o: &DefendEvalOptions) -> Result<Self> {
+        crate::paths::plain_file_name(&o.stem).map_err(|e| anyhow::anyhow!("--stem: {e}"))?;
+        let robot = crate::robots::load_named(&o.robot)?;
+        let dir = crate::robots::robots_dir().join(&o.robot);
+        let original = resolve_victim(o.original.as_deref(), &dir.join(VICTIM_FILE), &robot)?;
+        let default_defended = dir.join(DEFENDED_FILE).display().to_string();
+        let defended =
+            resolve_victim(Some(o.defended.as_deref().unwrap_or(&default_defended)), &dir, &robot)?;
+        let budget = o.budget.spec(&robot).map_err(anyhow::Error::msg)?;
+        let default_mask = crate::provenance::default_mask_path(&dir, budget.unit);
+        let (mask, mask_path) = match resolve_mask(o.mask.as_deref(), &default_mask, &robot)? {
+            MaskChoice::Loaded { body, path } => (body, path),
+            MaskChoice::Missing(note) => anyhow::bail!("{note}"),
+        };
+        let defended_path = PathBuf::from(o.defended.as_deref().unwrap_or(&default_defended));
+        for (artifact, what) in [(&mask_path, "STAR mask"), (&defended_path, "defended victim")] {
+            crate::provenance::warn_if_mismatched(
+                artifact,
+                what,
+                budget.unit,
+                original.body.as_ref().digest(),
+            );
+        }
+        o.runs.check().map_err(anyhow::Error::msg)?;
+        Ok(Self { robot, dir, original, defended, budget, mask, mask_path })
+    }
+
+    /// The original's plan, then the defended victim's.
+    fn plans(&self, r: &PairedRuns) -> [Plan<'_>; 2] {
+        [&self.original, &self.defended].map(|v| Plan {
+            robot: &self.robot,
+            victim: v.body.as_ref(),
+            mask: Some(self.mask.get()),
+            budget: self.budget,
+            episodes: r.episodes,
+            control_steps: r.control_steps,
+            seed: r.seed,
+        })
+    }
+
+    fn artifacts(&self) -> std::collections::BTreeMap<String, String> {
+        [
+            ("original", self.original.body.as_ref().digest()),
+            ("defended", self.defended.body.as_ref().digest()),
+            ("mask", crate::victim::mask_digest(self.mask.get())),
+        ]
+        .into_iter()
+        .map(|(k, d)| (k.to_string(), format!("{d:016x}")))
+        .collect()
+    }
+}
+
 /// Runs `host-sim defend-eval`: both victims under every row, files into the out folder.
 pub fn run(o: &DefendEvalOptions) -> Result<DefenseReport> {
-    crate::paths::plain_file_name(&o.stem).map_err(|e| anyhow::anyhow!("--stem: {e}"))?;
-    let robot = crate::robots::load_named(&o.robot)?;
-    let dir = crate::robots::robots_dir().join(&o.robot);
-    let original = resolve_victim(o.original.as_deref(), &dir.join(VICTIM_FILE), &robot)?;
-    let default_defended = dir.join(DEFENDED_FILE).display().to_string();
-    let defended = resolve_victim(Some(o.defended.as_deref().unwrap_or(&default_defended)), &dir, &robot)?;
-    let budget = o.budget.spec(&robot).map_err(anyhow::Error::msg)?;
-    let default_mask = crate::provenance::default_mask_path(&dir, budget.unit);
-    let (mask, mask_path) = match resolve_mask(o.mask.as_deref(), &default_mask, &robot)? {
-        MaskChoice::Loaded { body, path } => (body, path),
-        MaskChoice::Missing(note) => anyhow::bail!("{note}"),
-    };
-    let defended_path = PathBuf::from(o.defended.as_deref().unwrap_or(&default_defended));
-    for (artifact, what) in [(&mask_path, "STAR mask"), (&defended_path, "defended victim")] {
-        crate::provenance::warn_if_mismatched(artifact, what, budget.unit, original.body.as_ref().digest());
-    }
-    o.runs.check().map_err(anyhow::Error::msg)?;
-    let r = &o.runs;
-    let pool = crate::run_cmd::worker_pool(r.threads)?;
-    let plan = |victim| Plan {
-        robot: &robot,
-        victim,
-        mask: Some(mask.get()),
-        budget,
-        episodes: r.episodes,
-        control_steps: r.control_steps,
-        seed: r.seed,
-    };
-    let total = 2 * runnable_rows(&plan(original.body.as_ref())).len() as u64 * u64::from(r.episodes);
+    let inputs = Inputs::load(o)?;
+    let pool = crate::run_cmd::worker_pool(o.runs.threads)?;
+    let [orig_plan, def_plan] = inputs.plans(&o.runs);
+    let total = 2 * runnable_rows(&orig_plan).len() as u64 * u64::from(o.runs.episodes);
     let bar = if o.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(total) };
     let t0 = Instant::now();
     let (orig_rows, def_rows) = pool.install(|| -> Result<_> {
         Ok((
-            evaluate(&plan(original.body.as_ref()), &bar, original.source.clone())?,
-            evaluate(&plan(defended.body.as_ref()), &bar, defended.source.clone())?,
+            evaluate(&orig_plan, &bar, inputs.original.source.clone())?,
+            evaluate(&def_plan, &bar, inputs.defended.source.clone())?,
         ))
     })?;
     bar.finish_and_clear();
-    let mask_shown = shown(&mask_path);
+    finish(o, &inputs, [orig_rows, def_rows], t0.elapsed().as_secs_f64(), pool.current_num_threads())
+}
+
+/// Runs shard `o.shard` of both victims' episodes and writes its partial.
+pub fn run_shard(o: &DefendEvalOptions) -> Result<String> {
+    let Some(shard) = o.shard else { anyhow::bail!("run_shard without --shard") };
+    let inputs = Inputs::load(o)?;
+    let pool = crate::run_cmd::worker_pool(o.runs.threads)?;
+    let started = Instant::now();
+    let plans = inputs.plans(&o.runs);
+    let (records, tasks) = pool.install(|| crate::eval::rows::run_shard_tasks(&plans, shard, &|| {}))?;
+    let run = crate::shard::ShardRun {
+        command: "defend-eval",
+        args: o.argv(),
+        artifacts: inputs.artifacts(),
+        shard,
+        tasks,
+        started,
+        threads: pool.current_num_threads(),
+    };
+    crate::shard::Partial::new(run, records).write_into(o.partials.as_deref())
+}
+
+/// `host-sim merge` of defend-eval partials: the files the unsharded defend-eval writes.
+pub fn merge_shards(merged: &crate::shard::Merged) -> Result<String> {
+    let crate::cli::Command::DefendEval(o) = crate::shard::parse_args("defend-eval", &merged.args)? else {
+        anyhow::bail!("the partials do not hold a defend-eval")
+    };
+    let inputs = Inputs::load(&o)?;
+    if inputs.artifacts() != merged.artifacts {
+        anyhow::bail!(
+            "the victims or the mask changed since the shards ran: their digests differ from the partials'"
+        );
+    }
+    let mut rows = crate::eval::rows::rows_from_records(&inputs.plans(&o.runs), &merged.records)?.into_iter();
+    let (orig, def) = (rows.next().unwrap_or_default(), rows.next().unwrap_or_default());
+    let orig = VictimRows { source: inputs.original.source.clone(), rows: orig };
+    let def = VictimRows { source: inputs.defended.source.clone(), rows: def };
+    Ok(finish(&o, &inputs, [orig, def], merged.wall_s, merged.threads)?.markdown())
+}
+
+/// The report of both victims' rows, and its files.
+fn finish(
+    o: &DefendEvalOptions,
+    inputs: &Inputs,
+    rows: [VictimRows; 2],
+    wall_s: f64,
+    threads: usize,
+) -> Result<DefenseReport> {
+    let Inputs { robot, dir, original, defended, budget, mask_path, .. } = inputs;
+    let (budget, r) = (*budget, &o.runs);
+    let [orig_rows, def_rows] = rows;
+    let mask_shown = shown(mask_path);
     let report = DefenseReport {
         robot: robot.name.clone(),
-        budget: plan(original.body.as_ref()).applied_budget(),
+        budget: inputs.plans(r)[0].applied_budget(),
         episodes: r.episodes,
         control_steps: r.control_steps,
         seed: r.seed,
@@ -367,8 +482,8 @@ pub fn run(o: &DefendEvalOptions) -> Result<DefenseReport> {
         mask: mask_shown,
         original: orig_rows,
         defended: def_rows,
-        wall_s: t0.elapsed().as_secs_f64(),
-        threads: pool.current_num_threads(),
+        wall_s,
+        threads,
     };
     let out = o.out_dir();
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;

@@ -96,30 +96,16 @@ impl EvalOptions {
     /// The arguments that decide the results, canonical: what a partial records and
     /// `merge` parses back (no shard, partials, threads or quiet flags).
     pub fn argv(&self) -> Vec<String> {
-        let mut a = vec!["--robot".to_string(), self.robot.clone()];
-        let mut opt = |flag: &str, v: Option<String>| {
-            if let Some(v) = v {
-                a.push(flag.into());
-                a.push(v);
-            }
-        };
-        opt("--victim", self.victim.clone());
-        opt("--mask", self.mask.as_ref().map(|p| p.display().to_string()));
-        opt("--eps", self.budget.eps.map(|e| e.to_string()));
-        opt("--eps-unit", self.budget.eps_unit.map(|u| u.name().to_string()));
-        opt("--sensors", self.sensors.as_ref().map(|p| p.display().to_string()));
-        opt("--json", self.json.as_ref().map(|p| p.display().to_string()));
-        opt("--out", self.out.as_ref().map(|p| p.display().to_string()));
-        let r = &self.runs;
-        for (flag, v) in [
-            ("--episodes", u64::from(r.episodes)),
-            ("--control-steps", u64::from(r.control_steps)),
-            ("--seed", r.seed),
-        ] {
-            a.push(flag.into());
-            a.push(v.to_string());
-        }
-        a
+        crate::shard::Argv::default()
+            .arg("--robot", &self.robot)
+            .opt("--victim", self.victim.as_ref())
+            .path("--mask", self.mask.as_deref())
+            .budget(&self.budget)
+            .path("--sensors", self.sensors.as_deref())
+            .path("--json", self.json.as_deref())
+            .path("--out", self.out.as_deref())
+            .runs(&self.runs)
+            .into_vec()
     }
 
     /// Command-line defaults for `robot`, quiet.
@@ -340,17 +326,6 @@ fn write_text(path: &Path, text: &str) -> Result<()> {
         .with_context(|| format!("writing {}", path.display()))
 }
 
-/// Every task of the run, in task order: (job, row, episode).
-fn tasks(jobs: &[Job], opts: &EvalOptions) -> Vec<(usize, firmware::attack::AttackSpec, u64)> {
-    let mut out = Vec::new();
-    for (j, job) in jobs.iter().enumerate() {
-        for spec in runnable_rows(&plan(job, opts)) {
-            out.extend((0..u64::from(opts.runs.episodes)).map(|k| (j, spec, k)));
-        }
-    }
-    out
-}
-
 /// The digests of every job's victim and mask, as partials record them.
 fn artifacts(jobs: &[Job]) -> std::collections::BTreeMap<String, String> {
     let mut a = std::collections::BTreeMap::new();
@@ -366,54 +341,30 @@ fn artifacts(jobs: &[Job]) -> std::collections::BTreeMap<String, String> {
     a
 }
 
-/// Runs shard `shard`'s tasks and writes its partial.
+/// Runs shard `shard`'s episodes and writes its partial.
 fn run_shard(opts: &EvalOptions, jobs: &[Job], shard: crate::shard::Shard, threads: usize) -> Result<()> {
-    use rayon::prelude::*;
-    let t0 = Instant::now();
-    let all = tasks(jobs, opts);
-    let mine: Vec<usize> = (0..all.len()).filter(|t| shard.owns(*t)).collect();
+    let started = Instant::now();
     let plans: Vec<Plan<'_>> = jobs.iter().map(|j| plan(j, opts)).collect();
-    let bar = progress_bar(opts.quiet, mine.len() as u64);
-    let records = mine
-        .par_iter()
-        .map(|&t| {
-            let (j, spec, k) = all[t];
-            let setup = crate::eval::rows::row_setup(&plans[j], spec);
-            crate::batch::check_setup(&setup)?;
-            let result = crate::batch::run_one(&setup, k)?;
-            bar.inc(1);
-            let record = serde_json::to_value(metrics::EpisodeMetrics::of(&result))?;
-            Ok(crate::shard::TaskRecord { task: t, record })
-        })
-        .collect::<Result<Vec<_>>>()?;
+    let bar = progress_bar(opts.quiet, 0);
+    let (records, tasks) = crate::eval::rows::run_shard_tasks(&plans, shard, &|| bar.inc(1))?;
     bar.finish_and_clear();
-    let partial = crate::shard::Partial {
-        format: crate::shard::PARTIAL_FORMAT.into(),
-        command: "eval".into(),
+    let run = crate::shard::ShardRun {
+        command: "eval",
         args: opts.argv(),
-        code: crate::shard::code_version(),
         artifacts: artifacts(jobs),
-        shard: shard.index,
-        shards: shard.count,
-        tasks: all.len(),
-        wall_s: t0.elapsed().as_secs_f64(),
+        shard,
+        tasks,
+        started,
         threads,
-        records,
     };
-    let dir =
-        opts.partials.clone().unwrap_or_else(|| crate::wcet::workspace_root().join("target/shards/eval"));
-    let path = crate::shard::write_partial(&dir, &partial)?;
-    eprintln!("shard {shard}: {} of {} episodes -> {}", partial.records.len(), partial.tasks, path.display());
+    eprint!("{}", crate::shard::Partial::new(run, records).write_into(opts.partials.as_deref())?);
     Ok(())
 }
 
 /// `host-sim merge` of eval partials: the reports the unsharded `eval` writes, from the
 /// merged episodes (the artifacts must still have the digests the partials name).
 pub fn merge_shards(merged: &crate::shard::Merged) -> Result<String> {
-    use clap::Parser;
-    let argv = ["host-sim", "eval"].into_iter().map(String::from).chain(merged.args.iter().cloned());
-    let cli = crate::cli::Cli::try_parse_from(argv).context("the partials' eval arguments")?;
-    let Some(crate::cli::Command::Eval(opts)) = cli.command else {
+    let crate::cli::Command::Eval(opts) = crate::shard::parse_args("eval", &merged.args)? else {
         bail!("the partials do not hold an eval")
     };
     let mut jobs = Vec::new();
@@ -426,28 +377,10 @@ pub fn merge_shards(merged: &crate::shard::Merged) -> Result<String> {
     if artifacts(&jobs) != merged.artifacts {
         bail!("the victims or masks changed since the shards ran: their digests differ from the partials'");
     }
-    let all = tasks(&jobs, &opts);
-    if all.len() != merged.records.len() {
-        bail!("the partials hold {} episodes, the eval has {}", merged.records.len(), all.len());
-    }
-    let mut by_row: std::collections::BTreeMap<(usize, String), Vec<metrics::EpisodeMetrics>> =
-        Default::default();
-    for ((j, spec, _), record) in all.iter().zip(&merged.records) {
-        let m: metrics::EpisodeMetrics =
-            serde_json::from_value(record.clone()).context("an episode record")?;
-        by_row.entry((*j, significance::row_name(*spec))).or_default().push(m);
-    }
+    let plans: Vec<Plan<'_>> = jobs.iter().map(|j| plan(j, &opts)).collect();
+    let rows = crate::eval::rows::rows_from_records(&plans, &merged.records)?;
     let mut reports = Vec::new();
-    for (j, job) in jobs.iter().enumerate() {
-        let rows = runnable_rows(&plan(job, &opts))
-            .into_iter()
-            .map(|spec| {
-                metrics::RowStats::of(
-                    spec,
-                    by_row.remove(&(j, significance::row_name(spec))).unwrap_or_default(),
-                )
-            })
-            .collect();
+    for (job, rows) in jobs.iter().zip(rows) {
         let report = RobotEval::new(meta(job, &opts), rows, merged.wall_s, merged.threads);
         write_files(&report, &job.out, &table_stem(job.budget.unit))?;
         reports.push(report);

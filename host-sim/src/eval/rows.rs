@@ -89,3 +89,65 @@ pub fn run_rows(
         })
         .collect()
 }
+
+/// Every (plan, row, episode) task of `plans`, in task order: what `--shard` splits.
+pub fn tasks(plans: &[Plan<'_>]) -> Vec<(usize, AttackSpec, u64)> {
+    let mut out = Vec::new();
+    for (j, plan) in plans.iter().enumerate() {
+        for spec in runnable_rows(plan) {
+            out.extend((0..u64::from(plan.episodes)).map(|k| (j, spec, k)));
+        }
+    }
+    out
+}
+
+/// Runs the tasks of `plans` that `shard` owns, in parallel on the current rayon pool: each
+/// episode's figures as a record. Returns them and the number of tasks in all.
+pub fn run_shard_tasks(
+    plans: &[Plan<'_>],
+    shard: crate::shard::Shard,
+    progress: &(dyn Fn() + Sync),
+) -> anyhow::Result<(Vec<crate::shard::TaskRecord>, usize)> {
+    use rayon::prelude::*;
+    let all = tasks(plans);
+    let mine: Vec<usize> = (0..all.len()).filter(|t| shard.owns(*t)).collect();
+    let records = mine
+        .par_iter()
+        .map(|&t| {
+            let (j, spec, k) = all[t];
+            let setup = row_setup(&plans[j], spec);
+            crate::batch::check_setup(&setup)?;
+            let result = crate::batch::run_one(&setup, k)?;
+            progress();
+            let record = serde_json::to_value(EpisodeMetrics::of(&result))?;
+            Ok(crate::shard::TaskRecord { task: t, record })
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    Ok((records, all.len()))
+}
+
+/// Every plan's rows from all tasks' records (in task order), as the unsharded run builds
+/// them.
+pub fn rows_from_records(
+    plans: &[Plan<'_>],
+    records: &[serde_json::Value],
+) -> anyhow::Result<Vec<Vec<RowStats>>> {
+    let all = tasks(plans);
+    if all.len() != records.len() {
+        anyhow::bail!("the partials hold {} episodes, the command has {}", records.len(), all.len());
+    }
+    let mut rows: Vec<Vec<RowStats>> = plans.iter().map(|_| Vec::new()).collect();
+    let mut at = 0;
+    for (j, plan) in plans.iter().enumerate() {
+        for spec in runnable_rows(plan) {
+            let n = plan.episodes as usize;
+            let episodes = records[at..at + n]
+                .iter()
+                .map(|r| serde_json::from_value(r.clone()))
+                .collect::<Result<Vec<EpisodeMetrics>, _>>()?;
+            rows[j].push(RowStats::of(spec, episodes));
+            at += n;
+        }
+    }
+    Ok(rows)
+}

@@ -65,6 +65,47 @@ impl Shard {
     }
 }
 
+/// A command line under construction: the canonical arguments a partial records.
+#[derive(Clone, Debug, Default)]
+pub struct Argv(Vec<String>);
+
+impl Argv {
+    /// `flag value`.
+    pub fn arg(mut self, flag: &str, value: impl ToString) -> Self {
+        self.0.extend([flag.to_string(), value.to_string()]);
+        self
+    }
+
+    /// `flag value` when there is a value.
+    pub fn opt(self, flag: &str, value: Option<impl ToString>) -> Self {
+        match value {
+            Some(v) => self.arg(flag, v),
+            None => self,
+        }
+    }
+
+    /// `flag path` when there is a path.
+    pub fn path(self, flag: &str, path: Option<&Path>) -> Self {
+        self.opt(flag, path.map(|p| p.display()))
+    }
+
+    /// `--eps` and `--eps-unit` as given.
+    pub fn budget(self, b: &crate::cli_args::BudgetArgs) -> Self {
+        self.opt("--eps", b.eps).opt("--eps-unit", b.eps_unit.map(|u| u.name()))
+    }
+
+    /// `--episodes`, `--control-steps` and `--seed` (not `--threads`: results do not
+    /// depend on it).
+    pub fn runs(self, r: &crate::cli_args::PairedRuns) -> Self {
+        self.arg("--episodes", r.episodes).arg("--control-steps", r.control_steps).arg("--seed", r.seed)
+    }
+
+    /// The arguments.
+    pub fn into_vec(self) -> Vec<String> {
+        self.0
+    }
+}
+
 /// The format tag of partial files.
 pub const PARTIAL_FORMAT: &str = "host-sim partial result, format 1";
 
@@ -118,6 +159,66 @@ pub fn code_version() -> String {
             format!("host-sim {} exe {:016x}", env!("CARGO_PKG_VERSION"), d.value())
         })
         .clone()
+}
+
+/// What a shard ran, for [`Partial::new`].
+pub struct ShardRun {
+    /// The subcommand.
+    pub command: &'static str,
+    /// Its canonical arguments.
+    pub args: Vec<String>,
+    /// The artifact digests.
+    pub artifacts: BTreeMap<String, String>,
+    /// The shard.
+    pub shard: Shard,
+    /// Tasks in the whole run.
+    pub tasks: usize,
+    /// When the shard started.
+    pub started: std::time::Instant,
+    /// Its worker threads.
+    pub threads: usize,
+}
+
+impl Partial {
+    /// The partial of `run` with its `records`.
+    pub fn new(run: ShardRun, records: Vec<TaskRecord>) -> Self {
+        Self {
+            format: PARTIAL_FORMAT.into(),
+            command: run.command.into(),
+            args: run.args,
+            code: code_version(),
+            artifacts: run.artifacts,
+            shard: run.shard.index,
+            shards: run.shard.count,
+            tasks: run.tasks,
+            wall_s: run.started.elapsed().as_secs_f64(),
+            threads: run.threads,
+            records,
+        }
+    }
+
+    /// Writes it into `dir`, or `target/shards/<command>` by default; returns what to print.
+    pub fn write_into(&self, dir: Option<&Path>) -> Result<String> {
+        let default = crate::wcet::workspace_root().join("target/shards").join(&self.command);
+        let path = write_partial(dir.unwrap_or(&default), self)?;
+        Ok(format!(
+            "shard {}/{}: {} of {} tasks -> {}\n",
+            self.shard,
+            self.shards,
+            self.records.len(),
+            self.tasks,
+            path.display()
+        ))
+    }
+}
+
+/// Parses a partial's arguments back into the command's options.
+pub fn parse_args(command: &str, args: &[String]) -> Result<crate::cli::Command> {
+    use clap::Parser;
+    let argv = ["host-sim", command].into_iter().map(String::from).chain(args.iter().cloned());
+    let cli = crate::cli::Cli::try_parse_from(argv)
+        .with_context(|| format!("the partials' {command} arguments"))?;
+    cli.command.context("the partials name no command")
 }
 
 /// Writes `partial` into `dir` as [`Shard::file_name`] (atomically); returns its path.
@@ -271,7 +372,8 @@ pub fn run_merge(opts: &MergeOptions) -> Result<String> {
     let out = match merged.command.as_str() {
         "eval" => crate::eval::merge_shards(&merged)?,
         "run" => crate::run_cmd::merge_shards(&merged)?,
-        other => bail!("partials of `{other}`: merge reads those of eval and run"),
+        "defend-eval" => crate::defend::eval::merge_shards(&merged)?,
+        other => bail!("partials of `{other}`: merge reads those of eval, run and defend-eval"),
     };
     Ok(format!(
         "merged {} shards of `host-sim {} {}` ({} tasks)\n{out}",
