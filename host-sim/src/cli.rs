@@ -150,7 +150,7 @@ pub fn execute(command: Command) -> anyhow::Result<String> {
     command.check()?;
     Ok(match command {
         Command::Demo { seed, ticks } => crate::demo::run(seed, ticks)?,
-        Command::Run(opts) if opts.shard.is_some() => crate::run_cmd::run_shard(&opts)?,
+        Command::Run(opts) if opts.sharding.shard.is_some() => crate::run_cmd::run_shard(&opts)?,
         Command::Run(opts) => crate::run_cmd::run(&opts)?.text(),
         Command::Eval(opts) => crate::eval::run(&opts)?
             .iter()
@@ -159,7 +159,7 @@ pub fn execute(command: Command) -> anyhow::Result<String> {
         Command::TrainVictim(opts) => crate::ppo::cli::run(&opts)?,
         Command::TrainStar(opts) => crate::star_train::cli::run(&opts)?,
         Command::Defend(opts) => crate::defend::cli::run(&opts)?,
-        Command::DefendEval(opts) if opts.shard.is_some() => crate::defend::eval::run_shard(&opts)?,
+        Command::DefendEval(opts) if opts.sharding.shard.is_some() => crate::defend::eval::run_shard(&opts)?,
         Command::DefendEval(opts) => crate::defend::eval::run(&opts)?.markdown(),
         Command::StarStudy(opts) => crate::star_study::markdown(&crate::star_study::run(&opts)?),
         Command::Pil(opts) => crate::pil::run(&opts)?.text(),

@@ -310,6 +310,7 @@ fn figures(o: &ReproduceOptions, robot: &str, dir: &Path, b: PairedRuns) -> Resu
         runs: b,
         out: Some(dir.into()),
         quiet: true,
+        sharding: Default::default(),
     })?;
     let clean = points.first().map(|p| p.reward_mean).unwrap_or(f64::NAN);
     let at_max: Vec<String> = sweep::ATTACKS

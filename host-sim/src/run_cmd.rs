@@ -69,13 +69,9 @@ pub struct RunOptions {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
-    /// Run only shard I of N (`I/N`, I from 0): episodes `k % N == I`, into a partial result
-    /// (`--partials`); `host-sim merge` then writes the report.
-    #[arg(long)]
-    pub shard: Option<crate::shard::Shard>,
-    /// Folder for the shard's partial result, `shard-I-of-N.json` (default target/shards/run).
-    #[arg(long, requires = "shard")]
-    pub partials: Option<PathBuf>,
+    /// `--shard I/N` and `--partials DIR`: run one shard of the episodes.
+    #[command(flatten)]
+    pub sharding: crate::shard::ShardArgs,
 }
 
 /// The iterative attacks' step count when `--steps` is not given.
@@ -100,8 +96,7 @@ impl RunOptions {
             trace: None,
             json: None,
             quiet: true,
-            shard: None,
-            partials: None,
+            sharding: Default::default(),
         }
     }
 
@@ -288,10 +283,10 @@ pub fn run(opts: &RunOptions) -> Result<RunReport> {
     write_report(opts, robot, summarise(opts, robot, spec, budget, &results, wall_s, threads), &results)
 }
 
-/// Runs shard `opts.shard` of the episodes and writes its partial; returns what it prints.
+/// Runs shard `opts.sharding.shard` of the episodes and writes its partial; returns what it prints.
 pub fn run_shard(opts: &RunOptions) -> Result<String> {
     use rayon::prelude::*;
-    let Some(shard) = opts.shard else { bail!("run_shard without --shard") };
+    let Some(shard) = opts.sharding.shard else { bail!("run_shard without --shard") };
     if opts.trace.is_some() {
         bail!("--trace with --shard: a sharded run keeps per-episode figures only; trace an unsharded run");
     }
@@ -318,7 +313,7 @@ pub fn run_shard(opts: &RunOptions) -> Result<String> {
         started,
         threads: pool.current_num_threads(),
     };
-    crate::shard::Partial::new(run, records).write_into(opts.partials.as_deref())
+    crate::shard::Partial::new(run, records).write_into(opts.sharding.partials.as_deref())
 }
 
 /// `host-sim merge` of run partials: the report and `--json` file of the unsharded run.

@@ -50,25 +50,14 @@ fn assert_same_reports(reference: &Path, merged: &Path) {
     }
 }
 
-const EVAL: [&str; 10] = [
-    "--robot",
-    "anymal",
-    "--eps-unit",
-    "raw",
-    "--episodes",
-    "2",
-    "--control-steps",
-    "10",
-    "--quiet",
-    "--out",
-];
+const EVAL: &str = "--robot anymal --eps-unit raw --episodes 2 --control-steps 10 --quiet --out";
 
 #[test]
 fn merged_eval_shards_equal_the_unsharded_eval_for_1_2_3_and_7_shards() {
     let dir = temp_dir("eval");
     let out = dir.join("out");
     let out_s = out.to_str().unwrap();
-    host_sim(&[&["eval"][..], &EVAL, &[out_s]].concat());
+    host_sim(&[&["eval"][..], &words(EVAL)[..], &[out_s]].concat());
     let reference = dir.join("reference");
     std::fs::rename(&out, &reference).unwrap();
     for n in [1u32, 2, 3, 7] {
@@ -76,8 +65,12 @@ fn merged_eval_shards_equal_the_unsharded_eval_for_1_2_3_and_7_shards() {
         for i in 0..n {
             let shard = format!("{i}/{n}");
             host_sim(
-                &[&["eval"][..], &EVAL, &[out_s, "--shard", &shard, "--partials", parts.to_str().unwrap()]]
-                    .concat(),
+                &[
+                    &["eval"][..],
+                    &words(EVAL)[..],
+                    &[out_s, "--shard", &shard, "--partials", parts.to_str().unwrap()],
+                ]
+                .concat(),
             );
         }
         host_sim(&["merge", parts.to_str().unwrap()]);
@@ -114,25 +107,39 @@ fn merged_run_shards_equal_the_unsharded_run() {
     }
 }
 
-#[test]
-fn merged_defend_eval_shards_equal_the_unsharded_defend_eval() {
-    let dir = temp_dir("defend");
+fn words(s: &str) -> Vec<&str> {
+    s.split(' ').collect()
+}
+
+/// `args` (ending in `--out`) unsharded, then in 3 shards and merged: the same files.
+fn assert_merge_equals_unsharded(name: &str, args: &[&str]) {
+    let dir = temp_dir(name);
     let out = dir.join("out");
-    let args =
-        ["defend-eval", "--robot", "anymal", "--episodes", "2", "--control-steps", "10", "--quiet", "--out"];
-    host_sim(&[&args[..], &[out.to_str().unwrap()]].concat());
+    host_sim(&[args, &[out.to_str().unwrap()]].concat());
     let reference = dir.join("reference");
     std::fs::rename(&out, &reference).unwrap();
     let parts = dir.join("parts");
     for i in 0..3 {
         let shard = format!("{i}/3");
         host_sim(
-            &[&args[..], &[out.to_str().unwrap(), "--shard", &shard, "--partials", parts.to_str().unwrap()]]
+            &[args, &[out.to_str().unwrap(), "--shard", &shard, "--partials", parts.to_str().unwrap()]]
                 .concat(),
         );
     }
     host_sim(&["merge", parts.to_str().unwrap()]);
     assert_same_reports(&reference, &out);
+}
+
+#[test]
+fn merged_defend_eval_shards_equal_the_unsharded_defend_eval() {
+    let args = words("defend-eval --robot anymal --episodes 2 --control-steps 10 --quiet --out");
+    assert_merge_equals_unsharded("defend", &args);
+}
+
+#[test]
+fn merged_sweep_shards_equal_the_unsharded_sweep() {
+    let args = words("sweep --robot anymal --eps 0.05,0.1 --episodes 2 --control-steps 10 --quiet --out");
+    assert_merge_equals_unsharded("sweep", &args);
 }
 
 #[test]
@@ -178,7 +185,7 @@ fn plan_writes_a_slurm_array_a_local_runner_that_merges_and_an_indexed_job() {
     let dir = temp_dir("plan");
     let plan = dir.join("plan");
     let out = dir.join("out");
-    let cmd = [&["eval"][..], &EVAL, &[out.to_str().unwrap()]].concat();
+    let cmd = [&["eval"][..], &words(EVAL)[..], &[out.to_str().unwrap()]].concat();
     host_sim(
         &[
             &["plan", "--shards", "3", "--dir", plan.to_str().unwrap(), "--slurm", "--k8s", "--local", "--"]
@@ -225,7 +232,7 @@ fn plan_writes_a_slurm_array_a_local_runner_that_merges_and_an_indexed_job() {
     let status = Command::new("bash").arg(plan.join("run-local.sh")).status().unwrap();
     assert!(status.success());
     let reference = dir.join("reference");
-    host_sim(&[&["eval"][..], &EVAL, &[reference.to_str().unwrap()]].concat());
+    host_sim(&[&["eval"][..], &words(EVAL)[..], &[reference.to_str().unwrap()]].concat());
     assert_same_reports(&reference, &out);
     // Resume: with one partial gone, only it is listed and rescheduled.
     std::fs::remove_file(plan.join("partials/shard-2-of-3.json")).unwrap();

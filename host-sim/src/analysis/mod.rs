@@ -36,6 +36,14 @@ impl Shipped {
         Self::load_with(name, None)
     }
 
+    /// The digests of the victim and mask, as shard partials record them.
+    pub fn artifacts(&self) -> std::collections::BTreeMap<String, String> {
+        [("victim", self.victim.as_ref().digest()), ("mask", crate::victim::mask_digest(self.mask.get()))]
+            .into_iter()
+            .map(|(k, d)| (k.to_string(), format!("{d:016x}")))
+            .collect()
+    }
+
     /// [`Shipped::load`] with `victim` (a path or `nominal`) in place of the shipped one.
     pub fn load_with(name: &str, victim: Option<&str>) -> Result<Self> {
         let robot = crate::robots::load_named(name)?;
@@ -185,6 +193,7 @@ mod tests {
             runs: crate::cli_args::PairedRuns { episodes: 1, control_steps: 4, seed: 1, threads: Some(1) },
             out: Some(out.clone()),
             quiet: true,
+            sharding: Default::default(),
         };
         let points = sweep::run(&o).unwrap();
         assert_eq!(points.len(), 1 + 2 * sweep::ATTACKS.len());

@@ -39,6 +39,24 @@ pub struct SweepOptions {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// `--shard I/N` and `--partials DIR`: run one shard of the episodes.
+    #[command(flatten)]
+    pub sharding: crate::shard::ShardArgs,
+}
+
+impl SweepOptions {
+    /// The arguments that decide the results, canonical (what a partial records).
+    pub fn argv(&self) -> Vec<String> {
+        let eps =
+            (!self.eps.is_empty()).then(|| self.eps.iter().map(f32::to_string).collect::<Vec<_>>().join(","));
+        crate::shard::Argv::default()
+            .arg("--robot", &self.robot)
+            .opt("--eps", eps)
+            .opt("--eps-unit", self.eps_unit.map(|u| u.name()))
+            .path("--out", self.out.as_deref())
+            .runs(&self.runs)
+            .into_vec()
+    }
 }
 
 /// The files written into the output folder.
@@ -117,16 +135,13 @@ fn budgets(o: &SweepOptions, eps0: f32) -> Result<Vec<f32>> {
     Ok(eps)
 }
 
-/// Runs the sweep, writes its files, returns the points (No Attack first, at eps 0).
-pub fn run(o: &SweepOptions) -> Result<Vec<Point>> {
-    o.runs.check().map_err(anyhow::Error::msg)?;
-    let s = Shipped::load(&o.robot)?;
-    let unit = o.eps_unit.unwrap_or(s.robot.attack_budget.unit);
-    let eps_list = budgets(o, s.robot.attack_budget.eps)?;
-    let dir = out_dir(o.out.as_deref(), &s.robot.name)?;
-    let pool = crate::run_cmd::worker_pool(o.runs.threads)?;
-    let total = (1 + eps_list.len() * ATTACKS.len()) as u64 * u64::from(o.runs.episodes);
-    let bar = if o.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(total) };
+/// The sweep's rows: No Attack at eps 0, then each attack at each budget, with their plans.
+fn rows<'a>(
+    o: &SweepOptions,
+    s: &'a Shipped,
+    unit: BudgetUnit,
+    eps_list: &[f32],
+) -> Vec<(Plan<'a>, AttackSpec)> {
     let plan = |eps| Plan {
         robot: &s.robot,
         victim: s.victim.as_ref(),
@@ -136,18 +151,80 @@ pub fn run(o: &SweepOptions) -> Result<Vec<Point>> {
         control_steps: o.runs.control_steps,
         seed: o.runs.seed,
     };
-    let row = |spec, eps| {
-        bar.set_message(format!("{} eps {eps}", row_name(spec)));
-        pool.install(|| run_row(&plan(eps), spec, &|| bar.inc(1)))
-            .with_context(|| format!("{} at eps {eps}", row_name(spec)))
-    };
-    let mut points = vec![Point::of("No Attack", 0.0, &row(AttackSpec::None, 0.0)?)];
-    for spec in ATTACKS {
-        for &eps in &eps_list {
-            points.push(Point::of(&row_name(spec), eps, &row(spec, eps)?));
-        }
+    let attacked = ATTACKS.into_iter().flat_map(|spec| eps_list.iter().map(move |&eps| (plan(eps), spec)));
+    std::iter::once((plan(0.0), AttackSpec::None)).chain(attacked).collect()
+}
+
+fn point_of(plan: &Plan<'_>, spec: AttackSpec, stats: &RowStats) -> Point {
+    let name = if spec == AttackSpec::None { "No Attack".to_string() } else { row_name(spec) };
+    Point::of(&name, plan.budget.eps, stats)
+}
+
+/// Runs the sweep, writes its files, returns the points (No Attack first, at eps 0).
+pub fn run(o: &SweepOptions) -> Result<Vec<Point>> {
+    o.runs.check().map_err(anyhow::Error::msg)?;
+    let s = Shipped::load(&o.robot)?;
+    let unit = o.eps_unit.unwrap_or(s.robot.attack_budget.unit);
+    let eps_list = budgets(o, s.robot.attack_budget.eps)?;
+    let pool = crate::run_cmd::worker_pool(o.runs.threads)?;
+    let rows = rows(o, &s, unit, &eps_list);
+    if let Some(shard) = o.sharding.shard {
+        let started = std::time::Instant::now();
+        let (records, tasks) = pool.install(|| crate::eval::rows::run_shard_tasks(&rows, shard, &|| {}))?;
+        let run = crate::shard::ShardRun {
+            command: "sweep",
+            args: o.argv(),
+            artifacts: s.artifacts(),
+            shard,
+            tasks,
+            started,
+            threads: pool.current_num_threads(),
+        };
+        eprint!("{}", crate::shard::Partial::new(run, records).write_into(o.sharding.partials.as_deref())?);
+        return Ok(Vec::new());
+    }
+    let total = rows.len() as u64 * u64::from(o.runs.episodes);
+    let bar = if o.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(total) };
+    let mut points = Vec::new();
+    for (plan, spec) in &rows {
+        bar.set_message(format!("{} eps {}", row_name(*spec), plan.budget.eps));
+        let stats = pool
+            .install(|| run_row(plan, *spec, &|| bar.inc(1)))
+            .with_context(|| format!("{} at eps {}", row_name(*spec), plan.budget.eps))?;
+        points.push(point_of(plan, *spec, &stats));
     }
     bar.finish_and_clear();
+    write_outputs(o, &s, unit, &eps_list, &points)?;
+    Ok(points)
+}
+
+/// `host-sim merge` of sweep partials: the files the unsharded sweep writes.
+pub fn merge_shards(merged: &crate::shard::Merged) -> Result<String> {
+    let crate::cli::Command::Sweep(o) = crate::shard::parse_args("sweep", &merged.args)? else {
+        bail!("the partials do not hold a sweep")
+    };
+    let s = Shipped::load(&o.robot)?;
+    if s.artifacts() != merged.artifacts {
+        bail!("the victim or the mask changed since the shards ran: their digests differ from the partials'");
+    }
+    let unit = o.eps_unit.unwrap_or(s.robot.attack_budget.unit);
+    let eps_list = budgets(&o, s.robot.attack_budget.eps)?;
+    let rows = rows(&o, &s, unit, &eps_list);
+    let stats = crate::eval::rows::rows_from_records(&rows, &merged.records)?;
+    let points: Vec<Point> =
+        rows.iter().zip(&stats).map(|((plan, spec), st)| point_of(plan, *spec, st)).collect();
+    write_outputs(&o, &s, unit, &eps_list, &points)?;
+    Ok("wrote sweep.png, sweep.json, sweep.md\n".into())
+}
+
+fn write_outputs(
+    o: &SweepOptions,
+    s: &Shipped,
+    unit: BudgetUnit,
+    eps_list: &[f32],
+    points: &[Point],
+) -> Result<()> {
+    let dir = out_dir(o.out.as_deref(), &s.robot.name)?;
     let command = format!(
         "host-sim sweep --robot {} --eps {} --eps-unit {} --episodes {} --control-steps {} --seed {}",
         s.robot.name,
@@ -164,7 +241,7 @@ pub fn run(o: &SweepOptions) -> Result<Vec<Point>> {
         s.robot.attack_budget.eps,
         s.robot.attack_budget.unit.name()
     );
-    panels_png(&dir.join("sweep.png"), &title, &panels(&points, unit), 3, (520, 400))?;
+    panels_png(&dir.join("sweep.png"), &title, &panels(points, unit), 3, (520, 400))?;
     write_json(
         &dir.join("sweep.json"),
         &json!({
@@ -174,10 +251,10 @@ pub fn run(o: &SweepOptions) -> Result<Vec<Point>> {
     )?;
     crate::image_io::write_atomic(
         &dir.join("sweep.md"),
-        markdown(&s.robot.name, &command, &points, unit).as_bytes(),
+        markdown(&s.robot.name, &command, points, unit).as_bytes(),
     )
     .with_context(|| format!("writing {}", dir.join("sweep.md").display()))?;
-    Ok(points)
+    Ok(())
 }
 
 /// Reward, velocity and fall-rate panels, one series per attack plus No Attack (flat).
@@ -247,6 +324,7 @@ mod tests {
             runs: PairedRuns { episodes: 1, control_steps: 1, seed: 1, threads: None },
             out: None,
             quiet: true,
+            sharding: Default::default(),
         }
     }
 

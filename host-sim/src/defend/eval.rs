@@ -68,13 +68,9 @@ pub struct DefendEvalOptions {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
-    /// Run only shard I of N (`I/N`, I from 0) of both victims' episodes, into a partial
-    /// result (`--partials`); `host-sim merge` then writes the files.
-    #[arg(long)]
-    pub shard: Option<crate::shard::Shard>,
-    /// Folder for the shard's partial result (default target/shards/defend-eval).
-    #[arg(long, requires = "shard")]
-    pub partials: Option<PathBuf>,
+    /// `--shard I/N` and `--partials DIR`: run one shard of the episodes.
+    #[command(flatten)]
+    pub sharding: crate::shard::ShardArgs,
 }
 
 impl DefendEvalOptions {
@@ -122,8 +118,7 @@ impl DefendEvalOptions {
             curve: None,
             stem: "defense".into(),
             quiet: true,
-            shard: None,
-            partials: None,
+            sharding: Default::default(),
         }
     }
 }
@@ -414,14 +409,15 @@ pub fn run(o: &DefendEvalOptions) -> Result<DefenseReport> {
     finish(o, &inputs, [orig_rows, def_rows], t0.elapsed().as_secs_f64(), pool.current_num_threads())
 }
 
-/// Runs shard `o.shard` of both victims' episodes and writes its partial.
+/// Runs shard `o.sharding.shard` of both victims' episodes and writes its partial.
 pub fn run_shard(o: &DefendEvalOptions) -> Result<String> {
-    let Some(shard) = o.shard else { anyhow::bail!("run_shard without --shard") };
+    let Some(shard) = o.sharding.shard else { anyhow::bail!("run_shard without --shard") };
     let inputs = Inputs::load(o)?;
     let pool = crate::run_cmd::worker_pool(o.runs.threads)?;
     let started = Instant::now();
     let plans = inputs.plans(&o.runs);
-    let (records, tasks) = pool.install(|| crate::eval::rows::run_shard_tasks(&plans, shard, &|| {}))?;
+    let rows = crate::eval::rows::plan_rows(&plans);
+    let (records, tasks) = pool.install(|| crate::eval::rows::run_shard_tasks(&rows, shard, &|| {}))?;
     let run = crate::shard::ShardRun {
         command: "defend-eval",
         args: o.argv(),
@@ -431,7 +427,7 @@ pub fn run_shard(o: &DefendEvalOptions) -> Result<String> {
         started,
         threads: pool.current_num_threads(),
     };
-    crate::shard::Partial::new(run, records).write_into(o.partials.as_deref())
+    crate::shard::Partial::new(run, records).write_into(o.sharding.partials.as_deref())
 }
 
 /// `host-sim merge` of defend-eval partials: the files the unsharded defend-eval writes.
@@ -445,7 +441,8 @@ pub fn merge_shards(merged: &crate::shard::Merged) -> Result<String> {
             "the victims or the mask changed since the shards ran: their digests differ from the partials'"
         );
     }
-    let mut rows = crate::eval::rows::rows_from_records(&inputs.plans(&o.runs), &merged.records)?.into_iter();
+    let mut rows =
+        crate::eval::rows::plan_rows_from_records(&inputs.plans(&o.runs), &merged.records)?.into_iter();
     let (orig, def) = (rows.next().unwrap_or_default(), rows.next().unwrap_or_default());
     let orig = VictimRows { source: inputs.original.source.clone(), rows: orig };
     let def = VictimRows { source: inputs.defended.source.clone(), rows: def };

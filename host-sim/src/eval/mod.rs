@@ -83,13 +83,9 @@ pub struct EvalOptions {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
-    /// Run only shard I of N (`I/N`, I from 0): the episodes `t % N == I` of all rows, into a
-    /// partial result (`--partials`); `host-sim merge` then writes the reports.
-    #[arg(long)]
-    pub shard: Option<crate::shard::Shard>,
-    /// Folder for the shard's partial result, `shard-I-of-N.json` (default target/shards/eval).
-    #[arg(long, requires = "shard")]
-    pub partials: Option<PathBuf>,
+    /// `--shard I/N` and `--partials DIR`: run one shard of the episodes.
+    #[command(flatten)]
+    pub sharding: crate::shard::ShardArgs,
 }
 
 impl EvalOptions {
@@ -120,8 +116,7 @@ impl EvalOptions {
             json: None,
             out: None,
             quiet: true,
-            shard: None,
-            partials: None,
+            sharding: Default::default(),
         }
     }
 }
@@ -166,7 +161,7 @@ pub fn run(opts: &EvalOptions) -> Result<Vec<RobotEval>> {
         }
     }
     let pool = worker_pool(opts.runs.threads)?;
-    if let Some(shard) = opts.shard {
+    if let Some(shard) = opts.sharding.shard {
         pool.install(|| run_shard(opts, &jobs, shard, pool.current_num_threads()))?;
         return Ok(Vec::new());
     }
@@ -346,7 +341,8 @@ fn run_shard(opts: &EvalOptions, jobs: &[Job], shard: crate::shard::Shard, threa
     let started = Instant::now();
     let plans: Vec<Plan<'_>> = jobs.iter().map(|j| plan(j, opts)).collect();
     let bar = progress_bar(opts.quiet, 0);
-    let (records, tasks) = crate::eval::rows::run_shard_tasks(&plans, shard, &|| bar.inc(1))?;
+    let rows = crate::eval::rows::plan_rows(&plans);
+    let (records, tasks) = crate::eval::rows::run_shard_tasks(&rows, shard, &|| bar.inc(1))?;
     bar.finish_and_clear();
     let run = crate::shard::ShardRun {
         command: "eval",
@@ -357,7 +353,7 @@ fn run_shard(opts: &EvalOptions, jobs: &[Job], shard: crate::shard::Shard, threa
         started,
         threads,
     };
-    eprint!("{}", crate::shard::Partial::new(run, records).write_into(opts.partials.as_deref())?);
+    eprint!("{}", crate::shard::Partial::new(run, records).write_into(opts.sharding.partials.as_deref())?);
     Ok(())
 }
 
@@ -378,7 +374,7 @@ pub fn merge_shards(merged: &crate::shard::Merged) -> Result<String> {
         bail!("the victims or masks changed since the shards ran: their digests differ from the partials'");
     }
     let plans: Vec<Plan<'_>> = jobs.iter().map(|j| plan(j, &opts)).collect();
-    let rows = crate::eval::rows::rows_from_records(&plans, &merged.records)?;
+    let rows = crate::eval::rows::plan_rows_from_records(&plans, &merged.records)?;
     let mut reports = Vec::new();
     for (job, rows) in jobs.iter().zip(rows) {
         let report = RobotEval::new(meta(job, &opts), rows, merged.wall_s, merged.threads);

@@ -90,32 +90,34 @@ pub fn run_rows(
         .collect()
 }
 
-/// Every (plan, row, episode) task of `plans`, in task order: what `--shard` splits.
-pub fn tasks(plans: &[Plan<'_>]) -> Vec<(usize, AttackSpec, u64)> {
-    let mut out = Vec::new();
-    for (j, plan) in plans.iter().enumerate() {
-        for spec in runnable_rows(plan) {
-            out.extend((0..u64::from(plan.episodes)).map(|k| (j, spec, k)));
-        }
-    }
-    out
+/// Every row of every plan, plan by plan, in table order: what a sharded command splits.
+pub fn plan_rows<'a>(plans: &[Plan<'a>]) -> Vec<(Plan<'a>, AttackSpec)> {
+    plans.iter().flat_map(|p| runnable_rows(p).into_iter().map(move |s| (*p, s))).collect()
 }
 
-/// Runs the tasks of `plans` that `shard` owns, in parallel on the current rayon pool: each
+/// Every (row, episode) task of `rows`, in task order: what `--shard` splits.
+pub fn tasks(rows: &[(Plan<'_>, AttackSpec)]) -> Vec<(usize, u64)> {
+    rows.iter()
+        .enumerate()
+        .flat_map(|(r, (plan, _))| (0..u64::from(plan.episodes)).map(move |k| (r, k)))
+        .collect()
+}
+
+/// Runs the tasks of `rows` that `shard` owns, in parallel on the current rayon pool: each
 /// episode's figures as a record. Returns them and the number of tasks in all.
 pub fn run_shard_tasks(
-    plans: &[Plan<'_>],
+    rows: &[(Plan<'_>, AttackSpec)],
     shard: crate::shard::Shard,
     progress: &(dyn Fn() + Sync),
 ) -> anyhow::Result<(Vec<crate::shard::TaskRecord>, usize)> {
     use rayon::prelude::*;
-    let all = tasks(plans);
+    let all = tasks(rows);
     let mine: Vec<usize> = (0..all.len()).filter(|t| shard.owns(*t)).collect();
     let records = mine
         .par_iter()
         .map(|&t| {
-            let (j, spec, k) = all[t];
-            let setup = row_setup(&plans[j], spec);
+            let (r, k) = all[t];
+            let setup = row_setup(&rows[r].0, rows[r].1);
             crate::batch::check_setup(&setup)?;
             let result = crate::batch::run_one(&setup, k)?;
             progress();
@@ -126,28 +128,34 @@ pub fn run_shard_tasks(
     Ok((records, all.len()))
 }
 
-/// Every plan's rows from all tasks' records (in task order), as the unsharded run builds
+/// Every row's stats from all tasks' records (in task order), as the unsharded run builds
 /// them.
 pub fn rows_from_records(
-    plans: &[Plan<'_>],
+    rows: &[(Plan<'_>, AttackSpec)],
     records: &[serde_json::Value],
-) -> anyhow::Result<Vec<Vec<RowStats>>> {
-    let all = tasks(plans);
-    if all.len() != records.len() {
-        anyhow::bail!("the partials hold {} episodes, the command has {}", records.len(), all.len());
+) -> anyhow::Result<Vec<RowStats>> {
+    if tasks(rows).len() != records.len() {
+        anyhow::bail!("the partials hold {} episodes, the command has {}", records.len(), tasks(rows).len());
     }
-    let mut rows: Vec<Vec<RowStats>> = plans.iter().map(|_| Vec::new()).collect();
     let mut at = 0;
-    for (j, plan) in plans.iter().enumerate() {
-        for spec in runnable_rows(plan) {
+    rows.iter()
+        .map(|(plan, spec)| {
             let n = plan.episodes as usize;
             let episodes = records[at..at + n]
                 .iter()
                 .map(|r| serde_json::from_value(r.clone()))
                 .collect::<Result<Vec<EpisodeMetrics>, _>>()?;
-            rows[j].push(RowStats::of(spec, episodes));
             at += n;
-        }
-    }
-    Ok(rows)
+            Ok(RowStats::of(*spec, episodes))
+        })
+        .collect()
+}
+
+/// [`rows_from_records`] of [`plan_rows`], grouped back by plan.
+pub fn plan_rows_from_records(
+    plans: &[Plan<'_>],
+    records: &[serde_json::Value],
+) -> anyhow::Result<Vec<Vec<RowStats>>> {
+    let mut flat = rows_from_records(&plan_rows(plans), records)?.into_iter();
+    Ok(plans.iter().map(|p| flat.by_ref().take(runnable_rows(p).len()).collect()).collect())
 }

@@ -65,6 +65,19 @@ impl Shard {
     }
 }
 
+/// The sharding flags of a command that can be sharded.
+#[derive(clap::Args, Clone, Debug, Default, PartialEq)]
+pub struct ShardArgs {
+    /// Run only shard I of N (`I/N`, I from 0): the tasks `t % N == I` (episodes of the
+    /// rows), into a partial result; `host-sim merge` then writes the reports.
+    #[arg(long)]
+    pub shard: Option<Shard>,
+    /// Folder for the shard's partial result, `shard-I-of-N.json` (default
+    /// target/shards/<command>).
+    #[arg(long, requires = "shard")]
+    pub partials: Option<PathBuf>,
+}
+
 /// A command line under construction: the canonical arguments a partial records.
 #[derive(Clone, Debug, Default)]
 pub struct Argv(Vec<String>);
@@ -373,7 +386,8 @@ pub fn run_merge(opts: &MergeOptions) -> Result<String> {
         "eval" => crate::eval::merge_shards(&merged)?,
         "run" => crate::run_cmd::merge_shards(&merged)?,
         "defend-eval" => crate::defend::eval::merge_shards(&merged)?,
-        other => bail!("partials of `{other}`: merge reads those of eval, run and defend-eval"),
+        "sweep" => crate::analysis::sweep::merge_shards(&merged)?,
+        other => bail!("partials of `{other}`: merge reads those of eval, run, defend-eval and sweep"),
     };
     Ok(format!(
         "merged {} shards of `host-sim {} {}` ({} tasks)\n{out}",
