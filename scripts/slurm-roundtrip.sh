@@ -22,7 +22,7 @@ cleanup() {
 }
 trap cleanup EXIT
 
-"$HS" plan --shards "$SHARDS" --dir "$W/plan" --slurm --local -- "${ARGS[@]}" --out "$W/sharded"
+plan=(plan --shards "$SHARDS" --dir "$W/plan" --slurm --local)
 mode=slurm
 if ! command -v sbatch >/dev/null; then
   bash scripts/local-slurm.sh install >/dev/null || true
@@ -32,7 +32,10 @@ if ! out=$(bash scripts/local-slurm.sh start 2>&1); then
 fi
 if [ "$mode" = slurm ]; then
   export SLURM_CONF=$STAR_SLURM_DIR/slurm.conf
-  merge_id=$(bash "$W/plan/submit.sh")
+  out=$("$HS" "${plan[@]}" --submit -- "${ARGS[@]}" --out "$W/sharded")
+  echo "$out"
+  merge_id=$(echo "$out" | sed -n 's/^submitted; merge job \([0-9]*\).*/\1/p')
+  [ -n "$merge_id" ] || { echo "plan --submit gave no merge job id" >&2; exit 1; }
   echo "submitted $SHARDS shards and merge job $merge_id"
   for _ in $(seq 240); do
     if [ -z "$(squeue -h -j "$merge_id" 2>/dev/null)" ]; then break; fi
@@ -45,6 +48,7 @@ if [ "$mode" = slurm ]; then
     exit 1
   fi
 else
+  "$HS" "${plan[@]}" -- "${ARGS[@]}" --out "$W/sharded"
   bash "$W/plan/run-local.sh"
 fi
 sharded_s=$(( $(date +%s) - start ))

@@ -47,6 +47,9 @@ pub struct PlanOptions {
     /// List the missing shards of the plan in DIR and write scripts that rerun only them.
     #[arg(long, conflicts_with_all = ["shards", "dir"])]
     pub resume: Option<PathBuf>,
+    /// Submit to Slurm at once (`submit.sh`; with --resume, `submit.sh resume.sbatch`).
+    #[arg(long)]
+    pub submit: bool,
     /// The command to shard and its arguments: `eval ...` or `run ...`.
     #[arg(last = true)]
     pub command: Vec<String>,
@@ -187,7 +190,11 @@ fn write(path: &Path, text: &str, executable: bool) -> Result<()> {
 /// Runs `host-sim plan`; returns what it prints.
 pub fn run(o: &PlanOptions) -> Result<String> {
     if let Some(dir) = &o.resume {
-        return resume(dir);
+        let (text, missing) = resume(dir)?;
+        return match (o.submit, missing) {
+            (true, true) => Ok(text + &submit(dir, "resume.sbatch")?),
+            _ => Ok(text),
+        };
     }
     let (Some(shards), Some(dir)) = (o.shards, o.dir.as_ref()) else {
         bail!("--shards and --dir are required")
@@ -242,15 +249,34 @@ pub fn run(o: &PlanOptions) -> Result<String> {
         write(&dir.join("run-local.sh"), &local_script(&plan, &dir, &all, o.jobs.max(1)), true)?;
         wrote.push("run-local.sh");
     }
-    Ok(format!(
+    let text = format!(
         "planned {shards} shards of `host-sim {}` in {}: {}\n",
         o.command.join(" "),
         dir.display(),
         wrote.join(", ")
-    ))
+    );
+    match (o.submit, o.slurm) {
+        (true, true) => Ok(text + &submit(&dir, "shards.sbatch")?),
+        (true, false) => bail!("--submit submits to Slurm: add --slurm"),
+        _ => Ok(text),
+    }
 }
 
-fn resume(dir: &Path) -> Result<String> {
+/// Runs `submit.sh ARRAY_SCRIPT` in `dir`; returns the merge job's id line.
+fn submit(dir: &Path, array_script: &str) -> Result<String> {
+    let out = std::process::Command::new("bash")
+        .arg(dir.join("submit.sh"))
+        .arg(array_script)
+        .output()
+        .context("running submit.sh (is Slurm's sbatch on PATH?)")?;
+    if !out.status.success() {
+        bail!("submit.sh {array_script} failed: {}", String::from_utf8_lossy(&out.stderr).trim());
+    }
+    Ok(format!("submitted; merge job {}", String::from_utf8_lossy(&out.stdout)))
+}
+
+/// What `--resume` prints, and whether shards are missing.
+fn resume(dir: &Path) -> Result<(String, bool)> {
     let text = std::fs::read_to_string(dir.join("plan.json"))
         .with_context(|| format!("reading {}/plan.json", dir.display()))?;
     let plan: PlanFile = serde_json::from_str(&text).context("plan.json")?;
@@ -263,22 +289,22 @@ fn resume(dir: &Path) -> Result<String> {
     };
     let missing = super::missing(plan.shards, &present);
     if missing.is_empty() {
-        return Ok(format!(
-            "all {} shards are there: host-sim merge {}\n",
-            plan.shards,
-            plan.partials.display()
+        return Ok((
+            format!("all {} shards are there: host-sim merge {}\n", plan.shards, plan.partials.display()),
+            false,
         ));
     }
     write(&dir.join("resume.sbatch"), &sbatch_script(&plan, dir, &missing), true)?;
     write(&dir.join("resume-local.sh"), &local_script(&plan, dir, &missing, 2), true)?;
     let names: Vec<String> =
         missing.iter().map(|i| Shard { index: *i, count: plan.shards }.to_string()).collect();
-    Ok(format!(
+    let text = format!(
         "{} of {} shards missing: {}\nrerun them: {}/submit.sh resume.sbatch (Slurm) or {}/resume-local.sh\n",
         missing.len(),
         plan.shards,
         names.join(", "),
         dir.display(),
         dir.display()
-    ))
+    );
+    Ok((text, true))
 }
