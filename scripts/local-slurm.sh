@@ -14,8 +14,11 @@ sudo_if() { if [ "$(id -u)" = 0 ]; then "$@"; else sudo "$@"; fi; }
 
 case "${1:-}" in
 install)
-  sudo_if env DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends \
-    slurmctld slurmd slurm-client munge
+  pkgs=(slurmctld slurmd slurm-client munge)
+  if ! sudo_if env DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends "${pkgs[@]}"; then
+    sudo_if apt-get update -q
+    sudo_if env DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends "${pkgs[@]}"
+  fi
   ;;
 start)
   mkdir -p "$D/state" "$D/spool" "$D/munge"
