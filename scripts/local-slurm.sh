@@ -9,6 +9,8 @@
 set -euo pipefail
 D=${STAR_SLURM_DIR:-/tmp/star-slurm}
 export SLURM_CONF=$D/slurm.conf
+# The daemons live in /usr/sbin, which a non-root PATH may lack.
+export PATH=$PATH:/usr/sbin:/sbin
 
 sudo_if() { if [ "$(id -u)" = 0 ]; then "$@"; else sudo "$@"; fi; }
 
