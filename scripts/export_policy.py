@@ -40,13 +40,17 @@ def safetensors_bytes(tensors):
 
 
 def load_state_dict(path):
+    """The actor's state dict; rsl_rl 2.x keeps the observation normaliser beside it, in
+    `obs_norm_state_dict`, whose tensors are returned here as `obs_normalizer.*`."""
     if path.suffix == ".npz":
         return {k: np.asarray(v) for k, v in np.load(path).items()}
     import torch  # only for .pt checkpoints
 
     ckpt = torch.load(path, map_location="cpu")
-    state = ckpt.get("model_state_dict", ckpt)
-    return {k: v.detach().cpu().numpy() for k, v in state.items()}
+    state = {k: v.detach().cpu().numpy() for k, v in ckpt.get("model_state_dict", ckpt).items()}
+    for k, v in (ckpt.get("obs_norm_state_dict") or {}).items():
+        state["obs_normalizer." + k] = v.detach().cpu().numpy()
+    return state
 
 
 def leg_permutation(order, per_leg=3):
@@ -65,6 +69,7 @@ def main():
     ap.add_argument("--obs-scales", default="2.0,0.25,1.0,0.05", help="lin_vel, ang_vel, dof_pos, dof_vel")
     ap.add_argument("--command-scales", default="2.0,2.0,0.25")
     ap.add_argument("--reorder-legs", help="the policy's leg i is the robot's leg ORDER[i], e.g. 0,2,1,3")
+    ap.add_argument("--normaliser-eps", type=float, default=1e-2, help="rsl_rl EmpiricalNormalization's eps")
     a = ap.parse_args()
 
     state = load_state_dict(a.checkpoint)
@@ -83,8 +88,15 @@ def main():
     n_in = tensors["layers.0.weight"].shape[1]
     for prefix in ("actor_obs_normalizer.", "obs_normalizer."):
         if prefix + "_mean" in state:
+            # rsl_rl's EmpiricalNormalization divides by sqrt(var) + eps (eps = --normaliser-eps);
+            # the firmware by sqrt(var + 1e-8): export the variance that gives the same divisor.
+            std = np.sqrt(state[prefix + "_var"].reshape(-1).astype(np.float64)) + a.normaliser_eps
             tensors["obs_mean"] = state[prefix + "_mean"].reshape(-1).astype(np.float32)
-            tensors["obs_var"] = state[prefix + "_var"].reshape(-1).astype(np.float32)
+            tensors["obs_var"] = np.maximum(std * std - 1e-8, 0.0).astype(np.float32)
+            print(f"normaliser: {prefix}_mean / _var (divisor sqrt(var) + {a.normaliser_eps})")
+            break
+    else:
+        print("normaliser: none in the checkpoint (the spec leaves it out: mean 0, variance 1)")
     if a.reorder_legs:
         perm = leg_permutation([int(x) for x in a.reorder_legs.split(",")])
         inv = np.argsort(perm)

@@ -62,7 +62,7 @@ CONF
   slurmctld -f "$SLURM_CONF"
   sudo_if env SLURM_CONF="$SLURM_CONF" slurmd -f "$SLURM_CONF"
   for _ in $(seq 60); do
-    if sinfo -h -o '%T' 2>/dev/null | grep -qE '^(idle|mixed|allocated)'; then
+    if sinfo -h -o '%T' 2>/dev/null | grep -qE '^(idle|mixed|allocated)$'; then
       echo "SLURM_CONF=$SLURM_CONF"
       exit 0
     fi

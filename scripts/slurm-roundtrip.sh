@@ -18,7 +18,7 @@ start=$(date +%s)
 ok=0
 cleanup() {
   bash scripts/local-slurm.sh stop >/dev/null 2>&1 || true
-  if [ "$ok" = 1 ]; then rm -rf "$W"; else echo "kept $W for its logs" >&2; fi
+  if [ "$ok" = 1 ]; then rm -rf "$W" 2>/dev/null || true; else echo "kept $W for its logs" >&2; fi
 }
 trap cleanup EXIT
 

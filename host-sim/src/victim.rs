@@ -129,13 +129,20 @@ impl<'a> PolicyRef<'a> {
         }
     }
 
-    /// FNV-1a digest of the network's values ([`net_digest`] for a fixed victim; every
-    /// part of an imported one).
+    /// FNV-1a digest of the network ([`net_digest`] for a fixed victim; for an imported
+    /// one, its shape, activations, layout and every value).
     pub fn digest(&self) -> u64 {
         match self {
             Self::Fixed(body) => net_digest(*body),
             Self::Imported(p) => {
                 let mut d = firmware::digest::Digest::default();
+                for l in p.shape.layers() {
+                    d.bytes(&[l.inputs.to_le_bytes(), l.outputs.to_le_bytes()].concat());
+                    d.bytes(format!("{:?}", l.activation).as_bytes());
+                }
+                for s in p.layout.sources() {
+                    d.f32s(&[f32::from(s.kind.code()), s.scale, s.offset, s.kind.param()]);
+                }
                 for part in [p.obs_mean, p.obs_var, p.out_offset, p.out_scale, p.out_std, p.params] {
                     d.f32s(part);
                 }

@@ -280,13 +280,26 @@ fn resume(dir: &Path) -> Result<(String, bool)> {
     let text = std::fs::read_to_string(dir.join("plan.json"))
         .with_context(|| format!("reading {}/plan.json", dir.display()))?;
     let plan: PlanFile = serde_json::from_str(&text).context("plan.json")?;
-    let present: Vec<u32> = if plan.partials.is_dir() {
-        read_partials(std::slice::from_ref(&plan.partials))
-            .map(|ps| ps.iter().map(|(_, p)| p.shard).collect())
-            .unwrap_or_default()
-    } else {
-        Vec::new()
-    };
+    let any = std::fs::read_dir(&plan.partials)
+        .map(|d| d.flatten().any(|e| e.file_name().to_string_lossy().starts_with("shard-")))
+        .unwrap_or(false);
+    // A partial of another plan (other shard count or command) does not count as done.
+    let command = plan.command.first().map(String::as_str).unwrap_or_default();
+    let mut present = Vec::new();
+    if any {
+        for (path, p) in read_partials(std::slice::from_ref(&plan.partials))? {
+            if p.shards == plan.shards && p.command == command {
+                present.push(p.shard);
+            } else {
+                log::warn!(
+                    "{}: a partial of another plan ({} shards of {}), not counted",
+                    path.display(),
+                    p.shards,
+                    p.command
+                );
+            }
+        }
+    }
     let missing = super::missing(plan.shards, &present);
     if missing.is_empty() {
         return Ok((
