@@ -83,6 +83,8 @@ pub struct ImportedPolicy<'w> {
     sensor: [u8; MAX_WIDTH],
     /// `d s_k / d obs_j` for that input: the source's scale over `in_std`.
     d_input: [f32; MAX_WIDTH],
+    /// The output offset as an array (the nominal pose relative joint angles read).
+    nominal: [f32; NUM_JOINTS],
 }
 
 impl<'w> ImportedPolicy<'w> {
@@ -112,7 +114,9 @@ impl<'w> ImportedPolicy<'w> {
             in_std: [1.0; MAX_WIDTH],
             sensor: [NO_SENSOR; MAX_WIDTH],
             d_input: [0.0; MAX_WIDTH],
+            nominal: [0.0; NUM_JOINTS],
         };
+        policy.nominal.copy_from_slice(parts.out_offset);
         for k in 0..n_in {
             let std = libm::sqrtf(parts.obs_var[k] + NORM_EPSILON);
             policy.in_std[k] = std;
@@ -131,14 +135,12 @@ impl<'w> ImportedPolicy<'w> {
 
     /// The nominal pose (rad): the output offset, which relative joint angles are taken from.
     pub fn nominal(&self) -> [f32; NUM_JOINTS] {
-        let mut n = [0.0; NUM_JOINTS];
-        n.copy_from_slice(self.parts.out_offset);
-        n
+        self.nominal
     }
 
     /// The normalised network input for `obs` after `last`, into `s` (the input width).
     pub fn input(&self, obs: &Observation, last: &Action, s: &mut [f32]) -> Result<(), ShapeError> {
-        self.parts.layout.build(obs, &self.nominal(), last, s).map_err(|_| ShapeError::BufferLen)?;
+        self.parts.layout.build(obs, &self.nominal, last, s).map_err(|_| ShapeError::BufferLen)?;
         for ((si, m), d) in s.iter_mut().zip(self.parts.obs_mean).zip(&self.in_std) {
             *si = (*si - *m) / *d;
         }

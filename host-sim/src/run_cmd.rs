@@ -261,16 +261,8 @@ impl Prepared {
 
     /// The digests a partial records.
     fn artifacts(&self) -> std::collections::BTreeMap<String, String> {
-        let mask = self
-            .mask
-            .as_ref()
-            .map_or("none".into(), |m| format!("{:016x}", crate::victim::mask_digest(m.get())));
-        [
-            ("victim".to_string(), format!("{:016x}", self.victim.as_ref().digest())),
-            ("mask".to_string(), mask),
-        ]
-        .into_iter()
-        .collect()
+        let mask = self.mask.as_ref().map(|m| crate::victim::mask_digest(m.get()));
+        crate::shard::digests([("victim", Some(self.victim.as_ref().digest())), ("mask", mask)])
     }
 }
 

@@ -38,10 +38,8 @@ impl Shipped {
 
     /// The digests of the victim and mask, as shard partials record them.
     pub fn artifacts(&self) -> std::collections::BTreeMap<String, String> {
-        [("victim", self.victim.as_ref().digest()), ("mask", crate::victim::mask_digest(self.mask.get()))]
-            .into_iter()
-            .map(|(k, d)| (k.to_string(), format!("{d:016x}")))
-            .collect()
+        let mask = crate::victim::mask_digest(self.mask.get());
+        crate::shard::digests([("victim", Some(self.victim.as_ref().digest())), ("mask", Some(mask))])
     }
 
     /// [`Shipped::load`] with `victim` (a path or `nominal`) in place of the shipped one.

@@ -380,14 +380,11 @@ impl Inputs {
     }
 
     fn artifacts(&self) -> std::collections::BTreeMap<String, String> {
-        [
-            ("original", self.original.body.as_ref().digest()),
-            ("defended", self.defended.body.as_ref().digest()),
-            ("mask", crate::victim::mask_digest(self.mask.get())),
-        ]
-        .into_iter()
-        .map(|(k, d)| (k.to_string(), format!("{d:016x}")))
-        .collect()
+        crate::shard::digests([
+            ("original", Some(self.original.body.as_ref().digest())),
+            ("defended", Some(self.defended.body.as_ref().digest())),
+            ("mask", Some(crate::victim::mask_digest(self.mask.get()))),
+        ])
     }
 }
 

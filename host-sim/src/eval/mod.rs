@@ -323,17 +323,14 @@ fn write_text(path: &Path, text: &str) -> Result<()> {
 
 /// The digests of every job's victim and mask, as partials record them.
 fn artifacts(jobs: &[Job]) -> std::collections::BTreeMap<String, String> {
-    let mut a = std::collections::BTreeMap::new();
-    for job in jobs {
+    crate::shard::digests(jobs.iter().flat_map(|job| {
         let key = format!("{} {}", job.robot.name, job.budget.unit.name());
-        a.insert(format!("{key} victim"), format!("{:016x}", job.victim.body.as_ref().digest()));
         let mask = match &job.mask {
-            MaskChoice::Loaded { body, .. } => format!("{:016x}", crate::victim::mask_digest(body.get())),
-            MaskChoice::Missing(_) => "none".into(),
+            MaskChoice::Loaded { body, .. } => Some(crate::victim::mask_digest(body.get())),
+            MaskChoice::Missing(_) => None,
         };
-        a.insert(format!("{key} mask"), mask);
-    }
-    a
+        [(format!("{key} victim"), Some(job.victim.body.as_ref().digest())), (format!("{key} mask"), mask)]
+    }))
 }
 
 /// Runs shard `shard`'s episodes and writes its partial.

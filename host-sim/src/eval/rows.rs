@@ -113,13 +113,19 @@ pub fn run_shard_tasks(
     use rayon::prelude::*;
     let all = tasks(rows);
     let mine: Vec<usize> = (0..all.len()).filter(|t| shard.owns(*t)).collect();
+    let setups: Vec<EvalSetup<'_>> = rows.iter().map(|(plan, spec)| row_setup(plan, *spec)).collect();
+    // Each row's setup is checked once (building an environment), not once per episode.
+    let mut rows_used: Vec<usize> = mine.iter().map(|&t| all[t].0).collect();
+    rows_used.dedup();
+    for r in rows_used {
+        crate::batch::check_setup(&setups[r])?;
+    }
     let records = mine
         .par_iter()
         .map(|&t| {
             let (r, k) = all[t];
-            let setup = row_setup(&rows[r].0, rows[r].1);
-            crate::batch::check_setup(&setup)?;
-            let result = crate::batch::run_one(&setup, k)?;
+            let setup = &setups[r];
+            let result = crate::batch::run_one(setup, k)?;
             progress();
             let record = serde_json::to_value(EpisodeMetrics::of(&result))?;
             Ok(crate::shard::TaskRecord { task: t, record })

@@ -46,8 +46,8 @@ impl View for &Tensor {
     }
 }
 
-/// The parts of a policy image, owned.
-struct Policy {
+/// The parts of a policy image, owned, as they are exported.
+struct Exported {
     robot: RobotId,
     shape: Shape,
     /// `None`: the victims' 34-value layout (the `victim` preset).
@@ -56,13 +56,13 @@ struct Policy {
     params: Vec<f32>,
 }
 
-fn read(path: &Path) -> anyhow::Result<Policy> {
+fn read(path: &Path) -> anyhow::Result<Exported> {
     let image = ImageBytes::read(path)?;
     if let Ok(img) = image.parse::<VictimBody>() {
         let b = img.body;
         let stats =
             [&b.obs_mean[..], &b.obs_var, &b.out_offset, &b.out_scale, &b.out_std].map(<[f32]>::to_vec);
-        return Ok(Policy {
+        return Ok(Exported {
             robot: img.robot,
             shape: victim_shape(),
             layout: None,
@@ -73,7 +73,7 @@ fn read(path: &Path) -> anyhow::Result<Policy> {
     match shaped_image::parse(image.bytes()) {
         Ok(img) => {
             let p = img.parts;
-            Ok(Policy {
+            Ok(Exported {
                 robot: img.robot,
                 shape: p.shape,
                 layout: Some(p.layout),
@@ -87,7 +87,7 @@ fn read(path: &Path) -> anyhow::Result<Policy> {
 
 const STAT_NAMES: [&str; 5] = ["obs_mean", "obs_var", "action_offset", "action_scale", "action_std"];
 
-fn tensors(p: &Policy) -> Vec<(String, Tensor)> {
+fn tensors(p: &Exported) -> Vec<(String, Tensor)> {
     let mut out = Vec::new();
     let mut at = 0;
     for (k, l) in p.shape.layers().iter().enumerate() {
@@ -110,7 +110,7 @@ fn robot_name(id: RobotId) -> anyhow::Result<&'static str> {
     }
 }
 
-fn spec_text(p: &Policy, weights: &str) -> anyhow::Result<String> {
+fn spec_text(p: &Exported, weights: &str) -> anyhow::Result<String> {
     let mut s = String::new();
     writeln!(s, "# Written by `host-sim export-policy`; `host-sim import` of it gives the image back.")?;
     writeln!(s, "robot = \"{}\"\nweights = \"{weights}\"", robot_name(p.robot)?)?;

@@ -234,6 +234,13 @@ pub fn parse_args(command: &str, args: &[String]) -> Result<crate::cli::Command>
     cli.command.context("the partials name no command")
 }
 
+/// The artifact digests a partial records: hex per name, `none` for an artifact not used.
+pub fn digests<K: Into<String>>(
+    named: impl IntoIterator<Item = (K, Option<u64>)>,
+) -> BTreeMap<String, String> {
+    named.into_iter().map(|(k, d)| (k.into(), d.map_or("none".into(), |d| format!("{d:016x}")))).collect()
+}
+
 /// Writes `partial` into `dir` as [`Shard::file_name`] (atomically); returns its path.
 pub fn write_partial(dir: &Path, partial: &Partial) -> Result<PathBuf> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
