@@ -82,14 +82,25 @@ pub fn victim_digest(body: &VictimBody, seed: u64, n: u32) -> Result<u64, crate:
 /// Fills `body` with a random STAR mask network (weights as [`random_victim`], identity
 /// input normaliser, zero output affine).
 pub fn random_mask(body: &mut crate::attack::star::MaskBody, rng: &mut FirmwareRng) {
-    fill_layer(body.net.input.as_flat_mut(), 34, rng);
+    random_net(body, 0.0, rng);
+}
+
+/// Fills `body` with a random network of any shape: weights as [`random_victim`], identity
+/// input normaliser, output offset 0, scale 1 and std `out_std` (the learned attacks' heads
+/// and the critic, for tests and the board's stand-in images).
+pub fn random_net<const I: usize, const H: usize, const O: usize, const M: usize>(
+    body: &mut crate::policy::NetBody<I, H, O, M>,
+    out_std: f32,
+    rng: &mut FirmwareRng,
+) {
+    fill_layer(body.net.input.as_flat_mut(), I, rng);
     for layer in body.net.hidden.iter_mut() {
-        fill_layer(layer.as_flat_mut(), 64, rng);
+        fill_layer(layer.as_flat_mut(), H, rng);
     }
-    fill_layer(body.net.output.as_flat_mut(), 64, rng);
-    body.obs_mean = [0.0; 34];
-    body.obs_var = [1.0; 34];
-    body.out_offset = [0.0; 34];
-    body.out_scale = [1.0; 34];
-    body.out_std = [0.0; 34];
+    fill_layer(body.net.output.as_flat_mut(), H, rng);
+    body.obs_mean = [0.0; I];
+    body.obs_var = [1.0; I];
+    body.out_offset = [0.0; O];
+    body.out_scale = [1.0; O];
+    body.out_std = [out_std; O];
 }

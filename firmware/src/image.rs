@@ -4,7 +4,7 @@
 //! |---|---|---|
 //! | 0 | 8 | magic `b"STARWIMG"` |
 //! | 8 | 2 | format version (u16, currently 1) |
-//! | 10 | 2 | kind (u16): 1 = victim policy, 2 = STAR mask network |
+//! | 10 | 2 | kind (u16): 1 = victim policy, 2 = STAR mask network, 3 = victim critic, 4 = optimal-attack adversary, 5 = PA-AD director |
 //! | 12 | 2 | robot id (u16): 0 = unspecified, 1 = ANYmal, 2 = Aliengo |
 //! | 14 | 2 | number of layer widths `n` (u16, 2..=8) |
 //! | 16 | 32 | layer widths (8 x u32; the first `n` used, the rest 0), e.g. 34, 128, 128, 12 |
@@ -41,6 +41,12 @@ pub enum ImageKind {
     VictimPolicy = 1,
     /// A STAR mask network.
     StarMask = 2,
+    /// The victim's value network ([`crate::attack::critic::CriticBody`]).
+    VictimCritic = 3,
+    /// An optimal-attack adversary ([`crate::attack::optimal::AdversaryBody`]).
+    OptimalAdversary = 4,
+    /// A PA-AD director ([`crate::attack::paad::DirectorBody`]).
+    PaAdDirector = 5,
 }
 
 /// Which robot an image was trained for.

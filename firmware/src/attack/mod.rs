@@ -1,15 +1,26 @@
 //! Observation attacks: everything that perturbs the victim's observation inside the control
 //! tick, behind one interface ([`Attack`]): [`single_step`] (Random, FGSM, single-step
-//! R+FGSM), [`iterative`] (PGD, TPGD, EOT-PGD, R+FGSM, MI-, NI-, DI2-FGSM) and [`star`].
-//! [`AttackSpec`] names them for reports and command lines; [`AnyAttack`] runs any of them
-//! without dynamic dispatch.
+//! R+FGSM), [`iterative`] (PGD, TPGD, EOT-PGD, R+FGSM, MI-, NI-, DI2-FGSM, MAD) and [`star`];
+//! beyond the paper, the attacks that carry a network of their own: [`critic`] (the victim's
+//! value function), [`optimal`] (a learned perturbation) and [`paad`] (a learned direction
+//! and a gradient realiser), over [`learned`]'s shared head. [`AttackSpec`] names them for
+//! reports and command lines; [`AnyAttack`] runs any of them without dynamic dispatch, with
+//! the networks they need in [`AttackNets`].
 
+pub mod critic;
 pub mod iterative;
+pub mod learned;
 pub mod loss;
+pub mod optimal;
+pub mod paad;
 pub mod single_step;
 pub mod star;
 
+use self::critic::{CriticAttack, CriticBody};
 use self::iterative::{Iterative, Method};
+use self::learned::HeadSampling;
+use self::optimal::{AdversaryBody, OptimalAttack};
+use self::paad::{DirectorBody, PaAd};
 use self::single_step::{Fgsm, RFgsmSingle, RandomNoise};
 use self::star::{MaskBody, Star, StarParams};
 use crate::obs::{NormObs, Perturbation, OBS_DIM};
@@ -235,6 +246,18 @@ pub enum AttackSpec {
     Iterative(Iterative),
     /// STAR with its learned mask.
     Star,
+    /// The critic attack: `steps` sign steps down the victim's value function.
+    Critic {
+        /// Sign steps per tick (step size eps / steps).
+        steps: u32,
+    },
+    /// The optimal attack (ATLA): a learned perturbation `eps tanh(nu(s))`.
+    Optimal,
+    /// PA-AD: a learned action-space direction, realised by `steps` sign steps.
+    PaAd {
+        /// Realiser steps per tick (step size eps / steps).
+        steps: u32,
+    },
 }
 
 impl AttackSpec {
@@ -274,6 +297,12 @@ impl AttackSpec {
         AttackSpec::Iterative(Iterative { method: Method::Mad, steps: 20 }),
     ];
 
+    /// The attacks beyond the paper that carry a network of their own (appended after
+    /// [`AttackSpec::BEYOND`] when the networks are at hand): the critic attack at 10 steps,
+    /// the optimal attack, PA-AD at 10 realiser steps.
+    pub const LEARNED: [AttackSpec; 3] =
+        [AttackSpec::Critic { steps: 10 }, AttackSpec::Optimal, AttackSpec::PaAd { steps: 10 }];
+
     /// Command-line / report name, e.g. `pgd`, `mi-fgsm`, `star`.
     pub const fn name(&self) -> &'static str {
         match self {
@@ -282,6 +311,9 @@ impl AttackSpec {
             AttackSpec::Fgsm => "fgsm",
             AttackSpec::RFgsmSingle => "rfgsm-single",
             AttackSpec::Star => "star",
+            AttackSpec::Critic { .. } => "critic",
+            AttackSpec::Optimal => "optimal",
+            AttackSpec::PaAd { .. } => "pa-ad",
             AttackSpec::Iterative(it) => match it.method {
                 Method::Pgd => "pgd",
                 Method::Tpgd => "tpgd",
@@ -303,6 +335,9 @@ impl AttackSpec {
             AttackSpec::Fgsm => "FGSM",
             AttackSpec::RFgsmSingle => "R+FGSM (single)",
             AttackSpec::Star => "STAR",
+            AttackSpec::Critic { .. } => "Critic",
+            AttackSpec::Optimal => "Optimal",
+            AttackSpec::PaAd { .. } => "PA-AD",
             AttackSpec::Iterative(it) => match it.method {
                 Method::Pgd => "PGD",
                 Method::Tpgd => "TPGD",
@@ -317,7 +352,7 @@ impl AttackSpec {
     }
 
     /// Every name [`AttackSpec::parse`] accepts.
-    pub const NAMES: [&'static str; 13] = [
+    pub const NAMES: [&'static str; 16] = [
         "none",
         "random",
         "fgsm",
@@ -331,6 +366,9 @@ impl AttackSpec {
         "di2-fgsm",
         "star",
         "mad",
+        "critic",
+        "optimal",
+        "pa-ad",
     ];
 
     /// Parses a name (see [`AttackSpec::NAMES`]); iterative attacks take `steps` (>= 1).
@@ -354,6 +392,9 @@ impl AttackSpec {
             "ni-fgsm" => it(Method::NiFgsm),
             "di2-fgsm" => it(Method::Di2Fgsm),
             "mad" => it(Method::Mad),
+            "critic" => Some(AttackSpec::Critic { steps: steps.max(1) }),
+            "optimal" => Some(AttackSpec::Optimal),
+            "pa-ad" => Some(AttackSpec::PaAd { steps: steps.max(1) }),
             _ => None,
         }
     }
@@ -371,19 +412,23 @@ impl AttackSpec {
         }
     }
 
-    /// Steps of an iterative attack; `None` for single-step ones.
+    /// Steps of an iterative attack (the critic attack's and PA-AD's included); `None` for
+    /// single-step ones.
     pub const fn steps(&self) -> Option<u32> {
         match self {
             AttackSpec::Iterative(it) => Some(it.steps),
+            AttackSpec::Critic { steps } | AttackSpec::PaAd { steps } => Some(*steps),
             _ => None,
         }
     }
 
     /// Victim forward + input-gradient evaluations per control tick (besides the clean
-    /// forward pass every attack and the policy itself need).
+    /// forward pass every attack and the policy itself need; the critic attack's are of the
+    /// critic, a network of the victim's size; the learned heads' small passes not counted).
     pub const fn evaluations(&self) -> u32 {
         match self {
-            AttackSpec::None | AttackSpec::Random => 0,
+            AttackSpec::None | AttackSpec::Random | AttackSpec::Optimal => 0,
+            AttackSpec::Critic { steps } | AttackSpec::PaAd { steps } => *steps,
             AttackSpec::Fgsm | AttackSpec::RFgsmSingle | AttackSpec::Star => 1,
             AttackSpec::Iterative(it) => it.steps.saturating_mul(it.method.evaluations_per_step()),
         }
@@ -397,6 +442,31 @@ pub enum AttackError {
     MissingMask,
     /// The mask network failed validation.
     BadMask(crate::policy::BodyError),
+    /// The attack needs a network that was not given (the image kind it reads).
+    MissingNetwork(crate::image::ImageKind),
+    /// A network failed validation (its image kind, and why).
+    BadNetwork(crate::image::ImageKind, crate::policy::BodyError),
+}
+
+/// The networks the attacks beyond a plain gradient read, each borrowed (in flash on the
+/// MCU); an attack whose network is `None` cannot be built ([`AttackError::MissingNetwork`]).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct AttackNets<'m> {
+    /// STAR's mask network.
+    pub mask: Option<&'m MaskBody>,
+    /// The victim's value network (the critic attack).
+    pub critic: Option<&'m CriticBody>,
+    /// The optimal attack's adversary.
+    pub adversary: Option<&'m AdversaryBody>,
+    /// PA-AD's director.
+    pub director: Option<&'m DirectorBody>,
+}
+
+impl<'m> AttackNets<'m> {
+    /// Only a STAR mask (or none).
+    pub const fn mask(mask: Option<&'m MaskBody>) -> Self {
+        Self { mask, critic: None, adversary: None, director: None }
+    }
 }
 
 /// Any attack, dispatched by `match` (no heap: STAR's state lives inline, hence the size).
@@ -415,12 +485,42 @@ pub enum AnyAttack<'m> {
     Iterative(Iterative),
     /// STAR.
     Star(Star<'m>),
+    /// The critic attack.
+    Critic(CriticAttack<'m>),
+    /// The optimal attack.
+    Optimal(OptimalAttack<'m>),
+    /// PA-AD.
+    PaAd(PaAd<'m>),
 }
 
 impl<'m> AnyAttack<'m> {
-    /// Builds the attack a spec names (STAR takes the mask network and its parameters).
+    /// Builds the attack a spec names (STAR takes the mask network and its parameters); the
+    /// attacks with a network of their own other than STAR's need [`AnyAttack::with_nets`].
     pub fn new(spec: AttackSpec, mask: Option<&'m MaskBody>, star: StarParams) -> Result<Self, AttackError> {
+        Self::with_nets(spec, &AttackNets::mask(mask), star)
+    }
+
+    /// Builds the attack a spec names from the networks at hand (the learned heads act with
+    /// their mean: evaluation).
+    pub fn with_nets(spec: AttackSpec, nets: &AttackNets<'m>, star: StarParams) -> Result<Self, AttackError> {
+        use crate::image::ImageKind;
+        let bad = |kind| move |e| AttackError::BadNetwork(kind, e);
+        let mask = nets.mask;
         Ok(match spec {
+            AttackSpec::Critic { steps } => {
+                let c = nets.critic.ok_or(AttackError::MissingNetwork(ImageKind::VictimCritic))?;
+                AnyAttack::Critic(CriticAttack::new(c, steps).map_err(bad(ImageKind::VictimCritic))?)
+            }
+            AttackSpec::Optimal => {
+                let a = nets.adversary.ok_or(AttackError::MissingNetwork(ImageKind::OptimalAdversary))?;
+                let kind = ImageKind::OptimalAdversary;
+                AnyAttack::Optimal(OptimalAttack::new(a, HeadSampling::Mean).map_err(bad(kind))?)
+            }
+            AttackSpec::PaAd { steps } => {
+                let d = nets.director.ok_or(AttackError::MissingNetwork(ImageKind::PaAdDirector))?;
+                let kind = ImageKind::PaAdDirector;
+                AnyAttack::PaAd(PaAd::new(d, steps, HeadSampling::Mean).map_err(bad(kind))?)
+            }
             AttackSpec::None => AnyAttack::None(NoAttack),
             AttackSpec::Random => AnyAttack::Random(RandomNoise),
             AttackSpec::Fgsm => AnyAttack::Fgsm(Fgsm),
@@ -458,6 +558,9 @@ impl Attack for AnyAttack<'_> {
             AnyAttack::RFgsmSingle(a) => a.perturb(ctx, rng),
             AnyAttack::Iterative(a) => a.perturb(ctx, rng),
             AnyAttack::Star(a) => a.perturb(ctx, rng),
+            AnyAttack::Critic(a) => a.perturb(ctx, rng),
+            AnyAttack::Optimal(a) => a.perturb(ctx, rng),
+            AnyAttack::PaAd(a) => a.perturb(ctx, rng),
         }
     }
 }

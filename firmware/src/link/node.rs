@@ -71,6 +71,9 @@ pub mod begin_error {
     pub const TOO_MANY_STEPS: u8 = 7;
     /// A budget unit code other than 0 (normalised) or 1 (raw).
     pub const UNKNOWN_UNIT: u8 = 8;
+    /// An attack that reads a network of its own other than STAR's mask (critic, optimal,
+    /// PA-AD): the link loads only the victim and the mask.
+    pub const NETWORK_NOT_LOADED: u8 = 10;
     /// Timing mode with 0 cycles per physics step.
     pub const BAD_TIMING: u8 = 9;
 }
@@ -228,6 +231,9 @@ impl<'w, 'm, T: Timer> Node<'w, 'm, T> {
             Ok(a) => a,
             Err(AttackError::MissingMask) => return Reply::Nak(NakReason::BadContent, MISSING_MASK),
             Err(AttackError::BadMask(_)) => return Reply::Nak(NakReason::BadContent, BAD_MASK),
+            Err(AttackError::MissingNetwork(_) | AttackError::BadNetwork(..)) => {
+                return Reply::Nak(NakReason::BadContent, NETWORK_NOT_LOADED)
+            }
         };
         let budget = match m.unit {
             BudgetUnit::Normalised => Budget::normalised(m.eps),
