@@ -13,7 +13,7 @@ use firmware::image::ImageKind;
 use firmware::mlp::Mlp;
 use firmware::obs::{NormObs, Perturbation, NUM_JOINTS, OBS_DIM};
 use firmware::pod::F32Pod;
-use firmware::policy::{ControlPolicy, NetBody, Policy, VictimBody};
+use firmware::policy::{NetBody, Policy, VictimBody};
 use firmware::rng::FirmwareRng;
 
 fn boxed<B: F32Pod>(fill: impl FnOnce(&mut B)) -> Vec<f32> {
