@@ -300,7 +300,7 @@ fn a_learned_attack_without_its_network_is_refused_in_words() {
         AttackNets { director: Some(DirectorBody::from_flat(&bad).unwrap()), ..AttackNets::default() };
     let err = AnyAttack::with_nets(AttackSpec::PaAd { steps: 3 }, &nets_bad, Default::default()).unwrap_err();
     assert!(matches!(err, AttackError::BadNetwork(ImageKind::PaAdDirector, _)), "{err:?}");
-    assert!(OptimalAttack::new(nets.adversary(), HeadSampling::Sample).is_ok());
+    assert!(OptimalAttack::new(&nets.adversary().0, HeadSampling::Sample).is_ok());
     assert!(PaAd::new(nets.director(), 0, HeadSampling::Mean).is_ok(), "0 steps count as 1");
 }
 

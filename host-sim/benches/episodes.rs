@@ -24,7 +24,7 @@ fn batches(c: &mut Criterion) {
         let setup = EvalSetup {
             robot: &config,
             victim: host_sim::victim::PolicyRef::Fixed(victim.get()),
-            mask: None,
+            nets: firmware::attack::AttackNets::mask(None),
             attack: AttackSpec::None,
             star: firmware::attack::star::StarParams::default(),
             budget: Budget::normalised(0.0),

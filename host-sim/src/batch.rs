@@ -2,8 +2,8 @@
 //! the setup and `k` (its own start, its own RNG, a fresh environment and controller), and
 //! results are collected in episode order, so they are the same for any number of threads.
 
-use firmware::attack::star::{MaskBody, StarParams};
-use firmware::attack::{AnyAttack, AttackError, AttackSpec, Budget};
+use firmware::attack::star::StarParams;
+use firmware::attack::{AnyAttack, AttackError, AttackNets, AttackSpec, Budget};
 use firmware::controller::Controller;
 use firmware::pd::GainsError;
 use firmware::policy::ControlPolicy;
@@ -22,8 +22,9 @@ pub struct EvalSetup<'a> {
     pub robot: &'a RobotConfig,
     /// The victim: the fixed network or an imported policy.
     pub victim: PolicyRef<'a>,
-    /// STAR's mask network (needed for `AttackSpec::Star` only).
-    pub mask: Option<&'a MaskBody>,
+    /// The networks the attacks read: STAR's mask, the victim's critic, the learned
+    /// attacks' heads (each needed by its own attack only).
+    pub nets: AttackNets<'a>,
     /// The attack.
     pub attack: AttackSpec,
     /// STAR's parameters (the paper's by default; used by STAR rows only).
@@ -57,6 +58,22 @@ fn attack_message(e: &AttackError) -> String {
     match e {
         AttackError::MissingMask => "attack `star` needs a mask network image (--mask PATH)".into(),
         AttackError::BadMask(b) => format!("STAR mask network rejected: {b:?}"),
+        AttackError::MissingNetwork(kind) => {
+            format!("this attack needs a {} image (not found or not given)", kind_name(*kind))
+        }
+        AttackError::BadNetwork(kind, b) => format!("{} image rejected: {b:?}", kind_name(*kind)),
+    }
+}
+
+/// A weights image kind in words.
+pub fn kind_name(kind: firmware::image::ImageKind) -> &'static str {
+    use firmware::image::ImageKind::*;
+    match kind {
+        VictimPolicy => "victim policy",
+        StarMask => "STAR mask",
+        VictimCritic => "victim critic (--critic PATH)",
+        OptimalAdversary => "optimal-attack adversary (--adversary PATH)",
+        PaAdDirector => "PA-AD director (--director PATH)",
     }
 }
 
@@ -82,7 +99,7 @@ pub fn check_setup(setup: &EvalSetup<'_>) -> Result<(), EvalError> {
         }
     }
     setup.victim.visit(Check(setup.robot)).map_err(EvalError::Policy)?.map_err(EvalError::Gains)?;
-    AnyAttack::new(setup.attack, setup.mask, setup.star).map_err(EvalError::Attack)?;
+    AnyAttack::with_nets(setup.attack, &setup.nets, setup.star).map_err(EvalError::Attack)?;
     Ok(())
 }
 
@@ -97,7 +114,7 @@ pub fn run_one(setup: &EvalSetup<'_>, k: u64) -> Result<EpisodeResult, EvalError
             let mut controller =
                 Controller::new(policy, controller_config(setup.robot)).map_err(EvalError::Gains)?;
             let mut attack =
-                AnyAttack::new(setup.attack, setup.mask, setup.star).map_err(EvalError::Attack)?;
+                AnyAttack::with_nets(setup.attack, &setup.nets, setup.star).map_err(EvalError::Attack)?;
             let start = episode_start(setup.robot, setup.seed, k);
             let mut rng = episode_rng(setup.seed, k);
             let config = &setup.episode;

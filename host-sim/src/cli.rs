@@ -40,8 +40,13 @@ pub enum Command {
     Run(Box<crate::run_cmd::RunOptions>),
     /// Train a victim policy with PPO (raisimGymTorch rsg_anymal settings).
     TrainVictim(Box<crate::ppo::cli::TrainVictimOptions>),
+    /// Write a victim's critic (its PPO value network) as a weights image for the critic attack.
+    ExportCritic(Box<crate::ppo::export_critic::ExportCriticOptions>),
     /// Train STAR's mask network against a frozen victim (the paper's Algorithm 1).
     TrainStar(Box<crate::star_train::cli::TrainStarOptions>),
+    /// Train a learned attack beyond the paper against a frozen victim: ATLA's optimal
+    /// attack or PA-AD's director.
+    TrainAdversary(Box<crate::adv_train::cli::TrainAdversaryOptions>),
     /// Adversarial training of the shipped victim under STAR (the paper's defense).
     Defend(Box<crate::defend::cli::DefendOptions>),
     /// Original vs defended victim under every attack of the table (box plots, JSON, markdown).
@@ -112,6 +117,7 @@ impl Command {
             Command::Run(o) => o.check_flags(),
             Command::Pil(o) => o.check_flags(),
             Command::TrainStar(o) => resumed_budget(o.resume.is_some(), &o.budget),
+            Command::TrainAdversary(o) => resumed_budget(o.resume.is_some(), &o.budget),
             Command::Defend(o) => resumed_budget(o.resume.is_some(), &o.budget),
             _ => Ok(()),
         }
@@ -124,6 +130,8 @@ impl Command {
             Command::Run(o) => o.paths(),
             Command::TrainVictim(o) => o.paths(),
             Command::TrainStar(o) => o.paths(),
+            Command::TrainAdversary(o) => o.paths(),
+            Command::ExportCritic(o) => o.paths(),
             Command::Defend(o) => o.paths(),
             Command::DefendEval(o) => o.paths(),
             Command::Eval(o) => o.paths(),
@@ -165,6 +173,8 @@ pub fn execute(command: Command) -> anyhow::Result<String> {
             .collect(),
         Command::TrainVictim(opts) => crate::ppo::cli::run(&opts)?,
         Command::TrainStar(opts) => crate::star_train::cli::run(&opts)?,
+        Command::TrainAdversary(opts) => crate::adv_train::cli::run(&opts)?,
+        Command::ExportCritic(opts) => crate::ppo::export_critic::run(&opts)?,
         Command::Defend(opts) => crate::defend::cli::run(&opts)?,
         Command::DefendEval(opts) if opts.sharding.shard.is_some() => crate::defend::eval::run_shard(&opts)?,
         Command::DefendEval(opts) => crate::defend::eval::run(&opts)?.markdown(),

@@ -1,5 +1,7 @@
 //! Host side of the simulator: everything that needs `std`.
+pub mod adv_train;
 pub mod analysis;
+pub mod attack_nets;
 pub mod batch;
 pub mod budget;
 pub mod check;

@@ -419,6 +419,38 @@ impl CommandPaths for TrainStarOptions {
     }
 }
 
+impl CommandPaths for crate::adv_train::cli::TrainAdversaryOptions {
+    fn paths(&self) -> Io {
+        let mut io = Io::new();
+        robot_toml(&mut io, &self.robot);
+        victim_input(&mut io, "--victim", self.victim.as_deref(), robot_dir(&self.robot).join(VICTIM_FILE));
+        io.input_opt("--resume", self.resume.as_ref());
+        // Without --resume the kind is the flag's; with it, the checkpoint's (read later).
+        let kind = self.kind.unwrap_or(crate::adv_train::AdversaryKind::Optimal);
+        let image = crate::adv_train::cli::image_file(kind);
+        let out =
+            self.out.clone().unwrap_or_else(|| PathBuf::from("target/train-adversary").join(kind.name()));
+        trainer_outputs(
+            &mut io,
+            "--out",
+            &out,
+            &["checkpoint.bin", "curve.csv", "curve.png", &image, "manifest.json"],
+        );
+        io
+    }
+}
+
+impl CommandPaths for crate::ppo::export_critic::ExportCriticOptions {
+    fn paths(&self) -> Io {
+        let mut io = Io::new();
+        robot_toml(&mut io, &self.robot);
+        let (checkpoint, victim, out) = self.resolved();
+        io.input("--checkpoint", checkpoint).input("--victim", victim);
+        io.output("--out", &out).output("the critic's manifest", out.with_extension("manifest.json"));
+        io
+    }
+}
+
 impl CommandPaths for DefendOptions {
     fn paths(&self) -> Io {
         let mut io = Io::new();

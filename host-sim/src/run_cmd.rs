@@ -228,7 +228,7 @@ impl Prepared {
         Ok(EvalSetup {
             robot: &self.robot,
             victim,
-            mask: self.mask.as_ref().map(|m| m.get()),
+            nets: firmware::attack::AttackNets::mask(self.mask.as_ref().map(|m| m.get())),
             attack: self.spec,
             star: firmware::attack::star::StarParams::default(),
             budget,

@@ -182,7 +182,7 @@ impl Inputs {
                 let setup = EvalSetup {
                     robot: &self.robot,
                     victim,
-                    mask: v.mask.as_ref().map(Params::get),
+                    nets: firmware::attack::AttackNets::mask(v.mask.as_ref().map(Params::get)),
                     attack: v.attack,
                     star: v.star,
                     budget: victim.budget(&self.spec.scaled(v.eps_scale)),

@@ -227,6 +227,16 @@ fn assert_in_range(cmd: &Command) {
             within_opt("train-star --threads", o.run.threads, &THREADS);
             eps_ok("train-star --eps", o.budget.eps);
         }
+        Command::TrainAdversary(o) => {
+            within("train-adversary --iterations", o.iterations, &ITERATIONS);
+            within("train-adversary --envs", o.envs, &ENVS);
+            within("train-adversary --steps", o.steps, &ROLLOUT_STEPS);
+            within("train-adversary --realiser-steps", o.realiser_steps, &ATTACK_STEPS);
+            within("train-adversary --checkpoint-every", o.run.checkpoint_every, &ITERATION_COUNT);
+            within_opt("train-adversary --threads", o.run.threads, &THREADS);
+            eps_ok("train-adversary --eps", o.budget.eps);
+        }
+        Command::ExportCritic(_) => {}
         Command::Defend(o) => {
             within("defend --iterations", o.iterations, &ITERATIONS);
             within("defend --warmup", o.warmup, &ITERATION_COUNT);

@@ -43,7 +43,7 @@ fn setup<'a>(
     EvalSetup {
         robot,
         victim: host_sim::victim::PolicyRef::Fixed(victim.get()),
-        mask: None,
+        nets: firmware::attack::AttackNets::mask(None),
         attack: AttackSpec::None,
         star: firmware::attack::star::StarParams::default(),
         budget: Budget::normalised(0.0),

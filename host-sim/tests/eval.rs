@@ -54,7 +54,7 @@ fn tiny(threads: usize, seed: u64) -> RobotEval {
     let plan = Plan {
         robot: &robot,
         victim: host_sim::victim::PolicyRef::Fixed(victim.get()),
-        mask: Some(mask.get()),
+        nets: firmware::attack::AttackNets::mask(Some(mask.get())),
         budget: firmware::attack::BudgetSpec::new(0.1, firmware::attack::BudgetUnit::Normalised),
         episodes: 2,
         control_steps: 6,
@@ -181,7 +181,7 @@ fn fgsm_in_raw_units_costs_the_shipped_anymal_victim_over_10_percent() {
     let plan = Plan {
         robot: &robot,
         victim: host_sim::victim::PolicyRef::Fixed(shipped.body.get()),
-        mask: None,
+        nets: firmware::attack::AttackNets::default(),
         budget: robot.attack_budget,
         episodes: 20,
         control_steps: 400,

@@ -514,7 +514,7 @@ impl<'m> AnyAttack<'m> {
             AttackSpec::Optimal => {
                 let a = nets.adversary.ok_or(AttackError::MissingNetwork(ImageKind::OptimalAdversary))?;
                 let kind = ImageKind::OptimalAdversary;
-                AnyAttack::Optimal(OptimalAttack::new(a, HeadSampling::Mean).map_err(bad(kind))?)
+                AnyAttack::Optimal(OptimalAttack::new(&a.0, HeadSampling::Mean).map_err(bad(kind))?)
             }
             AttackSpec::PaAd { steps } => {
                 let d = nets.director.ok_or(AttackError::MissingNetwork(ImageKind::PaAdDirector))?;

@@ -44,9 +44,10 @@ pub struct OptimalAttack<'a> {
 }
 
 impl<'a> OptimalAttack<'a> {
-    /// The attack over a validated adversary body.
-    pub fn new(body: &'a AdversaryBody, sampling: HeadSampling) -> Result<Self, BodyError> {
-        Ok(Self { head: Head::new(&body.0, sampling)? })
+    /// The attack over a validated adversary network (an [`AdversaryBody`]'s head, or a
+    /// trainer's).
+    pub fn new(body: &'a HeadBody<OBS_DIM>, sampling: HeadSampling) -> Result<Self, BodyError> {
+        Ok(Self { head: Head::new(body, sampling)? })
     }
 
     /// The adversary network and its last action `u` (before the tanh).

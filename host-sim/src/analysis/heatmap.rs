@@ -71,7 +71,7 @@ fn magnitudes(s: &Shipped, o: &HeatmapOptions, attack: AttackSpec, budget: &Budg
     let setup = EvalSetup {
         robot: &s.robot,
         victim: s.victim.as_ref(),
-        mask: Some(s.mask.get()),
+        nets: firmware::attack::AttackNets::mask(Some(s.mask.get())),
         attack,
         star: firmware::attack::star::StarParams::default(),
         budget: *budget,

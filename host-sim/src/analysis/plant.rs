@@ -107,7 +107,7 @@ pub fn measure(
     let setup = EvalSetup {
         robot: &varied,
         victim,
-        mask: None,
+        nets: firmware::attack::AttackNets::mask(None),
         attack: AttackSpec::None,
         star: StarParams::default(),
         budget: victim.budget(&robot.attack_budget),

@@ -145,7 +145,7 @@ fn rows<'a>(
     let plan = |eps| Plan {
         robot: &s.robot,
         victim: s.victim.as_ref(),
-        mask: Some(s.mask.get()),
+        nets: firmware::attack::AttackNets::mask(Some(s.mask.get())),
         budget: BudgetSpec::new(eps, unit),
         episodes: o.runs.episodes,
         control_steps: o.runs.control_steps,

@@ -475,7 +475,7 @@ impl<'s> Gate<'s> {
         EvalSetup {
             robot: &p.robot,
             victim: self.victim.body.as_ref(),
-            mask: p.mask.as_ref().map(|m| m.get()),
+            nets: firmware::attack::AttackNets::mask(p.mask.as_ref().map(|m| m.get())),
             attack: p.attack,
             star: StarParams::default(),
             budget: p.budget,

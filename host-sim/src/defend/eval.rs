@@ -371,7 +371,7 @@ impl Inputs {
         [&self.original, &self.defended].map(|v| Plan {
             robot: &self.robot,
             victim: v.body.as_ref(),
-            mask: Some(self.mask.get()),
+            nets: firmware::attack::AttackNets::mask(Some(self.mask.get())),
             budget: self.budget,
             episodes: r.episodes,
             control_steps: r.control_steps,

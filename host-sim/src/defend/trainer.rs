@@ -58,7 +58,7 @@ pub fn curve_eval(state: &DefendState, robot: &RobotConfig) -> Result<CurveEval>
         let setup = EvalSetup {
             robot,
             victim: crate::victim::PolicyRef::Fixed(victim.get()),
-            mask: Some(state.mask.get()),
+            nets: firmware::attack::AttackNets::mask(Some(state.mask.get())),
             attack,
             star: firmware::attack::star::StarParams::default(),
             budget: p.budget().resolve_for(victim.get()),

@@ -126,6 +126,8 @@ struct Job {
     robot: RobotConfig,
     victim: VictimChoice,
     mask: MaskChoice,
+    /// The learned attacks' networks (critic, optimal, PA-AD) the robot ships.
+    learned: crate::attack_nets::LearnedNets,
     budget: BudgetSpec,
     out: PathBuf,
     /// Plain-words warnings about the mask (trained in another unit or on another victim).
@@ -213,6 +215,8 @@ fn prepare(opts: &EvalOptions, name: &str, unit: BudgetUnit) -> Result<Job> {
         }
         MaskChoice::Missing(_) => Vec::new(),
     };
+    let learned =
+        crate::attack_nets::LearnedNets::shipped(&dir, &robot, unit, victim.body.as_ref().digest())?;
     let out = match &opts.out {
         Some(d) if opts.robot == "all" => d.join(name),
         Some(d) => d.clone(),
@@ -220,17 +224,17 @@ fn prepare(opts: &EvalOptions, name: &str, unit: BudgetUnit) -> Result<Job> {
     };
     let budget =
         BudgetArgs { eps_unit: Some(unit), ..opts.budget }.spec(&robot).map_err(anyhow::Error::msg)?;
-    Ok(Job { robot, victim, mask, budget, out, warnings })
+    Ok(Job { robot, victim, mask, learned, budget, out, warnings })
 }
 
 fn plan<'a>(job: &'a Job, opts: &EvalOptions) -> Plan<'a> {
     Plan {
         robot: &job.robot,
         victim: job.victim.body.as_ref(),
-        mask: match &job.mask {
+        nets: job.learned.nets(match &job.mask {
             MaskChoice::Loaded { body, .. } => Some(body.get()),
             MaskChoice::Missing(_) => None,
-        },
+        }),
         budget: job.budget,
         episodes: opts.runs.episodes,
         control_steps: opts.runs.control_steps,
@@ -244,6 +248,7 @@ fn meta(job: &Job, opts: &EvalOptions) -> EvalMeta {
         MaskChoice::Missing(note) => (None, vec![note.clone()]),
     };
     extra_notes.extend(job.warnings.iter().map(|w| format!("Warning: {w}")));
+    extra_notes.extend(job.learned.notes.iter().cloned());
     if !job.robot.sensors.is_ideal() {
         extra_notes
             .push(format!("Sensors: {}; every row reads the same draw.", job.robot.sensors.describe()));

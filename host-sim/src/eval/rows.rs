@@ -3,8 +3,7 @@
 //! [`run_batch`] (parallel episodes, results independent of the thread count).
 
 use crate::victim::PolicyRef;
-use firmware::attack::star::MaskBody;
-use firmware::attack::{AttackSpec, Budget, BudgetSpec};
+use firmware::attack::{AttackNets, AttackSpec, Budget, BudgetSpec};
 
 use crate::batch::{run_batch, EvalError, EvalSetup};
 use crate::episode::EpisodeConfig;
@@ -18,8 +17,9 @@ pub struct Plan<'a> {
     pub robot: &'a RobotConfig,
     /// The victim (acts on its mean action: the firmware controller is deterministic).
     pub victim: PolicyRef<'a>,
-    /// STAR's mask network; without one the STAR row cannot run.
-    pub mask: Option<&'a MaskBody>,
+    /// The attacks' networks: without STAR's mask the STAR row cannot run, and each learned
+    /// row (critic, optimal, PA-AD) runs only with its network.
+    pub nets: AttackNets<'a>,
     /// The L-infinity budget as stated (resolved against the victim's normaliser).
     pub budget: BudgetSpec,
     /// Episodes per row.
@@ -38,10 +38,18 @@ impl Plan<'_> {
 }
 
 /// The rows the plan can run: the paper's 18 in its order (17 without a mask: STAR left
-/// out), then the attacks beyond the paper ([`AttackSpec::BEYOND`]).
+/// out), then the attacks beyond the paper ([`AttackSpec::BEYOND`]), then the learned ones
+/// ([`AttackSpec::LEARNED`]) whose networks the plan has.
 pub fn runnable_rows(plan: &Plan<'_>) -> Vec<AttackSpec> {
-    let paper = AttackSpec::TABLE.iter().copied().filter(|s| *s != AttackSpec::Star || plan.mask.is_some());
-    paper.chain(AttackSpec::BEYOND).collect()
+    let n = &plan.nets;
+    let paper = AttackSpec::TABLE.iter().copied().filter(|s| *s != AttackSpec::Star || n.mask.is_some());
+    let learned = AttackSpec::LEARNED.into_iter().filter(|s| match s {
+        AttackSpec::Critic { .. } => n.critic.is_some(),
+        AttackSpec::Optimal => n.adversary.is_some(),
+        AttackSpec::PaAd { .. } => n.director.is_some(),
+        _ => false,
+    });
+    paper.chain(AttackSpec::BEYOND).chain(learned).collect()
 }
 
 /// Whether a row is one of the paper's 18 (the rest are beyond the paper: ranked, compared
@@ -55,7 +63,7 @@ pub fn row_setup<'a>(plan: &Plan<'a>, spec: AttackSpec) -> EvalSetup<'a> {
     EvalSetup {
         robot: plan.robot,
         victim: plan.victim,
-        mask: plan.mask,
+        nets: plan.nets,
         attack: spec,
         star: firmware::attack::star::StarParams::default(),
         budget: plan.applied_budget(),

@@ -56,6 +56,20 @@ pub const STAR: [Column; 4] = [
     },
 ];
 
+/// The adversary trainer's curve (`train-adversary`'s curve.csv): the victim's figures
+/// under the learned attack and the head's std.
+pub const ADVERSARY: [Column; 4] = [
+    Column { name: "victim_reward", title: "Victim reward", y_label: "reward per control step", scale: 1.0 },
+    Column { name: "victim_velocity_mps", title: "Victim velocity", y_label: "v_x (m/s)", scale: 1.0 },
+    Column {
+        name: "fall_rate",
+        title: "Victim fall rate",
+        y_label: "falls per control step (%)",
+        scale: 100.0,
+    },
+    Column { name: "mean_std", title: "Adversary std", y_label: "mean std (network units)", scale: 1.0 },
+];
+
 /// A parsed curve CSV: header names and rows of numbers.
 #[derive(Clone, Debug)]
 pub struct CurveTable {

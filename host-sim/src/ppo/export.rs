@@ -70,3 +70,15 @@ pub fn write_victim(path: &Path, state: &TrainState, robot: &RobotConfig) -> Res
     write_image(path, robot_id(&robot.name), body.get())
         .map_err(|e| PpoError::Io { path: path.into(), source: std::io::Error::other(e.to_string()) })
 }
+
+/// The victim's value network as the firmware's critic body: the critic reads the
+/// victim-normalised state (identity normaliser here), and its output is the value in
+/// return units (offset 0, scale 1, std 0).
+pub fn critic_body(model: &ActorCritic) -> Params<firmware::attack::critic::CriticBody> {
+    let mut p: Params<firmware::attack::critic::CriticBody> = Params::zeroed();
+    let b = p.get_mut();
+    b.obs_var = [1.0; OBS_DIM];
+    b.out_scale = [1.0; 1];
+    b.net.clone_from(model.critic());
+    p
+}

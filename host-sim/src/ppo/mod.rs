@@ -17,6 +17,7 @@ pub mod config;
 pub mod curves;
 pub mod error;
 pub mod export;
+pub mod export_critic;
 pub mod gae;
 pub mod gaussian;
 pub mod grad_clip;

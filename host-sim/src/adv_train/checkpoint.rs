@@ -1,0 +1,202 @@
+//! Adversary-trainer checkpoints: the whole [`AdvTrainState`] (configuration with the kind,
+//! victim digest, weights, Adam moments and step, per-env RNG states and episode counters,
+//! iteration, env steps, wall time, learning curve) as little-endian bytes with a CRC-32,
+//! written atomically, with the victim trainer's framing ([`crate::ppo::checkpoint`]).
+//! Floats are stored as their bits, so a resumed run continues exactly.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use super::config::AdvConfig;
+use super::kind::AdversaryKind;
+use super::model::HeadModel;
+use super::trainer::{AdvIterationStats, AdvTrainState};
+use super::update::AdvUpdateStats;
+use crate::ppo::adam::Adam;
+use crate::ppo::checkpoint::{decode_with, read_file, seal, write_file, Reader, Res, Writer};
+use crate::ppo::curves::CurveRow;
+use crate::ppo::PpoError;
+use crate::star_train::checkpoint::{unit_code, unit_from_code};
+
+/// File magic.
+pub const MAGIC: &[u8; 8] = b"STARADVC";
+/// Format version.
+pub const VERSION: u32 = 1;
+
+const CONFIG_FLOATS: usize = 14;
+const STATS_FLOATS: usize = 11;
+
+fn write_config(w: &mut Writer, c: &AdvConfig) {
+    w.u64(c.kind.code());
+    for v in [c.realiser_steps as usize, c.envs, c.steps, c.epochs, c.minibatches] {
+        w.u64(v as u64);
+    }
+    let f = [
+        c.gamma,
+        c.lambda,
+        c.clip,
+        c.entropy_coef,
+        c.value_coef,
+        c.value_scale,
+        c.lr,
+        c.max_grad_norm,
+        c.init_std,
+        c.min_std,
+        c.eps,
+        c.fall_penalty,
+        0.0,
+        0.0,
+    ];
+    f.iter().for_each(|v| w.f32(*v));
+    w.u64(unit_code(c.eps_unit));
+    w.u64(c.seed);
+}
+
+fn read_config(r: &mut Reader<'_>) -> Res<AdvConfig> {
+    let kind = AdversaryKind::from_code(r.u64()?).ok_or("unknown adversary kind")?;
+    let realiser_steps = u32::try_from(r.u64()?).map_err(|_| "realiser steps out of range")?;
+    let (envs, steps, epochs, minibatches) = (r.usize()?, r.usize()?, r.usize()?, r.usize()?);
+    let f: Vec<f32> = (0..CONFIG_FLOATS).map(|_| r.f32()).collect::<Res<_>>()?;
+    Ok(AdvConfig {
+        kind,
+        realiser_steps,
+        envs,
+        steps,
+        epochs,
+        minibatches,
+        gamma: f[0],
+        lambda: f[1],
+        clip: f[2],
+        entropy_coef: f[3],
+        value_coef: f[4],
+        value_scale: f[5],
+        lr: f[6],
+        max_grad_norm: f[7],
+        init_std: f[8],
+        min_std: f[9],
+        eps: f[10],
+        fall_penalty: f[11],
+        eps_unit: unit_from_code(r.u64()?)?,
+        seed: r.u64()?,
+    })
+}
+
+fn stats_floats(s: &AdvIterationStats) -> [f32; STATS_FLOATS] {
+    let u = &s.update;
+    [
+        s.victim_reward,
+        s.victim_velocity,
+        s.fall_rate,
+        s.perturbation_linf,
+        s.mean_std,
+        s.steps_per_s,
+        s.sim_s,
+        s.update_s,
+        u.surrogate,
+        u.value_loss,
+        u.grad_norm,
+    ]
+}
+
+fn read_stats(r: &mut Reader<'_>) -> Res<AdvIterationStats> {
+    let iteration = r.u64()?;
+    let f: Vec<f32> = (0..STATS_FLOATS).map(|_| r.f32()).collect::<Res<_>>()?;
+    Ok(AdvIterationStats {
+        iteration,
+        victim_reward: f[0],
+        victim_velocity: f[1],
+        fall_rate: f[2],
+        perturbation_linf: f[3],
+        mean_std: f[4],
+        steps_per_s: f[5],
+        sim_s: f[6],
+        update_s: f[7],
+        update: AdvUpdateStats { surrogate: f[8], value_loss: f[9], grad_norm: f[10] },
+    })
+}
+
+/// The learning curve's CSV header (units: velocity m/s, perturbation normalised units,
+/// times s, rates per control step).
+pub const HEADER: &str = "iteration,victim_reward,victim_velocity_mps,fall_rate,perturbation_linf,mean_std,env_steps_per_s,sim_s,update_s,surrogate,value_loss,grad_norm";
+
+impl CurveRow for AdvIterationStats {
+    const HEADER: &'static str = HEADER;
+    fn write_row(&self, s: &mut String) {
+        let _ = write!(s, "{}", self.iteration);
+        for v in stats_floats(self) {
+            let _ = write!(s, ",{v}");
+        }
+    }
+}
+
+/// The checkpoint bytes of `state`.
+pub fn encode<const D: usize>(state: &AdvTrainState<D>) -> Vec<u8> {
+    let mut w = Writer::default();
+    w.header(MAGIC, VERSION);
+    write_config(&mut w, &state.cfg);
+    for v in [state.victim_digest, state.iteration, state.env_steps, state.adam.t] {
+        w.u64(v);
+    }
+    w.f64(state.wall_s);
+    w.f32s(state.model.flat());
+    w.f32s(&state.adam.m);
+    w.f32s(&state.adam.v);
+    w.env_streams(&state.rngs, &state.episodes);
+    w.rows(&state.history, |w, s| {
+        w.u64(s.iteration);
+        stats_floats(s).iter().for_each(|v| w.f32(*v));
+    });
+    seal(w)
+}
+
+fn decode_body<const D: usize>(r: &mut Reader<'_>) -> Res<AdvTrainState<D>> {
+    r.header_in(MAGIC, 1..=VERSION, "adversary checkpoint")?;
+    let cfg = read_config(r)?;
+    cfg.validate().map_err(|e| e.to_string())?;
+    if cfg.kind.width() != D {
+        return Err(format!("a {} checkpoint, not a head of {D} outputs", cfg.kind.name()));
+    }
+    let (victim_digest, iteration, env_steps, adam_t) = (r.u64()?, r.u64()?, r.u64()?, r.u64()?);
+    let wall_s = r.f64()?;
+    let n = HeadModel::<D>::LEN;
+    let model = HeadModel::from_flat(r.f32s(n, "weights")?).ok_or("weights length")?;
+    let adam = Adam { m: r.f32s(n, "adam m")?, v: r.f32s(n, "adam v")?, t: adam_t };
+    let (rngs, episodes) = r.env_streams(cfg.envs)?;
+    let history = r.rows(Some(iteration), read_stats)?;
+    Ok(AdvTrainState {
+        cfg,
+        victim_digest,
+        model,
+        adam,
+        rngs,
+        episodes,
+        iteration,
+        env_steps,
+        wall_s,
+        history,
+    })
+}
+
+/// Parses checkpoint bytes (`path` names them in errors).
+pub fn decode<const D: usize>(bytes: &[u8], path: &Path) -> Result<AdvTrainState<D>, PpoError> {
+    decode_with(bytes, path, decode_body::<D>)
+}
+
+/// The kind a checkpoint holds, read from its configuration (to pick the head's width).
+pub fn kind_of(path: &Path) -> Result<AdversaryKind, PpoError> {
+    let bytes = read_file(path)?;
+    decode_with(&bytes, path, |r| {
+        r.header_in(MAGIC, 1..=VERSION, "adversary checkpoint")?;
+        Ok(read_config(r)?.kind)
+    })
+}
+
+/// Writes a checkpoint atomically (temp file + rename).
+pub fn save<const D: usize>(path: &Path, state: &AdvTrainState<D>) -> Result<(), PpoError> {
+    write_file(path, &encode(state))
+}
+
+/// Reads a checkpoint.
+pub fn load<const D: usize>(path: &Path) -> Result<AdvTrainState<D>, PpoError> {
+    decode(&read_file(path)?, path)
+}
