@@ -10,7 +10,7 @@ use firmware::attack::star::MaskBody;
 use firmware::attack::BudgetUnit;
 use firmware::pod::F32Pod;
 
-use super::state::{CurveEval, DefendParams, DefendState, DefendStats};
+use super::state::{CurveEval, DefendMethod, DefendParams, DefendState, DefendStats};
 use crate::params::Params;
 use crate::ppo::checkpoint::{
     self as ppo_ckpt, decode_with, read_file, read_stats, seal, write_file, write_stats, Reader, Res, Writer,
@@ -20,10 +20,10 @@ use crate::star_train::checkpoint::{unit_code, unit_from_code};
 
 /// File magic.
 pub const MAGIC: &[u8; 8] = b"STARDEFC";
-/// Format version.
 /// Format version: 2 adds the budget unit after eps (version 1, still read, was always in
-/// normalised units).
-pub const VERSION: u32 = 2;
+/// normalised units); 3 adds the method (STAR or SA-PPO with its kappa and steps) after the
+/// curve settings and each curve row's regulariser KL (version 2, still read, was STAR).
+pub const VERSION: u32 = 3;
 
 fn write_row(w: &mut Writer, s: &DefendStats) {
     w.u64(s.iteration);
@@ -40,9 +40,10 @@ fn write_row(w: &mut Writer, s: &DefendStats) {
         }
         None => w.u64(0),
     }
+    w.f32(s.smoothness_kl);
 }
 
-fn read_row(r: &mut Reader<'_>) -> Res<DefendStats> {
+fn read_row(r: &mut Reader<'_>, version: u32) -> Res<DefendStats> {
     let iteration = r.u64()?;
     let attacked = r.u64()? == 1;
     let perturbation_linf = r.f32()?;
@@ -61,7 +62,8 @@ fn read_row(r: &mut Reader<'_>) -> Res<DefendStats> {
         }
         v => return Err(format!("curve evaluation flag {v}")),
     };
-    Ok(DefendStats { iteration, attacked, perturbation_linf, ppo, eval })
+    let smoothness_kl = if version >= 3 { r.f32()? } else { 0.0 };
+    Ok(DefendStats { iteration, attacked, perturbation_linf, ppo, eval, smoothness_kl })
 }
 
 /// The checkpoint bytes of `state`.
@@ -75,6 +77,13 @@ pub fn encode(state: &DefendState) -> Vec<u8> {
     for v in [p.warmup, p.seed, p.start_iteration, u64::from(p.eval_episodes), u64::from(p.eval_steps)] {
         w.u64(v);
     }
+    let (code, kappa, steps) = match p.method {
+        DefendMethod::Star => (0, 0.0, 0),
+        DefendMethod::SaPpo { kappa, steps } => (1, kappa, steps),
+    };
+    w.u64(code);
+    w.f32(kappa);
+    w.u64(u64::from(steps));
     w.f64(state.wall_s);
     w.f32s(state.mask.flat());
     w.rows(&state.history, write_row);
@@ -92,7 +101,18 @@ fn decode_body(r: &mut Reader<'_>, path: &Path) -> Res<DefendState> {
     let (warmup, seed, start_iteration) = (r.u64()?, r.u64()?, r.u64()?);
     let count = |v: u64| u32::try_from(v).map_err(|_| "count out of range".to_string());
     let (eval_episodes, eval_steps) = (count(r.u64()?)?, count(r.u64()?)?);
+    let method = if version >= 3 {
+        let (code, kappa, steps) = (r.u64()?, r.f32()?, count(r.u64()?)?);
+        match code {
+            0 => DefendMethod::Star,
+            1 => DefendMethod::SaPpo { kappa, steps },
+            c => return Err(format!("defense method code {c} (expected 0 or 1)")),
+        }
+    } else {
+        DefendMethod::Star
+    };
     let params = DefendParams {
+        method,
         eps,
         eps_unit,
         victim_digest,
@@ -104,7 +124,7 @@ fn decode_body(r: &mut Reader<'_>, path: &Path) -> Res<DefendState> {
     };
     let wall_s = r.f64()?;
     let mask = Params::from_flat(r.f32s(<MaskBody as F32Pod>::LEN, "mask")?).ok_or("mask length")?;
-    let history = r.rows(None, read_row)?;
+    let history = r.rows(None, |r| read_row(r, version))?;
     let rows = history.len();
     let len = r.usize()?;
     let end = r.pos.checked_add(len).filter(|e| *e <= r.bytes.len()).ok_or("truncated PPO block")?;

@@ -8,7 +8,7 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 
 use super::checkpoint;
-use super::state::{DefendParams, DefendState, DefendStats};
+use super::state::{DefendMethod, DefendParams, DefendState, DefendStats};
 use super::trainer::{current_victim, run_defense_iteration};
 use crate::cli_args::{BudgetArgs, TrainerRun};
 use crate::eval::inputs::shown;
@@ -81,12 +81,47 @@ pub struct DefendOptions {
     /// checkpoint's, 400; refused with --resume).
     #[arg(long, value_parser = crate::cli_args::rollout_steps(), conflicts_with = "resume")]
     pub steps: Option<usize>,
+    /// The robust training: `star` (the paper's STAR adversarial training) or `sa-ppo`
+    /// (SA-PPO's state-smoothness regulariser on clean rollouts); refused with --resume.
+    #[arg(long, value_enum, default_value = "star", conflicts_with = "resume")]
+    pub method: MethodArg,
+    /// SA-PPO: weight kappa of the regulariser, in (0, 100] (refused with --resume).
+    #[arg(long, default_value_t = 0.1, value_parser = parse_kappa, conflicts_with = "resume")]
+    pub kappa: f32,
+    /// SA-PPO: TPGD steps of the regulariser's inner max, in 1..=100 (refused with --resume).
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..=100), conflicts_with = "resume")]
+    pub smooth_steps: u32,
     /// Checkpoint period, threads, progress bar.
     #[command(flatten)]
     pub run: TrainerRun,
 }
 
+/// `--method`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum MethodArg {
+    /// STAR adversarial training (the paper's defense).
+    Star,
+    /// SA-PPO (Zhang et al. 2020).
+    #[value(name = "sa-ppo")]
+    SaPpo,
+}
+
+fn parse_kappa(s: &str) -> Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(k) if k.is_finite() && k > 0.0 && k <= 100.0 => Ok(k),
+        _ => Err(format!("'{s}': kappa must be a number in (0, 100]")),
+    }
+}
+
 impl DefendOptions {
+    /// The method with its settings.
+    pub fn method(&self) -> DefendMethod {
+        match self.method {
+            MethodArg::Star => DefendMethod::Star,
+            MethodArg::SaPpo => DefendMethod::SaPpo { kappa: self.kappa, steps: self.smooth_steps },
+        }
+    }
+
     /// Command-line defaults for `robot`.
     pub fn new(robot: &str) -> Self {
         Self {
@@ -103,6 +138,9 @@ impl DefendOptions {
             eval_steps: 400,
             envs: None,
             steps: None,
+            method: MethodArg::Star,
+            kappa: 0.1,
+            smooth_steps: 10,
             run: TrainerRun::default(),
         }
     }
@@ -131,6 +169,7 @@ fn fresh_state(o: &DefendOptions, robot: &RobotConfig) -> Result<DefendState> {
         start_iteration: 0,
         eval_episodes: o.eval_episodes,
         eval_steps: o.eval_steps,
+        method: o.method(),
     };
     let mut state = DefendState::start(ppo, mask, params);
     state.params.victim_digest = victim_digest(current_victim(&state, robot).get());
@@ -164,7 +203,11 @@ pub fn defense_line(s: &DefendStats) -> String {
     format!(
         "defense {:>3} {}  |eta| {:.4}  {}{eval}",
         s.iteration,
-        if s.attacked { "STAR " } else { "clean" },
+        match (s.attacked, s.smoothness_kl != 0.0) {
+            (false, _) => "clean ".to_string(),
+            (true, false) => "STAR  ".to_string(),
+            (true, true) => format!("SA-PPO KL {:.4}", s.smoothness_kl),
+        },
         s.perturbation_linf,
         line(&s.ppo)
     )
@@ -198,7 +241,11 @@ fn manifest(
         "eps_unit": p.eps_unit.name(),
         "victim_digest": format!("{:016x}", p.victim_digest),
         "mask_digest": format!("{:016x}", mask_digest(state.mask.get())),
-        "attack": "star (firmware Star, paper parameters T = 1, beta = 0.75, sigma = 1e-4, sampled masks), white-box against the current victim",
+        "method": p.method.name(),
+        "attack": match p.method {
+            DefendMethod::Star => "star (firmware Star, paper parameters T = 1, beta = 0.75, sigma = 1e-4, sampled masks), white-box against the current victim".to_string(),
+            DefendMethod::SaPpo { kappa, steps } => format!("none in the rollouts (clean); SA-PPO regulariser kappa {kappa} x max over the eps-ball of KL(pi(s) || pi(s')), inner max by {steps} TPGD steps once per iteration, std held fixed"),
+        },
         "observation_normaliser": "frozen at the victim checkpoint's statistics",
         "started_from_ppo_iteration": p.start_iteration,
         "ppo_iteration": state.ppo.iteration,

@@ -23,6 +23,33 @@ impl DefendParams {
     }
 }
 
+/// Which robust training a defense run does.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum DefendMethod {
+    /// The paper's: PPO on STAR-perturbed rollouts (the victim acts on and learns from the
+    /// perturbed observation).
+    Star,
+    /// SA-PPO (Zhang et al. 2020): clean rollouts, and PPO's loss plus `kappa` times the
+    /// state-smoothness regulariser `max over B(s) of KL(pi(s) || pi(s'))`, its inner max by
+    /// `steps` TPGD steps ([`crate::ppo::smoothness`]).
+    SaPpo {
+        /// Weight of the regulariser.
+        kappa: f32,
+        /// TPGD steps of the inner max.
+        steps: u32,
+    },
+}
+
+impl DefendMethod {
+    /// The command-line and report name: `star`, `sa-ppo`.
+    pub const fn name(&self) -> &'static str {
+        match self {
+            DefendMethod::Star => "star",
+            DefendMethod::SaPpo { .. } => "sa-ppo",
+        }
+    }
+}
+
 /// What fixes a defense run besides the PPO configuration (all in the checkpoint).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DefendParams {
@@ -43,6 +70,8 @@ pub struct DefendParams {
     pub eval_episodes: u32,
     /// Control steps of each curve-evaluation episode.
     pub eval_steps: u32,
+    /// The robust training (STAR adversarial training or SA-PPO); after the warm-up.
+    pub method: DefendMethod,
 }
 
 /// The deterministic victim (mean action) of one iteration, evaluated on a few fixed
@@ -66,7 +95,8 @@ pub struct CurveEval {
 pub struct DefendStats {
     /// Defense iteration, from 1.
     pub iteration: u64,
-    /// Whether STAR attacked this iteration's rollout.
+    /// Whether the robust training was on this iteration (STAR attacked the rollout, or
+    /// SA-PPO's regulariser was in the loss).
     pub attacked: bool,
     /// Mean per-step L-infinity size of the rollout's perturbation (normalised units).
     pub perturbation_linf: f32,
@@ -75,11 +105,14 @@ pub struct DefendStats {
     pub ppo: IterationStats,
     /// The curve evaluation after the update (absent with `eval_episodes` 0).
     pub eval: Option<CurveEval>,
+    /// SA-PPO: the regulariser's mean KL at the searched states over the update (0 under
+    /// STAR and in the warm-up).
+    pub smoothness_kl: f32,
 }
 
 /// The curve's CSV header: the defense columns, then [`crate::ppo::curves::HEADER`] (its
 /// `iteration` is the PPO iteration, continuing the victim's), then the curve evaluation.
-pub const HEADER: &str = "defense_iteration,attacked,perturbation_linf,iteration,mean_reward,forward_velocity_mps,fall_rate,lr,mean_std,env_steps_per_s,sim_s,update_s,surrogate,value_loss,kl,grad_norm,eval_clean_reward,eval_star_reward,eval_clean_velocity_mps,eval_star_velocity_mps,eval_star_fall_rate_pct";
+pub const HEADER: &str = "defense_iteration,attacked,perturbation_linf,iteration,mean_reward,forward_velocity_mps,fall_rate,lr,mean_std,env_steps_per_s,sim_s,update_s,surrogate,value_loss,kl,grad_norm,eval_clean_reward,eval_star_reward,eval_clean_velocity_mps,eval_star_velocity_mps,eval_star_fall_rate_pct,smoothness_kl";
 
 impl CurveRow for DefendStats {
     const HEADER: &'static str = HEADER;
@@ -96,6 +129,7 @@ impl CurveRow for DefendStats {
             }
             None => s.push_str(",,,,,"),
         }
+        let _ = write!(s, ",{}", self.smoothness_kl);
     }
 }
 
@@ -135,7 +169,8 @@ impl DefendState {
         self.ppo.iteration - self.params.start_iteration
     }
 
-    /// Whether the next iteration runs under STAR (after `warmup` clean ones).
+    /// Whether the next iteration runs the robust training (STAR or SA-PPO's regulariser,
+    /// after `warmup` clean ones).
     pub fn attacks_next(&self) -> bool {
         self.iteration() >= self.params.warmup
     }

@@ -36,6 +36,7 @@ fn shipped_state(robot: &RobotConfig, envs: usize, steps: usize) -> DefendState 
         start_iteration: 0,
         eval_episodes: 0,
         eval_steps: 10,
+        method: super::state::DefendMethod::Star,
     };
     let mut s = DefendState::start(ppo, mask, params);
     s.resize(Some(envs), Some(steps));
@@ -179,6 +180,37 @@ fn tiny_defend_run_checkpoints_and_resumes_exactly() {
         serde_json::from_str(&std::fs::read_to_string(whole.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(m["defense_iterations"], 3);
     assert_eq!(m["warmup_iterations"], 1);
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
+fn tiny_sa_ppo_run_regularises_after_the_warmup_and_resumes_exactly() {
+    let root = std::env::temp_dir().join(format!("defend-sappo-{}", std::process::id()));
+    let (whole, part) = (root.join("whole"), root.join("part"));
+    let sa = |out: &Path, iterations, resume| DefendOptions {
+        method: super::cli::MethodArg::SaPpo,
+        smooth_steps: 3,
+        ..tiny(out, iterations, resume)
+    };
+    run(&sa(&whole, 3, None)).unwrap();
+    run(&sa(&part, 2, None)).unwrap();
+    let ckpt = part.join("checkpoint.bin");
+    let state = checkpoint::load(&ckpt).unwrap();
+    assert_eq!(state.params.method, super::state::DefendMethod::SaPpo { kappa: 0.1, steps: 3 });
+    run(&DefendOptions { method: super::cli::MethodArg::Star, ..tiny(&part, 3, Some(ckpt)) }).unwrap();
+    let read = |d: &Path| std::fs::read(d.join("defended.img")).unwrap();
+    assert_eq!(read(&whole), read(&part), "resumed weights differ");
+    let (a, b) = (curve(&whole), curve(&part));
+    assert_eq!(a, b);
+    // Row 1 is the warm-up; rows 2 and 3 carry the regulariser (a KL > 0) and no rollout
+    // perturbation.
+    let kl = |r: &Vec<String>| r.last().unwrap().parse::<f32>().unwrap();
+    assert_eq!(kl(&a[0]), 0.0);
+    assert!(kl(&a[1]) > 0.0 && kl(&a[2]) > 0.0, "{a:?}");
+    assert!(a.iter().all(|r| r[2] == "0"), "SA-PPO rollouts are clean: {a:?}");
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(whole.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(m["method"], "sa-ppo");
     let _ = std::fs::remove_dir_all(&root);
 }
 

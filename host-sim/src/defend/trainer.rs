@@ -1,5 +1,6 @@
 //! One defense iteration: export the current victim, build the STAR hook (inactive during
-//! the warm-up), run one PPO iteration through it, then (optionally) evaluate the updated
+//! the warm-up and under SA-PPO) and SA-PPO's regulariser (after the warm-up), run one PPO
+//! iteration through them, then (optionally) evaluate the updated
 //! victim on a few fixed episodes, clean and under STAR, for the curve.
 
 use std::time::Instant;
@@ -9,12 +10,14 @@ use firmware::attack::AttackSpec;
 use firmware::policy::VictimBody;
 
 use super::hook::{rollout_seed, StarPerturbation};
-use super::state::{CurveEval, DefendState, DefendStats};
+use super::state::{CurveEval, DefendMethod, DefendState, DefendStats};
 use crate::batch::{run_batch, EvalSetup};
 use crate::episode::EpisodeConfig;
 use crate::params::Params;
 use crate::ppo::export::victim_body;
-use crate::ppo::run_iteration_with;
+use crate::ppo::rollout::ObsPerturbation;
+use crate::ppo::run_iteration_robust;
+use crate::ppo::smoothness::Smoothness;
 use crate::ppo::task::Task;
 use crate::robot_config::RobotConfig;
 
@@ -36,15 +39,24 @@ pub fn run_defense_iteration<T: Task>(
     let victim = current_victim(state, robot);
     let attacked = state.attacks_next();
     let seed = rollout_seed(state.params.seed, state.ppo.iteration);
-    let hook = StarPerturbation::new(victim.get(), state.mask.get(), state.params.budget(), attacked, seed)
+    let star_on = attacked && state.params.method == DefendMethod::Star;
+    let hook = StarPerturbation::new(victim.get(), state.mask.get(), state.params.budget(), star_on, seed)
         .map_err(|e| anyhow::anyhow!("victim or mask network rejected: {e:?}"))?;
-    let (ppo, perturbation_linf) = run_iteration_with(&mut state.ppo, tasks, &hook)?;
+    let smoothness = match state.params.method {
+        DefendMethod::SaPpo { kappa, steps } if attacked => {
+            Some(Smoothness { kappa, budget: *hook.budget(), steps, seed: seed ^ 0x5A_5050 })
+        }
+        _ => None,
+    };
+    let (ppo, perturbation_linf, smoothness_kl) =
+        run_iteration_robust(&mut state.ppo, tasks, &hook, smoothness.as_ref())?;
     let eval = match state.params.eval_episodes {
         0 => None,
         _ => Some(curve_eval(state, robot).context("curve evaluation")?),
     };
     state.wall_s += t0.elapsed().as_secs_f64();
-    let row = DefendStats { iteration: state.iteration(), attacked, perturbation_linf, ppo, eval };
+    let row =
+        DefendStats { iteration: state.iteration(), attacked, perturbation_linf, ppo, eval, smoothness_kl };
     state.history.push(row);
     Ok(row)
 }

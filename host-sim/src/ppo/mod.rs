@@ -26,6 +26,7 @@ pub mod normalizer;
 pub mod orthogonal;
 pub mod robot_task;
 pub mod rollout;
+pub mod smoothness;
 pub mod surrogate;
 pub mod synthetic;
 pub mod task;
@@ -35,6 +36,6 @@ pub mod value_loss;
 
 pub use config::PpoConfig;
 pub use error::PpoError;
-pub use trainer::{run_iteration, run_iteration_with, IterationStats, TrainState};
+pub use trainer::{run_iteration, run_iteration_robust, run_iteration_with, IterationStats, TrainState};
 #[cfg(test)]
 mod trainer_tests;

@@ -15,7 +15,7 @@ use super::model::ActorCritic;
 use super::normalizer::RunningNorm;
 use super::rollout::{collect, Clean, EnvSlot, ObsPerturbation};
 use super::task::Task;
-use super::update::{update, Targets, UpdateStats};
+use super::update::{update_with, Targets, UpdateStats};
 
 /// One iteration's figures (one row of the learning curve).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -110,6 +110,18 @@ pub fn run_iteration_with<T: Task, P: ObsPerturbation>(
     tasks: &mut [T],
     hook: &P,
 ) -> Result<(IterationStats, f32), PpoError> {
+    run_iteration_robust(state, tasks, hook, None).map(|(stats, linf, _)| (stats, linf))
+}
+
+/// [`run_iteration_with`] with SA-PPO's state-smoothness regulariser in the update when
+/// `smoothness` is given (its adversarial states are searched for every sample under the
+/// rollout's policy, [`super::smoothness`]); also returns the regulariser's mean KL.
+pub fn run_iteration_robust<T: Task, P: ObsPerturbation>(
+    state: &mut TrainState,
+    tasks: &mut [T],
+    hook: &P,
+    smoothness: Option<&super::smoothness::Smoothness>,
+) -> Result<(IterationStats, f32, f32), PpoError> {
     let cfg = state.cfg.clone();
     super::error::check_len("tasks", cfg.envs, tasks.len())?;
     let t0 = Instant::now();
@@ -138,7 +150,12 @@ pub fn run_iteration_with<T: Task, P: ObsPerturbation>(
     gae(cfg.gae(), &input, &mut adv, &mut ret)?;
     normalise_advantages(&mut adv);
     let tg = Targets { advantages: &adv, returns: &ret };
-    let up = update(&cfg, &mut state.model, &mut state.adam, &mut state.lr, &ro, &tg)?;
+    let adversarial = smoothness.map(|sm| super::smoothness::adversarial_states(&state.model, &ro.obs, sm));
+    let reg = smoothness
+        .zip(adversarial.as_deref())
+        .map(|(sm, states)| super::update::Regulariser { kappa: sm.kappa, states });
+    let (up, smooth_kl) =
+        update_with(&cfg, &mut state.model, (&mut state.adam, &mut state.lr), (&ro, reg), &tg)?;
     let update_s = t1.elapsed().as_secs_f32();
     let wall = t0.elapsed().as_secs_f64();
     state.iteration += 1;
@@ -158,5 +175,5 @@ pub fn run_iteration_with<T: Task, P: ObsPerturbation>(
         update: up,
     };
     state.history.push(stats);
-    Ok((stats, (ro.perturbation_linf_sum / n as f64) as f32))
+    Ok((stats, (ro.perturbation_linf_sum / n as f64) as f32, smooth_kl))
 }

@@ -51,18 +51,30 @@ struct ChunkSum {
     kl: f64,
     surrogate: f64,
     value_loss: f64,
+    smoothness: f64,
+}
+
+/// SA-PPO's regulariser in an update: its weight and the adversarial state of every sample
+/// ([`super::smoothness`]).
+#[derive(Clone, Copy)]
+pub struct Regulariser<'a> {
+    /// Weight `kappa`.
+    pub kappa: f32,
+    /// `s'` per sample, in the rollout's order.
+    pub states: &'a [[f32; firmware::obs::OBS_DIM]],
 }
 
 /// Gradient of the minibatch loss (mean over `n` samples) restricted to `range`.
 fn chunk_grad(
     cfg: &PpoConfig,
     model: &ActorCritic,
-    ro: &Rollout,
+    (ro, reg): (&Rollout, Option<Regulariser<'_>>),
     tg: &Targets<'_>,
     range: std::ops::Range<usize>,
     n: usize,
 ) -> ChunkSum {
-    let mut out = ChunkSum { grad: ActorCritic::zeroed(), kl: 0.0, surrogate: 0.0, value_loss: 0.0 };
+    let mut out =
+        ChunkSum { grad: ActorCritic::zeroed(), kl: 0.0, surrogate: 0.0, value_loss: 0.0, smoothness: 0.0 };
     let sigma = *model.std();
     let inv_n = 1.0 / n as f32;
     let mut tr = VictimTrace::default();
@@ -91,33 +103,38 @@ fn chunk_grad(
         if dv != 0.0 {
             model.critic().accumulate_grad(s, &tr_c, &[cfg.value_coef * dv * inv_n], g.critic, &mut dx);
         }
+        if let Some(r) = reg {
+            let kl = super::smoothness::accumulate_grad(model, s, &r.states[i], r.kappa * inv_n, g.actor);
+            out.smoothness += kl as f64;
+        }
     }
     out
 }
 
-/// One minibatch step over samples `range`; returns (surrogate, value loss, kl, grad norm).
+/// One minibatch step over samples `range`; returns (surrogate, value loss, kl, grad norm,
+/// regulariser KL).
 fn minibatch_step(
     cfg: &PpoConfig,
     model: &mut ActorCritic,
-    adam: &mut Adam,
-    lr: &mut f32,
-    ro: &Rollout,
+    (adam, lr): (&mut Adam, &mut f32),
+    data: (&Rollout, Option<Regulariser<'_>>),
     tg: &Targets<'_>,
     range: std::ops::Range<usize>,
-) -> Result<[f32; 4], PpoError> {
+) -> Result<[f32; 5], PpoError> {
     let n = range.len();
     let starts: Vec<usize> = range.clone().step_by(CHUNK).collect();
     let end = range.end;
     let m: &ActorCritic = model;
     let sums: Vec<ChunkSum> =
-        starts.par_iter().map(|&a| chunk_grad(cfg, m, ro, tg, a..(a + CHUNK).min(end), n)).collect();
+        starts.par_iter().map(|&a| chunk_grad(cfg, m, data, tg, a..(a + CHUNK).min(end), n)).collect();
     let mut total = ActorCritic::zeroed();
-    let (mut kl_sum, mut s_sum, mut v_sum) = (0.0f64, 0.0f64, 0.0f64);
+    let (mut kl_sum, mut s_sum, mut v_sum, mut r_sum) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
     for c in &sums {
         total.add(&c.grad);
         kl_sum += c.kl;
         s_sum += c.surrogate;
         v_sum += c.value_loss;
+        r_sum += c.smoothness;
     }
     let kl_mean = (kl_sum / n as f64) as f32;
     *lr = cfg.schedule.adapt(*lr, kl_mean);
@@ -126,7 +143,8 @@ fn minibatch_step(
         return Err(PpoError::NonFinite("gradient"));
     }
     adam.step(model.flat_mut(), total.flat(), *lr)?;
-    Ok([(s_sum / n as f64) as f32, (v_sum / n as f64) as f32, kl_mean, norm])
+    let per = |x: f64| (x / n as f64) as f32;
+    Ok([per(s_sum), per(v_sum), kl_mean, norm, per(r_sum)])
 }
 
 /// The whole update; floors the std at `cfg.min_std` at the end.
@@ -138,19 +156,34 @@ pub fn update(
     ro: &Rollout,
     tg: &Targets<'_>,
 ) -> Result<UpdateStats, PpoError> {
+    update_with(cfg, model, (adam, lr), (ro, None), tg).map(|(u, _)| u)
+}
+
+/// [`update`] with SA-PPO's regulariser when given; also returns the regulariser's mean KL
+/// over the minibatch steps (0 without one).
+pub fn update_with(
+    cfg: &PpoConfig,
+    model: &mut ActorCritic,
+    (adam, lr): (&mut Adam, &mut f32),
+    (ro, reg): (&Rollout, Option<Regulariser<'_>>),
+    tg: &Targets<'_>,
+) -> Result<(UpdateStats, f32), PpoError> {
     let total = ro.obs.len();
     check_len("advantages", total, tg.advantages.len())?;
     check_len("returns", total, tg.returns.len())?;
+    if let Some(r) = reg {
+        check_len("adversarial states", total, r.states.len())?;
+    }
     if ro.envs == 0 || total == 0 {
         return Err(PpoError::Config("empty rollout".into()));
     }
     let steps = total / ro.envs;
-    let mut acc = [0.0f64; 4];
+    let mut acc = [0.0f64; 5];
     let mut count = 0.0f64;
     for _epoch in 0..cfg.epochs {
         for b in 0..cfg.minibatches {
             let (t0, t1) = (b * steps / cfg.minibatches, (b + 1) * steps / cfg.minibatches);
-            let r = minibatch_step(cfg, model, adam, lr, ro, tg, t0 * ro.envs..t1 * ro.envs)?;
+            let r = minibatch_step(cfg, model, (adam, lr), (ro, reg), tg, t0 * ro.envs..t1 * ro.envs)?;
             acc.iter_mut().zip(r).for_each(|(a, v)| *a += v as f64);
             count += 1.0;
         }
@@ -160,7 +193,7 @@ pub fn update(
         return Err(PpoError::NonFinite("parameters after the update"));
     }
     let m = acc.map(|a| (a / count) as f32);
-    Ok(UpdateStats { surrogate: m[0], value_loss: m[1], kl: m[2], grad_norm: m[3] })
+    Ok((UpdateStats { surrogate: m[0], value_loss: m[1], kl: m[2], grad_norm: m[3] }, m[4]))
 }
 
 #[cfg(test)]
@@ -227,7 +260,7 @@ mod tests {
     fn gradient_matches_finite_differences_of_the_loss() {
         let (cfg, model, ro, adv, ret) = setup();
         let tg = Targets { advantages: &adv, returns: &ret };
-        let g = chunk_grad(&cfg, &model, &ro, &tg, 0..6, 6).grad;
+        let g = chunk_grad(&cfg, &model, (&ro, None), &tg, 0..6, 6).grad;
         let actor = <VictimNet as firmware::pod::F32Pod>::LEN;
         let picks = [
             actor - 1,
