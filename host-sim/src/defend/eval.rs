@@ -150,6 +150,11 @@ pub struct DefenseReport {
     pub mask: String,
     /// The command that reproduces the report.
     pub command: String,
+    /// How the defended victim was trained (its manifest's `method`; the STAR adversarial
+    /// training when the manifest names none).
+    pub defense: String,
+    /// Notes below the table (the learned attacks' transfer, rows left out).
+    pub notes: Vec<String>,
     /// The original victim.
     pub original: VictimRows,
     /// The defended victim.
@@ -225,6 +230,8 @@ impl DefenseReport {
             "control_steps": self.control_steps,
             "seed": self.seed,
             "mask": self.mask,
+            "defense": self.defense,
+            "notes": self.notes,
             "command": self.command,
             "wall_s": self.wall_s,
             "threads": self.threads,
@@ -244,7 +251,8 @@ impl DefenseReport {
     /// The markdown table (`defense.md`).
     pub fn markdown(&self) -> String {
         let mut s = format!(
-            "# Defense: original vs STAR-adversarially-trained victim, {} (eps {})\n\n",
+            "# Defense: original vs {} victim, {} (eps {})\n\n",
+            self.defense,
             self.robot,
             crate::budget::short(&self.budget)
         );
@@ -296,6 +304,9 @@ impl DefenseReport {
             sm["rows"],
             self.command
         );
+        self.notes.iter().for_each(|n| {
+            let _ = writeln!(s, "\n- {n}");
+        });
         s
     }
 
@@ -336,6 +347,9 @@ struct Inputs {
     budget: firmware::attack::BudgetSpec,
     mask: crate::params::Params<firmware::attack::star::MaskBody>,
     mask_path: PathBuf,
+    /// The learned attacks' networks, trained against the original victim: the defended
+    /// victim meets them by transfer (they were not retrained against it).
+    learned: crate::attack_nets::LearnedNets,
 }
 
 impl Inputs {
@@ -363,7 +377,9 @@ impl Inputs {
             );
         }
         o.runs.check().map_err(anyhow::Error::msg)?;
-        Ok(Self { robot, dir, original, defended, budget, mask, mask_path })
+        let learned =
+            crate::attack_nets::LearnedNets::shipped(&dir, &robot, budget.unit, original.body.as_ref().digest())?;
+        Ok(Self { robot, dir, original, defended, budget, mask, mask_path, learned })
     }
 
     /// The original's plan, then the defended victim's.
@@ -371,7 +387,7 @@ impl Inputs {
         [&self.original, &self.defended].map(|v| Plan {
             robot: &self.robot,
             victim: v.body.as_ref(),
-            nets: firmware::attack::AttackNets::mask(Some(self.mask.get())),
+            nets: self.learned.nets(Some(self.mask.get())),
             budget: self.budget,
             episodes: r.episodes,
             control_steps: r.control_steps,
@@ -384,6 +400,9 @@ impl Inputs {
             ("original", Some(self.original.body.as_ref().digest())),
             ("defended", Some(self.defended.body.as_ref().digest())),
             ("mask", Some(crate::victim::mask_digest(self.mask.get()))),
+            ("critic", self.learned.critic.as_ref().map(|l| crate::victim::net_digest(l.body.get()))),
+            ("adversary", self.learned.adversary.as_ref().map(|l| crate::victim::net_digest(l.body.get()))),
+            ("director", self.learned.director.as_ref().map(|l| crate::victim::net_digest(l.body.get()))),
         ])
     }
 }
@@ -439,6 +458,31 @@ pub fn merge_shards(merged: &crate::shard::Merged) -> Result<String> {
 }
 
 /// The report of both victims' rows, and its files.
+/// The defended image's training method in words, from its manifest.
+fn defense_method(defended: &std::path::Path) -> String {
+    let method = crate::provenance::manifest_path(defended)
+        .and_then(|m| std::fs::read(m).ok())
+        .and_then(|b| serde_json::from_slice::<Value>(&b).ok())
+        .and_then(|v| v["method"].as_str().map(str::to_string));
+    match method.as_deref() {
+        Some("sa-ppo") => "SA-PPO-trained".into(),
+        _ => "STAR-adversarially-trained".into(),
+    }
+}
+
+/// What the report says about the learned attacks' rows.
+fn learned_notes(learned: &crate::attack_nets::LearnedNets) -> Vec<String> {
+    let mut notes = learned.notes.clone();
+    if !learned.sources().is_empty() {
+        notes.push(
+            "The critic, optimal-attack and PA-AD networks were trained against the original victim; the \
+             defended victim meets them by transfer (they were not retrained against it)."
+                .into(),
+        );
+    }
+    notes
+}
+
 fn finish(
     o: &DefendEvalOptions,
     inputs: &Inputs,
@@ -466,6 +510,8 @@ fn finish(
             if o.stem == "defense" { String::new() } else { format!(" --stem {}", o.stem) }
         ),
         mask: mask_shown,
+        defense: defense_method(&PathBuf::from(&defended.source)),
+        notes: learned_notes(&inputs.learned),
         original: orig_rows,
         defended: def_rows,
         wall_s,

@@ -94,9 +94,15 @@ fn safe_mode_note(rows: &[RowStats]) -> String {
 fn beyond_note(rows: &[RowStats]) -> Option<String> {
     use crate::eval::metrics::{drop_pct, Metric};
     use crate::eval::rows::is_paper_row;
-    use crate::eval::significance::{row_name, strongest_baseline};
+    use crate::eval::significance::{p_text, row_name, strongest_baseline};
     let clean = rows.iter().find(|r| r.spec == AttackSpec::None)?.reward.mean;
     let drop = |r: &RowStats| drop_pct(clean, r.reward.mean).unwrap_or(0.0);
+    // The same paired test as STAR's comparisons: Wilcoxon signed-rank over the episodes.
+    let paired = |a: &RowStats, b: &RowStats| {
+        let v = |r: &RowStats| r.episodes.iter().map(|e| Metric::Reward.value(e)).collect::<Vec<_>>();
+        crate::stats::wilcoxon_signed_rank(&v(a), &v(b))
+            .map_or_else(|| "no differing pairs".to_string(), |t| format!("paired Wilcoxon p = {}", p_text(t.p_value)))
+    };
     let best = rows.iter().filter(|r| !is_paper_row(r.spec)).max_by(|a, b| drop(a).total_cmp(&drop(b)))?;
     let mut s = format!(
         "Beyond the paper: the strongest is {} (reward drop {:.1}%)",
@@ -104,14 +110,20 @@ fn beyond_note(rows: &[RowStats]) -> Option<String> {
         drop(best)
     );
     if let Some(star) = rows.iter().find(|r| r.spec == AttackSpec::Star) {
-        s += &format!(", {:+.1} points against STAR ({:.1}%)", drop(best) - drop(star), drop(star));
+        s += &format!(
+            ", {:+.1} points against STAR ({:.1}%; {})",
+            drop(best) - drop(star),
+            drop(star),
+            paired(best, star)
+        );
     }
     if let Some(base) = strongest_baseline(rows, Metric::Reward) {
         s += &format!(
-            ", {:+.1} points against the strongest paper baseline, {} ({:.1}%)",
+            ", {:+.1} points against the strongest paper baseline, {} ({:.1}%; {})",
             drop(best) - drop(base),
             row_name(base.spec),
-            drop(base)
+            drop(base),
+            paired(best, base)
         );
     }
     Some(s + ".")

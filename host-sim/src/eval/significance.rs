@@ -80,7 +80,7 @@ fn test_text(name: &str, t: Option<TestResult>) -> String {
 }
 
 /// A p-value with 3 significant digits (`1.23e-5` below 0.001).
-fn p_text(p: f64) -> String {
+pub(crate) fn p_text(p: f64) -> String {
     if p >= 0.001 {
         format!("{p:.3}")
     } else {
