@@ -39,9 +39,13 @@ fn main() {
         println!("cargo:rerun-if-changed={}", src.display());
         fs::copy(&src, out.join(name)).unwrap_or_else(|e| panic!("{}: {e}", src.display()));
     }
-    // An imported policy's shaped image (optional: `host-sim wcet --policy`); empty if none.
-    let imported = dir.join("imported.img");
-    println!("cargo:rerun-if-changed={}", imported.display());
-    let bytes = fs::read(&imported).unwrap_or_default();
-    fs::write(out.join("imported.img"), bytes).expect("write imported.img");
+    // Optional images, empty if absent: an imported policy's shaped image (`host-sim wcet
+    // --policy`) and the learned attacks' networks (critic, optimal adversary, PA-AD
+    // director; `host-sim wcet` writes stand-ins).
+    for name in ["imported.img", "critic.img", "optimal.img", "pa-ad.img"] {
+        let src = dir.join(name);
+        println!("cargo:rerun-if-changed={}", src.display());
+        let bytes = fs::read(&src).unwrap_or_default();
+        fs::write(out.join(name), bytes).unwrap_or_else(|e| panic!("write {name}: {e}"));
+    }
 }

@@ -71,9 +71,9 @@ pub fn kind_name(kind: firmware::image::ImageKind) -> &'static str {
     match kind {
         VictimPolicy => "victim policy",
         StarMask => "STAR mask",
-        VictimCritic => "victim critic (--critic PATH)",
-        OptimalAdversary => "optimal-attack adversary (--adversary PATH)",
-        PaAdDirector => "PA-AD director (--director PATH)",
+        VictimCritic => "victim critic (robots/<robot>/critic.img, host-sim export-critic)",
+        OptimalAdversary => "optimal-attack adversary (robots/<robot>/optimal.img, host-sim train-adversary)",
+        PaAdDirector => "PA-AD director (robots/<robot>/pa-ad.img, host-sim train-adversary)",
     }
 }
 

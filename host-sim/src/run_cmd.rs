@@ -10,6 +10,7 @@ use anyhow::{bail, Context, Result};
 use firmware::attack::{AttackSpec, Budget, ParseAttackError};
 use firmware::digest::Digest;
 
+use crate::attack_nets::LearnedNets;
 use crate::batch::{run_batch, worker_pool, EvalSetup};
 use crate::cli_args::{check_in, BudgetArgs, CONTROL_STEPS, EPISODES};
 use crate::episode::{EpisodeConfig, EpisodeResult, EpisodeSummary};
@@ -200,6 +201,8 @@ struct Prepared {
     spec: AttackSpec,
     victim: PolicyImage,
     mask: Option<crate::params::Params<firmware::attack::star::MaskBody>>,
+    /// The learned attacks' networks the robot ships (critic, optimal, PA-AD rows only).
+    learned: crate::attack_nets::LearnedNets,
 }
 
 impl Prepared {
@@ -218,7 +221,17 @@ impl Prepared {
             (_, Some(path)) => Some(load_mask_for(path, &robot)?),
             (_, None) => None,
         };
-        Ok(Self { robot, spec, victim, mask })
+        let learned = if AttackSpec::LEARNED.iter().any(|l| l.name() == spec.name()) {
+            let unit = opts.budget.spec(&robot).map_err(anyhow::Error::msg)?.unit;
+            let nets = LearnedNets::shipped(robot.robot_dir(), &robot, unit, victim.as_ref().digest())?;
+            if firmware::attack::AnyAttack::with_nets(spec, &nets.nets(None), Default::default()).is_err() {
+                bail!("attack `{}` has no network for this victim: {}", spec.name(), nets.notes.join(" "));
+            }
+            nets
+        } else {
+            LearnedNets::default()
+        };
+        Ok(Self { robot, spec, victim, mask, learned })
     }
 
     fn setup(&self, opts: &RunOptions) -> Result<EvalSetup<'_>> {
@@ -228,7 +241,7 @@ impl Prepared {
         Ok(EvalSetup {
             robot: &self.robot,
             victim,
-            nets: firmware::attack::AttackNets::mask(self.mask.as_ref().map(|m| m.get())),
+            nets: self.learned.nets(self.mask.as_ref().map(|m| m.get())),
             attack: self.spec,
             star: firmware::attack::star::StarParams::default(),
             budget,
@@ -244,7 +257,14 @@ impl Prepared {
     /// The digests a partial records.
     fn artifacts(&self) -> std::collections::BTreeMap<String, String> {
         let mask = self.mask.as_ref().map(|m| crate::victim::mask_digest(m.get()));
-        crate::shard::digests([("victim", Some(self.victim.as_ref().digest())), ("mask", mask)])
+        let l = &self.learned;
+        crate::shard::digests([
+            ("victim", Some(self.victim.as_ref().digest())),
+            ("mask", mask),
+            ("critic", l.critic.as_ref().map(|n| crate::victim::net_digest(n.body.get()))),
+            ("adversary", l.adversary.as_ref().map(|n| crate::victim::net_digest(n.body.get()))),
+            ("director", l.director.as_ref().map(|n| crate::victim::net_digest(n.body.get()))),
+        ])
     }
 }
 

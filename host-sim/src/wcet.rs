@@ -122,6 +122,16 @@ fn row(r: &BoardRow, macs: u64, cost: &CostModel) -> Row {
     }
 }
 
+/// Bytes of the weights images the measurement program embeds without `--policy`: the
+/// victim, the mask and the learned attacks' networks (critic, optimal adversary, PA-AD
+/// director).
+const BOARD_WEIGHTS_BYTES: u64 = (VictimBody::IMAGE_LEN
+    + MaskBody::IMAGE_LEN
+    + <firmware::attack::critic::CriticBody as firmware::image::ImageBody>::IMAGE_LEN
+    + <firmware::attack::optimal::AdversaryBody as firmware::image::ImageBody>::IMAGE_LEN
+    + <firmware::attack::paad::DirectorBody as firmware::image::ImageBody>::IMAGE_LEN)
+    as u64;
+
 /// What `--policy` put on the board.
 struct OnBoard {
     /// Forward MACs of an imported (shaped) policy; 0 for none.
@@ -136,8 +146,7 @@ struct OnBoard {
 fn place_policy(images: &Path, policy: Option<&Path>) -> Result<OnBoard> {
     let imported = images.join("imported.img");
     let _ = fs::remove_file(&imported);
-    let mut on =
-        OnBoard { imported_macs: 0, weights_bytes: (VictimBody::IMAGE_LEN + MaskBody::IMAGE_LEN) as u64 };
+    let mut on = OnBoard { imported_macs: 0, weights_bytes: BOARD_WEIGHTS_BYTES };
     let Some(path) = policy else { return Ok(on) };
     let bytes = crate::image_io::ImageBytes::read(path)?;
     if bytes.parse::<VictimBody>().is_ok() {

@@ -97,6 +97,30 @@ fn assert_table_rows_have_the_host_bits(report: &wcet::Report) {
         checked += 1;
     }
     assert_eq!(checked, AttackSpec::TABLE.len() + BOARD_RAW_ATTACKS.len());
+    // The learned attacks over the stand-in critic, adversary and director.
+    let read = |name: &str| ImageBytes::read(&dir.join(name)).unwrap();
+    let (c, a, d) = (read("critic.img"), read("optimal.img"), read("pa-ad.img"));
+    let nets = firmware::attack::AttackNets {
+        mask: Some(mask),
+        critic: Some(c.parse::<firmware::attack::critic::CriticBody>().unwrap().body),
+        adversary: Some(a.parse::<firmware::attack::optimal::AdversaryBody>().unwrap().body),
+        director: Some(d.parse::<firmware::attack::paad::DirectorBody>().unwrap().body),
+    };
+    for spec in AttackSpec::LEARNED {
+        let attack = AnyAttack::with_nets(spec, &nets, Default::default()).unwrap();
+        let mut replay = Replay::new(policy.clone(), attack, BOARD_BUDGET, BOARD_SEED).unwrap();
+        for _ in 0..BOARD_PERIODS {
+            replay.run_period();
+        }
+        let name = match spec.steps() {
+            Some(n) => format!("{}-{n}", spec.name()),
+            None => spec.name().to_string(),
+        };
+        let row =
+            report.rows.iter().find(|r| r.config == name).unwrap_or_else(|| panic!("no board row {name}"));
+        assert_eq!(row.digest, format!("{:016x}", replay.digest()), "{name}: MCU and host outputs differ");
+        assert!(!row.safe_mode, "{name}: the controller went to safe mode");
+    }
 }
 
 /// The board's images and the wcet runs share target/board-qemu-images: one run at a time.

@@ -1,7 +1,8 @@
 //! The firmware on an emulated Cortex-M (QEMU `mps2-an386` Cortex-M4F by default; `mps2-an500`
 //! M7, `mps2-an505` M33, `mps3-an547` M55 with `STAR_BOARD_MCU`), run with `-icount shift=0`.
 //!
-//! For every tick configuration (victim only, victim + each attack, the 400 Hz servo tick)
+//! For every tick configuration (victim only, victim + each attack, the learned attacks
+//! when their images are embedded, the 400 Hz servo tick)
 //! it replays the firmware's deterministic observation sequence through the real control
 //! loop, counts the instructions of each tick with SysTick (core clock; under
 //! `-icount shift=0` one SysTick count is exactly 1000 / MHz instructions: 40 at 25 MHz), and prints one line per
@@ -20,8 +21,11 @@ use core::ptr::{addr_of, addr_of_mut};
 use board_qemu::{exit, instructions, start_systick, BOARD, SYSTICK_MHZ};
 use cortex_m_rt::entry;
 use cortex_m_semihosting::hprintln;
+use firmware::attack::critic::CriticBody;
+use firmware::attack::optimal::AdversaryBody;
+use firmware::attack::paad::DirectorBody;
 use firmware::attack::star::{MaskBody, StarParams};
-use firmware::attack::{AnyAttack, AttackSpec};
+use firmware::attack::{AnyAttack, AttackNets, AttackSpec};
 use firmware::controller::Mode;
 use firmware::digest::Digest;
 use firmware::image::{self, Aligned};
@@ -42,6 +46,10 @@ static VICTIM: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(env!("OUT_DIR")
 static MASK: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(env!("OUT_DIR"), "/mask.img")));
 /// An imported policy's shaped image, or nothing (`host-sim wcet --policy` puts it there).
 static IMPORTED: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(env!("OUT_DIR"), "/imported.img")));
+/// The learned attacks' networks, or nothing each (the critic, optimal and PA-AD rows).
+static CRITIC: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(env!("OUT_DIR"), "/critic.img")));
+static ADVERSARY: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(env!("OUT_DIR"), "/optimal.img")));
+static DIRECTOR: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(env!("OUT_DIR"), "/pa-ad.img")));
 
 /// The run-time-shaped network's workspace (fixed by the shape bounds: 16 KiB).
 static mut WORK: Workspace = Workspace::new();
@@ -90,6 +98,50 @@ fn config_name(spec: &AttackSpec, raw: bool) -> heapless::String<24> {
     name
 }
 
+/// An optional embedded image: `None` when empty, exit 3 when present but rejected.
+fn optional<B: image::ImageBody>(bytes: &'static [u8], what: &str) -> Option<&'static B> {
+    if bytes.is_empty() {
+        return None;
+    }
+    match image::parse::<B>(bytes) {
+        Ok(img) => Some(img.body),
+        Err(e) => {
+            hprintln!("ERROR {} image: {}", what, e);
+            exit(3)
+        }
+    }
+}
+
+/// Runs `attack` through the control loop for every period and reports its row (and, for
+/// the unattacked victim, the servo row).
+fn measure(
+    policy: &Policy<'_>,
+    (spec, is_raw): (AttackSpec, bool),
+    attack: AnyAttack<'_>,
+    counts: &mut [u32; PERIODS],
+    servo_counts: &mut [u32; 4 * PERIODS],
+) {
+    let budget = if is_raw { BOARD_RAW_BUDGET } else { BOARD_BUDGET };
+    let Ok(mut replay) = Replay::new(policy.clone(), attack, budget, SEED) else { exit(6) };
+    for p in 0..PERIODS {
+        let obs = replay.next_observation();
+        let (out, n) = instructions(|| replay.control(&obs));
+        counts[p] = n;
+        replay.record_control(&out);
+        for k in 0..4 {
+            let (tau, n) = instructions(|| replay.servo(&obs, k as u64));
+            servo_counts[4 * p + k] = n;
+            replay.record_torques(&tau);
+        }
+        replay.end_period();
+    }
+    let safe = replay.controller().status().mode != Mode::Running;
+    report(&config_name(&spec, is_raw), spec.evaluations(), counts, replay.digest(), safe);
+    if spec == AttackSpec::None && !is_raw {
+        report("servo", 0, servo_counts, replay.digest(), safe);
+    }
+}
+
 #[entry]
 fn main() -> ! {
     let Some(mut cp) = cortex_m::Peripherals::take() else { exit(2) };
@@ -129,24 +181,18 @@ fn main() -> ! {
     let raw = BOARD_RAW_ATTACKS.into_iter().map(|s| (s, true));
     for (spec, is_raw) in normalised.chain(raw) {
         let Ok(attack) = AnyAttack::new(spec, Some(mask), StarParams::default()) else { exit(5) };
-        let budget = if is_raw { BOARD_RAW_BUDGET } else { BOARD_BUDGET };
-        let Ok(mut replay) = Replay::new(policy.clone(), attack, budget, SEED) else { exit(6) };
-        for p in 0..PERIODS {
-            let obs = replay.next_observation();
-            let (out, n) = instructions(|| replay.control(&obs));
-            counts[p] = n;
-            replay.record_control(&out);
-            for k in 0..4 {
-                let (tau, n) = instructions(|| replay.servo(&obs, k as u64));
-                servo_counts[4 * p + k] = n;
-                replay.record_torques(&tau);
-            }
-            replay.end_period();
-        }
-        let safe = replay.controller().status().mode != Mode::Running;
-        report(&config_name(&spec, is_raw), spec.evaluations(), &mut counts, replay.digest(), safe);
-        if spec == AttackSpec::None && !is_raw {
-            report("servo", 0, &mut servo_counts, replay.digest(), safe);
+        measure(&policy, (spec, is_raw), attack, &mut counts, &mut servo_counts);
+    }
+    // The learned attacks whose networks are embedded (normalised units).
+    let nets = AttackNets {
+        mask: Some(mask),
+        critic: optional::<CriticBody>(&CRITIC.0, "critic"),
+        adversary: optional::<AdversaryBody>(&ADVERSARY.0, "optimal adversary"),
+        director: optional::<DirectorBody>(&DIRECTOR.0, "PA-AD director"),
+    };
+    for spec in AttackSpec::LEARNED {
+        if let Ok(attack) = AnyAttack::with_nets(spec, &nets, StarParams::default()) {
+            measure(&policy, (spec, false), attack, &mut counts, &mut servo_counts);
         }
     }
 

@@ -377,8 +377,12 @@ impl Inputs {
             );
         }
         o.runs.check().map_err(anyhow::Error::msg)?;
-        let learned =
-            crate::attack_nets::LearnedNets::shipped(&dir, &robot, budget.unit, original.body.as_ref().digest())?;
+        let learned = crate::attack_nets::LearnedNets::shipped(
+            &dir,
+            &robot,
+            budget.unit,
+            original.body.as_ref().digest(),
+        )?;
         Ok(Self { robot, dir, original, defended, budget, mask, mask_path, learned })
     }
 

@@ -100,8 +100,10 @@ fn beyond_note(rows: &[RowStats]) -> Option<String> {
     // The same paired test as STAR's comparisons: Wilcoxon signed-rank over the episodes.
     let paired = |a: &RowStats, b: &RowStats| {
         let v = |r: &RowStats| r.episodes.iter().map(|e| Metric::Reward.value(e)).collect::<Vec<_>>();
-        crate::stats::wilcoxon_signed_rank(&v(a), &v(b))
-            .map_or_else(|| "no differing pairs".to_string(), |t| format!("paired Wilcoxon p = {}", p_text(t.p_value)))
+        crate::stats::wilcoxon_signed_rank(&v(a), &v(b)).map_or_else(
+            || "no differing pairs".to_string(),
+            |t| format!("paired Wilcoxon p = {}", p_text(t.p_value)),
+        )
     };
     let best = rows.iter().filter(|r| !is_paper_row(r.spec)).max_by(|a, b| drop(a).total_cmp(&drop(b)))?;
     let mut s = format!(

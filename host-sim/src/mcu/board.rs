@@ -6,9 +6,12 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use anyhow::{bail, Context, Result};
+use firmware::attack::critic::CriticBody;
+use firmware::attack::optimal::AdversaryBody;
+use firmware::attack::paad::DirectorBody;
 use firmware::attack::star::MaskBody;
-use firmware::demo::{random_mask, random_victim};
-use firmware::image::RobotId;
+use firmware::demo::{random_mask, random_net, random_victim};
+use firmware::image::{ImageBody, RobotId};
 use firmware::policy::VictimBody;
 use firmware::rng::FirmwareRng;
 
@@ -22,16 +25,35 @@ use crate::workspace::root as workspace_root;
 pub const VICTIM_SEED: u64 = 3;
 /// Seed of the stand-in mask network.
 pub const MASK_SEED: u64 = 4;
+/// Seeds of the stand-in critic, optimal adversary and PA-AD director (the learned rows).
+pub const LEARNED_SEEDS: [u64; 3] = [5, 6, 7];
 
-/// Writes the stand-in victim and mask images the board embeds; returns their folder.
+/// A stand-in network of any shape, from `seed` (std 0.5: unused by the mean the board runs).
+fn stand_in<B: ImageBody>(seed: u64, fill: impl FnOnce(&mut B, &mut FirmwareRng)) -> Vec<u8> {
+    let mut p = Params::<B>::zeroed();
+    fill(p.get_mut(), &mut FirmwareRng::seed_from_u64(seed));
+    encode(RobotId::Unspecified, p.get())
+}
+
+/// The stand-in images the board embeds: name and bytes (victim, mask, and the learned
+/// attacks' critic, optimal adversary and PA-AD director).
+pub fn stand_in_images() -> Vec<(&'static str, Vec<u8>)> {
+    let [c, a, d] = LEARNED_SEEDS;
+    vec![
+        ("victim.img", stand_in::<VictimBody>(VICTIM_SEED, random_victim)),
+        ("mask.img", stand_in::<MaskBody>(MASK_SEED, random_mask)),
+        ("critic.img", stand_in::<CriticBody>(c, |b, r| random_net(b, 0.0, r))),
+        ("optimal.img", stand_in::<AdversaryBody>(a, |b, r| random_net(&mut b.0, 0.5, r))),
+        ("pa-ad.img", stand_in::<DirectorBody>(d, |b, r| random_net(b, 0.5, r))),
+    ]
+}
+
+/// Writes the stand-in images the board embeds; returns their folder.
 pub fn write_board_images(dir: &Path) -> Result<PathBuf> {
     fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let mut victim = Params::<VictimBody>::zeroed();
-    random_victim(victim.get_mut(), &mut FirmwareRng::seed_from_u64(VICTIM_SEED));
-    let mut mask = Params::<MaskBody>::zeroed();
-    random_mask(mask.get_mut(), &mut FirmwareRng::seed_from_u64(MASK_SEED));
-    crate::image_io::write_atomic(&dir.join("victim.img"), &encode(RobotId::Unspecified, victim.get()))?;
-    crate::image_io::write_atomic(&dir.join("mask.img"), &encode(RobotId::Unspecified, mask.get()))?;
+    for (name, bytes) in stand_in_images() {
+        crate::image_io::write_atomic(&dir.join(name), &bytes)?;
+    }
     Ok(dir.to_path_buf())
 }
 

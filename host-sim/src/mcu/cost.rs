@@ -5,6 +5,8 @@
 //! `cycles = instructions * CPI + weight_reads * flash_penalty`, time = cycles / clock.
 //! Each class's figures and their sources are in [`model`].
 
+use firmware::attack::critic::CriticNet;
+use firmware::attack::learned::HeadNet;
 use firmware::attack::star::MaskNet;
 use firmware::attack::AttackSpec;
 use firmware::policy::VictimNet;
@@ -125,6 +127,17 @@ pub fn macs_of(config: &str, imported: u64) -> u64 {
     }
     // A raw-unit row (`fgsm@raw`) does the same arithmetic as its normalised twin.
     let config = config.strip_suffix("@raw").unwrap_or(config);
+    // The learned attacks: their networks' passes, then the policy's forward.
+    let steps = |name: &str| config.strip_prefix(name).and_then(|n| n.parse::<u64>().ok());
+    if let Some(k) = steps("critic-") {
+        return k * 2 * CriticNet::MACS as u64 + f;
+    }
+    if config == "optimal" {
+        return HeadNet::<34>::MACS as u64 + f;
+    }
+    if let Some(k) = steps("pa-ad-") {
+        return HeadNet::<12>::MACS as u64 + k * 2 * f + f;
+    }
     let spec = AttackSpec::TABLE.iter().find(|s| {
         let name = match s.steps() {
             Some(n) => format!("{}-{n}", s.name()),
