@@ -22,7 +22,7 @@ use crate::analysis::{display_name, heatmap, motion, sweep};
 use crate::cli_args::{PairedRuns, TrainerRun};
 use crate::eval::metrics::drop_pct;
 use crate::eval::significance::row_name;
-use crate::plot::curves::{CurveTable, STAR, VICTIM};
+use crate::plot::curves::{CurveTable, ADVERSARY, STAR, VICTIM};
 
 /// The options of `host-sim reproduce`.
 #[derive(Clone, Debug, clap::Args)]
@@ -357,6 +357,8 @@ fn figures(o: &ReproduceOptions, robot: &str, dir: &Path, b: PairedRuns) -> Resu
 
 /// Where a shipped clean fine-tuning control lives (the defense's recipe with no attack).
 pub const CONTROL_DIR: &str = "training/defense-control";
+/// Where the shipped SA-PPO defense lives (the same checkpoint, iterations and warm-up).
+pub const SAPPO_DIR: &str = "training/defense-sa-ppo";
 
 fn defense(robot: &str, dir: &Path, b: PairedRuns) -> Result<Vec<Entry>> {
     let robot_dir = crate::robots::robots_dir().join(robot);
@@ -390,6 +392,21 @@ fn defense(robot: &str, dir: &Path, b: PairedRuns) -> Result<Vec<Entry>> {
             what: format!(
                 "the control: the same fine-tuning with no attack (`--warmup` = all iterations) against the original: {}; \
                  a defense helps only where it beats this control.",
+                defense_summary(&report)
+            ),
+        });
+    }
+    let sappo = robot_dir.join(SAPPO_DIR);
+    if sappo.join("defended.img").is_file() {
+        opts.defended = Some(sappo.join("defended.img").display().to_string());
+        opts.curve = Some(sappo.join("curve.csv"));
+        opts.stem = "defense_sappo".into();
+        let report = crate::defend::eval::run(&opts)?.to_json();
+        entries.push(Entry {
+            file: "defense_sappo.md".into(),
+            what: format!(
+                "SA-PPO (PPO plus the state-smoothness regulariser, from the same checkpoint, the same iterations) \
+                 against the original: {}; compare with the control.",
                 defense_summary(&report)
             ),
         });
@@ -434,6 +451,20 @@ fn curves(robot: &str, dir: &Path) -> Result<Vec<Entry>> {
             format!("{name} STAR mask: learning curve (Algorithm 1)"),
             &STAR,
             "the STAR mask's training",
+        ),
+        (
+            "optimal_curve.csv",
+            "optimal_curve.png",
+            format!("{name} optimal adversary: learning curve"),
+            &ADVERSARY,
+            "the optimal attack's adversary training (victim under the sampled attack)",
+        ),
+        (
+            "pa-ad_curve.csv",
+            "pa-ad_curve.png",
+            format!("{name} PA-AD director: learning curve"),
+            &ADVERSARY,
+            "PA-AD's director training (victim under the sampled attack)",
         ),
     ] {
         let src = training.join(csv);
