@@ -1,5 +1,13 @@
 //! The defense: adversarial training of the shipped victim under STAR (the paper's Sec. V-D,
-//! ATLA / SA-PPO style), `host-sim defend`, and its evaluation, `host-sim defend-eval`.
+//! ATLA style) or SA-PPO's state-smoothness regulariser (`--method sa-ppo`, beyond the
+//! paper), `host-sim defend`, and its evaluation, `host-sim defend-eval`.
+//!
+//! **SA-PPO** (Zhang et al. 2020) runs the same recipe from the same checkpoint (lr,
+//! warm-up, frozen normaliser, seeds, curve), but its rollouts are clean: after the warm-up
+//! PPO's loss gains `kappa` (0.1) times `max over B(s) of KL(pi(s) || pi(s'))`, the ball
+//! being the robot's budget, the inner max solved by 10 TPGD steps of the firmware once per
+//! iteration ([`crate::ppo::smoothness`] has every choice). The curve's last column is the
+//! regulariser's mean KL at the searched states.
 //!
 //! ```sh
 //! host-sim defend --robot aliengo --iterations 40 --warmup 5 --seed 1 --out target/defend-aliengo

@@ -241,8 +241,13 @@ fn defense_eval_writes_the_documented_fields() {
     let rows = v["rows"].as_array().unwrap();
     assert_eq!(
         rows.len(),
-        18 + firmware::attack::AttackSpec::BEYOND.len(),
-        "the paper's rows, then the beyond-the-paper rows"
+        18 + firmware::attack::AttackSpec::BEYOND.len() + firmware::attack::AttackSpec::LEARNED.len(),
+        "the paper's rows, then the beyond-the-paper rows, the learned ones included (ANYmal ships their networks)"
+    );
+    assert!(
+        v["notes"].as_array().unwrap().iter().any(|n| n.as_str().unwrap().contains("by transfer")),
+        "{}",
+        v["notes"]
     );
     for r in rows {
         assert!(r["method"].is_string() && r["attack"].is_string() && r["name"].is_string(), "{r}");
