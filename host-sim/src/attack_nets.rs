@@ -148,6 +148,17 @@ impl LearnedNets {
         }
     }
 
+    /// The digest of each network (`None` where not loaded), as a shard's partial records
+    /// them: `critic`, `adversary`, `director`.
+    pub fn digests(&self) -> [(&'static str, Option<u64>); 3] {
+        use crate::victim::net_digest;
+        [
+            ("critic", self.critic.as_ref().map(|l| net_digest(l.body.get()))),
+            ("adversary", self.adversary.as_ref().map(|l| net_digest(l.body.get()))),
+            ("director", self.director.as_ref().map(|l| net_digest(l.body.get()))),
+        ]
+    }
+
     /// The images loaded, as `(what, path)` (reports, digests).
     pub fn sources(&self) -> Vec<(&'static str, &Path)> {
         let mut v = Vec::new();

@@ -257,14 +257,9 @@ impl Prepared {
     /// The digests a partial records.
     fn artifacts(&self) -> std::collections::BTreeMap<String, String> {
         let mask = self.mask.as_ref().map(|m| crate::victim::mask_digest(m.get()));
-        let l = &self.learned;
-        crate::shard::digests([
-            ("victim", Some(self.victim.as_ref().digest())),
-            ("mask", mask),
-            ("critic", l.critic.as_ref().map(|n| crate::victim::net_digest(n.body.get()))),
-            ("adversary", l.adversary.as_ref().map(|n| crate::victim::net_digest(n.body.get()))),
-            ("director", l.director.as_ref().map(|n| crate::victim::net_digest(n.body.get()))),
-        ])
+        let mut named = vec![("victim", Some(self.victim.as_ref().digest())), ("mask", mask)];
+        named.extend(self.learned.digests());
+        crate::shard::digests(named)
     }
 }
 

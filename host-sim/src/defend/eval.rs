@@ -400,14 +400,13 @@ impl Inputs {
     }
 
     fn artifacts(&self) -> std::collections::BTreeMap<String, String> {
-        crate::shard::digests([
+        let mut named = vec![
             ("original", Some(self.original.body.as_ref().digest())),
             ("defended", Some(self.defended.body.as_ref().digest())),
             ("mask", Some(crate::victim::mask_digest(self.mask.get()))),
-            ("critic", self.learned.critic.as_ref().map(|l| crate::victim::net_digest(l.body.get()))),
-            ("adversary", self.learned.adversary.as_ref().map(|l| crate::victim::net_digest(l.body.get()))),
-            ("director", self.learned.director.as_ref().map(|l| crate::victim::net_digest(l.body.get()))),
-        ])
+        ];
+        named.extend(self.learned.digests());
+        crate::shard::digests(named)
     }
 }
 

@@ -326,7 +326,8 @@ fn write_text(path: &Path, text: &str) -> Result<()> {
         .with_context(|| format!("writing {}", path.display()))
 }
 
-/// The digests of every job's victim and mask, as partials record them.
+/// The digests of every job's victim, mask and learned attacks' networks, as partials
+/// record them.
 fn artifacts(jobs: &[Job]) -> std::collections::BTreeMap<String, String> {
     crate::shard::digests(jobs.iter().flat_map(|job| {
         let key = format!("{} {}", job.robot.name, job.budget.unit.name());
@@ -334,7 +335,12 @@ fn artifacts(jobs: &[Job]) -> std::collections::BTreeMap<String, String> {
             MaskChoice::Loaded { body, .. } => Some(crate::victim::mask_digest(body.get())),
             MaskChoice::Missing(_) => None,
         };
-        [(format!("{key} victim"), Some(job.victim.body.as_ref().digest())), (format!("{key} mask"), mask)]
+        let mut named = vec![
+            (format!("{key} victim"), Some(job.victim.body.as_ref().digest())),
+            (format!("{key} mask"), mask),
+        ];
+        named.extend(job.learned.digests().map(|(what, d)| (format!("{key} {what}"), d)));
+        named
     }))
 }
 
