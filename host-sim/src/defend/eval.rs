@@ -150,8 +150,8 @@ pub struct DefenseReport {
     pub mask: String,
     /// The command that reproduces the report.
     pub command: String,
-    /// How the defended victim was trained (its manifest's `method`; the STAR adversarial
-    /// training when the manifest names none).
+    /// How the defended victim was trained (from its manifest: SA-PPO, STAR adversarial
+    /// training, or the clean control).
     pub defense: String,
     /// Notes below the table (the learned attacks' transfer, rows left out).
     pub notes: Vec<String>,
@@ -251,7 +251,7 @@ impl DefenseReport {
     /// The markdown table (`defense.md`).
     pub fn markdown(&self) -> String {
         let mut s = format!(
-            "# Defense: original vs {} victim, {} (eps {})\n\n",
+            "# Defense: original vs defended victim ({}), {} (eps {})\n\n",
             self.defense,
             self.robot,
             crate::budget::short(&self.budget)
@@ -321,7 +321,7 @@ impl DefenseReport {
             ),
             y_label: "mean reward per control step".into(),
             categories: self.original.rows.iter().map(|r| row_name(r.spec)).collect(),
-            groups: vec!["original".into(), "defended (STAR adversarial training)".into()],
+            groups: vec!["original".into(), format!("defended ({})", self.defense)],
             values: self
                 .pairs()
                 .map(|(o, d)| vec![values(o, |e| e.reward), values(d, |e| e.reward)])
@@ -461,15 +461,18 @@ pub fn merge_shards(merged: &crate::shard::Merged) -> Result<String> {
 }
 
 /// The report of both victims' rows, and its files.
-/// The defended image's training method in words, from its manifest.
+/// How the defended image was trained, in words, from its manifest: SA-PPO, the STAR
+/// adversarial training, or the clean fine-tuning control (a warm-up as long as the run).
 fn defense_method(defended: &std::path::Path) -> String {
-    let method = crate::provenance::manifest_path(defended)
+    let manifest = crate::provenance::manifest_path(defended)
         .and_then(|m| std::fs::read(m).ok())
         .and_then(|b| serde_json::from_slice::<Value>(&b).ok())
-        .and_then(|v| v["method"].as_str().map(str::to_string));
-    match method.as_deref() {
-        Some("sa-ppo") => "SA-PPO-trained".into(),
-        _ => "STAR-adversarially-trained".into(),
+        .unwrap_or(Value::Null);
+    let (warmup, iterations) = (manifest["warmup_iterations"].as_u64(), manifest["defense_iterations"].as_u64());
+    match manifest["method"].as_str() {
+        Some("sa-ppo") => "SA-PPO".into(),
+        _ if warmup.zip(iterations).is_some_and(|(w, n)| w >= n) => "clean fine-tuning, the control".into(),
+        _ => "STAR adversarial training".into(),
     }
 }
 
