@@ -468,7 +468,8 @@ fn defense_method(defended: &std::path::Path) -> String {
         .and_then(|m| std::fs::read(m).ok())
         .and_then(|b| serde_json::from_slice::<Value>(&b).ok())
         .unwrap_or(Value::Null);
-    let (warmup, iterations) = (manifest["warmup_iterations"].as_u64(), manifest["defense_iterations"].as_u64());
+    let (warmup, iterations) =
+        (manifest["warmup_iterations"].as_u64(), manifest["defense_iterations"].as_u64());
     match manifest["method"].as_str() {
         Some("sa-ppo") => "SA-PPO".into(),
         _ if warmup.zip(iterations).is_some_and(|(w, n)| w >= n) => "clean fine-tuning, the control".into(),
