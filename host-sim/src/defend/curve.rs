@@ -38,17 +38,37 @@ pub const CURVE_COLUMNS: [Column; 4] = [
     },
 ];
 
-/// Draws a defense learning curve CSV as a PNG, with a mark where STAR was switched on.
+/// An SA-PPO run's panels: its rollouts stay clean, so the first panel is the clean training
+/// reward.
+pub const SA_PPO_COLUMNS: [Column; 4] = [
+    Column {
+        name: "mean_reward",
+        title: "Training reward (clean rollouts)",
+        y_label: "reward per control step",
+        scale: 1.0,
+    },
+    CURVE_COLUMNS[1],
+    CURVE_COLUMNS[2],
+    CURVE_COLUMNS[3],
+];
+
+/// Draws a defense learning curve CSV as a PNG, with a mark where the robust training (STAR,
+/// or SA-PPO's regulariser: a curve with a nonzero `smoothness_kl`) was switched on.
 pub fn curve_png(csv: &Path, png: &Path, robot: &str, budget: BudgetSpec) -> Result<()> {
     let table = CurveTable::read(csv)?;
     let on = table
         .column("attacked")
         .zip(table.column("iteration"))
         .and_then(|(a, it)| a.iter().zip(&it).find(|(a, _)| **a > 0.5).map(|(_, it)| *it - 0.5));
-    let marks: Vec<(f64, String)> = on.map(|x| (x, "STAR on".to_string())).into_iter().collect();
-    let title =
-        format!("{robot}: adversarial training under STAR (eps {} {})", budget.eps, budget.unit.name());
-    table.draw(png, &title, &CURVE_COLUMNS, &marks).with_context(|| format!("drawing {}", png.display()))
+    let sa_ppo = table.column("smoothness_kl").is_some_and(|k| k.iter().any(|v| *v > 0.0));
+    let (what, mark, columns) = if sa_ppo {
+        ("SA-PPO (state-smoothness regulariser)", "regulariser on", &SA_PPO_COLUMNS)
+    } else {
+        ("adversarial training under STAR", "STAR on", &CURVE_COLUMNS)
+    };
+    let marks: Vec<(f64, String)> = on.map(|x| (x, mark.to_string())).into_iter().collect();
+    let title = format!("{robot}: {what} (eps {} {})", budget.eps, budget.unit.name());
+    table.draw(png, &title, columns, &marks).with_context(|| format!("drawing {}", png.display()))
 }
 
 /// Redraws `curve.png` beside a defense `curve.csv`; a figure that cannot be drawn is
