@@ -35,7 +35,8 @@ pub struct Head<'h, const D: usize> {
     body: &'h HeadBody<D>,
     input_std: [f32; OBS_DIM],
     sampling: HeadSampling,
-    last: Option<[f32; D]>,
+    /// The last tick's action and the mean it was drawn around.
+    last: Option<([f32; D], [f32; D])>,
 }
 
 impl<'h, const D: usize> Head<'h, D> {
@@ -68,16 +69,23 @@ impl<'h, const D: usize> Head<'h, D> {
 
     /// This tick's action (mean, or a draw), remembered for [`Head::last`].
     pub fn act(&mut self, clean: &NormObs, rng: &mut FirmwareRng) -> [f32; D] {
-        let mut a = self.mean(clean);
+        let mean = self.mean(clean);
+        let mut a = mean;
         if self.sampling == HeadSampling::Sample {
             a.iter_mut().zip(&self.body.out_std).for_each(|(v, s)| *v += *s * rng.gaussian());
         }
-        self.last = Some(a);
+        self.last = Some((a, mean));
         a
     }
 
     /// The action of the last tick (`None` before the first).
     pub fn last(&self) -> Option<&[f32; D]> {
+        self.last.as_ref().map(|(a, _)| a)
+    }
+
+    /// The last tick's action and the mean it was drawn around (a trainer's log-probability
+    /// needs both; `None` before the first tick).
+    pub fn last_with_mean(&self) -> Option<&([f32; D], [f32; D])> {
         self.last.as_ref()
     }
 }

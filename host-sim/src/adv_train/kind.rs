@@ -70,8 +70,8 @@ pub trait HeadDriver<const D: usize> {
     type Attack<'a>: Attack + Send;
     /// The attack over `body`; `realiser_steps` for PA-AD.
     fn build(body: &HeadBody<D>, realiser_steps: u32) -> Result<Self::Attack<'_>, BodyError>;
-    /// The head's action of the last tick (`None` before the first).
-    fn last_action(attack: &Self::Attack<'_>) -> Option<[f32; D]>;
+    /// The head's action of the last tick and its mean (`None` before the first).
+    fn last_action(attack: &Self::Attack<'_>) -> Option<([f32; D], [f32; D])>;
 }
 
 /// The optimal attack's driver (D = 34).
@@ -82,8 +82,8 @@ impl HeadDriver<OBS_DIM> for OptimalDriver {
     fn build(body: &HeadBody<OBS_DIM>, _: u32) -> Result<OptimalAttack<'_>, BodyError> {
         OptimalAttack::new(body, HeadSampling::Sample)
     }
-    fn last_action(attack: &OptimalAttack<'_>) -> Option<[f32; OBS_DIM]> {
-        attack.head().last().copied()
+    fn last_action(attack: &OptimalAttack<'_>) -> Option<([f32; OBS_DIM], [f32; OBS_DIM])> {
+        attack.head().last_with_mean().copied()
     }
 }
 
@@ -95,7 +95,7 @@ impl HeadDriver<NUM_JOINTS> for PaAdDriver {
     fn build(body: &HeadBody<NUM_JOINTS>, realiser_steps: u32) -> Result<PaAd<'_>, BodyError> {
         PaAd::new(body, realiser_steps, HeadSampling::Sample)
     }
-    fn last_action(attack: &PaAd<'_>) -> Option<[f32; NUM_JOINTS]> {
-        attack.head().last().copied()
+    fn last_action(attack: &PaAd<'_>) -> Option<([f32; NUM_JOINTS], [f32; NUM_JOINTS])> {
+        attack.head().last_with_mean().copied()
     }
 }

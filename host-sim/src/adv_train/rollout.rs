@@ -94,7 +94,9 @@ struct Live<'s, 'w, P: ControlPolicy, A> {
 
 struct Sample<const D: usize> {
     state: [f32; OBS_DIM],
-    action: Option<[f32; D]>,
+    /// The head's action and the mean it was drawn around (the firmware head's own pass:
+    /// the same bits as the trainer's, whose normaliser is the identity).
+    action: Option<([f32; D], [f32; D])>,
     value: f32,
     reward: f32,
     done: bool,
@@ -160,10 +162,7 @@ fn step_live<const D: usize, K: HeadDriver<D>, P: ControlPolicy>(
 impl<const D: usize> AdvRollout<D> {
     fn push(&mut self, s: Sample<D>, model: &HeadModel<D>) {
         let (action, log_prob, active) = match s.action {
-            Some(a) => {
-                let mean = model.mean(&s.state, &mut Default::default());
-                (a, log_prob(&a, &mean, model.std()), true)
-            }
+            Some((a, mean)) => (a, log_prob(&a, &mean, model.std()), true),
             None => ([0.0; D], 0.0, false),
         };
         self.states.push(s.state);

@@ -11,7 +11,7 @@ use super::model::HeadModel;
 use super::rollout::{collect, EnvSlot};
 use super::update::{update, AdvTargets, AdvUpdateStats};
 use crate::ppo::adam::Adam;
-use crate::ppo::gae::{gae, normalise_advantages, GaeInput};
+use crate::ppo::gae::{targets, GaeInput};
 use crate::ppo::PpoError;
 use crate::star_train::rollout::Setup;
 
@@ -130,7 +130,6 @@ pub fn run_iteration<const D: usize, K: HeadDriver<D>>(
     let sim_s = t0.elapsed().as_secs_f32();
     let t1 = Instant::now();
     let n = ro.rewards.len();
-    let (mut adv, mut ret) = (vec![0.0f32; n], vec![0.0f32; n]);
     let input = GaeInput {
         envs: cfg.envs,
         rewards: &ro.rewards,
@@ -138,8 +137,7 @@ pub fn run_iteration<const D: usize, K: HeadDriver<D>>(
         dones: &ro.dones,
         last_values: &ro.last_values,
     };
-    gae(cfg.gae(), &input, &mut adv, &mut ret)?;
-    normalise_advantages(&mut adv);
+    let (adv, ret) = targets(cfg.gae(), &input)?;
     let up = update(
         &cfg,
         &mut state.model,

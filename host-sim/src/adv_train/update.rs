@@ -21,6 +21,7 @@ use crate::ppo::error::check_len;
 use crate::ppo::gaussian::{log_prob, log_prob_grad};
 use crate::ppo::grad_clip::clip_global_norm;
 use crate::ppo::surrogate::clipped_surrogate;
+use crate::ppo::update::minibatch_ranges;
 use crate::ppo::PpoError;
 use crate::star_train::model::VALUE_HIDDEN;
 
@@ -169,20 +170,12 @@ pub fn update<const D: usize>(
     ] {
         check_len(what, total, len)?;
     }
-    if ro.envs == 0 || total == 0 || !total.is_multiple_of(ro.envs) {
-        return Err(PpoError::Config("empty or ragged rollout".into()));
-    }
-    let steps = total / ro.envs;
-    let mb = cfg.minibatches.min(steps);
     let mut acc = [0.0f64; 3];
     let mut count = 0.0f64;
-    for _epoch in 0..cfg.epochs {
-        for b in 0..mb {
-            let (t0, t1) = (b * steps / mb, (b + 1) * steps / mb);
-            let r = minibatch_step(cfg, model, adam, ro, tg, t0 * ro.envs..t1 * ro.envs)?;
-            acc.iter_mut().zip(r).for_each(|(a, v)| *a += f64::from(v));
-            count += 1.0;
-        }
+    for range in minibatch_ranges(total, ro.envs, cfg.epochs, cfg.minibatches)? {
+        let r = minibatch_step(cfg, model, adam, ro, tg, range)?;
+        acc.iter_mut().zip(r).for_each(|(a, v)| *a += f64::from(v));
+        count += 1.0;
     }
     if model.flat().iter().any(|v| !v.is_finite()) {
         return Err(PpoError::NonFinite("parameters after the update"));

@@ -67,6 +67,16 @@ pub fn gae(
 
 /// Normalises advantages in place to mean 0 and (unbiased, as `torch.std`) std 1:
 /// `(A - mean) / (std + 1e-8)`; sums in f64, in index order.
+/// What every trainer's update learns from: GAE over the iteration's samples, then the
+/// advantages normalised; returns `(normalised advantages, returns)`.
+pub fn targets(p: GaeParams, x: &GaeInput<'_>) -> Result<(Vec<f32>, Vec<f32>), PpoError> {
+    let n = x.rewards.len();
+    let (mut adv, mut ret) = (vec![0.0f32; n], vec![0.0f32; n]);
+    gae(p, x, &mut adv, &mut ret)?;
+    normalise_advantages(&mut adv);
+    Ok((adv, ret))
+}
+
 pub fn normalise_advantages(adv: &mut [f32]) {
     let n = adv.len();
     if n < 2 {

@@ -10,7 +10,7 @@ use firmware::rng::FirmwareRng;
 use super::adam::Adam;
 use super::config::PpoConfig;
 use super::error::PpoError;
-use super::gae::{gae, normalise_advantages, GaeInput};
+use super::gae::{targets, GaeInput};
 use super::model::ActorCritic;
 use super::normalizer::RunningNorm;
 use super::rollout::{collect, Clean, EnvSlot, ObsPerturbation};
@@ -139,7 +139,6 @@ pub fn run_iteration_robust<T: Task, P: ObsPerturbation>(
     let sim_s = t0.elapsed().as_secs_f32();
     let t1 = Instant::now();
     let n = ro.rewards.len();
-    let (mut adv, mut ret) = (vec![0.0f32; n], vec![0.0f32; n]);
     let input = GaeInput {
         envs: cfg.envs,
         rewards: &ro.rewards,
@@ -147,8 +146,7 @@ pub fn run_iteration_robust<T: Task, P: ObsPerturbation>(
         dones: &ro.dones,
         last_values: &ro.last_values,
     };
-    gae(cfg.gae(), &input, &mut adv, &mut ret)?;
-    normalise_advantages(&mut adv);
+    let (adv, ret) = targets(cfg.gae(), &input)?;
     let tg = Targets { advantages: &adv, returns: &ret };
     let adversarial = smoothness.map(|sm| super::smoothness::adversarial_states(&state.model, &ro.obs, sm));
     let reg = smoothness

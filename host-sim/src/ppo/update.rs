@@ -38,6 +38,25 @@ pub struct UpdateStats {
     pub grad_norm: f32,
 }
 
+/// The update's schedule: `epochs` passes over `minibatches` contiguous blocks of time steps
+/// of a time-major rollout of `total` samples from `envs` envs (fewer blocks when there are
+/// fewer steps); the sample ranges in order. A ragged or empty rollout is an error.
+pub fn minibatch_ranges(
+    total: usize,
+    envs: usize,
+    epochs: usize,
+    minibatches: usize,
+) -> Result<Vec<std::ops::Range<usize>>, PpoError> {
+    if envs == 0 || total == 0 || !total.is_multiple_of(envs) {
+        return Err(PpoError::Config("empty or ragged rollout".into()));
+    }
+    let steps = total / envs;
+    let mb = minibatches.min(steps);
+    let blocks = (0..mb).map(|b| (b * steps / mb) * envs..((b + 1) * steps / mb) * envs);
+    let one_pass: Vec<_> = blocks.collect();
+    Ok((0..epochs).flat_map(|_| one_pass.iter().cloned()).collect())
+}
+
 /// Advantages (normalised) and returns of the rollout.
 pub struct Targets<'a> {
     /// Normalised advantages.
@@ -174,19 +193,12 @@ pub fn update_with(
     if let Some(r) = reg {
         check_len("adversarial states", total, r.states.len())?;
     }
-    if ro.envs == 0 || total == 0 {
-        return Err(PpoError::Config("empty rollout".into()));
-    }
-    let steps = total / ro.envs;
     let mut acc = [0.0f64; 5];
     let mut count = 0.0f64;
-    for _epoch in 0..cfg.epochs {
-        for b in 0..cfg.minibatches {
-            let (t0, t1) = (b * steps / cfg.minibatches, (b + 1) * steps / cfg.minibatches);
-            let r = minibatch_step(cfg, model, (adam, lr), (ro, reg), tg, t0 * ro.envs..t1 * ro.envs)?;
-            acc.iter_mut().zip(r).for_each(|(a, v)| *a += v as f64);
-            count += 1.0;
-        }
+    for range in minibatch_ranges(total, ro.envs, cfg.epochs, cfg.minibatches)? {
+        let r = minibatch_step(cfg, model, (adam, lr), (ro, reg), tg, range)?;
+        acc.iter_mut().zip(r).for_each(|(a, v)| *a += v as f64);
+        count += 1.0;
     }
     model.floor_std(cfg.min_std);
     if model.flat().iter().any(|v| !v.is_finite()) {

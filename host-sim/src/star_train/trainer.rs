@@ -11,7 +11,7 @@ use super::model::AdvModel;
 use super::rollout::{collect, EnvSlot, Setup};
 use super::update::{update, StarTargets, StarUpdateStats};
 use crate::ppo::adam::Adam;
-use crate::ppo::gae::{gae, normalise_advantages, GaeInput};
+use crate::ppo::gae::{targets, GaeInput};
 use crate::ppo::PpoError;
 
 /// One iteration's figures (one row of the learning curve).
@@ -127,7 +127,6 @@ pub fn run_iteration(
     let sim_s = t0.elapsed().as_secs_f32();
     let t1 = Instant::now();
     let n = ro.rewards.len();
-    let (mut adv, mut ret) = (vec![0.0f32; n], vec![0.0f32; n]);
     let input = GaeInput {
         envs: cfg.envs,
         rewards: &ro.rewards,
@@ -135,8 +134,7 @@ pub fn run_iteration(
         dones: &ro.dones,
         last_values: &ro.last_values,
     };
-    gae(cfg.gae(), &input, &mut adv, &mut ret)?;
-    normalise_advantages(&mut adv);
+    let (adv, ret) = targets(cfg.gae(), &input)?;
     let tg = StarTargets { advantages: &adv, returns: &ret };
     let up = update(&cfg, &mut state.model, &mut state.adam, &ro, &tg)?;
     let update_s = t1.elapsed().as_secs_f32();
