@@ -17,8 +17,9 @@
 //! - [`digest`], [`demo`]: output digests and deterministic random networks for parity checks;
 //! - [`link`]: the processor-in-the-loop protocol (frames, messages, the firmware's server).
 //!
-//! All math is plain `f32` with `libm` for transcendental functions and no fused
-//! multiply-add, so the host and a Cortex-M4F build compute the same bits.
+//! All math is plain `f32` with `libm` for transcendental functions (the Gaussian sampler's
+//! cosine reproduces `libm::cosf` in single precision) and no fused multiply-add, so the
+//! host and a Cortex-M4F build compute the same bits.
 //!
 //! ```
 //! use firmware::attack::{Budget, NoAttack};

@@ -1,9 +1,13 @@
 //! The firmware's random numbers: xoshiro128++ (32-bit words, fast on a Cortex-M4) from
 //! `rand_xoshiro`, with uniform, Gaussian and Bernoulli samples computed through `libm`
-//! so that the host and the MCU draw the same bits.
+//! so that the host and the MCU draw the same bits. The Gaussian's cosine is
+//! `rng::turn_cos`'s: `libm::cosf`'s bits in single precision only (libm's own runs in `f64`,
+//! which a Cortex-M4F emulates in software).
 
 use rand_core::{Infallible, Rng, SeedableRng, TryRng};
 use rand_xoshiro::Xoshiro128PlusPlus;
+
+mod turn_cos;
 
 /// A seeded generator; its whole state is 16 bytes ([`FirmwareRng::state`]).
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -43,7 +47,7 @@ impl FirmwareRng {
         // 1 - u is in (0, 1], so the log is finite.
         let u1 = 1.0 - self.uniform();
         let u2 = self.uniform();
-        libm::sqrtf(-2.0 * libm::logf(u1)) * libm::cosf(core::f32::consts::TAU * u2)
+        libm::sqrtf(-2.0 * libm::logf(u1)) * turn_cos::cos_turn(u2)
     }
 
     /// `true` with probability `p` (clamped to [0, 1]; NaN counts as 0).

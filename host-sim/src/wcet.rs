@@ -78,15 +78,22 @@ pub struct Report {
 }
 
 /// The deployable image (`firmware/board-qemu/src/bin/deploy.rs`): the victim and STAR in
-/// the control tick, no baselines, no reporting code, built for size.
+/// the control tick, no baselines, no reporting code, built for size, its weights copied
+/// into SRAM at boot.
 #[derive(Clone, Debug, Serialize)]
 pub struct Deploy {
-    /// Flash bytes: code + read-only data (weights) + initialised data.
+    /// Flash bytes: code + read-only data + initialised data (the weights' boot copy).
     pub flash_bytes: u64,
     /// Of which the victim and mask images.
     pub weights_bytes: u64,
-    /// Static RAM bytes (.data + .bss; the stack is not measured in this image).
+    /// Static RAM bytes (.data, the weights among them, + .bss).
     pub static_ram_bytes: u64,
+    /// RAM the image needs: static RAM plus the measurement program's stack peak (a bound:
+    /// that program runs the same STAR tick and more; this image's stack is not measured).
+    pub ram_bytes: u64,
+    /// Whether `ram_bytes` fit the part's zero-wait SRAM ([`CostModel::sram_bytes`]), so that
+    /// the tick is costed with no flash penalty; if not, with the part's flash penalty.
+    pub weights_in_sram: bool,
     /// Its STAR tick under the cost model (the `star` row's MACs; the image prints its worst
     /// tick only, so the median given is the worst too).
     pub star: Row,
@@ -192,7 +199,7 @@ pub fn run(json: Option<&Path>, policy: Option<&Path>, mcu: Mcu) -> Result<Repor
     }
     let (flash, ram) = elf_sizes(&elf)?;
     let cost = mcu.cost();
-    let deploy = deploy(&images, &rows, mcu, &cost)?;
+    let deploy = deploy(&images, &rows, mcu, &cost, stack)?;
     let report = Report {
         mcu,
         target: format!("{} (QEMU {machine}), timed for {}", mcu.core(), cost.part),
@@ -213,8 +220,9 @@ pub fn run(json: Option<&Path>, policy: Option<&Path>, mcu: Mcu) -> Result<Repor
 }
 
 /// Builds and runs the deployable image on the board's victim and mask images, and sets
-/// its STAR tick beside the measurement program's `star` row.
-fn deploy(images: &Path, rows: &[BoardRow], mcu: Mcu, cost: &CostModel) -> Result<Deploy> {
+/// its STAR tick beside the measurement program's `star` row (`stack`: that program's stack
+/// peak, bytes).
+fn deploy(images: &Path, rows: &[BoardRow], mcu: Mcu, cost: &CostModel, stack: u64) -> Result<Deploy> {
     eprintln!("building the deployable image (victim + STAR, built for size) ...");
     let elf = build_deploy(images, mcu)?;
     let run = parse_deploy_output(&run_qemu(&elf, mcu, Duration::from_secs(120))?)?;
@@ -228,10 +236,20 @@ fn deploy(images: &Path, rows: &[BoardRow], mcu: Mcu, cost: &CostModel) -> Resul
         digest: run.digest.clone(),
         safe: false,
     };
-    let star = row(&star, macs_of("star", 0), cost);
+    let ram_bytes = static_ram_bytes + stack;
+    let in_sram = cost.weights_in_sram(ram_bytes);
+    let star = row(&star, macs_of("star", 0), in_sram.as_ref().unwrap_or(cost));
     let same = rows.iter().any(|r| r.name == "star" && r.digest == run.digest);
     let weights_bytes = (VictimBody::IMAGE_LEN + MaskBody::IMAGE_LEN) as u64;
-    Ok(Deploy { flash_bytes, weights_bytes, static_ram_bytes, star, same_bits_as_star_row: same })
+    Ok(Deploy {
+        flash_bytes,
+        weights_bytes,
+        static_ram_bytes,
+        ram_bytes,
+        weights_in_sram: in_sram.is_some(),
+        star,
+        same_bits_as_star_row: same,
+    })
 }
 
 /// The table, for the terminal (and the README).
@@ -255,11 +273,15 @@ pub fn table(r: &Report) -> String {
     );
     let d = &r.deploy;
     s += &format!(
-        "deployable image (victim + STAR, built for size): flash {} B ({:.1} KiB, of which weights {} B), static RAM {} B; STAR tick {} instructions worst, {:.0} us, {:.1}% of 10 ms; same bits as the star row: {}\n\n",
+        "deployable image (victim + STAR, built for size): flash {} B ({:.1} KiB, of which weights {} B), RAM {} B ({:.1} KiB: static {} B + stack bound) of the part's {} KiB SRAM, weights {}; STAR tick {} instructions worst, {:.0} us, {:.1}% of 10 ms; same bits as the star row: {}\n\n",
         d.flash_bytes,
         d.flash_bytes as f64 / 1024.0,
         d.weights_bytes,
+        d.ram_bytes,
+        d.ram_bytes as f64 / 1024.0,
         d.static_ram_bytes,
+        c.sram_bytes / 1024,
+        if d.weights_in_sram { "copied into SRAM at boot (no flash penalty)" } else { "read from flash (they do not fit the SRAM)" },
         d.star.worst_instructions,
         d.star.est_time_us,
         100.0 * d.star.budget_share,

@@ -3,7 +3,8 @@
 //! and the victim-only and victim + STAR ticks fit the 10 ms budget under the stated cost
 //! model (instruction counts are deterministic). The Cortex-M7, M33 and M55 builds give the
 //! same bits too, their verdicts follow from their cost models, and the deployable image
-//! (victim + STAR) fits 160 KiB of flash on the M4F.
+//! (victim + STAR) fits 160 KiB of flash on the M4F, with its STAR tick, weights in SRAM, at
+//! most 30% of the period.
 //!
 //! Needs the cross toolchain and QEMU (scripts/install-cross.sh), so it is `#[ignore]`d:
 //! `cargo test` lists it as ignored (never as passed), and scripts/test.sh runs it with
@@ -133,7 +134,7 @@ static BOARD: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 #[test]
 #[ignore = "needs the Cortex-M toolchain"]
-fn the_m7_m33_and_m55_give_the_host_bits_and_the_deployable_image_fits_160_kib_on_the_m4f() {
+fn the_m7_m33_and_m55_give_the_host_bits_and_the_m4f_deployable_image_fits_160_kib_and_30_percent() {
     board::require_cross("mcu_parity (MCU classes)");
     let _one = BOARD.lock().unwrap_or_else(|e| e.into_inner());
     for mcu in [Mcu::M7, Mcu::M33, Mcu::M55] {
@@ -151,4 +152,9 @@ fn the_m7_m33_and_m55_give_the_host_bits_and_the_deployable_image_fits_160_kib_o
     let m4f = wcet::run(None, None, Mcu::M4f).expect("wcet --mcu m4f");
     assert!(m4f.deploy.flash_bytes <= 160 * 1024, "deployable image: {} B of flash", m4f.deploy.flash_bytes);
     assert!(m4f.deploy.same_bits_as_star_row);
+    // Its weights fit the part's SRAM, so its STAR tick reads them with no flash wait
+    // states: at most 30% of the 10 ms period (issue 18).
+    assert!(m4f.deploy.weights_in_sram, "deployable image: {} B of RAM", m4f.deploy.ram_bytes);
+    let share = m4f.deploy.star.budget_share;
+    assert!(share <= 0.30, "deployable image's STAR tick: {:.1}% of 10 ms", 100.0 * share);
 }

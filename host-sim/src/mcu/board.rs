@@ -146,6 +146,9 @@ fn cargo_board(images: &Path, mcu: Mcu, args: &[&str], what: &str) -> Result<()>
     let mut cmd = Command::new("/usr/bin/cargo");
     cmd.arg("build").args(args).arg("--quiet").current_dir(&board);
     cmd.args(["--target", mcu.target()]);
+    if mcu.has_double_fpu() {
+        cmd.args(["--features", "hw-f64"]);
+    }
     if let Some(cpu) = mcu.target_cpu() {
         // Appended to the board's .cargo/config.toml rustflags for the target.
         cmd.arg("--config").arg(format!("target.{}.rustflags=[\"-C\", \"target-cpu={cpu}\"]", mcu.target()));

@@ -13,7 +13,7 @@ use self::cost::CostModel;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Mcu {
-    /// Cortex-M4F on `mps2-an386`, costed as an STM32F4 at 168 MHz (the default).
+    /// Cortex-M4F on `mps2-an386`, costed as an STM32F429 at 168 MHz (the default).
     M4f,
     /// Cortex-M7 on `mps2-an500`, costed as an STM32F767 at 216 MHz.
     M7,
@@ -55,6 +55,13 @@ impl Mcu {
             Mcu::M33 => Some("cortex-m33"),
             Mcu::M55 => Some("cortex-m55"),
         }
+    }
+
+    /// Whether the core's FPU does double precision in hardware (LLVM enables it for
+    /// `target-cpu` cortex-m7 and cortex-m55): the board builds with the firmware feature
+    /// `hw-f64` then.
+    pub fn has_double_fpu(self) -> bool {
+        matches!(self, Mcu::M7 | Mcu::M55)
     }
 
     /// QEMU's `-machine` and `-cpu`.

@@ -3,6 +3,11 @@
 //! is kilobytes): what flash a controller that ships STAR needs (`host-sim wcet` reports it
 //! beside the measurement program's). Built with `--features deploy --bin deploy`.
 //!
+//! Its weights run from SRAM: they are `.data`, which the reset handler copies from flash
+//! before `main`, so the tick reads them with no flash wait states. The part must have the
+//! room: `host-sim wcet` sets the image's static RAM and stack beside the part's SRAM, and
+//! costs the tick with no flash penalty only when they fit.
+//!
 //! It replays the measurement program's `star` configuration (the same observations,
 //! budget and seed), so its digest must equal that row's, and prints one line:
 //! `DEPLOY ticks=<n> worst=<instr> digest=<hex>`.
@@ -13,12 +18,16 @@ use board_qemu::{exit, instructions, start_systick};
 use cortex_m_rt::entry;
 use cortex_m_semihosting::hio;
 use firmware::attack::star::{MaskBody, Star, StarParams};
-use firmware::image::{self, Aligned};
+use firmware::image::{self, Aligned, ImageBody};
 use firmware::policy::{Policy, VictimBody};
 use firmware::replay::{Replay, BOARD_BUDGET, BOARD_PERIODS, BOARD_SEED};
 
-static VICTIM: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(env!("OUT_DIR"), "/victim.img")));
-static MASK: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(env!("OUT_DIR"), "/mask.img")));
+#[link_section = ".data.victim"]
+static VICTIM: Aligned<[u8; VictimBody::IMAGE_LEN]> =
+    Aligned(*include_bytes!(concat!(env!("OUT_DIR"), "/victim.img")));
+#[link_section = ".data.mask"]
+static MASK: Aligned<[u8; MaskBody::IMAGE_LEN]> =
+    Aligned(*include_bytes!(concat!(env!("OUT_DIR"), "/mask.img")));
 
 #[panic_handler]
 fn panic(_: &core::panic::PanicInfo) -> ! {
