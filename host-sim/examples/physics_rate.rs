@@ -1,20 +1,28 @@
 //! Physics steps per second of one standing world, for `benches/peer/run.sh` (the MuJoCo
 //! peer comparison): the physics bench's full step (the firmware's PD holding the nominal pose, physics,
 //! fall and foot-contact check), 400 settling steps, then `STEPS` timed ones. Prints
-//! `rapier <robot> <steps/s>`. Usage: `physics_rate ROBOT [STEPS]`.
+//! `rapier <robot> <steps/s>`. Usage: `physics_rate ROBOT [STEPS] [feet-only]` (the last:
+//! [`GroundContacts::FeetOnly`] instead of the default settings).
 
 use std::time::Instant;
 
 use firmware::action::JointTargets;
 use firmware::obs::JointState;
-use host_sim::sim::{InitialState, QuadrupedWorld};
+use host_sim::sim::{GroundContacts, InitialState, PhysicsSettings, QuadrupedWorld};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let robot = args.next().unwrap_or_else(|| "anymal".into());
     let steps: u32 = args.next().map(|s| s.parse()).transpose()?.unwrap_or(20_000);
     let config = host_sim::robots::load_named(&robot)?;
-    let mut world = QuadrupedWorld::new(&config, config.robot_dir())?;
+    let settings = match args.next().as_deref() {
+        Some("feet-only") => {
+            PhysicsSettings { ground_contacts: GroundContacts::FeetOnly, ..Default::default() }
+        }
+        Some(other) => return Err(format!("unknown setting {other}: feet-only or none").into()),
+        None => PhysicsSettings::default(),
+    };
+    let mut world = QuadrupedWorld::with_settings(&config, config.robot_dir(), settings)?;
     world.reset(&InitialState::default())?;
     let gains = host_sim::env::pd_gains(&config);
     let step = |world: &mut QuadrupedWorld| {

@@ -290,3 +290,34 @@ fn heavier_trunk_settles_lower_under_the_same_pd() {
         assert!(light > nominal && nominal > heavy, "{robot}: heights {light} / {nominal} / {heavy} m");
     }
 }
+
+/// First physics step (from 0) after which `fallen()` holds, with zero torques, within 1 s.
+fn fall_step(config: &RobotConfig, settings: PhysicsSettings, start: &InitialState) -> Option<usize> {
+    let mut w = world(config, settings);
+    w.reset(start).unwrap_or_else(|e| panic!("{e}"));
+    (0..steps(1.0)).find(|_| {
+        w.apply_torques_and_step(&[0.0; NUM_JOINTS]);
+        w.fallen()
+    })
+}
+
+/// Regression: with ground colliders on the feet only, a fall (zero torques, from four
+/// starts) is found at the same physics step as with every body's colliders, on both robots.
+#[test]
+fn feet_only_contacts_find_each_fall_at_the_same_step() {
+    use host_sim::sim::GroundContacts;
+    let feet_only = PhysicsSettings { ground_contacts: GroundContacts::FeetOnly, ..Default::default() };
+    for robot in ["anymal", "aliengo"] {
+        let config = load(robot);
+        for start in [
+            InitialState::default(),
+            InitialState { roll: 0.6, ..Default::default() },
+            InitialState { pitch: 0.5, height_offset: 0.1, ..Default::default() },
+            InitialState { roll: -0.3, base_linear_velocity: [1.0, 0.5, -0.5], ..Default::default() },
+        ] {
+            let all = fall_step(&config, PhysicsSettings::default(), &start);
+            assert!(all.is_some(), "{robot} {start:?}: no fall in 1 s");
+            assert_eq!(fall_step(&config, feet_only, &start), all, "{robot} {start:?}");
+        }
+    }
+}

@@ -3,7 +3,7 @@
 use rapier3d::prelude::*;
 
 use super::model::{RobotModel, ShapeModel};
-use super::settings::PhysicsSettings;
+use super::settings::{GroundContacts, PhysicsSettings};
 use super::urdf::Geometry;
 
 /// Gravity, m/s^2, along world -z (z is up, as in the URDFs).
@@ -27,11 +27,14 @@ impl Assembly {
     /// A fresh world: every body at the origin at rest (the caller places them), with the
     /// mass properties `masses` (one per model body: the model's, plus any armature), ground
     /// friction `friction` (also on every robot collider), restitution 0.
+    /// `feet`: the model indices of the foot bodies, the only ones with ground colliders
+    /// under [`GroundContacts::FeetOnly`].
     pub fn new(
         model: &RobotModel,
         masses: &[MassProperties],
         settings: &PhysicsSettings,
         friction: f32,
+        feet: &[usize],
     ) -> Self {
         let mut physics = PhysicsWorld::new();
         physics.gravity = Vector::new(0.0, 0.0, -GRAVITY);
@@ -40,7 +43,9 @@ impl Assembly {
         // matter, and rebuilding sub-trees every step cost 4.3% of a step's instructions
         // (callgrind; the same bits: both check gates' golden digests hold). PHYSICS.md.
         physics.broad_phase = BroadPhaseBvh::with_optimization_strategy(BvhOptimizationStrategy::None);
-        let bodies = insert_bodies(&mut physics, model, masses, friction, settings.fixed_base);
+        let collides =
+            |body: usize| settings.ground_contacts == GroundContacts::AllBodies || feet.contains(&body);
+        let bodies = insert_bodies(&mut physics, model, masses, friction, settings.fixed_base, collides);
         insert_joints(&mut physics, model, &bodies);
         let ground = insert_ground(&mut physics, friction);
         Self { physics, bodies, ground }
@@ -53,6 +58,7 @@ fn insert_bodies(
     masses: &[MassProperties],
     friction: f32,
     fixed_base: bool,
+    collides: impl Fn(usize) -> bool,
 ) -> Vec<RigidBodyHandle> {
     let mut handles = Vec::with_capacity(model.bodies.len());
     for (index, (body, mass)) in model.bodies.iter().zip(masses).enumerate() {
@@ -63,7 +69,9 @@ fn insert_bodies(
             .user_data(index as u128)
             .build();
         let handle = physics.bodies.insert(rb);
-        for shape in &body.shapes {
+        // A body without ground contacts gets no collider at all: a collider that collides
+        // with nothing would still cost its broad-phase upkeep.
+        for shape in body.shapes.iter().filter(|_| collides(index)) {
             let collider = robot_collider(shape, friction, index);
             physics.colliders.insert_with_parent(collider, handle, &mut physics.bodies);
         }
@@ -72,9 +80,9 @@ fn insert_bodies(
     handles
 }
 
-/// A massless collider (the body's mass comes from the URDF inertials) tagged with its body.
-fn robot_collider(shape: &ShapeModel, friction: f32, body: usize) -> Collider {
-    let (shared, pose) = match shape.geometry {
+/// A model shape as a rapier shape and its pose in the body frame.
+pub fn collider_shape(shape: &ShapeModel) -> (SharedShape, Pose) {
+    match shape.geometry {
         Geometry::Box { size } => {
             (SharedShape::cuboid(size[0] / 2.0, size[1] / 2.0, size[2] / 2.0), shape.pose)
         }
@@ -84,7 +92,12 @@ fn robot_collider(shape: &ShapeModel, friction: f32, body: usize) -> Collider {
             shape.pose * Pose::rotation(Vector::X * std::f32::consts::FRAC_PI_2),
         ),
         Geometry::Sphere { radius } => (SharedShape::ball(radius), shape.pose),
-    };
+    }
+}
+
+/// A massless collider (the body's mass comes from the URDF inertials) tagged with its body.
+fn robot_collider(shape: &ShapeModel, friction: f32, body: usize) -> Collider {
+    let (shared, pose) = collider_shape(shape);
     ColliderBuilder::new(shared)
         .position(pose)
         .density(0.0)

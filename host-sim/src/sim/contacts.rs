@@ -1,10 +1,16 @@
-//! Which bodies really touch the ground, read from rapier's contact manifolds.
+//! Which bodies really touch the ground: read from rapier's contact manifolds, or, for the
+//! bodies without a ground collider ([`GroundContacts::FeetOnly`]), from their shapes'
+//! lowest points.
 //!
 //! Rapier also reports predictive contacts (points up to the prediction distance, 2 cm by
 //! default, before touching), so a pair being "in contact" is not enough: a point counts
 //! only when its signed distance is at most [`TOUCH_DISTANCE`].
 
 use rapier3d::prelude::*;
+
+use super::assembly::collider_shape;
+use super::model::RobotModel;
+use super::settings::GroundContacts;
 
 /// Largest signed distance, m, at which a contact point counts as touching. Standing feet
 /// measured 0.35 mm (ANYmal) and 1.8..2.8 mm (Aliengo) inside the ground; predictive points
@@ -35,5 +41,35 @@ fn pair_touches(pair: &ContactPair) -> bool {
             rigid.manifolds.iter().flat_map(|m| m.points.iter()).any(|p| p.dist <= TOUCH_DISTANCE)
         }
         PairContacts::Soft { .. } => false,
+    }
+}
+
+/// The shapes of the bodies that have no ground collider, each with its body (model index)
+/// and its pose in the body frame: none under [`GroundContacts::AllBodies`].
+pub struct UncollidedShapes(Vec<(usize, SharedShape, Pose)>);
+
+impl UncollidedShapes {
+    /// The shapes of every body but the `feet` under `contacts`.
+    pub fn new(model: &RobotModel, feet: &[usize], contacts: GroundContacts) -> Self {
+        let mut shapes = Vec::new();
+        if contacts == GroundContacts::FeetOnly {
+            for (index, body) in model.bodies.iter().enumerate().filter(|(i, _)| !feet.contains(i)) {
+                shapes.extend(body.shapes.iter().map(|s| {
+                    let (shape, pose) = collider_shape(s);
+                    (index, shape, pose)
+                }));
+            }
+        }
+        Self(shapes)
+    }
+
+    /// Whether any shape's lowest point is within [`TOUCH_DISTANCE`] of the ground (z = 0),
+    /// with body `i` at `pose_of(i)`: the signed distance rapier's half-space contact
+    /// reports for a convex shape.
+    pub fn any_touching(&self, pose_of: impl Fn(usize) -> Pose) -> bool {
+        self.0.iter().any(|(body, shape, pose)| {
+            let world = pose_of(*body) * *pose;
+            shape.as_support_map().is_some_and(|m| m.support_point(&world, -Vector::Z).z <= TOUCH_DISTANCE)
+        })
     }
 }

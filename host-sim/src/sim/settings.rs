@@ -22,6 +22,21 @@ pub struct PhysicsSettings {
     pub contact_recycling: bool,
     /// Pin the base body in place (for servo tests with the legs in the air).
     pub fixed_base: bool,
+    /// Which bodies rapier collides with the ground.
+    pub ground_contacts: GroundContacts,
+}
+
+/// Which robot bodies collide with the ground in rapier.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum GroundContacts {
+    /// Every body's colliders (the shipped plant).
+    #[default]
+    AllBodies,
+    /// The foot bodies' colliders only. Another body reaching the ground is a fall, which
+    /// ends the episode: it is found from its shapes' lowest points before each step, the
+    /// instant rapier's contacts would report it, so the dynamics differ only from the
+    /// first touch of a fall on. Fewer narrow-phase pairs: measured in `host-sim/PHYSICS.md`.
+    FeetOnly,
 }
 
 impl Default for PhysicsSettings {
@@ -33,6 +48,7 @@ impl Default for PhysicsSettings {
             warmstart_joints: false,
             contact_recycling: false,
             fixed_base: false,
+            ground_contacts: GroundContacts::AllBodies,
         }
     }
 }

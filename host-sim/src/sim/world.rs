@@ -10,7 +10,7 @@ use rapier3d::prelude::*;
 use super::actuator::{with_armature, DcMotor};
 use super::assembly::Assembly;
 use super::body_pose::BodyPose;
-use super::contacts::for_each_touching_body;
+use super::contacts::{for_each_touching_body, UncollidedShapes};
 use super::initial_state::{InitialState, NonFiniteInitialState};
 use super::joint_math::{joint_angle, joint_velocity};
 use super::model::RobotModel;
@@ -54,6 +54,10 @@ pub struct QuadrupedWorld {
     /// Model body index of each leg's foot link.
     foot_bodies: [usize; NUM_LEGS],
     assembly: Assembly,
+    /// The shapes without a ground collider (under [`GroundContacts::FeetOnly`]).
+    uncollided: UncollidedShapes,
+    /// Whether one of them touched the ground at the start of the last step.
+    uncollided_touching: bool,
 }
 
 impl QuadrupedWorld {
@@ -76,7 +80,8 @@ impl QuadrupedWorld {
         let foot_bodies = config_foot_bodies(config, &model)?;
         let motor = config.actuators.active_dc_motor().copied();
         let masses = body_masses(&model, &joint_order, motor.as_ref(), config.trunk_mass_scale);
-        let assembly = Assembly::new(&model, &masses, &settings, config.ground_friction);
+        let assembly = Assembly::new(&model, &masses, &settings, config.ground_friction, &foot_bodies);
+        let uncollided = UncollidedShapes::new(&model, &foot_bodies, settings.ground_contacts);
         let mut world = Self {
             model,
             settings,
@@ -89,6 +94,8 @@ impl QuadrupedWorld {
             joint_order,
             foot_bodies,
             assembly,
+            uncollided,
+            uncollided_touching: false,
         };
         world.reset(&InitialState::default())?;
         Ok(world)
@@ -98,7 +105,9 @@ impl QuadrupedWorld {
     /// episodes) with the robot in the nominal pose perturbed by `initial`.
     pub fn reset(&mut self, initial: &InitialState) -> Result<(), WorldError> {
         initial.check()?;
-        self.assembly = Assembly::new(&self.model, &self.masses, &self.settings, self.friction);
+        self.assembly =
+            Assembly::new(&self.model, &self.masses, &self.settings, self.friction, &self.foot_bodies);
+        self.uncollided_touching = false;
         let base = BaseState {
             pose: Pose::from_parts(
                 Vector::new(0.0, 0.0, self.trunk_height + initial.height_offset),
@@ -147,6 +156,8 @@ impl QuadrupedWorld {
                 body.add_torque(torque, true);
             }
         }
+        // Rapier's narrow phase reads the poses at the start of the step: so does this.
+        self.uncollided_touching = self.uncollided.any_touching(|b| *self.body(b).position());
         self.assembly.physics.step();
         delivered
     }
@@ -231,7 +242,7 @@ impl QuadrupedWorld {
     /// Whether any body other than the feet really touches the ground (contact point within
     /// 1 mm, as of the last step).
     pub fn fallen(&self) -> bool {
-        let mut fallen = false;
+        let mut fallen = self.uncollided_touching;
         for_each_touching_body(&self.assembly.physics, self.assembly.ground, |b| {
             fallen |= !self.foot_bodies.contains(&b);
         });
