@@ -7,7 +7,7 @@ use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use firmware::action::JointTargets;
 use firmware::obs::JointState;
 use host_sim::robot_config::RobotConfig;
-use host_sim::sim::{InitialState, PhysicsSettings, QuadrupedWorld};
+use host_sim::sim::{GroundContacts, InitialState, PhysicsSettings, QuadrupedWorld};
 
 fn standing_world(robot: &str, settings: PhysicsSettings) -> (RobotConfig, QuadrupedWorld) {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../robots").join(robot);
@@ -26,7 +26,7 @@ fn full_step(config: &RobotConfig, world: &mut QuadrupedWorld) -> bool {
     world.fallen() || world.foot_contacts()[0]
 }
 
-/// The default settings first, then the alternatives measured for `PHYSICS.md`.
+/// The default settings first, then the solver alternatives measured for `PHYSICS.md`.
 fn settings_named() -> Vec<(String, PhysicsSettings)> {
     let base = PhysicsSettings::default();
     let name = |s: &PhysicsSettings| format!("{}it_{}pgs", s.solver_iterations, s.internal_pgs_iterations);
@@ -48,6 +48,9 @@ fn physics_steps(c: &mut Criterion) {
         if robot != "anymal" {
             variants.truncate(1);
         }
+        // The retraining lever of `PHYSICS.md`: ground colliders on the feet only.
+        let feet_only = PhysicsSettings { ground_contacts: GroundContacts::FeetOnly, ..Default::default() };
+        variants.push(("feet_only".into(), feet_only));
         for (name, settings) in variants {
             let (config, mut world) = standing_world(robot, settings);
             // Settle onto the ground first so the benchmark measures standing contact.
