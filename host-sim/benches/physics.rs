@@ -7,7 +7,7 @@ use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use firmware::action::JointTargets;
 use firmware::obs::JointState;
 use host_sim::robot_config::RobotConfig;
-use host_sim::sim::{GroundContacts, InitialState, PhysicsSettings, QuadrupedWorld};
+use host_sim::sim::{InitialState, PhysicsSettings, QuadrupedWorld};
 
 fn standing_world(robot: &str, settings: PhysicsSettings) -> (RobotConfig, QuadrupedWorld) {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../robots").join(robot);
@@ -49,8 +49,7 @@ fn physics_steps(c: &mut Criterion) {
             variants.truncate(1);
         }
         // The retraining lever of `PHYSICS.md`: ground colliders on the feet only.
-        let feet_only = PhysicsSettings { ground_contacts: GroundContacts::FeetOnly, ..Default::default() };
-        variants.push(("feet_only".into(), feet_only));
+        variants.push(("feet_only".into(), PhysicsSettings::feet_only()));
         for (name, settings) in variants {
             let (config, mut world) = standing_world(robot, settings);
             // Settle onto the ground first so the benchmark measures standing contact.

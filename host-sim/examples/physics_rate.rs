@@ -2,13 +2,13 @@
 //! peer comparison): the physics bench's full step (the firmware's PD holding the nominal pose, physics,
 //! fall and foot-contact check), 400 settling steps, then `STEPS` timed ones. Prints
 //! `rapier <robot> <steps/s>`. Usage: `physics_rate ROBOT [STEPS] [feet-only]` (the last:
-//! [`GroundContacts::FeetOnly`] instead of the default settings).
+//! `PhysicsSettings::feet_only()` instead of the default settings).
 
 use std::time::Instant;
 
 use firmware::action::JointTargets;
 use firmware::obs::JointState;
-use host_sim::sim::{GroundContacts, InitialState, PhysicsSettings, QuadrupedWorld};
+use host_sim::sim::{InitialState, PhysicsSettings, QuadrupedWorld};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
@@ -16,9 +16,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let steps: u32 = args.next().map(|s| s.parse()).transpose()?.unwrap_or(20_000);
     let config = host_sim::robots::load_named(&robot)?;
     let settings = match args.next().as_deref() {
-        Some("feet-only") => {
-            PhysicsSettings { ground_contacts: GroundContacts::FeetOnly, ..Default::default() }
-        }
+        Some("feet-only") => PhysicsSettings::feet_only(),
         Some(other) => return Err(format!("unknown setting {other}: feet-only or none").into()),
         None => PhysicsSettings::default(),
     };

@@ -305,8 +305,7 @@ fn fall_step(config: &RobotConfig, settings: PhysicsSettings, start: &InitialSta
 /// starts) is found at the same physics step as with every body's colliders, on both robots.
 #[test]
 fn feet_only_contacts_find_each_fall_at_the_same_step() {
-    use host_sim::sim::GroundContacts;
-    let feet_only = PhysicsSettings { ground_contacts: GroundContacts::FeetOnly, ..Default::default() };
+    let feet_only = PhysicsSettings::feet_only();
     for robot in ["anymal", "aliengo"] {
         let config = load(robot);
         for start in [

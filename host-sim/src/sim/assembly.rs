@@ -3,7 +3,7 @@
 use rapier3d::prelude::*;
 
 use super::model::{RobotModel, ShapeModel};
-use super::settings::{GroundContacts, PhysicsSettings};
+use super::settings::PhysicsSettings;
 use super::urdf::Geometry;
 
 /// Gravity, m/s^2, along world -z (z is up, as in the URDFs).
@@ -27,8 +27,8 @@ impl Assembly {
     /// A fresh world: every body at the origin at rest (the caller places them), with the
     /// mass properties `masses` (one per model body: the model's, plus any armature), ground
     /// friction `friction` (also on every robot collider), restitution 0.
-    /// `feet`: the model indices of the foot bodies, the only ones with ground colliders
-    /// under [`GroundContacts::FeetOnly`].
+    /// `feet`: the model indices of the foot bodies (see
+    /// [`GroundContacts::collides`](super::settings::GroundContacts::collides)).
     pub fn new(
         model: &RobotModel,
         masses: &[MassProperties],
@@ -43,8 +43,7 @@ impl Assembly {
         // matter, and rebuilding sub-trees every step cost 4.3% of a step's instructions
         // (callgrind; the same bits: both check gates' golden digests hold). PHYSICS.md.
         physics.broad_phase = BroadPhaseBvh::with_optimization_strategy(BvhOptimizationStrategy::None);
-        let collides =
-            |body: usize| settings.ground_contacts == GroundContacts::AllBodies || feet.contains(&body);
+        let collides = |body: usize| settings.ground_contacts.collides(body, feet);
         let bodies = insert_bodies(&mut physics, model, masses, friction, settings.fixed_base, collides);
         insert_joints(&mut physics, model, &bodies);
         let ground = insert_ground(&mut physics, friction);

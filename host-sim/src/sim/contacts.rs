@@ -49,18 +49,19 @@ fn pair_touches(pair: &ContactPair) -> bool {
 pub struct UncollidedShapes(Vec<(usize, SharedShape, Pose)>);
 
 impl UncollidedShapes {
-    /// The shapes of every body but the `feet` under `contacts`.
+    /// The shapes of every body that `contacts` gives no ground collider.
     pub fn new(model: &RobotModel, feet: &[usize], contacts: GroundContacts) -> Self {
-        let mut shapes = Vec::new();
-        if contacts == GroundContacts::FeetOnly {
-            for (index, body) in model.bodies.iter().enumerate().filter(|(i, _)| !feet.contains(i)) {
-                shapes.extend(body.shapes.iter().map(|s| {
-                    let (shape, pose) = collider_shape(s);
-                    (index, shape, pose)
-                }));
-            }
-        }
-        Self(shapes)
+        let uncollided = model.bodies.iter().enumerate().filter(|(i, _)| !contacts.collides(*i, feet));
+        Self(
+            uncollided
+                .flat_map(|(index, body)| {
+                    body.shapes.iter().map(move |s| {
+                        let (shape, pose) = collider_shape(s);
+                        (index, shape, pose)
+                    })
+                })
+                .collect(),
+        )
     }
 
     /// Whether any shape's lowest point is within [`TOUCH_DISTANCE`] of the ground (z = 0),

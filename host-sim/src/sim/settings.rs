@@ -39,6 +39,20 @@ pub enum GroundContacts {
     FeetOnly,
 }
 
+impl GroundContacts {
+    /// Whether model body `body` gets ground colliders, `feet` being the foot bodies' indices.
+    pub fn collides(self, body: usize, feet: &[usize]) -> bool {
+        self == GroundContacts::AllBodies || feet.contains(&body)
+    }
+}
+
+impl PhysicsSettings {
+    /// The default settings with ground colliders on the feet only ([`GroundContacts::FeetOnly`]).
+    pub fn feet_only() -> Self {
+        Self { ground_contacts: GroundContacts::FeetOnly, ..Self::default() }
+    }
+}
+
 impl Default for PhysicsSettings {
     fn default() -> Self {
         Self {
