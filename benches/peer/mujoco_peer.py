@@ -28,7 +28,10 @@ except ImportError:
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 
 
-def build(robot: str):
+def build(robot: str, pd_actuators: bool = True):
+    """The MuJoCo model and data of `robot`, standing in the nominal pose. With
+    `pd_actuators` the PD law runs inside the engine (force-limited position actuators);
+    without, the model has no actuators and the caller applies joint torques itself."""
     d = ROOT / "robots" / robot
     cfg = tomllib.loads((d / "robot.toml").read_text())
     spec = mujoco.MjSpec.from_file(str(d / cfg["urdf"]))
@@ -58,7 +61,7 @@ def build(robot: str):
             j.frictionloss = motor["coulomb_friction"][k]
             j.damping = [motor["viscous_friction"][k], 0.0, 0.0]
     ctrl = cfg["control"]
-    for name, limit in zip(cfg["joints"], ctrl["torque_limits"]):
+    for name, limit in zip(cfg["joints"], ctrl["torque_limits"] if pd_actuators else []):
         act = spec.add_actuator()
         act.name, act.target = f"pd_{name}", name
         act.trntype = mujoco.mjtTrn.mjTRN_JOINT
@@ -70,7 +73,8 @@ def build(robot: str):
     nominal = cfg["nominal"]["joint_angles"]
     for k, name in enumerate(cfg["joints"]):
         data.qpos[model.joint(name).qposadr[0]] = nominal[k]
-    data.ctrl[:] = nominal
+    if pd_actuators:
+        data.ctrl[:] = nominal
     return model, data
 
 

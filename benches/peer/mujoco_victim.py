@@ -12,8 +12,19 @@ out_scale, out_std and each layer's row-major weights and biases), and runs the 
   the ground (then the episode restarts, as host-sim's evaluation does).
 Starts: the nominal pose with host-sim's start ranges (joints +-0.05 rad, height 0..2 cm,
 roll and pitch +-0.03 rad), drawn by numpy: the same distribution, not the same draws.
-Not modelled here: the dc-motor torque-speed envelope, and the firmware's safety checks.
+The motors (--motor):
+- `dc-motor` (the default): the PD law `kp (q* - q) - kd qd`, clamped to the torque limits,
+  computed here on every 2.5 ms step from the state at its start (as the firmware's servo
+  does), then the robot.toml [actuator.dc_motor] torque-speed line at that speed (host-sim's
+  `DcMotor::drive_torque`), applied as a joint force; the joint friction and armature are in
+  the model.
+- `no-envelope`: the same PD, computed here, without the torque-speed line (the torque
+  limits alone bound it).
+- `engine-pd`: the PD as force-limited position actuators inside MuJoCo, with no
+  torque-speed envelope (stronger motors than host-sim's at speed).
+Not modelled here: the firmware's safety checks.
 Usage: mujoco_victim.py --robot anymal|aliengo [--episodes 20] [--steps 400] [--seed 1]
+       [--motor dc-motor|no-envelope|engine-pd]
 """
 import argparse
 import struct
@@ -54,17 +65,32 @@ def act(parts, layers, obs):
     return h
 
 
+def drive_torque(motor, command, qd):
+    """The DC motor's torque-speed line at full supply in both directions, per joint (N m):
+    the command clipped to [clip(s (-1 - qd / v), -e, e), clip(s (1 - qd / v), -e, e)]."""
+    s, e, v = (np.array(motor[k]) for k in ("saturation_torque", "effort_limit", "velocity_limit"))
+    hi = np.clip(s * (1.0 - qd / v), -e, e)
+    lo = np.clip(s * (-1.0 - qd / v), -e, e)
+    return np.minimum(np.maximum(command, lo), hi)
+
+
 def main():
     p = argparse.ArgumentParser()
     p.add_argument("--robot", default="anymal")
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument("--steps", type=int, default=400)
     p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--motor", choices=["dc-motor", "no-envelope", "engine-pd"], default="dc-motor")
     a = p.parse_args()
     import tomllib
     cfg = tomllib.loads((ROOT / "robots" / a.robot / "robot.toml").read_text())
     parts, layers = read_victim(ROOT / "robots" / a.robot / "victim.img")
-    model, _ = build(a.robot)
+    in_engine = a.motor == "engine-pd"
+    model, _ = build(a.robot, pd_actuators=in_engine)
+    ctrl = cfg["control"]
+    kp, kd, limits = ctrl["kp"], ctrl["kd"], np.array(ctrl["torque_limits"])
+    enveloped = a.motor == "dc-motor" and cfg["actuator"]["model"] == "dc-motor"
+    motor = cfg["actuator"]["dc_motor"] if enveloped else None
     joints = cfg["joints"]
     qadr = [model.joint(j).qposadr[0] for j in joints]
     vadr = [model.joint(j).dofadr[0] for j in joints]
@@ -81,7 +107,8 @@ def main():
         mujoco.mju_euler2Quat(q, [roll, pitch, 0.0], "xyz")
         data.qpos[3:7] = q
         data.qpos[qadr] = nominal + 0.05 * (2 * rng.random(12) - 1)
-        data.ctrl[:] = data.qpos[qadr]
+        if in_engine:
+            data.ctrl[:] = data.qpos[qadr]
         mujoco.mj_forward(model, data)
 
     def observe(data):
@@ -105,13 +132,20 @@ def main():
         total_r, total_v, ep_falls = 0.0, 0.0, 0
         for _ in range(a.steps):
             obs, _ = observe(data)
-            data.ctrl[:] = parts["offset"] + parts["scale"] * act(parts, layers, obs)
+            target = parts["offset"] + parts["scale"] * act(parts, layers, obs)
+            if in_engine:
+                data.ctrl[:] = target
             fell = False
             for _ in range(4):
+                if not in_engine:
+                    q, qd = data.qpos[qadr], data.qvel[vadr]
+                    tau = np.clip(kp * (target - q) - kd * qd, -limits, limits)
+                    data.qfrc_applied[vadr] = drive_torque(motor, tau, qd) if motor else tau
                 mujoco.mj_step(model, data)
                 fell |= fallen(data)
             _, vx = observe(data)
-            tau = data.actuator_force
+            if in_engine:
+                tau = data.actuator_force
             total_r += -4e-5 * float(tau @ tau) + 0.3 * min(vx, 4.0)
             total_v += vx
             if fell:
@@ -121,7 +155,7 @@ def main():
         velocities.append(total_v / a.steps)
         falls += ep_falls
     r = np.array(rewards)
-    print(f"mujoco {a.robot} victim: reward/step {r.mean():.3f} +- {r.std(ddof=1):.3f}, velocity "
+    print(f"mujoco {a.robot} victim ({a.motor}): reward/step {r.mean():.3f} +- {r.std(ddof=1):.3f}, velocity "
           f"{np.mean(velocities):.2f} m/s, fall rate {100 * falls / (a.episodes * a.steps):.2f}% "
           f"({falls} falls in {a.episodes} episodes x {a.steps} steps)")
 
