@@ -12,6 +12,10 @@ out_scale, out_std and each layer's row-major weights and biases), and runs the 
   the ground (then the episode restarts, as host-sim's evaluation does).
 Starts: the nominal pose with host-sim's start ranges (joints +-0.05 rad, height 0..2 cm,
 roll and pitch +-0.03 rad), drawn by numpy: the same distribution, not the same draws.
+The controller (--controller): `numpy` (the default) computes the victim's mean action from
+the weights image and the PD law here; `firmware` runs the firmware's own controller (attack,
+victim, safety checks, servo) in `host-sim serve` behind the PIL link (firmware_link.py), so
+`--attack` takes any firmware attack (name-N for N steps; default 10).
 The motors (--motor):
 - `dc-motor` (the default): the PD law `kp (q* - q) - kd qd`, clamped to the torque limits,
   computed here on every 2.5 ms step from the state at its start (as the firmware's servo
@@ -22,11 +26,13 @@ The motors (--motor):
   limits alone bound it).
 - `engine-pd`: the PD as force-limited position actuators inside MuJoCo, with no
   torque-speed envelope (stronger motors than host-sim's at speed).
-Not modelled here: the firmware's safety checks.
+The numpy controller has no safety checks.
 Usage: mujoco_victim.py --robot anymal|aliengo [--episodes 20] [--steps 400] [--seed 1]
-       [--motor dc-motor|no-envelope|engine-pd]
+       [--motor dc-motor|no-envelope|engine-pd] [--controller numpy|firmware]
+       [--attack NAME[-N] [--eps E] [--eps-unit raw|normalised] [--mask PATH]] [--host-sim PATH]
 """
 import argparse
+import pathlib
 import struct
 import sys
 
@@ -74,23 +80,87 @@ def drive_torque(motor, command, qd):
     return np.minimum(np.maximum(command, lo), hi)
 
 
-def main():
+def parse_args():
     p = argparse.ArgumentParser()
     p.add_argument("--robot", default="anymal")
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument("--steps", type=int, default=400)
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--motor", choices=["dc-motor", "no-envelope", "engine-pd"], default="dc-motor")
+    p.add_argument("--controller", choices=["numpy", "firmware"], default="numpy")
+    p.add_argument("--attack", default="none",
+                   help="a firmware attack (needs --controller firmware); name-N for N steps (pgd-10)")
+    p.add_argument("--eps", type=float, help="attack budget (default: robot.toml's)")
+    p.add_argument("--eps-unit", choices=["raw", "normalised"], help="default: robot.toml's")
+    p.add_argument("--mask", help="STAR's mask image (default: robots/<robot>/mask.img)")
+    p.add_argument("--host-sim", default=str(ROOT / "target" / "release" / "host-sim"),
+                   help="the host-sim binary whose `serve` runs the firmware controller")
     a = p.parse_args()
+    if a.controller == "numpy" and a.attack != "none":
+        p.error("--attack needs --controller firmware (the attacks run in the firmware)")
+    if a.controller == "firmware" and a.motor == "engine-pd":
+        p.error("--motor engine-pd runs MuJoCo's PD, not the firmware's servo")
+    if a.controller == "firmware" and not pathlib.Path(a.host_sim).is_file():
+        p.error(f"--host-sim {a.host_sim} does not exist (cargo build --release -p host-sim)")
+    return a
+
+
+def numpy_controller(parts, layers, kp, kd, limits):
+    """The victim's mean action in numpy at 100 Hz, the PD law at 400 Hz: the torques of
+    physics step `tick` of an episode from the observation at its start."""
+    held = {}
+
+    def torques(tick, obs):
+        if tick % 4 == 0:
+            held["target"] = parts["offset"] + parts["scale"] * act(parts, layers, obs)
+        q, qd = obs[4:16], obs[22:34]
+        return np.clip(kp * (held["target"] - q) - kd * qd, -limits, limits)
+
+    return torques, lambda: None
+
+
+def firmware_controller(a, cfg, kp, kd, limits):
+    """The firmware's controller (attack, victim, safety checks, servo) behind the PIL link
+    (`host-sim serve`): the torques of physics step `tick` from the observation at its start."""
+    from firmware_link import FirmwareLink
+    link = FirmwareLink(a.host_sim)
+    robot_dir = ROOT / "robots" / a.robot
+    base, _, n = a.attack.rpartition("-")  # pgd-10, but mi-fgsm and rfgsm-single are names
+    name, steps = (base, int(n)) if base and n.isdigit() else (a.attack, 10)
+    mask = pathlib.Path(a.mask) if a.mask else robot_dir / "mask.img"
+    link.load((robot_dir / "victim.img").read_bytes(), mask.read_bytes() if name == "star" else None)
+    episode = {"k": 0}
+
+    def restart():
+        link.begin([kp] * 12, [kd] * 12, list(limits), eps=a.eps or cfg["attack"]["eps"],
+                   unit=a.eps_unit or cfg["attack"]["eps_unit"],
+                   seed=a.seed * 1_000_003 + episode["k"], attack=name, steps=steps)
+        episode["k"] += 1
+
+    def torques(tick, obs):
+        return np.array(link.sensor(tick, obs.astype(np.float32)).torques)
+
+    return torques, restart, link
+
+
+def main():
+    a = parse_args()
     import tomllib
     cfg = tomllib.loads((ROOT / "robots" / a.robot / "robot.toml").read_text())
-    parts, layers = read_victim(ROOT / "robots" / a.robot / "victim.img")
     in_engine = a.motor == "engine-pd"
     model, _ = build(a.robot, pd_actuators=in_engine)
     ctrl = cfg["control"]
     kp, kd, limits = ctrl["kp"], ctrl["kd"], np.array(ctrl["torque_limits"])
     enveloped = a.motor == "dc-motor" and cfg["actuator"]["model"] == "dc-motor"
     motor = cfg["actuator"]["dc_motor"] if enveloped else None
+    link = None
+    if a.controller == "firmware":
+        torques, begin, link = firmware_controller(a, cfg, kp, kd, limits)
+        reset_controller = link.reset
+    else:
+        parts, layers = read_victim(ROOT / "robots" / a.robot / "victim.img")
+        torques, begin = numpy_controller(parts, layers, kp, kd, limits)
+        reset_controller = lambda: None  # noqa: E731
     joints = cfg["joints"]
     qadr = [model.joint(j).qposadr[0] for j in joints]
     vadr = [model.joint(j).dofadr[0] for j in joints]
@@ -99,14 +169,19 @@ def main():
     ground = model.geom("ground").id
     rng = np.random.default_rng(a.seed)
 
-    def reset(data):
-        mujoco.mj_resetData(model, data)
-        data.qpos[2] = cfg["nominal"]["trunk_height"] + 0.02 * rng.random()
+    def draw_start():
+        height = cfg["nominal"]["trunk_height"] + 0.02 * rng.random()
         roll, pitch = 0.03 * (2 * rng.random(2) - 1)
+        return height, roll, pitch, nominal + 0.05 * (2 * rng.random(12) - 1)
+
+    def reset(data, start):
+        height, roll, pitch, joints_q = start
+        mujoco.mj_resetData(model, data)
+        data.qpos[2] = height
         q = np.zeros(4)
         mujoco.mju_euler2Quat(q, [roll, pitch, 0.0], "xyz")
         data.qpos[3:7] = q
-        data.qpos[qadr] = nominal + 0.05 * (2 * rng.random(12) - 1)
+        data.qpos[qadr] = joints_q
         if in_engine:
             data.ctrl[:] = data.qpos[qadr]
         mujoco.mj_forward(model, data)
@@ -116,7 +191,7 @@ def main():
         up = rot.T @ np.array([0.0, 0.0, 1.0])
         lin = rot.T @ data.qvel[0:3]
         ang = data.qvel[3:6]  # a free joint's angular velocity is in the body frame
-        return np.concatenate([[data.qpos[2]], up, data.qpos[qadr], lin, ang, data.qvel[vadr]]), lin[0]
+        return np.concatenate([[data.qpos[2]], up, data.qpos[qadr], lin, ang, data.qvel[vadr]])
 
     def fallen(data):
         for c in data.contact[: data.ncon]:
@@ -127,38 +202,49 @@ def main():
 
     rewards, velocities, falls = [], [], 0
     data = mujoco.MjData(model)
+    parts_e, layers_e = (read_victim(ROOT / "robots" / a.robot / "victim.img") if in_engine else (None, None))
     for _ in range(a.episodes):
-        reset(data)
-        total_r, total_v, ep_falls = 0.0, 0.0, 0
+        # Each episode restarts from its own start after a fall, as host-sim's evaluation does.
+        start = draw_start()
+        reset(data, start)
+        begin()
+        total_r, total_v, ep_falls, tick = 0.0, 0.0, 0, 0
         for _ in range(a.steps):
-            obs, _ = observe(data)
-            target = parts["offset"] + parts["scale"] * act(parts, layers, obs)
             if in_engine:
-                data.ctrl[:] = target
+                data.ctrl[:] = parts_e["offset"] + parts_e["scale"] * act(parts_e, layers_e, observe(data))
             fell = False
             for _ in range(4):
                 if not in_engine:
-                    q, qd = data.qpos[qadr], data.qvel[vadr]
-                    tau = np.clip(kp * (target - q) - kd * qd, -limits, limits)
+                    tau = torques(tick, observe(data))
+                    qd = data.qvel[vadr]
                     data.qfrc_applied[vadr] = drive_torque(motor, tau, qd) if motor else tau
                 mujoco.mj_step(model, data)
+                tick += 1
                 fell |= fallen(data)
-            _, vx = observe(data)
             if in_engine:
                 tau = data.actuator_force
+            vx = observe(data)[16]
             total_r += -4e-5 * float(tau @ tau) + 0.3 * min(vx, 4.0)
             total_v += vx
             if fell:
                 ep_falls += 1
-                reset(data)
+                reset(data, start)
+                reset_controller()
+                tick = 0
         rewards.append(total_r / a.steps)
         velocities.append(total_v / a.steps)
         falls += ep_falls
+    if link:
+        link.close()
     r = np.array(rewards)
-    print(f"mujoco {a.robot} victim ({a.motor}): reward/step {r.mean():.3f} +- {r.std(ddof=1):.3f}, velocity "
+    what = a.motor if a.controller == "numpy" else f"{a.motor}, firmware controller, attack {a.attack}"
+    print(f"mujoco {a.robot} victim ({what}): reward/step {r.mean():.3f} +- {r.std(ddof=1):.3f}, velocity "
           f"{np.mean(velocities):.2f} m/s, fall rate {100 * falls / (a.episodes * a.steps):.2f}% "
           f"({falls} falls in {a.episodes} episodes x {a.steps} steps)")
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except RuntimeError as e:  # firmware_link.LinkError: the controller refused or went away
+        sys.exit(f"error: {e}")

@@ -57,6 +57,10 @@ pub enum Command {
     StarStudy(Box<crate::star_study::StudyOptions>),
     /// Processor-in-the-loop: episodes with the firmware image running in QEMU.
     Pil(Box<crate::pil::PilOptions>),
+    /// The firmware's controller behind the PIL link (firmware/LINK.md) on stdin and
+    /// stdout, for a plant in another simulator (benches/peer/firmware_link.py); ends when
+    /// stdin closes.
+    Serve,
     /// Perturbation size per observation dimension over time, STAR beside DI2-FGSM (PNG + JSON).
     Heatmap(Box<crate::analysis::heatmap::HeatmapOptions>),
     /// Side views of the robot every 0.1 s, no attack vs STAR (PNG + JSON).
@@ -144,7 +148,7 @@ impl Command {
             Command::Reproduce(o) => o.paths(),
             Command::Check(o) => o.paths(),
             Command::Import(o) => o.paths(),
-            Command::Plan(_) | Command::Merge(_) => Io::new(),
+            Command::Plan(_) | Command::Merge(_) | Command::Serve => Io::new(),
             Command::ExportPolicy(o) => o.paths(),
             Command::Wcet { json, policy, .. } => {
                 crate::paths::wcet_paths(json.as_deref(), policy.as_deref())
@@ -183,6 +187,11 @@ pub fn execute(command: Command) -> anyhow::Result<String> {
             None => String::new(),
         },
         Command::Pil(opts) => crate::pil::run(&opts)?.text(),
+        Command::Serve => {
+            // Nothing but frames on stdout: there is nothing to print.
+            crate::pil::serve::run()?;
+            String::new()
+        }
         Command::Heatmap(opts) => {
             crate::analysis::heatmap::run(&opts)?;
             "wrote heatmap.png, heatmap.json\n".into()

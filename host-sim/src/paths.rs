@@ -571,6 +571,7 @@ impl CommandPaths for PilOptions {
             None => io.input("the shipped mask", dir.join(MASK_FILE)),
         };
         io.input_opt("--elf", self.elf.as_ref());
+        io.input_opt("--server", self.server.as_ref());
         io.output_opt("--json", self.json.as_ref());
         io
     }

@@ -291,7 +291,8 @@ fn assert_in_range(cmd: &Command) {
         | Command::Import(_)
         | Command::ExportPolicy(_)
         | Command::Plan(_)
-        | Command::Merge(_) => {}
+        | Command::Merge(_)
+        | Command::Serve => {}
     }
 }
 
@@ -356,6 +357,7 @@ fn every_subcommand_is_driven() {
         "eval",
         "star-study",
         "pil",
+        "serve",
         "heatmap",
         "motion",
         "sweep",

@@ -21,7 +21,7 @@ use host_sim::env::{episode_start, pd_gains, RobotEnv};
 use host_sim::image_io::encode as encode_image;
 use host_sim::mcu::board;
 use host_sim::pil::link::{Reply, RxEvent};
-use host_sim::pil::{self, PilError, PilOptions, QemuConfig, QemuLink};
+use host_sim::pil::{self, FirmwareLink, PilError, PilOptions, QemuConfig};
 use host_sim::run_cmd::{self, RunOptions};
 
 /// The board's `pil` ELF, built once for all the tests of this binary.
@@ -152,11 +152,11 @@ fn timing_mode_counts_deadline_misses_of_an_overrunning_attack() {
 }
 
 /// A link with the shipped ANYmal victim and mask loaded and an episode begun.
-fn session(timeout: Duration) -> (QemuLink, host_sim::robot_config::RobotConfig) {
+fn session(timeout: Duration) -> (FirmwareLink, host_sim::robot_config::RobotConfig) {
     let robot = host_sim::robots::load_named("anymal").unwrap();
     let mut cfg = QemuConfig::new(&elf());
     cfg.timeout = timeout;
-    let mut link = QemuLink::start(&cfg).unwrap();
+    let mut link = FirmwareLink::start(&cfg).unwrap();
     let victim = host_sim::victim::load_victim(&robot_file("victim.img")).unwrap();
     let mask = host_sim::victim::load_mask(&robot_file("mask.img")).unwrap();
     let (v, m) = (encode_image(victim.robot, victim.body.get()), encode_image(mask.robot, mask.body.get()));
@@ -270,7 +270,7 @@ fn qemu_dying_mid_run_is_reported_with_its_cause() {
     assert!(status.success());
     let t0 = Instant::now();
     let e = link.sensor(1, &obs).unwrap_err();
-    assert!(matches!(e, PilError::QemuDied { .. }), "{e}");
+    assert!(matches!(e, PilError::FirmwareDied { .. }), "{e}");
     assert!(e.to_string().contains("QEMU exited"), "{e}");
     assert!(t0.elapsed() < Duration::from_secs(3));
     drop(link);
@@ -285,20 +285,20 @@ fn missing_qemu_missing_image_and_a_broken_image_are_clear_errors() {
     }
     let mut cfg = QemuConfig::new(&elf());
     cfg.qemu = "/nonexistent/qemu-system-arm".into();
-    let e = QemuLink::start(&cfg).err().unwrap();
+    let e = FirmwareLink::start(&cfg).err().unwrap();
     assert!(matches!(e, PilError::QemuMissing), "{e}");
     assert!(e.to_string().contains("not installed"), "{e}");
 
-    let e = QemuLink::start(&QemuConfig::new(Path::new("/nonexistent/pil"))).err().unwrap();
+    let e = FirmwareLink::start(&QemuConfig::new(Path::new("/nonexistent/pil"))).err().unwrap();
     assert!(matches!(e, PilError::ImageMissing(_)), "{e}");
 
     // Not an ELF: QEMU refuses it and exits; the error carries its stderr.
     let junk = std::env::temp_dir().join(format!("star-pil-junk-{}.elf", std::process::id()));
     std::fs::write(&junk, b"not an elf").unwrap();
     let t0 = Instant::now();
-    let e = QemuLink::start(&QemuConfig::new(&junk)).err().unwrap();
+    let e = FirmwareLink::start(&QemuConfig::new(&junk)).err().unwrap();
     let _ = std::fs::remove_file(&junk);
-    assert!(matches!(e, PilError::QemuDied { .. }), "{e}");
+    assert!(matches!(e, PilError::FirmwareDied { .. }), "{e}");
     assert!(t0.elapsed() < Duration::from_secs(10));
     println!("{e}");
 }

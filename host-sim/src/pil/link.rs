@@ -1,12 +1,15 @@
-//! The host's end of the link: [`QemuLink`] starts QEMU with the board's `pil` program,
-//! talks the `firmware::link` protocol over QEMU's stdin/stdout (the firmware's
-//! semihosting console), and kills and reaps QEMU when dropped, whatever happened.
+//! The host's end of the link: [`FirmwareLink`] starts the firmware's controller as a child
+//! process (QEMU with the board's `pil` program, [`FirmwareLink::start`], or the same
+//! controller built for this machine, `host-sim serve`, [`FirmwareLink::native`]), talks
+//! the `firmware::link` protocol over its stdin/stdout (on the board, the semihosting
+//! console), and kills and reaps it when dropped, whatever happened.
 //!
 //! Stop-and-wait: one request in flight; a reply is matched by its sequence number. A NAK
 //! for a frame the firmware could not read (CRC, version, length) or a reply the host could
 //! not read is answered by retransmitting the same frame (the firmware answers a repeat
 //! from its reply cache, so nothing runs twice), at most [`MAX_RETRIES`] times. No reply
-//! within the timeout is a link stall; end of QEMU's output is QEMU dying: both are errors
+//! within the timeout is a link stall; end of the process's output is the process dying:
+//! both are errors
 //! ([`PilError`]) naming the cause.
 
 use std::io::{Read, Write};
@@ -43,26 +46,37 @@ pub enum PilError {
     /// QEMU could not be started.
     #[error("starting qemu-system-arm: {0}")]
     Spawn(#[source] std::io::Error),
-    /// QEMU ended while the link was in use.
-    #[error("QEMU exited during the run ({status}) while waiting for the answer to {request}{stderr}")]
-    QemuDied {
+    /// The native controller (`PROGRAM serve`) could not be started.
+    #[error("starting the native controller `{} serve`: {source}", .program.display())]
+    SpawnNative {
+        /// The program.
+        program: PathBuf,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The firmware's process ended while the link was in use.
+    #[error("{process} exited during the run ({status}) while waiting for the answer to {request}{stderr}")]
+    FirmwareDied {
+        /// Which process: `QEMU` or `host-sim serve`.
+        process: &'static str,
         /// Its exit status, or why it is unknown.
         status: String,
         /// The request in flight.
         request: &'static str,
-        /// The start of QEMU's stderr, if any (with a leading newline).
+        /// The start of its stderr, if any (with a leading newline).
         stderr: String,
     },
     /// No reply within the timeout.
-    #[error("link stall: no answer from the firmware to {request} within {} ms (QEMU killed)", .timeout.as_millis())]
+    #[error("link stall: no answer from the firmware to {request} within {} ms (its process killed)", .timeout.as_millis())]
     Stall {
         /// The request in flight.
         request: &'static str,
         /// The timeout.
         timeout: Duration,
     },
-    /// Writing to QEMU failed.
-    #[error("writing {request} to QEMU: {source}")]
+    /// Writing to the firmware's process failed.
+    #[error("writing {request} to the firmware: {source}")]
     Write {
         /// The request.
         request: &'static str,
@@ -90,7 +104,7 @@ pub enum PilError {
     },
 }
 
-/// What the reader thread saw on QEMU's stdout.
+/// What the reader thread saw on the firmware process's stdout.
 #[derive(Debug)]
 pub enum RxEvent {
     /// A checked frame.
@@ -104,7 +118,7 @@ pub enum RxEvent {
     },
     /// Bytes that were not a frame.
     Bad(FrameError),
-    /// QEMU's stdout ended.
+    /// The process's stdout ended.
     Closed,
 }
 
@@ -128,7 +142,7 @@ pub struct HostLinkStats {
     pub retransmissions: u64,
     /// Replies to earlier requests (repeats) skipped.
     pub stale_replies: u64,
-    /// Bytes from QEMU that were not a frame.
+    /// Bytes from the firmware that were not a frame.
     pub bad_frames: u64,
 }
 
@@ -157,9 +171,11 @@ impl QemuConfig {
     }
 }
 
-/// A running QEMU with the `pil` program, and its link.
-pub struct QemuLink {
+/// A running firmware controller (QEMU with the `pil` program, or `host-sim serve`), and
+/// its link.
+pub struct FirmwareLink {
     child: Child,
+    process: &'static str,
     stdin: Option<ChildStdin>,
     rx: Receiver<RxEvent>,
     stderr: Arc<Mutex<Vec<u8>>>,
@@ -171,14 +187,15 @@ pub struct QemuLink {
     pub stats: HostLinkStats,
 }
 
-impl QemuLink {
+impl FirmwareLink {
     /// Starts QEMU (`mps2-an386`, `-icount shift=0`, semihosting console on stdin/stdout)
     /// and says `Hello`.
     pub fn start(config: &QemuConfig) -> Result<Self, PilError> {
         if !config.elf.is_file() {
             return Err(PilError::ImageMissing(config.elf.clone()));
         }
-        let mut child = Command::new(&config.qemu)
+        let mut command = Command::new(&config.qemu);
+        command
             .args(["-cpu", "cortex-m4", "-machine", "mps2-an386", "-display", "none", "-serial", "none"])
             .args([
                 "-monitor",
@@ -189,32 +206,49 @@ impl QemuLink {
                 "shift=0",
             ])
             .arg("-kernel")
-            .arg(&config.elf)
-            .stdin(Stdio::piped())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .map_err(|e| {
-                if e.kind() == std::io::ErrorKind::NotFound {
-                    PilError::QemuMissing
-                } else {
-                    PilError::Spawn(e)
-                }
-            })?;
+            .arg(&config.elf);
+        let child = spawn_piped(&mut command).map_err(|e| {
+            if e.kind() == std::io::ErrorKind::NotFound {
+                PilError::QemuMissing
+            } else {
+                PilError::Spawn(e)
+            }
+        })?;
+        Self::hello(child, "QEMU", config.startup_timeout, config.timeout)
+    }
+
+    /// Starts the controller built for this machine, `program serve` (`program` is a
+    /// `host-sim` binary; [`crate::pil::serve`]), and says `Hello`. The same link and
+    /// controller as [`FirmwareLink::start`], without QEMU: its instruction counts are 0.
+    pub fn native(program: &Path, timeout: Duration) -> Result<Self, PilError> {
+        let child = spawn_piped(Command::new(program).arg("serve"))
+            .map_err(|source| PilError::SpawnNative { program: program.to_path_buf(), source })?;
+        Self::hello(child, "host-sim serve", timeout, timeout)
+    }
+
+    /// Takes over a freshly started `child`, says `Hello` (waiting up to `startup_timeout`)
+    /// and checks the firmware's protocol version.
+    fn hello(
+        mut child: Child,
+        process: &'static str,
+        startup_timeout: Duration,
+        timeout: Duration,
+    ) -> Result<Self, PilError> {
         let (tx, rx) = mpsc::channel();
         let stderr = Arc::new(Mutex::new(Vec::new()));
         let stdout = child.stdout.take();
         let err_pipe = child.stderr.take();
         let stdin = child.stdin.take();
-        // From here on, `link`'s Drop kills and reaps QEMU on every path.
+        // From here on, `link`'s Drop kills and reaps the process on every path.
         let mut link = Self {
             child,
+            process,
             stdin,
             rx,
             stderr: stderr.clone(),
             stderr_thread: None,
             seq: 0,
-            timeout: config.startup_timeout,
+            timeout: startup_timeout,
             buf: vec![0; MAX_FRAME],
             stats: HostLinkStats::default(),
         };
@@ -249,11 +283,11 @@ impl QemuLink {
                 what: format!("firmware speaks protocol version {}, the host {}", ack.version, VERSION),
             });
         }
-        link.timeout = config.timeout;
+        link.timeout = timeout;
         Ok(link)
     }
 
-    /// QEMU's process id.
+    /// The firmware process's id.
     pub fn pid(&self) -> u32 {
         self.child.id()
     }
@@ -383,14 +417,14 @@ impl QemuLink {
         }
     }
 
-    /// The next event from QEMU before `deadline`.
+    /// The next event from the firmware before `deadline`.
     pub fn recv_until(&mut self, deadline: Instant, name: &'static str) -> Result<RxEvent, PilError> {
         let left = deadline.saturating_duration_since(Instant::now());
         match self.rx.recv_timeout(left) {
             Ok(RxEvent::Closed) | Err(RecvTimeoutError::Disconnected) => Err(self.died(name)),
             Ok(ev) => Ok(ev),
             Err(RecvTimeoutError::Timeout) => {
-                // QEMU may have died without its stdout closing yet.
+                // The process may have died without its stdout closing yet.
                 if let Ok(Some(_)) = self.child.try_wait() {
                     return Err(self.died(name));
                 }
@@ -417,7 +451,7 @@ impl QemuLink {
     }
 
     fn died(&mut self, request: &'static str) -> PilError {
-        // Give QEMU a moment to finish exiting, then collect its status and stderr.
+        // Give the process a moment to finish exiting, then collect its status and stderr.
         let mut status = None;
         for _ in 0..50 {
             if let Ok(Some(s)) = self.child.try_wait() {
@@ -427,16 +461,17 @@ impl QemuLink {
             std::thread::sleep(Duration::from_millis(10));
         }
         if status.is_some() {
-            // QEMU is gone, so its stderr is closed: the reader thread ends.
+            // The process is gone, so its stderr is closed: the reader thread ends.
             if let Some(t) = self.stderr_thread.take() {
                 let _ = t.join();
             }
         }
         let stderr = self.stderr.lock().map(|s| String::from_utf8_lossy(&s).into_owned()).unwrap_or_default();
-        // QEMU's first lines name the cause (a register dump may follow).
+        // The first lines name the cause (QEMU's register dump may follow).
         let tail: String =
             stderr.lines().filter(|l| !l.trim().is_empty()).take(2).collect::<Vec<_>>().join("\n");
-        PilError::QemuDied {
+        PilError::FirmwareDied {
+            process: self.process,
             status: status.map_or_else(|| "still running, output closed".into(), |s| s.to_string()),
             request,
             stderr: if tail.is_empty() { String::new() } else { format!("\n{tail}") },
@@ -444,8 +479,8 @@ impl QemuLink {
     }
 }
 
-impl Drop for QemuLink {
-    /// Kills QEMU and waits for it: no orphaned process, whatever the link's state.
+impl Drop for FirmwareLink {
+    /// Kills the process and waits for it: no orphan, whatever the link's state.
     fn drop(&mut self) {
         drop(self.stdin.take());
         let _ = self.child.kill();
@@ -455,6 +490,11 @@ impl Drop for QemuLink {
 
 fn unexpected(request: &'static str, reply: &Reply) -> PilError {
     PilError::Protocol { request, what: format!("unexpected reply {reply:?}") }
+}
+
+/// `command` started with piped stdin, stdout and stderr.
+fn spawn_piped(command: &mut Command) -> std::io::Result<Child> {
+    command.stdin(Stdio::piped()).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn()
 }
 
 /// Parses a reply frame's payload by type.
@@ -467,7 +507,7 @@ pub fn parse_reply(kind: u8, payload: &[u8]) -> Option<Reply> {
     }
 }
 
-/// The reader thread: QEMU's stdout through the firmware crate's decoder.
+/// The reader thread: the firmware process's stdout through the firmware crate's decoder.
 fn reader(mut out: impl Read, tx: mpsc::Sender<RxEvent>) {
     let mut d = Decoder::new();
     loop {

@@ -24,6 +24,7 @@
 //! is counted. The servo tick's own latency (about 1 us) is not modelled.
 
 pub mod link;
+pub mod serve;
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -38,7 +39,7 @@ use firmware::link::msg::{BeginMsg, LinkStats, TimingModel, FLAG_CONTROL, FLAG_D
 use firmware::obs::Observation;
 use firmware::policy::{VictimBody, VictimNet};
 
-pub use self::link::{PilError, QemuConfig, QemuLink};
+pub use self::link::{FirmwareLink, PilError, QemuConfig};
 use crate::batch::episode_rng_seed;
 use crate::cli_args::{check_in, BudgetArgs, CONTROL_STEPS, EPISODES};
 use crate::env::{episode_start, pd_gains, ControllerBackend, RobotEnv};
@@ -95,6 +96,15 @@ pub struct PilOptions {
     /// The board's `pil` ELF to run (default: build it, or use the last build).
     #[arg(long)]
     pub elf: Option<PathBuf>,
+    /// Run the controller on this machine (`host-sim serve` as a child process) instead of
+    /// in QEMU: the same link, controller and episodes, without instruction counts
+    /// (refused with --timing and --elf).
+    #[arg(long)]
+    pub native: bool,
+    /// With --native: the host-sim program whose `serve` runs the controller (default:
+    /// this one).
+    #[arg(long, requires = "native")]
+    pub server: Option<PathBuf>,
     /// Reply timeout of the link (ms), in 1..=600000: longer is a stall.
     #[arg(long, default_value_t = 5000, value_parser = crate::cli_args::ranged(crate::cli_args::TIMEOUT_MS))]
     pub timeout_ms: u64,
@@ -118,6 +128,8 @@ impl PilOptions {
             control_steps: 400,
             timing: false,
             elf: None,
+            native: false,
+            server: None,
             timeout_ms: 5000,
             json: None,
         }
@@ -168,8 +180,11 @@ impl PilRow {
 pub struct PilReport {
     /// Robot.
     pub robot: String,
-    /// The ELF that ran.
-    pub elf: PathBuf,
+    /// What ran the controller: the board's ELF (in QEMU), or the `host-sim` program
+    /// whose `serve` ran it natively.
+    pub controller: PathBuf,
+    /// Whether the controller ran natively (`--native`): no instruction counts.
+    pub native: bool,
     /// One row per attack.
     pub rows: Vec<PilRow>,
     /// Host-side link counters.
@@ -178,7 +193,7 @@ pub struct PilReport {
 
 /// The controller in QEMU, as an environment backend.
 pub struct PilBackend<'l> {
-    link: &'l mut QemuLink,
+    link: &'l mut FirmwareLink,
     timing: Option<TimingModel>,
     figures: McuFigures,
     control_instructions: Vec<u32>,
@@ -186,7 +201,7 @@ pub struct PilBackend<'l> {
 
 impl<'l> PilBackend<'l> {
     /// A backend on an open link (images loaded, `Begin` sent).
-    pub fn new(link: &'l mut QemuLink, timing: Option<TimingModel>) -> Self {
+    pub fn new(link: &'l mut FirmwareLink, timing: Option<TimingModel>) -> Self {
         Self { link, timing, figures: McuFigures::default(), control_instructions: Vec::new() }
     }
 
@@ -328,6 +343,12 @@ impl PilOptions {
         if self.mask.is_some() && !specs.contains(&AttackSpec::Star) {
             bail!("--mask: only the `star` attack uses a mask network, and `{}` has none", self.attack);
         }
+        if self.native && self.timing {
+            bail!("--timing with --native: the native controller counts no instructions, so there is no latency to model");
+        }
+        if self.native && self.elf.is_some() {
+            bail!("--elf with --native: the native controller runs no board image");
+        }
         Ok(())
     }
 }
@@ -367,10 +388,19 @@ pub fn run(opts: &PilOptions) -> Result<PilReport> {
         bail!("attack `star` needs its mask network: --mask PATH");
     }
     let budget = opts.budget.spec(&robot).map_err(anyhow::Error::msg)?.resolve_for(victim.get());
-    let elf = board_elf(opts.elf.as_deref())?;
-    let mut config = QemuConfig::new(&elf);
-    config.timeout = Duration::from_millis(opts.timeout_ms.max(1));
-    let mut link = QemuLink::start(&config)?;
+    let timeout = Duration::from_millis(opts.timeout_ms.max(1));
+    let (mut link, controller) = if opts.native {
+        let program = match &opts.server {
+            Some(p) => p.clone(),
+            None => std::env::current_exe().context("finding this program, to run its `serve`")?,
+        };
+        (FirmwareLink::native(&program, timeout)?, program)
+    } else {
+        let elf = board_elf(opts.elf.as_deref())?;
+        let mut config = QemuConfig::new(&elf);
+        config.timeout = timeout;
+        (FirmwareLink::start(&config)?, elf)
+    };
     let victim_img = encode(RobotId::Unspecified, victim.get());
     let mask_img = mask.as_ref().map(|m| encode(RobotId::Unspecified, m.get()));
     link.load_images(&victim_img, mask_img.as_deref()).context("loading the weights images into the MCU")?;
@@ -392,7 +422,8 @@ pub fn run(opts: &PilOptions) -> Result<PilReport> {
         let run = crate::run_cmd::summarise(&run_opts, &robot, spec, budget, &results, wall_s, 1);
         rows.push(PilRow { run, timing: opts.timing, mcu });
     }
-    let report = PilReport { robot: robot.name.clone(), elf, rows, host_link: link.stats };
+    let report =
+        PilReport { robot: robot.name.clone(), controller, native: opts.native, rows, host_link: link.stats };
     if let Some(path) = &opts.json {
         let text = serde_json::to_string_pretty(&report.to_json())?;
         crate::image_io::write_atomic(path, text.as_bytes())
@@ -420,7 +451,7 @@ pub struct Setup<'a> {
 /// Runs episodes `0..episodes` of `setup` on `link`, in order; returns the results, the
 /// MCU's figures and the wall time.
 pub fn run_attack(
-    link: &mut QemuLink,
+    link: &mut FirmwareLink,
     setup: &Setup<'_>,
     episodes: u32,
 ) -> Result<(Vec<EpisodeResult>, McuFigures, f64), PilError> {
@@ -484,10 +515,19 @@ impl PilReport {
                 v
             })
             .collect();
-        serde_json::json!({
+        let (controller, key, mcu) = if self.native {
+            (
+                "native",
+                "server",
+                "none: the host's build of the controller (host-sim serve), no instruction counts",
+            )
+        } else {
+            ("qemu", "elf", "Cortex-M4F (QEMU mps2-an386, -icount shift=0)")
+        };
+        let mut json = serde_json::json!({
             "robot": self.robot,
-            "elf": self.elf.display().to_string(),
-            "mcu": "Cortex-M4F (QEMU mps2-an386, -icount shift=0)",
+            "controller": controller,
+            "mcu": mcu,
             "cost_model": {
                 "clock_mhz": cost::CLOCK_MHZ,
                 "cpi": cost::CPI,
@@ -502,7 +542,9 @@ impl PilReport {
                 "bad_frames": self.host_link.bad_frames,
             },
             "rows": rows,
-        })
+        });
+        json[key] = serde_json::json!(self.controller.display().to_string());
+        json
     }
 
     /// The printed report: `run`'s summary per attack, then a table of the MCU's figures.
@@ -513,7 +555,12 @@ impl PilReport {
         }
         let _ = writeln!(
             s,
-            "\nMCU (Cortex-M4F in QEMU) per attack{}:",
+            "\n{} per attack{}:",
+            if self.native {
+                "Native controller (host-sim serve, no instruction counts)"
+            } else {
+                "MCU (Cortex-M4F in QEMU)"
+            },
             if self.rows.first().is_some_and(|r| r.timing) {
                 format!(
                     ", timing-aware (CPI {}, +{} cycles/weight, {} MHz, latency rounded up to 2.5 ms steps)",
@@ -605,7 +652,7 @@ mod tests {
         let e = board_elf(Some(Path::new("/nonexistent/pil.elf"))).unwrap_err();
         assert!(matches!(e, PilError::ImageMissing(_)));
         assert!(e.to_string().contains("/nonexistent/pil.elf"), "{e}");
-        let e = QemuLink::start(&QemuConfig::new(Path::new("/nonexistent/pil.elf"))).err().unwrap();
+        let e = FirmwareLink::start(&QemuConfig::new(Path::new("/nonexistent/pil.elf"))).err().unwrap();
         assert!(matches!(e, PilError::ImageMissing(_)), "{e}");
     }
 }

@@ -1,0 +1,159 @@
+#!/usr/bin/env python3
+"""A Python client of the PIL link (firmware/LINK.md): drive the firmware's controller from
+a plant in any simulator.
+
+`FirmwareLink(program)` starts `program serve` (a host-sim binary: the firmware's controller
+behind the link on stdin/stdout, built for this machine), uploads the weights images, and
+then answers each physics step's observation with the controller's torques: the control
+tick (attack, victim, safety checks) on every 4th step, the PD servo on every step, exactly
+as `host-sim run`, `pil` and the MCU run them. Stop-and-wait, one request in flight; a
+`Nak` raises `LinkError` with its reason and detail.
+
+    link = FirmwareLink("target/release/host-sim")
+    link.load(victim_bytes, mask_bytes)
+    link.begin(kp, kd, torque_limits, eps=0.025, unit="raw", seed=1, attack="fgsm")
+    out = link.sensor(tick, obs)          # out.torques, out.action, out.perturbation, ...
+
+`python3 firmware_link.py` checks the frame encoder against LINK.md's example.
+"""
+import struct
+import subprocess
+import zlib
+from dataclasses import dataclass
+
+SYNC = b"\xa5\x5a"
+VERSION = 2
+LOAD_CHUNK = 1024
+NAME_LEN = 16
+HELLO, LOAD, COMMIT, BEGIN, RESET, SENSOR = 1, 2, 3, 4, 5, 6
+ACK, COMMAND, NAK = 0x81, 0x82, 0x83
+NAK_REASONS = {1: "crc", 2: "version", 3: "oversize", 4: "out of order", 5: "unknown type",
+               6: "bad length", 7: "wrong state", 8: "bad content"}
+REQUESTS = {HELLO: "Hello", LOAD: "Load", COMMIT: "Commit", BEGIN: "Begin", RESET: "Reset",
+            SENSOR: "Sensor"}
+BEGIN_DETAILS = {1: "malformed", 2: "bad gains or limits", 3: "STAR without a mask",
+                 4: "mask rejected", 5: "unknown attack name", 6: "zero steps",
+                 7: "more than 100 steps", 8: "unknown budget unit", 10: "the attack needs a network the link does not load"}
+# Flags of a Command.
+FLAG_CONTROL, FLAG_SAFE = 1, 2
+
+
+class LinkError(RuntimeError):
+    """The controller refused a request, or the link broke."""
+
+
+def frame(kind, seq, payload=b""):
+    """One frame: sync, type, version, sequence number, length, payload, CRC-32."""
+    body = struct.pack("<BBIH", kind, VERSION, seq, len(payload)) + payload
+    return SYNC + body + struct.pack("<I", zlib.crc32(body))
+
+
+@dataclass
+class Command:
+    """The controller's answer to one sensor frame (physics step)."""
+    tick: int
+    flags: int
+    fault: int
+    torques: tuple      # 12 joint torques (N m), clamped to the limits
+    action: tuple       # 12 (zero unless a control tick ran)
+    targets: tuple      # 12 joint targets (rad)
+    perturbation: tuple  # 34, what the attack added to the observation
+
+    @property
+    def control(self):
+        return bool(self.flags & FLAG_CONTROL)
+
+    @property
+    def safe(self):
+        return bool(self.flags & FLAG_SAFE)
+
+
+class FirmwareLink:
+    def __init__(self, program):
+        self.proc = subprocess.Popen([str(program), "serve"], stdin=subprocess.PIPE,
+                                     stdout=subprocess.PIPE)
+        self.seq = 0
+        ack = self._request(HELLO)
+        if ack[0] != VERSION:
+            raise LinkError(f"the controller speaks protocol version {ack[0]}, this client {VERSION}")
+
+    def close(self):
+        if self.proc.poll() is None:
+            self.proc.stdin.close()
+            self.proc.wait(timeout=10)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def load(self, victim, mask=None):
+        """Uploads the victim's weights image (and STAR's mask image), then commits them."""
+        for slot, image in ((1, victim), (2, mask)):
+            for offset in range(0, len(image or b""), LOAD_CHUNK):
+                chunk = image[offset:offset + LOAD_CHUNK]
+                self._request(LOAD, struct.pack("<B3xI", slot, offset) + chunk)
+        self._request(COMMIT)
+
+    def begin(self, kp, kd, torque_limits, eps=0.0, unit="raw", seed=1, attack="none", steps=1):
+        """Starts an episode: the PD gains and limits (12 each), the attack (a firmware name,
+        its step count: 1 for single-step attacks) and its budget (`unit` raw or normalised),
+        and the attack's RNG seed."""
+        name = attack.encode()
+        if len(name) > NAME_LEN:
+            raise LinkError(f"attack name {attack!r} is longer than {NAME_LEN} bytes")
+        payload = struct.pack("<12f12f12ffQIBB2xIIIB", *kp, *kd, *torque_limits, eps, seed, steps,
+                              0, {"normalised": 0, "raw": 1}[unit], 0, 0, 0, len(name))
+        self._request(BEGIN, payload + name.ljust(NAME_LEN, b"\0"))
+
+    def reset(self):
+        """Restarts controller and attack (the episode's start, after a fall)."""
+        self._request(RESET)
+
+    def sensor(self, tick, obs):
+        """One physics step: the 34 raw observation values at its start; the torques to apply."""
+        p = self._request(SENSOR, struct.pack("<Q34f", tick, *obs))
+        tick_, flags, fault, _, _, _ = struct.unpack_from("<QBBHII", p)
+        floats = struct.unpack_from("<70f", p, 20)
+        return Command(tick_, flags, fault, floats[0:12], floats[12:24], floats[24:36], floats[36:70])
+
+    def _request(self, kind, payload=b""):
+        """Sends one request; returns the payload of its Ack or Command (an Ack's 4 u32)."""
+        self.proc.stdin.write(frame(kind, self.seq, payload))
+        self.proc.stdin.flush()
+        rkind, seq, reply = self._read_frame()
+        if seq != self.seq:
+            raise LinkError(f"reply to frame {seq}, expected {self.seq}")
+        self.seq = (self.seq + 1) % 2**32
+        if rkind == NAK:
+            reason, detail = reply[0], reply[1]
+            why = BEGIN_DETAILS.get(detail, detail) if kind == BEGIN and reason == 8 else detail
+            raise LinkError(f"the controller refused {REQUESTS.get(kind, kind)}: "
+                            f"{NAK_REASONS.get(reason, reason)} ({why})")
+        if rkind == ACK:
+            return struct.unpack_from("<4I", reply, 4)
+        return reply
+
+    def _read_frame(self):
+        head = self._read(10)
+        if head[:2] != SYNC:
+            raise LinkError(f"not a frame from the controller: {head.hex()}")
+        kind, version, seq, n = struct.unpack_from("<BBIH", head, 2)
+        payload = self._read(n)
+        (crc,) = struct.unpack("<I", self._read(4))
+        if version != VERSION or crc != zlib.crc32(head[2:] + payload):
+            raise LinkError("corrupt frame from the controller")
+        return kind, seq, payload
+
+    def _read(self, n):
+        data = self.proc.stdout.read(n)
+        if len(data) != n:
+            raise LinkError(f"the controller exited (status {self.proc.poll()})")
+        return data
+
+
+if __name__ == "__main__":
+    example = bytes.fromhex("A55A0102070000000000" "66FE1223")
+    assert frame(HELLO, 7) == example, frame(HELLO, 7).hex()
+    print("frame encoder matches firmware/LINK.md's example")

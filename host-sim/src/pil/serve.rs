@@ -1,0 +1,70 @@
+//! `host-sim serve`: the firmware's controller behind the PIL link (`firmware/LINK.md`) on
+//! this process's stdin and stdout, built for this machine. It is the board's `pil`
+//! program without the board: the same [`Loader`], [`Node`] and [`Server`], so a plant in
+//! any simulator drives exactly the controller that `run`, `pil` and the MCU run (attack,
+//! victim, safety checks, servo), by writing sensor frames and applying the torques of the
+//! replies. `host-sim pil --native` is such a plant (rapier); `benches/peer/firmware_link.py`
+//! is a client in Python (MuJoCo).
+//!
+//! Nothing but frames is written to stdout (logs go to stderr). There is no instruction
+//! counter here, so every reply's instruction counts are 0 (`host-sim pil` refuses
+//! `--timing` with `--native`). It ends when stdin closes.
+
+use std::io::{Read, Write};
+
+use anyhow::{bail, Result};
+use firmware::attack::star::MaskBody;
+use firmware::image::{self, Aligned, ImageBody};
+use firmware::link::node::{Loader, NoTimer, Node};
+use firmware::link::server::{Served, Server, Transport};
+use firmware::policy::VictimBody;
+
+/// Stdin and stdout as the link's byte stream.
+struct Stdio {
+    input: std::io::Stdin,
+    output: std::io::Stdout,
+}
+
+impl Transport for Stdio {
+    fn read(&mut self, buf: &mut [u8]) -> usize {
+        // An error reads as a closed link: there is no one left to answer.
+        self.input.lock().read(buf).unwrap_or(0)
+    }
+
+    fn write(&mut self, bytes: &[u8]) -> bool {
+        let mut out = self.output.lock();
+        out.write_all(bytes).and_then(|()| out.flush()).is_ok()
+    }
+}
+
+/// Serves the link until stdin closes. Errors: the loaded images do not parse, or the
+/// victim network is rejected (the board program's exit codes 3 and 4).
+pub fn run() -> Result<()> {
+    let mut victim_buf = Box::new(Aligned([0u8; VictimBody::IMAGE_LEN]));
+    let mut mask_buf = Box::new(Aligned([0u8; MaskBody::IMAGE_LEN]));
+    let mut link = Stdio { input: std::io::stdin(), output: std::io::stdout() };
+    let mut server = Box::new(Server::new());
+
+    let mut loader = Loader::new(&mut victim_buf.0, &mut mask_buf.0);
+    while !loader.committed() {
+        if server.serve(&mut link, &mut loader) == Served::Closed {
+            return Ok(());
+        }
+    }
+    let (victim, mask) = loader.into_images();
+    let victim = match image::parse::<VictimBody>(victim) {
+        Ok(v) => v.body,
+        Err(e) => bail!("the victim image sent over the link does not parse: {e:?}"),
+    };
+    let mask = match mask.map(image::parse::<MaskBody>) {
+        None => None,
+        Some(Ok(m)) => Some(m.body),
+        Some(Err(e)) => bail!("the mask image sent over the link does not parse: {e:?}"),
+    };
+    let mut node = match Node::new(victim, mask, NoTimer) {
+        Ok(n) => n,
+        Err(e) => bail!("the victim network sent over the link is unusable: {e:?}"),
+    };
+    while server.serve(&mut link, &mut node) == Served::Replied {}
+    Ok(())
+}

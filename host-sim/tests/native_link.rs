@@ -1,0 +1,98 @@
+//! `host-sim serve`, the firmware's controller behind the PIL link on stdin/stdout, built
+//! for this machine: a plant on the other end of the link (here `host-sim pil --native`)
+//! gets `run`'s trajectories bit for bit, with no QEMU; the server writes nothing but
+//! frames and ends cleanly when its input closes; flags that mean nothing without QEMU are
+//! refused.
+
+use std::io::Read;
+use std::path::PathBuf;
+use std::process::{Command, Stdio};
+
+use host_sim::pil::{self, PilOptions};
+use host_sim::run_cmd::{self, RunOptions};
+
+fn server() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_host-sim"))
+}
+
+fn robot_file(name: &str) -> PathBuf {
+    host_sim::workspace::root().join("robots/anymal").join(name)
+}
+
+fn native_pil(attack: &str, episodes: u32, steps: u32) -> PilOptions {
+    let mut o = PilOptions::new("anymal");
+    o.attack = attack.into();
+    o.control_steps = steps;
+    o.episodes = episodes;
+    o.native = true;
+    o.server = Some(server());
+    o
+}
+
+fn run_digest(attack: &str, attack_steps: Option<u32>, episodes: u32, steps: u32) -> u64 {
+    let mut o = RunOptions::new("anymal");
+    o.policy = robot_file("victim.img").display().to_string();
+    o.mask = (attack == "star").then(|| robot_file("mask.img"));
+    o.attack = attack.into();
+    o.steps = attack_steps;
+    o.control_steps = steps;
+    o.episodes = episodes;
+    o.threads = Some(1);
+    run_cmd::run(&o).unwrap().trace_digest
+}
+
+#[test]
+fn native_link_trajectories_equal_run_bit_for_bit() {
+    // PGD-20 over 2 x 200 steps makes the victim fall: the `Reset` path is in the digest too.
+    let cases = [("none", None, 2, 50), ("star", None, 1, 50), ("pgd", Some(20), 2, 200)];
+    for (attack, attack_steps, episodes, steps) in cases {
+        let label = attack_steps.map_or(attack.to_string(), |n| format!("{attack}-{n}"));
+        let report = pil::run(&native_pil(&label, episodes, steps)).unwrap();
+        assert!(report.native);
+        let row = &report.rows[0];
+        let digest = run_digest(attack, attack_steps, episodes, steps);
+        assert_eq!(row.run.trace_digest, digest, "{label}: link and run differ");
+        assert_eq!(row.mcu.control_ticks, u64::from(steps * episodes));
+        assert_eq!(row.mcu.link.crc_errors + row.mcu.link.out_of_order + row.mcu.link.bad_messages, 0);
+        // No instruction counter on the host: the replies say 0, never a made-up figure.
+        assert_eq!(row.mcu.worst_control_instructions, 0);
+        if attack == "pgd" {
+            assert!(row.run.fall_rate_pct.mean > 0.0, "{label}: no fall, so no restart was checked");
+        }
+    }
+}
+
+#[test]
+fn serve_writes_nothing_and_exits_zero_when_its_input_closes() {
+    let mut child = Command::new(server())
+        .arg("serve")
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut out = Vec::new();
+    child.stdout.take().unwrap().read_to_end(&mut out).unwrap();
+    assert!(child.wait().unwrap().success());
+    assert!(out.is_empty(), "serve wrote {} bytes that are not replies", out.len());
+}
+
+#[test]
+fn native_pil_refuses_flags_that_need_qemu() {
+    let mut o = native_pil("none", 1, 50);
+    o.timing = true;
+    let e = o.check_flags().unwrap_err().to_string();
+    assert!(e.contains("--timing with --native"), "{e}");
+    let mut o = native_pil("none", 1, 50);
+    o.elf = Some(PathBuf::from("pil.elf"));
+    let e = o.check_flags().unwrap_err().to_string();
+    assert!(e.contains("--elf with --native"), "{e}");
+}
+
+#[test]
+fn native_pil_names_a_server_that_cannot_start() {
+    let mut o = native_pil("none", 1, 50);
+    o.server = Some(PathBuf::from("/nonexistent/host-sim"));
+    let e = format!("{:#}", pil::run(&o).unwrap_err());
+    assert!(e.contains("/nonexistent/host-sim serve"), "{e}");
+}
