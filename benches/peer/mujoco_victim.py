@@ -80,9 +80,10 @@ def drive_torque(motor, command, qd):
     return np.minimum(np.maximum(command, lo), hi)
 
 
-def parse_args():
+def parse_args(argv=None):
     p = argparse.ArgumentParser()
     p.add_argument("--robot", default="anymal")
+    p.add_argument("--victim", help="the victim's weights image (default: robots/<robot>/victim.img)")
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument("--steps", type=int, default=400)
     p.add_argument("--seed", type=int, default=1)
@@ -95,7 +96,8 @@ def parse_args():
     p.add_argument("--mask", help="STAR's mask image (default: robots/<robot>/mask.img)")
     p.add_argument("--host-sim", default=str(ROOT / "target" / "release" / "host-sim"),
                    help="the host-sim binary whose `serve` runs the firmware controller")
-    a = p.parse_args()
+    a = p.parse_args(argv)
+    a.victim = pathlib.Path(a.victim) if a.victim else ROOT / "robots" / a.robot / "victim.img"
     if a.controller == "numpy" and a.attack != "none":
         p.error("--attack needs --controller firmware (the attacks run in the firmware)")
     if a.controller == "firmware" and a.motor == "engine-pd":
@@ -128,7 +130,7 @@ def firmware_controller(a, cfg, kp, kd, limits):
     base, _, n = a.attack.rpartition("-")  # pgd-10, but mi-fgsm and rfgsm-single are names
     name, steps = (base, int(n)) if base and n.isdigit() else (a.attack, 10)
     mask = pathlib.Path(a.mask) if a.mask else robot_dir / "mask.img"
-    link.load((robot_dir / "victim.img").read_bytes(), mask.read_bytes() if name == "star" else None)
+    link.load(a.victim.read_bytes(), mask.read_bytes() if name == "star" else None)
     episode = {"k": 0}
 
     def restart():
@@ -143,8 +145,9 @@ def firmware_controller(a, cfg, kp, kd, limits):
     return torques, restart, link
 
 
-def main():
-    a = parse_args()
+def evaluate(a):
+    """The episodes of `a` (parse_args' namespace): per-episode rewards and velocities
+    (per control step) and the number of falls."""
     import tomllib
     cfg = tomllib.loads((ROOT / "robots" / a.robot / "robot.toml").read_text())
     in_engine = a.motor == "engine-pd"
@@ -158,7 +161,7 @@ def main():
         torques, begin, link = firmware_controller(a, cfg, kp, kd, limits)
         reset_controller = link.reset
     else:
-        parts, layers = read_victim(ROOT / "robots" / a.robot / "victim.img")
+        parts, layers = read_victim(a.victim)
         torques, begin = numpy_controller(parts, layers, kp, kd, limits)
         reset_controller = lambda: None  # noqa: E731
     joints = cfg["joints"]
@@ -202,7 +205,7 @@ def main():
 
     rewards, velocities, falls = [], [], 0
     data = mujoco.MjData(model)
-    parts_e, layers_e = (read_victim(ROOT / "robots" / a.robot / "victim.img") if in_engine else (None, None))
+    parts_e, layers_e = read_victim(a.victim) if in_engine else (None, None)
     for _ in range(a.episodes):
         # Each episode restarts from its own start after a fall, as host-sim's evaluation does.
         start = draw_start()
@@ -236,9 +239,14 @@ def main():
         falls += ep_falls
     if link:
         link.close()
-    r = np.array(rewards)
+    return np.array(rewards), np.array(velocities), falls
+
+
+def main():
+    a = parse_args()
+    r, velocities, falls = evaluate(a)
     what = a.motor if a.controller == "numpy" else f"{a.motor}, firmware controller, attack {a.attack}"
-    print(f"mujoco {a.robot} victim ({what}): reward/step {r.mean():.3f} +- {r.std(ddof=1):.3f}, velocity "
+    print(f"mujoco {a.robot} {a.victim.name} ({what}): reward/step {r.mean():.3f} +- {r.std(ddof=1):.3f}, velocity "
           f"{np.mean(velocities):.2f} m/s, fall rate {100 * falls / (a.episodes * a.steps):.2f}% "
           f"({falls} falls in {a.episodes} episodes x {a.steps} steps)")
 
