@@ -14,7 +14,8 @@ as `host-sim run`, `pil` and the MCU run them. Stop-and-wait, one request in fli
     link.begin(kp, kd, torque_limits, eps=0.025, unit="raw", seed=1, attack="fgsm")
     out = link.sensor(tick, obs)          # out.torques, out.action, out.perturbation, ...
 
-`python3 firmware_link.py` checks the frame encoder against LINK.md's example.
+`python3 firmware_link.py` checks the frame encoder against LINK.md's example;
+`python3 firmware_link.py --smoke target/debug/host-sim` also runs a checked session (CI).
 """
 import struct
 import subprocess
@@ -153,7 +154,50 @@ class FirmwareLink:
         return data
 
 
+def smoke(program):
+    """A session with `program serve` (CI): the shipped ANYmal images, a refused Begin, then
+    8 physics steps each of no attack, STAR and PGD-10 from the standing observation. Checks
+    the replies' ticks and control flags, finite torques within the limits, perturbations
+    only under attack, and the same bits from the same seed."""
+    import math
+    import pathlib
+    import tomllib
+    robot = pathlib.Path(__file__).resolve().parents[2] / "robots" / "anymal"
+    cfg = tomllib.loads((robot / "robot.toml").read_text())
+    ctrl, nominal = cfg["control"], cfg["nominal"]
+    limits = ctrl["torque_limits"]
+    obs = [nominal["trunk_height"], 0.0, 0.0, 1.0, *nominal["joint_angles"]] + [0.0] * 18
+    gains = ([ctrl["kp"]] * 12, [ctrl["kd"]] * 12, limits)
+    with FirmwareLink(program) as link:
+        link.load((robot / "victim.img").read_bytes(), (robot / "mask.img").read_bytes())
+        try:
+            link.begin(*gains, attack="bogus")
+            raise AssertionError("an unknown attack was accepted")
+        except LinkError as e:
+            assert "unknown attack name" in str(e), e
+        runs = {}
+        for attack in ["none", "star", "pgd", "pgd"]:
+            link.begin(*gains, eps=0.1, unit="raw", seed=7, attack=attack, steps=10)
+            replies = [link.sensor(tick, obs) for tick in range(8)]
+            for tick, out in enumerate(replies):
+                assert out.tick == tick and out.control == (tick % 4 == 0) and not out.safe, out
+                assert all(math.isfinite(t) and abs(t) <= lim for t, lim in zip(out.torques, limits)), out
+                hit = any(x != 0.0 for x in out.perturbation)
+                assert hit == (attack != "none" and out.control), (attack, tick, out.perturbation)
+            if attack in runs:
+                assert runs[attack] == replies, f"{attack}: the same seed gave other bits"
+            runs[attack] = replies
+        link.reset()
+    print(f"link session with `{program} serve`: Begin refused with its reason; none, STAR and "
+          "PGD-10 answered 8 steps each, in bounds, the same bits twice")
+
+
 if __name__ == "__main__":
+    import sys
     example = bytes.fromhex("A55A0102070000000000" "66FE1223")
     assert frame(HELLO, 7) == example, frame(HELLO, 7).hex()
     print("frame encoder matches firmware/LINK.md's example")
+    if len(sys.argv) == 3 and sys.argv[1] == "--smoke":
+        smoke(sys.argv[2])
+    elif len(sys.argv) > 1:
+        sys.exit("usage: firmware_link.py [--smoke PATH-TO-host-sim]")
