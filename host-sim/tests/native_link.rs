@@ -54,8 +54,10 @@ fn native_link_trajectories_equal_run_bit_for_bit() {
         assert_eq!(row.run.trace_digest, digest, "{label}: link and run differ");
         assert_eq!(row.mcu.control_ticks, u64::from(steps * episodes));
         assert_eq!(row.mcu.link.crc_errors + row.mcu.link.out_of_order + row.mcu.link.bad_messages, 0);
-        // No instruction counter on the host: the replies say 0, never a made-up figure.
+        // No instruction counter on the host: the replies say 0, and the report says none.
         assert_eq!(row.mcu.worst_control_instructions, 0);
+        assert!(report.to_json()["rows"][0]["pil"]["worst_control_instructions"].is_null());
+        assert_eq!(report.to_json()["controller"], "native");
         if attack == "pgd" {
             assert!(row.run.fall_rate_pct.mean > 0.0, "{label}: no fall, so no restart was checked");
         }

@@ -512,6 +512,13 @@ impl PilReport {
                         "skipped_bytes": m.link.skipped_bytes,
                     },
                 });
+                if self.native {
+                    // No instruction counter behind the native link: null, not a made-up 0.
+                    for k in ["worst_control_instructions", "median_control_instructions", "worst_latency_us"]
+                    {
+                        v["pil"][k] = serde_json::Value::Null;
+                    }
+                }
                 v
             })
             .collect();
@@ -576,18 +583,26 @@ impl PilReport {
         s += "|---|---|---|---|---|---|---|---|---|\n";
         for r in &self.rows {
             let m = &r.mcu;
+            // The native controller counts no instructions: no figures rather than zeros.
+            let timed = if self.native {
+                "- | - | -".to_string()
+            } else {
+                format!(
+                    "{} ({:.1}%) | {} | {}",
+                    m.deadline_misses,
+                    pct(m.deadline_misses, m.control_ticks),
+                    m.worst_control_instructions,
+                    m.median_control_instructions
+                )
+            };
             let _ = writeln!(
                 s,
-                "| {} | {:.4} | {:.3} | {:.2} | {} | {} ({:.1}%) | {} | {} | {:.0} |",
+                "| {} | {:.4} | {:.3} | {:.2} | {} | {timed} | {:.0} |",
                 attack_label_of(&r.run),
                 r.run.reward.mean,
                 r.run.velocity.mean,
                 r.run.fall_rate_pct.mean,
                 m.control_ticks,
-                m.deadline_misses,
-                pct(m.deadline_misses, m.control_ticks),
-                m.worst_control_instructions,
-                m.median_control_instructions,
                 r.ticks_per_s()
             );
         }
