@@ -22,6 +22,11 @@
 //! steps after the tick starts, and a tick whose latency exceeds the 10 ms period is a
 //! deadline miss: its targets are dropped (the servo keeps the previous ones) and the miss
 //! is counted. The servo tick's own latency (about 1 us) is not modelled.
+//!
+//! **Native mode** (`--native`): the same episodes against [`serve`] (`host-sim serve`),
+//! the controller built for this machine, as a child process on the same link: no QEMU and
+//! no instruction counts (so no `--timing`). Its digests equal `run`'s too
+//! (`host-sim/tests/native_link.rs`).
 
 pub mod link;
 pub mod serve;
@@ -191,7 +196,7 @@ pub struct PilReport {
     pub host_link: link::HostLinkStats,
 }
 
-/// The controller in QEMU, as an environment backend.
+/// The controller behind a [`FirmwareLink`] (in QEMU, or native), as an environment backend.
 pub struct PilBackend<'l> {
     link: &'l mut FirmwareLink,
     timing: Option<TimingModel>,
