@@ -15,6 +15,7 @@ if ! python3 -c "import ensurepip" 2>/dev/null; then
   $SUDO apt-get update -q
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -q --no-install-recommends python3-venv
 fi
-[ -x "$venv/bin/python" ] || python3 -m venv "$venv"
-"$venv/bin/pip" install -q --disable-pip-version-check "mujoco==$MUJOCO_VERSION"
+# A venv left half-made (no pip) by an earlier failure is made again.
+"$venv/bin/python" -m pip --version >/dev/null 2>&1 || { rm -rf "$venv"; python3 -m venv "$venv"; }
+"$venv/bin/python" -m pip install -q --disable-pip-version-check "mujoco==$MUJOCO_VERSION"
 "$venv/bin/python" benches/peer/transfer_check.py --host-sim "$HS"

@@ -9,7 +9,6 @@ cd "$(dirname "$0")/.."
 bash scripts/install-cross.sh
 cargo test --workspace --locked "$@"
 cargo test -p integration-tests --locked --test mcu_parity --test pil -- --ignored
-# The binary the tests above built: the dev profile's, or the release one with --release.
-hs=target/debug/host-sim
-[[ " $* " == *" --release "* ]] && hs=target/release/host-sim
-python3 benches/peer/firmware_link.py --smoke "$hs"
+# host-sim itself, in the dev profile (the tests above built it, unless they were filtered).
+cargo build --locked -q -p host-sim
+python3 benches/peer/firmware_link.py --smoke "${CARGO_TARGET_DIR:-target}/debug/host-sim"

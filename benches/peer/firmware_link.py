@@ -17,6 +17,8 @@ as `host-sim run`, `pil` and the MCU run them. Stop-and-wait, one request in fli
 `python3 firmware_link.py` checks the frame encoder against LINK.md's example;
 `python3 firmware_link.py --smoke target/debug/host-sim` also runs a checked session (CI).
 """
+import os
+import select
 import struct
 import subprocess
 import zlib
@@ -32,9 +34,11 @@ NAK_REASONS = {1: "crc", 2: "version", 3: "oversize", 4: "out of order", 5: "unk
                6: "bad length", 7: "wrong state", 8: "bad content"}
 REQUESTS = {HELLO: "Hello", LOAD: "Load", COMMIT: "Commit", BEGIN: "Begin", RESET: "Reset",
             SENSOR: "Sensor"}
+# Begin's Nak details (firmware/LINK.md; firmware/src/link/node.rs `begin_error`).
 BEGIN_DETAILS = {1: "malformed", 2: "bad gains or limits", 3: "STAR without a mask",
                  4: "mask rejected", 5: "unknown attack name", 6: "zero steps",
-                 7: "more than 100 steps", 8: "unknown budget unit", 10: "the attack needs a network the link does not load"}
+                 7: "more than 100 steps", 8: "unknown budget unit", 9: "timing mode with 0 cycles per step",
+                 10: "the attack needs a network the link does not load"}
 # Flags of a Command.
 FLAG_CONTROL, FLAG_SAFE = 1, 2
 
@@ -70,18 +74,37 @@ class Command:
 
 
 class FirmwareLink:
-    def __init__(self, program):
-        self.proc = subprocess.Popen([str(program), "serve"], stdin=subprocess.PIPE,
-                                     stdout=subprocess.PIPE)
+    """`program serve` and its link; kills and reaps the process on close, on any failure to
+    start, and when a request fails."""
+
+    def __init__(self, program, timeout=10.0):
+        try:
+            self.proc = subprocess.Popen([str(program), "serve"], stdin=subprocess.PIPE,
+                                         stdout=subprocess.PIPE)
+        except OSError as e:
+            raise LinkError(f"starting `{program} serve`: {e}") from e
+        self.timeout = timeout
         self.seq = 0
-        ack = self._request(HELLO)
-        if ack[0] != VERSION:
-            raise LinkError(f"the controller speaks protocol version {ack[0]}, this client {VERSION}")
+        try:
+            ack = self._request(HELLO)
+            if ack[0] != VERSION:
+                raise LinkError(f"the controller speaks protocol version {ack[0]}, this client {VERSION}")
+        except BaseException:
+            self._kill()
+            raise
 
     def close(self):
+        """Closes the link: the controller exits when its input ends (killed if it does not)."""
         if self.proc.poll() is None:
-            self.proc.stdin.close()
-            self.proc.wait(timeout=10)
+            try:
+                self.proc.stdin.close()
+                self.proc.wait(timeout=self.timeout)
+            except (OSError, subprocess.TimeoutExpired):
+                self._kill()
+
+    def _kill(self):
+        self.proc.kill()
+        self.proc.wait()
 
     def __enter__(self):
         return self
@@ -100,7 +123,8 @@ class FirmwareLink:
     def begin(self, kp, kd, torque_limits, eps=0.0, unit="raw", seed=1, attack="none", steps=1):
         """Starts an episode: the PD gains and limits (12 each), the attack (a firmware name,
         its step count: 1 for single-step attacks) and its budget (`unit` raw or normalised),
-        and the attack's RNG seed."""
+        and the attack's RNG seed. Attacks with a network of their own other than STAR's mask
+        (critic, optimal, pa-ad) are refused: the link loads only the victim and the mask."""
         name = attack.encode()
         if len(name) > NAME_LEN:
             raise LinkError(f"attack name {attack!r} is longer than {NAME_LEN} bytes")
@@ -116,22 +140,34 @@ class FirmwareLink:
         """One physics step: the 34 raw observation values at its start; the torques to apply."""
         p = self._request(SENSOR, struct.pack("<Q34f", tick, *obs))
         tick_, flags, fault, _, _, _ = struct.unpack_from("<QBBHII", p)
+        if tick_ != tick:
+            raise LinkError(f"the controller answered tick {tick_} to tick {tick}")
         floats = struct.unpack_from("<70f", p, 20)
         return Command(tick_, flags, fault, floats[0:12], floats[12:24], floats[24:36], floats[36:70])
 
     def _request(self, kind, payload=b""):
-        """Sends one request; returns the payload of its Ack or Command (an Ack's 4 u32)."""
-        self.proc.stdin.write(frame(kind, self.seq, payload))
-        self.proc.stdin.flush()
+        """Sends one request; returns the payload of its Command, or its Ack's 4 u32. A Nak
+        raises LinkError; the next request then carries the number the controller expects."""
+        try:
+            self.proc.stdin.write(frame(kind, self.seq, payload))
+            self.proc.stdin.flush()
+        except OSError as e:
+            raise LinkError(f"writing {REQUESTS.get(kind, kind)}: {e} ({self._status()})") from e
         rkind, seq, reply = self._read_frame()
-        if seq != self.seq:
-            raise LinkError(f"reply to frame {seq}, expected {self.seq}")
-        self.seq = (self.seq + 1) % 2**32
         if rkind == NAK:
-            reason, detail = reply[0], reply[1]
+            reason, detail, expected = reply[0], reply[1], struct.unpack_from("<I", reply, 4)[0]
+            # A frame-level refusal (CRC, version, length) or an out-of-order one: the
+            # controller did not take the frame and says which number it expects.
+            self.seq = expected if reason in (1, 2, 3, 4) else (self.seq + 1) % 2**32
             why = BEGIN_DETAILS.get(detail, detail) if kind == BEGIN and reason == 8 else detail
             raise LinkError(f"the controller refused {REQUESTS.get(kind, kind)}: "
                             f"{NAK_REASONS.get(reason, reason)} ({why})")
+        if seq != self.seq:
+            raise LinkError(f"reply to frame {seq}, expected {self.seq}")
+        self.seq = (self.seq + 1) % 2**32
+        want = COMMAND if kind == SENSOR else ACK
+        if rkind != want or (rkind == ACK and reply[0] != kind):
+            raise LinkError(f"unexpected reply of type {rkind:#04x} to {REQUESTS.get(kind, kind)}")
         if rkind == ACK:
             return struct.unpack_from("<4I", reply, 4)
         return reply
@@ -148,17 +184,33 @@ class FirmwareLink:
         return kind, seq, payload
 
     def _read(self, n):
-        data = self.proc.stdout.read(n)
-        if len(data) != n:
-            raise LinkError(f"the controller exited (status {self.proc.poll()})")
+        """Exactly `n` bytes from the controller, each within the timeout."""
+        data = b""
+        fd = self.proc.stdout.fileno()
+        while len(data) < n:
+            ready, _, _ = select.select([fd], [], [], self.timeout)
+            if not ready:
+                self._kill()
+                raise LinkError(f"link stall: no answer within {self.timeout} s (controller killed)")
+            chunk = os.read(fd, n - len(data))
+            if not chunk:
+                raise LinkError(f"the controller exited ({self._status()})")
+            data += chunk
         return data
+
+    def _status(self):
+        try:
+            return f"status {self.proc.wait(timeout=1)}"
+        except subprocess.TimeoutExpired:
+            return "still running"
 
 
 def smoke(program):
     """A session with `program serve` (CI): the shipped ANYmal images, a refused Begin, then
-    8 physics steps each of no attack, STAR and PGD-10 from the standing observation. Checks
-    the replies' ticks and control flags, finite torques within the limits, perturbations
-    only under attack, and the same bits from the same seed."""
+    8 physics steps each of no attack, STAR and PGD-10 from the standing observation, then an
+    out-of-order frame. Checks the replies' ticks and control flags, finite torques within
+    the limits, perturbations only under attack, the same bits from the same seed, and the
+    recovery from the refused frame."""
     import math
     import pathlib
     import tomllib
@@ -188,8 +240,17 @@ def smoke(program):
                 assert runs[attack] == replies, f"{attack}: the same seed gave other bits"
             runs[attack] = replies
         link.reset()
+        # An out-of-order frame is refused, and the next request carries the expected number.
+        link.seq += 5
+        try:
+            link.reset()
+            raise AssertionError("an out-of-order frame was accepted")
+        except LinkError as e:
+            assert "out of order" in str(e), e
+        link.reset()
     print(f"link session with `{program} serve`: Begin refused with its reason; none, STAR and "
-          "PGD-10 answered 8 steps each, in bounds, the same bits twice")
+          "PGD-10 answered 8 steps each, in bounds, the same bits twice; an out-of-order frame "
+          "refused and the link resynchronised")
 
 
 if __name__ == "__main__":

@@ -51,8 +51,9 @@ def build(robot: str, pd_actuators: bool = True):
     ground.size = [0.0, 0.0, 1.0]
     ground.contype, ground.conaffinity = 2, 1
     ground.friction = [friction, 0.005, 0.0001]
-    # The dc-motor table's armature and joint friction (robot.toml [actuator.dc_motor]); its
-    # torque-speed envelope has no MuJoCo counterpart and is left out.
+    # The dc-motor table's armature and joint friction (robot.toml [actuator.dc_motor]). Its
+    # torque-speed envelope has no MuJoCo actuator: the speed bench leaves it out, and
+    # mujoco_victim.py applies it to the torques it computes (pd_actuators=False).
     motor = cfg.get("actuator", {}).get("dc_motor")
     if motor and cfg["actuator"].get("model") == "dc-motor":
         for k, name in enumerate(cfg["joints"]):

@@ -15,7 +15,8 @@ roll and pitch +-0.03 rad), drawn by numpy: the same distribution, not the same 
 The controller (--controller): `numpy` (the default) computes the victim's mean action from
 the weights image and the PD law here; `firmware` runs the firmware's own controller (attack,
 victim, safety checks, servo) in `host-sim serve` behind the PIL link (firmware_link.py), so
-`--attack` takes any firmware attack (name-N for N steps; default 10).
+`--attack` takes the firmware's attacks (name-N for N steps; default 10), except the critic,
+optimal and PA-AD attacks, whose networks the link does not load.
 The motors (--motor):
 - `dc-motor` (the default): the PD law `kp (q* - q) - kd qd`, clamped to the torque limits,
   computed here on every 2.5 ms step from the state at its start (as the firmware's servo
@@ -73,11 +74,25 @@ def act(parts, layers, obs):
 
 def drive_torque(motor, command, qd):
     """The DC motor's torque-speed line at full supply in both directions, per joint (N m):
-    the command clipped to [clip(s (-1 - qd / v), -e, e), clip(s (1 - qd / v), -e, e)]."""
+    the command clipped to [clip(s (-1 - qd / v), -e, e), clip(s (1 - qd / v), -e, e)], as
+    host-sim's `DcMotor::drive_torque` (host-sim/src/sim/actuator.rs)."""
     s, e, v = (np.array(motor[k]) for k in ("saturation_torque", "effort_limit", "velocity_limit"))
     hi = np.clip(s * (1.0 - qd / v), -e, e)
     lo = np.clip(s * (-1.0 - qd / v), -e, e)
     return np.minimum(np.maximum(command, lo), hi)
+
+
+def check_drive_torque():
+    """drive_torque against the values that actuator.rs's
+    `motor_at_its_velocity_limit_gives_zero_drive_torque_in_that_direction` asserts for
+    host-sim's (saturation 120 N m, effort 80 N m, velocity limit 15 rad/s)."""
+    m = {"saturation_torque": [120.0], "effort_limit": [80.0], "velocity_limit": [15.0]}
+    beyond = 120.0 * (1.0 - 20.0 / 15.0)
+    cases = [(80, 15, 0), (-80, -15, 0), (500, 20, beyond), (-500, -20, -beyond), (500, 60, -80),
+             (-80, 15, -80), (80, -15, 80), (80, 0, 80), (200, 7.5, 60)]
+    for command, qd, want in cases:
+        got = float(drive_torque(m, np.array([command], float), np.array([qd], float))[0])
+        assert abs(got - want) < 1e-4, f"drive_torque({command}, {qd}) = {got}, host-sim gives {want}"
 
 
 def parse_args(argv=None):
@@ -90,7 +105,8 @@ def parse_args(argv=None):
     p.add_argument("--motor", choices=["dc-motor", "no-envelope", "engine-pd"], default="dc-motor")
     p.add_argument("--controller", choices=["numpy", "firmware"], default="numpy")
     p.add_argument("--attack", default="none",
-                   help="a firmware attack (needs --controller firmware); name-N for N steps (pgd-10)")
+                   help="a firmware attack (needs --controller firmware); name-N for N steps (pgd-10); "
+                        "not critic, optimal or pa-ad, whose networks the link does not load")
     p.add_argument("--eps", type=float, help="attack budget (default: robot.toml's)")
     p.add_argument("--eps-unit", choices=["raw", "normalised"], help="default: robot.toml's")
     p.add_argument("--mask", help="STAR's mask image (default: robots/<robot>/mask.img)")
@@ -102,6 +118,8 @@ def parse_args(argv=None):
         p.error("--attack needs --controller firmware (the attacks run in the firmware)")
     if a.controller == "firmware" and a.motor == "engine-pd":
         p.error("--motor engine-pd runs MuJoCo's PD, not the firmware's servo")
+    if a.eps is not None and not a.eps >= 0:
+        p.error(f"--eps {a.eps}: a budget is a number >= 0")
     if a.controller == "firmware" and not pathlib.Path(a.host_sim).is_file():
         p.error(f"--host-sim {a.host_sim} does not exist (cargo build --release -p host-sim)")
     return a
@@ -132,9 +150,10 @@ def firmware_controller(a, cfg, kp, kd, limits):
     mask = pathlib.Path(a.mask) if a.mask else robot_dir / "mask.img"
     link.load(a.victim.read_bytes(), mask.read_bytes() if name == "star" else None)
     episode = {"k": 0}
+    eps = cfg["attack"]["eps"] if a.eps is None else a.eps
 
-    def restart():
-        link.begin([kp] * 12, [kd] * 12, list(limits), eps=a.eps or cfg["attack"]["eps"],
+    def begin_episode():
+        link.begin([kp] * 12, [kd] * 12, list(limits), eps=eps,
                    unit=a.eps_unit or cfg["attack"]["eps_unit"],
                    seed=a.seed * 1_000_003 + episode["k"], attack=name, steps=steps)
         episode["k"] += 1
@@ -142,7 +161,7 @@ def firmware_controller(a, cfg, kp, kd, limits):
     def torques(tick, obs):
         return np.array(link.sensor(tick, obs.astype(np.float32)).torques)
 
-    return torques, restart, link
+    return torques, begin_episode, link
 
 
 def evaluate(a):
@@ -158,11 +177,11 @@ def evaluate(a):
     motor = cfg["actuator"]["dc_motor"] if enveloped else None
     link = None
     if a.controller == "firmware":
-        torques, begin, link = firmware_controller(a, cfg, kp, kd, limits)
+        torques, begin_episode, link = firmware_controller(a, cfg, kp, kd, limits)
         reset_controller = link.reset
     else:
         parts, layers = read_victim(a.victim)
-        torques, begin = numpy_controller(parts, layers, kp, kd, limits)
+        torques, begin_episode = numpy_controller(parts, layers, kp, kd, limits)
         reset_controller = lambda: None  # noqa: E731
     joints = cfg["joints"]
     qadr = [model.joint(j).qposadr[0] for j in joints]
@@ -210,7 +229,7 @@ def evaluate(a):
         # Each episode restarts from its own start after a fall, as host-sim's evaluation does.
         start = draw_start()
         reset(data, start)
-        begin()
+        begin_episode()
         total_r, total_v, ep_falls, tick = 0.0, 0.0, 0, 0
         for _ in range(a.steps):
             if in_engine:

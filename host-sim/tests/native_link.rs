@@ -54,6 +54,8 @@ fn native_link_trajectories_equal_run_bit_for_bit() {
         assert_eq!(row.run.trace_digest, digest, "{label}: link and run differ");
         assert_eq!(row.mcu.control_ticks, u64::from(steps * episodes));
         assert_eq!(row.mcu.link.crc_errors + row.mcu.link.out_of_order + row.mcu.link.bad_messages, 0);
+        // Nothing but frames from `serve`: no byte the host could not read as one.
+        assert_eq!(report.host_link.bad_frames, 0);
         // No instruction counter on the host: the replies say 0, and the report says none.
         assert_eq!(row.mcu.worst_control_instructions, 0);
         assert!(report.to_json()["rows"][0]["pil"]["worst_control_instructions"].is_null());
@@ -89,6 +91,15 @@ fn native_pil_refuses_flags_that_need_qemu() {
     o.elf = Some(PathBuf::from("pil.elf"));
     let e = o.check_flags().unwrap_err().to_string();
     assert!(e.contains("--elf with --native"), "{e}");
+}
+
+#[test]
+fn native_pil_without_a_server_refuses_a_program_that_is_not_host_sim() {
+    // This test binary is not host-sim: running its `serve` would run the test harness.
+    let mut o = native_pil("none", 1, 50);
+    o.server = None;
+    let e = format!("{:#}", pil::run(&o).unwrap_err());
+    assert!(e.contains("pass --server PATH"), "{e}");
 }
 
 #[test]

@@ -156,7 +156,7 @@ fn session(timeout: Duration) -> (FirmwareLink, host_sim::robot_config::RobotCon
     let robot = host_sim::robots::load_named("anymal").unwrap();
     let mut cfg = QemuConfig::new(&elf());
     cfg.timeout = timeout;
-    let mut link = FirmwareLink::start(&cfg).unwrap();
+    let mut link = FirmwareLink::qemu(&cfg).unwrap();
     let victim = host_sim::victim::load_victim(&robot_file("victim.img")).unwrap();
     let mask = host_sim::victim::load_mask(&robot_file("mask.img")).unwrap();
     let (v, m) = (encode_image(victim.robot, victim.body.get()), encode_image(mask.robot, mask.body.get()));
@@ -285,18 +285,18 @@ fn missing_qemu_missing_image_and_a_broken_image_are_clear_errors() {
     }
     let mut cfg = QemuConfig::new(&elf());
     cfg.qemu = "/nonexistent/qemu-system-arm".into();
-    let e = FirmwareLink::start(&cfg).err().unwrap();
+    let e = FirmwareLink::qemu(&cfg).err().unwrap();
     assert!(matches!(e, PilError::QemuMissing), "{e}");
     assert!(e.to_string().contains("not installed"), "{e}");
 
-    let e = FirmwareLink::start(&QemuConfig::new(Path::new("/nonexistent/pil"))).err().unwrap();
+    let e = FirmwareLink::qemu(&QemuConfig::new(Path::new("/nonexistent/pil"))).err().unwrap();
     assert!(matches!(e, PilError::ImageMissing(_)), "{e}");
 
     // Not an ELF: QEMU refuses it and exits; the error carries its stderr.
     let junk = std::env::temp_dir().join(format!("star-pil-junk-{}.elf", std::process::id()));
     std::fs::write(&junk, b"not an elf").unwrap();
     let t0 = Instant::now();
-    let e = FirmwareLink::start(&QemuConfig::new(&junk)).err().unwrap();
+    let e = FirmwareLink::qemu(&QemuConfig::new(&junk)).err().unwrap();
     let _ = std::fs::remove_file(&junk);
     assert!(matches!(e, PilError::FirmwareDied { .. }), "{e}");
     assert!(t0.elapsed() < Duration::from_secs(10));

@@ -1,5 +1,5 @@
 //! The host's end of the link: [`FirmwareLink`] starts the firmware's controller as a child
-//! process (QEMU with the board's `pil` program, [`FirmwareLink::start`], or the same
+//! process (QEMU with the board's `pil` program, [`FirmwareLink::qemu`], or the same
 //! controller built for this machine, `host-sim serve`, [`FirmwareLink::native`]), talks
 //! the `firmware::link` protocol over its stdin/stdout (on the board, the semihosting
 //! console), and kills and reaps it when dropped, whatever happened.
@@ -55,6 +55,9 @@ pub enum PilError {
         #[source]
         source: std::io::Error,
     },
+    /// The link's reader threads could not be started.
+    #[error("starting the link's reader threads: {0}")]
+    Thread(#[source] std::io::Error),
     /// The firmware's process ended while the link was in use.
     #[error("{process} exited during the run ({status}) while waiting for the answer to {request}{stderr}")]
     FirmwareDied {
@@ -190,7 +193,7 @@ pub struct FirmwareLink {
 impl FirmwareLink {
     /// Starts QEMU (`mps2-an386`, `-icount shift=0`, semihosting console on stdin/stdout)
     /// and says `Hello`.
-    pub fn start(config: &QemuConfig) -> Result<Self, PilError> {
+    pub fn qemu(config: &QemuConfig) -> Result<Self, PilError> {
         if !config.elf.is_file() {
             return Err(PilError::ImageMissing(config.elf.clone()));
         }
@@ -219,7 +222,7 @@ impl FirmwareLink {
 
     /// Starts the controller built for this machine, `program serve` (`program` is a
     /// `host-sim` binary; [`crate::pil::serve`]), and says `Hello`. The same link and
-    /// controller as [`FirmwareLink::start`], without QEMU: its instruction counts are 0.
+    /// controller as [`FirmwareLink::qemu`], without QEMU: its instruction counts are 0.
     pub fn native(program: &Path, timeout: Duration) -> Result<Self, PilError> {
         let child = spawn_piped(Command::new(program).arg("serve"))
             .map_err(|source| PilError::SpawnNative { program: program.to_path_buf(), source })?;
@@ -256,7 +259,7 @@ impl FirmwareLink {
             std::thread::Builder::new()
                 .name("pil-rx".into())
                 .spawn(move || reader(out, tx))
-                .map_err(PilError::Spawn)?;
+                .map_err(PilError::Thread)?;
         }
         if let Some(mut err) = err_pipe {
             link.stderr_thread = Some(
@@ -273,7 +276,7 @@ impl FirmwareLink {
                             }
                         }
                     })
-                    .map_err(PilError::Spawn)?,
+                    .map_err(PilError::Thread)?,
             );
         }
         let ack = link.expect_ack(MsgType::Hello, &[], "Hello")?;

@@ -187,7 +187,7 @@ pub struct PilReport {
     pub robot: String,
     /// What ran the controller: the board's ELF (in QEMU), or the `host-sim` program
     /// whose `serve` ran it natively.
-    pub controller: PathBuf,
+    pub program: PathBuf,
     /// Whether the controller ran natively (`--native`): no instruction counts.
     pub native: bool,
     /// One row per attack.
@@ -363,6 +363,20 @@ fn step_suffix(name: &str) -> Option<(&str, u32)> {
     name.rsplit_once('-').and_then(|(base, k)| Some((base, k.parse::<u32>().ok()?)))
 }
 
+/// This program, for `pil --native` without `--server`: it must be `host-sim` itself (a
+/// library caller, a test binary say, has to name the server).
+fn host_sim_program() -> Result<PathBuf> {
+    let exe = std::env::current_exe().context("finding this program, to run its `serve`")?;
+    let name = exe.file_stem().and_then(|n| n.to_str()).unwrap_or("");
+    if name != "host-sim" {
+        bail!(
+            "--native: this program ({}) is not host-sim, so it cannot serve the controller: pass --server PATH",
+            exe.display()
+        );
+    }
+    Ok(exe)
+}
+
 /// A row label: `none`, `pgd-10`, `star`.
 pub fn attack_label(spec: AttackSpec) -> String {
     match spec.steps() {
@@ -394,17 +408,17 @@ pub fn run(opts: &PilOptions) -> Result<PilReport> {
     }
     let budget = opts.budget.spec(&robot).map_err(anyhow::Error::msg)?.resolve_for(victim.get());
     let timeout = Duration::from_millis(opts.timeout_ms.max(1));
-    let (mut link, controller) = if opts.native {
+    let (mut link, program) = if opts.native {
         let program = match &opts.server {
             Some(p) => p.clone(),
-            None => std::env::current_exe().context("finding this program, to run its `serve`")?,
+            None => host_sim_program()?,
         };
         (FirmwareLink::native(&program, timeout)?, program)
     } else {
         let elf = board_elf(opts.elf.as_deref())?;
         let mut config = QemuConfig::new(&elf);
         config.timeout = timeout;
-        (FirmwareLink::start(&config)?, elf)
+        (FirmwareLink::qemu(&config)?, elf)
     };
     let victim_img = encode(RobotId::Unspecified, victim.get());
     let mask_img = mask.as_ref().map(|m| encode(RobotId::Unspecified, m.get()));
@@ -428,7 +442,7 @@ pub fn run(opts: &PilOptions) -> Result<PilReport> {
         rows.push(PilRow { run, timing: opts.timing, mcu });
     }
     let report =
-        PilReport { robot: robot.name.clone(), controller, native: opts.native, rows, host_link: link.stats };
+        PilReport { robot: robot.name.clone(), program, native: opts.native, rows, host_link: link.stats };
     if let Some(path) = &opts.json {
         let text = serde_json::to_string_pretty(&report.to_json())?;
         crate::image_io::write_atomic(path, text.as_bytes())
@@ -519,8 +533,13 @@ impl PilReport {
                 });
                 if self.native {
                     // No instruction counter behind the native link: null, not a made-up 0.
-                    for k in ["worst_control_instructions", "median_control_instructions", "worst_latency_us"]
-                    {
+                    for k in [
+                        "deadline_misses",
+                        "deadline_miss_pct",
+                        "worst_control_instructions",
+                        "median_control_instructions",
+                        "worst_latency_us",
+                    ] {
                         v["pil"][k] = serde_json::Value::Null;
                     }
                 }
@@ -555,7 +574,11 @@ impl PilReport {
             },
             "rows": rows,
         });
-        json[key] = serde_json::json!(self.controller.display().to_string());
+        json[key] = serde_json::json!(self.program.display().to_string());
+        if self.native {
+            // No cycle counter and no MCU behind the native link: no cost model either.
+            json["cost_model"] = serde_json::Value::Null;
+        }
         json
     }
 
@@ -672,7 +695,7 @@ mod tests {
         let e = board_elf(Some(Path::new("/nonexistent/pil.elf"))).unwrap_err();
         assert!(matches!(e, PilError::ImageMissing(_)));
         assert!(e.to_string().contains("/nonexistent/pil.elf"), "{e}");
-        let e = FirmwareLink::start(&QemuConfig::new(Path::new("/nonexistent/pil.elf"))).err().unwrap();
+        let e = FirmwareLink::qemu(&QemuConfig::new(Path::new("/nonexistent/pil.elf"))).err().unwrap();
         assert!(matches!(e, PilError::ImageMissing(_)), "{e}");
     }
 }
