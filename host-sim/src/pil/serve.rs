@@ -27,8 +27,15 @@ struct Stdio {
 
 impl Transport for Stdio {
     fn read(&mut self, buf: &mut [u8]) -> usize {
-        // An error reads as a closed link: there is no one left to answer.
-        self.input.lock().read(buf).unwrap_or(0)
+        loop {
+            match self.input.lock().read(buf) {
+                Ok(n) => return n,
+                // A signal during the wait is not the end of the link: read again.
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                // Any other error reads as a closed link: there is no one left to answer.
+                Err(_) => return 0,
+            }
+        }
     }
 
     fn write(&mut self, bytes: &[u8]) -> bool {
