@@ -22,7 +22,9 @@
 //! - [`node`]: the handlers: [`node::Loader`] (images into caller buffers, checked with
 //!   `image::parse` on `Commit`), then [`node::Node`] (the controller, and timing-aware
 //!   mode: a control tick's targets latch after its modelled latency, or never when it
-//!   overruns the period).
+//!   overruns the period);
+//! - [`session`]: [`session::run_session`], the loader then the node on one transport: what
+//!   the board's `pil` program, its no-panic proof and `host-sim serve` each run.
 //!
 //! Every count that crosses the link is bounded where it is received (payload and chunk
 //! lengths, attack steps `attack::MAX_ATTACK_STEPS`, name length, sensor ticks
@@ -34,3 +36,4 @@ pub mod frame;
 pub mod msg;
 pub mod node;
 pub mod server;
+pub mod session;

@@ -1,6 +1,6 @@
 //! `host-sim serve`: the firmware's controller behind the PIL link (`firmware/LINK.md`) on
 //! this process's stdin and stdout, built for this machine. It is the board's `pil`
-//! program without the board: the same [`Loader`], [`Node`] and [`Server`], so a plant in
+//! program without the board: the same [`run_session`] (loader, node and server), so a plant in
 //! any simulator drives exactly the controller that `run`, `pil` and the MCU run (attack,
 //! victim, safety checks, servo), by writing sensor frames and applying the torques of the
 //! replies. `host-sim pil --native` is such a plant (rapier); `benches/peer/firmware_link.py`
@@ -14,9 +14,10 @@ use std::io::{Read, Write};
 
 use anyhow::{bail, Result};
 use firmware::attack::star::MaskBody;
-use firmware::image::{self, Aligned, ImageBody};
-use firmware::link::node::{Loader, NoTimer, Node};
-use firmware::link::server::{Served, Server, Transport};
+use firmware::image::{Aligned, ImageBody};
+use firmware::link::node::NoTimer;
+use firmware::link::server::{Server, Transport};
+use firmware::link::session::{run_session, SessionEnd};
 use firmware::policy::VictimBody;
 
 /// Stdin and stdout as the link's byte stream.
@@ -51,27 +52,9 @@ pub fn run() -> Result<()> {
     let mut mask_buf = Box::new(Aligned([0u8; MaskBody::IMAGE_LEN]));
     let mut link = Stdio { input: std::io::stdin(), output: std::io::stdout() };
     let mut server = Box::new(Server::new());
-
-    let mut loader = Loader::new(&mut victim_buf.0, &mut mask_buf.0);
-    while !loader.committed() {
-        if server.serve(&mut link, &mut loader) == Served::Closed {
-            return Ok(());
-        }
+    match run_session(&mut server, &mut link, &mut victim_buf.0, &mut mask_buf.0, NoTimer) {
+        SessionEnd::Closed => Ok(()),
+        SessionEnd::ImageRejected(e) => bail!("an image sent over the link does not parse: {e:?}"),
+        SessionEnd::VictimRejected(e) => bail!("the victim network sent over the link is unusable: {e:?}"),
     }
-    let (victim, mask) = loader.into_images();
-    let victim = match image::parse::<VictimBody>(victim) {
-        Ok(v) => v.body,
-        Err(e) => bail!("the victim image sent over the link does not parse: {e:?}"),
-    };
-    let mask = match mask.map(image::parse::<MaskBody>) {
-        None => None,
-        Some(Ok(m)) => Some(m.body),
-        Some(Err(e)) => bail!("the mask image sent over the link does not parse: {e:?}"),
-    };
-    let mut node = match Node::new(victim, mask, NoTimer) {
-        Ok(n) => n,
-        Err(e) => bail!("the victim network sent over the link is unusable: {e:?}"),
-    };
-    while server.serve(&mut link, &mut node) == Served::Replied {}
-    Ok(())
 }

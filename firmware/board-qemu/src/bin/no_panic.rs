@@ -1,6 +1,7 @@
 //! Link-time proof that the firmware's tick and its PIL link have no reachable panic: this
 //! program runs the full control and servo ticks under every attack on opaque inputs, and
-//! the link's server (frame decoder, image loader, controller node) on opaque bytes; its
+//! the link's session (`run_session`: frame decoder, image loader, controller node) on
+//! opaque bytes; its
 //! panic handler
 //! calls a function that does not exist. If the optimiser cannot remove every panic path
 //! (bounds checks, overflow, unwraps), the link fails with an undefined
@@ -17,8 +18,9 @@ use cortex_m_rt::entry;
 use firmware::attack::star::{MaskBody, StarParams};
 use firmware::attack::{AnyAttack, AttackSpec};
 use firmware::image::{self, Aligned, ImageBody};
-use firmware::link::node::{Loader, NoTimer, Node};
+use firmware::link::node::NoTimer;
 use firmware::link::server::{Server, Transport};
+use firmware::link::session::run_session;
 use firmware::obs::{Observation, OBS_DIM};
 use firmware::policy::{Policy, VictimBody};
 use firmware::replay::Replay;
@@ -104,18 +106,7 @@ fn link() -> ! {
             &mut *core::ptr::addr_of_mut!(SERVER),
         )
     };
-    let mut t = Opaque;
-    let mut loader = Loader::new(vb, mb);
-    while !loader.committed() {
-        server.serve(&mut t, &mut loader);
-    }
-    let (v, m) = loader.into_images();
-    let (Ok(victim), Some(Ok(mask))) = (image::parse::<VictimBody>(v), m.map(image::parse::<MaskBody>))
-    else {
-        loop {}
-    };
-    let Ok(mut node) = Node::new(victim.body, Some(mask.body), NoTimer) else { loop {} };
-    loop {
-        server.serve(&mut t, &mut node);
-    }
+    // The session the `pil` program runs, on bytes the linker cannot see through.
+    core::hint::black_box(run_session(server, &mut Opaque, vb, mb, NoTimer));
+    loop {}
 }

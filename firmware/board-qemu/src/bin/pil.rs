@@ -21,9 +21,10 @@ use cortex_m::peripheral::SYST;
 use cortex_m_rt::entry;
 use cortex_m_semihosting::syscall;
 use firmware::attack::star::MaskBody;
-use firmware::image::{self, Aligned, ImageBody};
-use firmware::link::node::{Loader, Node, Timer};
-use firmware::link::server::{Served, Server, Transport};
+use firmware::image::{Aligned, ImageBody};
+use firmware::link::node::Timer;
+use firmware::link::server::{Server, Transport};
+use firmware::link::session::{run_session, SessionEnd};
 use firmware::policy::VictimBody;
 
 static mut VICTIM: Aligned<[u8; VictimBody::IMAGE_LEN]> = Aligned([0; VictimBody::IMAGE_LEN]);
@@ -96,23 +97,9 @@ fn main() -> ! {
         unsafe { (&mut (*addr_of_mut!(VICTIM)).0, &mut (*addr_of_mut!(MASK)).0, &mut *addr_of_mut!(SERVER)) };
     let mut console = Console::open();
 
-    let mut loader = Loader::new(victim_buf, mask_buf);
-    while !loader.committed() {
-        if server.serve(&mut console, &mut loader) == Served::Closed {
-            exit(0);
-        }
-    }
-    let (victim, mask) = loader.into_images();
-    let Ok(victim) = image::parse::<VictimBody>(victim) else { exit(3) };
-    let mask = match mask.map(image::parse::<MaskBody>) {
-        None => None,
-        Some(Ok(m)) => Some(m.body),
-        Some(Err(_)) => exit(3),
-    };
-    let Ok(mut node) = Node::new(victim.body, mask, SysTickTimer) else { exit(4) };
-    loop {
-        if server.serve(&mut console, &mut node) == Served::Closed {
-            exit(0);
-        }
+    match run_session(server, &mut console, victim_buf, mask_buf, SysTickTimer) {
+        SessionEnd::Closed => exit(0),
+        SessionEnd::ImageRejected(_) => exit(3),
+        SessionEnd::VictimRejected(_) => exit(4),
     }
 }
