@@ -768,3 +768,44 @@ fn sequence_numbers_wrap_at_u32_max_by_design() {
     assert_eq!(server.expected_seq(), 1);
     record("node-seq-wrap", fuzz_targets::session_selector(false, true, 0, 0));
 }
+
+#[test]
+fn run_session_serves_loading_then_the_controller_and_ends_when_the_link_closes() {
+    use firmware::link::session::{run_session, SessionEnd};
+    let img = images();
+    let mut input = frame(MsgType::Hello, 0, &[]);
+    let (load, mut seq) = load_frames(&img, 1);
+    input.extend(load);
+    input.extend(frame(MsgType::Commit, seq, &[]));
+    seq += 1;
+    input.extend(frame(MsgType::Begin, seq, &begin(AttackSpec::Star, 5, None)));
+    seq += 1;
+    let obs = random_observation(&mut FirmwareRng::seed_from_u64(9));
+    for tick in 0..4 {
+        input.extend(frame(MsgType::Sensor, seq, &sensor(tick, &obs)));
+        seq += 1;
+    }
+    let mut pipe = Pipe { input: input.into(), output: Vec::new() };
+    let mut victim_buf = Box::new(Aligned([0u8; VictimBody::IMAGE_LEN]));
+    let mut mask_buf = Box::new(Aligned([0u8; MaskBody::IMAGE_LEN]));
+    let end = run_session(&mut Server::new(), &mut pipe, &mut victim_buf.0, &mut mask_buf.0, NoTimer);
+    assert_eq!(end, SessionEnd::Closed);
+    let replies = decode_all(&pipe.output);
+    assert_eq!(replies.len() as u32, seq, "one reply per request");
+    let commands: Vec<&CommandMsg> =
+        replies.iter().filter_map(|r| if let Rx::Command(_, c) = r { Some(c) } else { None }).collect();
+    assert_eq!(commands.iter().map(|c| c.tick).collect::<Vec<_>>(), [0, 1, 2, 3]);
+    assert_ne!(commands[0].flags & FLAG_CONTROL, 0, "tick 0 runs the control tick");
+    assert!(commands[0].perturbation.0.iter().any(|&p| p != 0.0), "STAR perturbed the observation");
+    assert_eq!(replies.iter().filter(|r| matches!(r, Rx::Nak(..))).count(), 0);
+    // The images arrived in the session's buffers, byte for byte.
+    assert_eq!(&victim_buf.0[..], &img.victim.0[..]);
+
+    // A link that closes while the images are still loading ends the session too.
+    let (load, _) = load_frames(&img, 1);
+    let mut input = frame(MsgType::Hello, 0, &[]);
+    input.extend(&load[..load.len() / 2]);
+    let mut pipe = Pipe { input: input.into(), output: Vec::new() };
+    let end = run_session(&mut Server::new(), &mut pipe, &mut victim_buf.0, &mut mask_buf.0, NoTimer);
+    assert_eq!(end, SessionEnd::Closed);
+}
