@@ -224,7 +224,6 @@ def evaluate(a):
 
     rewards, velocities, falls = [], [], 0
     data = mujoco.MjData(model)
-    parts_e, layers_e = read_victim(a.victim) if in_engine else (None, None)
     for _ in range(a.episodes):
         # Each episode restarts from its own start after a fall, as host-sim's evaluation does.
         start = draw_start()
@@ -233,7 +232,8 @@ def evaluate(a):
         total_r, total_v, ep_falls, tick = 0.0, 0.0, 0, 0
         for _ in range(a.steps):
             if in_engine:
-                data.ctrl[:] = parts_e["offset"] + parts_e["scale"] * act(parts_e, layers_e, observe(data))
+                # engine-pd runs only with the numpy controller: its network, MuJoCo's PD.
+                data.ctrl[:] = parts["offset"] + parts["scale"] * act(parts, layers, observe(data))
             fell = False
             for _ in range(4):
                 if not in_engine:
