@@ -44,6 +44,9 @@ pub enum Command {
     ExportCritic(Box<crate::ppo::export_critic::ExportCriticOptions>),
     /// Train STAR's mask network against a frozen victim (the paper's Algorithm 1).
     TrainStar(Box<crate::star_train::cli::TrainStarOptions>),
+    /// What the STAR mask trainer's policy gradient sees, per mask dimension, under several
+    /// advantage estimators on the same rollouts (markdown).
+    StarDiagnose(Box<crate::star_train::cli::StarDiagnoseOptions>),
     /// Train a learned attack beyond the paper against a frozen victim: ATLA's optimal
     /// attack or PA-AD's director.
     TrainAdversary(Box<crate::adv_train::cli::TrainAdversaryOptions>),
@@ -134,6 +137,7 @@ impl Command {
             Command::Run(o) => o.paths(),
             Command::TrainVictim(o) => o.paths(),
             Command::TrainStar(o) => o.paths(),
+            Command::StarDiagnose(o) => o.paths(),
             Command::TrainAdversary(o) => o.paths(),
             Command::ExportCritic(o) => o.paths(),
             Command::Defend(o) => o.paths(),
@@ -177,6 +181,7 @@ pub fn execute(command: Command) -> anyhow::Result<String> {
             .collect(),
         Command::TrainVictim(opts) => crate::ppo::cli::run(&opts)?,
         Command::TrainStar(opts) => crate::star_train::cli::run(&opts)?,
+        Command::StarDiagnose(opts) => crate::star_train::cli::run_diagnose(&opts)?,
         Command::TrainAdversary(opts) => crate::adv_train::cli::run(&opts)?,
         Command::ExportCritic(opts) => crate::ppo::export_critic::run(&opts)?,
         Command::Defend(opts) => crate::defend::cli::run(&opts)?,

@@ -15,6 +15,7 @@ pub mod eval;
 pub mod image_io;
 pub mod import;
 pub mod json_f64;
+pub mod machine;
 pub mod mcu;
 pub mod obs_labels;
 pub mod params;

@@ -559,6 +559,7 @@ fn retrain_robot(
         seed: mask.0,
         resume: None,
         out: work.join("star-run"),
+        hyper: crate::star_train::cli::StarHyperArgs::default(),
         run: TrainerRun { threads: o.threads, ..TrainerRun::default() },
     };
     log::info!("reproduce --retrain: {robot} STAR mask, {} iterations", s.iterations);

@@ -125,6 +125,7 @@ fn train_star_refuses_the_other_robots_victim() {
         seed: 1,
         resume: None,
         out: std::env::temp_dir().join(format!("host-sim-artifacts-ts-{}", std::process::id())),
+        hyper: host_sim::star_train::cli::StarHyperArgs::default(),
         run: host_sim::cli_args::TrainerRun::default(),
     };
     let e = err(host_sim::star_train::cli::run(&o));

@@ -162,6 +162,7 @@ fn manifest<const D: usize>(
         "this_session_wall_s": session_s,
         "resumed_from": o.resume.as_ref().map(|p| p.display().to_string()),
         "threads": rayon::current_num_threads(),
+        "machine": crate::machine::record(rayon::current_num_threads()),
         "config": {
             "realiser_steps": c.realiser_steps, "envs": c.envs, "steps": c.steps, "epochs": c.epochs,
             "minibatches": c.minibatches, "gamma": num(c.gamma), "lambda": num(c.lambda), "clip": num(c.clip),

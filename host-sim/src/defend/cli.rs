@@ -229,7 +229,7 @@ fn manifest(
     let (c, p) = (&state.ppo.cfg, &state.params);
     let last = state.history.last().copied().unwrap_or_default();
     let eval = last.eval.unwrap_or_default();
-    serde_json::json!({
+    let mut doc = serde_json::json!({
         "command": std::env::args().collect::<Vec<_>>().join(" "),
         "robot": robot.name,
         "actuator": robot.actuators.model.name(),
@@ -271,7 +271,9 @@ fn manifest(
             "env_steps_per_s": num(last.ppo.steps_per_s), "sim_s": num(last.ppo.sim_s), "update_s": num(last.ppo.update_s),
             "eval_clean_reward": num(eval.clean_reward), "eval_star_reward": num(eval.star_reward),
         },
-    })
+    });
+    doc["machine"] = crate::machine::record(rayon::current_num_threads());
+    doc
 }
 
 fn train(o: &DefendOptions) -> Result<String> {

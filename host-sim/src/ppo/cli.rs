@@ -117,6 +117,7 @@ fn manifest(
         "this_session_wall_s": session_s,
         "resumed_from": o.resume.as_ref().map(|p| p.display().to_string()),
         "threads": rayon::current_num_threads(),
+        "machine": crate::machine::record(rayon::current_num_threads()),
         "machine_cores": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0),
         "config": {
             "envs": c.envs, "steps": c.steps, "epochs": c.epochs, "minibatches": c.minibatches,

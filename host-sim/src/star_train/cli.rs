@@ -51,9 +51,58 @@ pub struct TrainStarOptions {
     /// Output folder (checkpoint.bin, curve.csv, curve.png, mask.img, manifest.json).
     #[arg(long, default_value = "target/train-star")]
     pub out: PathBuf,
+    /// The optimiser's settings (default: the paper's; refused with --resume).
+    #[command(flatten)]
+    pub hyper: StarHyperArgs,
     /// Checkpoint period, threads, progress bar.
     #[command(flatten)]
     pub run: TrainerRun,
+}
+
+/// The mask optimiser's settings a run may override (each default: [`StarConfig::default`]).
+#[derive(Clone, Debug, Default, clap::Args)]
+pub struct StarHyperArgs {
+    /// Adam learning rate, in (0, 1] (default 3e-4).
+    #[arg(long, value_parser = parse_lr, conflicts_with = "resume")]
+    pub lr: Option<f32>,
+    /// Entropy weight alpha, in [0, 1] (default 2e-4; the adversary minimises alpha * 2 H).
+    #[arg(long, value_parser = parse_alpha, conflicts_with = "resume")]
+    pub alpha: Option<f32>,
+    /// Discount per control step, in [0, 1] (default 0.998).
+    #[arg(long, value_parser = crate::cli_args::parse_discount, conflicts_with = "resume")]
+    pub gamma: Option<f32>,
+    /// GAE lambda, in [0, 1] (default 1: Monte-Carlo returns, as the paper).
+    #[arg(long, value_parser = crate::cli_args::parse_discount, conflicts_with = "resume")]
+    pub lambda: Option<f32>,
+    /// Adversary reward for a victim fall, in [0, 1000] (default 10).
+    #[arg(long, value_parser = parse_fall_penalty, conflicts_with = "resume")]
+    pub fall_penalty: Option<f32>,
+}
+
+fn parse_lr(s: &str) -> Result<f32, String> {
+    crate::cli_args::parse_f32_in(s, &(f32::MIN_POSITIVE..=1.0))
+}
+
+fn parse_alpha(s: &str) -> Result<f32, String> {
+    crate::cli_args::parse_f32_in(s, &(0.0..=1.0))
+}
+
+fn parse_fall_penalty(s: &str) -> Result<f32, String> {
+    crate::cli_args::parse_f32_in(s, &(0.0..=1000.0))
+}
+
+impl StarHyperArgs {
+    /// `base` with the given overrides.
+    pub fn apply(&self, base: StarConfig) -> StarConfig {
+        StarConfig {
+            lr: self.lr.unwrap_or(base.lr),
+            alpha: self.alpha.unwrap_or(base.alpha),
+            gamma: self.gamma.unwrap_or(base.gamma),
+            lambda: self.lambda.unwrap_or(base.lambda),
+            fall_penalty: self.fall_penalty.unwrap_or(base.fall_penalty),
+            ..base
+        }
+    }
 }
 
 /// The files `train-star` writes into `--out`.
@@ -94,14 +143,14 @@ fn initial_state(o: &TrainStarOptions, robot: &RobotConfig, digest: u64) -> Resu
         return Ok(s);
     }
     let b = o.budget.spec(robot).map_err(anyhow::Error::msg)?;
-    let cfg = StarConfig {
+    let cfg = o.hyper.apply(StarConfig {
         envs: o.envs,
         steps: o.steps,
         seed: o.seed,
         eps: b.eps,
         eps_unit: b.unit,
         ..StarConfig::default()
-    };
+    });
     Ok(StarTrainState::new(cfg, digest)?)
 }
 
@@ -153,6 +202,7 @@ fn manifest(
         "this_session_wall_s": session_s,
         "resumed_from": o.resume.as_ref().map(|p| p.display().to_string()),
         "threads": rayon::current_num_threads(),
+        "machine": crate::machine::record(rayon::current_num_threads()),
         "config": {
             "envs": c.envs, "steps": c.steps, "epochs": c.epochs, "minibatches": c.minibatches,
             "gamma": num(c.gamma), "lambda": num(c.lambda), "clip": num(c.clip), "alpha": num(c.alpha),
@@ -218,6 +268,91 @@ pub fn run(o: &TrainStarOptions) -> Result<String> {
     o.run.install(|| train(o))
 }
 
+/// The options of `host-sim star-diagnose`.
+#[derive(Clone, Debug, clap::Args)]
+pub struct StarDiagnoseOptions {
+    /// Robot: a directory under robots/ (anymal, aliengo).
+    #[arg(long)]
+    pub robot: String,
+    /// The frozen victim (as `train-star --victim`; default robots/<robot>/victim.img).
+    #[arg(long)]
+    pub victim: Option<String>,
+    /// The train-star checkpoint whose network is diagnosed, or `fresh` for the untrained
+    /// network of a new run with the paper's settings (default
+    /// robots/<robot>/training/star_checkpoint.bin).
+    #[arg(long)]
+    pub checkpoint: Option<String>,
+    /// Iterations' worth of rollouts to collect, in 1..=1000.
+    #[arg(long, default_value_t = 20, value_parser = crate::cli_args::ranged_usize(1..=1000))]
+    pub rollouts: usize,
+    /// The markdown report to write.
+    #[arg(long, default_value = "target/star-diagnose.md")]
+    pub out: PathBuf,
+    /// Worker threads (default: one per core); results do not depend on it.
+    #[arg(long, value_parser = crate::cli_args::threads())]
+    pub threads: Option<usize>,
+}
+
+impl StarDiagnoseOptions {
+    /// The checkpoint path, `None` for `fresh`.
+    fn checkpoint_path(&self, robot_dir: &Path) -> Option<PathBuf> {
+        match self.checkpoint.as_deref() {
+            Some("fresh") => None,
+            Some(p) => Some(PathBuf::from(p)),
+            None => Some(robot_dir.join("training").join("star_checkpoint.bin")),
+        }
+    }
+
+    /// The files it reads and writes.
+    pub fn paths(&self) -> crate::paths::Io {
+        let mut io = crate::paths::Io::new();
+        let dir = crate::robots::robots_dir().join(&self.robot);
+        io.input_opt("--checkpoint", self.checkpoint_path(&dir));
+        if let Some(v) = self.victim.as_deref().filter(|v| *v != "nominal") {
+            io.input("--victim", v);
+        }
+        io.output("--out", &self.out);
+        io
+    }
+}
+
+fn diagnose(o: &StarDiagnoseOptions) -> Result<String> {
+    let robot = crate::robots::load_named(&o.robot)?;
+    let (victim, _) = resolve_victim(o.victim.as_deref(), &robot)?;
+    let digest = victim.as_ref().digest();
+    let (state, source) = match o.checkpoint_path(robot.robot_dir()) {
+        Some(p) => (checkpoint::load(&p)?, p.display().to_string()),
+        None => (StarTrainState::new(StarConfig::default(), digest)?, "a fresh run (seed 1)".into()),
+    };
+    if state.victim_digest != digest {
+        bail!("{source}: the checkpoint was trained against another victim");
+    }
+    let mut slots = (0..state.cfg.envs)
+        .map(|i| Ok(EnvSlot { env: RobotEnv::new(&robot)?, rng: state.rngs[i].clone(), episodes: 0 }))
+        .collect::<Result<Vec<_>, crate::env::EnvError>>()?;
+    let setup = Setup { robot: &robot, victim: victim.as_ref() };
+    let d = super::diagnose::diagnose(&state, &setup, &mut slots, o.rollouts)?;
+    let labels =
+        crate::obs_labels::leg_layout(&robot).map(|l| crate::obs_labels::labels(&l)).unwrap_or_default();
+    let title = format!(
+        "{}: the STAR mask trainer's gradient signal, network of {source} (iteration {})",
+        robot.name, state.iteration
+    );
+    let md = super::diagnose::markdown(&d, &labels, &title);
+    crate::image_io::write_atomic(&o.out, md.as_bytes())
+        .with_context(|| format!("writing {}", o.out.display()))?;
+    Ok(format!("{md}\nwrote {}\n", o.out.display()))
+}
+
+/// Runs `host-sim star-diagnose`; returns the report.
+pub fn run_diagnose(o: &StarDiagnoseOptions) -> Result<String> {
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = o.threads {
+        pool = pool.num_threads(n);
+    }
+    pool.build()?.install(|| diagnose(o))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -233,6 +368,7 @@ mod tests {
             seed: 3,
             resume: None,
             out: out.into(),
+            hyper: StarHyperArgs::default(),
             run: TrainerRun { checkpoint_every: 1, threads: Some(2), quiet: true },
         }
     }

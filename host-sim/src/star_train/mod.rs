@@ -86,6 +86,7 @@ pub mod checkpoint;
 pub mod cli;
 pub mod config;
 pub mod curves;
+pub mod diagnose;
 pub mod model;
 pub mod recorder;
 pub mod rollout;

@@ -203,3 +203,127 @@ fn resume_equals_uninterrupted_and_threads_do_not_matter() {
     assert!(full.history[0].update.value_loss.is_finite());
     assert_ne!(full.model, AdvModel::init(full.cfg.seed), "the update changed nothing");
 }
+
+/// The best mask of [`bandit`]: the first 12 dimensions help the attack, the rest hurt it.
+const BEST: u64 = (1 << 12) - 1;
+
+/// One iteration of a synthetic task with a known best mask: one-step episodes from random
+/// states, masks drawn from the current network (Bernoulli(p), as the rollout draws them),
+/// adversary reward `sum_i w_i M_i + noise` with `w_i = +effect` on [`BEST`] and `-effect`
+/// elsewhere (every sample ends its episode, so the return is the reward).
+fn bandit(cfg: &StarConfig, model: &AdvModel, n: usize, effect: f32, rng: &mut FirmwareRng) -> StarRollout {
+    let body = model.mask_body();
+    let star = Star::new(body.get(), cfg.star_params()).unwrap();
+    let mut tr = Default::default();
+    let mut ro = StarRollout { envs: 8, ..StarRollout::default() };
+    for _ in 0..n {
+        let s: [f32; OBS_DIM] = core::array::from_fn(|_| rng.gaussian());
+        let (z, p) = star.mask_probs(&NormObs(s), &mut tr);
+        let mask = (0..OBS_DIM).fold(0u64, |m, k| m | (u64::from(rng.bernoulli(p[k])) << k));
+        let reward: f32 = (0..OBS_DIM)
+            .map(|k| {
+                if mask >> k & 1 == 1 {
+                    if BEST >> k & 1 == 1 {
+                        effect
+                    } else {
+                        -effect
+                    }
+                } else {
+                    0.0
+                }
+            })
+            .sum::<f32>()
+            + rng.gaussian();
+        ro.states.push(s);
+        ro.masks.push(mask);
+        ro.log_probs.push(log_prob(&z, mask, cfg.temperature));
+        ro.active.push(true);
+        ro.values.push(model.value_of(&s, cfg.value_scale));
+        ro.rewards.push(reward);
+        ro.dones.push(true);
+    }
+    ro.last_values = vec![0.0; ro.envs];
+    ro
+}
+
+/// Trains on [`bandit`] with the trainer's own targets and update; returns the mean
+/// selection probability per dimension on fresh states.
+fn train_bandit(cfg: &StarConfig, iterations: usize, effect: f32) -> [f64; OBS_DIM] {
+    let mut model = AdvModel::init(cfg.seed);
+    let mut adam = Adam::new(AdvModel::LEN);
+    let mut rng = FirmwareRng::seed_from_u64(cfg.seed ^ 0xBAD);
+    for _ in 0..iterations {
+        let ro = bandit(cfg, &model, 1024, effect, &mut rng);
+        let input = crate::ppo::gae::GaeInput {
+            envs: ro.envs,
+            rewards: &ro.rewards,
+            values: &ro.values,
+            dones: &ro.dones,
+            last_values: &ro.last_values,
+        };
+        let (adv, ret) = crate::ppo::gae::targets(cfg.gae(), &input).unwrap();
+        update(cfg, &mut model, &mut adam, &ro, &StarTargets { advantages: &adv, returns: &ret }).unwrap();
+    }
+    let body = model.mask_body();
+    let star = Star::new(body.get(), cfg.star_params()).unwrap();
+    let mut tr = Default::default();
+    let mut mean = [0.0f64; OBS_DIM];
+    for _ in 0..200 {
+        let s: [f32; OBS_DIM] = core::array::from_fn(|_| rng.gaussian());
+        let p = star.mask_probs(&NormObs(s), &mut tr).1;
+        mean.iter_mut().zip(p).for_each(|(m, p)| *m += f64::from(p) / 200.0);
+    }
+    mean
+}
+
+#[test]
+fn training_finds_the_known_best_mask_of_a_synthetic_task() {
+    // The paper's optimiser settings (lr, clip, alpha, epochs, minibatches, gamma, lambda);
+    // an effect per dimension of 0.3 against unit noise (and the other dimensions' draws).
+    let cfg = StarConfig { minibatches: 4, ..StarConfig::default() };
+    let p = train_bandit(&cfg, 40, 0.3);
+    for (k, pk) in p.iter().enumerate() {
+        if BEST >> k & 1 == 1 {
+            assert!(*pk > 0.9, "dimension {k} helps the attack but is selected with p {pk:.3}: {p:?}");
+        } else {
+            assert!(*pk < 0.1, "dimension {k} hurts the attack but is selected with p {pk:.3}: {p:?}");
+        }
+    }
+}
+
+#[test]
+fn each_dimension_gets_its_own_credit_from_the_shared_advantage() {
+    // E[A (M_i - p_i)] = w_i p_i (1 - p_i) / sd(A) for a reward linear in the mask: the
+    // shared advantage credits each dimension with its own effect (in expectation). At the
+    // initial network (p ~ 0.5), with 40k samples: +0.3 dims positive, -0.3 dims negative.
+    let cfg = StarConfig::default();
+    let model = AdvModel::init(cfg.seed);
+    let mut rng = FirmwareRng::seed_from_u64(17);
+    let ro = bandit(&cfg, &model, 40_960, 0.3, &mut rng);
+    let zero = vec![0.0f32; ro.values.len()];
+    let input = crate::ppo::gae::GaeInput {
+        envs: ro.envs,
+        rewards: &ro.rewards,
+        values: &zero,
+        dones: &ro.dones,
+        last_values: &ro.last_values,
+    };
+    let (adv, _) = crate::ppo::gae::targets(cfg.gae(), &input).unwrap();
+    let body = model.mask_body();
+    let star = Star::new(body.get(), cfg.star_params()).unwrap();
+    let mut tr = Default::default();
+    let mut g = [0.0f64; OBS_DIM];
+    for (t, s) in ro.states.iter().enumerate() {
+        let p = star.mask_probs(&NormObs(*s), &mut tr).1;
+        for (k, gk) in g.iter_mut().enumerate() {
+            let m = f32::from(u8::from(ro.masks[t] >> k & 1 == 1));
+            *gk += f64::from(adv[t] * (m - p[k])) / ro.states.len() as f64;
+        }
+    }
+    // sd(A) ~ sqrt(1 + 34 * 0.09 * 0.25) ~ 1.3: expected |g| ~ 0.3 * 0.25 / 1.3 ~ 0.058,
+    // standard error ~ 0.5 / sqrt(40960) ~ 0.0025.
+    for (k, gk) in g.iter().enumerate() {
+        let want = if BEST >> k & 1 == 1 { 0.058 } else { -0.058 };
+        assert!((gk - want).abs() < 0.015, "dimension {k}: credit {gk:.4}, expected about {want}");
+    }
+}
