@@ -47,6 +47,8 @@ pub enum Command {
     /// What the STAR mask trainer's policy gradient sees, per mask dimension, under several
     /// advantage estimators on the same rollouts (markdown).
     StarDiagnose(Box<crate::star_train::cli::StarDiagnoseOptions>),
+    /// Several train-star learning curves on shared axes (a sensitivity study's runs), PNG.
+    CompareCurves(Box<crate::plot::compare::CompareCurvesOptions>),
     /// Train a learned attack beyond the paper against a frozen victim: ATLA's optimal
     /// attack or PA-AD's director.
     TrainAdversary(Box<crate::adv_train::cli::TrainAdversaryOptions>),
@@ -138,6 +140,7 @@ impl Command {
             Command::TrainVictim(o) => o.paths(),
             Command::TrainStar(o) => o.paths(),
             Command::StarDiagnose(o) => o.paths(),
+            Command::CompareCurves(o) => o.paths(),
             Command::TrainAdversary(o) => o.paths(),
             Command::ExportCritic(o) => o.paths(),
             Command::Defend(o) => o.paths(),
@@ -182,6 +185,7 @@ pub fn execute(command: Command) -> anyhow::Result<String> {
         Command::TrainVictim(opts) => crate::ppo::cli::run(&opts)?,
         Command::TrainStar(opts) => crate::star_train::cli::run(&opts)?,
         Command::StarDiagnose(opts) => crate::star_train::cli::run_diagnose(&opts)?,
+        Command::CompareCurves(opts) => crate::plot::compare::run(&opts)?,
         Command::TrainAdversary(opts) => crate::adv_train::cli::run(&opts)?,
         Command::ExportCritic(opts) => crate::ppo::export_critic::run(&opts)?,
         Command::Defend(opts) => crate::defend::cli::run(&opts)?,

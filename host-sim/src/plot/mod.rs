@@ -7,6 +7,7 @@
 //! [`curves`] (a trainer's curve CSV as a figure).
 
 pub mod boxplot;
+pub mod compare;
 pub mod curves;
 pub mod heatmap;
 pub mod lines;
