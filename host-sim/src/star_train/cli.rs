@@ -71,7 +71,7 @@ pub struct StarHyperArgs {
     /// Discount per control step, in [0, 1] (default 0.998).
     #[arg(long, value_parser = crate::cli_args::parse_discount, conflicts_with = "resume")]
     pub gamma: Option<f32>,
-    /// GAE lambda, in [0, 1] (default 1: Monte-Carlo returns, as the paper).
+    /// GAE lambda, in [0, 1] (default 0.95; 1 is the paper's Monte-Carlo returns).
     #[arg(long, value_parser = crate::cli_args::parse_discount, conflicts_with = "resume")]
     pub lambda: Option<f32>,
     /// Adversary reward for a victim fall, in [0, 1000] (default 10).

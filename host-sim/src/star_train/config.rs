@@ -19,7 +19,8 @@ pub struct StarConfig {
     pub minibatches: usize,
     /// Discount per control step.
     pub gamma: f32,
-    /// GAE lambda (1 in the paper: Monte-Carlo returns bootstrapped at the rollout's end).
+    /// GAE lambda: 0.95 by default; the paper's 1 (Monte-Carlo returns bootstrapped at the
+    /// rollout's end) leaves each mask dimension's gradient too noisy to follow (module docs).
     pub lambda: f32,
     /// PPO ratio clip.
     pub clip: f32,
@@ -53,8 +54,9 @@ pub struct StarConfig {
 }
 
 impl Default for StarConfig {
-    /// The paper's values (lr 3e-4, alpha 2e-4, lambda 1, gamma 0.998, T 1, beta 0.75,
-    /// sigma 1e-4), ANYmal's eps 0.1 in raw sensor units, 16 envs x 400 steps, 4 epochs x 4 minibatches.
+    /// The paper's values (lr 3e-4, alpha 2e-4, gamma 0.998, T 1, beta 0.75, sigma 1e-4) but
+    /// GAE lambda 0.95 (the paper: 1), ANYmal's eps 0.1 in raw sensor units, 16 envs x 400
+    /// steps, 4 epochs x 4 minibatches.
     fn default() -> Self {
         Self {
             envs: 16,
@@ -62,7 +64,7 @@ impl Default for StarConfig {
             epochs: 4,
             minibatches: 4,
             gamma: 0.998,
-            lambda: 1.0,
+            lambda: 0.95,
             clip: 0.2,
             alpha: 2e-4,
             value_coef: 0.5,

@@ -38,11 +38,12 @@ pub struct Estimator {
 }
 
 impl Estimator {
-    /// The trainer's own estimator for `cfg`, then the variants the diagnosis compares: no
-    /// critic, no fall bonus, shorter horizons, GAE lambda 0.95.
+    /// The trainer's own estimator for `cfg`, then the variants the diagnosis compares (those
+    /// equal to it left out): GAE with the critic at lambda 1 (the paper) and 0.95, returns
+    /// with no critic (plain policy gradient), with no fall bonus, and shorter horizons.
     pub fn variants(cfg: &StarConfig) -> Vec<Estimator> {
         let own = Estimator {
-            name: "trainer (GAE, critic)",
+            name: "this run's (GAE, critic)",
             gamma: cfg.gamma,
             lambda: cfg.lambda,
             fall_penalty: cfg.fall_penalty,
@@ -50,15 +51,19 @@ impl Estimator {
         };
         let mc =
             |name, gamma, fall_penalty| Estimator { name, gamma, lambda: 1.0, fall_penalty, critic: false };
-        vec![
-            own,
+        let others = [
+            Estimator { name: "GAE lambda 1, critic (the paper)", lambda: 1.0, ..own },
+            Estimator { name: "GAE lambda 0.95, critic", lambda: 0.95, ..own },
             mc("plain PG: returns, no critic", cfg.gamma, cfg.fall_penalty),
             mc("plain PG, no fall bonus", cfg.gamma, 0.0),
-            Estimator { name: "GAE lambda 0.95, critic", lambda: 0.95, ..own },
             mc("plain PG, gamma 0.99", 0.99, cfg.fall_penalty),
             mc("plain PG, gamma 0.9", 0.9, cfg.fall_penalty),
             mc("plain PG, gamma 0 (this step's reward)", 0.0, cfg.fall_penalty),
-        ]
+        ];
+        let same = |a: &Estimator, b: &Estimator| {
+            (a.gamma, a.lambda, a.fall_penalty, a.critic) == (b.gamma, b.lambda, b.fall_penalty, b.critic)
+        };
+        std::iter::once(own).chain(others.into_iter().filter(|e| !same(e, &own))).collect()
     }
 }
 
@@ -284,4 +289,31 @@ pub fn markdown(d: &Diagnosis, labels: &[String], title: &str) -> String {
         s.push('\n');
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_variants_start_with_the_runs_own_and_hold_no_duplicate() {
+        for lambda in [0.95, 1.0] {
+            let cfg = StarConfig { lambda, ..StarConfig::default() };
+            let v = Estimator::variants(&cfg);
+            assert_eq!((v[0].lambda, v[0].gamma, v[0].critic), (lambda, cfg.gamma, true));
+            assert_eq!(v.len(), 7, "{v:?}");
+            assert_eq!(v.iter().filter(|e| e.critic && e.lambda == lambda).count(), 1);
+        }
+    }
+
+    #[test]
+    fn moments_give_the_mean_and_its_standard_error() {
+        let mut m = Moments::default();
+        [1.0, 2.0, 3.0, 4.0].into_iter().for_each(|x| m.push(x));
+        let s = m.signal();
+        // mean 2.5, sample SD sqrt(5/3), SE = SD / 2.
+        assert!((s.mean - 2.5).abs() < 1e-12 && (s.se - (5.0f64 / 3.0).sqrt() / 2.0).abs() < 1e-12);
+        assert!((s.t() - 2.5 / s.se).abs() < 1e-12);
+        assert_eq!(DimSignal::default().t(), 0.0);
+    }
 }

@@ -17,8 +17,8 @@
 //!   plus its terminal reward `-fall_penalty` (default 10, as the victim trainer) on a fall.
 //!   So `r_adv = -r_env + fall_penalty * [fallen]`. After a fall the robot, the controller
 //!   and the attack restart from the next episode start (a new episode, prior mask first).
-//! - Returns and advantages: GAE ([`crate::ppo::gae`]) with `lambda = 1` (the paper) and
-//!   `gamma` 0.998 (the paper's Table I), a fall ending the episode; advantages normalised
+//! - Returns and advantages: GAE ([`crate::ppo::gae`]) with `lambda` 0.95 (the paper: 1;
+//!   see below) and `gamma` 0.998 (the paper's Table I), a fall ending the episode; advantages normalised
 //!   to mean 0, std 1 over the iteration's samples.
 //! - Value function `V(s) = value_scale * v(s)`: `v` a host `Mlp<34, 64, 1, 2>` (3 hidden
 //!   layers of 64, LeakyReLU) on the clean normalised state `s` (the victim's normaliser),
@@ -53,33 +53,22 @@
 //! evaluated victim acts with its mean), so it is a constant with no gradient and is dropped;
 //! what remains is `alpha * 2 H(nu)`.
 //!
-//! ## Measured (this 2-core VM, shared with other work; `host-sim run`, 20 episodes x 400
-//! control steps, seed 1, the ANYmal victim shipped before issue 14 on the `ideal` plant,
-//! eps 0.1 normalised; that victim and the `star-650` mask below are in git history at
-//! cba41b8, and results/ has the figures of the current artifacts)
+//! ## Why GAE lambda 0.95, not the paper's 1
 //!
-//! `host-sim train-star --robot anymal --iterations 30 --seed 1` (16 envs x 400 steps, 192k
-//! control steps) took 37 s (about 5k control steps/s). The victim's per-step reward was
-//! 0.8400 +- 0.0076 unattacked, 0.8277 +- 0.0098 under FGSM, 0.8353 +- 0.0082 under STAR
-//! with the initial (near-uniform) mask and 0.8352 +- 0.0086 with the 30-iteration mask:
-//! no measurable gain yet (mask entropy 23.55 -> 23.29 nats of 23.57). The headroom is small
-//! on this victim: STAR hits every dimension with `0.25 eps` or `0.75 eps`, so even a
-//! perfect mask is at most a `0.75 eps` FGSM-like step, and FGSM at the full `eps` lowers the
-//! reward by only 1.5 %. Constant masks bound what training can reach
-//! (`tests::experiment_constant_masks_on_the_shipped_victim`, same episodes): every
-//! dimension selected 0.8300, none 0.8382, uniform 0.8359, so the gap a mask can close is
-//! about 0.006 per step (0.7 %). A longer run (the shipped mask continued to 650
-//! iterations, 21.4 min of training in all, `training/star-650/` then) made the
-//! mask more decisive (12.7 nats) but not stronger: 0.8359 vs 0.8337 per step (Wilcoxon p =
-//! 0.079), both weaker than selecting every dimension (0.8300). To first order a sign step
-//! gains `sum_i M_soft,i |g_i|`, which the all-ones mask maximises in every state, so a
-//! learned mask can only beat it through the closed loop's later steps; `host-sim
-//! star-study` (results/<robot>/star_study.md) runs these comparisons on paired episodes.
+//! The 34 Bernoulli choices of a step share one advantage; a single dimension's effect on
+//! the return is far smaller than the return's noise, so each dimension's gradient estimate
+//! is mostly noise ([`diagnose`], `host-sim star-diagnose`, measures it per dimension and
+//! estimator). With Monte-Carlo returns (`lambda = 1`) Adam, whose step size does not
+//! shrink with the gradient's signal-to-noise ratio, random-walks the mask away from the
+//! prior instead of towards the masks that help the attack. GAE `lambda = 0.95` with the
+//! value function cuts the advantage's variance and raises the per-iteration signal; the
+//! default is 0.95 and `--lambda 1` gives the paper's estimator. The evidence (diagnosis,
+//! the sensitivity runs of `scripts/star-sensitivity.sh`) is in `results/<robot>/`.
 //!
 //! One concept per module: [`config`], [`model`] (mask network + value function as one flat
 //! vector), [`bernoulli`] (log-prob and entropy of a mask), [`recorder`] (the STAR attack
 //! that records its step), [`rollout`], [`update`], [`trainer`], [`checkpoint`],
-//! [`curves`], [`cli`].
+//! [`curves`], [`diagnose`] (the gradient's signal per dimension), [`cli`].
 
 pub mod bernoulli;
 pub mod checkpoint;

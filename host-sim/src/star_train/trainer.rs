@@ -1,4 +1,4 @@
-//! The training loop (Algorithm 1): rollout against the frozen victim, GAE (lambda = 1),
+//! The training loop (Algorithm 1): rollout against the frozen victim, GAE (lambda 0.95),
 //! advantage normalisation, update; all state that a checkpoint must hold is in
 //! [`StarTrainState`].
 
