@@ -49,6 +49,9 @@ pub enum Command {
     StarDiagnose(Box<crate::star_train::cli::StarDiagnoseOptions>),
     /// Several train-star learning curves on shared axes (a sensitivity study's runs), PNG.
     CompareCurves(Box<crate::plot::compare::CompareCurvesOptions>),
+    /// Whether a trainer's learning curve has flattened: each column's least-squares change
+    /// over the last part of the run against a limit.
+    Plateau(Box<crate::stats::plateau::PlateauOptions>),
     /// Train a learned attack beyond the paper against a frozen victim: ATLA's optimal
     /// attack or PA-AD's director.
     TrainAdversary(Box<crate::adv_train::cli::TrainAdversaryOptions>),
@@ -141,6 +144,7 @@ impl Command {
             Command::TrainStar(o) => o.paths(),
             Command::StarDiagnose(o) => o.paths(),
             Command::CompareCurves(o) => o.paths(),
+            Command::Plateau(o) => o.paths(),
             Command::TrainAdversary(o) => o.paths(),
             Command::ExportCritic(o) => o.paths(),
             Command::Defend(o) => o.paths(),
@@ -186,6 +190,7 @@ pub fn execute(command: Command) -> anyhow::Result<String> {
         Command::TrainStar(opts) => crate::star_train::cli::run(&opts)?,
         Command::StarDiagnose(opts) => crate::star_train::cli::run_diagnose(&opts)?,
         Command::CompareCurves(opts) => crate::plot::compare::run(&opts)?,
+        Command::Plateau(opts) => crate::stats::plateau::run(&opts)?,
         Command::TrainAdversary(opts) => crate::adv_train::cli::run(&opts)?,
         Command::ExportCritic(opts) => crate::ppo::export_critic::run(&opts)?,
         Command::Defend(opts) => crate::defend::cli::run(&opts)?,

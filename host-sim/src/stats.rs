@@ -3,6 +3,7 @@
 //! for up to 50 non-zero differences), and Kendall's tau-b rank correlation.
 
 mod kendall;
+pub mod plateau;
 mod wilcoxon;
 
 pub use kendall::{kendall_tau, KendallResult};
