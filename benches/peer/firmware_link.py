@@ -38,7 +38,8 @@ REQUESTS = {HELLO: "Hello", LOAD: "Load", COMMIT: "Commit", BEGIN: "Begin", RESE
 BEGIN_DETAILS = {1: "malformed", 2: "bad gains or limits", 3: "STAR without a mask",
                  4: "mask rejected", 5: "unknown attack name", 6: "zero steps",
                  7: "more than 100 steps", 8: "unknown budget unit", 9: "timing mode with 0 cycles per step",
-                 10: "the attack needs a network the link does not load"}
+                 10: "the attack needs a network the link does not load",
+                 11: "eps not a finite number in [0, 100]"}
 # Flags of a Command.
 FLAG_CONTROL, FLAG_SAFE = 1, 2
 

@@ -13,7 +13,7 @@ use std::collections::VecDeque;
 
 use firmware::attack::iterative::{Iterative, Method};
 use firmware::attack::star::{MaskBody, StarParams};
-use firmware::attack::{AnyAttack, AttackSpec, Budget, BudgetUnit, MAX_ATTACK_STEPS};
+use firmware::attack::{AnyAttack, AttackSpec, Budget, BudgetUnit, MAX_ATTACK_STEPS, MAX_EPS};
 use firmware::controller::{Controller, ControllerConfig, Tick};
 use firmware::demo::{random_mask, random_observation, random_victim};
 use firmware::image::{self, Aligned, ImageBody, RobotId};
@@ -678,6 +678,25 @@ fn begin_attack_steps_over_max_and_other_bad_fields_are_refused_with_a_reason() 
     cases.push((edit(176, NAME_LEN as u8 + 1), (bad, begin_error::MALFORMED)));
     cases.push((edit(177, b'Z'), (bad, begin_error::UNKNOWN_ATTACK)));
     cases.push((edit(177, 0xFF), (bad, begin_error::MALFORMED)));
+    // The budget (eps, an f32 at 144): finite in [0, MAX_EPS] in either unit, the host
+    // CLI's bound; NaN (no perturbation), inf (safe mode every step), negative or 3e38 raw
+    // (torques pinned) are refused.
+    let with_eps = |eps: f32, unit: u8| {
+        let mut p = good.clone();
+        p[144..148].copy_from_slice(&eps.to_le_bytes());
+        p[161] = unit;
+        p
+    };
+    for unit in [0, 1] {
+        for eps in
+            [f32::NAN, -1.0, -f32::MIN_POSITIVE, f32::INFINITY, f32::NEG_INFINITY, 3e38, MAX_EPS * 1.000_001]
+        {
+            cases.push((with_eps(eps, unit), (bad, begin_error::BAD_EPS)));
+        }
+        for eps in [0.0, -0.0, 0.1, MAX_EPS] {
+            cases.push((with_eps(eps, unit), (0, 0)));
+        }
+    }
     let mut long = good.clone();
     long.push(0);
     cases.push((long, (NakReason::BadLength as u8, MsgType::Begin as u8)));

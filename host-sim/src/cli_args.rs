@@ -16,9 +16,9 @@ use firmware::attack::{BudgetSpec, BudgetUnit};
 
 use crate::robot_config::RobotConfig;
 
-/// The largest `--eps` any command takes (in either unit): a bound far above any budget
-/// that leaves the victim an observation to act on.
-pub const MAX_EPS: f32 = 100.0;
+/// The largest `--eps` any command takes (in either unit): the firmware's bound, which the
+/// PIL link's `Begin` enforces too.
+pub const MAX_EPS: f32 = firmware::attack::MAX_EPS;
 
 /// Episodes per row or run: `1..=100 000`. The tables use 20; 100 000 episodes of 4 s are
 /// about 110 hours of robot time, a day of batch runs on a large machine, not a typo.

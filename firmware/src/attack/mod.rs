@@ -42,6 +42,11 @@ use crate::rng::FirmwareRng;
 /// steps would stall the controller for months per tick.
 pub const MAX_ATTACK_STEPS: u32 = 100;
 
+/// The largest attack budget `eps` taken (in either unit): the host's `--eps` bound and the
+/// link's `Begin` bound, far above any budget that leaves the victim an observation to act
+/// on. A budget is a finite number in `[0, MAX_EPS]`.
+pub const MAX_EPS: f32 = 100.0;
+
 /// Why [`AttackSpec::parse_checked`] refused a name and step count.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ParseAttackError {

@@ -390,6 +390,8 @@ pub enum BeginError {
     UnknownUnit(u8),
     /// Timing mode with `cycles_per_step` 0.
     ZeroCyclesPerStep,
+    /// An `eps` that is NaN, infinite, negative or over [`crate::attack::MAX_EPS`].
+    BadEps,
 }
 
 impl BeginError {
@@ -403,6 +405,7 @@ impl BeginError {
             Self::Attack(ParseAttackError::TooManySteps(_)) => TOO_MANY_STEPS,
             Self::UnknownUnit(_) => UNKNOWN_UNIT,
             Self::ZeroCyclesPerStep => BAD_TIMING,
+            Self::BadEps => BAD_EPS,
         }
     }
 }
@@ -461,7 +464,8 @@ impl BeginMsg {
     }
 
     /// Decodes a payload, saying what is wrong with a refused one: its length, a malformed
-    /// field, the attack (name, steps in `1..=MAX_ATTACK_STEPS`), the unit, the timing model.
+    /// field, the attack (name, steps in `1..=MAX_ATTACK_STEPS`), the unit, the timing model,
+    /// the budget (`eps` finite in `[0, MAX_EPS]`, the host CLI's bound, in either unit).
     pub fn decode_checked(p: &[u8]) -> Result<Self, BeginError> {
         if p.len() != BEGIN_LEN {
             return Err(BeginError::Length(p.len()));
@@ -491,6 +495,9 @@ impl BeginMsg {
         let unit = unit_from_code(unit).ok_or(BeginError::UnknownUnit(unit))?;
         if timing_on == 1 && t.cycles_per_step == 0 {
             return Err(BeginError::ZeroCyclesPerStep);
+        }
+        if !(eps[0].is_finite() && (0.0..=crate::attack::MAX_EPS).contains(&eps[0])) {
+            return Err(BeginError::BadEps);
         }
         let timing = (timing_on == 1).then_some(t);
         Ok(Self { gains, eps: eps[0], unit, rng_seed, attack, timing })
@@ -884,6 +891,12 @@ mod tests {
         let mut t = m(AttackSpec::Fgsm, BudgetUnit::Normalised);
         t.timing = Some(TimingModel { cpi_milli: 1, extra_cycles: 0, cycles_per_step: 0 });
         assert_eq!(BeginMsg::decode_checked(&enc(&t)), Err(BeginError::ZeroCyclesPerStep));
+        for eps in [f32::NAN, -1.0, f32::INFINITY, 3e38, crate::attack::MAX_EPS + 1.0] {
+            let b = BeginMsg { eps, ..m(AttackSpec::Fgsm, BudgetUnit::Raw) };
+            assert_eq!(BeginMsg::decode_checked(&enc(&b)), Err(BeginError::BadEps), "{eps}");
+        }
+        let edge = BeginMsg { eps: crate::attack::MAX_EPS, ..m(AttackSpec::Fgsm, BudgetUnit::Raw) };
+        assert_eq!(BeginMsg::decode_checked(&enc(&edge)), Ok(edge));
         assert_eq!(unit_from_code(unit_code(BudgetUnit::Raw)), Some(BudgetUnit::Raw));
         assert_eq!(unit_from_code(2), None);
     }

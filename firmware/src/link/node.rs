@@ -76,6 +76,8 @@ pub mod begin_error {
     pub const NETWORK_NOT_LOADED: u8 = 10;
     /// Timing mode with 0 cycles per physics step.
     pub const BAD_TIMING: u8 = 9;
+    /// An `eps` that is NaN, infinite, negative or over `attack::MAX_EPS` (100).
+    pub const BAD_EPS: u8 = 11;
 }
 
 /// `Sensor` NAK details (reason `BadContent`).
