@@ -61,7 +61,8 @@ pub enum Command {
     DefendEval(Box<crate::defend::eval::DefendEvalOptions>),
     /// The attack comparison tables (the STAR paper's Tables II and III).
     Eval(Box<crate::eval::EvalOptions>),
-    /// Why STAR is weaker here: budget-matched FGSM, constant masks and trained masks, paired.
+    /// STAR's learned mask against its own policy class: budget-matched FGSM, constant,
+    /// thresholded and trained masks, paired.
     StarStudy(Box<crate::star_study::StudyOptions>),
     /// Processor-in-the-loop: episodes with the firmware image running in QEMU.
     Pil(Box<crate::pil::PilOptions>),

@@ -236,13 +236,13 @@ fn star_study(
         sharding: Default::default(),
     };
     let s = crate::star_study::run(&opts)?.context("an unsharded study returns its report")?;
-    let find = |p: &str| s.rows.iter().find(|r| r.name.starts_with(p)).map(|r| r.reward_mean);
-    let what = match (find("STAR, every"), find("STAR, shipped"), find("FGSM, eps")) {
-        (Some(all), Some(shipped), Some(fgsm)) => format!(
-            "why STAR is weaker: reward {shipped:.4} under the trained mask vs {all:.4} with every dimension selected \
-             (0.75 eps everywhere) and {fgsm:.4} under FGSM at the full eps; budget-matched FGSM and constant masks bound what a mask can do."
+    let what = match crate::star_study::verdict(&s).trim() {
+        "" => "STAR against budget-matched FGSM and constant masks.".to_string(),
+        v => format!(
+            "the learned mask against its own policy class (every dimension selected, none, the prior), \
+             budget-matched FGSM and thresholded masks. {}",
+            v.trim_start_matches("Verdict: ")
         ),
-        _ => "STAR against budget-matched FGSM and constant masks.".into(),
     };
     Ok(Entry { file: "star_study.md".into(), what })
 }

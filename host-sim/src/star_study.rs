@@ -1,5 +1,5 @@
-//! `host-sim star-study`: why STAR is weaker than the baselines on our victims (issue 7's
-//! investigation), as one paired run.
+//! `host-sim star-study`: the learned STAR mask against its own policy class and the
+//! baselines on our victims (issues 7 and 34), as one paired run.
 //!
 //! STAR's perturbation is `eps * M_soft * sign(g)` with `M_soft` in `{beta, 1 - beta}` =
 //! `{0.75, 0.25}`: by construction it never spends the full budget on any dimension, while
@@ -10,7 +10,8 @@
 //! - STAR with constant masks: every dimension selected (`0.75 eps` everywhere, STAR's
 //!   strongest possible *uniform* mask), none selected (`0.25 eps`), and the untrained
 //!   prior (each dimension selected with p = 0.5 at every step);
-//! - STAR with the shipped mask and any `--mask` images given (e.g. a longer training run).
+//! - STAR with the shipped mask (sampled, as the paper; thresholded `M = [p > 0.5]`; against a
+//!   sampled victim action; `beta = 1`) and any `--mask` images given.
 //!
 //! For every row: reward, velocity, falls (mean +- SD), L-inf and L2 sizes, a paired
 //! Wilcoxon test against the shipped mask, and for STAR rows the per-dimension selection
@@ -22,7 +23,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use firmware::attack::star::{MaskBody, StarParams, StarTarget};
+use firmware::attack::star::{MaskBody, MaskSampling, StarParams, StarTarget};
 use firmware::attack::{AttackSpec, Budget, BudgetUnit};
 use firmware::obs::{Perturbation, OBS_DIM};
 
@@ -113,6 +114,9 @@ pub struct StudyRow {
     pub selection_frequency: Option<Vec<f64>>,
     /// STAR rows: the five most selected dimensions, "label (frequency)".
     pub most_selected: Option<Vec<String>>,
+    /// STAR rows: the mean selection frequency of each group of dimensions (body height,
+    /// orientation, body velocities, then each leg's angles and velocities).
+    pub group_frequency: Option<Vec<(String, f64)>>,
     /// Per-episode rewards, episode order.
     pub per_episode_reward: Vec<f64>,
 }
@@ -272,12 +276,13 @@ fn finish(o: &StudyOptions, inputs: &Inputs, episodes: &[Vec<StudyEpisode>]) -> 
     let budget = inputs.budget();
     let layout = crate::obs_labels::leg_layout(robot).map_err(anyhow::Error::msg)?;
     let labels = crate::obs_labels::labels(&layout);
+    let groups = selection_groups(&layout);
     let variants = &inputs.variants;
     let shipped = variants.iter().position(|v| v.name.starts_with("STAR, shipped"));
     let rows = variants
         .iter()
         .zip(episodes)
-        .map(|(v, e)| row(v, e, &budget, shipped.map(|i| episodes[i].as_slice()), &labels))
+        .map(|(v, e)| row(v, e, &budget, shipped.map(|i| episodes[i].as_slice()), &labels, &groups))
         .collect();
     let spec = &inputs.spec;
     let command = format!(
@@ -303,6 +308,20 @@ fn finish(o: &StudyOptions, inputs: &Inputs, episodes: &[Vec<StudyEpisode>]) -> 
     write(&study, &out)?;
     Ok(study)
 }
+/// Body height, orientation (the up-axis in the body frame), body velocities, then the legs
+/// (each leg's angles and velocities), the groups the paper's claim names.
+fn selection_groups(layout: &firmware::obs::LegLayout) -> Vec<crate::obs_labels::DimGroup> {
+    use crate::obs_labels::DimGroup;
+    use firmware::obs::idx;
+    let mut g = vec![
+        DimGroup { name: "body height".into(), dims: vec![idx::HEIGHT] },
+        DimGroup { name: "orientation".into(), dims: idx::GRAVITY.collect() },
+        DimGroup { name: "body velocities".into(), dims: vec![16, 17, 18, 19, 20, 21] },
+    ];
+    g.extend(crate::obs_labels::display_groups(layout).into_iter().filter(|d| d.name != "body"));
+    g
+}
+
 fn constant_mask(bias: f32) -> Params<MaskBody> {
     let mut m = AdvModel::zeroed();
     m.parts_mut().mask.output.b = [bias; OBS_DIM];
@@ -346,6 +365,11 @@ fn variants(o: &StudyOptions, robot: &RobotConfig, dir: &Path, unit: BudgetUnit)
     if let MaskChoice::Loaded { body, path } = resolve_mask(None, &default_mask, robot)? {
         let shown = shown(&path);
         v.push(star(format!("STAR, shipped mask ({shown})"), body.clone()));
+        v.push(star_with(
+            format!("STAR, shipped mask, thresholded M = [p > 0.5] ({shown})"),
+            body.clone(),
+            StarParams { sampling: MaskSampling::Deterministic, ..paper },
+        ));
         v.push(star_with(
             format!("STAR, shipped mask, sampled victim action a ~ mu(.|s) ({shown})"),
             body.clone(),
@@ -421,6 +445,7 @@ fn row(
     budget: &Budget,
     shipped: Option<&[StudyEpisode]>,
     labels: &[String],
+    groups: &[crate::obs_labels::DimGroup],
 ) -> StudyRow {
     let stats = RowStats::of(v.attack, episodes.iter().map(|e| e.metrics).collect());
     let rewards: Vec<f64> = stats.episodes.iter().map(|e| e.reward).collect();
@@ -446,6 +471,12 @@ fn row(
         linf_mean: stats.linf_mean,
         l2_mean: stats.l2_mean,
         wilcoxon_p_vs_shipped_star: p.map(|t| t.p_value),
+        group_frequency: freq.as_ref().map(|f| {
+            groups
+                .iter()
+                .map(|g| (g.name.clone(), g.dims.iter().map(|&i| f[i]).sum::<f64>() / g.dims.len() as f64))
+                .collect()
+        }),
         selection_frequency: freq,
         most_selected: most,
         per_episode_reward: rewards,
@@ -479,6 +510,7 @@ pub fn markdown(s: &Study) -> String {
             r.l2_mean
         );
     }
+    md.push_str(&verdict(s));
     md.push_str("\nMost selected dimensions (selection frequency, from the applied perturbation sizes):\n\n");
     for r in s.rows.iter().filter(|r| r.most_selected.is_some()) {
         let freq = r.selection_frequency.as_deref().unwrap_or(&[]);
@@ -492,7 +524,46 @@ pub fn markdown(s: &Study) -> String {
             OBS_DIM as f64 * std::f64::consts::LN_2
         );
     }
+    md.push_str(
+        "\nMean selection frequency by group (the paper: STAR concentrates on body orientation and the front legs):\n\n",
+    );
+    for r in s
+        .rows
+        .iter()
+        .filter(|r| r.name.starts_with("STAR, shipped mask (") || r.name.starts_with("STAR, mask "))
+    {
+        let groups = r.group_frequency.as_deref().unwrap_or(&[]);
+        let shares: Vec<String> = groups.iter().map(|(g, f)| format!("{g} {f:.2}")).collect();
+        let _ = writeln!(md, "- {}: {}", r.name, shares.join(", "));
+    }
     md
+}
+
+/// The study's answer in words, from the rows: the learned mask against every dimension
+/// selected and against FGSM, and how much of the gap to FGSM the `0.75 eps` cap explains.
+pub fn verdict(s: &Study) -> String {
+    let find = |p: &str| s.rows.iter().find(|r| r.name.starts_with(p));
+    let (Some(clean), Some(all), Some(learned), Some(fgsm), Some(fgsm75)) = (
+        find("No Attack"),
+        find("STAR, every"),
+        find("STAR, shipped mask ("),
+        find("FGSM, eps"),
+        find("FGSM, 0.75 eps"),
+    ) else {
+        return String::new();
+    };
+    let drop = |r: &StudyRow| 100.0 * (clean.reward_mean - r.reward_mean) / clean.reward_mean;
+    let (l, a, f, f75) = (drop(learned), drop(all), drop(fgsm), drop(fgsm75));
+    let p = all.wilcoxon_p_vs_shipped_star.map_or_else(|| "-".into(), |p| format!("{p:.3}"));
+    let side = if l >= a { "beats" } else { "loses to" };
+    format!(
+        "\nVerdict: the learned mask drops the reward {l:.1}%; it {side} every dimension selected ({a:.1}%, \
+         difference {:+.1} points, Wilcoxon p = {p}); FGSM at the full eps drops it {f:.1}% and at 0.75 eps \
+         {f75:.1}%, so the 0.75 eps cap accounts for {:.1} of the {:.1} points between the learned mask and FGSM.\n",
+        l - a,
+        f - f75,
+        f - l
+    )
 }
 
 /// Entropy of a Bernoulli(p) in nats (0 at p = 0 or 1).
