@@ -13,7 +13,7 @@ reference serves all four; `unknown-layout.npz` is a checkpoint of no supported 
 
 The reference (reference.json) is rsl_rl's forward pass in float64 from the float32 tensors,
 `mu = mlp((x - _mean) / (_std + 0.01))`, for observations x as the training framework feeds
-the actor (48 values, layout order).
+the actor (48 values, layout order), with the Jacobian `d mu / d x` for the first two.
 """
 import io
 import json
@@ -121,19 +121,25 @@ def elu(x):
     return np.where(x > 0.0, x, np.expm1(np.minimum(x, 0.0)))
 
 
-def reference(rng, actor, norm, rows=8):
-    """Observations (float32 values) and rsl_rl's deterministic actions for them (float64)."""
+def reference(rng, actor, norm, rows=8, with_jacobian=2):
+    """Observations (float32 values), rsl_rl's deterministic actions for them and, for the
+    first `with_jacobian`, the Jacobian d action / d obs ([12][48]), all float64."""
     mean = norm["_mean"].astype(np.float64).reshape(-1)
     divisor = norm["_std"].astype(np.float64).reshape(-1) + EPS
     cases = []
-    for _ in range(rows):
+    for i in range(rows):
         x = rng.uniform(-2.0, 2.0, WIDTHS[0]).astype(np.float32).astype(np.float64)
-        h = (x - mean) / divisor
+        h, jac = (x - mean) / divisor, np.diag(1.0 / divisor)
         for k in range(len(WIDTHS) - 1):
-            h = actor[f"{2 * k}.weight"].astype(np.float64) @ h + actor[f"{2 * k}.bias"].astype(np.float64)
+            w = actor[f"{2 * k}.weight"].astype(np.float64)
+            h, jac = w @ h + actor[f"{2 * k}.bias"].astype(np.float64), w @ jac
             if k < len(WIDTHS) - 2:
+                jac = np.where(h > 0.0, 1.0, np.exp(np.minimum(h, 0.0)))[:, None] * jac  # ELU's slope
                 h = elu(h)
-        cases.append({"obs": x.tolist(), "action": h.tolist()})
+        case = {"obs": x.tolist(), "action": h.tolist()}
+        if i < with_jacobian:
+            case["jacobian"] = jac.tolist()
+        cases.append(case)
     return cases
 
 

@@ -141,8 +141,46 @@ impl<'w> ImportedPolicy<'w> {
     /// The normalised network input for `obs` after `last`, into `s` (the input width).
     pub fn input(&self, obs: &Observation, last: &Action, s: &mut [f32]) -> Result<(), ShapeError> {
         self.parts.layout.build(obs, &self.nominal, last, s).map_err(|_| ShapeError::BufferLen)?;
+        self.normalise(s);
+        Ok(())
+    }
+
+    /// `(x - mean) / sqrt(var + 1e-8)` in place.
+    fn normalise(&self, s: &mut [f32]) {
         for ((si, m), d) in s.iter_mut().zip(self.parts.obs_mean).zip(&self.in_std) {
             *si = (*si - *m) / *d;
+        }
+    }
+
+    /// The deterministic (mean) action at the layout's values `x` as the training framework
+    /// feeds them to the network (the input width, layout order, before the normaliser);
+    /// `work` keeps the pass for a following [`ImportedPolicy::layout_gradient`].
+    pub fn act_layout(&self, x: &[f32], work: &mut Workspace) -> Result<Action, ShapeError> {
+        let n = self.parts.shape.inputs();
+        if x.len() != n {
+            return Err(ShapeError::BufferLen);
+        }
+        let mut s = [0.0f32; MAX_WIDTH];
+        let s = &mut s[..n];
+        s.copy_from_slice(x);
+        self.normalise(s);
+        let mut a = Action::default();
+        self.net.forward(s, work, &mut a.0)?;
+        Ok(a)
+    }
+
+    /// Vector-Jacobian product with respect to the layout's values (what
+    /// [`ImportedPolicy::act_layout`] takes): `dx = (d mu / d x)^T da` at the point of the
+    /// last pass, into `dx` (the input width).
+    pub fn layout_gradient(
+        &self,
+        work: &mut Workspace,
+        da: &Action,
+        dx: &mut [f32],
+    ) -> Result<(), ShapeError> {
+        self.net.input_gradient(work, &da.0, dx)?;
+        for (g, d) in dx.iter_mut().zip(&self.in_std) {
+            *g /= *d;
         }
         Ok(())
     }

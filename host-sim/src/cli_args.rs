@@ -144,9 +144,9 @@ pub struct BudgetArgs {
     /// robot.toml's attack.eps).
     #[arg(long, value_parser = parse_eps)]
     pub eps: Option<f32>,
-    /// Unit of --eps: `raw` (each sensor's own unit: m, m/s, rad, rad/s) or `normalised`
-    /// (the victim network's input units, eps / std per dimension) (default: robot.toml's
-    /// attack.eps_unit).
+    /// Unit of --eps: `raw` (each sensor's own unit: m, m/s, rad, rad/s; the network sees
+    /// eps / std per dimension, std its normaliser's) or `normalised` (the victim network's
+    /// input units: the same eps on every input) (default: robot.toml's attack.eps_unit).
     #[arg(long, value_parser = parse_budget_unit)]
     pub eps_unit: Option<BudgetUnit>,
 }

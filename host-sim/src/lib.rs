@@ -1,4 +1,5 @@
 //! Host side of the simulator: everything that needs `std`.
+pub mod act;
 pub mod adv_train;
 pub mod analysis;
 pub mod attack_nets;

@@ -148,6 +148,12 @@ pub fn stale_message(robot_dir: &Path, victim: &VictimBody, stale: &[Stale]) -> 
     s
 }
 
+/// The warnings for a STAR mask image used in `unit` against the victim of `victim_digest`
+/// ([`warn_if_mismatched`]): what `eval` and `run` print.
+pub fn star_mask_warnings(mask: &Path, unit: BudgetUnit, victim_digest: u64) -> Vec<String> {
+    warn_if_mismatched(mask, "STAR mask", unit, victim_digest)
+}
+
 /// [`mismatches`] for an artifact file, each also logged as a warning.
 pub fn warn_if_mismatched(artifact: &Path, what: &str, unit: BudgetUnit, victim_digest: u64) -> Vec<String> {
     let Some(p) = read(artifact) else { return Vec::new() };

@@ -193,6 +193,9 @@ pub struct RunReport {
     pub threads: usize,
     /// FNV-1a over the episodes' trace digests (little-endian u64s, episode order).
     pub trace_digest: u64,
+    /// Plain-words warnings about the inputs (a STAR mask trained in another unit or
+    /// against another victim), printed after the figures.
+    pub warnings: Vec<String>,
 }
 
 /// A run's inputs, read and checked.
@@ -203,6 +206,8 @@ struct Prepared {
     mask: Option<crate::params::Params<firmware::attack::star::MaskBody>>,
     /// The learned attacks' networks the robot ships (critic, optimal, PA-AD rows only).
     learned: crate::attack_nets::LearnedNets,
+    /// The mask's provenance warnings ([`crate::provenance::star_mask_warnings`]).
+    warnings: Vec<String>,
 }
 
 impl Prepared {
@@ -221,6 +226,13 @@ impl Prepared {
             (_, Some(path)) => Some(load_mask_for(path, &robot)?),
             (_, None) => None,
         };
+        let warnings = match &opts.mask {
+            Some(path) => {
+                let unit = opts.budget.spec(&robot).map_err(anyhow::Error::msg)?.unit;
+                crate::provenance::star_mask_warnings(path, unit, victim.as_ref().digest())
+            }
+            None => Vec::new(),
+        };
         let learned = if AttackSpec::LEARNED.iter().any(|l| l.name() == spec.name()) {
             let unit = opts.budget.spec(&robot).map_err(anyhow::Error::msg)?.unit;
             let nets = LearnedNets::shipped(robot.robot_dir(), &robot, unit, victim.as_ref().digest())?;
@@ -231,7 +243,7 @@ impl Prepared {
         } else {
             LearnedNets::default()
         };
-        Ok(Self { robot, spec, victim, mask, learned })
+        Ok(Self { robot, spec, victim, mask, learned, warnings })
     }
 
     fn setup(&self, opts: &RunOptions) -> Result<EvalSetup<'_>> {
@@ -269,7 +281,8 @@ pub fn run(opts: &RunOptions) -> Result<RunReport> {
     let setup = prepared.setup(opts)?;
     let (robot, spec, budget) = (&prepared.robot, prepared.spec, setup.budget);
     let (results, wall_s, threads) = run_timed(&setup, opts)?;
-    write_report(opts, robot, summarise(opts, robot, spec, budget, &results, wall_s, threads), &results)
+    let report = summarise(opts, robot, spec, budget, &results, wall_s, threads);
+    write_report(opts, robot, RunReport { warnings: prepared.warnings.clone(), ..report }, &results)
 }
 
 /// Runs shard `opts.sharding.shard` of the episodes and writes its partial; returns what it prints.
@@ -324,6 +337,7 @@ pub fn merge_shards(merged: &crate::shard::Merged) -> Result<String> {
         merged.wall_s,
         merged.threads,
     );
+    let report = RunReport { warnings: prepared.warnings.clone(), ..report };
     Ok(write_report(&opts, &prepared.robot, report, &results)?.text())
 }
 
@@ -421,6 +435,7 @@ pub(crate) fn summarise(
         threads,
         trace_digest: digest.value(),
         episodes,
+        warnings: Vec::new(),
     }
 }
 
@@ -517,6 +532,7 @@ impl RunReport {
             self.threads,
             self.trace_digest
         );
+        self.warnings.iter().for_each(|w| s.push_str(&format!("Warning: {w}\n")));
         s
     }
 }

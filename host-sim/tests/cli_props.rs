@@ -290,6 +290,7 @@ fn assert_in_range(cmd: &Command) {
         Command::Wcet { .. }
         | Command::Import(_)
         | Command::ExportPolicy(_)
+        | Command::Act(_)
         | Command::Plan(_)
         | Command::Merge(_)
         | Command::Serve => {}

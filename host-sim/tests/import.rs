@@ -273,3 +273,28 @@ fn an_imported_policy_runs_in_the_commands_that_take_a_victim() {
     let e = host_sim::analysis::Shipped::load_with("anymal", Some(img)).map(|s| s.victim.fixed().is_none());
     assert!(e.unwrap_or_else(|e| panic!("{e:#}")), "the fixture is an imported policy");
 }
+
+#[test]
+fn run_warns_of_a_mask_trained_against_another_victim_as_eval_does() {
+    let dir = temp_dir("mask-warning");
+    let image = dir.join("legged_gym.img");
+    import(&fixture().join("policy.import.toml"), &image).unwrap_or_else(|e| panic!("{e:#}"));
+    let mask = root().join("robots/anymal/mask.img");
+    let (img, m) = (image.to_str().unwrap(), mask.to_str().unwrap());
+    let args = ["run", "--robot", "anymal", "--policy", img, "--attack", "star", "--mask", m];
+    let text = host_sim(&[&args[..], &["--episodes", "1", "--control-steps", "5"]].concat())
+        .unwrap_or_else(|e| panic!("run: {e:#}"));
+    let (policy, _) = host_sim::victim::PolicyImage::read(&image).unwrap();
+    let unit = host_sim::robots::load_named("anymal").unwrap().attack_budget.unit;
+    let eval_says = host_sim::provenance::star_mask_warnings(&mask, unit, policy.as_ref().digest());
+    assert!(eval_says.iter().any(|w| w.contains("trained against another victim")), "{eval_says:?}");
+    for w in &eval_says {
+        assert!(text.contains(&format!("Warning: {w}")), "run does not say {w:?}:\n{text}");
+    }
+    // The shipped victim with its own mask: no warning.
+    let shipped = root().join("robots/anymal/victim.img");
+    let args = ["run", "--robot", "anymal", "--policy", shipped.to_str().unwrap(), "--attack", "star"];
+    let text = host_sim(&[&args[..], &["--mask", m, "--episodes", "1", "--control-steps", "5"]].concat())
+        .unwrap_or_else(|e| panic!("run: {e:#}"));
+    assert!(!text.contains("Warning:"), "{text}");
+}

@@ -211,7 +211,7 @@ fn prepare(opts: &EvalOptions, name: &str, unit: BudgetUnit) -> Result<Job> {
     let mask = resolve_mask(opts.mask.as_deref(), &crate::provenance::default_mask_path(&dir, unit), &robot)?;
     let warnings = match &mask {
         MaskChoice::Loaded { path, .. } => {
-            crate::provenance::warn_if_mismatched(path, "STAR mask", unit, victim.body.as_ref().digest())
+            crate::provenance::star_mask_warnings(path, unit, victim.body.as_ref().digest())
         }
         MaskChoice::Missing(_) => Vec::new(),
     };
