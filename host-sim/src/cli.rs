@@ -89,6 +89,9 @@ pub enum Command {
     Import(Box<crate::import::ImportOptions>),
     /// Export a weights image to `.safetensors` + an import spec (`import` gives it back).
     ExportPolicy(Box<crate::import::export::ExportOptions>),
+    /// A policy image's actions (and joint targets, Jacobian) on network inputs from a CSV,
+    /// to compare with the training framework's forward pass.
+    Act(Box<crate::act::ActOptions>),
     /// Scripts that run a command's shards on Slurm, Kubernetes or this machine, and merge
     /// them (`--resume DIR`: only the missing shards).
     Plan(Box<crate::shard::plan::PlanOptions>),
@@ -162,6 +165,7 @@ impl Command {
             Command::Import(o) => o.paths(),
             Command::Plan(_) | Command::Merge(_) | Command::Serve => Io::new(),
             Command::ExportPolicy(o) => o.paths(),
+            Command::Act(o) => o.paths(),
             Command::Wcet { json, policy, .. } => {
                 crate::paths::wcet_paths(json.as_deref(), policy.as_deref())
             }
@@ -227,6 +231,7 @@ pub fn execute(command: Command) -> anyhow::Result<String> {
         Command::Plan(opts) => crate::shard::plan::run(&opts)?,
         Command::Merge(opts) => crate::shard::run_merge(&opts)?,
         Command::ExportPolicy(opts) => crate::import::export::run(&opts)?,
+        Command::Act(opts) => crate::act::run(&opts)?,
         Command::Wcet { json, policy, mcu } => {
             crate::wcet::table(&crate::wcet::run(json.as_deref(), policy.as_deref(), mcu)?)
         }
