@@ -187,7 +187,10 @@ pub fn kind_of(path: &Path) -> Result<AdversaryKind, PpoError> {
     let bytes = read_file(path)?;
     decode_with(&bytes, path, |r| {
         r.header_in(MAGIC, 1..=VERSION, "adversary checkpoint")?;
-        Ok(read_config(r)?.kind)
+        let kind = read_config(r)?.kind;
+        // The CRC covered the rest (the state), which only `decode` reads.
+        r.pos = r.bytes.len();
+        Ok(kind)
     })
 }
 
