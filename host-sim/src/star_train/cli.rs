@@ -321,7 +321,7 @@ fn diagnose(o: &StarDiagnoseOptions) -> Result<String> {
     let (victim, _) = resolve_victim(o.victim.as_deref(), &robot)?;
     let digest = victim.as_ref().digest();
     let (state, source) = match o.checkpoint_path(robot.robot_dir()) {
-        Some(p) => (checkpoint::load(&p)?, p.display().to_string()),
+        Some(p) => (checkpoint::load(&p)?, crate::eval::inputs::shown(&p)),
         None => (StarTrainState::new(StarConfig::default(), digest)?, "a fresh run (seed 1)".into()),
     };
     if state.victim_digest != digest {

@@ -256,14 +256,18 @@ pub fn markdown(d: &Diagnosis, labels: &[String], title: &str) -> String {
          Per dimension i, `g_i = A (M_i - p_i) / T` is the policy gradient's estimate of dJ/dz_i \
          (positive: select dimension i more often); t = mean / standard error over all samples, \
          t/iter = t / sqrt(rollouts), what one iteration sees.\n\n\
-         | estimator | raw advantage SD | dims with g > 0 | t > 2 | t < -2 | mean t | mean t/iter |\n\
-         |---|---|---|---|---|---|---|\n",
+         | estimator | gamma | lambda | critic | fall bonus | raw advantage SD | dims with g > 0 | t > 2 | t < -2 | mean t | mean t/iter |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|\n",
         d.rollouts, d.active
     );
     for e in &d.signals {
         s.push_str(&format!(
-            "| {} | {:.3} | {} / {} | {} | {} | {:.2} | {:.3} |\n",
+            "| {} | {} | {} | {} | {} | {:.3} | {} / {} | {} | {} | {:.2} | {:.3} |\n",
             e.estimator.name,
+            e.estimator.gamma,
+            e.estimator.lambda,
+            if e.estimator.critic { "yes" } else { "no" },
+            e.estimator.fall_penalty,
             e.raw_advantage_sd,
             e.positive(),
             e.dims.len(),
