@@ -1,14 +1,71 @@
 #!/usr/bin/env bash
-# The whole test suite: installs the cross toolchain and QEMU if missing (Debian packages),
-# then runs every test, then the Cortex-M tests (MCU parity and cost, processor-in-the-loop),
-# which are #[ignore]d in a plain `cargo test` ("needs the Cortex-M toolchain") and run here
-# with --ignored, where a missing tool fails them instead of skipping; last, the PIL link's
+# The test suite, in two tiers:
+#
+#   bash scripts/test.sh [CARGO-TEST-ARGS...]           the full run (the README's)
+#   bash scripts/test.sh --quick [CARGO-TEST-ARGS...]   no cross builds, no QEMU
+#
+# The full run installs the cross toolchain and QEMU if missing (Debian packages), then runs
+# every test, then the Cortex-M tests (MCU parity and cost, processor-in-the-loop), which are
+# #[ignore]d in a plain `cargo test` ("needs the Cortex-M toolchain") and run here with
+# --ignored, where a missing tool fails them instead of skipping; last, the PIL link's
 # Python client (benches/peer/firmware_link.py) in a checked session with `host-sim serve`.
+#
+# --quick runs all of that except what needs the cross toolchain or QEMU: no
+# install-cross.sh, no --ignored MCU and PIL tests (the Python client's check still runs,
+# with `host-sim serve`, when python3 is installed). About 3 minutes on 2 cores with a warm
+# build.
+#
+# Other arguments go to the first `cargo test` (the workspace's tests), as before. Both
+# tiers end with the wall time of the slowest test binaries (each binary timed by
+# scripts/timed-test.sh, cargo's test runner here) and of the Python client's check, and name
+# the tests libtest saw running for over 60 seconds.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash scripts/install-cross.sh
-cargo test --workspace --locked "$@"
-cargo test -p integration-tests --locked --test mcu_parity --test pil -- --ignored
+
+quick=0
+args=()
+for a in "$@"; do
+  if [ "$a" = "--quick" ]; then quick=1; else args+=("$a"); fi
+done
+
+t_start=$(date +%s)
+times="$(mktemp)"
+log="$(mktemp)"
+trap 'summary; rm -f "$times" "$log"' EXIT
+export STAR_TEST_TIMES="$times"
+runner=(--config "target.'cfg(all())'.runner = ['bash', '$PWD/scripts/timed-test.sh']")
+
+# `cargo test` with the timing runner, its output kept for the summary; `phase` labels the
+# binaries' times.
+timed_cargo_test() {
+  local phase="$1"
+  shift
+  STAR_TEST_PHASE="$phase" cargo test "${runner[@]}" "$@" 2>&1 | tee -a "$log"
+}
+
+summary() {
+  echo
+  echo "== slowest test binaries (wall s; whole run $(( $(date +%s) - t_start )) s)"
+  sort -rn "$times" | head -n 12 | awk '{ printf "%8.1f  %s\n", $1, substr($0, index($0, $2)) }'
+  if grep -q "has been running for over 60 seconds" "$log"; then
+    echo "tests libtest saw running for over 60 s:"
+    grep -o "test .* has been running for over 60 seconds" "$log" | sed 's/^test /  /; s/ has been.*//' | sort -u
+  fi
+}
+
+if [ "$quick" -eq 0 ]; then
+  bash scripts/install-cross.sh
+fi
+timed_cargo_test workspace --workspace --locked ${args[@]+"${args[@]}"}
+if [ "$quick" -eq 0 ]; then
+  timed_cargo_test cortex-m -p integration-tests --locked --test mcu_parity --test pil -- --ignored
+fi
 # host-sim itself, in the dev profile (the tests above built it, unless they were filtered).
 cargo build --locked -q -p host-sim
-python3 benches/peer/firmware_link.py --smoke "${CARGO_TARGET_DIR:-target}/debug/host-sim"
+if [ "$quick" -eq 1 ] && ! command -v python3 >/dev/null; then
+  echo "WARNING: python3 is not installed: the PIL link's Python client was not checked (the full run installs it)"
+else
+  t0=$(date +%s%N)
+  python3 benches/peer/firmware_link.py --smoke "${CARGO_TARGET_DIR:-target}/debug/host-sim"
+  echo "$(( ($(date +%s%N) - t0) / 1000000 ))" | awk '{ printf "%.1f python firmware_link.py --smoke\n", $1 / 1000 }' >>"$times"
+fi

@@ -2,10 +2,14 @@
 //! replayed over their committed corpus (`firmware/fuzz/corpus/<target>/`) in every
 //! `cargo test`: inputs that once found a bug stay regression tests on the stable toolchain.
 //!
-//! With `STAR_RECORD_CORPUS=<dir>` set, [`write_seed_corpus`] also writes the seeds that are
-//! not link sessions: every message payload of `tests/link_bytes.rs`'s layouts, the shipped
-//! ANYmal victim and Aliengo mask images and small truncations of them. (The session and
-//! frame-decoder seeds are recorded by `tests/link.rs` under the same variable.)
+//! [`the_seed_corpus_is_committed`]: the seeds that are not link sessions (every message
+//! payload of `tests/link_bytes.rs`'s layouts, the shipped ANYmal victim and Aliengo mask
+//! images and small truncations of them, a small shaped image), made by today's encoders,
+//! are in the committed corpus byte for byte, so a changed layout or image fails here until
+//! the corpus is recorded again. With `STAR_RECORD_CORPUS=<dir>` set, it writes them into
+//! `<dir>` first (`STAR_RECORD_CORPUS=$PWD/firmware/fuzz/corpus` records them again). (The
+//! session and frame-decoder seeds are recorded by `tests/link.rs` under the same
+//! variable.)
 
 use std::path::{Path, PathBuf};
 
@@ -14,10 +18,12 @@ use std::path::{Path, PathBuf};
 mod targets;
 
 use firmware::attack::iterative::{Iterative, Method};
+use firmware::attack::star::MaskBody;
 use firmware::attack::{AttackSpec, BudgetUnit};
 use firmware::link::msg::*;
 use firmware::obs::{Observation, Perturbation, OBS_DIM};
 use firmware::pd::PdGains;
+use firmware::policy::VictimBody;
 
 fn corpus_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/corpus")
@@ -54,14 +60,62 @@ fn payload(f: impl Fn(&mut [u8]) -> usize) -> Vec<u8> {
 }
 
 #[test]
-fn write_seed_corpus() {
-    let Some(out) = std::env::var_os("STAR_RECORD_CORPUS") else { return };
-    let out = Path::new(&out);
-    let write = |target: &str, name: &str, bytes: &[u8]| {
-        let d = out.join(target);
-        std::fs::create_dir_all(&d).unwrap();
-        std::fs::write(d.join(name), bytes).unwrap();
-    };
+fn the_seed_corpus_is_committed() {
+    let dir = corpus_dir();
+    if let Some(out) = std::env::var_os("STAR_RECORD_CORPUS") {
+        let robots = Path::new(env!("CARGO_MANIFEST_DIR")).join("../robots");
+        let victim = std::fs::read(robots.join("anymal/victim.img")).unwrap();
+        let mask = std::fs::read(robots.join("aliengo/mask.img")).unwrap();
+        for (target, name, bytes) in seed_corpus(&victim, &mask) {
+            let d = Path::new(&out).join(target);
+            std::fs::create_dir_all(&d).unwrap();
+            std::fs::write(d.join(name), bytes).unwrap();
+        }
+    }
+    // The image seeds are the shipped images of the day they were recorded: today's parser
+    // must read them, and the truncations must be theirs.
+    let read = |name: &str| std::fs::read(dir.join("image_parse").join(name)).unwrap();
+    let (victim, mask) = (read("anymal-victim.img"), read("aliengo-mask.img"));
+    assert!(firmware::image::parse::<VictimBody>(aligned(&victim).get()).is_ok(), "anymal-victim.img");
+    assert!(firmware::image::parse::<MaskBody>(aligned(&mask).get()).is_ok(), "aliengo-mask.img");
+    let seeds = seed_corpus(&victim, &mask);
+    assert!(seeds.len() >= 13, "{} seeds", seeds.len());
+    let stale: Vec<String> = seeds
+        .iter()
+        .filter(|(target, name, bytes)| {
+            std::fs::read(dir.join(target).join(name)).ok().as_ref() != Some(bytes)
+        })
+        .map(|(target, name, _)| format!("{target}/{name}"))
+        .collect();
+    assert!(
+        stale.is_empty(),
+        "seeds missing from or different in {}: {stale:?} (record them: STAR_RECORD_CORPUS=$PWD/firmware/fuzz/corpus cargo test -p star-firmware --test fuzz_corpus)",
+        dir.display()
+    );
+}
+
+/// `bytes` copied to a 4-byte aligned start (the image parser views weights in place).
+struct Aligned(Vec<u8>, usize, usize);
+
+impl Aligned {
+    fn get(&self) -> &[u8] {
+        &self.0[self.1..self.1 + self.2]
+    }
+}
+
+fn aligned(bytes: &[u8]) -> Aligned {
+    let mut raw = vec![0u8; bytes.len() + 4];
+    let off = raw.as_ptr().align_offset(4).min(3);
+    raw[off..off + bytes.len()].copy_from_slice(bytes);
+    Aligned(raw, off, bytes.len())
+}
+
+/// The seeds: target, file name, bytes (`victim` and `mask`: the image seeds, an ANYmal
+/// victim image and an Aliengo mask image).
+fn seed_corpus(victim: &[u8], mask: &[u8]) -> Vec<(&'static str, String, Vec<u8>)> {
+    let mut out = Vec::new();
+    let mut write =
+        |target: &'static str, name: &str, bytes: &[u8]| out.push((target, name.to_string(), bytes.to_vec()));
     // messages: selector byte (`targets::messages`: its value mod 8 picks the decoder), payload.
     let obs = Observation::from_array(&core::array::from_fn(|i| i as f32 * 0.25));
     let begin = BeginMsg {
@@ -91,14 +145,12 @@ fn write_seed_corpus() {
         write("messages", name, &[&[sel][..], &p].concat());
     }
     // image_parse: one real victim, one real mask, and small truncations.
-    let robots = Path::new(env!("CARGO_MANIFEST_DIR")).join("../robots");
-    let victim = std::fs::read(robots.join("anymal/victim.img")).unwrap();
-    let mask = std::fs::read(robots.join("aliengo/mask.img")).unwrap();
-    write("image_parse", "anymal-victim.img", &victim);
-    write("image_parse", "aliengo-mask.img", &mask);
+    write("image_parse", "anymal-victim.img", victim);
+    write("image_parse", "aliengo-mask.img", mask);
     write("image_parse", "victim-header-60", &victim[..60]);
     write("image_parse", "mask-header-600", &mask[..600]);
     write("image_parse", "shaped_elu_5_7_3.img", &small_shaped_image());
+    out
 }
 
 /// A 5 -> 7 -> 3 ELU network on a 5-value layout (up axis, height, a command), as a shaped

@@ -4,7 +4,6 @@
 //! 2.5 ms one), under the class's cost model ([`crate::mcu::cost`]); then the same for the
 //! deployable image (victim + STAR only).
 //!
-use std::fs;
 use std::path::Path;
 use std::time::Duration;
 
@@ -14,7 +13,7 @@ use firmware::image::ImageBody;
 use firmware::policy::VictimBody;
 use serde::Serialize;
 
-use crate::mcu::board::{build_board, build_deploy, elf_sizes, write_board_images};
+use crate::mcu::board::{build_board, build_deploy, elf_sizes, write_board_images, write_if_changed};
 use crate::mcu::cost::{macs_of, CostModel, BUDGET_US, FAST_PERIOD_US};
 use crate::mcu::qemu::{board_systick_mhz, parse_board_output, parse_deploy_output, run_qemu, BoardRow};
 use crate::mcu::Mcu;
@@ -149,15 +148,20 @@ struct OnBoard {
 
 /// Puts `policy` on the board: a victim image (format 1) replaces the stand-in victim, so
 /// every attack row runs on it; a shaped image becomes `imported.img` (the `imported`
-/// rows). Without one, the stand-ins alone.
+/// rows). Without one, the stand-ins alone, and an empty `imported.img` (no imported policy
+/// to the board's build script, as a missing one; an empty file rather than none, so that
+/// the next build for the same images finds nothing changed).
 fn place_policy(images: &Path, policy: Option<&Path>) -> Result<OnBoard> {
     let imported = images.join("imported.img");
-    let _ = fs::remove_file(&imported);
     let mut on = OnBoard { imported_macs: 0, weights_bytes: BOARD_WEIGHTS_BYTES };
-    let Some(path) = policy else { return Ok(on) };
+    let Some(path) = policy else {
+        write_if_changed(&imported, &[])?;
+        return Ok(on);
+    };
     let bytes = crate::image_io::ImageBytes::read(path)?;
     if bytes.parse::<VictimBody>().is_ok() {
-        crate::image_io::write_atomic(&images.join("victim.img"), bytes.bytes())?;
+        write_if_changed(&imported, &[])?;
+        write_if_changed(&images.join("victim.img"), bytes.bytes())?;
         return Ok(on);
     }
     let image = firmware::shaped_image::parse(bytes.bytes()).map_err(|e| {
@@ -165,7 +169,7 @@ fn place_policy(images: &Path, policy: Option<&Path>) -> Result<OnBoard> {
     })?;
     firmware::imported::ImportedPolicy::new(&image.parts)
         .map_err(|e| anyhow::anyhow!("{}: the firmware cannot run it: {e}", path.display()))?;
-    crate::image_io::write_atomic(&imported, bytes.bytes())?;
+    write_if_changed(&imported, bytes.bytes())?;
     on.imported_macs = image.parts.shape.macs() as u64;
     on.weights_bytes += bytes.bytes().len() as u64;
     Ok(on)

@@ -6,8 +6,9 @@
 //! real firmware are refused, counted and leave it running; a stalled link, a killed QEMU,
 //! a missing QEMU or image are clear errors, and no QEMU process outlives its link.
 //!
-//! Needs the cross toolchain and QEMU (scripts/install-cross.sh). Without them the tests
-//! say loudly that they skipped; with STAR_REQUIRE_CROSS=1 (CI) a missing tool fails them.
+//! Needs the cross toolchain and QEMU (scripts/install-cross.sh), so every test is
+//! `#[ignore]`d: `cargo test` lists them as ignored (never as passed), and scripts/test.sh
+//! runs them with `--ignored`, where a missing tool fails them (`board::require_cross`).
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -59,9 +60,7 @@ fn pil_opts(attack: &str, episodes: u32) -> PilOptions {
 #[test]
 #[ignore = "needs the Cortex-M toolchain"]
 fn pil_trajectories_equal_the_native_run_bit_for_bit() {
-    if !board::cross_available_or_skip("pil parity") {
-        return;
-    }
+    board::require_cross("pil parity");
     for (attack, episodes) in [("none", 2), ("star", 1), ("pgd", 1)] {
         let t0 = Instant::now();
         let report = pil::run(&pil_opts(attack, episodes)).unwrap();
@@ -102,9 +101,7 @@ fn flailing_victim() -> PathBuf {
 #[test]
 #[ignore = "needs the Cortex-M toolchain"]
 fn parity_holds_through_falls_and_restarts() {
-    if !board::cross_available_or_skip("pil parity with falls") {
-        return;
-    }
+    board::require_cross("pil parity with falls");
     let victim = flailing_victim();
     let mut native = RunOptions::new("anymal");
     native.policy = victim.display().to_string();
@@ -127,9 +124,7 @@ fn parity_holds_through_falls_and_restarts() {
 #[test]
 #[ignore = "needs the Cortex-M toolchain"]
 fn timing_mode_counts_deadline_misses_of_an_overrunning_attack() {
-    if !board::cross_available_or_skip("pil timing") {
-        return;
-    }
+    board::require_cross("pil timing");
     let mut o = pil_opts("eot-pgd-20,none", 1);
     o.control_steps = 12;
     o.timing = true;
@@ -195,9 +190,7 @@ fn gone(pid: u32) -> bool {
 #[test]
 #[ignore = "needs the Cortex-M toolchain"]
 fn bad_frames_to_the_real_firmware_are_refused_counted_and_harmless() {
-    if !board::cross_available_or_skip("pil bad frames") {
-        return;
-    }
+    board::require_cross("pil bad frames");
     let (mut clean, robot) = session(Duration::from_secs(5));
     let (mut link, _) = session(Duration::from_secs(5));
     let obs = first_obs(&robot);
@@ -238,9 +231,7 @@ fn bad_frames_to_the_real_firmware_are_refused_counted_and_harmless() {
 #[test]
 #[ignore = "needs the Cortex-M toolchain"]
 fn a_stalled_link_times_out_and_qemu_is_killed() {
-    if !board::cross_available_or_skip("pil stall") {
-        return;
-    }
+    board::require_cross("pil stall");
     let (mut link, robot) = session(Duration::from_millis(400));
     let pid = link.pid();
     // A header that promises 1000 payload bytes which never come: the firmware waits for
@@ -259,9 +250,7 @@ fn a_stalled_link_times_out_and_qemu_is_killed() {
 #[test]
 #[ignore = "needs the Cortex-M toolchain"]
 fn qemu_dying_mid_run_is_reported_with_its_cause() {
-    if !board::cross_available_or_skip("pil kill") {
-        return;
-    }
+    board::require_cross("pil kill");
     let (mut link, robot) = session(Duration::from_secs(5));
     let obs = first_obs(&robot);
     link.sensor(0, &obs).unwrap();
@@ -280,9 +269,7 @@ fn qemu_dying_mid_run_is_reported_with_its_cause() {
 #[test]
 #[ignore = "needs the Cortex-M toolchain"]
 fn missing_qemu_missing_image_and_a_broken_image_are_clear_errors() {
-    if !board::cross_available_or_skip("pil harness errors") {
-        return;
-    }
+    board::require_cross("pil harness errors");
     let mut cfg = QemuConfig::new(&elf());
     cfg.qemu = "/nonexistent/qemu-system-arm".into();
     let e = FirmwareLink::qemu(&cfg).err().unwrap();

@@ -48,13 +48,24 @@ pub fn stand_in_images() -> Vec<(&'static str, Vec<u8>)> {
     ]
 }
 
-/// Writes the stand-in images the board embeds; returns their folder.
+/// Writes the stand-in images the board embeds ([`write_if_changed`]); returns their folder.
 pub fn write_board_images(dir: &Path) -> Result<PathBuf> {
     fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     for (name, bytes) in stand_in_images() {
-        crate::image_io::write_atomic(&dir.join(name), &bytes)?;
+        write_if_changed(&dir.join(name), &bytes)?;
     }
     Ok(dir.to_path_buf())
+}
+
+/// Writes `bytes` to the board image `path` (atomically) unless it holds them already: an
+/// unchanged image keeps its modification time, so the board's build script
+/// (`rerun-if-changed`) and cargo leave the last build of the board program as it is
+/// instead of building it again for the same bytes.
+pub fn write_if_changed(path: &Path, bytes: &[u8]) -> Result<()> {
+    if fs::read(path).is_ok_and(|old| old == bytes) {
+        return Ok(());
+    }
+    crate::image_io::write_atomic(path, bytes).with_context(|| format!("writing {}", path.display()))
 }
 
 /// The cross tools the board build and run need, and where they come from.
@@ -81,14 +92,6 @@ pub fn require_cross(test: &str) {
         "{test} needs the Cortex-M cross toolchain and QEMU; missing: {} (run scripts/install-cross.sh)",
         missing.join(" ")
     );
-}
-
-/// [`require_cross`], for tests written as `if !cross_available_or_skip(..) { return }`:
-/// always true when it returns (it panics when a tool is missing: the tests that call it
-/// are ignored unless asked for, so a missing tool is a failure, not a skip).
-pub fn cross_available_or_skip(test: &str) -> bool {
-    require_cross(test);
-    true
 }
 
 fn on_path(bin: &str) -> bool {
