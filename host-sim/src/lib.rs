@@ -34,6 +34,7 @@ pub mod sim;
 pub mod star_study;
 pub mod star_train;
 pub mod stats;
+pub mod timing;
 pub mod trace_csv;
 pub mod victim;
 pub mod wcet;

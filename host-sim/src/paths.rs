@@ -354,7 +354,7 @@ impl CommandPaths for EvalOptions {
             mask_input(&mut io, "--mask", self.mask.as_deref(), dir.join(MASK_FILE));
             let out = match &self.out {
                 Some(d) if self.robot == "all" => d.join(name),
-                other => default_out(other.as_deref(), name),
+                other => default_out(other.as_deref(), name, self.victim.as_deref()),
             };
             for unit in [BudgetUnit::Raw, BudgetUnit::Normalised] {
                 let stem = crate::eval::table_stem(unit);
@@ -379,7 +379,7 @@ impl CommandPaths for StudyOptions {
         }
         io.outputs_in(
             "--out",
-            &default_out(self.out.as_deref(), &self.robot),
+            &default_out(self.out.as_deref(), &self.robot, self.victim.as_deref()),
             &["star_study.md", "star_study.json"],
         );
         io
@@ -510,7 +510,11 @@ impl CommandPaths for heatmap::HeatmapOptions {
         if let Some(v) = self.victim.as_deref().filter(|v| *v != "nominal") {
             io.input("--victim", v);
         }
-        io.outputs_in("--out", &default_out(self.out.as_deref(), &self.robot), &heatmap::OUTPUTS);
+        io.outputs_in(
+            "--out",
+            &default_out(self.out.as_deref(), &self.robot, self.victim.as_deref()),
+            &heatmap::OUTPUTS,
+        );
         io
     }
 }
@@ -522,7 +526,7 @@ impl CommandPaths for motion::MotionOptions {
         let outputs = self.outputs();
         io.outputs_in(
             "--out",
-            &default_out(self.out.as_deref(), &self.robot),
+            &default_out(self.out.as_deref(), &self.robot, None),
             &outputs.each_ref().map(String::as_str),
         );
         io
@@ -535,7 +539,11 @@ impl CommandPaths for plant::PlantOptions {
         robot_toml(&mut io, &self.robot);
         victim_input(&mut io, "--policy", self.policy.as_deref(), robot_dir(&self.robot).join(VICTIM_FILE));
         io.input_opt("--sensors", self.sensors.as_ref());
-        io.outputs_in("--out", &default_out(self.out.as_deref(), &self.robot), &plant::OUTPUTS);
+        io.outputs_in(
+            "--out",
+            &default_out(self.out.as_deref(), &self.robot, self.policy.as_deref()),
+            &plant::OUTPUTS,
+        );
         io
     }
 }
@@ -555,7 +563,7 @@ impl CommandPaths for sweep::SweepOptions {
     fn paths(&self) -> Io {
         let mut io = Io::new();
         shipped_inputs(&mut io, &self.robot);
-        io.outputs_in("--out", &default_out(self.out.as_deref(), &self.robot), &sweep::OUTPUTS);
+        io.outputs_in("--out", &default_out(self.out.as_deref(), &self.robot, None), &sweep::OUTPUTS);
         io
     }
 }

@@ -92,12 +92,16 @@ pub fn run(o: &ReproduceOptions) -> Result<String> {
     let _ = writeln!(
         index,
         "\nNot regenerated here: the Cortex-M4F timing table (`host-sim wcet`, needs the cross toolchain) and \
-         the processor-in-the-loop runs (`host-sim pil`).\n\nWall time of this run: {:.0} s.",
-        started.elapsed().as_secs_f64()
+         the processor-in-the-loop runs (`host-sim pil`)."
     );
     crate::image_io::write_atomic(&out.join("README.md"), index.as_bytes())
         .with_context(|| format!("writing {}", out.join("README.md").display()))?;
-    Ok(index)
+    let wall_s = started.elapsed().as_secs_f64();
+    crate::timing::write(&out, "reproduce", wall_s, o.threads.unwrap_or_else(rayon::current_num_threads))?;
+    Ok(format!(
+        "{index}\nWall time of this run: {wall_s:.0} s ({}).\n",
+        crate::timing::path(&out, "reproduce").display()
+    ))
 }
 
 fn robot_results(o: &ReproduceOptions, robot: &str, dir: &Path, b: PairedRuns) -> Result<Vec<Entry>> {

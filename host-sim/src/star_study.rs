@@ -51,7 +51,8 @@ pub struct StudyOptions {
     /// Episodes, their length, seed and threads (as `host-sim eval`).
     #[command(flatten)]
     pub runs: PairedRuns,
-    /// Output folder (default: results/<robot>/).
+    /// Output folder (default: results/<robot>/ for the shipped victim,
+    /// NAME-results/<robot>/ beside a policy image NAME.img).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Victim weights image (a victim or an imported policy), or `nominal` (default:
@@ -304,7 +305,8 @@ fn finish(o: &StudyOptions, inputs: &Inputs, episodes: &[Vec<StudyEpisode>]) -> 
         command,
         rows,
     };
-    let out = o.out.clone().unwrap_or_else(|| crate::workspace::root().join("results").join(&robot.name));
+    crate::analysis::announce_out(o.out.as_deref(), &robot.name, o.victim.as_deref());
+    let out = crate::analysis::default_out(o.out.as_deref(), &robot.name, o.victim.as_deref());
     write(&study, &out)?;
     Ok(study)
 }

@@ -40,7 +40,8 @@ pub struct HeatmapOptions {
     /// Run seed, as `host-sim eval`; any u64.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Output folder (default: results/<robot>/): heatmap.png, heatmap.json.
+    /// Output folder (default: results/<robot>/ for the shipped victim,
+    /// NAME-results/<robot>/ beside a policy image NAME.img): heatmap.png, heatmap.json.
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Victim weights image (a victim or an imported policy), or `nominal` (default:
@@ -97,7 +98,7 @@ pub fn run(o: &HeatmapOptions) -> Result<serde_json::Value> {
     let s = Shipped::load_with(&o.robot, o.victim.as_deref())?;
     let spec = o.budget.spec(&s.robot).map_err(anyhow::Error::msg)?;
     let budget = s.victim.as_ref().budget(&spec);
-    let dir = out_dir(o.out.as_deref(), &s.robot.name)?;
+    let dir = out_dir(o.out.as_deref(), &s.robot.name, o.victim.as_deref())?;
     let groups = display_groups(&s.layout);
     let order: Vec<usize> = groups.iter().flat_map(|g| g.dims.clone()).collect();
     let mut separators = Vec::new();

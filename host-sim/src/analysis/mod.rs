@@ -56,14 +56,46 @@ impl Shipped {
     }
 }
 
-/// `--out DIR` or `results/<robot>/`.
-pub fn default_out(out: Option<&Path>, robot: &str) -> PathBuf {
-    out.map(Path::to_path_buf).unwrap_or_else(|| crate::workspace::root().join("results").join(robot))
+/// `--out DIR`; without it `results/<robot>/` for the shipped victim (`policy` none, or an
+/// image under `robots/`), and for any other policy the folder named for it
+/// ([`policy_results_dir`]): nothing of a user's lands among the shipped results.
+pub fn default_out(out: Option<&Path>, robot: &str, policy: Option<&str>) -> PathBuf {
+    match out {
+        Some(dir) => dir.to_path_buf(),
+        None => policy_results_dir(robot, policy)
+            .unwrap_or_else(|| crate::workspace::root().join("results").join(robot)),
+    }
 }
 
-/// [`default_out`], created.
-pub fn out_dir(out: Option<&Path>, robot: &str) -> Result<PathBuf> {
-    let dir = default_out(out, robot);
+/// Where the outputs for a policy other than the shipped ones go without `--out`: beside
+/// the image `DIR/NAME.img`, the folder `DIR/NAME-results/<robot>/`; for the stand-in
+/// `nominal`, `target/nominal-results/<robot>/`. `None` for no policy or an image under
+/// `robots/` (the shipped victims and what ships beside them).
+pub fn policy_results_dir(robot: &str, policy: Option<&str>) -> Option<PathBuf> {
+    let policy = policy?;
+    if policy == "nominal" {
+        return Some(crate::workspace::root().join("target/nominal-results").join(robot));
+    }
+    let path = Path::new(policy);
+    let shipped = crate::robots::robots_dir().canonicalize().ok();
+    if shipped.is_some_and(|r| path.canonicalize().is_ok_and(|p| p.starts_with(r))) {
+        return None;
+    }
+    let name = path.file_stem().map_or_else(|| "policy".into(), |s| s.to_string_lossy().into_owned());
+    Some(path.with_file_name(format!("{name}-results")).join(robot))
+}
+
+/// Says on stderr where the outputs go when `--out` was not given for a user's policy.
+pub fn announce_out(out: Option<&Path>, robot: &str, policy: Option<&str>) {
+    if let (None, Some(dir), Some(p)) = (out, policy_results_dir(robot, policy), policy) {
+        eprintln!("writing into {} (the folder for {p}; --out DIR for another)", dir.display());
+    }
+}
+
+/// [`default_out`], created (and [`announce_out`]).
+pub fn out_dir(out: Option<&Path>, robot: &str, policy: Option<&str>) -> Result<PathBuf> {
+    let dir = default_out(out, robot, policy);
+    announce_out(out, robot, policy);
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     Ok(dir)
 }

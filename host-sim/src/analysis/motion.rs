@@ -185,7 +185,7 @@ pub fn run(o: &MotionOptions) -> Result<Vec<Sequence>> {
     let s = Shipped::load(&o.robot)?;
     let spec = o.budget.spec(&s.robot).map_err(anyhow::Error::msg)?;
     let budget = s.victim.as_ref().budget(&spec);
-    let dir = out_dir(o.out.as_deref(), &s.robot.name)?;
+    let dir = out_dir(o.out.as_deref(), &s.robot.name, None)?;
     // The search's STAR run is the figure's: it is not simulated again.
     let (episode, star) = match o.find_fall.map(|n| first_fall(&s, o, n, &budget)).transpose()?.flatten() {
         Some((k, star)) => (k, star),

@@ -43,7 +43,8 @@ pub struct PlantOptions {
     /// Episodes per variation, their length, seed and threads (as `host-sim eval`).
     #[command(flatten)]
     pub runs: PairedRuns,
-    /// Output folder (default: results/<robot>/).
+    /// Output folder (default: results/<robot>/ for the shipped victim,
+    /// NAME-results/<robot>/ beside a policy image NAME.img).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// No progress bar.
@@ -260,7 +261,7 @@ pub fn run(o: &PlantOptions) -> Result<PlantReport> {
         runs: o.runs,
         rows,
     };
-    let out = out_dir(o.out.as_deref(), &robot.name)?;
+    let out = out_dir(o.out.as_deref(), &robot.name, o.policy.as_deref())?;
     write_json(&out.join("plant.json"), &report.to_json())?;
     crate::image_io::write_atomic(&out.join("plant.md"), report.markdown().as_bytes())
         .with_context(|| format!("writing {}", out.join("plant.md").display()))?;

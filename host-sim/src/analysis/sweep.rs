@@ -215,7 +215,7 @@ fn write_outputs(
     eps_list: &[f32],
     points: &[Point],
 ) -> Result<()> {
-    let dir = out_dir(o.out.as_deref(), &s.robot.name)?;
+    let dir = out_dir(o.out.as_deref(), &s.robot.name, None)?;
     let command = format!(
         "host-sim sweep --robot {} --eps {} --eps-unit {} --episodes {} --control-steps {} --seed {}",
         s.robot.name,

@@ -5,7 +5,7 @@
 //! original vs defended) and, when the shipped defense curve exists, `defense_curve.png`.
 //!
 //! `defense.json`: `robot, eps, eps_unit, episodes, control_steps, seed, mask, command,
-//! wall_s, threads, victims {original, defended}`, `rows[]` with `method, attack, steps,
+//! victims {original, defended}`, `rows[]` with `method, attack, steps,
 //! name` and, for `original` and `defended` each, `reward`, `velocity_mps` and
 //! `fall_rate_pct` as `{mean, median, sd}` over episodes plus the per-episode values
 //! (`episode_rewards`, `episode_velocities_mps`, `episode_fall_rate_pct`), and `summary`
@@ -54,7 +54,8 @@ pub struct DefendEvalOptions {
     /// Episodes, control steps, seed and threads (both victims run the same paired rows).
     #[command(flatten)]
     pub runs: PairedRuns,
-    /// Output folder (default: results/<robot>/).
+    /// Output folder (default: results/<robot>/ for the shipped victim,
+    /// NAME-results/<robot>/ beside a policy image NAME.img).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// The defense learning curve to draw (default: robots/<robot>/training/defended_curve.csv,
@@ -89,9 +90,19 @@ impl DefendEvalOptions {
             .into_vec()
     }
 
-    /// The output folder: `--out`, or results/<robot>/.
+    /// The output folder: `--out`, or results/<robot>/ for the shipped victims, or the
+    /// folder named for a user's defended (else original) policy
+    /// ([`crate::analysis::default_out`]).
     pub fn out_dir(&self) -> PathBuf {
-        self.out.clone().unwrap_or_else(|| crate::workspace::root().join("results").join(&self.robot))
+        crate::analysis::default_out(self.out.as_deref(), &self.robot, self.user_policy())
+    }
+
+    /// The defended policy if it is not a shipped image, else the original if it is not.
+    fn user_policy(&self) -> Option<&str> {
+        [self.defended.as_deref(), self.original.as_deref()]
+            .into_iter()
+            .flatten()
+            .find(|p| crate::analysis::policy_results_dir(&self.robot, Some(p)).is_some())
     }
 
     /// The files written into the output folder.
@@ -233,8 +244,6 @@ impl DefenseReport {
             "defense": self.defense,
             "notes": self.notes,
             "command": self.command,
-            "wall_s": self.wall_s,
-            "threads": self.threads,
             "victims": { "original": self.original.source, "defended": self.defended.source },
             "rows": rows,
             "summary": {
@@ -525,6 +534,7 @@ fn finish(
         threads,
     };
     let out = o.out_dir();
+    crate::analysis::announce_out(o.out.as_deref(), &robot.name, o.user_policy());
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let write = |name: &str, text: &str| {
         let p = out.join(name);
@@ -533,6 +543,8 @@ fn finish(
     let [json, md, boxplot, curve_file] = o.outputs();
     write(&json, &serde_json::to_string_pretty(&report.to_json())?)?;
     write(&md, &report.markdown())?;
+    crate::timing::write(&out, &o.stem, report.wall_s, report.threads)?;
+    eprintln!("defend-eval: {:.1} s wall ({} threads)", report.wall_s, report.threads);
     report.boxplot(&out.join(boxplot))?;
     let curve = o.curve.clone().unwrap_or_else(|| dir.join("training").join(CURVE_FILE));
     if curve.is_file() {

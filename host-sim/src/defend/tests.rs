@@ -231,12 +231,12 @@ fn defense_eval_writes_the_documented_fields() {
     for key in ["robot", "eps_unit", "mask", "command"] {
         assert!(v[key].is_string(), "{key}");
     }
-    for key in ["eps", "wall_s"] {
-        assert!(v[key].is_f64(), "{key}");
-    }
-    for key in ["episodes", "control_steps", "seed", "threads"] {
+    assert!(v["eps"].is_f64());
+    for key in ["episodes", "control_steps", "seed"] {
         assert!(v[key].is_u64(), "{key}");
     }
+    assert!(v["wall_s"].is_null() && v["threads"].is_null(), "timing is not in the tracked JSON");
+    assert!(crate::timing::path(&dir, "defense").is_file());
     assert!(v["victims"]["original"].is_string() && v["victims"]["defended"].is_string());
     let rows = v["rows"].as_array().unwrap();
     assert_eq!(

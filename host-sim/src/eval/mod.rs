@@ -76,8 +76,9 @@ pub struct EvalOptions {
     /// Also write every robot's report here as one JSON document `{"robots": [...]}`.
     #[arg(long)]
     pub json: Option<PathBuf>,
-    /// Output folder for attacks.md/.csv/.json (default: results/<robot>/; with --robot all,
-    /// DIR/<robot>/).
+    /// Output folder for attacks.md/.csv/.json (default: results/<robot>/ for the shipped
+    /// victim, NAME-results/<robot>/ beside a --victim image NAME.img; with --robot all,
+    /// DIR/<robot>/). Wall times go to the terminal and the ignored attacks_*.timing.json.
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// No progress bar.
@@ -220,7 +221,10 @@ fn prepare(opts: &EvalOptions, name: &str, unit: BudgetUnit) -> Result<Job> {
     let out = match &opts.out {
         Some(d) if opts.robot == "all" => d.join(name),
         Some(d) => d.clone(),
-        None => crate::workspace::root().join("results").join(name),
+        None => {
+            crate::analysis::announce_out(None, name, opts.victim.as_deref());
+            crate::analysis::default_out(None, name, opts.victim.as_deref())
+        }
     };
     let budget =
         BudgetArgs { eps_unit: Some(unit), ..opts.budget }.spec(&robot).map_err(anyhow::Error::msg)?;
@@ -313,12 +317,15 @@ fn progress_bar(quiet: bool, len: u64) -> indicatif::ProgressBar {
     bar
 }
 
-/// Writes STEM.md, STEM.csv and STEM.json into `dir` (created if needed).
+/// Writes STEM.md, STEM.csv and STEM.json into `dir` (created if needed), the same bytes
+/// on every run of the same command, and the wall time to the ignored STEM.timing.json
+/// ([`crate::timing`]).
 pub fn write_files(report: &RobotEval, dir: &Path, stem: &str) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     write_text(&dir.join(format!("{stem}.md")), &table::markdown(report))?;
     write_text(&dir.join(format!("{stem}.csv")), &table::csv(report))?;
-    write_text(&dir.join(format!("{stem}.json")), &serde_json::to_string_pretty(&report.to_json())?)
+    write_text(&dir.join(format!("{stem}.json")), &serde_json::to_string_pretty(&report.to_json())?)?;
+    crate::timing::write(dir, stem, report.wall_s, report.threads)
 }
 
 fn write_text(path: &Path, text: &str) -> Result<()> {

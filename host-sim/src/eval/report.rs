@@ -211,8 +211,6 @@ impl RobotEval {
             "victim": self.victim,
             "mask": self.mask,
             "command": self.command,
-            "wall_s": self.wall_s,
-            "threads": self.threads,
             "rows": rows,
             "significance": tests,
             "paper_rank_agreement": self.paper_agreement.map(|a| json!({
@@ -295,7 +293,7 @@ mod tests {
         assert_eq!(v["eps_per_dim_normalised"].as_array().map(Vec::len), Some(firmware::obs::OBS_DIM));
         assert_eq!(v["episodes"].as_u64(), Some(2));
         assert_eq!(v["seed"].as_u64(), Some(3));
-        assert!(v["victim"].is_string() && v["mask"].is_null() && v["wall_s"].is_f64());
+        assert!(v["victim"].is_string() && v["mask"].is_null() && v["wall_s"].is_null());
         assert!(v["command"].is_string());
         let rows = v["rows"].as_array().map(Vec::as_slice).unwrap_or_default();
         assert_eq!(rows.len(), 18);

@@ -202,8 +202,6 @@ pub fn markdown(eval: &RobotEval) -> String {
     eval.notes.iter().for_each(|n| {
         let _ = writeln!(s, "- {n}");
     });
-    let _ =
-        writeln!(s, "- {} rows in {:.1} s wall ({} threads).", eval.rows.len(), eval.wall_s, eval.threads);
     s
 }
 
