@@ -10,8 +10,10 @@ fn main() -> std::process::ExitCode {
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or(DEFAULT_LOG)).init();
     let cli = host_sim::cli::Cli::parse();
     let command = cli.command.unwrap_or(host_sim::cli::DEFAULT_COMMAND);
-    // `check` is a CI gate: 1 means an assertion failed, 2 that the spec or an input is bad.
-    let is_check = matches!(command, host_sim::cli::Command::Check(_));
+    // `check` is a CI gate: 1 means an assertion failed, 2 that the spec or an input is bad;
+    // `merge`, which may conclude a gate, exits the same way (any error of its own is a bad
+    // input: a partial, the spec or an artifact).
+    let is_check = matches!(command, host_sim::cli::Command::Check(_) | host_sim::cli::Command::Merge(_));
     match host_sim::cli::execute(command) {
         Ok(text) => {
             print!("{text}");

@@ -144,8 +144,18 @@ impl Io {
         self.push(Role::OutputDir, what, path.as_ref(), None)
     }
 
-    /// Checks every output against every input and against the other outputs.
+    /// Checks that every output names a file (not a folder, not `.`), then every output
+    /// against every input and against the other outputs.
     pub fn check(&self) -> Result<(), PathClash> {
+        for e in self.entries.iter().filter(|e| e.role == Role::Output) {
+            if e.path.file_name().is_none() || e.path.is_dir() {
+                return Err(PathClash(format!(
+                    "{} ({}) names a folder: give the file's name",
+                    e.what,
+                    e.path.display()
+                )));
+            }
+        }
         let keyed: Vec<(&Entry, PathBuf)> = self.entries.iter().map(|e| (e, key(&e.path))).collect();
         let show = |e: &Entry| format!("{} ({})", e.what, e.path.display());
         for (i, (a, ka)) in keyed.iter().enumerate() {

@@ -227,7 +227,7 @@ impl RobotConfig {
     /// Reads `path`, validates it, and checks every joint and link name against the URDF
     /// it names (resolved relative to the file's directory).
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path)
+        let text = crate::image_io::read_text(path)
             .map_err(|source| ConfigError::Read { file: path.to_path_buf(), source })?;
         let config = Self::from_toml_str(&text, path)?;
         let urdf = Urdf::load(&config.urdf_path())

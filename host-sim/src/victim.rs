@@ -62,15 +62,15 @@ impl PolicyImage {
     /// and that the firmware can run an imported policy); returns it and its robot.
     pub fn read(path: &Path) -> anyhow::Result<(Self, RobotId)> {
         let bytes = ImageBytes::read(path)?;
-        if let Ok(img) = bytes.parse::<VictimBody>() {
-            return Ok((Self::Fixed(Params::copy_of(img.body)), img.robot));
-        }
-        let img = firmware::shaped_image::parse(bytes.bytes()).map_err(|e| {
-            let victim = bytes.parse::<VictimBody>().err().map(|v| v.to_string()).unwrap_or_default();
-            anyhow::anyhow!("not a victim image ({victim}) nor an imported policy image ({e})")
-        })?;
-        ImportedPolicy::new(&img.parts).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        let robot = img.robot;
+        let robot = match bytes.parse_policy()? {
+            crate::image_io::PolicyImage::Victim(img) => {
+                return Ok((Self::Fixed(Params::copy_of(img.body)), img.robot))
+            }
+            crate::image_io::PolicyImage::Shaped(img) => {
+                ImportedPolicy::new(&img.parts).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+                img.robot
+            }
+        };
         Ok((Self::Imported(bytes), robot))
     }
 

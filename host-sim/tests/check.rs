@@ -175,3 +175,85 @@ fn bad_specs_and_inputs_exit_2_naming_the_field() {
     assert_eq!(missing.status.code(), Some(2));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Runs `host-sim check ARGS`, killed after 120 s (an input that blocks must not hang CI).
+fn check_in_time(args: &[&str]) -> Output {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_host-sim"))
+        .arg("check")
+        .args(args)
+        .arg("--quiet")
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap_or_else(|e| panic!("{e}"));
+    let started = std::time::Instant::now();
+    while child.try_wait().unwrap_or_else(|e| panic!("{e}")).is_none() {
+        if started.elapsed() > std::time::Duration::from_secs(120) {
+            let _ = child.kill();
+            panic!("host-sim check {} did not end in 120 s", args.join(" "));
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    child.wait_with_output().unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Issue 32: the paths a spec names (policy, mask, golden file) go through the path check
+/// with the flags' (a report never overwrites them); the golden file stays below the spec's
+/// folder; a policy that is a FIFO or a device is refused, not read; `--compare` with a bad
+/// file says so; a spec that asserts nothing is refused. Every case exits 2, inputs intact.
+#[test]
+fn spec_paths_are_checked_like_flags_and_special_files_refused() {
+    let dir = temp_dir("spec-paths");
+    let robots = Path::new(env!("CARGO_MANIFEST_DIR")).join("../robots/anymal");
+    std::fs::copy(robots.join("victim.img"), dir.join("v.img")).unwrap_or_else(|e| panic!("{e}"));
+    std::fs::copy(robots.join("mask.img"), dir.join("m.img")).unwrap_or_else(|e| panic!("{e}"));
+    let star = "\n[[attack]]\nattack = \"star\"\nmax_reward_drop_pct = 95\n";
+    let gate = |golden: &str| {
+        let text = SPEC.replace("{policy}", "v.img").replace("{min_reward}", "0");
+        format!("mask = \"m.img\"\n{golden}{text}{star}")
+    };
+    let write = |name: &str, text: &str| {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap_or_else(|e| panic!("{e}"));
+        p
+    };
+    let a = write("a.toml", &gate(""));
+    let g = write("g.toml", &gate("golden = \"g.toml\"\n"));
+    let gv = write("gv.toml", &gate("golden = \"v.img\"\n"));
+    let abs = write("abs.toml", &gate(&format!("golden = \"{}\"\n", s(&dir.join("x.json")))));
+    let up = write("up.toml", &gate("golden = \"../x.json\"\n"));
+    let empty = write("empty.toml", "robot = \"anymal\"\nepisodes = 2\n");
+    let fifo = dir.join("fifo.img");
+    assert!(Command::new("mkfifo").arg(&fifo).status().is_ok_and(|s| s.success()));
+    let piped = write("piped.toml", &SPEC.replace("{policy}", "fifo.img").replace("{min_reward}", "0"));
+    let zero = write("zero.toml", &SPEC.replace("{policy}", "/dev/zero").replace("{min_reward}", "0"));
+    let bad = write("bad.json", "{not json");
+    let before: Vec<Vec<u8>> =
+        ["v.img", "m.img", "g.toml"].iter().map(|f| std::fs::read(dir.join(f)).unwrap()).collect();
+    let (v, m, absent) = (dir.join("v.img"), dir.join("m.img"), dir.join("absent.json"));
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec![s(&a), "--json", s(&v)], "the spec's policy"),
+        (vec![s(&a), "--markdown", s(&m)], "the spec's mask"),
+        (vec![s(&a), "--junit", s(&a)], "SPEC"),
+        (vec![s(&g), "--update-golden"], "golden file"),
+        (vec![s(&gv), "--update-golden"], "golden file"),
+        (vec![s(&abs), "--update-golden"], "field `golden`"),
+        (vec![s(&up)], "field `golden`"),
+        (vec![s(&empty)], "asserts nothing"),
+        (vec![s(&piped)], "not a regular file"),
+        (vec![s(&zero)], "not a regular file"),
+        (vec![s(&a), "--update-golden", "--compare", s(&bad)], "not a host-sim check report"),
+        (vec![s(&a), "--update-golden", "--compare", s(&absent)], "--compare takes a report"),
+    ];
+    for (args, expect) in cases {
+        let o = check_in_time(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", text(&o));
+        assert!(err.contains(expect), "{args:?}: {err}");
+    }
+    let after: Vec<Vec<u8>> =
+        ["v.img", "m.img", "g.toml"].iter().map(|f| std::fs::read(dir.join(f)).unwrap()).collect();
+    assert!(before == after, "an input was overwritten");
+    assert!(!dir.join("x.json").exists() && !dir.parent().unwrap().join("x.json").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}

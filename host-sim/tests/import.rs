@@ -298,3 +298,32 @@ fn run_warns_of_a_mask_trained_against_another_victim_as_eval_does() {
         .unwrap_or_else(|e| panic!("run: {e:#}"));
     assert!(!text.contains("Warning:"), "{text}");
 }
+
+/// Issue 32: the weights the spec names are an input of the path check (an `--out` or its
+/// manifest over them is refused, the weights intact), `--out .` names the folder, and a
+/// weights path that is a FIFO or a device is refused without being read.
+#[test]
+fn import_outputs_never_overwrite_the_weights_and_name_a_file() {
+    let same = |s: String| s;
+    let keep = |_: &mut Vec<u8>| {};
+    let dir = broken("paths", &same, &keep);
+    let spec = dir.join("policy.import.toml");
+    let weights = std::fs::read(dir.join("policy.safetensors")).unwrap();
+    let e = format!("{:#}", import(&spec, &dir.join("policy.safetensors")).unwrap_err());
+    assert!(e.contains("the spec's weights") && e.contains("overwrite an input"), "{e}");
+    // Weights named x.manifest.json: the manifest of --out x.img would replace them.
+    let m = broken("paths-manifest", &|s: String| s.replace("policy.safetensors", "x.manifest.json"), &keep);
+    std::fs::rename(m.join("policy.safetensors"), m.join("x.manifest.json")).unwrap();
+    let e = format!("{:#}", import(&m.join("policy.import.toml"), &m.join("x.img")).unwrap_err());
+    assert!(e.contains("image manifest") && e.contains("the spec's weights"), "{e}");
+    assert_eq!(std::fs::read(m.join("x.manifest.json")).unwrap(), weights);
+    for out in [Path::new("."), dir.as_path()] {
+        let e = format!("{:#}", import(&spec, out).unwrap_err());
+        assert!(e.contains("names a folder"), "{}: {e}", out.display());
+    }
+    let fifo = broken("paths-fifo", &|s: String| s.replace("policy.safetensors", "w.fifo"), &keep);
+    assert!(std::process::Command::new("mkfifo").arg(fifo.join("w.fifo")).status().unwrap().success());
+    let e = format!("{:#}", import(&fifo.join("policy.import.toml"), &fifo.join("x.img")).unwrap_err());
+    assert!(e.contains("not a regular file"), "{e}");
+    assert_eq!(std::fs::read(dir.join("policy.safetensors")).unwrap(), weights);
+}

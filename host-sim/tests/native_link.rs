@@ -91,6 +91,16 @@ fn native_pil_refuses_flags_that_need_qemu() {
     o.elf = Some(PathBuf::from("pil.elf"));
     let e = o.check_flags().unwrap_err().to_string();
     assert!(e.contains("--elf with --native"), "{e}");
+    // Issue 32: an attack that needs a network the link does not load is refused before
+    // any controller starts (it was a Nak BadContent detail 10 after starting).
+    for attack in ["critic", "optimal", "pa-ad", "fgsm,critic"] {
+        let e = native_pil(attack, 1, 50).check_flags().unwrap_err().to_string();
+        assert!(
+            e.contains("loads only the victim and STAR's mask") && e.contains("host-sim run"),
+            "{attack}: {e}"
+        );
+    }
+    native_pil("star", 1, 50).check_flags().unwrap();
 }
 
 #[test]

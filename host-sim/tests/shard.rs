@@ -247,12 +247,59 @@ fn merge_refuses_missing_duplicated_and_foreign_partials_by_name() {
     std::fs::write(copy.join("shard-1-of-3.json"), &saved).unwrap();
     let e = host_sim_fails(&["merge", parts.to_str().unwrap(), copy.to_str().unwrap()]);
     assert!(e.contains("shard 1/3 appears twice"), "{e}");
-    // A partial from other code.
-    let mut doc: serde_json::Value = serde_json::from_str(&saved).unwrap();
-    doc["code"] = "host-sim 0.0.0 exe 0000000000000000".into();
-    std::fs::write(&shard1, doc.to_string()).unwrap();
+    // A partial from other code (sealed by that code: its digest holds).
+    let mut other: host_sim::shard::Partial = serde_json::from_str(&saved).unwrap();
+    other.code = "host-sim 0.0.0 exe 0000000000000000".into();
+    std::fs::write(&shard1, serde_json::to_string(&other.seal().unwrap()).unwrap()).unwrap();
     let e = host_sim_fails(&["merge", parts.to_str().unwrap()]);
     assert!(e.contains("shard-1-of-3.json is from another run") && e.contains("code"), "{e}");
+    // Issue 32: a partial edited by hand (a record's figure, the thread count) is refused by
+    // its digest, before any count sizes anything; merge exits 1 for it, not 101.
+    let edited = saved.replacen("\"threads\":", "\"threads\":18446744073709551615,\"x\":", 1);
+    for text in
+        [edited, saved.replacen("\"mean_reward_per_step\":", "\"mean_reward_per_step\":49.55,\"y\":", 1)]
+    {
+        std::fs::write(&shard1, &text).unwrap();
+        let out = Command::new(HOST_SIM).args(["merge", parts.to_str().unwrap()]).output().unwrap();
+        let e = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{e}");
+        assert!(
+            e.contains("shard-1-of-3.json") && (e.contains("edited") || e.contains("not a partial")),
+            "{e}"
+        );
+    }
+}
+
+/// Rewrites every partial in `parts` through `edit`, resealed (what a forger would do).
+fn forge(parts: &Path, edit: impl Fn(&mut host_sim::shard::Partial)) {
+    for e in std::fs::read_dir(parts).unwrap().flatten() {
+        let mut p: host_sim::shard::Partial =
+            serde_json::from_slice(&std::fs::read(e.path()).unwrap()).unwrap();
+        edit(&mut p);
+        std::fs::write(e.path(), serde_json::to_string(&p.seal().unwrap()).unwrap()).unwrap();
+    }
+}
+
+#[test]
+fn merge_runs_the_path_check_on_the_partials_command_line() {
+    let dir = temp_dir("merge-paths");
+    let parts = dir.join("parts");
+    let policy = dir.join("v.img");
+    std::fs::copy(Path::new(env!("CARGO_MANIFEST_DIR")).join("../robots/anymal/victim.img"), &policy)
+        .unwrap();
+    let p = policy.to_str().unwrap();
+    let args = ["run", "--robot", "anymal", "--policy", p, "--episodes", "2", "--control-steps", "5"];
+    for i in 0..2 {
+        host_sim(
+            &[&args[..], &["--partials", parts.to_str().unwrap(), "--shard", &format!("{i}/2")]].concat(),
+        );
+    }
+    // The stored arguments name the policy as the JSON report: refused, the policy intact.
+    let before = std::fs::read(&policy).unwrap();
+    forge(&parts, |partial| partial.args.extend(["--json".to_string(), p.to_string()]));
+    let e = host_sim_fails(&["merge", parts.to_str().unwrap()]);
+    assert!(e.contains("--json") && e.contains("--policy") && e.contains("overwrite an input"), "{e}");
+    assert_eq!(std::fs::read(&policy).unwrap(), before);
 }
 
 #[test]
@@ -318,4 +365,41 @@ fn plan_writes_a_slurm_array_a_local_runner_that_merges_and_an_indexed_job() {
     let status = Command::new("bash").arg(plan.join("resume-local.sh")).status().unwrap();
     assert!(status.success());
     assert!(host_sim(&["plan", "--resume", plan.to_str().unwrap()]).contains("all 3 shards are there"));
+}
+
+#[test]
+fn plan_refuses_out_of_range_counts_clashing_commands_and_edited_plans() {
+    let dir = temp_dir("plan-bounds");
+    let d = dir.join("plan");
+    let ds = d.to_str().unwrap();
+    let base = ["plan", "--shards", "2", "--dir", ds, "--local"];
+    let run = ["--", "run", "--robot", "anymal", "--episodes", "2"];
+    for (flags, expect) in [
+        (&["--threads", "0"][..], "--threads"),
+        (&["--threads", "100000"][..], "--threads"),
+        (&["--k8s", "--jobs", "0"][..], "--jobs"),
+    ] {
+        let e = host_sim_fails(&[&base[..], flags, &run[..]].concat());
+        assert!(e.contains(expect), "{flags:?}: {e}");
+    }
+    let policy = dir.join("v.img");
+    std::fs::copy(Path::new(env!("CARGO_MANIFEST_DIR")).join("../robots/anymal/victim.img"), &policy)
+        .unwrap();
+    let p = policy.to_str().unwrap();
+    let e = host_sim_fails(
+        &[&base[..], &["--", "run", "--robot", "anymal", "--policy", p, "--json", p]].concat(),
+    );
+    assert!(e.contains("planned command") && e.contains("overwrite an input"), "{e}");
+    // An edited plan.json: no huge allocation or script, no "all 0 shards are there".
+    host_sim(&[&base[..], &run[..]].concat());
+    let plan_json = d.join("plan.json");
+    let good: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&plan_json).unwrap()).unwrap();
+    for (field, value) in [("shards", 4294967295u64), ("shards", 0), ("shards", 3_000_000), ("threads", 0)] {
+        let mut doc = good.clone();
+        doc[field] = value.into();
+        std::fs::write(&plan_json, doc.to_string()).unwrap();
+        let e = host_sim_fails(&["plan", "--resume", ds]);
+        assert!(e.contains("plan.json") && e.contains(&format!("`{field}` {value}")), "{e}");
+    }
 }

@@ -157,6 +157,7 @@ pub fn run(o: &CheckOptions) -> Result<CheckReport> {
     let t0 = Instant::now();
     let spec = spec::Spec::load(&o.spec)?;
     let gate = Gate::new(&spec, o)?;
+    gate.check_inputs(o)?;
     let plans = gate.plans()?;
     let rows = plans.iter().map(|p| gate.run_row(p)).collect::<Result<Vec<_>>>()?;
     let timing = spec.timing.iter().map(|t| gate.timing(t)).collect::<Result<Vec<_>>>()?;
@@ -201,6 +202,7 @@ impl CheckOptions {
 fn run_shard(o: &CheckOptions, shard: crate::shard::Shard) -> Result<String> {
     let spec = spec::Spec::load(&o.spec)?;
     let gate = Gate::new(&spec, o)?;
+    gate.check_inputs(o)?;
     let plans = gate.plans()?;
     let setups: Vec<_> = plans.iter().map(|p| (gate.setup(p), spec.episodes)).collect();
     let tasks = || {
@@ -231,6 +233,7 @@ pub fn merge_shards(merged: &crate::shard::Merged) -> Result<String> {
     };
     let spec = spec::Spec::load(&o.spec)?;
     let gate = Gate::new(&spec, &o)?;
+    gate.check_inputs(&o)?;
     let plans = gate.plans()?;
     if gate.artifacts(&plans) != merged.artifacts {
         bail!(
@@ -386,6 +389,47 @@ impl<'s> Gate<'s> {
         let victim = resolve_victim(explicit.as_deref(), &shipped, &robot).context("field `policy`")?;
         let pool = crate::batch::worker_pool(o.threads)?;
         Ok(Self { spec, robot, victim, pool, quiet: o.quiet })
+    }
+
+    /// Checks the gate's files before any row runs: every file it reads and writes, the
+    /// spec's own paths with the flags' (policy, masks, the golden file, read or with
+    /// `--update-golden` written), through the one path check ([`crate::paths::Io::check`]),
+    /// so that no report overwrites an input; then the files read at the end (the golden
+    /// file, the `--compare` baseline) are read once, so a bad one is named at once.
+    fn check_inputs(&self, o: &CheckOptions) -> Result<()> {
+        self.check_paths(o)?;
+        if self.spec.determinism && !o.update_golden {
+            output::read_golden_digests(&self.spec.golden)?;
+        }
+        if let Some(baseline) = &o.compare {
+            output::read_assertions(baseline)?;
+        }
+        Ok(())
+    }
+
+    /// [`Gate::check_inputs`]' path check.
+    fn check_paths(&self, o: &CheckOptions) -> Result<()> {
+        let mut io = crate::paths::CommandPaths::paths(o);
+        match &self.spec.policy {
+            PolicyRef::Path(p) => io.input("the spec's policy", p),
+            PolicyRef::Shipped => {
+                io.input("the shipped victim (the spec's policy)", self.robot.robot_dir().join(VICTIM_FILE))
+            }
+            PolicyRef::Nominal => &mut io,
+        };
+        let spec = self.spec;
+        let star = spec.attacks.iter().map(|a| a.attack).chain(spec.timing.iter().map(|t| t.attack));
+        if star.chain(spec.parity.iter().map(|p| p.attack)).any(|a| a == AttackSpec::Star) {
+            for unit in [BudgetUnit::Raw, BudgetUnit::Normalised] {
+                io.input("the spec's mask", self.mask_path(unit));
+            }
+        }
+        if o.update_golden {
+            io.output("the spec's golden file (--update-golden)", &spec.golden);
+        } else if spec.determinism {
+            io.input("the spec's golden file", &spec.golden);
+        }
+        io.check().map_err(|crate::paths::PathClash(m)| anyhow::anyhow!("{}: {m}", spec.file.display()))
     }
 
     /// The budget of a row: the spec's eps and unit, robot.toml's where absent.

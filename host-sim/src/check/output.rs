@@ -215,22 +215,23 @@ pub fn write_golden(r: &CheckReport) -> Result<()> {
     write(&r.spec.golden, &serde_json::to_string_pretty(&doc)?)
 }
 
-fn read_json(path: &Path) -> Result<serde_json::Value> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("reading {} (record it with --update-golden)", path.display()))?;
+/// A JSON report read back; `hint` ends the message when it cannot be read.
+fn read_json(path: &Path, hint: &str) -> Result<serde_json::Value> {
+    let text =
+        crate::image_io::read_text(path).with_context(|| format!("reading {} ({hint})", path.display()))?;
     serde_json::from_str(&text).with_context(|| format!("{}: not a host-sim check report", path.display()))
 }
 
 /// The row digests of a golden file.
 pub fn read_golden_digests(path: &Path) -> Result<BTreeMap<String, String>> {
-    let doc = read_json(path)?;
+    let doc = read_json(path, "record it with --update-golden")?;
     serde_json::from_value(doc["digests"].clone())
         .with_context(|| format!("{}: field `digests` is not a map of row names to digests", path.display()))
 }
 
 /// The assertions of a report or golden file (`--compare`).
 pub fn read_assertions(path: &Path) -> Result<Vec<Assertion>> {
-    let doc = read_json(path)?;
+    let doc = read_json(path, "--compare takes a report written by check --json, or a golden file")?;
     serde_json::from_value(doc["assertions"].clone())
         .with_context(|| format!("{}: field `assertions` is not a list of check assertions", path.display()))
 }

@@ -25,7 +25,8 @@
 //!
 //! [[fault]]
 //! kind = "nan-burst"           # stuck-joint, nan-burst, imu-dropout, latency
-//! from_tick = 100              # control ticks after each start
+//! from_tick = 100              # control ticks after each start and each restart after
+//!                              # a fall (so a window must start before control_steps)
 //! ticks = 5
 //! expect = "safe-mode"         # or "performance", with max_reward_drop_pct, ...
 //!
@@ -320,8 +321,8 @@ struct RawEmpty {}
 impl Spec {
     /// Reads and validates `path`.
     pub fn load(path: &Path) -> Result<Self, SpecError> {
-        let text =
-            std::fs::read_to_string(path).map_err(|source| SpecError::Read { file: path.into(), source })?;
+        let text = crate::image_io::read_text(path)
+            .map_err(|source| SpecError::Read { file: path.into(), source })?;
         Self::from_toml_str(&text, path)
     }
 
@@ -377,20 +378,42 @@ impl Checker<'_> {
             .map(|(i, t)| self.timing(i, t))
             .collect::<Result<Vec<_>, _>>()?;
         let parity = raw.parity.map(|p| self.parity(p)).transpose()?;
+        for (i, f) in faults.iter().enumerate() {
+            self.fires(i, f.fault, control_steps)?;
+        }
+        let clean = raw.clean.map(|c| self.clean(c)).transpose()?.unwrap_or_default();
+        let asserted =
+            [clean.min_reward, clean.min_velocity, clean.max_fall_rate_pct].iter().any(Option::is_some)
+                || !(attacks.is_empty() && faults.is_empty() && timing.is_empty())
+                || raw.determinism.is_some()
+                || parity.is_some();
+        if !asserted {
+            return Err(self.invalid(
+                "(spec)",
+                "asserts nothing: give [clean] bounds, an [[attack]], [[fault]] or [[timing]], \
+                 [determinism] or [parity]",
+            ));
+        }
         let stem = self.file.file_stem().and_then(|s| s.to_str()).unwrap_or("check");
         let golden = match raw.golden {
-            Some(g) => dir.join(g),
+            Some(g) => dir.join(self.inside("golden", &g)?),
             None => dir.join(format!("{stem}.golden.json")),
         };
+        let mask = self.policy("mask", raw.mask.as_deref(), dir, false)?;
+        let star = attacks.iter().map(|a| a.attack).chain(timing.iter().map(|t| t.attack));
+        let star = star.chain(parity.iter().map(|p| p.attack)).any(|a| a == AttackSpec::Star);
+        if matches!(mask, PolicyRef::Path(_)) && !star {
+            return Err(self.invalid("mask", "no row runs STAR, so the mask would never be read"));
+        }
         Ok(Spec {
             file: self.file.into(),
             robot: raw.robot,
             policy: self.policy("policy", raw.policy.as_deref(), dir, true)?,
-            mask: self.policy("mask", raw.mask.as_deref(), dir, false)?,
+            mask,
             seed: raw.seed.unwrap_or(1),
             episodes,
             control_steps,
-            clean: raw.clean.map(|c| self.clean(c)).transpose()?.unwrap_or_default(),
+            clean,
             attacks,
             faults,
             timing,
@@ -414,6 +437,39 @@ impl Checker<'_> {
             Some("") => Err(self.invalid(field, "empty path")),
             Some(p) => Ok(PolicyRef::Path(dir.join(p))),
         }
+    }
+
+    /// A path the spec writes (`golden`): relative, below the spec's folder (no `..`, not
+    /// absolute), so that `--update-golden` writes nowhere else.
+    fn inside<'p>(&self, field: &str, p: &'p str) -> Result<&'p Path, SpecError> {
+        let path = Path::new(p);
+        let plain = path.components().all(|c| matches!(c, std::path::Component::Normal(_)));
+        if p.is_empty() || !plain {
+            return Err(self.invalid(
+                field,
+                format!("'{p}' must be a relative path below the spec's folder (no '..', not absolute)"),
+            ));
+        }
+        Ok(path)
+    }
+
+    /// A fault window must start inside the episode: windows count from each start of an
+    /// episode (and from each restart after a fall), so one from `control_steps` on never
+    /// fires.
+    fn fires(&self, i: usize, fault: Fault, control_steps: u32) -> Result<(), SpecError> {
+        let Fault::Sensor(f) = fault else { return Ok(()) };
+        let (from_tick, ticks) = f.control_window();
+        if from_tick >= control_steps {
+            return Err(self.invalid(
+                format!("fault[{i}].from_tick"),
+                format!(
+                    "the window (ticks {from_tick}..{}) starts after the episode's {control_steps} control \
+                     steps: the fault would never fire (windows count from each start and restart)",
+                    u64::from(from_tick) + u64::from(ticks)
+                ),
+            ));
+        }
+        Ok(())
     }
 
     fn count(&self, field: &str, v: u32, lo: u32, hi: u32) -> Result<u32, SpecError> {
@@ -466,16 +522,26 @@ impl Checker<'_> {
         Ok(bounds)
     }
 
+    /// The attack `name` with `steps`; `field` is the name's field (`attack[0].attack`).
+    /// `steps` on a single-step attack is refused, as the CLI refuses `--steps` with it.
     fn attack_spec(&self, field: &str, name: &str, steps: Option<u32>) -> Result<AttackSpec, SpecError> {
         let n = steps.unwrap_or(crate::run_cmd::DEFAULT_ATTACK_STEPS);
-        AttackSpec::parse_checked(name, n).map_err(|e| match e {
+        let spec = AttackSpec::parse_checked(name, n).map_err(|e| match e {
             ParseAttackError::UnknownName => self
                 .invalid(field, format!("unknown attack '{name}' (valid: {})", AttackSpec::NAMES.join(", "))),
             _ => self.invalid(
                 field,
                 format!("steps {n}: an iterative attack takes 1..={}", firmware::attack::MAX_ATTACK_STEPS),
             ),
-        })
+        })?;
+        if steps.is_some() && spec.steps().is_none() {
+            let at = field.strip_suffix(".attack").unwrap_or(field);
+            return Err(self.invalid(
+                format!("{at}.steps"),
+                format!("'{name}' is a single-step attack: `steps` would be ignored"),
+            ));
+        }
+        Ok(spec)
     }
 
     fn budget(
@@ -651,11 +717,32 @@ mod tests {
             ("[[timing]]\nattack = \"star\"\n", "timing[0]"),
             ("episodes = 0\n", "episodes"),
             ("[clean]\nmin_rewrd = 1\n", "min_rewrd"),
+            // Issue 32: vacuous or out-of-range fields.
+            ("seed = 2\n", "(spec)"),
+            ("[[attack]]\nattack = \"fgsm\"\nsteps = 5\nmax_reward_drop_pct = 1\n", "attack[0].steps"),
+            ("[[timing]]\nattack = \"star\"\nsteps = 5\nmax_budget_share_pct = 1\n", "timing[0].steps"),
+            (
+                "[[fault]]\nkind = \"nan-burst\"\nfrom_tick = 400\nexpect = \"safe-mode\"\n",
+                "fault[0].from_tick",
+            ),
+            ("mask = \"m.img\"\n[[attack]]\nattack = \"fgsm\"\nmax_reward_drop_pct = 1\n", "mask"),
+            ("golden = \"/tmp/g.json\"\n[determinism]\n", "golden"),
+            ("golden = \"../g.json\"\n[determinism]\n", "golden"),
         ];
         for (extra, field) in cases {
             let m = message(&format!("{base}{extra}"));
             assert!(m.contains(field) && m.contains("checks/x.toml"), "{extra}: {m}");
         }
         assert!(message("seed = 1\n").contains("robot"));
+        let late = message("robot = \"anymal\"\ncontrol_steps = 50\n[[fault]]\nkind = \"imu-dropout\"\nfrom_tick = 50\nticks = 5\nexpect = \"safe-mode\"\n");
+        assert!(
+            late.contains("ticks 50..55") && late.contains("50 control steps") && late.contains("restart"),
+            "{late}"
+        );
+        // A mask that a STAR row reads, and a golden file in a subfolder, are fine.
+        let ok = "robot = \"anymal\"\nmask = \"m.img\"\ngolden = \"g/x.json\"\n[determinism]\n\
+                  [[attack]]\nattack = \"star\"\nmax_reward_drop_pct = 1\n";
+        let s = parse(ok).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(s.golden, Path::new("checks/g/x.json"));
     }
 }

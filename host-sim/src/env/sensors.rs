@@ -92,13 +92,18 @@ pub enum SensorFault {
 }
 
 impl SensorFault {
-    /// The window in physics steps since the (re)start: `[start, end)`.
-    fn window(&self) -> (u64, u64) {
-        let (from, ticks) = match *self {
+    /// The window in control ticks since each (re)start: `(from_tick, ticks)`.
+    pub fn control_window(&self) -> (u32, u32) {
+        match *self {
             Self::StuckJoint { from_tick, ticks, .. }
             | Self::NanBurst { from_tick, ticks }
             | Self::ImuDropout { from_tick, ticks } => (from_tick, ticks),
-        };
+        }
+    }
+
+    /// The window in physics steps since the (re)start: `[start, end)`.
+    fn window(&self) -> (u64, u64) {
+        let (from, ticks) = self.control_window();
         let start = u64::from(from) * PHYSICS_STEPS_PER_CONTROL;
         (start, start + u64::from(ticks) * PHYSICS_STEPS_PER_CONTROL)
     }

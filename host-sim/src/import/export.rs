@@ -13,9 +13,8 @@ use safetensors::tensor::{Dtype, View};
 use firmware::image::RobotId;
 use firmware::layout::SourceKind;
 use firmware::pod::F32Pod;
-use firmware::policy::{victim_shape, VictimBody};
+use firmware::policy::victim_shape;
 use firmware::shaped::{Activation, Shape};
-use firmware::shaped_image;
 
 use crate::image_io::ImageBytes;
 
@@ -58,20 +57,20 @@ struct Exported {
 
 fn read(path: &Path) -> anyhow::Result<Exported> {
     let image = ImageBytes::read(path)?;
-    if let Ok(img) = image.parse::<VictimBody>() {
-        let b = img.body;
-        let stats =
-            [&b.obs_mean[..], &b.obs_var, &b.out_offset, &b.out_scale, &b.out_std].map(<[f32]>::to_vec);
-        return Ok(Exported {
-            robot: img.robot,
-            shape: victim_shape(),
-            layout: None,
-            stats,
-            params: b.net.as_flat().to_vec(),
-        });
-    }
-    match shaped_image::parse(image.bytes()) {
-        Ok(img) => {
+    match image.parse_policy()? {
+        crate::image_io::PolicyImage::Victim(img) => {
+            let b = img.body;
+            let stats =
+                [&b.obs_mean[..], &b.obs_var, &b.out_offset, &b.out_scale, &b.out_std].map(<[f32]>::to_vec);
+            Ok(Exported {
+                robot: img.robot,
+                shape: victim_shape(),
+                layout: None,
+                stats,
+                params: b.net.as_flat().to_vec(),
+            })
+        }
+        crate::image_io::PolicyImage::Shaped(img) => {
             let p = img.parts;
             Ok(Exported {
                 robot: img.robot,
@@ -81,7 +80,6 @@ fn read(path: &Path) -> anyhow::Result<Exported> {
                 params: p.params.to_vec(),
             })
         }
-        Err(e) => bail!("{}: neither a victim nor a shaped policy image: {e}", path.display()),
     }
 }
 

@@ -277,8 +277,8 @@ fn network(spec: &ImportSpec, weights: &Weights<'_>) -> Result<(Shape, Vec<f32>)
 pub fn build(spec_path: &Path) -> Result<Imported, ImportError> {
     let spec = ImportSpec::read(spec_path)?;
     let robot = crate::robots::load_named(&spec.robot).map_err(|e| ImportError::Robot(e.to_string()))?;
-    let weights_path = spec_path.parent().unwrap_or(Path::new(".")).join(&spec.weights);
-    let raw = std::fs::read(&weights_path)
+    let weights_path = spec.weights_path(spec_path);
+    let raw = crate::image_io::read_input(&weights_path, crate::image_io::MAX_DATA_BYTES)
         .map_err(|e| ImportError::Io { path: weights_path.clone(), message: e.to_string() })?;
     let file = SafeTensors::deserialize(&raw)
         .map_err(|e| ImportError::Safetensors { path: weights_path.clone(), message: e.to_string() })?;
@@ -346,12 +346,22 @@ pub struct ImportOptions {
 }
 
 impl ImportOptions {
-    /// The files read and written.
+    /// The files read and written: the spec, the weights it names (when it reads), the
+    /// image and its manifest.
     pub fn paths(&self) -> crate::paths::Io {
         let mut io = crate::paths::Io::new();
-        io.input("import spec", &self.spec).output("weights image", &self.out);
-        io.output("image manifest", self.out.with_extension("manifest.json"));
+        io.input("import spec", &self.spec);
+        if let Ok(spec) = ImportSpec::read(&self.spec) {
+            io.input("the spec's weights", spec.weights_path(&self.spec));
+        }
+        io.output("--out (the weights image)", &self.out);
+        io.output("the image manifest (beside --out)", self.manifest());
         io
+    }
+
+    /// The manifest's path: `--out` with the extension `manifest.json`.
+    pub fn manifest(&self) -> PathBuf {
+        self.out.with_extension("manifest.json")
     }
 }
 
@@ -360,7 +370,7 @@ pub fn run(opts: &ImportOptions) -> anyhow::Result<String> {
     let imported = build(&opts.spec)?;
     crate::image_io::write_atomic(&opts.out, &imported.bytes)
         .with_context(|| format!("writing {}", opts.out.display()))?;
-    let manifest = opts.out.with_extension("manifest.json");
+    let manifest = opts.manifest();
     let doc = manifest_doc(opts, &imported);
     crate::image_io::write_atomic(&manifest, format!("{doc:#}\n").as_bytes())
         .with_context(|| format!("writing {}", manifest.display()))?;

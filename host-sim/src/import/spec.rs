@@ -134,10 +134,15 @@ pub struct ImportSpec {
 impl ImportSpec {
     /// Reads and parses `path`.
     pub fn read(path: &Path) -> Result<Self, ImportError> {
-        let text = std::fs::read_to_string(path)
+        let text = crate::image_io::read_text(path)
             .map_err(|e| ImportError::Io { path: path.to_path_buf(), message: e.to_string() })?;
         toml::from_str(&text)
             .map_err(|e| ImportError::Spec { path: path.to_path_buf(), message: e.to_string() })
+    }
+
+    /// The weights file, relative paths against the folder of the spec at `spec_path`.
+    pub fn weights_path(&self, spec_path: &Path) -> PathBuf {
+        spec_path.parent().unwrap_or(Path::new(".")).join(&self.weights)
     }
 
     /// Layer `k`'s activation.

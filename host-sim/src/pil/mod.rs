@@ -345,6 +345,20 @@ impl PilOptions {
                 );
             }
         }
+        // The firmware's own rule (AnyAttack::new): an attack that reads a network other
+        // than STAR's mask cannot be built behind the link, which loads only the victim and
+        // the mask; refused here, before any controller starts.
+        for spec in &specs {
+            let built = firmware::attack::AnyAttack::new(*spec, None, Default::default());
+            if let Err(firmware::attack::AttackError::MissingNetwork(kind)) = built {
+                bail!(
+                    "--attack {}: it reads a network of its own ({kind:?}), and the PIL link loads only the \
+                     victim and STAR's mask; run it on the host with `host-sim run --attack {}`",
+                    spec.name(),
+                    spec.name()
+                );
+            }
+        }
         if self.mask.is_some() && !specs.contains(&AttackSpec::Star) {
             bail!("--mask: only the `star` attack uses a mask network, and `{}` has none", self.attack);
         }

@@ -98,7 +98,7 @@ impl CurveTable {
 
     /// Reads a CSV file.
     pub fn read(path: &Path) -> Result<Self, PlotError> {
-        let text = std::fs::read_to_string(path)
+        let text = crate::image_io::read_text(path)
             .map_err(|e| PlotError::Input { path: path.into(), what: e.to_string() })?;
         Self::parse(&text, path)
     }

@@ -326,7 +326,8 @@ pub(crate) fn write_file(path: &Path, bytes: &[u8]) -> Result<(), PpoError> {
 
 /// Reads checkpoint bytes.
 pub(crate) fn read_file(path: &Path) -> Result<Vec<u8>, PpoError> {
-    std::fs::read(path).map_err(|source| PpoError::Io { path: path.into(), source })
+    crate::image_io::read_input(path, crate::image_io::MAX_DATA_BYTES)
+        .map_err(|source| PpoError::Io { path: path.into(), source })
 }
 
 /// Writes a checkpoint atomically (temp file + rename).

@@ -130,8 +130,11 @@ impl Argv {
     }
 }
 
-/// The format tag of partial files.
-pub const PARTIAL_FORMAT: &str = "host-sim partial result, format 1";
+/// The format tag of partial files (format 2 added [`Partial::digest`]).
+pub const PARTIAL_FORMAT: &str = "host-sim partial result, format 2";
+
+/// Most tasks a sharded run may have (a task is one episode or one check).
+pub const MAX_TASKS: usize = 100_000_000;
 
 /// One task's record: its index and what the command needs back.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -178,6 +181,11 @@ pub struct Partial {
     pub threads: usize,
     /// This shard's tasks, in task order.
     pub records: Vec<TaskRecord>,
+    /// FNV-1a digest (hex) of the partial as JSON with this field empty ([`Partial::seal`]):
+    /// `merge` recomputes it, so an edited or damaged file is refused. It detects edits,
+    /// not forgery: a partial is trusted as far as the folder it lies in.
+    #[serde(default)]
+    pub digest: String,
 }
 
 /// The code that ran: the package version and the FNV-1a digest of the running executable,
@@ -229,11 +237,79 @@ pub fn run_shard(
         wall_s: started.elapsed().as_secs_f64(),
         threads: pool.current_num_threads(),
         records,
+        digest: String::new(),
     };
-    partial.write_into(partials)
+    partial.seal()?.write_into(partials)
+}
+
+/// A partial's figure out of range: a count, time or index an honest shard cannot write.
+fn out_of_range(what: &str, value: impl std::fmt::Display, range: &str) -> anyhow::Error {
+    anyhow::anyhow!("{what} {value} is out of range ({range}): the partial is damaged or edited")
+}
+
+/// A wall time (s) a shard can have written: finite and not negative.
+fn check_seconds(what: &str, s: f64) -> Result<()> {
+    if s.is_finite() && s >= 0.0 {
+        Ok(())
+    } else {
+        Err(out_of_range(what, s, "a finite number of seconds >= 0"))
+    }
 }
 
 impl Partial {
+    /// The digest of this partial ([`Partial::digest`]): FNV-1a of its JSON with `digest`
+    /// empty.
+    pub fn content_digest(&self) -> Result<String> {
+        let unsealed = Partial { digest: String::new(), ..self.clone() };
+        let mut d = firmware::digest::Digest::new();
+        d.bytes(&serde_json::to_vec(&unsealed)?);
+        Ok(format!("{:016x}", d.value()))
+    }
+
+    /// This partial with [`Partial::digest`] set.
+    pub fn seal(self) -> Result<Self> {
+        Ok(Partial { digest: self.content_digest()?, ..self })
+    }
+
+    /// Checks what a partial read from a file claims, before anything uses it: the digest
+    /// matches, the shard is one of `1..=MAX_SHARDS` shards, the task count is at most
+    /// [`MAX_TASKS`], every record's task is below it (at most `tasks` records), the thread
+    /// count is one `--threads` takes, and every wall time is finite and not negative.
+    pub fn validate(&self) -> Result<()> {
+        let digest = self.content_digest()?;
+        if self.digest != digest {
+            bail!(
+                "its digest is {:?}, its content's {digest}: the partial is damaged or was edited (rerun the shard)",
+                self.digest
+            );
+        }
+        if self.shards == 0 || self.shards > MAX_SHARDS || self.shard >= self.shards {
+            bail!("shard {}/{} is not a shard (I/N with I < N <= {MAX_SHARDS})", self.shard, self.shards);
+        }
+        if self.tasks > MAX_TASKS {
+            return Err(out_of_range("task count", self.tasks, &format!("at most {MAX_TASKS}")));
+        }
+        if self.records.len() > self.tasks {
+            return Err(out_of_range(
+                "record count",
+                self.records.len(),
+                &format!("at most the {} tasks", self.tasks),
+            ));
+        }
+        let threads = crate::cli_args::THREADS;
+        if !threads.contains(&self.threads) {
+            return Err(out_of_range("thread count", self.threads, &format!("{threads:?}")));
+        }
+        check_seconds("wall time", self.wall_s)?;
+        for r in &self.records {
+            if r.task >= self.tasks {
+                return Err(out_of_range("task", r.task, &format!("below the {} tasks", self.tasks)));
+            }
+            check_seconds(&format!("task {}'s wall time", r.task), r.seconds)?;
+        }
+        Ok(())
+    }
+
     /// Writes it into `dir`, or `target/shards/<command>` by default; returns what to print.
     pub fn write_into(&self, dir: Option<&Path>) -> Result<String> {
         let default = crate::workspace::root().join("target/shards").join(&self.command);
@@ -280,7 +356,12 @@ pub fn write_partial(dir: &Path, partial: &Partial) -> Result<PathBuf> {
 pub fn read_partials(dirs: &[PathBuf]) -> Result<Vec<(PathBuf, Partial)>> {
     let mut files = Vec::new();
     for dir in dirs {
-        let entries = std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))?;
+        let entries = std::fs::read_dir(dir).with_context(|| {
+            format!(
+                "reading the partials folder {} (no shard has written into it: see the shards' logs)",
+                dir.display()
+            )
+        })?;
         for e in entries.flatten() {
             let name = e.file_name().to_string_lossy().into_owned();
             if name.starts_with("shard-") && name.ends_with(".json") {
@@ -295,18 +376,20 @@ pub fn read_partials(dirs: &[PathBuf]) -> Result<Vec<(PathBuf, Partial)>> {
             dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(", ")
         );
     }
-    files
-        .into_iter()
-        .map(|f| {
-            let text = std::fs::read_to_string(&f).with_context(|| format!("reading {}", f.display()))?;
-            let p: Partial = serde_json::from_str(&text)
-                .with_context(|| format!("{}: not a partial result", f.display()))?;
-            if p.format != PARTIAL_FORMAT {
-                bail!("{}: format {:?}, this host-sim reads {PARTIAL_FORMAT:?}", f.display(), p.format);
-            }
-            Ok((f, p))
-        })
-        .collect()
+    files.into_iter().map(|f| read_partial(&f).map(|p| (f, p))).collect()
+}
+
+/// Reads and checks one partial ([`Partial::validate`]); errors name the file.
+pub fn read_partial(f: &Path) -> Result<Partial> {
+    let bytes = crate::image_io::read_input(f, crate::image_io::MAX_DATA_BYTES)
+        .with_context(|| format!("reading {}", f.display()))?;
+    let p: Partial =
+        serde_json::from_slice(&bytes).with_context(|| format!("{}: not a partial result", f.display()))?;
+    if p.format != PARTIAL_FORMAT {
+        bail!("{}: format {:?}, this host-sim reads {PARTIAL_FORMAT:?}", f.display(), p.format);
+    }
+    p.validate().map_err(|e| anyhow::anyhow!("{}: {e}", f.display()))?;
+    Ok(p)
 }
 
 /// What the partials of one run add up to.
@@ -434,6 +517,11 @@ pub struct MergeOptions {
 pub fn run_merge(opts: &MergeOptions) -> Result<String> {
     let partials = read_partials(&opts.dirs)?;
     let merged = merge(&partials)?;
+    // The stored command line goes through the checks of a command typed in: flags, and no
+    // report written over an input.
+    parse_args(&merged.command, &merged.args)?.check().with_context(|| {
+        format!("the partials' command line (host-sim {} {})", merged.command, merged.args.join(" "))
+    })?;
     let out = match merged.command.as_str() {
         "eval" => crate::eval::merge_shards(&merged)?,
         "run" => crate::run_cmd::merge_shards(&merged)?,
@@ -486,8 +574,65 @@ mod tests {
             wall_s: 1.0,
             threads: 2,
             records,
+            digest: String::new(),
         };
-        (PathBuf::from(s.file_name()), p)
+        (PathBuf::from(s.file_name()), p.seal().unwrap())
+    }
+
+    #[test]
+    fn a_partial_read_back_is_checked_against_its_digest_and_its_ranges() {
+        let (_, good) = partial(1, 3, 10);
+        good.validate().unwrap();
+        type Edit = fn(&mut Partial);
+        let cases: [(&str, Edit, &str); 4] = [
+            ("an edited record", |p| p.records[0].record = 49.55.into(), "edited"),
+            ("an edited thread count", |p| p.threads = usize::MAX, "edited"),
+            ("an edited shard count", |p| p.shards = u32::MAX, "edited"),
+            ("an edited wall time", |p| p.wall_s = f64::INFINITY, "edited"),
+        ];
+        for (what, edit, expect) in cases {
+            let mut p = good.clone();
+            edit(&mut p);
+            let e = p.validate().unwrap_err().to_string();
+            assert!(e.contains(expect), "{what}: {e}");
+        }
+        // Resealed after the edit (a forger's digest): the ranges still hold.
+        let ranged: [(Edit, &str); 8] = [
+            (|p| p.threads = usize::MAX, "thread count"),
+            (|p| p.threads = 0, "thread count"),
+            (|p| p.shards = 0, "not a shard"),
+            (|p| p.shards = MAX_SHARDS + 1, "not a shard"),
+            (|p| p.tasks = MAX_TASKS + 1, "task count"),
+            (|p| p.wall_s = f64::NAN, "wall time"),
+            (|p| p.records[0].seconds = -1.0, "task 1's wall time"),
+            (|p| p.records[0].task = 10, "task 10 is out of range"),
+        ];
+        for (edit, expect) in ranged {
+            let mut p = good.clone();
+            edit(&mut p);
+            let e = p.seal().unwrap().validate().unwrap_err().to_string();
+            assert!(e.contains(expect), "{expect}: {e}");
+        }
+    }
+
+    #[test]
+    fn partials_on_disk_are_refused_when_edited_damaged_or_not_files() {
+        let d = std::env::temp_dir().join(format!("host-sim-partials-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        let (_, p) = partial(0, 1, 3);
+        let path = write_partial(&d, &p).unwrap();
+        assert_eq!(read_partial(&path).unwrap(), p);
+        let text = std::fs::read_to_string(&path).unwrap();
+        std::fs::write(&path, text.replace("\"threads\":2", "\"threads\":18446744073709551615")).unwrap();
+        let e = format!("{:#}", read_partials(std::slice::from_ref(&d)).unwrap_err());
+        assert!(e.contains("shard-0-of-1.json") && e.contains("edited"), "{e}");
+        std::fs::remove_file(&path).unwrap();
+        std::fs::create_dir(&path).unwrap();
+        let e = format!("{:#}", read_partials(std::slice::from_ref(&d)).unwrap_err());
+        assert!(e.contains("not a regular file"), "{e}");
+        let e = format!("{:#}", read_partials(&[d.join("absent")]).unwrap_err());
+        assert!(e.contains("no shard has written into it"), "{e}");
+        let _ = std::fs::remove_dir_all(&d);
     }
 
     #[test]

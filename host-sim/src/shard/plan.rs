@@ -35,11 +35,12 @@ pub struct PlanOptions {
     /// Write a script that runs the shards on this machine (the fallback without a cluster).
     #[arg(long)]
     pub local: bool,
-    /// Worker threads per shard (Slurm `--cpus-per-task`, the pods' CPU request).
-    #[arg(long, default_value_t = 1)]
+    /// Worker threads per shard (Slurm `--cpus-per-task`, the pods' CPU request), in
+    /// 1..=256 as `--threads` of the sharded command.
+    #[arg(long, default_value_t = 1, value_parser = crate::cli_args::threads())]
     pub threads: usize,
-    /// Shards running at once (`--local` processes, the Job's `parallelism`).
-    #[arg(long, default_value_t = 2)]
+    /// Shards running at once (`--local` processes, the Job's `parallelism`), in 1..=100000.
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=i64::from(super::MAX_SHARDS)))]
     pub jobs: u32,
     /// The host-sim binary the scripts run (default: this one).
     #[arg(long)]
@@ -187,6 +188,55 @@ fn write(path: &Path, text: &str, executable: bool) -> Result<()> {
     Ok(())
 }
 
+/// The planned command must parse as host-sim would parse it and pass the checks of a
+/// command typed in (flags, and no report written over an input), so that no plan is made
+/// whose every shard would fail.
+fn check_command(command: &[String]) -> Result<()> {
+    use clap::Parser;
+    let cli = crate::cli::Cli::try_parse_from(
+        std::iter::once("host-sim".to_string()).chain(command.iter().cloned()),
+    )
+    .map_err(|e| anyhow::anyhow!("the planned command: {e}"))?;
+    let Some(command) = cli.command else { bail!("the planned command names no subcommand") };
+    command.check().context("the planned command")
+}
+
+impl PlanFile {
+    /// Reads `DIR/plan.json` and checks what it claims before anything is sized by it: the
+    /// shard count in `1..=MAX_SHARDS`, the threads in `--threads`' range, a command that
+    /// can be sharded.
+    pub fn read(dir: &Path) -> Result<Self> {
+        let path = dir.join("plan.json");
+        let text =
+            crate::image_io::read_text(&path).with_context(|| format!("reading {}", path.display()))?;
+        let plan: PlanFile =
+            serde_json::from_str(&text).with_context(|| format!("{}: not a plan", path.display()))?;
+        plan.validate().map_err(|e| anyhow::anyhow!("{}: {e} (edited? plan again)", path.display()))?;
+        Ok(plan)
+    }
+
+    fn validate(&self) -> Result<()> {
+        if !(1..=super::MAX_SHARDS).contains(&self.shards) {
+            bail!("`shards` {} is not in 1..={}", self.shards, super::MAX_SHARDS);
+        }
+        let threads = crate::cli_args::THREADS;
+        if !threads.contains(&self.threads) {
+            bail!("`threads` {} is not in {threads:?}", self.threads);
+        }
+        match self.command.first().map(String::as_str) {
+            Some(c) if SHARDABLE.contains(&c) => Ok(()),
+            _ => bail!(
+                "`command` {:?} is not a command that can be sharded ({})",
+                self.command,
+                super::SHARDED
+            ),
+        }
+    }
+}
+
+/// The commands `plan` shards.
+const SHARDABLE: [&str; 6] = ["eval", "run", "defend-eval", "sweep", "star-study", "check"];
+
 /// Runs `host-sim plan`; returns what it prints.
 pub fn run(o: &PlanOptions) -> Result<String> {
     if let Some(dir) = &o.resume {
@@ -203,7 +253,7 @@ pub fn run(o: &PlanOptions) -> Result<String> {
         bail!("--shards {shards}: 1..={}", super::MAX_SHARDS);
     }
     match o.command.first().map(String::as_str) {
-        Some("eval" | "run" | "defend-eval" | "sweep" | "star-study" | "check") => {}
+        Some(c) if SHARDABLE.contains(&c) => {}
         Some(other) => bail!("`{other}` cannot be sharded yet: {} can", super::SHARDED),
         None => bail!("name the command after `--`, e.g. host-sim plan --shards 8 --dir d --slurm -- eval --robot anymal"),
     }
@@ -213,10 +263,7 @@ pub fn run(o: &PlanOptions) -> Result<String> {
     if !(o.slurm || o.k8s || o.local) {
         bail!("say where the shards run: --slurm, --k8s or --local");
     }
-    // The command must parse as host-sim would parse it.
-    use clap::Parser;
-    crate::cli::Cli::try_parse_from(std::iter::once("host-sim".to_string()).chain(o.command.iter().cloned()))
-        .map_err(|e| anyhow::anyhow!("the planned command: {e}"))?;
+    check_command(&o.command)?;
     std::fs::create_dir_all(dir.join("logs")).with_context(|| format!("creating {}", dir.display()))?;
     let dir = dir.canonicalize()?;
     let host_sim = match &o.host_sim {
@@ -246,7 +293,7 @@ pub fn run(o: &PlanOptions) -> Result<String> {
         wrote.extend(["job.json", "Dockerfile"]);
     }
     if o.local {
-        write(&dir.join("run-local.sh"), &local_script(&plan, &dir, &all, o.jobs.max(1)), true)?;
+        write(&dir.join("run-local.sh"), &local_script(&plan, &dir, &all, o.jobs), true)?;
         wrote.push("run-local.sh");
     }
     let text = format!(
@@ -277,9 +324,7 @@ fn submit(dir: &Path, array_script: &str) -> Result<String> {
 
 /// What `--resume` prints, and whether shards are missing.
 fn resume(dir: &Path) -> Result<(String, bool)> {
-    let text = std::fs::read_to_string(dir.join("plan.json"))
-        .with_context(|| format!("reading {}/plan.json", dir.display()))?;
-    let plan: PlanFile = serde_json::from_str(&text).context("plan.json")?;
+    let plan = PlanFile::read(dir)?;
     let any = std::fs::read_dir(&plan.partials)
         .map(|d| d.flatten().any(|e| e.file_name().to_string_lossy().starts_with("shard-")))
         .unwrap_or(false);

@@ -61,7 +61,7 @@ impl RobotModel {
     pub fn build(urdf: &Urdf) -> Result<Self, UrdfError> {
         let tree = Tree::new(urdf)?;
         let mut model = RobotModel { bodies: Vec::new(), joints: Vec::new() };
-        model.add_link(urdf, &tree, tree.root, None)?;
+        model.add_tree(urdf, &tree)?;
         for (i, body) in model.bodies.iter().enumerate() {
             if body.mass.mass() <= 0.0 {
                 return Err(urdf.invalid(0, &format!("body '{}'", body.name), "has no mass"));
@@ -81,31 +81,32 @@ impl RobotModel {
         self.joints.iter().position(|j| j.name == name)
     }
 
-    /// Adds link `link` (and, recursively, its subtree). `into` is `(body, link frame in the
-    /// body frame)` when the link is merged into an existing body through a fixed joint.
-    fn add_link(
-        &mut self,
-        urdf: &Urdf,
-        tree: &Tree,
-        link: usize,
-        into: Option<(usize, Pose)>,
-    ) -> Result<(), UrdfError> {
-        let (body, in_body) = match into {
-            Some(b) => b,
-            None => (self.new_body(&urdf.links[link].name), Pose::IDENTITY),
-        };
-        self.merge_link(urdf, link, body, in_body)?;
-        for &j in &tree.children[link] {
-            let joint = &urdf.joints[j];
-            let child_in_parent = in_body * origin_pose(&joint.origin);
-            let child = tree.link_index(&joint.child);
-            match joint.kind {
-                JointKind::Fixed => self.add_link(urdf, tree, child, Some((body, child_in_parent)))?,
-                kind => {
+    /// Adds every link from the root down, depth first, each link's children in file order:
+    /// a link attached by a fixed joint is merged into its parent's body, one attached by a
+    /// revolute joint starts a body of its own. Iterative (an explicit stack), so a deep
+    /// chain cannot overflow the call stack; each link and joint is visited once.
+    fn add_tree(&mut self, urdf: &Urdf, tree: &Tree) -> Result<(), UrdfError> {
+        let mut stack = vec![Pending::Root];
+        while let Some(pending) = stack.pop() {
+            let (link, body, in_body) = match pending {
+                Pending::Root => (tree.root, self.new_body(&urdf.links[tree.root].name), Pose::IDENTITY),
+                Pending::Merged { link, body, in_body } => (link, body, in_body),
+                Pending::Jointed { link, joint, kind, parent, child_in_parent } => {
                     let child_body = self.bodies.len();
-                    self.add_joint(urdf, j, kind, body, child_body, child_in_parent)?;
-                    self.add_link(urdf, tree, child, None)?;
+                    self.add_joint(urdf, joint, kind, parent, child_body, child_in_parent)?;
+                    (link, self.new_body(&urdf.links[link].name), Pose::IDENTITY)
                 }
+            };
+            self.merge_link(urdf, link, body, in_body)?;
+            // Reversed onto the stack, so that children are taken in file order.
+            for &j in tree.children[link].iter().rev() {
+                let joint = &urdf.joints[j];
+                let child_in_parent = in_body * origin_pose(&joint.origin);
+                let child = tree.child_of[j];
+                stack.push(match joint.kind {
+                    JointKind::Fixed => Pending::Merged { link: child, body, in_body: child_in_parent },
+                    kind => Pending::Jointed { link: child, joint: j, kind, parent: body, child_in_parent },
+                });
             }
         }
         Ok(())
@@ -173,24 +174,38 @@ impl RobotModel {
     }
 }
 
+/// A link [`RobotModel::add_tree`] has still to place.
+enum Pending {
+    /// The root link: the first body.
+    Root,
+    /// A link merged into `body` (a fixed joint), its frame at `in_body` in the body frame.
+    Merged { link: usize, body: usize, in_body: Pose },
+    /// A link that starts a body of its own, attached to body `parent` by revolute joint
+    /// `joint` whose child frame is `child_in_parent` in the parent body's frame.
+    Jointed { link: usize, joint: usize, kind: JointKind, parent: usize, child_in_parent: Pose },
+}
+
 /// Parent/child structure of a URDF, checked.
 struct Tree<'a> {
     urdf: &'a Urdf,
     /// Joints (indices into `urdf.joints`) whose parent is each link.
     children: Vec<Vec<usize>>,
+    /// Each joint's child link (index into `urdf.links`).
+    child_of: Vec<usize>,
     /// The link no joint has as child.
     root: usize,
 }
 
 impl<'a> Tree<'a> {
     fn new(urdf: &'a Urdf) -> Result<Self, UrdfError> {
-        check_unique(urdf)?;
+        let index = check_unique(urdf)?;
         let mut children = vec![Vec::new(); urdf.links.len()];
+        let mut child_of = Vec::with_capacity(urdf.joints.len());
         let mut has_parent = vec![false; urdf.links.len()];
         for (j, joint) in urdf.joints.iter().enumerate() {
             let what = format!("joint '{}'", joint.name);
             let find = |name: &str| {
-                let i = urdf.links.iter().position(|l| l.name == name);
+                let i = index.get(name).copied();
                 i.ok_or_else(|| urdf.invalid(joint.line, &what, format!("unknown link '{name}'")))
             };
             let (parent, child) = (find(&joint.parent)?, find(&joint.child)?);
@@ -199,20 +214,16 @@ impl<'a> Tree<'a> {
             }
             has_parent[child] = true;
             children[parent].push(j);
+            child_of.push(child);
         }
         let roots: Vec<usize> = (0..urdf.links.len()).filter(|&i| !has_parent[i]).collect();
         let &[root] = roots.as_slice() else {
             let problem = format!("needs exactly one root link, has {}", roots.len());
             return Err(urdf.invalid(0, "robot", problem));
         };
-        let tree = Tree { urdf, children, root };
+        let tree = Tree { urdf, children, child_of, root };
         tree.check_reachable()?;
         Ok(tree)
-    }
-
-    fn link_index(&self, name: &str) -> usize {
-        // Every joint's child was resolved in `new`, so the name is present.
-        self.urdf.links.iter().position(|l| l.name == name).unwrap_or(0)
     }
 
     /// With one root and one parent per link, a link not reachable from the root is on a cycle.
@@ -221,7 +232,7 @@ impl<'a> Tree<'a> {
         let mut stack = vec![self.root];
         while let Some(l) = stack.pop() {
             seen[l] = true;
-            stack.extend(self.children[l].iter().map(|&j| self.link_index(&self.urdf.joints[j].child)));
+            stack.extend(self.children[l].iter().map(|&j| self.child_of[j]));
         }
         match seen.iter().position(|s| !s) {
             None => Ok(()),
@@ -233,18 +244,22 @@ impl<'a> Tree<'a> {
     }
 }
 
-fn check_unique(urdf: &Urdf) -> Result<(), UrdfError> {
+/// Checks that link names and joint names do not repeat (the first repeat in file order is
+/// named); returns each link's index by name.
+fn check_unique(urdf: &Urdf) -> Result<std::collections::HashMap<&str, usize>, UrdfError> {
+    let mut links = std::collections::HashMap::with_capacity(urdf.links.len());
     for (i, l) in urdf.links.iter().enumerate() {
-        if urdf.links[..i].iter().any(|o| o.name == l.name) {
+        if links.insert(l.name.as_str(), i).is_some() {
             return Err(urdf.invalid(l.line, &format!("link '{}'", l.name), "name repeats"));
         }
     }
-    for (i, j) in urdf.joints.iter().enumerate() {
-        if urdf.joints[..i].iter().any(|o| o.name == j.name) {
+    let mut joints = std::collections::HashSet::with_capacity(urdf.joints.len());
+    for j in &urdf.joints {
+        if !joints.insert(j.name.as_str()) {
             return Err(urdf.invalid(j.line, &format!("joint '{}'", j.name), "name repeats"));
         }
     }
-    Ok(())
+    Ok(links)
 }
 
 /// A URDF `<origin>` as a pose: rotation Rz(yaw) Ry(pitch) Rx(roll).
@@ -287,5 +302,76 @@ fn check_geometry(urdf: &Urdf, line: u32, what: &str, g: &Geometry) -> Result<()
         Ok(())
     } else {
         Err(urdf.invalid(line, what, "collision shape sizes must be > 0 m"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::urdf::{MAX_JOINTS, MAX_LINKS};
+
+    const INERTIAL: &str = "<inertial><mass value=\"1\"/><inertia ixx=\"1\" ixy=\"0\" ixz=\"0\" iyy=\"1\" iyz=\"0\" izz=\"1\"/></inertial>";
+
+    /// A URDF of `links` links: a chain (each link the child of the one before) or a star
+    /// (every link a child of the root), every joint of type `kind`.
+    fn urdf(links: usize, chain: bool, kind: &str) -> String {
+        let mut t = String::from("<robot name=\"r\">\n");
+        for i in 0..links {
+            t += &format!("<link name=\"l{i}\">{INERTIAL}</link>\n");
+        }
+        for i in 1..links {
+            let parent = if chain { i - 1 } else { 0 };
+            let limit = if kind == "revolute" { "<limit lower=\"-1\" upper=\"1\"/>" } else { "" };
+            t += &format!(
+                "<joint name=\"j{i}\" type=\"{kind}\"><parent link=\"l{parent}\"/><child link=\"l{i}\"/>{limit}</joint>\n"
+            );
+        }
+        t + "</robot>\n"
+    }
+
+    fn build(text: &str) -> Result<RobotModel, UrdfError> {
+        RobotModel::build(&Urdf::parse(text, std::path::Path::new("r.urdf"))?)
+    }
+
+    #[test]
+    fn a_chain_of_4000_fixed_joints_is_refused_by_count_not_by_the_stack() {
+        let e = build(&urdf(4000, true, "fixed")).unwrap_err().to_string();
+        assert!(e.contains("4000 <link> elements") && e.contains(&format!("{MAX_LINKS}")), "{e}");
+        let many_joints = urdf(MAX_JOINTS + 2, false, "fixed");
+        assert!(build(&many_joints).unwrap_err().to_string().contains("<link> elements"));
+    }
+
+    #[test]
+    fn the_largest_chains_and_stars_build_in_one_pass() {
+        // Deep: all links merged into one body (fixed), or one body per link (revolute).
+        let fixed = build(&urdf(MAX_LINKS, true, "fixed")).unwrap();
+        assert_eq!((fixed.bodies.len(), fixed.joints.len(), fixed.bodies[0].links.len()), (1, 0, MAX_LINKS));
+        let deep = build(&urdf(MAX_LINKS, true, "revolute")).unwrap();
+        assert_eq!((deep.bodies.len(), deep.joints.len()), (MAX_LINKS, MAX_LINKS - 1));
+        assert!(deep.joints.iter().enumerate().all(|(k, j)| j.parent == k && j.child == k + 1));
+        // Wide: the root's children in file order.
+        let wide = build(&urdf(MAX_LINKS, false, "revolute")).unwrap();
+        assert!(wide.joints.iter().enumerate().all(|(k, j)| j.parent == 0 && j.child == k + 1));
+        assert_eq!(wide.bodies[7].name, "l7");
+    }
+
+    #[test]
+    fn bodies_and_joints_keep_depth_first_file_order() {
+        // l0 -(rev)- l1 -(fixed)- l2 -(rev)- l3, and l0 -(rev)- l4: bodies l0, l1(+l2), l3, l4.
+        let text = format!(
+            "<robot name=\"r\">{}\
+             <joint name=\"a\" type=\"continuous\"><parent link=\"l0\"/><child link=\"l1\"/></joint>\
+             <joint name=\"b\" type=\"fixed\"><parent link=\"l1\"/><child link=\"l2\"/></joint>\
+             <joint name=\"c\" type=\"continuous\"><parent link=\"l2\"/><child link=\"l3\"/></joint>\
+             <joint name=\"d\" type=\"continuous\"><parent link=\"l0\"/><child link=\"l4\"/></joint></robot>",
+            (0..5).map(|i| format!("<link name=\"l{i}\">{INERTIAL}</link>")).collect::<String>()
+        );
+        let m = build(&text).unwrap();
+        let names: Vec<&str> = m.bodies.iter().map(|b| b.name.as_str()).collect();
+        assert_eq!(names, ["l0", "l1", "l3", "l4"]);
+        assert_eq!(m.bodies[1].links.iter().map(|(l, _)| l.as_str()).collect::<Vec<_>>(), ["l1", "l2"]);
+        let joints: Vec<(&str, usize, usize)> =
+            m.joints.iter().map(|j| (j.name.as_str(), j.parent, j.child)).collect();
+        assert_eq!(joints, [("a", 0, 1), ("c", 1, 2), ("d", 0, 3)]);
     }
 }

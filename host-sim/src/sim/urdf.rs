@@ -168,16 +168,18 @@ pub enum UrdfError {
 impl Urdf {
     /// Reads and parses a URDF file.
     pub fn load(path: &Path) -> Result<Self, UrdfError> {
-        let text = std::fs::read_to_string(path)
+        let text = crate::image_io::read_text(path)
             .map_err(|source| UrdfError::Read { file: path.to_path_buf(), source })?;
         Self::parse(&text, path)
     }
 
-    /// Parses URDF text; `file` names the source in errors.
+    /// Parses URDF text; `file` names the source in errors. At most [`MAX_LINKS`] links and
+    /// [`MAX_JOINTS`] joints; the time is linear in the text's length.
     pub fn parse(text: &str, file: &Path) -> Result<Self, UrdfError> {
         let doc = roxmltree::Document::parse(text)
             .map_err(|e| UrdfError::Xml { file: file.to_path_buf(), message: e.to_string() })?;
-        let reader = Reader { file, doc: &doc };
+        let line_starts = std::iter::once(0).chain(text.match_indices('\n').map(|(i, _)| i + 1)).collect();
+        let reader = Reader { file, line_starts };
         reader.robot(doc.root_element())
     }
 
@@ -202,15 +204,24 @@ impl Urdf {
     }
 }
 
+/// Most `<link>` elements a URDF may have (the robots have about 20).
+pub const MAX_LINKS: usize = 1000;
+
+/// Most `<joint>` elements a URDF may have.
+pub const MAX_JOINTS: usize = 1000;
+
 /// Walks one parsed document, turning elements into typed values.
-struct Reader<'a, 'input> {
+struct Reader<'a> {
     file: &'a Path,
-    doc: &'a roxmltree::Document<'input>,
+    /// Byte offset of each line's start (line 1 first).
+    line_starts: Vec<usize>,
 }
 
-impl Reader<'_, '_> {
+impl Reader<'_> {
+    /// The 1-based line of `node`'s start (a binary search: every lookup is logarithmic).
     fn line(&self, node: Node) -> u32 {
-        self.doc.text_pos_at(node.range().start).row
+        let at = node.range().start;
+        u32::try_from(self.line_starts.partition_point(|&s| s <= at)).unwrap_or(u32::MAX)
     }
 
     fn error(&self, node: Node, element: &str, problem: impl Into<String>) -> UrdfError {
@@ -227,6 +238,16 @@ impl Reader<'_, '_> {
             return Err(self.error(root, "root element", "must be <robot>"));
         }
         let name = self.attr(root, "robot", "name")?.to_string();
+        let count = |tag: &str| root.children().filter(|n| n.has_tag_name(tag)).count();
+        for (tag, n, max) in [("link", count("link"), MAX_LINKS), ("joint", count("joint"), MAX_JOINTS)] {
+            if n > max {
+                return Err(self.error(
+                    root,
+                    "robot",
+                    format!("has {n} <{tag}> elements, more than the {max} read"),
+                ));
+            }
+        }
         let mut links = Vec::new();
         let mut joints = Vec::new();
         for node in root.children().filter(Node::is_element) {
