@@ -226,6 +226,20 @@ fn assert_in_range(cmd: &Command) {
             within("train-star --checkpoint-every", o.run.checkpoint_every, &ITERATION_COUNT);
             within_opt("train-star --threads", o.run.threads, &THREADS);
             eps_ok("train-star --eps", o.budget.eps);
+            within_opt("train-star --lr", o.hyper.lr, &(f32::MIN_POSITIVE..=1.0));
+            within_opt("train-star --alpha", o.hyper.alpha, &(0.0..=1.0));
+            within_opt("train-star --gamma", o.hyper.gamma, &DISCOUNT);
+            within_opt("train-star --lambda", o.hyper.lambda, &DISCOUNT);
+            within_opt("train-star --fall-penalty", o.hyper.fall_penalty, &(0.0..=1000.0));
+        }
+        Command::StarDiagnose(o) => {
+            within("star-diagnose --rollouts", o.rollouts, &(1..=1000));
+            within_opt("star-diagnose --threads", o.threads, &THREADS);
+        }
+        Command::CompareCurves(o) => within("compare-curves --smooth", o.smooth, &(1..=1000)),
+        Command::Plateau(o) => {
+            assert!(o.last > 0.0 && o.last <= 1.0, "plateau --last {} accepted", o.last);
+            assert!(o.limits.iter().all(|(_, p)| p.is_finite() && *p > 0.0), "{:?}", o.limits);
         }
         Command::TrainAdversary(o) => {
             within("train-adversary --iterations", o.iterations, &ITERATIONS);
