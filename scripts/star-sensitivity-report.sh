@@ -14,9 +14,9 @@ runs=()
 for n in "${names[@]}"; do runs+=("$n=$S/$n/curve.csv"); done
 "$B" compare-curves "${runs[@]}" --smooth 10 --out "$OUT/star_sensitivity.png" \
   --title "ANYmal STAR mask training, 200 iterations per setting (seed 1, raw units)"
-"$B" run --robot anymal --attack none --episodes 20 --json "$S/eval/none.json" > /dev/null
+"$B" run --robot anymal --policy robots/anymal/victim.img --attack none --episodes 20 --json "$S/eval/none.json" > /dev/null
 for n in "${names[@]}"; do
-  "$B" run --robot anymal --attack star --mask "$S/$n/mask.img" --episodes 20 --json "$S/eval/$n.json" > /dev/null
+  "$B" run --robot anymal --policy robots/anymal/victim.img --attack star --mask "$S/$n/mask.img" --episodes 20 --json "$S/eval/$n.json" > /dev/null
   "$B" plateau "$S/$n/curve.csv" > "$S/eval/$n.plateau" || true
 done
 python3 - "$S" "$OUT/star_sensitivity.md" "${names[@]}" <<'PY'
