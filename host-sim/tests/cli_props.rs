@@ -239,7 +239,7 @@ fn assert_in_range(cmd: &Command) {
         Command::CompareCurves(o) => within("compare-curves --smooth", o.smooth, &(1..=1000)),
         Command::Plateau(o) => {
             assert!(o.last > 0.0 && o.last <= 1.0, "plateau --last {} accepted", o.last);
-            assert!(o.limits.iter().all(|(_, p)| p.is_finite() && *p > 0.0), "{:?}", o.limits);
+            assert!(o.limits.iter().all(|l| l.pct.is_finite() && l.pct > 0.0), "{:?}", o.limits);
         }
         Command::TrainAdversary(o) => {
             within("train-adversary --iterations", o.iterations, &ITERATIONS);

@@ -3,8 +3,10 @@
 //!
 //! Contract: over the last `fraction` of the points (at least 2), fit `y = a + b x` by least
 //! squares on the point index; the change is `b * (n - 1)`, the line's rise across the
-//! window, and the percentage is that change over the mean `|y|` of the window. A trend is
-//! robust to the iteration-to-iteration noise that a max - min would count as movement.
+//! window, and the percentage is that change over a scale: the mean `|y|` of the window, or a
+//! given one (the mask entropy's is its range, 34 ln 2 nats: an entropy that approaches 0
+//! would otherwise never count as flat). A trend is robust to the iteration-to-iteration noise
+//! that a max - min would count as movement.
 
 /// One column's verdict.
 #[derive(Clone, Debug, PartialEq)]
@@ -17,6 +19,8 @@ pub struct PlateauCheck {
     pub change_pct: f64,
     /// The largest change allowed, %.
     pub limit_pct: f64,
+    /// What the change is a percentage of (`None`: the window's mean magnitude).
+    pub scale: Option<f64>,
 }
 
 impl PlateauCheck {
@@ -30,6 +34,16 @@ impl PlateauCheck {
 /// magnitude; `None` with fewer than 2 points in the window, a non-finite value or a zero
 /// level. Returns the window's 1-based bounds too.
 pub fn trend_change_pct(values: &[f64], fraction: f64) -> Option<((usize, usize), f64)> {
+    trend_change_pct_of(values, fraction, None)
+}
+
+/// [`trend_change_pct`] as a percentage of `scale` when given (else of the window's mean
+/// magnitude).
+pub fn trend_change_pct_of(
+    values: &[f64],
+    fraction: f64,
+    scale: Option<f64>,
+) -> Option<((usize, usize), f64)> {
     let n = ((values.len() as f64 * fraction).round() as usize).min(values.len());
     if n < 2 || !(0.0..=1.0).contains(&fraction) {
         return None;
@@ -43,31 +57,46 @@ pub fn trend_change_pct(values: &[f64], fraction: f64) -> Option<((usize, usize)
     let my = w.iter().sum::<f64>() / nf;
     let sxy: f64 = w.iter().enumerate().map(|(i, y)| (i as f64 - mx) * (y - my)).sum();
     let sxx: f64 = (0..n).map(|i| (i as f64 - mx).powi(2)).sum();
-    let level = w.iter().map(|v| v.abs()).sum::<f64>() / nf;
-    if level == 0.0 {
+    let level = scale.unwrap_or_else(|| w.iter().map(|v| v.abs()).sum::<f64>() / nf);
+    if level == 0.0 || !level.is_finite() {
         return None;
     }
     let change = sxy / sxx * (nf - 1.0);
     Some(((values.len() - n + 1, values.len()), 100.0 * change / level))
 }
 
-/// Checks every `(column, limit %)` of `table` over its last `fraction`; a missing column or
-/// a window that cannot be judged is an error naming it.
+/// One column's limit: the largest change allowed, % of `scale` (None: of the window's mean
+/// magnitude).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Limit {
+    /// The curve column.
+    pub column: String,
+    /// The largest change allowed, %.
+    pub pct: f64,
+    /// What the change is measured against.
+    pub scale: Option<f64>,
+}
+
+/// The mask entropy's range, `34 ln 2` nats: its plateau is judged against it.
+pub const MASK_ENTROPY_RANGE: f64 = firmware::obs::OBS_DIM as f64 * std::f64::consts::LN_2;
+
+/// Checks every limit of `table` over its last `fraction`; a missing column or a window that
+/// cannot be judged is an error naming it.
 pub fn check_curve(
     table: &crate::plot::curves::CurveTable,
-    limits: &[(&str, f64)],
+    limits: &[Limit],
     fraction: f64,
 ) -> Result<Vec<PlateauCheck>, String> {
     limits
         .iter()
-        .map(|(column, limit)| {
+        .map(|Limit { column, pct: limit, scale }| {
             let values = table
                 .column(column)
                 .ok_or_else(|| format!("{}: no column `{column}`", table.source.display()))?;
-            let (window, change_pct) = trend_change_pct(&values, fraction).ok_or_else(|| {
+            let (window, change_pct) = trend_change_pct_of(&values, fraction, *scale).ok_or_else(|| {
                 format!("{}: `{column}` has too few finite, non-zero points to judge", table.source.display())
             })?;
-            Ok(PlateauCheck { column: (*column).to_string(), window, change_pct, limit_pct: *limit })
+            Ok(PlateauCheck { column: column.clone(), window, change_pct, limit_pct: *limit, scale: *scale })
         })
         .collect()
 }
@@ -77,20 +106,27 @@ pub fn check_curve(
 pub struct PlateauOptions {
     /// A trainer's learning-curve CSV (`curve.csv`, `robots/<robot>/training/*_curve.csv`).
     pub curve: std::path::PathBuf,
-    /// `COLUMN=PCT`: the largest change allowed in that column (repeatable; default
-    /// `victim_reward=1` or `mean_reward=1`, and `mask_entropy_nats=3` or `mean_std=3` where the curve has one).
+    /// `COLUMN=PCT` or `COLUMN=PCT@SCALE`: the largest change allowed in that column, % of the
+    /// window's mean magnitude or of SCALE (repeatable; default `victim_reward=1` or
+    /// `mean_reward=1`, and `mask_entropy_nats=3@23.57` (its range) or `mean_std=3`).
     #[arg(long = "limit", value_parser = parse_limit)]
-    pub limits: Vec<(String, f64)>,
+    pub limits: Vec<Limit>,
     /// The part of the run judged, from its end, in (0, 1].
     #[arg(long, default_value_t = 0.2, value_parser = parse_fraction)]
     pub last: f64,
 }
 
-fn parse_limit(s: &str) -> Result<(String, f64), String> {
-    let (c, v) = s.split_once('=').ok_or_else(|| format!("'{s}' is not COLUMN=PCT"))?;
-    match v.trim().parse::<f64>() {
-        Ok(p) if p.is_finite() && p > 0.0 && !c.is_empty() => Ok((c.to_string(), p)),
-        _ => Err(format!("'{s}': PCT must be a positive number")),
+fn parse_limit(s: &str) -> Result<Limit, String> {
+    let (c, v) = s.split_once('=').ok_or_else(|| format!("'{s}' is not COLUMN=PCT[@SCALE]"))?;
+    let (pct, scale) = match v.split_once('@') {
+        Some((p, sc)) => (p, Some(sc)),
+        None => (v, None),
+    };
+    let positive = |x: &str| x.trim().parse::<f64>().ok().filter(|p| p.is_finite() && *p > 0.0);
+    match (positive(pct), scale.map(positive)) {
+        (Some(p), None) if !c.is_empty() => Ok(Limit { column: c.into(), pct: p, scale: None }),
+        (Some(p), Some(Some(sc))) if !c.is_empty() => Ok(Limit { column: c.into(), pct: p, scale: Some(sc) }),
+        _ => Err(format!("'{s}': PCT and SCALE must be positive numbers")),
     }
 }
 
@@ -111,16 +147,18 @@ impl PlateauOptions {
 }
 
 /// The default limits for a curve with this header.
-pub fn default_limits(header: &[String]) -> Vec<(String, f64)> {
+pub fn default_limits(header: &[String]) -> Vec<Limit> {
     let has = |c: &&&str| header.iter().any(|h| h == **c);
-    let mut limits: Vec<(String, f64)> = ["victim_reward", "mean_reward"]
+    let mut limits: Vec<Limit> = ["victim_reward", "mean_reward"]
         .iter()
         .find(has)
-        .map(|c| ((*c).to_string(), 1.0))
+        .map(|c| Limit { column: (*c).into(), pct: 1.0, scale: None })
         .into_iter()
         .collect();
-    if let Some(c) = ["mask_entropy_nats", "mean_std"].iter().find(has) {
-        limits.push(((*c).to_string(), 3.0));
+    if has(&&"mask_entropy_nats") {
+        limits.push(Limit { column: "mask_entropy_nats".into(), pct: 3.0, scale: Some(MASK_ENTROPY_RANGE) });
+    } else if has(&&"mean_std") {
+        limits.push(Limit { column: "mean_std".into(), pct: 3.0, scale: None });
     }
     limits
 }
@@ -129,14 +167,14 @@ pub fn default_limits(header: &[String]) -> Vec<(String, f64)> {
 pub fn run(o: &PlateauOptions) -> anyhow::Result<String> {
     let table = crate::plot::curves::CurveTable::read(&o.curve)?;
     let limits = if o.limits.is_empty() { default_limits(&table.header) } else { o.limits.clone() };
-    let refs: Vec<(&str, f64)> = limits.iter().map(|(c, p)| (c.as_str(), *p)).collect();
-    let checks = check_curve(&table, &refs, o.last).map_err(anyhow::Error::msg)?;
+    let checks = check_curve(&table, &limits, o.last).map_err(anyhow::Error::msg)?;
     let mut out = String::new();
     for c in &checks {
         out.push_str(&format!(
-            "{}: {:+.2}% over points {}-{} (limit {}%): {}\n",
+            "{}: {:+.2}% of {} over points {}-{} (limit {}%): {}\n",
             c.column,
             c.change_pct,
+            c.scale.map_or_else(|| "its level".to_string(), |s| format!("{s:.2}")),
             c.window.0,
             c.window.1,
             c.limit_pct,
@@ -151,6 +189,17 @@ pub fn run(o: &PlateauOptions) -> anyhow::Result<String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_entropy_near_zero_is_judged_against_its_range() {
+        // 0.8 -> 0.4 nats over the window: -67% of its level, -1.7% of 34 ln 2.
+        let h: Vec<f64> = (0..100).map(|i| 0.8 - 0.4 * i as f64 / 99.0).collect();
+        let (_, own) = trend_change_pct_of(&h, 1.0, None).unwrap();
+        let (_, ranged) = trend_change_pct_of(&h, 1.0, Some(MASK_ENTROPY_RANGE)).unwrap();
+        assert!((own + 66.7).abs() < 0.5 && (ranged + 1.70).abs() < 0.05, "{own} {ranged}");
+        assert_eq!(parse_limit("h=3@23.57"), Ok(Limit { column: "h".into(), pct: 3.0, scale: Some(23.57) }));
+        assert!(parse_limit("h=3@0").is_err() && parse_limit("h=-1").is_err() && parse_limit("=1").is_err());
+    }
 
     #[test]
     fn a_flat_noisy_curve_is_a_plateau_and_a_rising_one_is_not() {
