@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use super::curves::{Column, CurveTable};
+use super::curves::{Column, CurveTable, STAR};
 use super::lines::{panels_png, Panel, Series};
 use super::PlotError;
 
@@ -59,25 +59,10 @@ pub fn compare_png(
 /// The STAR trainer's columns to compare: reward under attack, mask entropy, selected
 /// fraction, falls.
 pub const STAR_COMPARE: [Column; 4] = [
-    Column {
-        name: "victim_reward",
-        title: "Victim reward under STAR",
-        y_label: "reward per control step",
-        scale: 1.0,
-    },
-    Column {
-        name: "mask_entropy_nats",
-        title: "Mask entropy",
-        y_label: "H(nu) (nats, max 23.6)",
-        scale: 1.0,
-    },
+    STAR[0],
+    STAR[3],
     Column { name: "mask_selected_fraction", title: "Selected fraction", y_label: "mean M_i", scale: 1.0 },
-    Column {
-        name: "fall_rate",
-        title: "Victim fall rate",
-        y_label: "falls per control step (%)",
-        scale: 100.0,
-    },
+    STAR[2],
 ];
 
 /// The options of `host-sim compare-curves`.
