@@ -19,6 +19,7 @@ pub mod json_f64;
 pub mod machine;
 pub mod mcu;
 pub mod obs_labels;
+pub mod out_lock;
 pub mod params;
 pub mod paths;
 pub mod pil;

@@ -204,7 +204,7 @@ fn train<const D: usize, K: HeadDriver<D>>(o: &TrainAdversaryOptions, kind: Adve
     let (victim, victim_label) = resolve_victim(o.victim.as_deref(), &robot)?;
     let mut state = initial_state::<D>(o, kind, &robot, victim.as_ref().digest())?;
     let out = o.out_dir(kind);
-    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let _lock = crate::out_lock::lock(&out)?;
     let mut slots = (0..state.cfg.envs)
         .map(|i| Ok(EnvSlot { env: RobotEnv::new(&robot)?, rng: state.rngs[i].clone(), episodes: 0 }))
         .collect::<Result<Vec<_>, crate::env::EnvError>>()

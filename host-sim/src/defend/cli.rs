@@ -285,7 +285,7 @@ fn train(o: &DefendOptions) -> Result<String> {
     };
     state.ppo.robot = robot_id(&robot.name);
     let out = o.out_dir();
-    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let _lock = crate::out_lock::lock(&out)?;
     let mut tasks = (0..state.ppo.cfg.envs)
         .map(|_| RobotTask::new(&robot, state.ppo.cfg.seed))
         .collect::<Result<Vec<_>, _>>()

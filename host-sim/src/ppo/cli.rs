@@ -137,7 +137,7 @@ fn train(o: &TrainVictimOptions) -> Result<String> {
     let started = Instant::now();
     let robot = crate::robots::load_named(&o.robot)?;
     let mut state = initial_state(o, &robot)?;
-    std::fs::create_dir_all(&o.out).with_context(|| format!("creating {}", o.out.display()))?;
+    let _lock = crate::out_lock::lock(&o.out)?;
     let mut tasks = (0..state.cfg.envs)
         .map(|_| RobotTask::new(&robot, state.cfg.seed))
         .collect::<Result<Vec<_>, _>>()

@@ -241,7 +241,7 @@ fn train(o: &TrainStarOptions) -> Result<String> {
     let robot = crate::robots::load_named(&o.robot)?;
     let (victim, victim_label) = resolve_victim(o.victim.as_deref(), &robot)?;
     let mut state = initial_state(o, &robot, victim.as_ref().digest())?;
-    std::fs::create_dir_all(&o.out).with_context(|| format!("creating {}", o.out.display()))?;
+    let _lock = crate::out_lock::lock(&o.out)?;
     let mut slots = (0..state.cfg.envs)
         .map(|i| Ok(EnvSlot { env: RobotEnv::new(&robot)?, rng: state.rngs[i].clone(), episodes: 0 }))
         .collect::<Result<Vec<_>, crate::env::EnvError>>()
