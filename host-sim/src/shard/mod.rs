@@ -256,6 +256,84 @@ fn check_seconds(what: &str, s: f64) -> Result<()> {
     }
 }
 
+/// Largest mean reward per control step a record may claim, either sign (the robots' rewards
+/// are a few units per step; this only refuses figures no episode can have).
+pub const MAX_REWARD_PER_STEP: f64 = 1e4;
+/// Largest mean forward speed a record may claim, either sign (m/s).
+pub const MAX_SPEED: f64 = 1e3;
+/// Largest mean perturbation norm a record may claim (normalised units; eps is at most
+/// [`crate::cli_args::MAX_EPS`] per dimension).
+pub const MAX_PERTURBATION: f64 = 1e6;
+
+/// A record's field out of range: named with its task and path in the record.
+fn bad_field(task: usize, field: &str, value: &serde_json::Value, range: &str) -> anyhow::Error {
+    anyhow::anyhow!(
+        "task {task}'s {field} {value} is out of range ({range}): the partial is damaged or edited"
+    )
+}
+
+/// Checks the figures of one task's record that an episode can have: rewards, speeds and
+/// perturbation norms finite and bounded, fall rates in [0, 100] %, and falls and safe-mode
+/// entries no more than the control steps (which are within [`crate::cli_args::CONTROL_STEPS`]).
+/// Fields are found by name at any depth (`run` records an episode summary, `eval` and
+/// `check` the metrics inside their records); other fields are the command's to check.
+pub fn check_record(task: usize, record: &serde_json::Value) -> Result<()> {
+    check_record_at(task, "", record)
+}
+
+fn check_record_at(task: usize, at: &str, value: &serde_json::Value) -> Result<()> {
+    use serde_json::Value;
+    match value {
+        Value::Array(items) => {
+            for (i, v) in items.iter().enumerate() {
+                check_record_at(task, &format!("{at}[{i}]"), v)?;
+            }
+            Ok(())
+        }
+        Value::Object(fields) => {
+            for (name, v) in fields {
+                let field = if at.is_empty() { name.clone() } else { format!("{at}.{name}") };
+                let float = |lo: f64, hi: f64| -> Result<()> {
+                    let range = format!("a finite number in [{lo}, {hi}]");
+                    match v.as_f64() {
+                        Some(x) if x.is_finite() && (lo..=hi).contains(&x) => Ok(()),
+                        _ => Err(bad_field(task, &field, v, &range)),
+                    }
+                };
+                match name.as_str() {
+                    "mean_reward_per_step" | "reward" => float(-MAX_REWARD_PER_STEP, MAX_REWARD_PER_STEP)?,
+                    "mean_forward_velocity" | "velocity" => float(-MAX_SPEED, MAX_SPEED)?,
+                    "fall_rate_pct" => float(0.0, 100.0)?,
+                    "linf" | "l2" => float(0.0, MAX_PERTURBATION)?,
+                    "control_steps" => {
+                        let steps = crate::cli_args::CONTROL_STEPS;
+                        if v.as_u64().is_none_or(|n| n > u64::from(*steps.end())) {
+                            return Err(bad_field(task, &field, v, &format!("0..={}", steps.end())));
+                        }
+                    }
+                    "falls" | "safe_mode_entries" => {
+                        let cap = fields
+                            .get("control_steps")
+                            .and_then(Value::as_u64)
+                            .unwrap_or(u64::from(*crate::cli_args::CONTROL_STEPS.end()));
+                        if v.as_u64().is_none_or(|n| n > cap) {
+                            return Err(bad_field(
+                                task,
+                                &field,
+                                v,
+                                &format!("0..={cap}, at most the control steps"),
+                            ));
+                        }
+                    }
+                    _ => check_record_at(task, &field, v)?,
+                }
+            }
+            Ok(())
+        }
+        _ => Ok(()),
+    }
+}
+
 impl Partial {
     /// The digest of this partial ([`Partial::digest`]): FNV-1a of its JSON with `digest`
     /// empty.
@@ -306,6 +384,7 @@ impl Partial {
                 return Err(out_of_range("task", r.task, &format!("below the {} tasks", self.tasks)));
             }
             check_seconds(&format!("task {}'s wall time", r.task), r.seconds)?;
+            check_record(r.task, &r.record)?;
         }
         Ok(())
     }
@@ -577,6 +656,65 @@ mod tests {
             digest: String::new(),
         };
         (PathBuf::from(s.file_name()), p.seal().unwrap())
+    }
+
+    /// A one-task partial whose record is `record`, sealed (so only the range checks can
+    /// refuse it).
+    fn with_record(record: serde_json::Value) -> Partial {
+        let (_, mut p) = partial(0, 1, 1);
+        p.records[0].record = record;
+        p.seal().unwrap()
+    }
+
+    #[test]
+    fn records_with_figures_no_episode_can_have_are_refused_naming_the_field() {
+        let run = serde_json::json!({
+            "mean_reward_per_step": 0.11, "mean_forward_velocity": 0.9, "falls": 2,
+            "safe_mode_entries": 1, "control_steps": 1000, "trace_digest": 7u64,
+        });
+        let metrics = serde_json::json!({
+            "metrics": {"reward": 0.11, "velocity": 0.9, "fall_rate_pct": 0.2, "linf": 0.05,
+                        "l2": 0.2, "safe_mode_entries": 0},
+            "trace_digest": 7u64,
+        });
+        with_record(run.clone()).validate().unwrap();
+        with_record(metrics.clone()).validate().unwrap();
+        let edit = |base: &serde_json::Value, path: &[&str], v: serde_json::Value| {
+            let mut r = base.clone();
+            let mut at = &mut r;
+            for k in path {
+                at = &mut at[*k];
+            }
+            *at = v;
+            r
+        };
+        let cases: Vec<(serde_json::Value, &str)> = vec![
+            (edit(&run, &["mean_reward_per_step"], 49.55e300.into()), "mean_reward_per_step"),
+            (edit(&run, &["mean_reward_per_step"], "inf".into()), "mean_reward_per_step"),
+            (edit(&run, &["mean_reward_per_step"], "NaN".into()), "mean_reward_per_step"),
+            (edit(&run, &["mean_forward_velocity"], "-inf".into()), "mean_forward_velocity"),
+            (edit(&run, &["mean_forward_velocity"], 1e308.into()), "mean_forward_velocity"),
+            (edit(&run, &["falls"], 1001.into()), "falls"),
+            (edit(&run, &["falls"], (-1).into()), "falls"),
+            (edit(&run, &["safe_mode_entries"], 5000.into()), "safe_mode_entries"),
+            (edit(&run, &["control_steps"], 4_000_000_000u64.into()), "control_steps"),
+            (edit(&run, &["control_steps"], 1.5.into()), "control_steps"),
+            (edit(&metrics, &["metrics", "reward"], "inf".into()), "metrics.reward"),
+            (edit(&metrics, &["metrics", "velocity"], "NaN".into()), "metrics.velocity"),
+            (edit(&metrics, &["metrics", "fall_rate_pct"], (-0.5).into()), "metrics.fall_rate_pct"),
+            (edit(&metrics, &["metrics", "fall_rate_pct"], 100.5.into()), "metrics.fall_rate_pct"),
+            (edit(&metrics, &["metrics", "linf"], (-1.0).into()), "metrics.linf"),
+            (edit(&metrics, &["metrics", "l2"], "x".into()), "metrics.l2"),
+            (edit(&metrics, &["metrics", "safe_mode_entries"], 400_000.into()), "metrics.safe_mode_entries"),
+        ];
+        for (record, field) in cases {
+            let err = with_record(record.clone()).validate().unwrap_err().to_string();
+            assert!(err.contains(&format!("task 0's {field} ")), "{record}: {err}");
+            assert!(err.contains("out of range"), "{record}: {err}");
+        }
+        // Bounds themselves are accepted.
+        with_record(edit(&metrics, &["metrics", "fall_rate_pct"], 100.0.into())).validate().unwrap();
+        with_record(edit(&run, &["falls"], 1000.into())).validate().unwrap();
     }
 
     #[test]
