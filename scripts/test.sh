@@ -56,6 +56,10 @@ summary() {
 if [ "$quick" -eq 0 ]; then
   bash scripts/install-cross.sh
 fi
+# The export script's tests (host-sim/tests/act.rs) run python3 with numpy.
+if command -v python3 >/dev/null && ! python3 -c 'import numpy' 2>/dev/null; then
+  python3 -m pip install --quiet numpy || { apt-get update -qq && apt-get install -y -qq python3-numpy; }
+fi
 timed_cargo_test workspace --workspace --locked ${args[@]+"${args[@]}"}
 if [ "$quick" -eq 0 ]; then
   timed_cargo_test cortex-m -p integration-tests --locked --test mcu_parity --test pil -- --ignored
