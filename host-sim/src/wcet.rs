@@ -159,14 +159,16 @@ fn place_policy(images: &Path, policy: Option<&Path>) -> Result<OnBoard> {
         return Ok(on);
     };
     let bytes = crate::image_io::ImageBytes::read(path)?;
-    if bytes.parse::<VictimBody>().is_ok() {
-        write_if_changed(&imported, &[])?;
-        write_if_changed(&images.join("victim.img"), bytes.bytes())?;
-        return Ok(on);
-    }
-    let image = firmware::shaped_image::parse(bytes.bytes()).map_err(|e| {
-        anyhow::anyhow!("{}: neither a victim nor a shaped policy image: {e}", path.display())
-    })?;
+    // One rule for "victim or shaped" (the header's format), so a corrupt image names its
+    // cause (CRC, NaN, kind) rather than "neither".
+    let image = match bytes.parse_policy()? {
+        crate::image_io::PolicyImage::Victim(_) => {
+            write_if_changed(&imported, &[])?;
+            write_if_changed(&images.join("victim.img"), bytes.bytes())?;
+            return Ok(on);
+        }
+        crate::image_io::PolicyImage::Shaped(image) => image,
+    };
     firmware::imported::ImportedPolicy::new(&image.parts)
         .map_err(|e| anyhow::anyhow!("{}: the firmware cannot run it: {e}", path.display()))?;
     write_if_changed(&imported, bytes.bytes())?;
@@ -317,6 +319,26 @@ pub fn table(r: &Report) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_corrupt_policy_names_its_cause_and_places_nothing() {
+        let dir = std::env::temp_dir().join(format!("wcet-place-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut bytes = std::fs::read(crate::workspace::root().join("robots/anymal/victim.img")).unwrap();
+        let mid = bytes.len() / 2;
+        bytes[mid] ^= 0x40;
+        let bad = dir.join("bad.img");
+        std::fs::write(&bad, &bytes).unwrap();
+        let images = dir.join("images");
+        std::fs::create_dir_all(&images).unwrap();
+        let e = match place_policy(&images, Some(&bad)) {
+            Ok(_) => panic!("a corrupt image was placed"),
+            Err(e) => format!("{e:#}"),
+        };
+        assert!(e.to_lowercase().contains("crc"), "{e}");
+        assert!(!images.join("victim.img").exists(), "a refused image is not placed");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     #[test]
     fn cost_model_arithmetic() {
