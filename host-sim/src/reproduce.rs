@@ -80,6 +80,7 @@ pub fn run(o: &ReproduceOptions) -> Result<String> {
         if o.retrain { "retrained" } else { "shipped" },
         crate::eval::inputs::shown(&crate::robots::robots_dir()),
     );
+    let _ = writeln!(index, "\n{}", crate::machine::provenance_line(&crate::workspace::root()));
     for robot in &robots {
         log::info!("reproduce: {robot}");
         let dir = out.join(robot);

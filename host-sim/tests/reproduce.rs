@@ -26,6 +26,10 @@ fn the_index_links_only_files_that_exist() {
     let index = reproduce(&out, &[]);
     let files = linked_files(&index);
     assert!(files.len() >= 8, "{index}");
+    assert!(
+        index.contains("(UTC) from ") && index.contains(" cores"),
+        "the index says when, from what, where: {index}"
+    );
     for f in files.iter().filter(|f| !index.contains(&format!("[`{f}`]({f}): not generated"))) {
         let meta = std::fs::metadata(out.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
         assert!(meta.len() > 0, "{f} is empty");
