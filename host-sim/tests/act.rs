@@ -68,17 +68,22 @@ fn python(args: &[&str]) -> std::process::Output {
         .unwrap_or_else(|e| panic!("python3 (with numpy) is needed to test scripts/export_policy.py: {e}"))
 }
 
-/// `export_policy.py CHECKPOINT` then `host-sim import` into `dir`; returns the image and
-/// what the script printed.
-fn export_and_import(checkpoint: &Path, dir: &Path) -> (PathBuf, String) {
-    let out = python(&[
+/// `scripts/export_policy.py CHECKPOINT --robot anymal --out DIR`.
+fn export(checkpoint: &Path, dir: &Path) -> std::process::Output {
+    python(&[
         "scripts/export_policy.py",
         checkpoint.to_str().unwrap(),
         "--robot",
         "anymal",
         "--out",
         dir.to_str().unwrap(),
-    ]);
+    ])
+}
+
+/// [`export`] then `host-sim import` into `dir`; returns the image and what the script
+/// printed.
+fn export_and_import(checkpoint: &Path, dir: &Path) -> (PathBuf, String) {
+    let out = export(checkpoint, dir);
     let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
     assert!(out.status.success(), "export_policy.py {}: {stdout}{stderr}", checkpoint.display());
     let image = dir.join("policy.img");
@@ -126,14 +131,7 @@ fn every_rsl_rl_layout_exports_and_acts_as_rsl_rl_does() {
 fn an_unknown_checkpoint_layout_is_one_clear_error() {
     let checkpoint = root().join("tests/fixtures/rsl_rl/unknown-layout.npz");
     let dir = temp_dir("unknown");
-    let out = python(&[
-        "scripts/export_policy.py",
-        checkpoint.to_str().unwrap(),
-        "--robot",
-        "anymal",
-        "--out",
-        dir.join("out").to_str().unwrap(),
-    ]);
+    let out = export(&checkpoint, &dir.join("out"));
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{stderr}");
     assert!(!stderr.contains("Traceback"), "{stderr}");
