@@ -18,7 +18,7 @@ use super::config::StarConfig;
 use super::model::AdvModel;
 use super::rollout::{collect, EnvSlot, Setup, StarRollout};
 use super::trainer::StarTrainState;
-use crate::ppo::gae::{targets, GaeInput, GaeParams};
+use crate::ppo::gae::{GaeInput, GaeParams};
 use crate::ppo::PpoError;
 
 /// One way of turning a rollout's rewards into advantages.
@@ -155,20 +155,12 @@ fn advantages(est: &Estimator, cfg: &StarConfig, ro: &StarRollout) -> Result<(Ve
     let (values, last) = if est.critic { (&ro.values, &ro.last_values) } else { (&zeros, &zero_last) };
     let input = GaeInput { envs: ro.envs, rewards: &rewards, values, dones: &ro.dones, last_values: last };
     let params = GaeParams { gamma: est.gamma, lambda: est.lambda };
-    let mut raw = vec![0.0f32; rewards.len()];
+    let mut adv = vec![0.0f32; rewards.len()];
     let mut ret = vec![0.0f32; rewards.len()];
-    crate::ppo::gae::gae(params, &input, &mut raw, &mut ret)?;
-    let sd = sd(raw.iter().map(|a| f64::from(*a)));
-    Ok((targets(params, &input)?.0, sd))
-}
-
-fn sd(x: impl Iterator<Item = f64> + Clone) -> f64 {
-    let n = x.clone().count();
-    if n < 2 {
-        return 0.0;
-    }
-    let mean = x.clone().sum::<f64>() / n as f64;
-    (x.map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
+    crate::ppo::gae::gae(params, &input, &mut adv, &mut ret)?;
+    let raw: Vec<f64> = adv.iter().map(|a| f64::from(*a)).collect();
+    crate::ppo::gae::normalise_advantages(&mut adv);
+    Ok((adv, crate::stats::mean_sd(&raw).1))
 }
 
 /// Running sums of one dimension's gradient samples.

@@ -30,20 +30,10 @@ impl PlateauCheck {
     }
 }
 
-/// The least-squares change across the last `fraction` of `values`, in % of the window's mean
-/// magnitude; `None` with fewer than 2 points in the window, a non-finite value or a zero
-/// level. Returns the window's 1-based bounds too.
-pub fn trend_change_pct(values: &[f64], fraction: f64) -> Option<((usize, usize), f64)> {
-    trend_change_pct_of(values, fraction, None)
-}
-
-/// [`trend_change_pct`] as a percentage of `scale` when given (else of the window's mean
-/// magnitude).
-pub fn trend_change_pct_of(
-    values: &[f64],
-    fraction: f64,
-    scale: Option<f64>,
-) -> Option<((usize, usize), f64)> {
+/// The least-squares change across the last `fraction` of `values`, in % of `scale` (`None`:
+/// of the window's mean magnitude); `None` with fewer than 2 points in the window, a
+/// non-finite value or a zero scale. Returns the window's 1-based bounds too.
+pub fn trend_change_pct(values: &[f64], fraction: f64, scale: Option<f64>) -> Option<((usize, usize), f64)> {
     let n = ((values.len() as f64 * fraction).round() as usize).min(values.len());
     if n < 2 || !(0.0..=1.0).contains(&fraction) {
         return None;
@@ -93,7 +83,7 @@ pub fn check_curve(
             let values = table
                 .column(column)
                 .ok_or_else(|| format!("{}: no column `{column}`", table.source.display()))?;
-            let (window, change_pct) = trend_change_pct_of(&values, fraction, *scale).ok_or_else(|| {
+            let (window, change_pct) = trend_change_pct(&values, fraction, *scale).ok_or_else(|| {
                 format!("{}: `{column}` has too few finite, non-zero points to judge", table.source.display())
             })?;
             Ok(PlateauCheck { column: column.clone(), window, change_pct, limit_pct: *limit, scale: *scale })
@@ -194,8 +184,8 @@ mod tests {
     fn an_entropy_near_zero_is_judged_against_its_range() {
         // 0.8 -> 0.4 nats over the window: -67% of its level, -1.7% of 34 ln 2.
         let h: Vec<f64> = (0..100).map(|i| 0.8 - 0.4 * i as f64 / 99.0).collect();
-        let (_, own) = trend_change_pct_of(&h, 1.0, None).unwrap();
-        let (_, ranged) = trend_change_pct_of(&h, 1.0, Some(MASK_ENTROPY_RANGE)).unwrap();
+        let (_, own) = trend_change_pct(&h, 1.0, None).unwrap();
+        let (_, ranged) = trend_change_pct(&h, 1.0, Some(MASK_ENTROPY_RANGE)).unwrap();
         assert!((own + 66.7).abs() < 0.5 && (ranged + 1.70).abs() < 0.05, "{own} {ranged}");
         assert_eq!(parse_limit("h=3@23.57"), Ok(Limit { column: "h".into(), pct: 3.0, scale: Some(23.57) }));
         assert!(parse_limit("h=3@0").is_err() && parse_limit("h=-1").is_err() && parse_limit("=1").is_err());
@@ -204,19 +194,21 @@ mod tests {
     #[test]
     fn a_flat_noisy_curve_is_a_plateau_and_a_rising_one_is_not() {
         let flat: Vec<f64> = (0..500).map(|i| 1.0 + 0.01 * ((i * 7919 % 13) as f64 - 6.0)).collect();
-        let (w, pct) = trend_change_pct(&flat, 0.2).unwrap();
+        let (w, pct) = trend_change_pct(&flat, 0.2, None).unwrap();
         assert_eq!(w, (401, 500));
         assert!(pct.abs() < 0.5, "{pct}");
         let rising: Vec<f64> = (0..500).map(|i| 1.0 + 0.001 * i as f64).collect();
         // The last 100 points rise by 0.099 on a level of about 1.45: 6.8%.
-        let (_, pct) = trend_change_pct(&rising, 0.2).unwrap();
+        let (_, pct) = trend_change_pct(&rising, 0.2, None).unwrap();
         assert!((pct - 100.0 * 0.099 / 1.4505).abs() < 0.01, "{pct}");
     }
 
     #[test]
     fn unjudgeable_windows_are_none() {
-        assert!(trend_change_pct(&[1.0], 0.2).is_none());
-        assert!(trend_change_pct(&[0.0; 20], 0.2).is_none());
-        assert!(trend_change_pct(&[1.0, f64::NAN, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0], 1.0).is_none());
+        assert!(trend_change_pct(&[1.0], 0.2, None).is_none());
+        assert!(trend_change_pct(&[0.0; 20], 0.2, None).is_none());
+        assert!(
+            trend_change_pct(&[1.0, f64::NAN, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0], 1.0, None).is_none()
+        );
     }
 }
