@@ -200,7 +200,21 @@ pub fn messages(data: &[u8]) {
                     let n2 = m2.encode(&mut buf);
                     assert_eq!(&buf[..n2], &e1[..], "decode(encode(m)) encodes the same");
                 }
-                Err(e) => assert!((1..=9).contains(&e.detail())),
+                Err(e) => {
+                    use firmware::link::node::begin_error::*;
+                    // Only the details a decoder can give: never one the node adds later
+                    // (gains, mask, network), so a new refusal needs a name here too.
+                    let decoder_details = [
+                        MALFORMED,
+                        UNKNOWN_ATTACK,
+                        ZERO_STEPS,
+                        TOO_MANY_STEPS,
+                        UNKNOWN_UNIT,
+                        BAD_TIMING,
+                        BAD_EPS,
+                    ];
+                    assert!(decoder_details.contains(&e.detail()), "{e:?} has detail {}", e.detail());
+                }
             }
         }
         2 => {
