@@ -84,7 +84,7 @@ fn optional<B: ImageBody>(
     victim_digest: u64,
     notes: &mut Vec<String>,
 ) -> anyhow::Result<Option<Loaded<B>>> {
-    let shown = crate::eval::inputs::shown(w.path);
+    let shown = crate::workspace::shown(w.path);
     if !w.path.is_file() {
         notes.push(format!("{} row skipped: no {} for {} at {shown}.", w.row, w.what, robot.name));
         return Ok(None);

@@ -142,10 +142,10 @@ pub fn run_batch(
         .collect()
 }
 
-/// A rayon pool of `threads` workers (in [`crate::cli_args::THREADS`]; default one per
+/// A rayon pool of `threads` workers (in [`crate::bounds::THREADS`]; default one per
 /// core).
 pub fn worker_pool(threads: Option<usize>) -> anyhow::Result<rayon::ThreadPool> {
-    crate::cli_args::check_threads(threads).map_err(anyhow::Error::msg)?;
+    crate::bounds::check_threads(threads).map_err(anyhow::Error::msg)?;
     let mut builder = rayon::ThreadPoolBuilder::new();
     if let Some(n) = threads {
         builder = builder.num_threads(n);
@@ -165,10 +165,10 @@ pub fn episode_tasks(episodes: impl IntoIterator<Item = u32>) -> Vec<(usize, u64
 /// episode. Returns the records, in task order, and the number of tasks in all.
 pub fn run_episode_tasks<R: serde::Serialize>(
     rows: &[(EvalSetup<'_>, u32)],
-    shard: crate::shard::Shard,
+    shard: crate::tasks::Shard,
     progress: &(dyn Fn() + Sync),
     record: &(dyn Fn(usize, &EpisodeResult) -> R + Sync),
-) -> anyhow::Result<(Vec<crate::shard::TaskRecord>, usize)> {
+) -> anyhow::Result<(Vec<crate::tasks::TaskRecord>, usize)> {
     let all = episode_tasks(rows.iter().map(|r| r.1));
     let mine: Vec<usize> = (0..all.len()).filter(|t| shard.owns(*t)).collect();
     let mut rows_used: Vec<usize> = mine.iter().map(|&t| all[t].0).collect();
@@ -183,7 +183,7 @@ pub fn run_episode_tasks<R: serde::Serialize>(
             let started = std::time::Instant::now();
             let result = run_one(&rows[r].0, k)?;
             progress();
-            crate::shard::TaskRecord::new(t, started, record(r, &result))
+            crate::tasks::TaskRecord::new(t, started, record(r, &result))
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
     Ok((records, all.len()))

@@ -139,6 +139,15 @@ pub enum PolicyImage<'a> {
     Shaped(firmware::shaped_image::ShapedImage<'a>),
 }
 
+/// The image's robot tag from the robot's name (`anymal`, `aliengo`; else unspecified).
+pub fn robot_id(name: &str) -> RobotId {
+    match name {
+        "anymal" => RobotId::Anymal,
+        "aliengo" => RobotId::Aliengo,
+        _ => RobotId::Unspecified,
+    }
+}
+
 /// Encodes `body` as an image.
 pub fn encode<B: ImageBody>(robot: RobotId, body: &B) -> Vec<u8> {
     let mut out = vec![0u8; B::IMAGE_LEN];

@@ -134,14 +134,14 @@ pub fn stale_message(robot_dir: &Path, victim: &VictimBody, stale: &[Stale]) -> 
         "{}: {} trained artifact(s) name another victim than the shipped victim.img (digest {shipped:016x}); \
          results made with them would describe a victim that is not shipped. Retrain them against it \
          (scripts/retrain.sh), or remove them:",
-        crate::eval::inputs::shown(robot_dir),
+        crate::workspace::shown(robot_dir),
         stale.len()
     );
     for x in stale {
         let _ = write!(
             s,
             "\n  {} (trained against {:016x})",
-            crate::eval::inputs::shown(&x.artifact),
+            crate::workspace::shown(&x.artifact),
             x.trained_against
         );
     }
@@ -157,7 +157,7 @@ pub fn star_mask_warnings(mask: &Path, unit: BudgetUnit, victim_digest: u64) -> 
 /// [`mismatches`] for an artifact file, each also logged as a warning.
 pub fn warn_if_mismatched(artifact: &Path, what: &str, unit: BudgetUnit, victim_digest: u64) -> Vec<String> {
     let Some(p) = read(artifact) else { return Vec::new() };
-    let w = mismatches(&p, &format!("{what} {}", crate::eval::inputs::shown(artifact)), unit, victim_digest);
+    let w = mismatches(&p, &format!("{what} {}", crate::workspace::shown(artifact)), unit, victim_digest);
     w.iter().for_each(|m| log::warn!("{m}"));
     w
 }

@@ -74,11 +74,7 @@ fn load_victim_at(path: &Path, robot: &RobotConfig) -> Result<VictimChoice> {
     Ok(VictimChoice { body, source: shown(path) })
 }
 
-/// A path as reports show it: relative to the workspace root when inside it.
-pub fn shown(path: &Path) -> String {
-    let root = crate::workspace::root();
-    path.strip_prefix(&root).unwrap_or(path).display().to_string()
-}
+pub use crate::workspace::shown;
 
 /// The mask: `explicit` (must load) or the shipped `default` (left out with a note when
 /// absent).

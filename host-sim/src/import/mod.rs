@@ -306,7 +306,7 @@ pub fn build(spec_path: &Path) -> Result<Imported, ImportError> {
         out_std: &std,
         params: &params,
     };
-    let id = crate::ppo::export::robot_id(&robot.name);
+    let id = crate::image_io::robot_id(&robot.name);
     let (bytes, format) = encode(id, &parts)?;
     Ok(Imported { bytes, format, shape, layout, robot: robot.name })
 }

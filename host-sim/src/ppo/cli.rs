@@ -10,10 +10,11 @@ use anyhow::{Context, Result};
 use super::checkpoint;
 use super::config::PpoConfig;
 use super::curves::write_csv;
-use super::export::{robot_id, write_victim};
+use super::export::write_victim;
 use super::robot_task::RobotTask;
 use super::trainer::{run_iteration, IterationStats, TrainState};
 use crate::cli_args::TrainerRun;
+use crate::image_io::robot_id;
 use crate::robot_config::RobotConfig;
 
 /// The options of `host-sim train-victim`.

@@ -4,14 +4,13 @@
 
 use std::path::Path;
 
-use firmware::image::RobotId;
 use firmware::obs::{NUM_JOINTS, OBS_DIM};
 use firmware::policy::VictimBody;
 
 use super::error::PpoError;
 use super::model::ActorCritic;
 use super::trainer::TrainState;
-use crate::image_io::write_image;
+use crate::image_io::{robot_id, write_image};
 use crate::params::Params;
 use crate::robot_config::RobotConfig;
 
@@ -53,15 +52,6 @@ pub fn body_of(
 /// The weights-image body of the current state (on the heap: 90 KB).
 pub fn victim_body(state: &TrainState, nominal: &[f32; 12], action_scale: f32) -> Params<VictimBody> {
     body_of(&state.model, &state.norm.frozen(), &ActionMap::new(nominal, action_scale))
-}
-
-/// The image's robot tag from the robot's name (`anymal`, `aliengo`; else unspecified).
-pub fn robot_id(name: &str) -> RobotId {
-    match name {
-        "anymal" => RobotId::Anymal,
-        "aliengo" => RobotId::Aliengo,
-        _ => RobotId::Unspecified,
-    }
 }
 
 /// Writes the victim weights image of `state` for `robot` (atomically).

@@ -7,7 +7,8 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
 
-use super::export::{critic_body, robot_id, victim_body};
+use super::export::{critic_body, victim_body};
+use crate::image_io::robot_id;
 
 /// The options of `host-sim export-critic`.
 #[derive(Clone, Debug, clap::Args)]

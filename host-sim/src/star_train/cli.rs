@@ -14,7 +14,7 @@ use super::rollout::{EnvSlot, Setup};
 use super::trainer::{run_iteration, StarIterationStats, StarTrainState};
 use crate::cli_args::{BudgetArgs, TrainerRun};
 use crate::env::RobotEnv;
-use crate::ppo::export::robot_id;
+use crate::image_io::robot_id;
 use crate::robot_config::RobotConfig;
 use crate::victim::{nominal_victim, PolicyImage};
 
