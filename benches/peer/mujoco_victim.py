@@ -75,7 +75,7 @@ def act(parts, layers, obs):
 def drive_torque(motor, command, qd):
     """The DC motor's torque-speed line at full supply in both directions, per joint (N m):
     the command clipped to [clip(s (-1 - qd / v), -e, e), clip(s (1 - qd / v), -e, e)], as
-    host-sim's `DcMotor::drive_torque` (host-sim/src/sim/actuator.rs)."""
+    host-sim's `DcMotor::drive_torque` (host-sim/plant/src/sim/actuator.rs)."""
     s, e, v = (np.array(motor[k]) for k in ("saturation_torque", "effort_limit", "velocity_limit"))
     hi = np.clip(s * (1.0 - qd / v), -e, e)
     lo = np.clip(s * (-1.0 - qd / v), -e, e)

@@ -1,44 +1,30 @@
-//! Host side of the simulator: everything that needs `std`.
+//! Host side of the simulator: everything that needs `std`. The plant layer is its own crate
+//! ([`plant`], host-sim/plant); its modules are re-exported here under their old paths.
+
+pub use plant::{
+    attack_nets, batch, bounds, budget, env, episode, image_io, json_f64, machine, obs_labels, out_lock,
+    params, provenance, robot_config, robots, sim, tasks, timing, trace_csv, victim, workspace,
+};
+
 pub mod act;
 pub mod adv_train;
 pub mod analysis;
-pub mod attack_nets;
-pub mod batch;
-pub mod bounds;
-pub mod budget;
 pub mod check;
 pub mod cli;
 pub mod cli_args;
 pub mod defend;
 pub mod demo;
-pub mod env;
-pub mod episode;
 pub mod eval;
-pub mod image_io;
 pub mod import;
-pub mod json_f64;
-pub mod machine;
 pub mod mcu;
-pub mod obs_labels;
-pub mod out_lock;
-pub mod params;
 pub mod paths;
 pub mod pil;
 pub mod plot;
 pub mod ppo;
-pub mod provenance;
 pub mod reproduce;
-pub mod robot_config;
-pub mod robots;
 pub mod run_cmd;
 pub mod shard;
-pub mod sim;
 pub mod star_study;
 pub mod star_train;
 pub mod stats;
-pub mod tasks;
-pub mod timing;
-pub mod trace_csv;
-pub mod victim;
 pub mod wcet;
-pub mod workspace;
