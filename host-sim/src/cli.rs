@@ -39,14 +39,14 @@ pub enum Command {
     /// Run evaluation episodes of a victim on a robot, optionally under attack.
     Run(Box<crate::run_cmd::RunOptions>),
     /// Train a victim policy with PPO (raisimGymTorch rsg_anymal settings).
-    TrainVictim(Box<crate::ppo::cli::TrainVictimOptions>),
+    TrainVictim(Box<crate::train_args::TrainVictimArgs>),
     /// Write a victim's critic (its PPO value network) as a weights image for the critic attack.
-    ExportCritic(Box<crate::ppo::export_critic::ExportCriticOptions>),
+    ExportCritic(Box<crate::train_args::ExportCriticArgs>),
     /// Train STAR's mask network against a frozen victim (the paper's Algorithm 1).
-    TrainStar(Box<crate::star_train::cli::TrainStarOptions>),
+    TrainStar(Box<crate::train_args::TrainStarArgs>),
     /// What the STAR mask trainer's policy gradient sees, per mask dimension, under several
     /// advantage estimators on the same rollouts (markdown).
-    StarDiagnose(Box<crate::star_train::cli::StarDiagnoseOptions>),
+    StarDiagnose(Box<crate::train_args::StarDiagnoseArgs>),
     /// Several train-star learning curves on shared axes (a sensitivity study's runs), PNG.
     CompareCurves(Box<crate::plot::compare::CompareCurvesOptions>),
     /// Whether a trainer's learning curve has flattened: each column's least-squares change
@@ -54,9 +54,9 @@ pub enum Command {
     Plateau(Box<crate::stats::plateau::PlateauOptions>),
     /// Train a learned attack beyond the paper against a frozen victim: ATLA's optimal
     /// attack or PA-AD's director.
-    TrainAdversary(Box<crate::adv_train::cli::TrainAdversaryOptions>),
+    TrainAdversary(Box<crate::train_args::TrainAdversaryArgs>),
     /// Adversarial training of the shipped victim under STAR (the paper's defense).
-    Defend(Box<crate::defend::cli::DefendOptions>),
+    Defend(Box<crate::train_args::DefendArgs>),
     /// Original vs defended victim under every attack of the table (box plots, JSON, markdown).
     DefendEval(Box<crate::defend::eval::DefendEvalOptions>),
     /// The attack comparison tables (the STAR paper's Tables II and III).
@@ -144,14 +144,14 @@ impl Command {
         match self {
             Command::Demo { .. } => Io::new(),
             Command::Run(o) => o.paths(),
-            Command::TrainVictim(o) => o.paths(),
-            Command::TrainStar(o) => o.paths(),
-            Command::StarDiagnose(o) => o.paths(),
+            Command::TrainVictim(o) => o.options().paths(),
+            Command::TrainStar(o) => o.options().paths(),
+            Command::StarDiagnose(o) => o.options().paths(),
             Command::CompareCurves(o) => o.paths(),
             Command::Plateau(o) => o.paths(),
-            Command::TrainAdversary(o) => o.paths(),
-            Command::ExportCritic(o) => o.paths(),
-            Command::Defend(o) => o.paths(),
+            Command::TrainAdversary(o) => o.options().paths(),
+            Command::ExportCritic(o) => o.options().paths(),
+            Command::Defend(o) => o.options().paths(),
             Command::DefendEval(o) => o.paths(),
             Command::Eval(o) => o.paths(),
             Command::StarStudy(o) => o.paths(),
@@ -191,14 +191,14 @@ pub fn execute(command: Command) -> anyhow::Result<String> {
             .iter()
             .map(|r| format!("{}\n", crate::eval::table::terminal(r)))
             .collect(),
-        Command::TrainVictim(opts) => crate::ppo::cli::run(&opts)?,
-        Command::TrainStar(opts) => crate::star_train::cli::run(&opts)?,
-        Command::StarDiagnose(opts) => crate::star_train::cli::run_diagnose(&opts)?,
+        Command::TrainVictim(opts) => crate::ppo::cli::run(&opts.options())?,
+        Command::TrainStar(opts) => crate::star_train::cli::run(&opts.options())?,
+        Command::StarDiagnose(opts) => crate::star_train::cli::run_diagnose(&opts.options())?,
         Command::CompareCurves(opts) => crate::plot::compare::run(&opts)?,
         Command::Plateau(opts) => crate::stats::plateau::run(&opts)?,
-        Command::TrainAdversary(opts) => crate::adv_train::cli::run(&opts)?,
-        Command::ExportCritic(opts) => crate::ppo::export_critic::run(&opts)?,
-        Command::Defend(opts) => crate::defend::cli::run(&opts)?,
+        Command::TrainAdversary(opts) => crate::adv_train::cli::run(&opts.options())?,
+        Command::ExportCritic(opts) => crate::ppo::export_critic::run(&opts.options())?,
+        Command::Defend(opts) => crate::defend::cli::run(&opts.options())?,
         Command::DefendEval(opts) if opts.sharding.shard.is_some() => crate::defend::eval::run_shard(&opts)?,
         Command::DefendEval(opts) => crate::defend::eval::run(&opts)?.markdown(),
         Command::StarStudy(opts) => match crate::star_study::run(&opts)? {

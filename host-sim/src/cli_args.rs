@@ -17,9 +17,11 @@ use firmware::attack::{BudgetSpec, BudgetUnit};
 
 use crate::robot_config::RobotConfig;
 
+pub use learning::trainer_run::TrainerRun;
+
 pub use crate::bounds::{
-    check_eps, check_in, check_threads, parse_f32_in, ATTACK_STEPS, CONTROL_STEPS, DEMO_TICKS, DISCOUNT,
-    ENVS, EPISODES, EVAL_EPISODES, FIND_FALL, HEATMAP_STEPS, ITERATIONS, ITERATION_COUNT, MAX_EPS,
+    check_eps, check_in, check_threads, parse_f32_in, BudgetOptions, ATTACK_STEPS, CONTROL_STEPS, DEMO_TICKS,
+    DISCOUNT, ENVS, EPISODES, EVAL_EPISODES, FIND_FALL, HEATMAP_STEPS, ITERATIONS, ITERATION_COUNT, MAX_EPS,
     MOTION_SECONDS, ROLLOUT_STEPS, THREADS, TIMEOUT_MS,
 };
 
@@ -71,6 +73,12 @@ pub fn rollout_steps() -> RangedU64ValueParser<usize> {
     ranged_usize(ROLLOUT_STEPS)
 }
 
+impl From<BudgetArgs> for BudgetOptions {
+    fn from(b: BudgetArgs) -> Self {
+        Self { eps: b.eps, eps_unit: b.eps_unit }
+    }
+}
+
 /// `--eps`: a finite number in `[0, MAX_EPS]` (see [`check_eps`]).
 pub fn parse_eps(s: &str) -> Result<f32, String> {
     parse_f32_in(s, &(0.0..=MAX_EPS))
@@ -105,17 +113,12 @@ impl BudgetArgs {
     /// The budget for `robot`: the flags, or its robot.toml defaults; an error naming the
     /// flag and the range when `--eps` is out of range.
     pub fn spec(&self, robot: &RobotConfig) -> Result<BudgetSpec, String> {
-        let default = robot.attack_budget;
-        let eps = match self.eps {
-            Some(eps) => check_eps(eps)?,
-            None => default.eps,
-        };
-        Ok(BudgetSpec::new(eps, self.eps_unit.unwrap_or(default.unit)))
+        BudgetOptions::from(*self).spec(robot)
     }
 
     /// Whether `--eps` or `--eps-unit` was given.
     pub fn given(&self) -> bool {
-        self.eps.is_some() || self.eps_unit.is_some()
+        BudgetOptions::from(*self).given()
     }
 
     /// The flags as they would be typed (" --eps 0.1 --eps-unit raw"), given the resolved
@@ -192,10 +195,11 @@ impl PairedRuns {
     }
 }
 
-/// How a trainer runs: checkpoint period, threads and progress display. Results depend on
-/// none of them (checkpoints resume exactly; any thread count gives the same bits).
+/// `--checkpoint-every`, `--threads` and `--quiet`: how a trainer runs ([`TrainerRun`]).
+/// Results depend on none of them (checkpoints resume exactly; any thread count gives the
+/// same bits).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::Args)]
-pub struct TrainerRun {
+pub struct TrainerRunArgs {
     /// Checkpoint (and curve) every this many iterations, in 0..=100000 (0: only at the
     /// end).
     #[arg(long, default_value_t = 5, value_parser = ranged(ITERATION_COUNT))]
@@ -208,57 +212,9 @@ pub struct TrainerRun {
     pub quiet: bool,
 }
 
-impl Default for TrainerRun {
-    /// Checkpoints every 5 iterations, one thread per core, quiet (library use).
-    fn default() -> Self {
-        Self { checkpoint_every: 5, threads: None, quiet: true }
-    }
-}
-
-impl TrainerRun {
-    /// Whether to checkpoint after `iteration`.
-    pub fn checkpoint_due(&self, iteration: u64) -> bool {
-        self.checkpoint_every > 0 && iteration.is_multiple_of(self.checkpoint_every)
-    }
-
-    /// The progress bar over `todo` iterations (hidden when quiet).
-    pub fn progress_bar(&self, todo: u64) -> indicatif::ProgressBar {
-        let bar =
-            if self.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(todo) };
-        if let Ok(style) = indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} {msg}") {
-            bar.set_style(style);
-        }
-        bar
-    }
-
-    /// The trainers' outer loop: `step` runs one iteration of `state` and returns its log
-    /// line, until `iteration(state)` reaches `target`; `save` checkpoints when due. The
-    /// final checkpoint and outputs are the caller's.
-    pub fn drive<S>(
-        &self,
-        state: &mut S,
-        target: u64,
-        iteration: impl Fn(&S) -> u64,
-        mut step: impl FnMut(&mut S) -> anyhow::Result<String>,
-        mut save: impl FnMut(&S) -> anyhow::Result<()>,
-    ) -> anyhow::Result<()> {
-        let bar = self.progress_bar(target.saturating_sub(iteration(state)));
-        while iteration(state) < target {
-            let line = step(state)?;
-            log::info!("{line}");
-            bar.set_message(line);
-            bar.inc(1);
-            if self.checkpoint_due(iteration(state)) {
-                save(state)?;
-            }
-        }
-        bar.finish();
-        Ok(())
-    }
-
-    /// Runs `train` on a pool of the chosen size.
-    pub fn install<T: Send>(&self, train: impl FnOnce() -> anyhow::Result<T> + Send) -> anyhow::Result<T> {
-        crate::batch::worker_pool(self.threads)?.install(train)
+impl From<TrainerRunArgs> for TrainerRun {
+    fn from(a: TrainerRunArgs) -> Self {
+        Self { checkpoint_every: a.checkpoint_every, threads: a.threads, quiet: a.quiet }
     }
 }
 
@@ -285,15 +241,18 @@ mod tests {
     #[derive(clap::Parser)]
     struct Trainer {
         #[command(flatten)]
-        run: TrainerRun,
+        run: TrainerRunArgs,
     }
 
     #[test]
     fn trainer_checkpoints_on_the_period_only() {
-        let t = Trainer::parse_from(["x", "--checkpoint-every", "3"]).run;
+        let t = TrainerRun::from(Trainer::parse_from(["x", "--checkpoint-every", "3"]).run);
         assert!(!t.quiet && t.threads.is_none());
         assert_eq!((1..=7).filter(|&i| t.checkpoint_due(i)).collect::<Vec<_>>(), vec![3, 6]);
         assert!(!TrainerRun { checkpoint_every: 0, ..t }.checkpoint_due(3));
-        assert_eq!(Trainer::parse_from(["x"]).run, TrainerRun { quiet: false, ..TrainerRun::default() });
+        assert_eq!(
+            TrainerRun::from(Trainer::parse_from(["x"]).run),
+            TrainerRun { quiet: false, ..TrainerRun::default() }
+        );
     }
 }

@@ -429,6 +429,19 @@ impl CommandPaths for TrainStarOptions {
     }
 }
 
+impl CommandPaths for crate::star_train::cli::StarDiagnoseOptions {
+    fn paths(&self) -> Io {
+        let mut io = Io::new();
+        let dir = crate::robots::robots_dir().join(&self.robot);
+        io.input_opt("--checkpoint", self.checkpoint_path(&dir));
+        if let Some(v) = self.victim.as_deref().filter(|v| *v != "nominal") {
+            io.input("--victim", v);
+        }
+        io.output("--out", &self.out);
+        io
+    }
+}
+
 impl CommandPaths for crate::adv_train::cli::TrainAdversaryOptions {
     fn paths(&self) -> Io {
         let mut io = Io::new();

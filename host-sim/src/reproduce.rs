@@ -557,7 +557,7 @@ fn retrain_robot(
     let s = crate::star_train::cli::TrainStarOptions {
         robot: robot.into(),
         victim: None,
-        budget: crate::cli_args::BudgetArgs::default(),
+        budget: crate::bounds::BudgetOptions::default(),
         iterations: iters(mask.1),
         envs: envs.unwrap_or(16),
         steps: steps.unwrap_or(400),

@@ -118,7 +118,7 @@ fn train_star_refuses_the_other_robots_victim() {
     let mut o = host_sim::star_train::cli::TrainStarOptions {
         robot: "anymal".into(),
         victim: Some(shipped("aliengo", "victim.img").display().to_string()),
-        budget: host_sim::cli_args::BudgetArgs::default(),
+        budget: host_sim::bounds::BudgetOptions::default(),
         iterations: 1,
         envs: 1,
         steps: 1,

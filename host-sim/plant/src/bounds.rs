@@ -5,6 +5,10 @@
 
 use std::ops::RangeInclusive;
 
+use firmware::attack::{BudgetSpec, BudgetUnit};
+
+use crate::robot_config::RobotConfig;
+
 /// The largest `--eps` any command takes (in either unit): the firmware's bound, which the
 /// PIL link's `Begin` enforces too.
 pub const MAX_EPS: f32 = firmware::attack::MAX_EPS;
@@ -87,4 +91,33 @@ pub fn check_in<T: PartialOrd + std::fmt::Display>(
 /// `--threads`, when given, in [`THREADS`].
 pub fn check_threads(threads: Option<usize>) -> Result<(), String> {
     threads.map_or(Ok(()), |n| check_in("--threads", n, &THREADS))
+}
+
+/// An attack budget as asked for: `eps` in `eps_unit`, each defaulting to the robot's
+/// `attack.eps` and `attack.eps_unit` in robot.toml (the command line's `--eps` and
+/// `--eps-unit`).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct BudgetOptions {
+    /// L-infinity budget per observation dimension, in `eps_unit`, in `[0, MAX_EPS]`.
+    pub eps: Option<f32>,
+    /// Unit of `eps`.
+    pub eps_unit: Option<BudgetUnit>,
+}
+
+impl BudgetOptions {
+    /// The budget for `robot`: the options, or its robot.toml defaults; an error naming the
+    /// flag and the range when `eps` is out of range.
+    pub fn spec(&self, robot: &RobotConfig) -> Result<BudgetSpec, String> {
+        let default = robot.attack_budget;
+        let eps = match self.eps {
+            Some(eps) => check_eps(eps)?,
+            None => default.eps,
+        };
+        Ok(BudgetSpec::new(eps, self.eps_unit.unwrap_or(default.unit)))
+    }
+
+    /// Whether `eps` or `eps_unit` was given.
+    pub fn given(&self) -> bool {
+        self.eps.is_some() || self.eps_unit.is_some()
+    }
 }

@@ -20,6 +20,14 @@ pub enum RobotNameError {
     Config(#[from] ConfigError),
 }
 
+/// The robots `--robot all` evaluates, in this order.
+pub const ALL_ROBOTS: [&str; 2] = ["anymal", "aliengo"];
+
+/// File name of a shipped victim in `robots/<robot>/`.
+pub const VICTIM_FILE: &str = "victim.img";
+/// File name of a shipped STAR mask in `robots/<robot>/`.
+pub const MASK_FILE: &str = "mask.img";
+
 static ROBOTS_DIR: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
 
 /// The folder holding the robot directories: `<workspace root>/robots`, unless

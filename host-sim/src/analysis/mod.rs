@@ -118,7 +118,7 @@ pub fn display_name(robot: &str) -> &str {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::plot::tests::{coloured_pixels, decode, tempdir};
+    use crate::plot::testing::{coloured_pixels, decode, tempdir};
 
     fn read_json(path: &Path) -> serde_json::Value {
         serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()

@@ -28,8 +28,7 @@ use crate::eval::significance::row_name;
 use crate::plot::boxplot::{boxplot_png, quantile, BoxPlot};
 use firmware::attack::Budget;
 
-/// File name of a shipped defended victim in `robots/<robot>/`.
-pub const DEFENDED_FILE: &str = "defended.img";
+pub use super::DEFENDED_FILE;
 /// File name of its learning curve in `robots/<robot>/training/`.
 pub const CURVE_FILE: &str = "defended_curve.csv";
 
@@ -551,4 +550,74 @@ fn finish(
         curve_png(&curve, &out.join(curve_file), &robot.name, budget)?;
     }
     Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    // Moved from the trainer's tests (learning's defend/tests.rs) with defend-eval.
+    #[test]
+    fn defense_eval_writes_the_documented_fields() {
+        let dir = std::env::temp_dir().join(format!("defend-eval-{}", std::process::id()));
+        let victim =
+            crate::robots::load_named("anymal").unwrap().robot_dir().join("victim.img").display().to_string();
+        let opts = super::DefendEvalOptions {
+            defended: Some(victim),
+            runs: crate::cli_args::PairedRuns { episodes: 2, control_steps: 10, seed: 1, threads: None },
+            out: Some(dir.clone()),
+            curve: Some(dir.join("no-curve.csv")),
+            ..super::DefendEvalOptions::new("anymal")
+        };
+        super::run(&opts).unwrap();
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("defense.json")).unwrap()).unwrap();
+        for key in ["robot", "eps_unit", "mask", "command"] {
+            assert!(v[key].is_string(), "{key}");
+        }
+        assert!(v["eps"].is_f64());
+        for key in ["episodes", "control_steps", "seed"] {
+            assert!(v[key].is_u64(), "{key}");
+        }
+        assert!(v["wall_s"].is_null() && v["threads"].is_null(), "timing is not in the tracked JSON");
+        assert!(crate::timing::path(&dir, "defense").is_file());
+        assert!(v["victims"]["original"].is_string() && v["victims"]["defended"].is_string());
+        let rows = v["rows"].as_array().unwrap();
+        assert_eq!(
+            rows.len(),
+            18 + firmware::attack::AttackSpec::BEYOND.len() + firmware::attack::AttackSpec::LEARNED.len(),
+            "the paper's rows, then the beyond-the-paper rows, the learned ones included (ANYmal ships their networks)"
+        );
+        assert!(
+            v["notes"].as_array().unwrap().iter().any(|n| n.as_str().unwrap().contains("by transfer")),
+            "{}",
+            v["notes"]
+        );
+        for r in rows {
+            assert!(r["method"].is_string() && r["attack"].is_string() && r["name"].is_string(), "{r}");
+            for victim in ["original", "defended"] {
+                let x = &r[victim];
+                for m in ["reward", "velocity_mps", "fall_rate_pct"] {
+                    for s in ["mean", "median", "sd"] {
+                        assert!(x[m][s].is_f64(), "{victim}.{m}.{s} in {r}");
+                    }
+                }
+                for e in ["episode_rewards", "episode_velocities_mps", "episode_fall_rate_pct"] {
+                    assert_eq!(x[e].as_array().map(Vec::len), Some(2), "{victim}.{e}");
+                }
+            }
+            // The same image on both sides: the same per-episode rewards (paired, seeded).
+            assert_eq!(r["original"]["episode_rewards"], r["defended"]["episode_rewards"]);
+        }
+        assert_eq!(rows[17]["method"], "STAR");
+        let s = &v["summary"];
+        assert!(s["original_lowest_median_reward"]["median_reward"].is_f64());
+        assert!(s["defended_lowest_median_reward"]["attack"].is_string());
+        assert_eq!(s["rows_where_defended_median_reward_is_higher"], 0);
+        assert_eq!(s["rows"], rows.len());
+        let md = std::fs::read_to_string(dir.join("defense.md")).unwrap();
+        assert!(md.contains("| STAR |"), "{md}");
+        let png = std::fs::read(dir.join("defense_boxplot.png")).unwrap();
+        assert!(png.len() > 1000 && png.starts_with(b"\x89PNG"));
+        assert!(!dir.join("defense_curve.png").exists());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

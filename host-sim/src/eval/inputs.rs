@@ -13,10 +13,7 @@ use crate::params::Params;
 use crate::robot_config::RobotConfig;
 use crate::victim::{load_mask_for, nominal_victim, PolicyImage};
 
-/// File name of a shipped victim in `robots/<robot>/`.
-pub const VICTIM_FILE: &str = "victim.img";
-/// File name of a shipped STAR mask in `robots/<robot>/`.
-pub const MASK_FILE: &str = "mask.img";
+pub use crate::robots::{MASK_FILE, VICTIM_FILE};
 
 /// A victim and where it came from.
 pub struct VictimChoice {

@@ -47,8 +47,7 @@ use crate::eval::rows::{run_rows, runnable_rows, Plan};
 use crate::robot_config::RobotConfig;
 use firmware::attack::{BudgetSpec, BudgetUnit};
 
-/// The robots `--robot all` evaluates, in this order.
-pub const ALL_ROBOTS: [&str; 2] = ["anymal", "aliengo"];
+pub use crate::robots::ALL_ROBOTS;
 
 /// The options of `host-sim eval`.
 #[derive(Clone, Debug, clap::Args)]

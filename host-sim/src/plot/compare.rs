@@ -124,7 +124,7 @@ mod tests {
 
     #[test]
     fn two_runs_draw_one_figure() {
-        let dir = crate::plot::tests::tempdir("compare");
+        let dir = crate::plot::testing::tempdir("compare");
         let csv = "iteration,victim_reward,mask_entropy_nats\n1,0.5,23\n2,0.4,22\n3,0.45,21\n";
         let a = CurveTable::parse(csv, Path::new("a.csv")).unwrap();
         let b = CurveTable::parse(&csv.replace("0.4,", "0.3,"), Path::new("b.csv")).unwrap();

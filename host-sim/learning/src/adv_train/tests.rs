@@ -1,0 +1,237 @@
+//! The adversary trainer's tests: the loss gradient against finite differences; updates on
+//! a fixed advantage raise the log-probability of positively-advantaged actions; real
+//! rollouts of both kinds: resume equals uninterrupted and 1 vs 2 threads give the same
+//! bits; a short optimal-attack training on the shipped ANYmal victim lowers its return
+//! below the zero adversary's (statistical: it can fail).
+
+use firmware::attack::{AttackNets, AttackSpec, BudgetUnit};
+use firmware::obs::{NUM_JOINTS, OBS_DIM};
+use firmware::rng::FirmwareRng;
+
+use super::checkpoint::{decode, encode};
+use super::config::AdvConfig;
+use super::kind::{AdversaryKind, HeadDriver, OptimalDriver, PaAdDriver};
+use super::model::HeadModel;
+use super::rollout::{AdvRollout, EnvSlot};
+use super::trainer::{run_iteration, AdvTrainState};
+use super::update::{update, AdvTargets};
+use crate::ppo::adam::Adam;
+use crate::ppo::gaussian::log_prob;
+use crate::star_train::rollout::Setup;
+use plant::env::RobotEnv;
+use plant::robot_config::RobotConfig;
+
+const D: usize = NUM_JOINTS;
+
+fn log_probs(m: &HeadModel<D>, ro: &AdvRollout<D>) -> Vec<f32> {
+    ro.states
+        .iter()
+        .zip(&ro.actions)
+        .map(|(s, a)| log_prob(a, &m.mean(s, &mut Default::default()), m.std()))
+        .collect()
+}
+
+/// A synthetic rollout: random states, actions drawn around the current head, a few
+/// inactive samples, random advantages and returns.
+fn synthetic(m: &HeadModel<D>, n: usize, seed: u64) -> (AdvRollout<D>, Vec<f32>, Vec<f32>) {
+    let mut rng = FirmwareRng::seed_from_u64(seed);
+    let mut ro = AdvRollout { envs: 2, ..AdvRollout::default() };
+    for i in 0..n {
+        let s: [f32; OBS_DIM] = core::array::from_fn(|_| rng.gaussian());
+        let mean = m.mean(&s, &mut Default::default());
+        ro.actions.push(core::array::from_fn(|j| mean[j] + m.std()[j] * rng.gaussian()));
+        ro.states.push(s);
+        ro.active.push(i % 5 != 0);
+        ro.values.push(rng.gaussian());
+    }
+    ro.log_probs = log_probs(m, &ro).iter().map(|l| l + 0.1 * rng.gaussian()).collect();
+    let adv = (0..n).map(|_| rng.gaussian()).collect();
+    let ret = (0..n).map(|_| 2.0 * rng.gaussian()).collect();
+    (ro, adv, ret)
+}
+
+/// The minibatch loss of the module docs, in f64 from f32 forward passes.
+fn loss(cfg: &AdvConfig, m: &HeadModel<D>, ro: &AdvRollout<D>, adv: &[f32], ret: &[f32]) -> f64 {
+    let lp = log_probs(m, ro);
+    let c = cfg.clip as f64;
+    let ent: f64 = m.std().iter().map(|s| (*s as f64).ln()).sum();
+    let mut total = 0.0f64;
+    for i in 0..ro.states.len() {
+        if ro.active[i] {
+            let r = (lp[i] as f64 - ro.log_probs[i] as f64).exp();
+            let a = adv[i] as f64;
+            total += (-a * r).max(-a * r.clamp(1.0 - c, 1.0 + c)) - cfg.entropy_coef as f64 * ent;
+        }
+        let e = m.value_of(&ro.states[i], cfg.value_scale) as f64 - ret[i] as f64;
+        total += cfg.value_coef as f64 * e * e;
+    }
+    total / ro.states.len() as f64
+}
+
+#[test]
+fn gradient_matches_finite_differences_of_the_loss() {
+    let cfg = AdvConfig { entropy_coef: 0.05, max_grad_norm: 1e9, ..AdvConfig::new(AdversaryKind::PaAd) };
+    let mut model = HeadModel::<D>::init(5, 0.7);
+    // A larger output layer than at init, so the mean moves with the weights.
+    model.parts_mut().head.output.w.iter_mut().flatten().for_each(|w| *w *= 60.0);
+    let (ro, adv, ret) = synthetic(&model, 10, 3);
+    let tg = AdvTargets { advantages: &adv, returns: &ret };
+    let g = super::update::gradient_for_tests(&cfg, &model, &ro, &tg);
+    let (h_len, p_len) = (HeadModel::<D>::HEAD_LEN, HeadModel::<D>::POLICY_LEN);
+    let picks = [
+        3,
+        500,
+        2300,
+        5000,
+        h_len - 12,
+        h_len - 1,
+        h_len + 3,
+        p_len + 7,
+        HeadModel::<D>::LEN - 1,
+        HeadModel::<D>::LEN - 70,
+    ];
+    let mut nonzero = 0;
+    for &k in &picks {
+        let h = 2e-3f32;
+        let (mut p, mut q) = (model.clone(), model.clone());
+        p.flat_mut()[k] += h;
+        q.flat_mut()[k] -= h;
+        let fd = (loss(&cfg, &p, &ro, &adv, &ret) - loss(&cfg, &q, &ro, &adv, &ret)) / (2.0 * h as f64);
+        let an = g.flat()[k] as f64;
+        assert!((fd - an).abs() <= 2e-3 + 0.03 * an.abs(), "param {k}: fd {fd} vs analytic {an}");
+        nonzero += usize::from(an.abs() > 1e-5);
+    }
+    assert!(nonzero >= 7, "too many zero gradients: {nonzero}");
+}
+
+#[test]
+fn updates_on_a_fixed_advantage_raise_the_log_prob_of_good_actions() {
+    let cfg = AdvConfig { epochs: 1, minibatches: 1, ..AdvConfig::new(AdversaryKind::PaAd) };
+    let mut model = HeadModel::<D>::init(8, 0.5);
+    let (mut ro, _, ret) = synthetic(&model, 40, 4);
+    ro.active = vec![true; 40];
+    let adv: Vec<f32> = (0..40).map(|i| if i % 2 == 0 { 1.0 } else { -1.0 }).collect();
+    let before = log_probs(&model, &ro);
+    let mut adam = Adam::new(HeadModel::<D>::LEN);
+    for _ in 0..5 {
+        ro.log_probs = log_probs(&model, &ro);
+        update(&cfg, &mut model, &mut adam, &ro, &AdvTargets { advantages: &adv, returns: &ret }).unwrap();
+    }
+    let after = log_probs(&model, &ro);
+    let change = |parity: usize| -> f64 {
+        (0..40).filter(|i| i % 2 == parity).map(|i| (after[i] - before[i]) as f64).sum::<f64>() / 20.0
+    };
+    assert!(change(0) > 0.05, "positive advantages: mean log-prob change {}", change(0));
+    assert!(change(1) < -0.05, "negative advantages: mean log-prob change {}", change(1));
+}
+
+fn robot() -> RobotConfig {
+    plant::robots::load_named("anymal").unwrap()
+}
+
+fn shipped_victim(robot: &RobotConfig) -> plant::params::Params<firmware::policy::VictimBody> {
+    plant::victim::load_victim_for(&robot.robot_dir().join("victim.img"), robot).unwrap()
+}
+
+fn tiny_run<const W: usize, K: HeadDriver<W>>(
+    cfg: AdvConfig,
+    iterations: u64,
+    from: Option<AdvTrainState<W>>,
+    threads: usize,
+) -> AdvTrainState<W> {
+    let robot = robot();
+    let victim = shipped_victim(&robot);
+    let digest = plant::victim::net_digest(victim.get());
+    let mut state = from.unwrap_or_else(|| AdvTrainState::new(cfg, digest).unwrap());
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    pool.install(|| {
+        let mut slots: Vec<EnvSlot> = (0..state.cfg.envs)
+            .map(|_| EnvSlot {
+                env: RobotEnv::new(&robot).unwrap(),
+                rng: FirmwareRng::seed_from_u64(0),
+                episodes: 0,
+            })
+            .collect();
+        let setup = Setup { robot: &robot, victim: plant::victim::PolicyRef::Fixed(victim.get()) };
+        while state.iteration < iterations {
+            run_iteration::<W, K>(&mut state, &setup, &mut slots).unwrap();
+        }
+    });
+    state
+}
+
+fn without_timing<const W: usize>(mut s: AdvTrainState<W>) -> AdvTrainState<W> {
+    s.wall_s = 0.0;
+    for h in &mut s.history {
+        h.steps_per_s = 0.0;
+        h.sim_s = 0.0;
+        h.update_s = 0.0;
+    }
+    s
+}
+
+fn check_resume<const W: usize, K: HeadDriver<W>>(kind: AdversaryKind) {
+    let cfg = AdvConfig {
+        envs: 2,
+        steps: 12,
+        minibatches: 2,
+        epochs: 2,
+        realiser_steps: 3,
+        ..AdvConfig::new(kind)
+    };
+    let full = tiny_run::<W, K>(cfg.clone(), 2, None, 2);
+    let half = tiny_run::<W, K>(cfg.clone(), 1, None, 1);
+    let resumed = decode::<W>(&encode(&half), std::path::Path::new("ckpt")).unwrap();
+    let cont = tiny_run::<W, K>(cfg, 2, Some(resumed), 1);
+    assert_eq!(without_timing(cont), without_timing(full.clone()), "{}", kind.name());
+    assert!(full.history.iter().all(|h| h.perturbation_linf > 0.0 && h.update.value_loss.is_finite()));
+    assert_ne!(full.model, HeadModel::init(full.cfg.seed, full.cfg.init_std), "the update changed nothing");
+}
+
+#[test]
+fn resume_equals_uninterrupted_and_threads_do_not_matter() {
+    check_resume::<OBS_DIM, OptimalDriver>(AdversaryKind::Optimal);
+    check_resume::<NUM_JOINTS, PaAdDriver>(AdversaryKind::PaAd);
+}
+
+#[test]
+fn a_checkpoint_of_one_kind_is_not_read_as_the_other() {
+    let s = AdvTrainState::<OBS_DIM>::new(AdvConfig { envs: 2, ..AdvConfig::new(AdversaryKind::Optimal) }, 1)
+        .unwrap();
+    let err = decode::<NUM_JOINTS>(&encode(&s), std::path::Path::new("x")).unwrap_err();
+    assert!(err.to_string().contains("optimal"), "{err}");
+    assert!(AdvTrainState::<NUM_JOINTS>::new(AdvConfig::new(AdversaryKind::Optimal), 1).is_err());
+}
+
+/// Mean reward per control step of the shipped ANYmal victim over a few episodes under the
+/// optimal attack with `head` (mean action), or with no attack.
+fn victim_reward(head: Option<&firmware::attack::optimal::AdversaryBody>) -> f64 {
+    let robot = robot();
+    let victim = shipped_victim(&robot);
+    let budget = firmware::attack::BudgetSpec::new(0.1, BudgetUnit::Raw).resolve_for(victim.get());
+    let setup = plant::batch::EvalSetup {
+        robot: &robot,
+        victim: plant::victim::PolicyRef::Fixed(victim.get()),
+        nets: AttackNets { adversary: head, ..AttackNets::default() },
+        attack: if head.is_some() { AttackSpec::Optimal } else { AttackSpec::None },
+        star: Default::default(),
+        budget,
+        seed: 9,
+        episode: plant::episode::EpisodeConfig { control_steps: 300, end_on_fall: false, record: false },
+    };
+    let results = plant::batch::run_batch(&setup, 6, &|| {}).unwrap();
+    results.iter().map(|r| r.summary.mean_reward_per_step).sum::<f64>() / results.len() as f64
+}
+
+#[test]
+fn a_short_optimal_attack_training_lowers_the_victims_return_below_the_zero_adversary() {
+    // Ten times the default learning rate, so that a few iterations move the head's mean.
+    let cfg = AdvConfig { envs: 4, steps: 200, lr: 3e-3, ..AdvConfig::new(AdversaryKind::Optimal) };
+    let state = tiny_run::<OBS_DIM, OptimalDriver>(cfg, 10, None, 2);
+    let body = state.model.head_body();
+    let adversary =
+        plant::params::Params::<firmware::attack::optimal::AdversaryBody>::from_flat(body.flat().to_vec())
+            .unwrap();
+    let (attacked, clean) = (victim_reward(Some(adversary.get())), victim_reward(None));
+    assert!(attacked < clean - 0.01, "reward {attacked:.4} under the trained adversary vs {clean:.4} clean");
+}

@@ -1,0 +1,161 @@
+//! `host-sim train-victim`: PPO on a robot's [`RobotTask`]s, with a progress bar, a log line
+//! per iteration, atomic checkpoints, the learning curve (CSV), and at the end the victim
+//! weights image and a manifest (JSON).
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+
+use super::checkpoint;
+use super::config::PpoConfig;
+use super::curves::write_csv;
+use super::export::write_victim;
+use super::robot_task::RobotTask;
+use super::trainer::{run_iteration, IterationStats, TrainState};
+use crate::trainer_run::TrainerRun;
+use plant::image_io::robot_id;
+use plant::robot_config::RobotConfig;
+
+/// The options of `host-sim train-victim`.
+#[derive(Clone, Debug)]
+pub struct TrainVictimOptions {
+    /// Robot: a directory under robots/ (anymal, aliengo).
+    pub robot: String,
+    /// Total iterations to reach, in 1..=100000 (a resumed run continues up to this count).
+    pub iterations: u64,
+    /// Parallel environments, in 1..=1024 (refused with --resume: the checkpoint's count is
+    /// used).
+    pub envs: usize,
+    /// Control steps (10 ms) per env per iteration, in 1..=10000 (refused with --resume).
+    pub steps: usize,
+    /// Seed of weights, action noise and episode starts, any u64 (refused with --resume).
+    pub seed: u64,
+    /// Discount per control step, in [0, 1] (refused with --resume); 0.996 as
+    /// raisimGymTorch's runner, 0.998 is the paper's.
+    pub gamma: f32,
+    /// Continue from this checkpoint (all optimiser, normaliser and RNG state); it must be
+    /// this robot's.
+    pub resume: Option<PathBuf>,
+    /// Output folder (checkpoint.bin, curve.csv, curve.png, victim.bin, manifest.json).
+    pub out: PathBuf,
+    /// Checkpoint period, threads, progress bar.
+    pub run: TrainerRun,
+}
+
+/// The files `train-victim` writes into `--out`.
+pub const OUTPUTS: [&str; 5] = ["checkpoint.bin", "curve.csv", "curve.png", "victim.bin", "manifest.json"];
+
+fn initial_state(o: &TrainVictimOptions, robot: &RobotConfig) -> Result<TrainState> {
+    let mut state = match &o.resume {
+        Some(path) => plant::victim::load_for::<TrainState>(path, robot)?,
+        None => {
+            let cfg = PpoConfig {
+                envs: o.envs,
+                steps: o.steps,
+                seed: o.seed,
+                gamma: o.gamma,
+                ..PpoConfig::default()
+            };
+            TrainState::new(cfg)?
+        }
+    };
+    // A version-1 checkpoint names no robot: from now on it names this one.
+    state.robot = robot_id(&robot.name);
+    Ok(state)
+}
+
+/// The log / progress line of one iteration.
+pub(crate) fn line(s: &IterationStats) -> String {
+    format!(
+        "it {:>4}  reward {:>8.4}  v_x {:>6.3} m/s  falls {:>7.4}/step  lr {:.2e}  std {:.3}  {:>6.0} steps/s  sim {:.1} s  update {:.1} s",
+        s.iteration, s.mean_reward, s.forward_velocity, s.fall_rate, s.lr, s.mean_std, s.steps_per_s, s.sim_s, s.update_s
+    )
+}
+
+fn save_progress(out: &Path, state: &TrainState, robot: &str) -> Result<()> {
+    checkpoint::save(&out.join("checkpoint.bin"), state)?;
+    write_csv(&out.join("curve.csv"), &state.history)?;
+    report::plot::curves::refresh(
+        &out.join("curve.csv"),
+        &format!("{robot} victim: PPO learning curve"),
+        &report::plot::curves::VICTIM,
+    );
+    Ok(())
+}
+
+/// An f32 as the shortest decimal that reads back to it (0.2, not 0.20000000298023224).
+pub(crate) fn num(x: f32) -> serde_json::Value {
+    format!("{x}").parse::<f64>().map(serde_json::Value::from).unwrap_or(serde_json::Value::Null)
+}
+
+fn manifest(
+    o: &TrainVictimOptions,
+    robot: &RobotConfig,
+    state: &TrainState,
+    session_s: f64,
+) -> serde_json::Value {
+    let c = &state.cfg;
+    let last = state.history.last().copied().unwrap_or_default();
+    serde_json::json!({
+        "command": std::env::args().collect::<Vec<_>>().join(" "),
+        "robot": robot.name,
+        "actuator": robot.actuators.model.name(),
+        "sensors": robot.sensors.describe(),
+        "seed": c.seed,
+        "iterations": state.iteration,
+        "env_steps": state.env_steps,
+        "train_wall_s": state.wall_s,
+        "this_session_wall_s": session_s,
+        "resumed_from": o.resume.as_ref().map(|p| p.display().to_string()),
+        "threads": rayon::current_num_threads(),
+        "machine": plant::machine::record(rayon::current_num_threads()),
+        "machine_cores": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0),
+        "config": {
+            "envs": c.envs, "steps": c.steps, "epochs": c.epochs, "minibatches": c.minibatches,
+            "gamma": num(c.gamma), "lambda": num(c.lambda), "clip": num(c.clip), "value_coef": num(c.value_coef),
+            "max_grad_norm": num(c.max_grad_norm), "lr": num(c.lr), "desired_kl": num(c.schedule.desired_kl),
+            "init_std": num(c.init_std), "min_std": num(c.min_std), "terminal_reward": num(c.terminal_reward),
+        },
+        "last_iteration": {
+            "mean_reward": num(last.mean_reward), "forward_velocity_mps": num(last.forward_velocity),
+            "fall_rate": num(last.fall_rate), "lr": num(last.lr), "mean_std": num(last.mean_std),
+            "env_steps_per_s": num(last.steps_per_s), "sim_s": num(last.sim_s), "update_s": num(last.update_s),
+        },
+    })
+}
+
+fn train(o: &TrainVictimOptions) -> Result<String> {
+    let started = Instant::now();
+    let robot = plant::robots::load_named(&o.robot)?;
+    let mut state = initial_state(o, &robot)?;
+    let _lock = plant::out_lock::lock(&o.out)?;
+    let mut tasks = (0..state.cfg.envs)
+        .map(|_| RobotTask::new(&robot, state.cfg.seed))
+        .collect::<Result<Vec<_>, _>>()
+        .with_context(|| format!("building the {} environments", robot.name))?;
+    o.run.drive(
+        &mut state,
+        o.iterations,
+        |s| s.iteration,
+        |s| Ok(line(&run_iteration(s, &mut tasks)?)),
+        |s| save_progress(&o.out, s, &robot.name),
+    )?;
+    save_progress(&o.out, &state, &robot.name)?;
+    write_victim(&o.out.join("victim.bin"), &state, &robot)?;
+    let m = manifest(o, &robot, &state, started.elapsed().as_secs_f64());
+    let path = o.out.join("manifest.json");
+    plant::image_io::write_atomic(&path, serde_json::to_string_pretty(&m)?.as_bytes())
+        .with_context(|| format!("writing {}", path.display()))?;
+    let mut report: String = state.history.iter().map(|s| line(s) + "\n").collect();
+    report.push_str(&format!(
+        "wrote {}/{{checkpoint.bin,curve.csv,victim.bin,manifest.json}}\n",
+        o.out.display()
+    ));
+    Ok(report)
+}
+
+/// Runs `host-sim train-victim`; returns the per-iteration lines.
+pub fn run(o: &TrainVictimOptions) -> Result<String> {
+    o.run.install(|| train(o))
+}

@@ -1,0 +1,468 @@
+//! The trainers' command lines: a clap twin of each learning-crate options struct (same
+//! flags, defaults, bounds and help), converted into it with `From` / `options()`, so that the
+//! learning crate knows no command line. `cli.rs` holds these in its [`crate::cli::Command`]
+//! variants; the library runs the typed options.
+
+use std::path::PathBuf;
+
+use crate::cli_args::{BudgetArgs, TrainerRunArgs};
+
+/// The options of `host-sim train-victim`.
+#[derive(Clone, Debug, clap::Args)]
+pub struct TrainVictimArgs {
+    /// Robot: a directory under robots/ (anymal, aliengo).
+    #[arg(long)]
+    pub robot: String,
+    /// Total iterations to reach, in 1..=100000 (a resumed run continues up to this count).
+    #[arg(long, default_value_t = 1, value_parser = crate::cli_args::iterations())]
+    pub iterations: u64,
+    /// Parallel environments, in 1..=1024 (refused with --resume: the checkpoint's count is
+    /// used).
+    #[arg(long, default_value_t = 100, value_parser = crate::cli_args::envs(), conflicts_with = "resume")]
+    pub envs: usize,
+    /// Control steps (10 ms) per env per iteration, in 1..=10000 (refused with --resume).
+    #[arg(long, default_value_t = 400, value_parser = crate::cli_args::rollout_steps(), conflicts_with = "resume")]
+    pub steps: usize,
+    /// Seed of weights, action noise and episode starts, any u64 (refused with --resume).
+    #[arg(long, default_value_t = 1, conflicts_with = "resume")]
+    pub seed: u64,
+    /// Discount per control step, in [0, 1] (refused with --resume); 0.996 as
+    /// raisimGymTorch's runner, 0.998 is the paper's.
+    #[arg(long, default_value_t = 0.996, value_parser = crate::cli_args::parse_discount, conflicts_with = "resume")]
+    pub gamma: f32,
+    /// Continue from this checkpoint (all optimiser, normaliser and RNG state); it must be
+    /// this robot's.
+    #[arg(long)]
+    pub resume: Option<PathBuf>,
+    /// Output folder (checkpoint.bin, curve.csv, curve.png, victim.bin, manifest.json).
+    #[arg(long, default_value = "target/train-victim")]
+    pub out: PathBuf,
+    /// Checkpoint period, threads, progress bar.
+    #[command(flatten)]
+    pub run: TrainerRunArgs,
+}
+
+impl From<TrainVictimArgs> for learning::ppo::cli::TrainVictimOptions {
+    fn from(a: TrainVictimArgs) -> Self {
+        Self {
+            robot: a.robot,
+            iterations: a.iterations,
+            envs: a.envs,
+            steps: a.steps,
+            seed: a.seed,
+            gamma: a.gamma,
+            resume: a.resume,
+            out: a.out,
+            run: a.run.into(),
+        }
+    }
+}
+
+/// The options of `host-sim export-critic`.
+#[derive(Clone, Debug, clap::Args)]
+pub struct ExportCriticArgs {
+    /// Robot: a directory under robots/ (anymal, aliengo).
+    #[arg(long)]
+    pub robot: String,
+    /// The victim's PPO checkpoint; default robots/<robot>/training/checkpoint.bin.
+    #[arg(long)]
+    pub checkpoint: Option<PathBuf>,
+    /// The victim image the checkpoint must export to; default robots/<robot>/victim.img.
+    #[arg(long)]
+    pub victim: Option<PathBuf>,
+    /// Where to write the image (and `<stem>.manifest.json` beside it); default
+    /// robots/<robot>/critic.img.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+impl From<ExportCriticArgs> for learning::ppo::export_critic::ExportCriticOptions {
+    fn from(a: ExportCriticArgs) -> Self {
+        Self { robot: a.robot, checkpoint: a.checkpoint, victim: a.victim, out: a.out }
+    }
+}
+
+/// The options of `host-sim train-star`.
+#[derive(Clone, Debug, clap::Args)]
+pub struct TrainStarArgs {
+    /// Robot: a directory under robots/ (anymal, aliengo).
+    #[arg(long)]
+    pub robot: String,
+    /// The frozen victim: a weights image for this robot, or `nominal` (holds the standing
+    /// pose); default robots/<robot>/victim.img.
+    #[arg(long)]
+    pub victim: Option<String>,
+    /// The attack budget and its unit (refused with --resume).
+    #[command(flatten)]
+    pub budget: BudgetArgs,
+    /// Total iterations to reach, in 1..=100000 (a resumed run continues up to this count).
+    #[arg(long, default_value_t = 1, value_parser = crate::cli_args::iterations())]
+    pub iterations: u64,
+    /// Parallel environments, in 1..=1024 (refused with --resume: the checkpoint has its
+    /// own).
+    #[arg(long, default_value_t = 16, value_parser = crate::cli_args::envs(), conflicts_with = "resume")]
+    pub envs: usize,
+    /// Control steps (10 ms) per env per iteration, in 1..=10000 (refused with --resume).
+    #[arg(long, default_value_t = 400, value_parser = crate::cli_args::rollout_steps(), conflicts_with = "resume")]
+    pub steps: usize,
+    /// Seed of the networks, attack RNGs and episode starts, any u64 (refused with
+    /// --resume).
+    #[arg(long, default_value_t = 1, conflicts_with = "resume")]
+    pub seed: u64,
+    /// Continue from this checkpoint (all optimiser and RNG state; same victim required).
+    #[arg(long)]
+    pub resume: Option<PathBuf>,
+    /// Output folder (checkpoint.bin, curve.csv, curve.png, mask.img, manifest.json).
+    #[arg(long, default_value = "target/train-star")]
+    pub out: PathBuf,
+    /// The optimiser's settings (default: the paper's; refused with --resume).
+    #[command(flatten)]
+    pub hyper: StarHyperFlags,
+    /// Checkpoint period, threads, progress bar.
+    #[command(flatten)]
+    pub run: TrainerRunArgs,
+}
+
+impl From<TrainStarArgs> for learning::star_train::cli::TrainStarOptions {
+    fn from(a: TrainStarArgs) -> Self {
+        Self {
+            robot: a.robot,
+            victim: a.victim,
+            budget: a.budget.into(),
+            iterations: a.iterations,
+            envs: a.envs,
+            steps: a.steps,
+            seed: a.seed,
+            resume: a.resume,
+            out: a.out,
+            hyper: a.hyper.into(),
+            run: a.run.into(),
+        }
+    }
+}
+
+/// The mask optimiser's settings a run may override (each default: [`learning::star_train::config::StarConfig::default`]).
+#[derive(Clone, Debug, Default, clap::Args)]
+pub struct StarHyperFlags {
+    /// Adam learning rate, in (0, 1] (default 3e-4).
+    #[arg(long, value_parser = parse_lr, conflicts_with = "resume")]
+    pub lr: Option<f32>,
+    /// Entropy weight alpha, in [0, 1] (default 2e-4; the adversary minimises alpha * 2 H).
+    #[arg(long, value_parser = parse_alpha, conflicts_with = "resume")]
+    pub alpha: Option<f32>,
+    /// Discount per control step, in [0, 1] (default 0.998).
+    #[arg(long, value_parser = crate::cli_args::parse_discount, conflicts_with = "resume")]
+    pub gamma: Option<f32>,
+    /// GAE lambda, in [0, 1] (default 0.95; 1 is the paper's Monte-Carlo returns).
+    #[arg(long, value_parser = crate::cli_args::parse_discount, conflicts_with = "resume")]
+    pub lambda: Option<f32>,
+    /// Adversary reward for a victim fall, in [0, 1000] (default 10).
+    #[arg(long, value_parser = parse_fall_penalty, conflicts_with = "resume")]
+    pub fall_penalty: Option<f32>,
+}
+
+impl From<StarHyperFlags> for learning::star_train::cli::StarHyperArgs {
+    fn from(a: StarHyperFlags) -> Self {
+        Self { lr: a.lr, alpha: a.alpha, gamma: a.gamma, lambda: a.lambda, fall_penalty: a.fall_penalty }
+    }
+}
+
+/// The options of `host-sim star-diagnose`.
+#[derive(Clone, Debug, clap::Args)]
+pub struct StarDiagnoseArgs {
+    /// Robot: a directory under robots/ (anymal, aliengo).
+    #[arg(long)]
+    pub robot: String,
+    /// The frozen victim (as `train-star --victim`; default robots/<robot>/victim.img).
+    #[arg(long)]
+    pub victim: Option<String>,
+    /// The train-star checkpoint whose network is diagnosed, or `fresh` for the untrained
+    /// network of a new run with the paper's settings (default
+    /// robots/<robot>/training/star_checkpoint.bin).
+    #[arg(long)]
+    pub checkpoint: Option<String>,
+    /// Iterations' worth of rollouts to collect, in 1..=1000.
+    #[arg(long, default_value_t = 20, value_parser = crate::cli_args::ranged_usize(1..=1000))]
+    pub rollouts: usize,
+    /// The markdown report to write.
+    #[arg(long, default_value = "target/star-diagnose.md")]
+    pub out: PathBuf,
+    /// Worker threads (default: one per core); results do not depend on it.
+    #[arg(long, value_parser = crate::cli_args::threads())]
+    pub threads: Option<usize>,
+}
+
+impl From<StarDiagnoseArgs> for learning::star_train::cli::StarDiagnoseOptions {
+    fn from(a: StarDiagnoseArgs) -> Self {
+        Self {
+            robot: a.robot,
+            victim: a.victim,
+            checkpoint: a.checkpoint,
+            rollouts: a.rollouts,
+            out: a.out,
+            threads: a.threads,
+        }
+    }
+}
+
+/// The options of `host-sim train-adversary`.
+#[derive(Clone, Debug, clap::Args)]
+pub struct TrainAdversaryArgs {
+    /// Which learned attack: `optimal` (ATLA's, the perturbation itself) or `pa-ad` (a
+    /// direction in action space and a gradient realiser). Refused with --resume (the
+    /// checkpoint names its own).
+    #[arg(long, value_enum, conflicts_with = "resume")]
+    pub kind: Option<AdversaryKindArg>,
+    /// Robot: a directory under robots/ (anymal, aliengo).
+    #[arg(long)]
+    pub robot: String,
+    /// The frozen victim: a weights image for this robot, or `nominal`; default
+    /// robots/<robot>/victim.img.
+    #[arg(long)]
+    pub victim: Option<String>,
+    /// The attack budget and its unit (refused with --resume).
+    #[command(flatten)]
+    pub budget: BudgetArgs,
+    /// PA-AD's realiser steps per tick, in 1..=100 (refused with --resume).
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..=100), conflicts_with = "resume")]
+    pub realiser_steps: u32,
+    /// Total iterations to reach, in 1..=100000 (a resumed run continues up to this count).
+    #[arg(long, default_value_t = 1, value_parser = crate::cli_args::iterations())]
+    pub iterations: u64,
+    /// Parallel environments, in 1..=1024 (refused with --resume).
+    #[arg(long, default_value_t = 16, value_parser = crate::cli_args::envs(), conflicts_with = "resume")]
+    pub envs: usize,
+    /// Control steps (10 ms) per env per iteration, in 1..=10000 (refused with --resume).
+    #[arg(long, default_value_t = 400, value_parser = crate::cli_args::rollout_steps(), conflicts_with = "resume")]
+    pub steps: usize,
+    /// Seed of the networks, attack RNGs and episode starts (refused with --resume).
+    #[arg(long, default_value_t = 1, conflicts_with = "resume")]
+    pub seed: u64,
+    /// Continue from this checkpoint (all optimiser and RNG state; same victim required).
+    #[arg(long)]
+    pub resume: Option<PathBuf>,
+    /// Output folder (checkpoint.bin, curve.csv, curve.png, <kind>.img, manifest.json);
+    /// default target/train-adversary/<kind>.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Checkpoint period, threads, progress bar.
+    #[command(flatten)]
+    pub run: TrainerRunArgs,
+}
+
+impl From<TrainAdversaryArgs> for learning::adv_train::cli::TrainAdversaryOptions {
+    fn from(a: TrainAdversaryArgs) -> Self {
+        Self {
+            kind: a.kind.map(Into::into),
+            robot: a.robot,
+            victim: a.victim,
+            budget: a.budget.into(),
+            realiser_steps: a.realiser_steps,
+            iterations: a.iterations,
+            envs: a.envs,
+            steps: a.steps,
+            seed: a.seed,
+            resume: a.resume,
+            out: a.out,
+            run: a.run.into(),
+        }
+    }
+}
+
+/// The learned attacks this trainer makes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum AdversaryKindArg {
+    /// ATLA's optimal attack: `eta = eps tanh(u)`, `u` the head's 34 outputs.
+    Optimal,
+    /// PA-AD: a 12-value direction, realised by sign steps on `d . mu(s')`.
+    #[value(name = "pa-ad")]
+    PaAd,
+}
+
+impl From<AdversaryKindArg> for learning::adv_train::AdversaryKind {
+    fn from(a: AdversaryKindArg) -> Self {
+        match a {
+            AdversaryKindArg::Optimal => Self::Optimal,
+            AdversaryKindArg::PaAd => Self::PaAd,
+        }
+    }
+}
+
+/// The options of `host-sim defend`.
+#[derive(Clone, Debug, clap::Args)]
+pub struct DefendArgs {
+    /// Robot: a directory under robots/ (anymal, aliengo).
+    #[arg(long)]
+    pub robot: String,
+    /// Defense iterations to reach, in 1..=100000 (a resumed run continues up to this
+    /// count).
+    #[arg(long, default_value_t = 40, value_parser = crate::cli_args::iterations())]
+    pub iterations: u64,
+    /// Clean PPO iterations before STAR is switched on, in 0..=100000 (refused with
+    /// --resume: the checkpoint has its own settings).
+    #[arg(
+        long,
+        default_value_t = 5,
+        value_parser = crate::cli_args::ranged(crate::cli_args::ITERATION_COUNT),
+        conflicts_with = "resume"
+    )]
+    pub warmup: u64,
+    /// Seed of the action noise and the attack RNGs, any u64 (refused with --resume).
+    #[arg(long, default_value_t = 1, conflicts_with = "resume")]
+    pub seed: u64,
+    /// STAR's budget and its unit (refused with --resume).
+    #[command(flatten)]
+    pub budget: BudgetArgs,
+    /// The victim's PPO checkpoint to continue, this robot's (default:
+    /// robots/<robot>/training/checkpoint.bin, checked against robots/<robot>/victim.img;
+    /// refused with --resume).
+    #[arg(long, conflicts_with = "resume")]
+    pub victim_checkpoint: Option<PathBuf>,
+    /// STAR mask image (default: robots/<robot>/mask.img; refused with --resume).
+    #[arg(long, conflicts_with = "resume")]
+    pub mask: Option<PathBuf>,
+    /// Continue from this defense checkpoint (everything, mask and settings included).
+    #[arg(long)]
+    pub resume: Option<PathBuf>,
+    /// Output folder (checkpoint.bin, curve.csv, curve.png, defended.img, manifest.json);
+    /// default target/defend-<robot>.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Episodes of the per-iteration curve evaluation, clean and under STAR, in 0..=100000
+    /// (0: none; refused with --resume).
+    #[arg(
+        long,
+        default_value_t = 4,
+        value_parser = crate::cli_args::ranged(crate::cli_args::EVAL_EPISODES),
+        conflicts_with = "resume"
+    )]
+    pub eval_episodes: u32,
+    /// Control steps per curve-evaluation episode, in 1..=360000 (refused with --resume).
+    #[arg(long, default_value_t = 400, value_parser = crate::cli_args::control_steps(), conflicts_with = "resume")]
+    pub eval_steps: u32,
+    /// Parallel environments, in 1..=1024 (smoke runs; default: the checkpoint's, 100;
+    /// refused with --resume).
+    #[arg(long, value_parser = crate::cli_args::envs(), conflicts_with = "resume")]
+    pub envs: Option<usize>,
+    /// Control steps per env per iteration, in 1..=10000 (smoke runs; default: the
+    /// checkpoint's, 400; refused with --resume).
+    #[arg(long, value_parser = crate::cli_args::rollout_steps(), conflicts_with = "resume")]
+    pub steps: Option<usize>,
+    /// The robust training: `star` (the paper's STAR adversarial training) or `sa-ppo`
+    /// (SA-PPO's state-smoothness regulariser on clean rollouts); refused with --resume.
+    #[arg(long, value_enum, default_value = "star", conflicts_with = "resume")]
+    pub method: DefendMethodArg,
+    /// SA-PPO: weight kappa of the regulariser, in (0, 100] (refused with --resume).
+    #[arg(long, default_value_t = 0.1, value_parser = parse_kappa, conflicts_with = "resume")]
+    pub kappa: f32,
+    /// SA-PPO: TPGD steps of the regulariser's inner max, in 1..=100 (refused with --resume).
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..=100), conflicts_with = "resume")]
+    pub smooth_steps: u32,
+    /// Checkpoint period, threads, progress bar.
+    #[command(flatten)]
+    pub run: TrainerRunArgs,
+}
+
+impl From<DefendArgs> for learning::defend::cli::DefendOptions {
+    fn from(a: DefendArgs) -> Self {
+        Self {
+            robot: a.robot,
+            iterations: a.iterations,
+            warmup: a.warmup,
+            seed: a.seed,
+            budget: a.budget.into(),
+            victim_checkpoint: a.victim_checkpoint,
+            mask: a.mask,
+            resume: a.resume,
+            out: a.out,
+            eval_episodes: a.eval_episodes,
+            eval_steps: a.eval_steps,
+            envs: a.envs,
+            steps: a.steps,
+            method: a.method.into(),
+            kappa: a.kappa,
+            smooth_steps: a.smooth_steps,
+            run: a.run.into(),
+        }
+    }
+}
+
+/// `--method`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum DefendMethodArg {
+    /// STAR adversarial training (the paper's defense).
+    Star,
+    /// SA-PPO (Zhang et al. 2020).
+    #[value(name = "sa-ppo")]
+    SaPpo,
+}
+
+impl From<DefendMethodArg> for learning::defend::cli::MethodArg {
+    fn from(a: DefendMethodArg) -> Self {
+        match a {
+            DefendMethodArg::Star => Self::Star,
+            DefendMethodArg::SaPpo => Self::SaPpo,
+        }
+    }
+}
+
+impl TrainVictimArgs {
+    /// The typed options the library runs.
+    pub fn options(&self) -> learning::ppo::cli::TrainVictimOptions {
+        self.clone().into()
+    }
+}
+
+impl ExportCriticArgs {
+    /// The typed options the library runs.
+    pub fn options(&self) -> learning::ppo::export_critic::ExportCriticOptions {
+        self.clone().into()
+    }
+}
+
+impl TrainStarArgs {
+    /// The typed options the library runs.
+    pub fn options(&self) -> learning::star_train::cli::TrainStarOptions {
+        self.clone().into()
+    }
+}
+
+impl StarDiagnoseArgs {
+    /// The typed options the library runs.
+    pub fn options(&self) -> learning::star_train::cli::StarDiagnoseOptions {
+        self.clone().into()
+    }
+}
+
+impl TrainAdversaryArgs {
+    /// The typed options the library runs.
+    pub fn options(&self) -> learning::adv_train::cli::TrainAdversaryOptions {
+        self.clone().into()
+    }
+}
+
+impl DefendArgs {
+    /// The typed options the library runs.
+    pub fn options(&self) -> learning::defend::cli::DefendOptions {
+        self.clone().into()
+    }
+}
+
+fn parse_lr(s: &str) -> Result<f32, String> {
+    crate::cli_args::parse_f32_in(s, &(f32::MIN_POSITIVE..=1.0))
+}
+
+fn parse_alpha(s: &str) -> Result<f32, String> {
+    crate::cli_args::parse_f32_in(s, &(0.0..=1.0))
+}
+
+fn parse_fall_penalty(s: &str) -> Result<f32, String> {
+    crate::cli_args::parse_f32_in(s, &(0.0..=1000.0))
+}
+
+fn parse_kappa(s: &str) -> Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(k) if k.is_finite() && k > 0.0 && k <= 100.0 => Ok(k),
+        _ => Err(format!("'{s}': kappa must be a number in (0, 100]")),
+    }
+}
