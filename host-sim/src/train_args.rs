@@ -406,47 +406,26 @@ impl From<DefendMethodArg> for learning::defend::cli::MethodArg {
     }
 }
 
-impl TrainVictimArgs {
-    /// The typed options the library runs.
-    pub fn options(&self) -> learning::ppo::cli::TrainVictimOptions {
-        self.clone().into()
-    }
+/// `options()`: each command's typed options, which the library runs, from its clap twin.
+macro_rules! typed_options {
+    ($($args:ty => $options:ty),* $(,)?) => {$(
+        impl $args {
+            /// The typed options the library runs.
+            pub fn options(&self) -> $options {
+                self.clone().into()
+            }
+        }
+    )*};
 }
 
-impl ExportCriticArgs {
-    /// The typed options the library runs.
-    pub fn options(&self) -> learning::ppo::export_critic::ExportCriticOptions {
-        self.clone().into()
-    }
-}
-
-impl TrainStarArgs {
-    /// The typed options the library runs.
-    pub fn options(&self) -> learning::star_train::cli::TrainStarOptions {
-        self.clone().into()
-    }
-}
-
-impl StarDiagnoseArgs {
-    /// The typed options the library runs.
-    pub fn options(&self) -> learning::star_train::cli::StarDiagnoseOptions {
-        self.clone().into()
-    }
-}
-
-impl TrainAdversaryArgs {
-    /// The typed options the library runs.
-    pub fn options(&self) -> learning::adv_train::cli::TrainAdversaryOptions {
-        self.clone().into()
-    }
-}
-
-impl DefendArgs {
-    /// The typed options the library runs.
-    pub fn options(&self) -> learning::defend::cli::DefendOptions {
-        self.clone().into()
-    }
-}
+typed_options!(
+    TrainVictimArgs => learning::ppo::cli::TrainVictimOptions,
+    ExportCriticArgs => learning::ppo::export_critic::ExportCriticOptions,
+    TrainStarArgs => learning::star_train::cli::TrainStarOptions,
+    StarDiagnoseArgs => learning::star_train::cli::StarDiagnoseOptions,
+    TrainAdversaryArgs => learning::adv_train::cli::TrainAdversaryOptions,
+    DefendArgs => learning::defend::cli::DefendOptions,
+);
 
 fn parse_lr(s: &str) -> Result<f32, String> {
     crate::cli_args::parse_f32_in(s, &(f32::MIN_POSITIVE..=1.0))

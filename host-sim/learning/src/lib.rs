@@ -7,6 +7,7 @@
 //! the firmware: no command line, no evaluation tables.
 pub mod adv_train;
 pub mod defend;
+pub mod onpolicy;
 pub mod ppo;
 pub mod star_train;
 pub mod trainer_run;

@@ -9,11 +9,10 @@ use std::path::Path;
 
 use super::config::AdvConfig;
 use super::kind::AdversaryKind;
-use super::model::HeadModel;
 use super::trainer::{AdvIterationStats, AdvTrainState};
 use super::update::AdvUpdateStats;
-use crate::ppo::adam::Adam;
-use crate::ppo::checkpoint::{decode_with, read_file, seal, write_file, Reader, Res, Writer};
+use crate::onpolicy::attacker::Format;
+use crate::ppo::checkpoint::{decode_with, read_file, Reader, Res, Writer};
 use crate::ppo::curves::CurveRow;
 use crate::ppo::PpoError;
 use crate::star_train::checkpoint::{unit_code, unit_from_code};
@@ -52,7 +51,7 @@ fn write_config(w: &mut Writer, c: &AdvConfig) {
     w.u64(c.seed);
 }
 
-fn read_config(r: &mut Reader<'_>) -> Res<AdvConfig> {
+fn read_config(r: &mut Reader<'_>, _version: u32) -> Res<AdvConfig> {
     let kind = AdversaryKind::from_code(r.u64()?).ok_or("unknown adversary kind")?;
     let realiser_steps = u32::try_from(r.u64()?).map_err(|_| "realiser steps out of range")?;
     let (envs, steps, epochs, minibatches) = (r.usize()?, r.usize()?, r.usize()?, r.usize()?);
@@ -129,77 +128,44 @@ impl CurveRow for AdvIterationStats {
     }
 }
 
-/// The checkpoint bytes of `state`.
-pub fn encode<const D: usize>(state: &AdvTrainState<D>) -> Vec<u8> {
-    let mut w = Writer::default();
-    w.header(MAGIC, VERSION);
-    write_config(&mut w, &state.cfg);
-    for v in [state.victim_digest, state.iteration, state.env_steps, state.adam.t] {
-        w.u64(v);
-    }
-    w.f64(state.wall_s);
-    w.f32s(state.model.flat());
-    w.f32s(&state.adam.m);
-    w.f32s(&state.adam.v);
-    w.env_streams(&state.rngs, &state.episodes);
-    w.rows(&state.history, |w, s| {
-        w.u64(s.iteration);
-        stats_floats(s).iter().for_each(|v| w.f32(*v));
-    });
-    seal(w)
+fn write_row(w: &mut Writer, s: &AdvIterationStats) {
+    w.u64(s.iteration);
+    stats_floats(s).iter().for_each(|v| w.f32(*v));
 }
 
-fn decode_body<const D: usize>(r: &mut Reader<'_>) -> Res<AdvTrainState<D>> {
-    r.header_in(MAGIC, 1..=VERSION, "adversary checkpoint")?;
-    let cfg = read_config(r)?;
-    cfg.validate().map_err(|e| e.to_string())?;
-    if cfg.kind.width() != D {
-        return Err(format!("a {} checkpoint, not a head of {D} outputs", cfg.kind.name()));
-    }
-    let (victim_digest, iteration, env_steps, adam_t) = (r.u64()?, r.u64()?, r.u64()?, r.u64()?);
-    let wall_s = r.f64()?;
-    let n = HeadModel::<D>::LEN;
-    let model = HeadModel::from_flat(r.f32s(n, "weights")?).ok_or("weights length")?;
-    let adam = Adam { m: r.f32s(n, "adam m")?, v: r.f32s(n, "adam v")?, t: adam_t };
-    let (rngs, episodes) = r.env_streams(cfg.envs)?;
-    let history = r.rows(Some(iteration), read_stats)?;
-    Ok(AdvTrainState {
-        cfg,
-        victim_digest,
-        model,
-        adam,
-        rngs,
-        episodes,
-        iteration,
-        env_steps,
-        wall_s,
-        history,
-    })
+/// The adversary trainer's checkpoints, in the core's envelope.
+pub const FORMAT: Format<AdvConfig, AdvIterationStats> = Format {
+    magic: MAGIC,
+    version: VERSION,
+    what: "adversary checkpoint",
+    write_config,
+    read_config,
+    write_row,
+    read_row: read_stats,
+};
+
+/// The checkpoint bytes of `state`.
+pub fn encode<const D: usize>(state: &AdvTrainState<D>) -> Vec<u8> {
+    FORMAT.encode(state)
 }
 
 /// Parses checkpoint bytes (`path` names them in errors).
 pub fn decode<const D: usize>(bytes: &[u8], path: &Path) -> Result<AdvTrainState<D>, PpoError> {
-    decode_with(bytes, path, decode_body::<D>)
+    FORMAT.decode(bytes, path)
 }
 
 /// The kind a checkpoint holds, read from its configuration (to pick the head's width).
 pub fn kind_of(path: &Path) -> Result<AdversaryKind, PpoError> {
     let bytes = read_file(path)?;
     decode_with(&bytes, path, |r| {
-        r.header_in(MAGIC, 1..=VERSION, "adversary checkpoint")?;
-        let kind = read_config(r)?.kind;
+        let kind = FORMAT.read_head(r)?.kind;
         // The CRC covered the rest (the state), which only `decode` reads.
         r.pos = r.bytes.len();
         Ok(kind)
     })
 }
 
-/// Writes a checkpoint atomically (temp file + rename).
-pub fn save<const D: usize>(path: &Path, state: &AdvTrainState<D>) -> Result<(), PpoError> {
-    write_file(path, &encode(state))
-}
-
 /// Reads a checkpoint.
 pub fn load<const D: usize>(path: &Path) -> Result<AdvTrainState<D>, PpoError> {
-    decode(&read_file(path)?, path)
+    FORMAT.load(path)
 }

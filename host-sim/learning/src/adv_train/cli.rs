@@ -16,12 +16,11 @@ use super::config::AdvConfig;
 use super::kind::{AdversaryKind, HeadDriver, OptimalDriver, PaAdDriver};
 use super::rollout::EnvSlot;
 use super::trainer::{run_iteration, AdvIterationStats, AdvTrainState};
-use crate::ppo::curves::write_csv;
-use crate::star_train::cli::resolve_victim;
-use crate::star_train::rollout::Setup;
+use crate::onpolicy::attacker::{env_slots, resume_against, Frozen};
+use crate::onpolicy::session::{num, with_session_record, Learner, Session};
+use crate::ppo::PpoError;
 use crate::trainer_run::TrainerRun;
 use plant::bounds::BudgetOptions;
-use plant::env::RobotEnv;
 use plant::image_io::robot_id;
 use plant::params::Params;
 use plant::robot_config::RobotConfig;
@@ -86,11 +85,7 @@ fn initial_state<const D: usize>(
     digest: u64,
 ) -> Result<AdvTrainState<D>> {
     if let Some(path) = &o.resume {
-        let s: AdvTrainState<D> = checkpoint::load(path)?;
-        if s.victim_digest != digest {
-            bail!("{}: the checkpoint was trained against another victim", path.display());
-        }
-        return Ok(s);
+        return resume_against(path, digest, checkpoint::load::<D>);
     }
     let b = o.budget.spec(robot).map_err(anyhow::Error::msg)?;
     let cfg = AdvConfig {
@@ -114,44 +109,23 @@ pub fn line(s: &AdvIterationStats) -> String {
     )
 }
 
-fn save_progress<const D: usize>(out: &Path, state: &AdvTrainState<D>, robot: &str) -> Result<()> {
-    checkpoint::save(&out.join("checkpoint.bin"), state)?;
-    write_csv(&out.join("curve.csv"), &state.history)?;
-    let title = format!("{robot} {} adversary: learning curve", state.cfg.kind.name());
-    report::plot::curves::refresh(&out.join("curve.csv"), &title, &report::plot::curves::ADVERSARY);
-    Ok(())
-}
-
-/// An f32 as the shortest decimal that reads back to it.
-fn num(x: f32) -> serde_json::Value {
-    format!("{x}").parse::<f64>().map(serde_json::Value::from).unwrap_or(serde_json::Value::Null)
-}
-
 fn manifest<const D: usize>(
     o: &TrainAdversaryOptions,
-    robot: &str,
-    victim: &str,
+    f: &Frozen,
     state: &AdvTrainState<D>,
     session_s: f64,
 ) -> serde_json::Value {
     let c = &state.cfg;
     let last = state.history.last().copied().unwrap_or_default();
-    serde_json::json!({
-        "command": std::env::args().collect::<Vec<_>>().join(" "),
+    let doc = serde_json::json!({
         "kind": c.kind.name(),
-        "robot": robot,
-        "victim": victim,
+        "victim": f.label,
         "victim_digest": format!("{:016x}", state.victim_digest),
         "eps": num(c.eps),
         "eps_unit": c.eps_unit.name(),
         "seed": c.seed,
         "iterations": state.iteration,
         "env_steps": state.env_steps,
-        "train_wall_s": state.wall_s,
-        "this_session_wall_s": session_s,
-        "resumed_from": o.resume.as_ref().map(|p| p.display().to_string()),
-        "threads": rayon::current_num_threads(),
-        "machine": plant::machine::record(rayon::current_num_threads()),
         "config": {
             "realiser_steps": c.realiser_steps, "envs": c.envs, "steps": c.steps, "epochs": c.epochs,
             "minibatches": c.minibatches, "gamma": num(c.gamma), "lambda": num(c.lambda), "clip": num(c.clip),
@@ -166,7 +140,8 @@ fn manifest<const D: usize>(
             "mean_std": num(last.mean_std), "value_loss": num(last.update.value_loss),
             "env_steps_per_s": num(last.steps_per_s),
         },
-    })
+    });
+    with_session_record(doc, &f.robot.name, o.resume.as_deref(), (state.wall_s, session_s))
 }
 
 /// Writes the head's weights image, of the kind's image type.
@@ -187,38 +162,49 @@ fn write_head<const D: usize>(path: &Path, robot: &RobotConfig, state: &AdvTrain
     }
 }
 
+/// A learned attack's head in a training session: its envs against the frozen victim.
+struct AdvLearner<'a, const D: usize, K> {
+    o: &'a TrainAdversaryOptions,
+    frozen: &'a Frozen,
+    slots: Vec<EnvSlot>,
+    _driver: std::marker::PhantomData<K>,
+}
+
+impl<const D: usize, K: HeadDriver<D>> Learner for AdvLearner<'_, D, K> {
+    type State = AdvTrainState<D>;
+    fn line(row: &AdvIterationStats) -> String {
+        line(row)
+    }
+    fn step(&mut self, state: &mut AdvTrainState<D>) -> Result<String> {
+        Ok(line(&run_iteration::<D, K>(state, &self.frozen.setup(), &mut self.slots)?))
+    }
+    fn save(path: &Path, state: &AdvTrainState<D>) -> Result<(), PpoError> {
+        checkpoint::FORMAT.save(path, state)
+    }
+    fn refresh_figure(&self, csv: &Path, state: &AdvTrainState<D>) {
+        let title = format!("{} {} adversary: learning curve", self.frozen.robot.name, state.cfg.kind.name());
+        report::plot::curves::refresh(csv, &title, &report::plot::curves::ADVERSARY);
+    }
+    fn write_image(&self, out: &Path, state: &AdvTrainState<D>) -> Result<String> {
+        let name = image_file(state.cfg.kind);
+        write_head(&out.join(&name), &self.frozen.robot, state)?;
+        Ok(name)
+    }
+    fn manifest(&self, state: &AdvTrainState<D>, session_s: f64) -> serde_json::Value {
+        manifest(self.o, self.frozen, state, session_s)
+    }
+}
+
 fn train<const D: usize, K: HeadDriver<D>>(o: &TrainAdversaryOptions, kind: AdversaryKind) -> Result<String> {
     let started = Instant::now();
-    let robot = plant::robots::load_named(&o.robot)?;
-    let (victim, victim_label) = resolve_victim(o.victim.as_deref(), &robot)?;
-    let mut state = initial_state::<D>(o, kind, &robot, victim.as_ref().digest())?;
+    let frozen = Frozen::load(&o.robot, o.victim.as_deref())?;
+    let mut state = initial_state::<D>(o, kind, &frozen.robot, frozen.digest())?;
     let out = o.out_dir(kind);
     let _lock = plant::out_lock::lock(&out)?;
-    let mut slots = (0..state.cfg.envs)
-        .map(|i| Ok(EnvSlot { env: RobotEnv::new(&robot)?, rng: state.rngs[i].clone(), episodes: 0 }))
-        .collect::<Result<Vec<_>, plant::env::EnvError>>()
-        .with_context(|| format!("building the {} environments", robot.name))?;
-    let setup = Setup { robot: &robot, victim: victim.as_ref() };
-    o.run.drive(
-        &mut state,
-        o.iterations,
-        |s| s.iteration,
-        |s| Ok(line(&run_iteration::<D, K>(s, &setup, &mut slots)?)),
-        |s| save_progress(&out, s, &robot.name),
-    )?;
-    save_progress(&out, &state, &robot.name)?;
-    write_head(&out.join(image_file(kind)), &robot, &state)?;
-    let m = manifest(o, &robot.name, &victim_label, &state, started.elapsed().as_secs_f64());
-    let path = out.join("manifest.json");
-    plant::image_io::write_atomic(&path, serde_json::to_string_pretty(&m)?.as_bytes())
-        .with_context(|| format!("writing {}", path.display()))?;
-    let mut report: String = state.history.iter().map(|s| line(s) + "\n").collect();
-    report.push_str(&format!(
-        "wrote {}/{{checkpoint.bin,curve.csv,{},manifest.json}}\n",
-        out.display(),
-        image_file(kind)
-    ));
-    Ok(report)
+    let slots = env_slots(&frozen.robot, &state.rngs)?;
+    let session = Session { run: &o.run, out: &out, iterations: o.iterations, started };
+    let mut learner = AdvLearner::<D, K> { o, frozen: &frozen, slots, _driver: std::marker::PhantomData };
+    session.train(&mut learner, &mut state)
 }
 
 /// Runs `host-sim train-adversary`; returns the per-iteration lines.

@@ -16,22 +16,11 @@ use firmware::rng::FirmwareRng;
 use super::config::AdvConfig;
 use super::kind::HeadDriver;
 use super::model::HeadModel;
+pub use crate::onpolicy::attacker::{EnvSlot, Setup};
 use crate::ppo::gaussian::log_prob;
 use crate::ppo::PpoError;
-use crate::star_train::rollout::Setup;
-use plant::env::{controller_config, episode_start, RobotEnv};
+use plant::env::{controller_config, episode_start};
 use plant::victim::PolicyVisitor;
-
-/// One env's lasting state: its world, attack RNG (checkpointed) and episode counter
-/// (checkpointed; episode start `k = episodes * envs + index`, unique over the run).
-pub struct EnvSlot {
-    /// The environment.
-    pub env: RobotEnv,
-    /// Attack RNG (the head's Gaussian draws).
-    pub rng: FirmwareRng,
-    /// Episodes started so far.
-    pub episodes: u64,
-}
 
 /// The stored samples of one iteration (time-major).
 #[derive(Clone, Debug, Default, PartialEq)]

@@ -1,19 +1,16 @@
 //! The training loop: rollout against the frozen victim, GAE, advantage normalisation,
-//! update; all state that a checkpoint must hold is in [`AdvTrainState`].
-
-use std::time::Instant;
-
-use firmware::rng::FirmwareRng;
+//! update, through the on-policy core ([`crate::onpolicy::attacker`]); all state that a
+//! checkpoint must hold is in [`AdvTrainState`].
 
 use super::config::AdvConfig;
 use super::kind::HeadDriver;
 use super::model::HeadModel;
-use super::rollout::{collect, EnvSlot};
+use super::rollout::{collect, AdvRollout, EnvSlot};
 use super::update::{update, AdvTargets, AdvUpdateStats};
-use crate::ppo::adam::Adam;
-use crate::ppo::gae::{targets, GaeInput};
+use crate::onpolicy::attacker::{AttackConfig, AttackModel, AttackerState, Setup};
+use crate::onpolicy::{mean, Trajectory};
+use crate::ppo::gae::{GaeInput, GaeParams};
 use crate::ppo::PpoError;
-use crate::star_train::rollout::Setup;
 
 /// One iteration's figures (one row of the learning curve).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -40,70 +37,56 @@ pub struct AdvIterationStats {
     pub update: AdvUpdateStats,
 }
 
-/// Everything that evolves during training (all of it goes into a checkpoint).
-#[derive(Clone, Debug, PartialEq)]
-pub struct AdvTrainState<const D: usize> {
-    /// The run's configuration.
-    pub cfg: AdvConfig,
-    /// FNV-1a digest of the victim's weights (a resume must use the same victim).
-    pub victim_digest: u64,
-    /// Head, std and value function.
-    pub model: HeadModel<D>,
-    /// Adam's moments.
-    pub adam: Adam,
-    /// Per-env attack RNGs.
-    pub rngs: Vec<FirmwareRng>,
-    /// Per-env episode counters.
-    pub episodes: Vec<u64>,
-    /// Iterations done.
-    pub iteration: u64,
-    /// Env control steps done.
-    pub env_steps: u64,
-    /// Wall time spent training so far, s (over all resumed parts).
-    pub wall_s: f64,
-    /// The learning curve so far.
-    pub history: Vec<AdvIterationStats>,
-}
+/// Everything that evolves during training (all of it goes into a checkpoint): the core's
+/// attacker state over a head of `D` outputs, its std and its value function.
+pub type AdvTrainState<const D: usize> = AttackerState<AdvConfig, HeadModel<D>, AdvIterationStats>;
 
-impl<const D: usize> AdvTrainState<D> {
-    /// A fresh run: weights from the seed, per-env RNGs from `seed` and the env index. The
-    /// head's width must be the kind's.
-    pub fn new(cfg: AdvConfig, victim_digest: u64) -> Result<Self, PpoError> {
-        cfg.validate()?;
-        if cfg.kind.width() != D {
-            return Err(PpoError::Config(format!(
-                "{} has {} outputs, not {D}",
-                cfg.kind.name(),
-                cfg.kind.width()
-            )));
-        }
-        let rngs = (0..cfg.envs as u64)
-            .map(|e| {
-                FirmwareRng::seed_from_u64(
-                    cfg.seed ^ 0x4144_5652 ^ (e + 1).wrapping_mul(0xA076_1D64_78BD_642F),
-                )
-            })
-            .collect();
-        Ok(Self {
-            victim_digest,
-            model: HeadModel::init(cfg.seed, cfg.init_std),
-            adam: Adam::new(HeadModel::<D>::LEN),
-            rngs,
-            episodes: vec![0; cfg.envs],
-            iteration: 0,
-            env_steps: 0,
-            wall_s: 0.0,
-            history: Vec::new(),
-            cfg,
-        })
+impl AttackConfig for AdvConfig {
+    fn envs(&self) -> usize {
+        self.envs
+    }
+    fn seed(&self) -> u64 {
+        self.seed
+    }
+    fn validate(&self) -> Result<(), PpoError> {
+        AdvConfig::validate(self)
+    }
+    fn gae(&self) -> GaeParams {
+        AdvConfig::gae(self)
     }
 }
 
-fn mean(sum: f64, n: usize) -> f32 {
-    if n == 0 {
-        0.0
-    } else {
-        (sum / n as f64) as f32
+impl<const D: usize> AttackModel<AdvConfig> for HeadModel<D> {
+    const LEN: usize = HeadModel::<D>::LEN;
+    const STREAM_SALT: u64 = 0x4144_5652;
+    /// The head's width must be the kind's.
+    fn fits(cfg: &AdvConfig) -> Result<(), String> {
+        if cfg.kind.width() == D {
+            Ok(())
+        } else {
+            Err(format!("{} has {} outputs, not {D}", cfg.kind.name(), cfg.kind.width()))
+        }
+    }
+    fn fresh(cfg: &AdvConfig) -> Self {
+        HeadModel::init(cfg.seed, cfg.init_std)
+    }
+    fn values(&self) -> &[f32] {
+        self.flat()
+    }
+    fn from_values(flat: Vec<f32>) -> Option<Self> {
+        HeadModel::from_flat(flat)
+    }
+}
+
+impl<const D: usize> Trajectory for AdvRollout<D> {
+    fn gae_input(&self) -> GaeInput<'_> {
+        GaeInput {
+            envs: self.envs,
+            rewards: &self.rewards,
+            values: &self.values,
+            dones: &self.dones,
+            last_values: &self.last_values,
+        }
     }
 }
 
@@ -114,42 +97,14 @@ pub fn run_iteration<const D: usize, K: HeadDriver<D>>(
     setup: &Setup<'_>,
     envs: &mut [EnvSlot],
 ) -> Result<AdvIterationStats, PpoError> {
-    let cfg = state.cfg.clone();
-    crate::ppo::error::check_len("env slots", cfg.envs, envs.len())?;
-    let t0 = Instant::now();
-    for (i, s) in envs.iter_mut().enumerate() {
-        s.rng = state.rngs[i].clone();
-        s.episodes = state.episodes[i];
-    }
-    let collected = collect::<D, K>(&cfg, setup, &state.model, envs);
-    for (i, s) in envs.iter().enumerate() {
-        state.rngs[i] = s.rng.clone();
-        state.episodes[i] = s.episodes;
-    }
-    let ro = collected?;
-    let sim_s = t0.elapsed().as_secs_f32();
-    let t1 = Instant::now();
-    let n = ro.rewards.len();
-    let input = GaeInput {
-        envs: cfg.envs,
-        rewards: &ro.rewards,
-        values: &ro.values,
-        dones: &ro.dones,
-        last_values: &ro.last_values,
-    };
-    let (adv, ret) = targets(cfg.gae(), &input)?;
-    let up = update(
-        &cfg,
-        &mut state.model,
-        &mut state.adam,
-        &ro,
-        &AdvTargets { advantages: &adv, returns: &ret },
+    let (ro, up, times) = state.iterate(
+        envs,
+        |cfg, model, slots| collect::<D, K>(cfg, setup, model, slots),
+        |cfg, model, adam, ro, (advantages, returns)| {
+            update(cfg, model, adam, ro, &AdvTargets { advantages, returns })
+        },
     )?;
-    let update_s = t1.elapsed().as_secs_f32();
-    let wall = t0.elapsed().as_secs_f64();
-    state.iteration += 1;
-    state.env_steps += n as u64;
-    state.wall_s += wall;
+    let n = ro.rewards.len();
     let active = ro.active.iter().filter(|a| **a).count();
     let stats = AdvIterationStats {
         iteration: state.iteration,
@@ -158,9 +113,9 @@ pub fn run_iteration<const D: usize, K: HeadDriver<D>>(
         fall_rate: mean(ro.dones.iter().filter(|d| **d).count() as f64, n),
         perturbation_linf: mean(ro.linf_sum, active),
         mean_std: state.model.std().iter().sum::<f32>() / D as f32,
-        steps_per_s: (n as f64 / wall) as f32,
-        sim_s,
-        update_s,
+        steps_per_s: times.steps_per_s(n),
+        sim_s: times.sim_s,
+        update_s: times.update_s,
         update: up,
     };
     state.history.push(stats);

@@ -10,10 +10,9 @@ use anyhow::{bail, Context, Result};
 use super::checkpoint;
 use super::state::{DefendMethod, DefendParams, DefendState, DefendStats};
 use super::trainer::{current_victim, run_defense_iteration};
-use crate::ppo::cli::{line, num};
-use crate::ppo::curves::write_csv;
-use crate::ppo::robot_task::RobotTask;
-use crate::ppo::TrainState;
+use crate::onpolicy::session::{num, with_session_record, Learner, Session};
+use crate::ppo::cli::{line, robot_tasks};
+use crate::ppo::{PpoError, TrainState};
 use crate::star_train::trainer::victim_digest;
 use crate::trainer_run::TrainerRun;
 use plant::bounds::BudgetOptions;
@@ -179,13 +178,6 @@ pub fn defense_line(s: &DefendStats) -> String {
     )
 }
 
-fn save_progress(out: &Path, state: &DefendState, robot: &str) -> Result<()> {
-    checkpoint::save(&out.join("checkpoint.bin"), state)?;
-    write_csv(&out.join("curve.csv"), &state.history)?;
-    super::curve::refresh(&out.join("curve.csv"), robot, state.params.budget());
-    Ok(())
-}
-
 fn manifest(
     o: &DefendOptions,
     robot: &RobotConfig,
@@ -195,9 +187,7 @@ fn manifest(
     let (c, p) = (&state.ppo.cfg, &state.params);
     let last = state.history.last().copied().unwrap_or_default();
     let eval = last.eval.unwrap_or_default();
-    let mut doc = serde_json::json!({
-        "command": std::env::args().collect::<Vec<_>>().join(" "),
-        "robot": robot.name,
+    let doc = serde_json::json!({
         "actuator": robot.actuators.model.name(),
         "sensors": robot.sensors.describe(),
         "seed": p.seed,
@@ -217,11 +207,7 @@ fn manifest(
         "ppo_iteration": state.ppo.iteration,
         "env_steps_total": state.ppo.env_steps,
         "env_steps_defense": (state.iteration()) * (c.envs * c.steps) as u64,
-        "train_wall_s": state.wall_s,
-        "this_session_wall_s": session_s,
-        "resumed_from": o.resume.as_ref().map(|p| p.display().to_string()),
         "victim_checkpoint": o.victim_checkpoint.as_ref().map_or_else(|| "robots/<robot>/training/checkpoint.bin".to_string(), |p| shown(p)),
-        "threads": rayon::current_num_threads(),
         "machine_cores": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0),
         "config": {
             "envs": c.envs, "steps": c.steps, "epochs": c.epochs, "minibatches": c.minibatches,
@@ -238,8 +224,43 @@ fn manifest(
             "eval_clean_reward": num(eval.clean_reward), "eval_star_reward": num(eval.star_reward),
         },
     });
-    doc["machine"] = plant::machine::record(rayon::current_num_threads());
-    doc
+    with_session_record(doc, &robot.name, o.resume.as_deref(), (state.wall_s, session_s))
+}
+
+/// The victim's PPO under the defense's hook in a training session: its robot tasks.
+struct DefenseLearner<'a> {
+    o: &'a DefendOptions,
+    robot: &'a RobotConfig,
+    tasks: Vec<crate::ppo::robot_task::RobotTask>,
+}
+
+impl Learner for DefenseLearner<'_> {
+    type State = DefendState;
+    fn line(row: &DefendStats) -> String {
+        defense_line(row)
+    }
+    fn step(&mut self, state: &mut DefendState) -> Result<String> {
+        Ok(defense_line(&run_defense_iteration(state, &mut self.tasks, self.robot)?))
+    }
+    fn save(path: &Path, state: &DefendState) -> Result<(), PpoError> {
+        checkpoint::save(path, state)
+    }
+    fn refresh_figure(&self, csv: &Path, state: &DefendState) {
+        super::curve::refresh(csv, &self.robot.name, state.params.budget());
+    }
+    fn write_image(&self, out: &Path, state: &DefendState) -> Result<String> {
+        let img = out.join("defended.img");
+        plant::image_io::write_image(
+            &img,
+            robot_id(&self.robot.name),
+            current_victim(state, self.robot).get(),
+        )
+        .with_context(|| format!("writing {}", img.display()))?;
+        Ok("defended.img".into())
+    }
+    fn manifest(&self, state: &DefendState, session_s: f64) -> serde_json::Value {
+        manifest(self.o, self.robot, state, session_s)
+    }
 }
 
 fn train(o: &DefendOptions) -> Result<String> {
@@ -252,31 +273,9 @@ fn train(o: &DefendOptions) -> Result<String> {
     state.ppo.robot = robot_id(&robot.name);
     let out = o.out_dir();
     let _lock = plant::out_lock::lock(&out)?;
-    let mut tasks = (0..state.ppo.cfg.envs)
-        .map(|_| RobotTask::new(&robot, state.ppo.cfg.seed))
-        .collect::<Result<Vec<_>, _>>()
-        .with_context(|| format!("building the {} environments", robot.name))?;
-    o.run.drive(
-        &mut state,
-        o.iterations,
-        DefendState::iteration,
-        |s| Ok(defense_line(&run_defense_iteration(s, &mut tasks, &robot)?)),
-        |s| save_progress(&out, s, &robot.name),
-    )?;
-    save_progress(&out, &state, &robot.name)?;
-    let img = out.join("defended.img");
-    plant::image_io::write_image(&img, robot_id(&robot.name), current_victim(&state, &robot).get())
-        .with_context(|| format!("writing {}", img.display()))?;
-    let m = manifest(o, &robot, &state, started.elapsed().as_secs_f64());
-    let path = out.join("manifest.json");
-    plant::image_io::write_atomic(&path, serde_json::to_string_pretty(&m)?.as_bytes())
-        .with_context(|| format!("writing {}", path.display()))?;
-    let mut report: String = state.history.iter().map(|s| defense_line(s) + "\n").collect();
-    report.push_str(&format!(
-        "wrote {}/{{checkpoint.bin,curve.csv,defended.img,manifest.json}}\n",
-        out.display()
-    ));
-    Ok(report)
+    let tasks = robot_tasks(&robot, state.ppo.cfg.envs, state.ppo.cfg.seed)?;
+    let session = Session { run: &o.run, out: &out, iterations: o.iterations, started };
+    session.train(&mut DefenseLearner { o, robot: &robot, tasks }, &mut state)
 }
 
 /// Runs `host-sim defend`; returns the per-iteration lines.

@@ -195,3 +195,13 @@ impl DefendState {
         }
     }
 }
+
+impl crate::onpolicy::session::Progress for DefendState {
+    type Row = DefendStats;
+    fn iteration(&self) -> u64 {
+        DefendState::iteration(self)
+    }
+    fn history(&self) -> &[DefendStats] {
+        &self.history
+    }
+}

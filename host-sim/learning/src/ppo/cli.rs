@@ -9,10 +9,12 @@ use anyhow::{Context, Result};
 
 use super::checkpoint;
 use super::config::PpoConfig;
-use super::curves::write_csv;
 use super::export::write_victim;
 use super::robot_task::RobotTask;
 use super::trainer::{run_iteration, IterationStats, TrainState};
+use super::PpoError;
+pub(crate) use crate::onpolicy::session::num;
+use crate::onpolicy::session::{with_session_record, Learner, Session};
 use crate::trainer_run::TrainerRun;
 use plant::image_io::robot_id;
 use plant::robot_config::RobotConfig;
@@ -73,22 +75,6 @@ pub(crate) fn line(s: &IterationStats) -> String {
     )
 }
 
-fn save_progress(out: &Path, state: &TrainState, robot: &str) -> Result<()> {
-    checkpoint::save(&out.join("checkpoint.bin"), state)?;
-    write_csv(&out.join("curve.csv"), &state.history)?;
-    report::plot::curves::refresh(
-        &out.join("curve.csv"),
-        &format!("{robot} victim: PPO learning curve"),
-        &report::plot::curves::VICTIM,
-    );
-    Ok(())
-}
-
-/// An f32 as the shortest decimal that reads back to it (0.2, not 0.20000000298023224).
-pub(crate) fn num(x: f32) -> serde_json::Value {
-    format!("{x}").parse::<f64>().map(serde_json::Value::from).unwrap_or(serde_json::Value::Null)
-}
-
 fn manifest(
     o: &TrainVictimOptions,
     robot: &RobotConfig,
@@ -97,19 +83,12 @@ fn manifest(
 ) -> serde_json::Value {
     let c = &state.cfg;
     let last = state.history.last().copied().unwrap_or_default();
-    serde_json::json!({
-        "command": std::env::args().collect::<Vec<_>>().join(" "),
-        "robot": robot.name,
+    let doc = serde_json::json!({
         "actuator": robot.actuators.model.name(),
         "sensors": robot.sensors.describe(),
         "seed": c.seed,
         "iterations": state.iteration,
         "env_steps": state.env_steps,
-        "train_wall_s": state.wall_s,
-        "this_session_wall_s": session_s,
-        "resumed_from": o.resume.as_ref().map(|p| p.display().to_string()),
-        "threads": rayon::current_num_threads(),
-        "machine": plant::machine::record(rayon::current_num_threads()),
         "machine_cores": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0),
         "config": {
             "envs": c.envs, "steps": c.steps, "epochs": c.epochs, "minibatches": c.minibatches,
@@ -122,7 +101,47 @@ fn manifest(
             "fall_rate": num(last.fall_rate), "lr": num(last.lr), "mean_std": num(last.mean_std),
             "env_steps_per_s": num(last.steps_per_s), "sim_s": num(last.sim_s), "update_s": num(last.update_s),
         },
-    })
+    });
+    with_session_record(doc, &robot.name, o.resume.as_deref(), (state.wall_s, session_s))
+}
+
+/// The victim's PPO in a training session: its robot tasks.
+struct VictimLearner<'a> {
+    o: &'a TrainVictimOptions,
+    robot: &'a RobotConfig,
+    tasks: Vec<RobotTask>,
+}
+
+impl Learner for VictimLearner<'_> {
+    type State = TrainState;
+    fn line(row: &IterationStats) -> String {
+        line(row)
+    }
+    fn step(&mut self, state: &mut TrainState) -> Result<String> {
+        Ok(line(&run_iteration(state, &mut self.tasks)?))
+    }
+    fn save(path: &Path, state: &TrainState) -> Result<(), PpoError> {
+        checkpoint::save(path, state)
+    }
+    fn refresh_figure(&self, csv: &Path, _: &TrainState) {
+        let title = format!("{} victim: PPO learning curve", self.robot.name);
+        report::plot::curves::refresh(csv, &title, &report::plot::curves::VICTIM);
+    }
+    fn write_image(&self, out: &Path, state: &TrainState) -> Result<String> {
+        write_victim(&out.join("victim.bin"), state, self.robot)?;
+        Ok("victim.bin".into())
+    }
+    fn manifest(&self, state: &TrainState, session_s: f64) -> serde_json::Value {
+        manifest(self.o, self.robot, state, session_s)
+    }
+}
+
+/// A fresh env task per env of `robot`, seeded from `seed`.
+pub(crate) fn robot_tasks(robot: &RobotConfig, envs: usize, seed: u64) -> Result<Vec<RobotTask>> {
+    (0..envs)
+        .map(|_| RobotTask::new(robot, seed))
+        .collect::<Result<Vec<_>, _>>()
+        .with_context(|| format!("building the {} environments", robot.name))
 }
 
 fn train(o: &TrainVictimOptions) -> Result<String> {
@@ -130,29 +149,9 @@ fn train(o: &TrainVictimOptions) -> Result<String> {
     let robot = plant::robots::load_named(&o.robot)?;
     let mut state = initial_state(o, &robot)?;
     let _lock = plant::out_lock::lock(&o.out)?;
-    let mut tasks = (0..state.cfg.envs)
-        .map(|_| RobotTask::new(&robot, state.cfg.seed))
-        .collect::<Result<Vec<_>, _>>()
-        .with_context(|| format!("building the {} environments", robot.name))?;
-    o.run.drive(
-        &mut state,
-        o.iterations,
-        |s| s.iteration,
-        |s| Ok(line(&run_iteration(s, &mut tasks)?)),
-        |s| save_progress(&o.out, s, &robot.name),
-    )?;
-    save_progress(&o.out, &state, &robot.name)?;
-    write_victim(&o.out.join("victim.bin"), &state, &robot)?;
-    let m = manifest(o, &robot, &state, started.elapsed().as_secs_f64());
-    let path = o.out.join("manifest.json");
-    plant::image_io::write_atomic(&path, serde_json::to_string_pretty(&m)?.as_bytes())
-        .with_context(|| format!("writing {}", path.display()))?;
-    let mut report: String = state.history.iter().map(|s| line(s) + "\n").collect();
-    report.push_str(&format!(
-        "wrote {}/{{checkpoint.bin,curve.csv,victim.bin,manifest.json}}\n",
-        o.out.display()
-    ));
-    Ok(report)
+    let tasks = robot_tasks(&robot, state.cfg.envs, state.cfg.seed)?;
+    let session = Session { run: &o.run, out: &o.out, iterations: o.iterations, started };
+    session.train(&mut VictimLearner { o, robot: &robot, tasks }, &mut state)
 }
 
 /// Runs `host-sim train-victim`; returns the per-iteration lines.

@@ -1,8 +1,6 @@
 //! The training loop: rollout, GAE, advantage normalisation, update; all state that a
 //! checkpoint must hold is in [`TrainState`].
 
-use std::time::Instant;
-
 use firmware::image::RobotId;
 use firmware::obs::OBS_DIM;
 use firmware::rng::FirmwareRng;
@@ -10,12 +8,15 @@ use firmware::rng::FirmwareRng;
 use super::adam::Adam;
 use super::config::PpoConfig;
 use super::error::PpoError;
-use super::gae::{targets, GaeInput};
+use super::gae::GaeInput;
 use super::model::ActorCritic;
 use super::normalizer::RunningNorm;
-use super::rollout::{collect, Clean, EnvSlot, ObsPerturbation};
+use super::rollout::{collect, Clean, EnvSlot, ObsPerturbation, Rollout};
 use super::task::Task;
 use super::update::{update_with, Targets, UpdateStats};
+use crate::onpolicy::{
+    count_iteration, gae_targets, stream_rngs, with_streams, Clock, EnvStream, Trajectory,
+};
 
 /// One iteration's figures (one row of the learning curve).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -77,9 +78,7 @@ impl TrainState {
     pub fn new(cfg: PpoConfig) -> Result<Self, PpoError> {
         cfg.validate()?;
         let model = ActorCritic::init(cfg.seed, cfg.init_std);
-        let rngs = (0..cfg.envs as u64)
-            .map(|e| FirmwareRng::seed_from_u64(cfg.seed ^ (e + 1).wrapping_mul(0xA076_1D64_78BD_642F)))
-            .collect();
+        let rngs = stream_rngs(cfg.seed, 0, cfg.envs);
         Ok(Self {
             adam: Adam::new(ActorCritic::LEN),
             lr: cfg.lr,
@@ -94,6 +93,34 @@ impl TrainState {
             robot: RobotId::Unspecified,
             cfg,
         })
+    }
+}
+
+impl crate::onpolicy::session::Progress for TrainState {
+    type Row = IterationStats;
+    fn iteration(&self) -> u64 {
+        self.iteration
+    }
+    fn history(&self) -> &[IterationStats] {
+        &self.history
+    }
+}
+
+impl<T> EnvStream for EnvSlot<'_, T> {
+    fn stream(&mut self) -> (&mut FirmwareRng, &mut u64) {
+        (&mut self.rng, &mut self.episodes)
+    }
+}
+
+impl Trajectory for Rollout {
+    fn gae_input(&self) -> GaeInput<'_> {
+        GaeInput {
+            envs: self.envs,
+            rewards: &self.rewards,
+            values: &self.values,
+            dones: &self.dones,
+            last_values: &self.last_values,
+        }
     }
 }
 
@@ -124,29 +151,19 @@ pub fn run_iteration_robust<T: Task, P: ObsPerturbation>(
 ) -> Result<(IterationStats, f32, f32), PpoError> {
     let cfg = state.cfg.clone();
     super::error::check_len("tasks", cfg.envs, tasks.len())?;
-    let t0 = Instant::now();
+    let mut clock = Clock::start();
     let mut slots: Vec<EnvSlot<'_, T>> = tasks
         .iter_mut()
-        .zip(state.rngs.iter().zip(&state.episodes))
-        .map(|(task, (rng, ep))| EnvSlot { task, rng: rng.clone(), episodes: *ep, raw: [0.0; OBS_DIM] })
+        .zip(&state.rngs)
+        .map(|(task, rng)| EnvSlot { task, rng: rng.clone(), episodes: 0, raw: [0.0; OBS_DIM] })
         .collect();
-    let collected = collect(&cfg, &state.model, &mut state.norm, &mut slots, hook);
-    for (i, s) in slots.iter().enumerate() {
-        state.rngs[i] = s.rng.clone();
-        state.episodes[i] = s.episodes;
-    }
-    let ro = collected?;
-    let sim_s = t0.elapsed().as_secs_f32();
-    let t1 = Instant::now();
+    let (model, norm) = (&state.model, &mut state.norm);
+    let ro = with_streams(&mut state.rngs, &mut state.episodes, &mut slots, |s| {
+        collect(&cfg, model, norm, s, hook)
+    })?;
+    clock.rollout_done();
     let n = ro.rewards.len();
-    let input = GaeInput {
-        envs: cfg.envs,
-        rewards: &ro.rewards,
-        values: &ro.values,
-        dones: &ro.dones,
-        last_values: &ro.last_values,
-    };
-    let (adv, ret) = targets(cfg.gae(), &input)?;
+    let (adv, ret) = gae_targets(cfg.gae(), &ro)?;
     let tg = Targets { advantages: &adv, returns: &ret };
     let adversarial = smoothness.map(|sm| super::smoothness::adversarial_states(&state.model, &ro.obs, sm));
     let reg = smoothness
@@ -154,11 +171,8 @@ pub fn run_iteration_robust<T: Task, P: ObsPerturbation>(
         .map(|(sm, states)| super::update::Regulariser { kappa: sm.kappa, states });
     let (up, smooth_kl) =
         update_with(&cfg, &mut state.model, (&mut state.adam, &mut state.lr), (&ro, reg), &tg)?;
-    let update_s = t1.elapsed().as_secs_f32();
-    let wall = t0.elapsed().as_secs_f64();
-    state.iteration += 1;
-    state.env_steps += n as u64;
-    state.wall_s += wall;
+    let times = clock.finish();
+    count_iteration((&mut state.iteration, &mut state.env_steps, &mut state.wall_s), n, &times);
     let falls = ro.dones.iter().filter(|d| **d).count();
     let stats = IterationStats {
         iteration: state.iteration,
@@ -167,9 +181,9 @@ pub fn run_iteration_robust<T: Task, P: ObsPerturbation>(
         fall_rate: falls as f32 / n as f32,
         lr: state.lr,
         mean_std: state.model.std().iter().sum::<f32>() / state.model.std().len() as f32,
-        steps_per_s: (n as f64 / wall) as f32,
-        sim_s,
-        update_s,
+        steps_per_s: times.steps_per_s(n),
+        sim_s: times.sim_s,
+        update_s: times.update_s,
         update: up,
     };
     state.history.push(stats);

@@ -1,8 +1,8 @@
 //! Mask-trainer checkpoints: the whole [`StarTrainState`] (configuration, victim digest,
 //! weights, Adam moments and step, per-env RNG states and episode counters, iteration, env
 //! steps, wall time, learning curve) as little-endian bytes with a CRC-32, written
-//! atomically; the byte reader/writer and CRC framing are the victim trainer's
-//! ([`crate::ppo::checkpoint`]). Floats are stored as their bits, so a resumed run continues
+//! atomically, in the on-policy core's envelope ([`crate::onpolicy::attacker::Format`]);
+//! this file says how the configuration and the curve rows are stored. Floats are stored as their bits, so a resumed run continues
 //! exactly.
 
 use std::path::Path;
@@ -10,11 +10,10 @@ use std::path::Path;
 use firmware::attack::BudgetUnit;
 
 use super::config::StarConfig;
-use super::model::AdvModel;
 use super::trainer::{StarIterationStats, StarTrainState};
 use super::update::StarUpdateStats;
-use crate::ppo::adam::Adam;
-use crate::ppo::checkpoint::{decode_with, read_file, seal, write_file, Reader, Res, Writer};
+use crate::onpolicy::attacker::Format;
+use crate::ppo::checkpoint::{Reader, Res, Writer};
 use crate::ppo::PpoError;
 
 /// File magic.
@@ -130,62 +129,31 @@ fn read_stats(r: &mut Reader<'_>) -> Res<StarIterationStats> {
     })
 }
 
+/// The mask trainer's checkpoints, in the core's envelope.
+pub const FORMAT: Format<StarConfig, StarIterationStats> = Format {
+    magic: MAGIC,
+    version: VERSION,
+    what: "STAR mask checkpoint",
+    write_config,
+    read_config,
+    write_row: write_stats,
+    read_row: read_stats,
+};
+
 /// The checkpoint bytes of `state`.
 pub fn encode(state: &StarTrainState) -> Vec<u8> {
-    let mut w = Writer::default();
-    w.header(MAGIC, VERSION);
-    write_config(&mut w, &state.cfg);
-    for v in [state.victim_digest, state.iteration, state.env_steps, state.adam.t] {
-        w.u64(v);
-    }
-    w.f64(state.wall_s);
-    w.f32s(state.model.flat());
-    w.f32s(&state.adam.m);
-    w.f32s(&state.adam.v);
-    w.env_streams(&state.rngs, &state.episodes);
-    w.rows(&state.history, write_stats);
-    seal(w)
-}
-
-fn decode_body(r: &mut Reader<'_>) -> Res<StarTrainState> {
-    let version = r.header_in(MAGIC, 1..=VERSION, "STAR mask checkpoint")?;
-    let cfg = read_config(r, version)?;
-    cfg.validate().map_err(|e| e.to_string())?;
-    let (victim_digest, iteration, env_steps, adam_t) = (r.u64()?, r.u64()?, r.u64()?, r.u64()?);
-    let wall_s = r.f64()?;
-    let n = AdvModel::LEN;
-    let model = AdvModel::from_flat(r.f32s(n, "weights")?).ok_or("weights length")?;
-    let adam = Adam { m: r.f32s(n, "adam m")?, v: r.f32s(n, "adam v")?, t: adam_t };
-    let (rngs, episodes) = r.env_streams(cfg.envs)?;
-    let history = r.rows(Some(iteration), read_stats)?;
-    Ok(StarTrainState {
-        cfg,
-        victim_digest,
-        model,
-        adam,
-        rngs,
-        episodes,
-        iteration,
-        env_steps,
-        wall_s,
-        history,
-    })
+    FORMAT.encode(state)
 }
 
 /// Parses checkpoint bytes (`path` names them in errors): CRC, magic, version, lengths and
 /// the configuration are checked.
 pub fn decode(bytes: &[u8], path: &Path) -> Result<StarTrainState, PpoError> {
-    decode_with(bytes, path, decode_body)
-}
-
-/// Writes a checkpoint atomically (temp file + rename).
-pub fn save(path: &Path, state: &StarTrainState) -> Result<(), PpoError> {
-    write_file(path, &encode(state))
+    FORMAT.decode(bytes, path)
 }
 
 /// Reads a checkpoint.
 pub fn load(path: &Path) -> Result<StarTrainState, PpoError> {
-    decode(&read_file(path)?, path)
+    FORMAT.load(path)
 }
 
 #[cfg(test)]

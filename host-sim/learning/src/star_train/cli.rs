@@ -9,15 +9,16 @@ use anyhow::{bail, Context, Result};
 
 use super::checkpoint;
 use super::config::StarConfig;
-use super::curves::write_csv;
-use super::rollout::{EnvSlot, Setup};
+use super::rollout::EnvSlot;
 use super::trainer::{run_iteration, StarIterationStats, StarTrainState};
+pub use crate::onpolicy::attacker::{default_victim, resolve_victim};
+use crate::onpolicy::attacker::{env_slots, resume_against, Frozen};
+use crate::onpolicy::session::{num, with_session_record, Learner, Session};
+use crate::ppo::PpoError;
 use crate::trainer_run::TrainerRun;
 use plant::bounds::BudgetOptions;
-use plant::env::RobotEnv;
 use plant::image_io::robot_id;
 use plant::robot_config::RobotConfig;
-use plant::victim::{nominal_victim, PolicyImage};
 
 /// The options of `host-sim train-star`.
 #[derive(Clone, Debug)]
@@ -81,39 +82,9 @@ impl StarHyperArgs {
 /// The files `train-star` writes into `--out`.
 pub const OUTPUTS: [&str; 5] = ["checkpoint.bin", "curve.csv", "curve.png", "mask.img", "manifest.json"];
 
-/// The default victim: the robot's shipped image.
-pub fn default_victim(robot_dir: &Path) -> PathBuf {
-    robot_dir.join("victim.img")
-}
-
-/// The victim named by `--victim` (or the robot's shipped one) and a label for reports.
-pub fn resolve_victim(choice: Option<&str>, robot: &RobotConfig) -> Result<(PolicyImage, String)> {
-    let path = match choice {
-        Some("nominal") => return Ok((PolicyImage::Fixed(nominal_victim(robot)), "nominal".into())),
-        Some(p) => PathBuf::from(p),
-        None => {
-            let p = default_victim(robot.robot_dir());
-            if !p.exists() {
-                bail!(
-                    "{} has no shipped victim ({}): pass --victim PATH or --victim nominal",
-                    robot.name,
-                    p.display()
-                );
-            }
-            p
-        }
-    };
-    let body = plant::victim::load_for::<PolicyImage>(&path, robot)?;
-    Ok((body, path.display().to_string()))
-}
-
 fn initial_state(o: &TrainStarOptions, robot: &RobotConfig, digest: u64) -> Result<StarTrainState> {
     if let Some(path) = &o.resume {
-        let s = checkpoint::load(path)?;
-        if s.victim_digest != digest {
-            bail!("{}: the checkpoint was trained against another victim", path.display());
-        }
-        return Ok(s);
+        return resume_against(path, digest, checkpoint::load);
     }
     let b = o.budget.spec(robot).map_err(anyhow::Error::msg)?;
     let cfg = o.hyper.apply(StarConfig {
@@ -136,46 +107,17 @@ pub fn line(s: &StarIterationStats) -> String {
     )
 }
 
-fn save_progress(out: &Path, state: &StarTrainState, robot: &str) -> Result<()> {
-    checkpoint::save(&out.join("checkpoint.bin"), state)?;
-    write_csv(&out.join("curve.csv"), &state.history)?;
-    report::plot::curves::refresh(
-        &out.join("curve.csv"),
-        &format!("{robot} STAR mask: learning curve (Algorithm 1)"),
-        &report::plot::curves::STAR,
-    );
-    Ok(())
-}
-
-/// An f32 as the shortest decimal that reads back to it.
-fn num(x: f32) -> serde_json::Value {
-    format!("{x}").parse::<f64>().map(serde_json::Value::from).unwrap_or(serde_json::Value::Null)
-}
-
-fn manifest(
-    o: &TrainStarOptions,
-    robot: &str,
-    victim: &str,
-    state: &StarTrainState,
-    session_s: f64,
-) -> serde_json::Value {
+fn manifest(o: &TrainStarOptions, f: &Frozen, state: &StarTrainState, session_s: f64) -> serde_json::Value {
     let c = &state.cfg;
     let last = state.history.last().copied().unwrap_or_default();
-    serde_json::json!({
-        "command": std::env::args().collect::<Vec<_>>().join(" "),
-        "robot": robot,
-        "victim": victim,
+    let doc = serde_json::json!({
+        "victim": f.label,
         "victim_digest": format!("{:016x}", state.victim_digest),
         "eps": num(c.eps),
         "eps_unit": c.eps_unit.name(),
         "seed": c.seed,
         "iterations": state.iteration,
         "env_steps": state.env_steps,
-        "train_wall_s": state.wall_s,
-        "this_session_wall_s": session_s,
-        "resumed_from": o.resume.as_ref().map(|p| p.display().to_string()),
-        "threads": rayon::current_num_threads(),
-        "machine": plant::machine::record(rayon::current_num_threads()),
         "config": {
             "envs": c.envs, "steps": c.steps, "epochs": c.epochs, "minibatches": c.minibatches,
             "gamma": num(c.gamma), "lambda": num(c.lambda), "clip": num(c.clip), "alpha": num(c.alpha),
@@ -189,51 +131,51 @@ fn manifest(
             "mask_selected_fraction": num(last.mask_selected), "value_loss": num(last.update.value_loss),
             "env_steps_per_s": num(last.steps_per_s),
         },
-    })
+    });
+    with_session_record(doc, &f.robot.name, o.resume.as_deref(), (state.wall_s, session_s))
 }
 
-fn write_outputs(
-    o: &TrainStarOptions,
-    robot: &RobotConfig,
-    victim: &str,
-    state: &StarTrainState,
-    t: f64,
-) -> Result<()> {
-    save_progress(&o.out, state, &robot.name)?;
-    let mask = o.out.join("mask.img");
-    plant::image_io::write_image(&mask, robot_id(&robot.name), state.model.mask_body().get())
-        .with_context(|| format!("writing {}", mask.display()))?;
-    let m = manifest(o, &robot.name, victim, state, t);
-    let path = o.out.join("manifest.json");
-    plant::image_io::write_atomic(&path, serde_json::to_string_pretty(&m)?.as_bytes())
-        .with_context(|| format!("writing {}", path.display()))
+/// The mask trainer in a training session: its envs against the frozen victim.
+struct StarLearner<'a> {
+    o: &'a TrainStarOptions,
+    frozen: &'a Frozen,
+    slots: Vec<EnvSlot>,
+}
+
+impl Learner for StarLearner<'_> {
+    type State = StarTrainState;
+    fn line(row: &StarIterationStats) -> String {
+        line(row)
+    }
+    fn step(&mut self, state: &mut StarTrainState) -> Result<String> {
+        Ok(line(&run_iteration(state, &self.frozen.setup(), &mut self.slots)?))
+    }
+    fn save(path: &Path, state: &StarTrainState) -> Result<(), PpoError> {
+        checkpoint::FORMAT.save(path, state)
+    }
+    fn refresh_figure(&self, csv: &Path, _: &StarTrainState) {
+        let title = format!("{} STAR mask: learning curve (Algorithm 1)", self.frozen.robot.name);
+        report::plot::curves::refresh(csv, &title, &report::plot::curves::STAR);
+    }
+    fn write_image(&self, out: &Path, state: &StarTrainState) -> Result<String> {
+        let mask = out.join("mask.img");
+        plant::image_io::write_image(&mask, robot_id(&self.frozen.robot.name), state.model.mask_body().get())
+            .with_context(|| format!("writing {}", mask.display()))?;
+        Ok("mask.img".into())
+    }
+    fn manifest(&self, state: &StarTrainState, session_s: f64) -> serde_json::Value {
+        manifest(self.o, self.frozen, state, session_s)
+    }
 }
 
 fn train(o: &TrainStarOptions) -> Result<String> {
     let started = Instant::now();
-    let robot = plant::robots::load_named(&o.robot)?;
-    let (victim, victim_label) = resolve_victim(o.victim.as_deref(), &robot)?;
-    let mut state = initial_state(o, &robot, victim.as_ref().digest())?;
+    let frozen = Frozen::load(&o.robot, o.victim.as_deref())?;
+    let mut state = initial_state(o, &frozen.robot, frozen.digest())?;
     let _lock = plant::out_lock::lock(&o.out)?;
-    let mut slots = (0..state.cfg.envs)
-        .map(|i| Ok(EnvSlot { env: RobotEnv::new(&robot)?, rng: state.rngs[i].clone(), episodes: 0 }))
-        .collect::<Result<Vec<_>, plant::env::EnvError>>()
-        .with_context(|| format!("building the {} environments", robot.name))?;
-    let setup = Setup { robot: &robot, victim: victim.as_ref() };
-    o.run.drive(
-        &mut state,
-        o.iterations,
-        |s| s.iteration,
-        |s| Ok(line(&run_iteration(s, &setup, &mut slots)?)),
-        |s| save_progress(&o.out, s, &robot.name),
-    )?;
-    write_outputs(o, &robot, &victim_label, &state, started.elapsed().as_secs_f64())?;
-    let mut report: String = state.history.iter().map(|s| line(s) + "\n").collect();
-    report.push_str(&format!(
-        "wrote {}/{{checkpoint.bin,curve.csv,mask.img,manifest.json}}\n",
-        o.out.display()
-    ));
-    Ok(report)
+    let slots = env_slots(&frozen.robot, &state.rngs)?;
+    let session = Session { run: &o.run, out: &o.out, iterations: o.iterations, started };
+    session.train(&mut StarLearner { o, frozen: &frozen, slots }, &mut state)
 }
 
 /// Runs `host-sim train-star`; returns the per-iteration lines.
@@ -272,9 +214,8 @@ impl StarDiagnoseOptions {
 }
 
 fn diagnose(o: &StarDiagnoseOptions) -> Result<String> {
-    let robot = plant::robots::load_named(&o.robot)?;
-    let (victim, _) = resolve_victim(o.victim.as_deref(), &robot)?;
-    let digest = victim.as_ref().digest();
+    let frozen = Frozen::load(&o.robot, o.victim.as_deref())?;
+    let (robot, digest) = (&frozen.robot, frozen.digest());
     let (state, source) = match o.checkpoint_path(robot.robot_dir()) {
         Some(p) => (checkpoint::load(&p)?, plant::workspace::shown(&p)),
         None => (StarTrainState::new(StarConfig::default(), digest)?, "a fresh run (seed 1)".into()),
@@ -282,13 +223,10 @@ fn diagnose(o: &StarDiagnoseOptions) -> Result<String> {
     if state.victim_digest != digest {
         bail!("{source}: the checkpoint was trained against another victim");
     }
-    let mut slots = (0..state.cfg.envs)
-        .map(|i| Ok(EnvSlot { env: RobotEnv::new(&robot)?, rng: state.rngs[i].clone(), episodes: 0 }))
-        .collect::<Result<Vec<_>, plant::env::EnvError>>()?;
-    let setup = Setup { robot: &robot, victim: victim.as_ref() };
-    let d = super::diagnose::diagnose(&state, &setup, &mut slots, o.rollouts)?;
+    let mut slots = env_slots(robot, &state.rngs)?;
+    let d = super::diagnose::diagnose(&state, &frozen.setup(), &mut slots, o.rollouts)?;
     let labels =
-        plant::obs_labels::leg_layout(&robot).map(|l| plant::obs_labels::labels(&l)).unwrap_or_default();
+        plant::obs_labels::leg_layout(robot).map(|l| plant::obs_labels::labels(&l)).unwrap_or_default();
     let title = format!(
         "{}: the STAR mask trainer's gradient signal, network of {source} (iteration {})",
         robot.name, state.iteration

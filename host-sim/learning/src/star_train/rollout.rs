@@ -11,36 +11,15 @@ use firmware::attack::Budget;
 use firmware::controller::Controller;
 use firmware::obs::{Observation, OBS_DIM};
 use firmware::policy::ControlPolicy;
-use firmware::rng::FirmwareRng;
 
 use super::bernoulli;
 use super::config::StarConfig;
 use super::model::AdvModel;
 use super::recorder::RecordingStar;
+pub use crate::onpolicy::attacker::{EnvSlot, Setup};
 use crate::ppo::PpoError;
-use plant::env::{controller_config, episode_start, RobotEnv};
-use plant::robot_config::RobotConfig;
-use plant::victim::{PolicyRef, PolicyVisitor};
-
-/// One env's lasting state: its world, attack RNG (checkpointed) and episode counter
-/// (checkpointed; episode start `k = episodes * envs + index`, unique over the run).
-pub struct EnvSlot {
-    /// The environment.
-    pub env: RobotEnv,
-    /// Attack RNG (mask draws, gradient-point noise).
-    pub rng: FirmwareRng,
-    /// Episodes started so far.
-    pub episodes: u64,
-}
-
-/// What the rollout runs against.
-#[derive(Clone, Copy)]
-pub struct Setup<'a> {
-    /// The robot.
-    pub robot: &'a RobotConfig,
-    /// The frozen victim (the fixed network or an imported policy).
-    pub victim: PolicyRef<'a>,
-}
+use plant::env::{controller_config, episode_start};
+use plant::victim::PolicyVisitor;
 
 /// The stored samples of one iteration (time-major).
 #[derive(Clone, Debug, Default, PartialEq)]

@@ -1,17 +1,15 @@
 //! The training loop (Algorithm 1): rollout against the frozen victim, GAE (lambda 0.95),
-//! advantage normalisation, update; all state that a checkpoint must hold is in
+//! advantage normalisation, update, through the on-policy core
+//! ([`crate::onpolicy::attacker`]); all state that a checkpoint must hold is in
 //! [`StarTrainState`].
-
-use std::time::Instant;
-
-use firmware::rng::FirmwareRng;
 
 use super::config::StarConfig;
 use super::model::AdvModel;
-use super::rollout::{collect, EnvSlot, Setup};
+use super::rollout::{collect, EnvSlot, Setup, StarRollout};
 use super::update::{update, StarTargets, StarUpdateStats};
-use crate::ppo::adam::Adam;
-use crate::ppo::gae::{targets, GaeInput};
+use crate::onpolicy::attacker::{AttackConfig, AttackModel, AttackerState};
+use crate::onpolicy::{mean, Trajectory};
+use crate::ppo::gae::{GaeInput, GaeParams};
 use crate::ppo::PpoError;
 
 /// One iteration's figures (one row of the learning curve).
@@ -40,68 +38,57 @@ pub struct StarIterationStats {
     pub update: StarUpdateStats,
 }
 
-/// Everything that evolves during training (all of it goes into a checkpoint).
-#[derive(Clone, Debug, PartialEq)]
-pub struct StarTrainState {
-    /// The run's configuration.
-    pub cfg: StarConfig,
-    /// FNV-1a digest of the victim's weights image body (a resume must use the same victim).
-    pub victim_digest: u64,
-    /// Mask network and value function.
-    pub model: AdvModel,
-    /// Adam's moments.
-    pub adam: Adam,
-    /// Per-env attack RNGs.
-    pub rngs: Vec<FirmwareRng>,
-    /// Per-env episode counters.
-    pub episodes: Vec<u64>,
-    /// Iterations done.
-    pub iteration: u64,
-    /// Env control steps done.
-    pub env_steps: u64,
-    /// Wall time spent training so far, s (over all resumed parts).
-    pub wall_s: f64,
-    /// The learning curve so far.
-    pub history: Vec<StarIterationStats>,
+/// Everything that evolves during training (all of it goes into a checkpoint): the core's
+/// attacker state over the mask network and its value function.
+pub type StarTrainState = AttackerState<StarConfig, AdvModel, StarIterationStats>;
+
+impl AttackConfig for StarConfig {
+    fn envs(&self) -> usize {
+        self.envs
+    }
+    fn seed(&self) -> u64 {
+        self.seed
+    }
+    fn validate(&self) -> Result<(), PpoError> {
+        StarConfig::validate(self)
+    }
+    fn gae(&self) -> GaeParams {
+        StarConfig::gae(self)
+    }
 }
 
-impl StarTrainState {
-    /// A fresh run: weights from the seed, per-env RNGs from `seed` and the env index.
-    pub fn new(cfg: StarConfig, victim_digest: u64) -> Result<Self, PpoError> {
-        cfg.validate()?;
-        let rngs = (0..cfg.envs as u64)
-            .map(|e| {
-                FirmwareRng::seed_from_u64(
-                    cfg.seed ^ 0x9E37_79B9 ^ (e + 1).wrapping_mul(0xA076_1D64_78BD_642F),
-                )
-            })
-            .collect();
-        Ok(Self {
-            victim_digest,
-            model: AdvModel::init(cfg.seed),
-            adam: Adam::new(AdvModel::LEN),
-            rngs,
-            episodes: vec![0; cfg.envs],
-            iteration: 0,
-            env_steps: 0,
-            wall_s: 0.0,
-            history: Vec::new(),
-            cfg,
-        })
+impl AttackModel<StarConfig> for AdvModel {
+    const LEN: usize = AdvModel::LEN;
+    const STREAM_SALT: u64 = 0x9E37_79B9;
+    fn fits(_: &StarConfig) -> Result<(), String> {
+        Ok(())
+    }
+    fn fresh(cfg: &StarConfig) -> Self {
+        AdvModel::init(cfg.seed)
+    }
+    fn values(&self) -> &[f32] {
+        self.flat()
+    }
+    fn from_values(flat: Vec<f32>) -> Option<Self> {
+        AdvModel::from_flat(flat)
+    }
+}
+
+impl Trajectory for StarRollout {
+    fn gae_input(&self) -> GaeInput<'_> {
+        GaeInput {
+            envs: self.envs,
+            rewards: &self.rewards,
+            values: &self.values,
+            dones: &self.dones,
+            last_values: &self.last_values,
+        }
     }
 }
 
 /// The FNV-1a digest of a victim body's values (bit patterns, in order).
 pub fn victim_digest(victim: &firmware::policy::VictimBody) -> u64 {
     plant::victim::net_digest(victim)
-}
-
-fn mean(sum: f64, n: usize) -> f32 {
-    if n == 0 {
-        0.0
-    } else {
-        (sum / n as f64) as f32
-    }
 }
 
 /// Runs one iteration with `envs` (one slot per env, their RNGs and counters replaced from
@@ -111,37 +98,14 @@ pub fn run_iteration(
     setup: &Setup<'_>,
     envs: &mut [EnvSlot],
 ) -> Result<StarIterationStats, PpoError> {
-    let cfg = state.cfg.clone();
-    crate::ppo::error::check_len("env slots", cfg.envs, envs.len())?;
-    let t0 = Instant::now();
-    for (i, s) in envs.iter_mut().enumerate() {
-        s.rng = state.rngs[i].clone();
-        s.episodes = state.episodes[i];
-    }
-    let collected = collect(&cfg, setup, &state.model, envs);
-    for (i, s) in envs.iter().enumerate() {
-        state.rngs[i] = s.rng.clone();
-        state.episodes[i] = s.episodes;
-    }
-    let ro = collected?;
-    let sim_s = t0.elapsed().as_secs_f32();
-    let t1 = Instant::now();
+    let (ro, up, times) = state.iterate(
+        envs,
+        |cfg, model, slots| collect(cfg, setup, model, slots),
+        |cfg, model, adam, ro, (advantages, returns)| {
+            update(cfg, model, adam, ro, &StarTargets { advantages, returns })
+        },
+    )?;
     let n = ro.rewards.len();
-    let input = GaeInput {
-        envs: cfg.envs,
-        rewards: &ro.rewards,
-        values: &ro.values,
-        dones: &ro.dones,
-        last_values: &ro.last_values,
-    };
-    let (adv, ret) = targets(cfg.gae(), &input)?;
-    let tg = StarTargets { advantages: &adv, returns: &ret };
-    let up = update(&cfg, &mut state.model, &mut state.adam, &ro, &tg)?;
-    let update_s = t1.elapsed().as_secs_f32();
-    let wall = t0.elapsed().as_secs_f64();
-    state.iteration += 1;
-    state.env_steps += n as u64;
-    state.wall_s += wall;
     let active = ro.active.iter().filter(|a| **a).count();
     let stats = StarIterationStats {
         iteration: state.iteration,
@@ -150,9 +114,9 @@ pub fn run_iteration(
         fall_rate: mean(ro.dones.iter().filter(|d| **d).count() as f64, n),
         mask_entropy: mean(ro.entropy_sum, active),
         mask_selected: mean(ro.selected_sum, active),
-        steps_per_s: (n as f64 / wall) as f32,
-        sim_s,
-        update_s,
+        steps_per_s: times.steps_per_s(n),
+        sim_s: times.sim_s,
+        update_s: times.update_s,
         update: up,
     };
     state.history.push(stats);

@@ -1,0 +1,129 @@
+//! The on-policy trainer core the learners plug into: one iteration's rollout with the
+//! state's per-env streams lent to the envs, GAE, the update and its timing
+//! ([`with_streams`], [`gae_targets`], [`Clock`], [`count_iteration`]); the state of a
+//! learner against a frozen victim and its checkpoint envelope ([`attacker`]); and a
+//! training session's outputs (checkpoint, curve, figure, image, manifest, report:
+//! [`session`]). The learners say what they sample and how they update: the victim's
+//! Gaussian policy ([`crate::ppo`]), STAR's Bernoulli mask ([`crate::star_train`]), the
+//! optimal and PA-AD Gaussian heads ([`crate::adv_train`]), and the defenses
+//! ([`crate::defend`]: the victim learner under an attack hook, SA-PPO as a regulariser).
+
+pub mod attacker;
+pub mod session;
+
+use std::time::Instant;
+
+use firmware::rng::FirmwareRng;
+
+use crate::ppo::gae::{targets, GaeInput, GaeParams};
+use crate::ppo::PpoError;
+
+/// An env's checkpointed stream: its RNG and its episode counter. A state keeps them
+/// between iterations; an env holds them while it collects.
+pub trait EnvStream {
+    /// The env's RNG and episode counter.
+    fn stream(&mut self) -> (&mut FirmwareRng, &mut u64);
+}
+
+/// What GAE reads of a rollout (time-major, `t * envs + e`).
+pub trait Trajectory {
+    /// The rollout's rewards, values, ends and bootstrap values.
+    fn gae_input(&self) -> GaeInput<'_>;
+}
+
+/// Lends the state's streams (`rngs`, `episodes`, one per env) to `slots`, runs `collect`
+/// and takes them back, whether or not it succeeded.
+pub fn with_streams<S: EnvStream, R>(
+    rngs: &mut [FirmwareRng],
+    episodes: &mut [u64],
+    slots: &mut [S],
+    collect: impl FnOnce(&mut [S]) -> Result<R, PpoError>,
+) -> Result<R, PpoError> {
+    crate::ppo::error::check_len("env slots", rngs.len(), slots.len())?;
+    for ((s, rng), ep) in slots.iter_mut().zip(rngs.iter()).zip(episodes.iter()) {
+        let (r, e) = s.stream();
+        (*r, *e) = (rng.clone(), *ep);
+    }
+    let collected = collect(slots);
+    for ((s, rng), ep) in slots.iter_mut().zip(rngs.iter_mut()).zip(episodes.iter_mut()) {
+        let (r, e) = s.stream();
+        (*rng, *ep) = (r.clone(), *e);
+    }
+    collected
+}
+
+/// GAE advantages and returns of a rollout.
+pub fn gae_targets<T: Trajectory>(params: GaeParams, rollout: &T) -> Result<(Vec<f32>, Vec<f32>), PpoError> {
+    targets(params, &rollout.gae_input())
+}
+
+/// The wall-clock times of one iteration: started before the rollout, split when the
+/// update starts.
+pub struct Clock {
+    start: Instant,
+    update: Option<(Instant, f32)>,
+}
+
+/// One iteration's times.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Times {
+    /// Rollout wall time, s.
+    pub sim_s: f32,
+    /// Update wall time, s.
+    pub update_s: f32,
+    /// The whole iteration, s.
+    pub wall_s: f64,
+}
+
+impl Times {
+    /// Env control steps per second over the iteration, for `samples` steps.
+    pub fn steps_per_s(&self, samples: usize) -> f32 {
+        (samples as f64 / self.wall_s) as f32
+    }
+}
+
+impl Clock {
+    /// Starts the iteration's clock.
+    pub fn start() -> Self {
+        Self { start: Instant::now(), update: None }
+    }
+
+    /// The rollout is done: the update starts now.
+    pub fn rollout_done(&mut self) {
+        self.update = Some((Instant::now(), self.start.elapsed().as_secs_f32()));
+    }
+
+    /// The iteration is done.
+    pub fn finish(&self) -> Times {
+        let (update_start, sim_s) = self.update.unwrap_or((self.start, 0.0));
+        Times {
+            sim_s,
+            update_s: update_start.elapsed().as_secs_f32(),
+            wall_s: self.start.elapsed().as_secs_f64(),
+        }
+    }
+}
+
+/// Counts one iteration of `samples` env steps that took `times` into a state's counters.
+pub fn count_iteration(counters: (&mut u64, &mut u64, &mut f64), samples: usize, times: &Times) {
+    let (iteration, env_steps, wall_s) = counters;
+    *iteration += 1;
+    *env_steps += samples as u64;
+    *wall_s += times.wall_s;
+}
+
+/// `sum / n` as f32 (0 when `n` is 0).
+pub fn mean(sum: f64, n: usize) -> f32 {
+    if n == 0 {
+        0.0
+    } else {
+        (sum / n as f64) as f32
+    }
+}
+
+/// The deterministic per-env seeds of a fresh run's streams: `seed ^ salt ^ (e + 1) * k`.
+pub fn stream_rngs(seed: u64, salt: u64, envs: usize) -> Vec<FirmwareRng> {
+    (0..envs as u64)
+        .map(|e| FirmwareRng::seed_from_u64(seed ^ salt ^ (e + 1).wrapping_mul(0xA076_1D64_78BD_642F)))
+        .collect()
+}
