@@ -7,9 +7,8 @@ use super::kind::HeadDriver;
 use super::model::HeadModel;
 use super::rollout::{collect, AdvRollout, EnvSlot};
 use super::update::{update, AdvTargets, AdvUpdateStats};
-use crate::onpolicy::attacker::{AttackConfig, AttackModel, AttackerState, Setup};
-use crate::onpolicy::{mean, Trajectory};
-use crate::ppo::gae::{GaeInput, GaeParams};
+use crate::onpolicy::attacker::{AttackModel, AttackerState, Setup};
+use crate::onpolicy::mean;
 use crate::ppo::PpoError;
 
 /// One iteration's figures (one row of the learning curve).
@@ -41,20 +40,7 @@ pub struct AdvIterationStats {
 /// attacker state over a head of `D` outputs, its std and its value function.
 pub type AdvTrainState<const D: usize> = AttackerState<AdvConfig, HeadModel<D>, AdvIterationStats>;
 
-impl AttackConfig for AdvConfig {
-    fn envs(&self) -> usize {
-        self.envs
-    }
-    fn seed(&self) -> u64 {
-        self.seed
-    }
-    fn validate(&self) -> Result<(), PpoError> {
-        AdvConfig::validate(self)
-    }
-    fn gae(&self) -> GaeParams {
-        AdvConfig::gae(self)
-    }
-}
+crate::attack_config!(AdvConfig);
 
 impl<const D: usize> AttackModel<AdvConfig> for HeadModel<D> {
     const LEN: usize = HeadModel::<D>::LEN;
@@ -78,17 +64,7 @@ impl<const D: usize> AttackModel<AdvConfig> for HeadModel<D> {
     }
 }
 
-impl<const D: usize> Trajectory for AdvRollout<D> {
-    fn gae_input(&self) -> GaeInput<'_> {
-        GaeInput {
-            envs: self.envs,
-            rewards: &self.rewards,
-            values: &self.values,
-            dones: &self.dones,
-            last_values: &self.last_values,
-        }
-    }
-}
+crate::trajectory!(AdvRollout<D>, const D);
 
 /// Runs one iteration with `envs` (one slot per env, their RNGs and counters replaced from
 /// the state) and appends its figures to the history.

@@ -16,12 +16,11 @@ use firmware::obs::OBS_DIM;
 use super::config::AdvConfig;
 use super::model::HeadModel;
 use super::rollout::AdvRollout;
+use crate::onpolicy::{check_finite, minibatch_means, Passes};
 use crate::ppo::adam::Adam;
-use crate::ppo::error::check_len;
 use crate::ppo::gaussian::{log_prob, log_prob_grad};
 use crate::ppo::grad_clip::clip_global_norm;
 use crate::ppo::surrogate::clipped_surrogate;
-use crate::ppo::update::minibatch_ranges;
 use crate::ppo::PpoError;
 use crate::star_train::model::VALUE_HIDDEN;
 
@@ -159,27 +158,17 @@ pub fn update<const D: usize>(
     ro: &AdvRollout<D>,
     tg: &AdvTargets<'_>,
 ) -> Result<AdvUpdateStats, PpoError> {
-    let total = ro.states.len();
-    for (what, len) in [
+    let lengths = [
         ("advantages", tg.advantages.len()),
         ("returns", tg.returns.len()),
         ("actions", ro.actions.len()),
         ("log-probs", ro.log_probs.len()),
         ("active flags", ro.active.len()),
         ("values", ro.values.len()),
-    ] {
-        check_len(what, total, len)?;
-    }
-    let mut acc = [0.0f64; 3];
-    let mut count = 0.0f64;
-    for range in minibatch_ranges(total, ro.envs, cfg.epochs, cfg.minibatches)? {
-        let r = minibatch_step(cfg, model, adam, ro, tg, range)?;
-        acc.iter_mut().zip(r).for_each(|(a, v)| *a += f64::from(v));
-        count += 1.0;
-    }
-    if model.flat().iter().any(|v| !v.is_finite()) {
-        return Err(PpoError::NonFinite("parameters after the update"));
-    }
-    let m = acc.map(|a| (a / count) as f32);
+    ];
+    let passes =
+        Passes { samples: ro.states.len(), envs: ro.envs, epochs: cfg.epochs, minibatches: cfg.minibatches };
+    let m = minibatch_means(passes, &lengths, |range| minibatch_step(cfg, model, adam, ro, tg, range))?;
+    check_finite(model.flat())?;
     Ok(AdvUpdateStats { surrogate: m[0], value_loss: m[1], grad_norm: m[2] })
 }

@@ -119,6 +119,28 @@ pub trait AttackConfig: Clone {
     fn gae(&self) -> GaeParams;
 }
 
+/// Implements [`AttackConfig`] for a configuration with `envs` and `seed` fields and
+/// inherent `validate` and `gae` methods.
+#[macro_export]
+macro_rules! attack_config {
+    ($config:ty) => {
+        impl $crate::onpolicy::attacker::AttackConfig for $config {
+            fn envs(&self) -> usize {
+                self.envs
+            }
+            fn seed(&self) -> u64 {
+                self.seed
+            }
+            fn validate(&self) -> Result<(), $crate::ppo::PpoError> {
+                <$config>::validate(self)
+            }
+            fn gae(&self) -> $crate::ppo::gae::GaeParams {
+                <$config>::gae(self)
+            }
+        }
+    };
+}
+
 /// An attacker's model (its policy and value function) under configuration `C`.
 pub trait AttackModel<C>: Sized {
     /// Flat length.

@@ -11,6 +11,7 @@
 pub mod attacker;
 pub mod session;
 
+use std::ops::Range;
 use std::time::Instant;
 
 use firmware::rng::FirmwareRng;
@@ -112,6 +113,68 @@ pub fn count_iteration(counters: (&mut u64, &mut u64, &mut f64), samples: usize,
     *wall_s += times.wall_s;
 }
 
+/// The minibatches of an update: `epochs` passes over `minibatches` contiguous blocks of
+/// whole time steps (each block holds every env's samples of its steps), as index ranges
+/// into time-major samples.
+pub fn minibatch_ranges(
+    total: usize,
+    envs: usize,
+    epochs: usize,
+    minibatches: usize,
+) -> Result<Vec<Range<usize>>, PpoError> {
+    if envs == 0 || total == 0 || !total.is_multiple_of(envs) {
+        return Err(PpoError::Config("empty or ragged rollout".into()));
+    }
+    let steps = total / envs;
+    let mb = minibatches.min(steps);
+    let blocks = (0..mb).map(|b| (b * steps / mb) * envs..((b + 1) * steps / mb) * envs);
+    let one_pass: Vec<_> = blocks.collect();
+    Ok((0..epochs).flat_map(|_| one_pass.iter().cloned()).collect())
+}
+
+/// How an update passes over its samples: `samples` of `envs` envs, `epochs` passes of
+/// `minibatches` blocks.
+#[derive(Clone, Copy, Debug)]
+pub struct Passes {
+    /// Samples in the rollout.
+    pub samples: usize,
+    /// Envs (a block holds whole time steps).
+    pub envs: usize,
+    /// Passes over the rollout.
+    pub epochs: usize,
+    /// Blocks per pass.
+    pub minibatches: usize,
+}
+
+/// An update's minibatch loop: checks that every per-sample buffer of `lengths` holds one
+/// value per sample, runs `step` on each minibatch of `passes` in order, and returns the
+/// mean of its `N` figures over the steps (summed in f64).
+pub fn minibatch_means<const N: usize>(
+    passes: Passes,
+    lengths: &[(&'static str, usize)],
+    mut step: impl FnMut(Range<usize>) -> Result<[f32; N], PpoError>,
+) -> Result<[f32; N], PpoError> {
+    for (what, len) in lengths {
+        crate::ppo::error::check_len(what, passes.samples, *len)?;
+    }
+    let mut acc = [0.0f64; N];
+    let mut count = 0.0f64;
+    for range in minibatch_ranges(passes.samples, passes.envs, passes.epochs, passes.minibatches)? {
+        let r = step(range)?;
+        acc.iter_mut().zip(r).for_each(|(a, v)| *a += f64::from(v));
+        count += 1.0;
+    }
+    Ok(acc.map(|a| (a / count) as f32))
+}
+
+/// An error if any of a model's parameters is NaN or infinite after its update.
+pub fn check_finite(params: &[f32]) -> Result<(), PpoError> {
+    if params.iter().any(|v| !v.is_finite()) {
+        return Err(PpoError::NonFinite("parameters after the update"));
+    }
+    Ok(())
+}
+
 /// `sum / n` as f32 (0 when `n` is 0).
 pub fn mean(sum: f64, n: usize) -> f32 {
     if n == 0 {
@@ -119,6 +182,25 @@ pub fn mean(sum: f64, n: usize) -> f32 {
     } else {
         (sum / n as f64) as f32
     }
+}
+
+/// Implements [`Trajectory`] for rollouts with `envs`, `rewards`, `values`, `dones` and
+/// `last_values` fields.
+#[macro_export]
+macro_rules! trajectory {
+    ($rollout:ty $(, const $d:ident)?) => {
+        impl$(<const $d: usize>)? $crate::onpolicy::Trajectory for $rollout {
+            fn gae_input(&self) -> $crate::ppo::gae::GaeInput<'_> {
+                $crate::ppo::gae::GaeInput {
+                    envs: self.envs,
+                    rewards: &self.rewards,
+                    values: &self.values,
+                    dones: &self.dones,
+                    last_values: &self.last_values,
+                }
+            }
+        }
+    };
 }
 
 /// The deterministic per-env seeds of a fresh run's streams: `seed ^ salt ^ (e + 1) * k`.

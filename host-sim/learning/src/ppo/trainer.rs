@@ -8,15 +8,12 @@ use firmware::rng::FirmwareRng;
 use super::adam::Adam;
 use super::config::PpoConfig;
 use super::error::PpoError;
-use super::gae::GaeInput;
 use super::model::ActorCritic;
 use super::normalizer::RunningNorm;
 use super::rollout::{collect, Clean, EnvSlot, ObsPerturbation, Rollout};
 use super::task::Task;
 use super::update::{update_with, Targets, UpdateStats};
-use crate::onpolicy::{
-    count_iteration, gae_targets, stream_rngs, with_streams, Clock, EnvStream, Trajectory,
-};
+use crate::onpolicy::{count_iteration, gae_targets, stream_rngs, with_streams, Clock, EnvStream};
 
 /// One iteration's figures (one row of the learning curve).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -112,17 +109,7 @@ impl<T> EnvStream for EnvSlot<'_, T> {
     }
 }
 
-impl Trajectory for Rollout {
-    fn gae_input(&self) -> GaeInput<'_> {
-        GaeInput {
-            envs: self.envs,
-            rewards: &self.rewards,
-            values: &self.values,
-            dones: &self.dones,
-            last_values: &self.last_values,
-        }
-    }
-}
+crate::trajectory!(Rollout);
 
 /// Runs one iteration with `tasks` (one per env) and appends its figures to the history.
 pub fn run_iteration<T: Task>(state: &mut TrainState, tasks: &mut [T]) -> Result<IterationStats, PpoError> {

@@ -14,13 +14,14 @@ use firmware::policy::VictimTrace;
 
 use super::adam::Adam;
 use super::config::PpoConfig;
-use super::error::{check_len, PpoError};
+use super::error::PpoError;
 use super::gaussian::{kl, log_prob, log_prob_grad};
 use super::grad_clip::clip_global_norm;
 use super::model::ActorCritic;
 use super::rollout::Rollout;
 use super::surrogate::clipped_surrogate;
 use super::value_loss::clipped_value_loss;
+use crate::onpolicy::{check_finite, minibatch_means, Passes};
 
 /// Samples per gradient chunk (a fixed split: the sum order is independent of threads).
 pub const CHUNK: usize = 500;
@@ -38,24 +39,7 @@ pub struct UpdateStats {
     pub grad_norm: f32,
 }
 
-/// The update's schedule: `epochs` passes over `minibatches` contiguous blocks of time steps
-/// of a time-major rollout of `total` samples from `envs` envs (fewer blocks when there are
-/// fewer steps); the sample ranges in order. A ragged or empty rollout is an error.
-pub fn minibatch_ranges(
-    total: usize,
-    envs: usize,
-    epochs: usize,
-    minibatches: usize,
-) -> Result<Vec<std::ops::Range<usize>>, PpoError> {
-    if envs == 0 || total == 0 || !total.is_multiple_of(envs) {
-        return Err(PpoError::Config("empty or ragged rollout".into()));
-    }
-    let steps = total / envs;
-    let mb = minibatches.min(steps);
-    let blocks = (0..mb).map(|b| (b * steps / mb) * envs..((b + 1) * steps / mb) * envs);
-    let one_pass: Vec<_> = blocks.collect();
-    Ok((0..epochs).flat_map(|_| one_pass.iter().cloned()).collect())
-}
+pub use crate::onpolicy::minibatch_ranges;
 
 /// Advantages (normalised) and returns of the rollout.
 pub struct Targets<'a> {
@@ -187,24 +171,15 @@ pub fn update_with(
     (ro, reg): (&Rollout, Option<Regulariser<'_>>),
     tg: &Targets<'_>,
 ) -> Result<(UpdateStats, f32), PpoError> {
-    let total = ro.obs.len();
-    check_len("advantages", total, tg.advantages.len())?;
-    check_len("returns", total, tg.returns.len())?;
-    if let Some(r) = reg {
-        check_len("adversarial states", total, r.states.len())?;
-    }
-    let mut acc = [0.0f64; 5];
-    let mut count = 0.0f64;
-    for range in minibatch_ranges(total, ro.envs, cfg.epochs, cfg.minibatches)? {
-        let r = minibatch_step(cfg, model, (adam, lr), (ro, reg), tg, range)?;
-        acc.iter_mut().zip(r).for_each(|(a, v)| *a += v as f64);
-        count += 1.0;
-    }
+    let samples = ro.obs.len();
+    let mut lengths = vec![("advantages", tg.advantages.len()), ("returns", tg.returns.len())];
+    lengths.extend(reg.map(|r| ("adversarial states", r.states.len())));
+    let passes = Passes { samples, envs: ro.envs, epochs: cfg.epochs, minibatches: cfg.minibatches };
+    let m = minibatch_means(passes, &lengths, |range| {
+        minibatch_step(cfg, model, (&mut *adam, &mut *lr), (ro, reg), tg, range)
+    })?;
     model.floor_std(cfg.min_std);
-    if model.flat().iter().any(|v| !v.is_finite()) {
-        return Err(PpoError::NonFinite("parameters after the update"));
-    }
-    let m = acc.map(|a| (a / count) as f32);
+    check_finite(model.flat())?;
     Ok((UpdateStats { surrogate: m[0], value_loss: m[1], kl: m[2], grad_norm: m[3] }, m[4]))
 }
 

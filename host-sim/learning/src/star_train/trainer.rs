@@ -7,9 +7,8 @@ use super::config::StarConfig;
 use super::model::AdvModel;
 use super::rollout::{collect, EnvSlot, Setup, StarRollout};
 use super::update::{update, StarTargets, StarUpdateStats};
-use crate::onpolicy::attacker::{AttackConfig, AttackModel, AttackerState};
-use crate::onpolicy::{mean, Trajectory};
-use crate::ppo::gae::{GaeInput, GaeParams};
+use crate::onpolicy::attacker::{AttackModel, AttackerState};
+use crate::onpolicy::mean;
 use crate::ppo::PpoError;
 
 /// One iteration's figures (one row of the learning curve).
@@ -42,20 +41,7 @@ pub struct StarIterationStats {
 /// attacker state over the mask network and its value function.
 pub type StarTrainState = AttackerState<StarConfig, AdvModel, StarIterationStats>;
 
-impl AttackConfig for StarConfig {
-    fn envs(&self) -> usize {
-        self.envs
-    }
-    fn seed(&self) -> u64 {
-        self.seed
-    }
-    fn validate(&self) -> Result<(), PpoError> {
-        StarConfig::validate(self)
-    }
-    fn gae(&self) -> GaeParams {
-        StarConfig::gae(self)
-    }
-}
+crate::attack_config!(StarConfig);
 
 impl AttackModel<StarConfig> for AdvModel {
     const LEN: usize = AdvModel::LEN;
@@ -74,17 +60,7 @@ impl AttackModel<StarConfig> for AdvModel {
     }
 }
 
-impl Trajectory for StarRollout {
-    fn gae_input(&self) -> GaeInput<'_> {
-        GaeInput {
-            envs: self.envs,
-            rewards: &self.rewards,
-            values: &self.values,
-            dones: &self.dones,
-            last_values: &self.last_values,
-        }
-    }
-}
+crate::trajectory!(StarRollout);
 
 /// The FNV-1a digest of a victim body's values (bit patterns, in order).
 pub fn victim_digest(victim: &firmware::policy::VictimBody) -> u64 {

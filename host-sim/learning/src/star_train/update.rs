@@ -18,11 +18,10 @@ use super::bernoulli::{entropy, log_prob, logit_gradients};
 use super::config::StarConfig;
 use super::model::{AdvModel, MASK_LEN, VALUE_HIDDEN};
 use super::rollout::StarRollout;
+use crate::onpolicy::{check_finite, minibatch_means, Passes};
 use crate::ppo::adam::Adam;
-use crate::ppo::error::check_len;
 use crate::ppo::grad_clip::clip_global_norm;
 use crate::ppo::surrogate::clipped_surrogate;
-use crate::ppo::update::minibatch_ranges;
 use crate::ppo::PpoError;
 
 /// Samples per gradient chunk (a fixed split: the sum order is independent of threads).
@@ -153,27 +152,17 @@ pub fn update(
     ro: &StarRollout,
     tg: &StarTargets<'_>,
 ) -> Result<StarUpdateStats, PpoError> {
-    let total = ro.states.len();
-    for (what, len) in [
+    let lengths = [
         ("advantages", tg.advantages.len()),
         ("returns", tg.returns.len()),
         ("masks", ro.masks.len()),
         ("log-probs", ro.log_probs.len()),
         ("active flags", ro.active.len()),
         ("values", ro.values.len()),
-    ] {
-        check_len(what, total, len)?;
-    }
-    let mut acc = [0.0f64; 4];
-    let mut count = 0.0f64;
-    for range in minibatch_ranges(total, ro.envs, cfg.epochs, cfg.minibatches)? {
-        let r = minibatch_step(cfg, model, adam, ro, tg, range)?;
-        acc.iter_mut().zip(r).for_each(|(a, v)| *a += f64::from(v));
-        count += 1.0;
-    }
-    if model.flat().iter().any(|v| !v.is_finite()) {
-        return Err(PpoError::NonFinite("parameters after the update"));
-    }
-    let m = acc.map(|a| (a / count) as f32);
+    ];
+    let passes =
+        Passes { samples: ro.states.len(), envs: ro.envs, epochs: cfg.epochs, minibatches: cfg.minibatches };
+    let m = minibatch_means(passes, &lengths, |range| minibatch_step(cfg, model, adam, ro, tg, range))?;
+    check_finite(model.flat())?;
     Ok(StarUpdateStats { surrogate: m[0], entropy: m[1], value_loss: m[2], mask_grad_norm: m[3] })
 }
