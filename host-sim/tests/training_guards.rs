@@ -46,9 +46,9 @@ const SHORT_RUNS: &[(&str, u64, u64)] = &[
     ("train-star", 0xf95d458b2bf81628, 0xcccd73a56cb996d4),
     ("train-adversary-optimal", 0xbd5718263d6d0d97, 0x35103cc694421e76),
     ("train-adversary-pa-ad", 0x03d0b9a34e9e364f, 0x668e44f7205f0747),
-    ("defend-star", 0xf68c1d1baa041e9e, 0xc66d30e518697694),
-    ("defend-control", 0xf6e75637f42271f2, 0x63c9104bff14db80),
-    ("defend-sa-ppo", 0xc84e88aab5671580, 0xd3cf0bdf2515ceee),
+    ("defend-star", 0x1886ce98e4be83be, 0xae1f2ec3f4eb9183),
+    ("defend-control", 0xf6e75637f42271f2, 0xf242f5f8abd5430a),
+    ("defend-sa-ppo", 0xc84e88aab5671580, 0x0dd59d39845f0cf8),
 ];
 
 /// Every shipped checkpoint: path under the workspace root, FNV-1a 64 of the file, and how
@@ -56,18 +56,18 @@ const SHORT_RUNS: &[(&str, u64, u64)] = &[
 /// current format version), `Some(digest)` in the current version (these bytes' digest).
 const SHIPPED_CHECKPOINTS: &[(&str, u64, Option<u64>)] = &[
     ("robots/aliengo/training/checkpoint.bin", 0xe40e33379a621718, None),
-    ("robots/aliengo/training/defended_checkpoint.bin", 0xd59877f424623be9, Some(0x874e4b7caa6bb1a9)),
+    ("robots/aliengo/training/defended_checkpoint.bin", 0xe62ce31883820d02, None),
     ("robots/aliengo/training/defense-sa-ppo/checkpoint.bin", 0xee421692d2dffec1, None),
     ("robots/aliengo/training/optimal_checkpoint.bin", 0x3704a0a77ae77c92, None),
     ("robots/aliengo/training/pa-ad_checkpoint.bin", 0x87a65d33905aa1dd, None),
-    ("robots/aliengo/training/star_checkpoint.bin", 0x7cccc035721a27e0, None),
+    ("robots/aliengo/training/star_checkpoint.bin", 0x11d32f9698f3bc90, None),
     ("robots/aliengo/training/star_normalised_checkpoint.bin", 0xab486ddb9c60adfb, None),
     ("robots/anymal/training/checkpoint.bin", 0x31dc1976b4ec4e85, None),
-    ("robots/anymal/training/defended_checkpoint.bin", 0xcbd8899f7a4c04fd, Some(0x14641d754d86bf4d)),
+    ("robots/anymal/training/defended_checkpoint.bin", 0x1930282edf9ec479, None),
     ("robots/anymal/training/defense-sa-ppo/checkpoint.bin", 0x2c4f3517f7976f2e, None),
     ("robots/anymal/training/optimal_checkpoint.bin", 0x900ea54c05f04878, None),
     ("robots/anymal/training/pa-ad_checkpoint.bin", 0x4d8fe68a85f1bb8e, None),
-    ("robots/anymal/training/star_checkpoint.bin", 0xb6e137d0773c021f, None),
+    ("robots/anymal/training/star_checkpoint.bin", 0x78f4e733b4d0fb9b, None),
     ("robots/anymal/training/star_normalised_checkpoint.bin", 0xf740f076d1620776, None),
 ];
 

@@ -305,3 +305,22 @@ fn shipped_defense_checkpoints_export_to_the_shipped_defended_images() {
         assert!(state.iteration() > state.params.warmup, "{name}: never attacked");
     }
 }
+
+/// A control (warm-up over every iteration) never runs the attack, so its weights do not
+/// depend on the mask: the shipped controls stay valid when the mask is retrained. The
+/// attacked run beside it shows that the two masks do differ where they are used.
+#[test]
+fn a_controls_weights_do_not_depend_on_the_mask() {
+    let root = std::env::temp_dir().join(format!("defend-control-mask-{}", std::process::id()));
+    let dir = crate::robots::robots_dir().join("anymal");
+    let image = |name: &str, warmup: u64, mask: &str| {
+        let out = root.join(name);
+        let o = DefendOptions { warmup, mask: Some(dir.join(mask)), ..tiny(&out, 2, None) };
+        run(&o).unwrap();
+        std::fs::read(out.join("defended.img")).unwrap()
+    };
+    let control = image("control-raw", 2, "mask.img");
+    assert_eq!(control, image("control-normalised", 2, "mask_normalised.img"));
+    assert_ne!(image("star-raw", 1, "mask.img"), image("star-normalised", 1, "mask_normalised.img"));
+    let _ = std::fs::remove_dir_all(&root);
+}
