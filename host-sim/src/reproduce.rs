@@ -92,8 +92,11 @@ pub fn run(o: &ReproduceOptions) -> Result<String> {
     }
     let _ = writeln!(
         index,
-        "\nNot regenerated here: the Cortex-M4F timing table (`host-sim wcet`, needs the cross toolchain) and \
-         the processor-in-the-loop runs (`host-sim pil`)."
+        "\nNot regenerated here: the Cortex-M4F timing table (`host-sim wcet`, needs the cross toolchain), \
+         the processor-in-the-loop runs (`host-sim pil`), and the STAR trainer's own studies, each made by its \
+         command: the gradient signal per mask dimension (`<robot>/star_diagnosis.md`, `host-sim star-diagnose`; \
+         `star_diagnosis_before.md` is that of the mask shipped before issue 34) and ANYmal's sensitivity runs \
+         (`anymal/star_sensitivity.md`, `scripts/star-sensitivity.sh`)."
     );
     crate::image_io::write_atomic(&out.join("README.md"), index.as_bytes())
         .with_context(|| format!("writing {}", out.join("README.md").display()))?;
@@ -204,6 +207,13 @@ fn table_entry(report: &crate::eval::report::RobotEval) -> Entry {
         ),
         _ => format!("the paper's table (eps {}).", crate::budget::short(&report.budget)),
     };
+    if let Some(t) = star {
+        what += &star_rank(
+            attacked().filter(|r| r.spec != AttackSpec::Star && is_paper_row(r.spec)),
+            drop(t),
+            drop,
+        );
+    }
     if let Some(b) = strongest_of(false) {
         what += &format!(
             " Beyond the paper ({beyond} rows): the strongest is {} ({:.1}% drop).",
@@ -222,6 +232,31 @@ fn table_entry(report: &crate::eval::report::RobotEval) -> Entry {
         .unwrap_or_default();
     let stem = crate::eval::table_stem(report.budget.unit);
     Entry { file: format!("{stem}.md"), what: format!("{what}{agreement} Also `{stem}.csv`, `{stem}.json`.") }
+}
+
+/// Where STAR stands among the paper's other attacks on reward: how many beat it, and the
+/// names of those it beats.
+fn star_rank<'a>(
+    others: impl Iterator<Item = &'a crate::eval::metrics::RowStats>,
+    star_drop: f64,
+    drop: impl Fn(&crate::eval::metrics::RowStats) -> f64,
+) -> String {
+    let (mut stronger, mut weaker) = (0, Vec::new());
+    for r in others {
+        if drop(r) > star_drop {
+            stronger += 1;
+        } else {
+            weaker.push(row_name(r.spec));
+        }
+    }
+    let total = stronger + weaker.len();
+    match weaker.len() {
+        0 => format!(" Every one of the paper's {total} other attacks drops the reward more than STAR."),
+        _ => format!(
+            " {stronger} of the paper's {total} other attacks drop the reward more than STAR; STAR beats {}.",
+            weaker.join(", ")
+        ),
+    }
 }
 
 fn star_study(
