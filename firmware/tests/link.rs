@@ -365,6 +365,19 @@ fn corrupt_truncated_out_of_order_and_repeated_frames() {
     assert_eq!((*seq, c.tick), (s.seq, 1));
     s.seq += 1;
 
+    // Cut short with a long declared length, reaching past the frames after it: the next
+    // frame is still answered at once, not after the cut frame's 1,000 bytes (issue 32).
+    let long = frame(MsgType::Sensor, s.seq, &[0; 1000]);
+    let mut bytes = long[..40].to_vec();
+    bytes.extend(frame(MsgType::Sensor, s.seq, &sensor(2, &obs)));
+    let r = exchange(&mut s.server, &mut node, &bytes);
+    assert!(
+        matches!(&r[..], [Rx::Nak(_, n), Rx::Command(seq, c)]
+        if n.reason == NakReason::Crc as u8 && *seq == s.seq && c.tick == 2),
+        "{r:?}"
+    );
+    s.seq += 1;
+
     // Noise, an unknown type, a wrong length, a bad version, an oversize header.
     let mut bytes = vec![0x00, 0x13, 0xA5];
     bytes.extend(frame(MsgType::Ack, s.seq, &[]));
@@ -374,7 +387,7 @@ fn corrupt_truncated_out_of_order_and_repeated_frames() {
     let r = exchange(&mut s.server, &mut node, &frame(MsgType::Sensor, s.seq, &[0; 12]));
     assert!(matches!(&r[..], [Rx::Nak(_, n)] if n.reason == NakReason::BadLength as u8), "{r:?}");
     s.seq += 1;
-    let mut v = frame(MsgType::Sensor, s.seq, &sensor(2, &obs));
+    let mut v = frame(MsgType::Sensor, s.seq, &sensor(3, &obs));
     v[3] = 77;
     let r = exchange(&mut s.server, &mut node, &v);
     assert!(matches!(&r[..], [Rx::Nak(_, n)] if n.reason == NakReason::Version as u8), "{r:?}");
@@ -382,11 +395,11 @@ fn corrupt_truncated_out_of_order_and_repeated_frames() {
     assert!(matches!(&r[..], [Rx::Nak(_, n)] if n.reason == NakReason::Oversize as u8), "{r:?}");
 
     // After all that, the controller continues exactly where it was.
-    let r = exchange(&mut s.server, &mut node, &frame(MsgType::Sensor, s.seq, &sensor(2, &obs)));
+    let r = exchange(&mut s.server, &mut node, &frame(MsgType::Sensor, s.seq, &sensor(3, &obs)));
     let [Rx::Command(_, c)] = &r[..] else { panic!("{r:?}") };
     assert_eq!(c.flags & FLAG_SAFE, 0);
     let st = c.stats;
-    assert_eq!((st.crc_errors, st.header_errors, st.out_of_order, st.duplicates), (2, 2, 1, 1));
+    assert_eq!((st.crc_errors, st.header_errors, st.out_of_order, st.duplicates), (3, 2, 1, 1));
     assert_eq!(st.bad_messages, 2);
     assert!(st.skipped_bytes >= 3);
     record("node-bad-frames", NODE);

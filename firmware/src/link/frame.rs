@@ -128,7 +128,11 @@ pub enum Decoded<'a> {
 /// [`Decoder::push`] (or write into [`Decoder::space`] and [`Decoder::commit`]), then
 /// call [`Decoder::next_frame`] until it returns `None`. Bytes before a sync pattern are skipped
 /// (and counted); after a bad frame the bytes it held are searched again from its second
-/// byte, so a good frame that a truncated one swallowed is still found.
+/// byte, so a good frame that a truncated one swallowed is still found. A frame still
+/// incomplete when a whole, checked frame has arrived after its start is taken as cut short
+/// and reported ([`FrameError::Crc`]) at once, so the frames after a truncated one are
+/// answered without waiting for its declared length. (A payload that itself holds a whole
+/// frame of this protocol, CRC included, would be cut there if it arrived in pieces.)
 #[derive(Clone, Debug)]
 pub struct Decoder {
     buf: [u8; 2 * MAX_FRAME],
@@ -230,7 +234,14 @@ impl Decoder {
                 return Some(Decoded::Error(FrameError::Oversize(n)));
             }
             let total = OVERHEAD + usize::from(n);
-            let frame = avail.get(..total)?;
+            let Some(frame) = avail.get(..total) else {
+                // Incomplete. A whole, checked frame later in the buffered bytes means this
+                // one was cut short and its length field reaches into the frames after it:
+                // end it now, rather than swallow good frames until `n` more bytes arrive.
+                let later = (2..avail.len()).find(|&k| avail.get(k..).is_some_and(whole_frame_at))?;
+                self.start = s + later;
+                return Some(Decoded::Error(FrameError::Crc));
+            };
             let (header, rest) = frame.split_at(HEADER_LEN);
             let (payload, crc) = rest.split_at(usize::from(n));
             let stored = match crc {
@@ -248,6 +259,24 @@ impl Decoder {
             return Some(Decoded::Frame(Frame { kind, seq, payload: body }));
         }
     }
+}
+
+/// Whether `bytes` begin with a whole frame of this version whose CRC checks.
+fn whole_frame_at(bytes: &[u8]) -> bool {
+    let Some(&[a, b, _, version, _, _, _, _, n0, n1]) = bytes.get(..HEADER_LEN) else {
+        return false;
+    };
+    let n = usize::from(u16::from_le_bytes([n0, n1]));
+    if [a, b] != SYNC || version != VERSION || n > MAX_PAYLOAD {
+        return false;
+    }
+    let Some((header, rest)) = bytes.get(..OVERHEAD + n).and_then(|f| f.split_at_checked(HEADER_LEN)) else {
+        return false;
+    };
+    let Some((payload, crc)) = rest.split_at_checked(n) else {
+        return false;
+    };
+    crc == crc_of(header, payload).to_le_bytes()
 }
 
 /// CRC-32 of a whole frame's checked bytes (for tests and tools): header after sync, payload.
@@ -349,6 +378,42 @@ mod tests {
         assert_eq!(i, 1);
         assert_eq!(ok[0], (1, 2, 40));
         assert!(j >= 1 && err[0] == Some(FrameError::Crc));
+    }
+
+    #[test]
+    fn a_cut_frame_with_a_long_length_does_not_hold_back_the_frames_after_it() {
+        let (a, _) = frame(1, 1, &[7; 1000]);
+        let (b, nb) = frame(1, 2, &[8; 40]);
+        let mut d = Decoder::new();
+        d.push(&a[..30]);
+        assert_eq!(d.next_frame(), None, "waits for the rest");
+        d.push(&b[..nb - 1]);
+        assert_eq!(d.next_frame(), None, "the next frame is not whole yet");
+        d.push(&b[nb - 1..nb]);
+        let (ok, err, i, j) = frames(&mut d);
+        assert_eq!((i, j), (1, 1), "one error for the cut frame, then the good one");
+        assert_eq!((ok[0], err[0]), ((1, 2, 40), Some(FrameError::Crc)));
+        assert_eq!(d.pending(), 0);
+    }
+
+    #[test]
+    fn a_long_frame_arriving_a_byte_at_a_time_is_never_cut() {
+        // Its payload holds sync pairs and a header-like run, but no whole frame.
+        let mut payload = [0u8; 1000];
+        for (i, p) in payload.iter_mut().enumerate() {
+            *p = [0xA5, 0x5A, 1, VERSION, 0, 0, 0, 0, 4, 0][i % 10];
+        }
+        let (a, na) = frame(3, 9, &payload);
+        let mut d = Decoder::new();
+        let mut got = 0;
+        for byte in &a[..na] {
+            d.push(&[*byte]);
+            while let Some(x) = d.next_frame() {
+                assert!(matches!(x, Decoded::Frame(f) if f.seq == 9 && f.payload == &payload[..]), "{x:?}");
+                got += 1;
+            }
+        }
+        assert_eq!(got, 1);
     }
 
     #[test]
