@@ -259,6 +259,12 @@ fn star_rank<'a>(
     }
 }
 
+/// `s` with its first letter in upper case (a sentence that starts mid-entry).
+fn capitalised(s: &str) -> String {
+    let mut c = s.chars();
+    c.next().map(|f| f.to_uppercase().chain(c).collect()).unwrap_or_default()
+}
+
 fn star_study(
     robot: &str,
     dir: &Path,
@@ -281,7 +287,7 @@ fn star_study(
         v => format!(
             "the learned mask against its own policy class (every dimension selected, none, the prior), \
              budget-matched FGSM and thresholded masks. {}",
-            v.trim_start_matches("Verdict: ")
+            capitalised(v.trim_start_matches("Verdict: "))
         ),
     };
     Ok(Entry { file: "star_study.md".into(), what })

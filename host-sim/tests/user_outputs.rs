@@ -77,9 +77,8 @@ fn eval_of_a_users_policy_writes_beside_it_the_same_bytes_twice() {
     assert_eq!(std::fs::read(&shipped_table).ok(), before, "the shipped results changed");
 }
 
-/// Every tracked file under results/ (as `git ls-files` lists them) is free of wall times.
-/// Ignored until results/ is regenerated with this build (`host-sim reproduce`): the files
-/// committed before it carry them.
+/// Every tracked file under results/ (as `git ls-files` lists them) is free of wall times
+/// (`host-sim reproduce` keeps them in the untracked `results/reproduce.timing.json`).
 #[test]
 fn no_tracked_result_holds_a_wall_time() {
     let listed = std::process::Command::new("git")
