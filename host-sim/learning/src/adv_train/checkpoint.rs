@@ -4,7 +4,6 @@
 //! written atomically, with the victim trainer's framing ([`crate::ppo::checkpoint`]).
 //! Floats are stored as their bits, so a resumed run continues exactly.
 
-use std::fmt::Write as _;
 use std::path::Path;
 
 use super::config::AdvConfig;
@@ -12,8 +11,7 @@ use super::kind::AdversaryKind;
 use super::trainer::{AdvIterationStats, AdvTrainState};
 use super::update::AdvUpdateStats;
 use crate::onpolicy::attacker::Format;
-use crate::ppo::checkpoint::{decode_with, read_file, Reader, Res, Writer};
-use crate::ppo::curves::CurveRow;
+use crate::ppo::checkpoint::{decode_with, read_file, read_float_row, write_float_row, Reader, Res, Writer};
 use crate::ppo::PpoError;
 use crate::star_train::checkpoint::{unit_code, unit_from_code};
 
@@ -23,7 +21,6 @@ pub const MAGIC: &[u8; 8] = b"STARADVC";
 pub const VERSION: u32 = 1;
 
 const CONFIG_FLOATS: usize = 14;
-const STATS_FLOATS: usize = 11;
 
 fn write_config(w: &mut Writer, c: &AdvConfig) {
     w.u64(c.kind.code());
@@ -80,58 +77,16 @@ fn read_config(r: &mut Reader<'_>, _version: u32) -> Res<AdvConfig> {
     })
 }
 
-fn stats_floats(s: &AdvIterationStats) -> [f32; STATS_FLOATS] {
-    let u = &s.update;
-    [
-        s.victim_reward,
-        s.victim_velocity,
-        s.fall_rate,
-        s.perturbation_linf,
-        s.mean_std,
-        s.steps_per_s,
-        s.sim_s,
-        s.update_s,
-        u.surrogate,
-        u.value_loss,
-        u.grad_norm,
-    ]
-}
-
-fn read_stats(r: &mut Reader<'_>) -> Res<AdvIterationStats> {
-    let iteration = r.u64()?;
-    let f: Vec<f32> = (0..STATS_FLOATS).map(|_| r.f32()).collect::<Res<_>>()?;
-    Ok(AdvIterationStats {
-        iteration,
-        victim_reward: f[0],
-        victim_velocity: f[1],
-        fall_rate: f[2],
-        perturbation_linf: f[3],
-        mean_std: f[4],
-        steps_per_s: f[5],
-        sim_s: f[6],
-        update_s: f[7],
-        update: AdvUpdateStats { surrogate: f[8], value_loss: f[9], grad_norm: f[10] },
-    })
-}
-
 /// The learning curve's CSV header (units: velocity m/s, perturbation normalised units,
 /// times s, rates per control step).
 pub const HEADER: &str = "iteration,victim_reward,victim_velocity_mps,fall_rate,perturbation_linf,mean_std,env_steps_per_s,sim_s,update_s,surrogate,value_loss,grad_norm";
 
-impl CurveRow for AdvIterationStats {
-    const HEADER: &'static str = HEADER;
-    fn write_row(&self, s: &mut String) {
-        let _ = write!(s, "{}", self.iteration);
-        for v in stats_floats(self) {
-            let _ = write!(s, ",{v}");
-        }
-    }
-}
-
-fn write_row(w: &mut Writer, s: &AdvIterationStats) {
-    w.u64(s.iteration);
-    stats_floats(s).iter().for_each(|v| w.f32(*v));
-}
+crate::float_row!(
+    AdvIterationStats,
+    HEADER,
+    [victim_reward, victim_velocity, fall_rate, perturbation_linf, mean_std, steps_per_s, sim_s, update_s],
+    update: AdvUpdateStats [surrogate, value_loss, grad_norm]
+);
 
 /// The adversary trainer's checkpoints, in the core's envelope.
 pub const FORMAT: Format<AdvConfig, AdvIterationStats> = Format {
@@ -140,8 +95,8 @@ pub const FORMAT: Format<AdvConfig, AdvIterationStats> = Format {
     what: "adversary checkpoint",
     write_config,
     read_config,
-    write_row,
-    read_row: read_stats,
+    write_row: write_float_row,
+    read_row: read_float_row,
 };
 
 /// The checkpoint bytes of `state`.

@@ -90,18 +90,12 @@ fn gradient_matches_finite_differences_of_the_loss() {
         HeadModel::<D>::LEN - 1,
         HeadModel::<D>::LEN - 70,
     ];
-    let mut nonzero = 0;
-    for &k in &picks {
-        let h = 2e-3f32;
-        let (mut p, mut q) = (model.clone(), model.clone());
-        p.flat_mut()[k] += h;
-        q.flat_mut()[k] -= h;
-        let fd = (loss(&cfg, &p, &ro, &adv, &ret) - loss(&cfg, &q, &ro, &adv, &ret)) / (2.0 * h as f64);
-        let an = g.flat()[k] as f64;
-        assert!((fd - an).abs() <= 2e-3 + 0.03 * an.abs(), "param {k}: fd {fd} vs analytic {an}");
-        nonzero += usize::from(an.abs() > 1e-5);
-    }
-    assert!(nonzero >= 7, "too many zero gradients: {nonzero}");
+    crate::onpolicy::checks::assert_gradient_matches(
+        &model,
+        |m: &mut HeadModel<D>| m.flat_mut(),
+        (g.flat(), &picks),
+        |m| loss(&cfg, m, &ro, &adv, &ret),
+    );
 }
 
 #[test]

@@ -12,7 +12,8 @@ use firmware::pod::F32Pod;
 
 use super::state::{CurveEval, DefendMethod, DefendParams, DefendState, DefendStats};
 use crate::ppo::checkpoint::{
-    self as ppo_ckpt, decode_with, read_file, read_stats, seal, write_file, write_stats, Reader, Res, Writer,
+    self as ppo_ckpt, decode_with, read_file, read_float_row, seal, write_file, write_float_row, Reader, Res,
+    Writer,
 };
 use crate::ppo::PpoError;
 use crate::star_train::checkpoint::{unit_code, unit_from_code};
@@ -29,7 +30,7 @@ fn write_row(w: &mut Writer, s: &DefendStats) {
     w.u64(s.iteration);
     w.u64(u64::from(s.attacked));
     w.f32(s.perturbation_linf);
-    write_stats(w, &s.ppo);
+    write_float_row(w, &s.ppo);
     match &s.eval {
         Some(e) => {
             w.u64(1);
@@ -47,7 +48,7 @@ fn read_row(r: &mut Reader<'_>, version: u32) -> Res<DefendStats> {
     let iteration = r.u64()?;
     let attacked = r.u64()? == 1;
     let perturbation_linf = r.f32()?;
-    let ppo = read_stats(r)?;
+    let ppo = read_float_row(r)?;
     let eval = match r.u64()? {
         0 => None,
         1 => {

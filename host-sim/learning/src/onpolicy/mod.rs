@@ -9,6 +9,8 @@
 //! ([`crate::defend`]: the victim learner under an attack hook, SA-PPO as a regulariser).
 
 pub mod attacker;
+#[cfg(test)]
+pub(crate) mod checks;
 pub mod session;
 
 use std::ops::Range;

@@ -15,11 +15,11 @@ use firmware::rng::FirmwareRng;
 use super::adam::Adam;
 use super::adaptive_lr::KlSchedule;
 use super::config::PpoConfig;
+use super::curves::FloatRow;
 use super::error::PpoError;
 use super::model::ActorCritic;
 use super::normalizer::RunningNorm;
-use super::trainer::{IterationStats, TrainState};
-use super::update::UpdateStats;
+use super::trainer::TrainState;
 
 /// File magic.
 pub const MAGIC: &[u8; 8] = b"STARPPOC";
@@ -198,34 +198,17 @@ fn read_config(r: &mut Reader<'_>) -> Res<PpoConfig> {
     })
 }
 
-pub(crate) fn write_stats(w: &mut Writer, s: &IterationStats) {
-    w.u64(s.iteration);
-    let u = &s.update;
-    for v in
-        [s.mean_reward, s.forward_velocity, s.fall_rate, s.lr, s.mean_std, s.steps_per_s, s.sim_s, s.update_s]
-    {
-        w.f32(v);
-    }
-    for v in [u.surrogate, u.value_loss, u.kl, u.grad_norm] {
-        w.f32(v);
-    }
+/// A curve row as stored: its iteration, then its f32 columns.
+pub(crate) fn write_float_row<R: FloatRow>(w: &mut Writer, row: &R) {
+    w.u64(row.iteration());
+    row.floats().iter().for_each(|v| w.f32(*v));
 }
 
-pub(crate) fn read_stats(r: &mut Reader<'_>) -> Res<IterationStats> {
+/// [`write_float_row`]'s inverse.
+pub(crate) fn read_float_row<R: FloatRow>(r: &mut Reader<'_>) -> Res<R> {
     let iteration = r.u64()?;
-    let f: Vec<f32> = (0..12).map(|_| r.f32()).collect::<Res<_>>()?;
-    Ok(IterationStats {
-        iteration,
-        mean_reward: f[0],
-        forward_velocity: f[1],
-        fall_rate: f[2],
-        lr: f[3],
-        mean_std: f[4],
-        steps_per_s: f[5],
-        sim_s: f[6],
-        update_s: f[7],
-        update: UpdateStats { surrogate: f[8], value_loss: f[9], kl: f[10], grad_norm: f[11] },
-    })
+    let f: Vec<f32> = (0..R::FLOATS).map(|_| r.f32()).collect::<Res<_>>()?;
+    Ok(R::from_floats(iteration, &f))
 }
 
 /// The checkpoint bytes of `state`.
@@ -245,7 +228,7 @@ pub fn encode(state: &TrainState) -> Vec<u8> {
     w.f64(state.norm.count);
     state.norm.mean.iter().chain(&state.norm.var).for_each(|v| w.f64(*v));
     w.env_streams(&state.rngs, &state.episodes);
-    w.rows(&state.history, write_stats);
+    w.rows(&state.history, write_float_row);
     seal(w)
 }
 
@@ -266,7 +249,7 @@ fn decode_body(r: &mut Reader<'_>) -> Res<TrainState> {
         *v = r.f64()?;
     }
     let (rngs, episodes) = r.env_streams(cfg.envs)?;
-    let history = r.rows(Some(iteration), read_stats)?;
+    let history = r.rows(Some(iteration), read_float_row)?;
     Ok(TrainState {
         cfg,
         model,
@@ -353,6 +336,7 @@ impl plant::victim::Artifact for TrainState {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::ppo::trainer::IterationStats;
     use firmware::obs::OBS_DIM;
 
     fn state() -> TrainState {
@@ -416,14 +400,6 @@ mod tests {
 
     #[test]
     fn corruption_and_truncation_are_errors() {
-        let bytes = encode(&state());
-        for i in [0, 9, 100, bytes.len() / 2, bytes.len() - 1] {
-            let mut b = bytes.clone();
-            b[i] ^= 0x10;
-            assert!(decode(&b, Path::new("x")).is_err(), "flip at {i}");
-        }
-        for n in [0, 3, 12, bytes.len() - 1] {
-            assert!(decode(&bytes[..n], Path::new("x")).is_err(), "truncated to {n}");
-        }
+        crate::onpolicy::checks::assert_corruption_refused(&encode(&state()), decode);
     }
 }

@@ -11,9 +11,8 @@ use firmware::attack::BudgetUnit;
 
 use super::config::StarConfig;
 use super::trainer::{StarIterationStats, StarTrainState};
-use super::update::StarUpdateStats;
 use crate::onpolicy::attacker::Format;
-use crate::ppo::checkpoint::{Reader, Res, Writer};
+use crate::ppo::checkpoint::{read_float_row, write_float_row, Reader, Res, Writer};
 use crate::ppo::PpoError;
 
 /// File magic.
@@ -23,7 +22,6 @@ pub const MAGIC: &[u8; 8] = b"STARMSKC";
 pub const VERSION: u32 = 2;
 
 const CONFIG_FLOATS: usize = 13;
-const STATS_FLOATS: usize = 12;
 
 fn write_config(w: &mut Writer, c: &StarConfig) {
     for v in [c.envs, c.steps, c.epochs, c.minibatches] {
@@ -92,43 +90,6 @@ fn read_config(r: &mut Reader<'_>, version: u32) -> Res<StarConfig> {
     })
 }
 
-fn write_stats(w: &mut Writer, s: &StarIterationStats) {
-    w.u64(s.iteration);
-    let u = &s.update;
-    let f = [
-        s.victim_reward,
-        s.victim_velocity,
-        s.fall_rate,
-        s.mask_entropy,
-        s.mask_selected,
-        s.steps_per_s,
-        s.sim_s,
-        s.update_s,
-        u.surrogate,
-        u.entropy,
-        u.value_loss,
-        u.mask_grad_norm,
-    ];
-    f.iter().for_each(|v| w.f32(*v));
-}
-
-fn read_stats(r: &mut Reader<'_>) -> Res<StarIterationStats> {
-    let iteration = r.u64()?;
-    let f: Vec<f32> = (0..STATS_FLOATS).map(|_| r.f32()).collect::<Res<_>>()?;
-    Ok(StarIterationStats {
-        iteration,
-        victim_reward: f[0],
-        victim_velocity: f[1],
-        fall_rate: f[2],
-        mask_entropy: f[3],
-        mask_selected: f[4],
-        steps_per_s: f[5],
-        sim_s: f[6],
-        update_s: f[7],
-        update: StarUpdateStats { surrogate: f[8], entropy: f[9], value_loss: f[10], mask_grad_norm: f[11] },
-    })
-}
-
 /// The mask trainer's checkpoints, in the core's envelope.
 pub const FORMAT: Format<StarConfig, StarIterationStats> = Format {
     magic: MAGIC,
@@ -136,8 +97,8 @@ pub const FORMAT: Format<StarConfig, StarIterationStats> = Format {
     what: "STAR mask checkpoint",
     write_config,
     read_config,
-    write_row: write_stats,
-    read_row: read_stats,
+    write_row: write_float_row,
+    read_row: read_float_row,
 };
 
 /// The checkpoint bytes of `state`.
@@ -184,14 +145,6 @@ mod tests {
 
     #[test]
     fn corruption_and_truncation_are_errors() {
-        let bytes = encode(&state());
-        for i in [0, 9, 100, bytes.len() / 2, bytes.len() - 1] {
-            let mut b = bytes.clone();
-            b[i] ^= 0x10;
-            assert!(decode(&b, Path::new("x")).is_err(), "flip at {i}");
-        }
-        for n in [0, 3, 12, bytes.len() - 1] {
-            assert!(decode(&bytes[..n], Path::new("x")).is_err(), "truncated to {n}");
-        }
+        crate::onpolicy::checks::assert_corruption_refused(&encode(&state()), decode);
     }
 }

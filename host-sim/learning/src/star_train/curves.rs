@@ -1,38 +1,20 @@
 //! The mask trainer's learning curve: one CSV row per iteration, written atomically.
 
-use std::fmt::Write as _;
-
 use super::trainer::StarIterationStats;
-use crate::ppo::curves::CurveRow;
+use super::update::StarUpdateStats;
 pub use crate::ppo::curves::{csv, write_csv};
 
 /// The CSV header (units: velocity m/s, entropy nats, times s, rates per control step).
 pub const HEADER: &str = "iteration,victim_reward,victim_velocity_mps,fall_rate,mask_entropy_nats,mask_selected_fraction,env_steps_per_s,sim_s,update_s,surrogate,update_entropy_nats,value_loss,mask_grad_norm";
 
-/// The mask trainer's rows, written by the shared [`crate::ppo::curves`] writer.
-impl CurveRow for StarIterationStats {
-    const HEADER: &'static str = HEADER;
-    fn write_row(&self, s: &mut String) {
-        let (h, u) = (self, &self.update);
-        let _ = write!(
-            s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            h.iteration,
-            h.victim_reward,
-            h.victim_velocity,
-            h.fall_rate,
-            h.mask_entropy,
-            h.mask_selected,
-            h.steps_per_s,
-            h.sim_s,
-            h.update_s,
-            u.surrogate,
-            u.entropy,
-            u.value_loss,
-            u.mask_grad_norm
-        );
-    }
-}
+// The mask trainer's rows, written (CSV and checkpoint) by the shared
+// [`crate::ppo::curves`] codec.
+crate::float_row!(
+    StarIterationStats,
+    HEADER,
+    [victim_reward, victim_velocity, fall_rate, mask_entropy, mask_selected, steps_per_s, sim_s, update_s],
+    update: StarUpdateStats [surrogate, entropy, value_loss, mask_grad_norm]
+);
 
 #[cfg(test)]
 mod tests {
