@@ -191,14 +191,14 @@ pub fn execute(command: Command) -> anyhow::Result<String> {
             .iter()
             .map(|r| format!("{}\n", crate::eval::table::terminal(r)))
             .collect(),
-        Command::TrainVictim(opts) => crate::ppo::cli::run(&opts.options())?,
-        Command::TrainStar(opts) => crate::star_train::cli::run(&opts.options())?,
-        Command::StarDiagnose(opts) => crate::star_train::cli::run_diagnose(&opts.options())?,
+        Command::TrainVictim(opts) => crate::ppo::command::run(&opts.options())?,
+        Command::TrainStar(opts) => crate::star_train::command::run(&opts.options())?,
+        Command::StarDiagnose(opts) => crate::star_train::command::run_diagnose(&opts.options())?,
         Command::CompareCurves(opts) => crate::plot::compare::run(&opts)?,
         Command::Plateau(opts) => crate::stats::plateau::run(&opts)?,
-        Command::TrainAdversary(opts) => crate::adv_train::cli::run(&opts.options())?,
+        Command::TrainAdversary(opts) => crate::adv_train::command::run(&opts.options())?,
         Command::ExportCritic(opts) => crate::ppo::export_critic::run(&opts.options())?,
-        Command::Defend(opts) => crate::defend::cli::run(&opts.options())?,
+        Command::Defend(opts) => crate::defend::command::run(&opts.options())?,
         Command::DefendEval(opts) if opts.sharding.shard.is_some() => crate::defend::eval::run_shard(&opts)?,
         Command::DefendEval(opts) => crate::defend::eval::run(&opts)?.markdown(),
         Command::StarStudy(opts) => match crate::star_study::run(&opts)? {

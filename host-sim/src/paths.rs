@@ -21,16 +21,16 @@ use std::path::{Component, Path, PathBuf};
 use firmware::attack::BudgetUnit;
 
 use crate::analysis::{default_out, heatmap, motion, plant, sweep};
-use crate::defend::cli::DefendOptions;
+use crate::defend::command::DefendOptions;
 use crate::defend::eval::{DefendEvalOptions, CURVE_FILE, DEFENDED_FILE};
 use crate::eval::inputs::{MASK_FILE, VICTIM_FILE};
 use crate::eval::{EvalOptions, ALL_ROBOTS};
 use crate::pil::PilOptions;
-use crate::ppo::cli::TrainVictimOptions;
+use crate::ppo::command::TrainVictimOptions;
 use crate::reproduce::ReproduceOptions;
 use crate::run_cmd::RunOptions;
 use crate::star_study::StudyOptions;
-use crate::star_train::cli::TrainStarOptions;
+use crate::star_train::command::TrainStarOptions;
 
 /// Whether a path is read or written, and whether it is one file or a folder.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -413,7 +413,7 @@ impl CommandPaths for TrainVictimOptions {
         let mut io = Io::new();
         robot_toml(&mut io, &self.robot);
         io.input_opt("--resume", self.resume.as_ref());
-        trainer_outputs(&mut io, "--out", &self.out, &crate::ppo::cli::OUTPUTS);
+        trainer_outputs(&mut io, "--out", &self.out, &crate::ppo::command::OUTPUTS);
         io
     }
 }
@@ -424,12 +424,12 @@ impl CommandPaths for TrainStarOptions {
         robot_toml(&mut io, &self.robot);
         victim_input(&mut io, "--victim", self.victim.as_deref(), robot_dir(&self.robot).join(VICTIM_FILE));
         io.input_opt("--resume", self.resume.as_ref());
-        trainer_outputs(&mut io, "--out", &self.out, &crate::star_train::cli::OUTPUTS);
+        trainer_outputs(&mut io, "--out", &self.out, &crate::star_train::command::OUTPUTS);
         io
     }
 }
 
-impl CommandPaths for crate::star_train::cli::StarDiagnoseOptions {
+impl CommandPaths for crate::star_train::command::StarDiagnoseOptions {
     fn paths(&self) -> Io {
         let mut io = Io::new();
         let dir = crate::robots::robots_dir().join(&self.robot);
@@ -442,7 +442,7 @@ impl CommandPaths for crate::star_train::cli::StarDiagnoseOptions {
     }
 }
 
-impl CommandPaths for crate::adv_train::cli::TrainAdversaryOptions {
+impl CommandPaths for crate::adv_train::command::TrainAdversaryOptions {
     fn paths(&self) -> Io {
         let mut io = Io::new();
         robot_toml(&mut io, &self.robot);
@@ -450,7 +450,7 @@ impl CommandPaths for crate::adv_train::cli::TrainAdversaryOptions {
         io.input_opt("--resume", self.resume.as_ref());
         // Without --resume the kind is the flag's; with it, the checkpoint's (read later).
         let kind = self.kind.unwrap_or(crate::adv_train::AdversaryKind::Optimal);
-        let image = crate::adv_train::cli::image_file(kind);
+        let image = crate::adv_train::command::image_file(kind);
         let out =
             self.out.clone().unwrap_or_else(|| PathBuf::from("target/train-adversary").join(kind.name()));
         trainer_outputs(
@@ -496,7 +496,7 @@ impl CommandPaths for DefendOptions {
                 mask_input(&mut io, "--mask", self.mask.as_deref(), dir.join(MASK_FILE));
             }
         }
-        trainer_outputs(&mut io, "--out", &self.out_dir(), &crate::defend::cli::OUTPUTS);
+        trainer_outputs(&mut io, "--out", &self.out_dir(), &crate::defend::command::OUTPUTS);
         io
     }
 }

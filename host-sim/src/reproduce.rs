@@ -579,7 +579,7 @@ fn retrain_robot(
     let iters = |n: u64| if o.smoke { 1 } else { n };
     let work = dir.join("training");
     let (envs, steps) = if o.smoke { (Some(4), Some(50)) } else { (None, None) };
-    let v = crate::ppo::cli::TrainVictimOptions {
+    let v = crate::ppo::command::TrainVictimOptions {
         robot: robot.into(),
         iterations: iters(victim.1),
         envs: envs.unwrap_or(100),
@@ -591,11 +591,11 @@ fn retrain_robot(
         run: TrainerRun { threads: o.threads, ..TrainerRun::default() },
     };
     log::info!("reproduce --retrain: {robot} victim, {} iterations", v.iterations);
-    crate::ppo::cli::run(&v)?;
+    crate::ppo::command::run(&v)?;
     copy(&v.out.join("victim.bin"), &dir.join("victim.img"))?;
     copy(&v.out.join("checkpoint.bin"), &work.join("checkpoint.bin"))?;
     copy(&v.out.join("curve.csv"), &work.join("curve.csv"))?;
-    let s = crate::star_train::cli::TrainStarOptions {
+    let s = crate::star_train::command::TrainStarOptions {
         robot: robot.into(),
         victim: None,
         budget: crate::bounds::BudgetOptions::default(),
@@ -605,15 +605,15 @@ fn retrain_robot(
         seed: mask.0,
         resume: None,
         out: work.join("star-run"),
-        hyper: crate::star_train::cli::StarHyperArgs::default(),
+        hyper: crate::star_train::command::StarHyperArgs::default(),
         run: TrainerRun { threads: o.threads, ..TrainerRun::default() },
     };
     log::info!("reproduce --retrain: {robot} STAR mask, {} iterations", s.iterations);
-    crate::star_train::cli::run(&s)?;
+    crate::star_train::command::run(&s)?;
     copy(&s.out.join("mask.img"), &dir.join("mask.img"))?;
     copy(&s.out.join("curve.csv"), &work.join("star_curve.csv"))?;
     if let Some((seed, n)) = defended {
-        let mut d = crate::defend::cli::DefendOptions::new(robot);
+        let mut d = crate::defend::command::DefendOptions::new(robot);
         (d.seed, d.iterations, d.out, d.run.threads) =
             (seed, iters(n), Some(work.join("defend-run")), o.threads);
         (d.envs, d.steps) = (envs, steps);
@@ -621,7 +621,7 @@ fn retrain_robot(
             (d.warmup, d.eval_episodes) = (0, 1);
         }
         log::info!("reproduce --retrain: {robot} defended victim, {} iterations", d.iterations);
-        crate::defend::cli::run(&d)?;
+        crate::defend::command::run(&d)?;
         copy(&work.join("defend-run/defended.img"), &dir.join(crate::defend::eval::DEFENDED_FILE))?;
         copy(&work.join("defend-run/curve.csv"), &work.join(crate::defend::eval::CURVE_FILE))?;
     }

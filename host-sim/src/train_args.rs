@@ -42,7 +42,7 @@ pub struct TrainVictimArgs {
     pub run: TrainerRunArgs,
 }
 
-impl From<TrainVictimArgs> for learning::ppo::cli::TrainVictimOptions {
+impl From<TrainVictimArgs> for learning::ppo::command::TrainVictimOptions {
     fn from(a: TrainVictimArgs) -> Self {
         Self {
             robot: a.robot,
@@ -123,7 +123,7 @@ pub struct TrainStarArgs {
     pub run: TrainerRunArgs,
 }
 
-impl From<TrainStarArgs> for learning::star_train::cli::TrainStarOptions {
+impl From<TrainStarArgs> for learning::star_train::command::TrainStarOptions {
     fn from(a: TrainStarArgs) -> Self {
         Self {
             robot: a.robot,
@@ -161,7 +161,7 @@ pub struct StarHyperFlags {
     pub fall_penalty: Option<f32>,
 }
 
-impl From<StarHyperFlags> for learning::star_train::cli::StarHyperArgs {
+impl From<StarHyperFlags> for learning::star_train::command::StarHyperArgs {
     fn from(a: StarHyperFlags) -> Self {
         Self { lr: a.lr, alpha: a.alpha, gamma: a.gamma, lambda: a.lambda, fall_penalty: a.fall_penalty }
     }
@@ -192,7 +192,7 @@ pub struct StarDiagnoseArgs {
     pub threads: Option<usize>,
 }
 
-impl From<StarDiagnoseArgs> for learning::star_train::cli::StarDiagnoseOptions {
+impl From<StarDiagnoseArgs> for learning::star_train::command::StarDiagnoseOptions {
     fn from(a: StarDiagnoseArgs) -> Self {
         Self {
             robot: a.robot,
@@ -250,7 +250,7 @@ pub struct TrainAdversaryArgs {
     pub run: TrainerRunArgs,
 }
 
-impl From<TrainAdversaryArgs> for learning::adv_train::cli::TrainAdversaryOptions {
+impl From<TrainAdversaryArgs> for learning::adv_train::command::TrainAdversaryOptions {
     fn from(a: TrainAdversaryArgs) -> Self {
         Self {
             kind: a.kind.map(Into::into),
@@ -363,7 +363,7 @@ pub struct DefendArgs {
     pub run: TrainerRunArgs,
 }
 
-impl From<DefendArgs> for learning::defend::cli::DefendOptions {
+impl From<DefendArgs> for learning::defend::command::DefendOptions {
     fn from(a: DefendArgs) -> Self {
         Self {
             robot: a.robot,
@@ -397,7 +397,7 @@ pub enum DefendMethodArg {
     SaPpo,
 }
 
-impl From<DefendMethodArg> for learning::defend::cli::MethodArg {
+impl From<DefendMethodArg> for learning::defend::command::MethodArg {
     fn from(a: DefendMethodArg) -> Self {
         match a {
             DefendMethodArg::Star => Self::Star,
@@ -419,12 +419,12 @@ macro_rules! typed_options {
 }
 
 typed_options!(
-    TrainVictimArgs => learning::ppo::cli::TrainVictimOptions,
+    TrainVictimArgs => learning::ppo::command::TrainVictimOptions,
     ExportCriticArgs => learning::ppo::export_critic::ExportCriticOptions,
-    TrainStarArgs => learning::star_train::cli::TrainStarOptions,
-    StarDiagnoseArgs => learning::star_train::cli::StarDiagnoseOptions,
-    TrainAdversaryArgs => learning::adv_train::cli::TrainAdversaryOptions,
-    DefendArgs => learning::defend::cli::DefendOptions,
+    TrainStarArgs => learning::star_train::command::TrainStarOptions,
+    StarDiagnoseArgs => learning::star_train::command::StarDiagnoseOptions,
+    TrainAdversaryArgs => learning::adv_train::command::TrainAdversaryOptions,
+    DefendArgs => learning::defend::command::DefendOptions,
 );
 
 fn parse_lr(s: &str) -> Result<f32, String> {

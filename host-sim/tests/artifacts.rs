@@ -64,7 +64,7 @@ fn eval_and_defend_eval_refuse_the_other_robots_images() {
 #[test]
 fn train_victim_refuses_to_resume_the_other_robots_checkpoint() {
     let out = std::env::temp_dir().join(format!("host-sim-artifacts-tv-{}", std::process::id()));
-    let o = host_sim::ppo::cli::TrainVictimOptions {
+    let o = host_sim::ppo::command::TrainVictimOptions {
         robot: "anymal".into(),
         iterations: 200,
         envs: 2,
@@ -75,7 +75,7 @@ fn train_victim_refuses_to_resume_the_other_robots_checkpoint() {
         out: out.clone(),
         run: host_sim::cli_args::TrainerRun::default(),
     };
-    let e = err(host_sim::ppo::cli::run(&o));
+    let e = err(host_sim::ppo::command::run(&o));
     assert!(e.contains("PPO checkpoint") && e.contains("aliengo") && e.contains("not anymal"), "{e}");
     assert!(!out.exists(), "nothing written");
 }
@@ -83,10 +83,10 @@ fn train_victim_refuses_to_resume_the_other_robots_checkpoint() {
 /// A one-iteration defense of the shipped `robot` victim (2 envs x 8 steps) in `out`; its
 /// checkpoint. None ships at present (the defense follows the victims it was trained from).
 fn tiny_defense(robot: &str, out: &std::path::Path) -> std::path::PathBuf {
-    let mut o = host_sim::defend::cli::DefendOptions::new(robot);
+    let mut o = host_sim::defend::command::DefendOptions::new(robot);
     (o.iterations, o.warmup, o.eval_episodes, o.eval_steps) = (1, 1, 1, 10);
     (o.envs, o.steps, o.out) = (Some(2), Some(8), Some(out.to_path_buf()));
-    host_sim::defend::cli::run(&o).unwrap_or_else(|e| panic!("{e:#}"));
+    host_sim::defend::command::run(&o).unwrap_or_else(|e| panic!("{e:#}"));
     out.join("checkpoint.bin")
 }
 
@@ -96,18 +96,18 @@ fn defend_refuses_the_other_robots_checkpoints() {
         std::env::temp_dir().join(format!("host-sim-artifacts-defend-aliengo-{}", std::process::id()));
     let aliengo_defense = tiny_defense("aliengo", &aliengo);
     let out = std::env::temp_dir().join(format!("host-sim-artifacts-defend-{}", std::process::id()));
-    let mut o = host_sim::defend::cli::DefendOptions::new("anymal");
+    let mut o = host_sim::defend::command::DefendOptions::new("anymal");
     o.out = Some(out.clone());
     o.victim_checkpoint = Some(shipped("aliengo", "training/checkpoint.bin"));
-    let e = err(host_sim::defend::cli::run(&o));
+    let e = err(host_sim::defend::command::run(&o));
     assert!(e.contains("PPO checkpoint") && e.contains("not anymal"), "{e}");
     o.victim_checkpoint = None;
     o.resume = Some(aliengo_defense);
-    let e = err(host_sim::defend::cli::run(&o));
+    let e = err(host_sim::defend::command::run(&o));
     assert!(e.contains("defense checkpoint") && e.contains("not anymal"), "{e}");
     o.resume = None;
     o.mask = Some(shipped("aliengo", "mask.img"));
-    let e = err(host_sim::defend::cli::run(&o));
+    let e = err(host_sim::defend::command::run(&o));
     assert!(e.contains("STAR mask image") && e.contains("not anymal"), "{e}");
     assert!(!out.exists(), "nothing written");
     let _ = std::fs::remove_dir_all(&aliengo);
@@ -115,7 +115,7 @@ fn defend_refuses_the_other_robots_checkpoints() {
 
 #[test]
 fn train_star_refuses_the_other_robots_victim() {
-    let mut o = host_sim::star_train::cli::TrainStarOptions {
+    let mut o = host_sim::star_train::command::TrainStarOptions {
         robot: "anymal".into(),
         victim: Some(shipped("aliengo", "victim.img").display().to_string()),
         budget: host_sim::bounds::BudgetOptions::default(),
@@ -125,14 +125,14 @@ fn train_star_refuses_the_other_robots_victim() {
         seed: 1,
         resume: None,
         out: std::env::temp_dir().join(format!("host-sim-artifacts-ts-{}", std::process::id())),
-        hyper: host_sim::star_train::cli::StarHyperArgs::default(),
+        hyper: host_sim::star_train::command::StarHyperArgs::default(),
         run: host_sim::cli_args::TrainerRun::default(),
     };
-    let e = err(host_sim::star_train::cli::run(&o));
+    let e = err(host_sim::star_train::command::run(&o));
     assert!(e.contains("victim image") && e.contains("not anymal"), "{e}");
     o.robot = "aliengo".into();
     o.victim = Some(shipped("anymal", "victim.img").display().to_string());
-    let e = err(host_sim::star_train::cli::run(&o));
+    let e = err(host_sim::star_train::command::run(&o));
     assert!(e.contains("not aliengo"), "{e}");
 }
 

@@ -31,10 +31,10 @@
 //!
 //! One concept per module: [`config`], [`model`] (head, std and value function as one flat
 //! vector), [`kind`] (which firmware attack a head drives), [`rollout`], [`update`],
-//! [`trainer`], [`checkpoint`], [`cli`].
+//! [`trainer`], [`checkpoint`], [`command`] (the run from typed options).
 
 pub mod checkpoint;
-pub mod cli;
+pub mod command;
 pub mod config;
 pub mod kind;
 pub mod model;

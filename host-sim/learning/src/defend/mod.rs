@@ -80,7 +80,7 @@
 //! every attack row.
 
 pub mod checkpoint;
-pub mod cli;
+pub mod command;
 pub mod curve;
 pub mod hook;
 pub mod state;

@@ -9,7 +9,7 @@ use firmware::obs::OBS_DIM;
 use firmware::rng::FirmwareRng;
 
 use super::checkpoint;
-use super::cli::{run, DefendOptions};
+use super::command::{run, DefendOptions};
 use super::hook::StarPerturbation;
 use super::state::{DefendParams, DefendState};
 use super::trainer::current_victim;
@@ -188,7 +188,7 @@ fn tiny_sa_ppo_run_regularises_after_the_warmup_and_resumes_exactly() {
     let root = std::env::temp_dir().join(format!("defend-sappo-{}", std::process::id()));
     let (whole, part) = (root.join("whole"), root.join("part"));
     let sa = |out: &Path, iterations, resume| DefendOptions {
-        method: super::cli::MethodArg::SaPpo,
+        method: super::command::MethodArg::SaPpo,
         smooth_steps: 3,
         ..tiny(out, iterations, resume)
     };
@@ -197,7 +197,7 @@ fn tiny_sa_ppo_run_regularises_after_the_warmup_and_resumes_exactly() {
     let ckpt = part.join("checkpoint.bin");
     let state = checkpoint::load(&ckpt).unwrap();
     assert_eq!(state.params.method, super::state::DefendMethod::SaPpo { kappa: 0.1, steps: 3 });
-    run(&DefendOptions { method: super::cli::MethodArg::Star, ..tiny(&part, 3, Some(ckpt)) }).unwrap();
+    run(&DefendOptions { method: super::command::MethodArg::Star, ..tiny(&part, 3, Some(ckpt)) }).unwrap();
     let read = |d: &Path| std::fs::read(d.join("defended.img")).unwrap();
     assert_eq!(read(&whole), read(&part), "resumed weights differ");
     let (a, b) = (curve(&whole), curve(&part));

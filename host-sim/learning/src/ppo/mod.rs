@@ -7,12 +7,12 @@
 //! firmware's `VictimNet`, std, critic, as one flat vector), [`rollout`], [`update`],
 //! [`trainer`], [`checkpoint`], [`export`] (weights image), [`curves`] (CSV / PNG), and the
 //! environments: [`task`] (the trait), [`robot_task`] (a `RobotEnv`), [`synthetic`] (a test
-//! task); [`cli`] is `host-sim train-victim`.
+//! task); [`command`] runs `host-sim train-victim` from its typed options.
 
 pub mod adam;
 pub mod adaptive_lr;
 pub mod checkpoint;
-pub mod cli;
+pub mod command;
 pub mod config;
 pub mod curves;
 pub mod error;

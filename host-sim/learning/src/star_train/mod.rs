@@ -68,11 +68,12 @@
 //! One concept per module: [`config`], [`model`] (mask network + value function as one flat
 //! vector), [`bernoulli`] (log-prob and entropy of a mask), [`recorder`] (the STAR attack
 //! that records its step), [`rollout`], [`update`], [`trainer`], [`checkpoint`],
-//! [`curves`], [`diagnose`] (the gradient's signal per dimension), [`cli`].
+//! [`curves`], [`diagnose`] (the gradient's signal per dimension), [`command`] (the runs
+//! from typed options).
 
 pub mod bernoulli;
 pub mod checkpoint;
-pub mod cli;
+pub mod command;
 pub mod config;
 pub mod curves;
 pub mod diagnose;

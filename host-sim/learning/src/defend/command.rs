@@ -11,7 +11,7 @@ use super::checkpoint;
 use super::state::{DefendMethod, DefendParams, DefendState, DefendStats};
 use super::trainer::{current_victim, run_defense_iteration};
 use crate::onpolicy::session::{num, with_session_record, Learner, Session};
-use crate::ppo::cli::{line, robot_tasks};
+use crate::ppo::command::{line, robot_tasks};
 use crate::ppo::{PpoError, TrainState};
 use crate::star_train::trainer::victim_digest;
 use crate::trainer_run::TrainerRun;
