@@ -12,13 +12,12 @@ use super::checkpoint::{decode, encode};
 use super::config::AdvConfig;
 use super::kind::{AdversaryKind, HeadDriver, OptimalDriver, PaAdDriver};
 use super::model::HeadModel;
-use super::rollout::{AdvRollout, EnvSlot};
+use super::rollout::AdvRollout;
 use super::trainer::{run_iteration, AdvTrainState};
 use super::update::{update, AdvTargets};
 use crate::ppo::adam::Adam;
 use crate::ppo::gaussian::log_prob;
 use crate::star_train::rollout::Setup;
-use plant::env::RobotEnv;
 use plant::robot_config::RobotConfig;
 
 const D: usize = NUM_JOINTS;
@@ -139,13 +138,8 @@ fn tiny_run<const W: usize, K: HeadDriver<W>>(
     let mut state = from.unwrap_or_else(|| AdvTrainState::new(cfg, digest).unwrap());
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
     pool.install(|| {
-        let mut slots: Vec<EnvSlot> = (0..state.cfg.envs)
-            .map(|_| EnvSlot {
-                env: RobotEnv::new(&robot).unwrap(),
-                rng: FirmwareRng::seed_from_u64(0),
-                episodes: 0,
-            })
-            .collect();
+        // The slots' streams are the state's: run_iteration lends them to the envs.
+        let mut slots = crate::onpolicy::attacker::env_slots(&robot, &state.rngs).unwrap();
         let setup = Setup { robot: &robot, victim: plant::victim::PolicyRef::Fixed(victim.get()) };
         while state.iteration < iterations {
             run_iteration::<W, K>(&mut state, &setup, &mut slots).unwrap();

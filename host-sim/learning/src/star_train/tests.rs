@@ -12,11 +12,10 @@ use super::bernoulli::{entropy, log_prob};
 use super::checkpoint::{decode, encode};
 use super::config::StarConfig;
 use super::model::{AdvModel, MASK_LEN};
-use super::rollout::{EnvSlot, Setup, StarRollout};
+use super::rollout::{Setup, StarRollout};
 use super::trainer::{run_iteration, victim_digest, StarTrainState};
 use super::update::{chunk_grad, update, StarTargets};
 use crate::ppo::adam::Adam;
-use plant::env::RobotEnv;
 use plant::robot_config::RobotConfig;
 
 /// Log-probs and entropy of every sample's mask under `m`.
@@ -161,13 +160,8 @@ fn tiny_run(iterations: u64, from: Option<StarTrainState>, threads: usize) -> St
     let mut state = from.unwrap_or_else(|| StarTrainState::new(cfg, victim_digest(victim.get())).unwrap());
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
     pool.install(|| {
-        let mut slots: Vec<EnvSlot> = (0..state.cfg.envs)
-            .map(|_| EnvSlot {
-                env: RobotEnv::new(&robot).unwrap(),
-                rng: FirmwareRng::seed_from_u64(0),
-                episodes: 0,
-            })
-            .collect();
+        // The slots' streams are the state's: run_iteration lends them to the envs.
+        let mut slots = crate::onpolicy::attacker::env_slots(&robot, &state.rngs).unwrap();
         let setup = Setup { robot: &robot, victim: plant::victim::PolicyRef::Fixed(victim.get()) };
         while state.iteration < iterations {
             run_iteration(&mut state, &setup, &mut slots).unwrap();
