@@ -84,8 +84,8 @@ pub enum Command {
     Check(Box<crate::check::CheckOptions>),
     /// Regenerate every table and figure of the paper reproduction into results/, with an index.
     Reproduce(Box<crate::reproduce::ReproduceOptions>),
-    /// Import a policy trained elsewhere: `.safetensors` + a TOML spec to a checked weights
-    /// image and its manifest.
+    /// Import a policy trained elsewhere: `.safetensors` + a TOML spec, or an ONNX actor
+    /// (`--onnx`), to a checked weights image and its manifest.
     Import(Box<crate::import::ImportOptions>),
     /// Export a weights image to `.safetensors` + an import spec (`import` gives it back).
     ExportPolicy(Box<crate::import::export::ExportOptions>),

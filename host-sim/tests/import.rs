@@ -36,7 +36,11 @@ fn export(image: &Path, out: &Path) {
 }
 
 fn import(spec: &Path, out: &Path) -> anyhow::Result<String> {
-    execute(Command::Import(Box::new(ImportOptions { spec: spec.to_path_buf(), out: out.to_path_buf() })))
+    execute(Command::Import(Box::new(ImportOptions {
+        spec: Some(spec.to_path_buf()),
+        out: out.to_path_buf(),
+        onnx: Default::default(),
+    })))
 }
 
 #[test]

@@ -7,6 +7,7 @@
 //! anything is written: the image is parsed back and its policy built by the firmware.
 
 pub mod export;
+pub mod onnx;
 pub mod spec;
 
 use std::path::{Path, PathBuf};
@@ -127,6 +128,9 @@ pub enum ImportError {
     /// The firmware refused the built policy.
     #[error("the firmware refuses the policy: {0}")]
     Refused(String),
+    /// An ONNX file does not import ([`onnx`]).
+    #[error(transparent)]
+    Onnx(#[from] onnx::OnnxError),
 }
 
 /// Which image format an import wrote.
@@ -338,11 +342,15 @@ fn encode(robot: RobotId, parts: &ShapedParts<'_>) -> Result<(Vec<u8>, Format), 
 #[derive(Args, Clone, Debug, PartialEq)]
 pub struct ImportOptions {
     /// The import spec (TOML; see `host-sim/src/import/spec.rs` and README "Bring your own
-    /// policy").
-    pub spec: PathBuf,
+    /// policy"); with --onnx, optional, overriding the defaults.
+    #[arg(required_unless_present = "onnx")]
+    pub spec: Option<PathBuf>,
     /// Where to write the weights image; its manifest goes beside it (`NAME.manifest.json`).
     #[arg(long)]
     pub out: PathBuf,
+    /// An ONNX actor instead of `.safetensors` (`--onnx FILE --robot R --layout legged-gym`).
+    #[command(flatten)]
+    pub onnx: onnx::OnnxArgs,
 }
 
 impl ImportOptions {
@@ -350,13 +358,40 @@ impl ImportOptions {
     /// image and its manifest.
     pub fn paths(&self) -> crate::paths::Io {
         let mut io = crate::paths::Io::new();
-        io.input("import spec", &self.spec);
-        if let Ok(spec) = ImportSpec::read(&self.spec) {
-            io.input("the spec's weights", spec.weights_path(&self.spec));
+        if let Some(onnx) = &self.onnx.onnx {
+            io.input("--onnx (the ONNX actor)", onnx);
+        }
+        if let Some(spec) = &self.spec {
+            io.input("import spec", spec);
+            if let (Ok(s), None) = (ImportSpec::read(spec), &self.onnx.onnx) {
+                io.input("the spec's weights", s.weights_path(spec));
+            }
         }
         io.output("--out (the weights image)", &self.out);
         io.output("the image manifest (beside --out)", self.manifest());
         io
+    }
+
+    /// The file imported: the ONNX file, or the spec.
+    pub fn source(&self) -> &Path {
+        self.onnx.onnx.as_deref().or(self.spec.as_deref()).unwrap_or(Path::new(""))
+    }
+
+    /// The command line that makes the image.
+    fn command_line(&self) -> String {
+        let mut c = String::from("host-sim import");
+        if let Some(spec) = &self.spec {
+            c += &format!(" {}", spec.display());
+        }
+        if let Some(f) = &self.onnx.onnx {
+            c += &format!(" --onnx {}", f.display());
+        }
+        for (flag, v) in [("robot", &self.onnx.robot), ("layout", &self.onnx.layout)] {
+            if let Some(v) = v {
+                c += &format!(" --{flag} {v}");
+            }
+        }
+        c + &format!(" --out {}", self.out.display())
     }
 
     /// The manifest's path: `--out` with the extension `manifest.json`.
@@ -367,7 +402,11 @@ impl ImportOptions {
 
 /// Runs `host-sim import`; returns what it prints.
 pub fn run(opts: &ImportOptions) -> anyhow::Result<String> {
-    let imported = build(&opts.spec)?;
+    let imported = match (&opts.onnx.onnx, &opts.spec) {
+        (Some(file), spec) => onnx::build(file, &opts.onnx, spec.as_deref())?,
+        (None, Some(spec)) => build(spec)?,
+        (None, None) => anyhow::bail!("import needs a spec, or --onnx FILE"),
+    };
     crate::image_io::write_atomic(&opts.out, &imported.bytes)
         .with_context(|| format!("writing {}", opts.out.display()))?;
     let manifest = opts.manifest();
@@ -376,7 +415,7 @@ pub fn run(opts: &ImportOptions) -> anyhow::Result<String> {
         .with_context(|| format!("writing {}", manifest.display()))?;
     Ok(format!(
         "imported {} -> {} ({}, {} values in, {} MACs, {} bytes; manifest {})\n",
-        opts.spec.display(),
+        opts.source().display(),
         opts.out.display(),
         match imported.format {
             Format::Victim => "victim image, format 1",
@@ -403,11 +442,11 @@ fn manifest_doc(opts: &ImportOptions, imported: &Imported) -> serde_json::Value 
         .collect();
     let mut d = firmware::digest::Digest::new();
     d.bytes(&imported.bytes);
-    serde_json::json!({
+    let mut doc = serde_json::json!({
         "artifact": opts.out.display().to_string(),
         "what": format!("imported policy for {}", imported.robot),
-        "command": format!("host-sim import {} --out {}", opts.spec.display(), opts.out.display()),
-        "spec": opts.spec.display().to_string(),
+        "command": opts.command_line(),
+        "spec": opts.spec.as_ref().map(|s| s.display().to_string()),
         "format": match imported.format { Format::Victim => "victim image (format 1, kind 1)", Format::Shaped => "shaped image (format 2, kind 3)" },
         "robot": imported.robot,
         "widths": widths,
@@ -417,5 +456,9 @@ fn manifest_doc(opts: &ImportOptions, imported: &Imported) -> serde_json::Value 
         "image_bytes": imported.bytes.len(),
         "image_fnv1a": format!("{:016x}", d.value()),
         "code_version": env!("CARGO_PKG_VERSION"),
-    })
+    });
+    if let Some(onnx) = &opts.onnx.onnx {
+        doc["onnx"] = serde_json::json!(onnx.display().to_string());
+    }
+    doc
 }

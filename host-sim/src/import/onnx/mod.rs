@@ -1,0 +1,347 @@
+//! `host-sim import --onnx FILE`: an exported ONNX actor (Isaac Lab's `export_policy_as_onnx`,
+//! the normaliser in the graph) to the same checked image as a `.safetensors` import.
+//!
+//! ```text
+//! host-sim import --onnx policy.onnx --robot anymal --layout legged-gym --out policy.img
+//! host-sim import overrides.toml --onnx policy.onnx --out policy.img
+//! ```
+//!
+//! The graph ([`graph`]) gives the layers and the normaliser; the rest comes from the flags
+//! and defaults, which an optional spec (TOML) overrides:
+//!
+//! ```toml
+//! robot = "anymal"                 # or --robot
+//! layout = "legged-gym"            # or --layout; or [[layout]] sources as in an import spec
+//! [action]                         # target = offset + scale * action (rad)
+//! offset = [0.0, 0.4, -0.6, ...]   # default: the robot's nominal pose
+//! scale = 0.5                      # default: 0.5 with legged-gym, else the robot's
+//! std = 0.0                        # default 0 (an ONNX actor has no std)
+//! [normaliser]                     # only for a graph without one
+//! mean = [...]
+//! var = [...]
+//! ```
+//!
+//! Values are numbers, lists, or names of the graph's float initializers. The layout presets
+//! are `legged-gym` (legged_gym's and Isaac Lab's 48-value velocity-task actor input: linear
+//! velocity x2, angular velocity x0.25, projected gravity, the command 1 m/s forward scaled
+//! 2, 2, 0.25, joint angles relative to the nominal pose, joint velocities x0.05, the last
+//! action) and `victim` (the shipped victims' 34 values).
+
+pub mod graph;
+pub mod proto;
+
+use std::path::{Path, PathBuf};
+
+use clap::Args;
+use prost::Message;
+use serde::Deserialize;
+
+use firmware::layout::{Layout, Source, SourceKind};
+use firmware::shaped::{Shape, ShapeError};
+use firmware::shaped_image::ShapedParts;
+
+use super::spec::{ActionSpec, ImportSpec, LayoutSpec, NormaliserSpec, Values};
+use super::{ImportError, Imported};
+
+/// Why an ONNX file does not import; each names the node, op, tensor or input at fault.
+#[derive(Debug, thiserror::Error)]
+pub enum OnnxError {
+    /// The file is not an ONNX protobuf.
+    #[error("{}: not an ONNX model (protobuf: {message})", path.display())]
+    Decode {
+        /// The file.
+        path: PathBuf,
+        /// The decoder's message.
+        message: String,
+    },
+    /// A node the importer does not read.
+    #[error("node {node:?} (op {op}) is not supported: {why}")]
+    Unsupported {
+        /// The node's name (or its position and output).
+        node: String,
+        /// Its op type.
+        op: String,
+        /// Why, in words.
+        why: String,
+    },
+    /// The graph's inputs, outputs or chain are not a policy's.
+    #[error("graph: {0}")]
+    Graph(String),
+    /// A constant tensor cannot be read.
+    #[error("{name}: {why}")]
+    Tensor {
+        /// The initializer or constant.
+        name: String,
+        /// Why.
+        why: String,
+    },
+    /// The graph's normaliser is not one the firmware runs.
+    #[error("the graph's normaliser, input {index}: {why}")]
+    Normaliser {
+        /// The input.
+        index: usize,
+        /// Why.
+        why: String,
+    },
+    /// The flags and the spec disagree, or one is missing.
+    #[error("{0}")]
+    Options(String),
+}
+
+/// `host-sim import`'s ONNX flags.
+#[derive(Args, Clone, Debug, Default, PartialEq)]
+pub struct OnnxArgs {
+    /// An ONNX actor (Isaac Lab's `policy.onnx`) instead of a spec's `.safetensors`; the spec,
+    /// if given, then overrides the defaults (see `host-sim/src/import/onnx/mod.rs`).
+    #[arg(long, value_name = "FILE")]
+    pub onnx: Option<PathBuf>,
+    /// With --onnx: the robot (a folder of `robots/`).
+    #[arg(long, requires = "onnx")]
+    pub robot: Option<String>,
+    /// With --onnx: the observation layout preset, `legged-gym` or `victim`.
+    #[arg(long, requires = "onnx")]
+    pub layout: Option<String>,
+}
+
+/// An ONNX import's spec: everything optional, each overriding a default.
+#[derive(Clone, Debug, Default, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct OnnxSpec {
+    /// Robot name.
+    pub robot: Option<String>,
+    /// A preset name or the sources.
+    pub layout: Option<LayoutSpec>,
+    /// The normaliser, for a graph without one.
+    pub normaliser: Option<NormaliserSpec>,
+    /// The action map.
+    #[serde(default)]
+    pub action: ActionSpec,
+}
+
+impl OnnxSpec {
+    /// Reads and parses `path`.
+    pub fn read(path: &Path) -> Result<Self, ImportError> {
+        let text = crate::image_io::read_text(path)
+            .map_err(|e| ImportError::Io { path: path.to_path_buf(), message: e.to_string() })?;
+        toml::from_str(&text)
+            .map_err(|e| ImportError::Spec { path: path.to_path_buf(), message: e.to_string() })
+    }
+}
+
+/// The layout presets' names.
+pub const PRESETS: [&str; 2] = ["legged-gym", "victim"];
+
+/// legged_gym's action scale (`control.action_scale`), Isaac Lab's velocity tasks' too.
+pub const LEGGED_GYM_ACTION_SCALE: f32 = 0.5;
+
+/// legged_gym's 48-value actor input with its default `obs_scales` and `commands_scale`, the
+/// command 1 m/s forward.
+pub fn legged_gym_layout() -> Layout {
+    use SourceKind::*;
+    let s = |kind, scale| Source { kind, scale, offset: 0.0 };
+    Layout::new(&[
+        s(LinVel, 2.0),
+        s(AngVel, 0.25),
+        s(UpAxis, -1.0),
+        s(Command(1.0), 2.0),
+        s(Command(0.0), 2.0),
+        s(Command(0.0), 0.25),
+        s(JointPosRelative, 1.0),
+        s(JointVel, 0.05),
+        s(LastAction, 1.0),
+    ])
+    .unwrap_or_else(|e| unreachable!("the legged-gym layout is valid: {e}"))
+}
+
+fn preset(name: &str) -> Result<Layout, ImportError> {
+    match name {
+        "legged-gym" | "legged_gym" => Ok(legged_gym_layout()),
+        "victim" => Ok(Layout::victim()),
+        other => Err(ImportError::Layout(format!(
+            "unknown layout preset {other:?} (presets: {})",
+            PRESETS.join(", ")
+        ))),
+    }
+}
+
+/// One of a flag and a spec's value: either, or both when equal.
+fn either<T: PartialEq + std::fmt::Debug>(
+    what: &str,
+    flag: Option<T>,
+    spec: Option<T>,
+) -> Result<Option<T>, OnnxError> {
+    match (flag, spec) {
+        (Some(f), Some(s)) if f != s => {
+            Err(OnnxError::Options(format!("--{what} {f:?} and the spec's {what} {s:?} disagree")))
+        }
+        (f, s) => Ok(f.or(s)),
+    }
+}
+
+/// `n` values: given (a number, a list, or a graph constant's name) or `default`.
+fn values(
+    net: &graph::Network,
+    what: &str,
+    given: Option<&Values>,
+    n: usize,
+    default: &[f32],
+) -> Result<Vec<f32>, ImportError> {
+    let v = match given {
+        None => default.to_vec(),
+        Some(Values::Scalar(v)) => vec![*v; n],
+        Some(Values::List(v)) => v.clone(),
+        Some(Values::Tensor(name)) => {
+            let c = net.constants.get(name).ok_or_else(|| {
+                let mut names: Vec<&str> = net.constants.keys().map(String::as_str).collect();
+                names.sort_unstable();
+                ImportError::MissingTensor { name: name.clone(), available: names.join(", ") }
+            })?;
+            c.values.clone()
+        }
+    };
+    if v.len() != n {
+        return Err(ImportError::Length { what: what.into(), got: v.len(), expected: n });
+    }
+    if let Some(index) = v.iter().position(|x| !x.is_finite()) {
+        return Err(ImportError::NonFinite { name: what.into(), index });
+    }
+    Ok(v)
+}
+
+/// Decodes an ONNX file's bytes and reads its graph; initializers in external files are read
+/// from the folder of `path`.
+pub fn read_network(bytes: &[u8], path: &Path) -> Result<graph::Network, OnnxError> {
+    let model = proto::ModelProto::decode(bytes)
+        .map_err(|e| OnnxError::Decode { path: path.to_path_buf(), message: e.to_string() })?;
+    let mut graph = model.graph.ok_or_else(|| OnnxError::Decode {
+        path: path.to_path_buf(),
+        message: "no graph in the model".into(),
+    })?;
+    load_external(&mut graph, path.parent().unwrap_or(Path::new(".")))?;
+    graph::read(&graph)
+}
+
+/// Reads each initializer kept in an external file (ONNX's external data: `location`, a
+/// relative path without `..`, and `offset` and `length` in bytes) into its `raw_data`.
+fn load_external(graph: &mut proto::GraphProto, dir: &Path) -> Result<(), OnnxError> {
+    let mut files: std::collections::HashMap<String, Vec<u8>> = std::collections::HashMap::new();
+    for t in graph.initializer.iter_mut().filter(|t| t.data_location == 1) {
+        let bad = |why: String| OnnxError::Tensor { name: format!("initializer {:?}", t.name), why };
+        let get = |key: &str| t.external_data.iter().find(|e| e.key == key).map(|e| e.value.as_str());
+        let location = get("location").ok_or_else(|| bad("external data without a location".into()))?;
+        let rel = Path::new(location);
+        if rel.is_absolute() || rel.components().any(|c| !matches!(c, std::path::Component::Normal(_))) {
+            return Err(bad(format!("external data location {location:?}: a file beside the model is read")));
+        }
+        let number = |key: &str| -> Result<Option<usize>, OnnxError> {
+            get(key)
+                .map(|v| v.parse::<usize>().map_err(|_| bad(format!("external data {key} {v:?}"))))
+                .transpose()
+        };
+        let (offset, length) = (number("offset")?.unwrap_or(0), number("length")?);
+        if !files.contains_key(location) {
+            let file = dir.join(rel);
+            let data = crate::image_io::read_input(&file, crate::image_io::MAX_DATA_BYTES)
+                .map_err(|e| bad(format!("its external data {}: {e}", file.display())))?;
+            files.insert(location.to_string(), data);
+        }
+        let data = &files[location];
+        let end = match length {
+            Some(n) => offset.checked_add(n),
+            None => Some(data.len()),
+        };
+        let slice = end.and_then(|end| data.get(offset..end)).ok_or_else(|| {
+            bad(format!("external data bytes {offset}..{end:?} of a {}-byte file {location:?}", data.len()))
+        })?;
+        t.raw_data = slice.to_vec();
+        t.data_location = 0;
+        t.external_data.clear();
+    }
+    Ok(())
+}
+
+/// Reads, checks and encodes the ONNX policy at `onnx`, with the flags and an optional spec.
+pub fn build(onnx: &Path, args: &OnnxArgs, spec_path: Option<&Path>) -> Result<Imported, ImportError> {
+    let spec = spec_path.map(OnnxSpec::read).transpose()?.unwrap_or_default();
+    let raw = crate::image_io::read_input(onnx, crate::image_io::MAX_DATA_BYTES)
+        .map_err(|e| ImportError::Io { path: onnx.to_path_buf(), message: e.to_string() })?;
+    let net = read_network(&raw, onnx)?;
+
+    let robot_name = either("robot", args.robot.clone(), spec.robot.clone())?
+        .ok_or_else(|| OnnxError::Options("the robot: --robot NAME (or `robot` in the spec)".into()))?;
+    let robot = crate::robots::load_named(&robot_name).map_err(|e| ImportError::Robot(e.to_string()))?;
+    let flag_layout = args.layout.clone().map(LayoutSpec::Preset);
+    let layout_spec = match (flag_layout, spec.layout.clone()) {
+        (Some(f), Some(s)) if f != s => {
+            return Err(OnnxError::Options("--layout and the spec's layout disagree: give one".into()).into())
+        }
+        (f, s) => f.or(s).ok_or_else(|| {
+            OnnxError::Options(format!(
+                "the observation layout: --layout {} (or `layout` in the spec)",
+                PRESETS.join(" or --layout ")
+            ))
+        })?,
+    };
+    let legged_gym = matches!(&layout_spec, LayoutSpec::Preset(p) if p == "legged-gym" || p == "legged_gym");
+    let layout = match &layout_spec {
+        LayoutSpec::Preset(p) => preset(p)?,
+        sources @ LayoutSpec::Sources(_) => ImportSpec {
+            robot: robot.name.clone(),
+            weights: PathBuf::new(),
+            layers: Vec::new(),
+            normaliser: None,
+            action: ActionSpec::default(),
+            layout: sources.clone(),
+        }
+        .layout()?,
+    };
+
+    let shape = Shape::new(&net.layers).map_err(|e| match e {
+        ShapeError::Activation(k) => {
+            ImportError::Network(format!("layer {k}: activation {:?} out of range", net.layers[k].activation))
+        }
+        ShapeError::LayerCount(n) => {
+            ImportError::Network(format!("{n} layers: 1 to {} are run", firmware::shaped::MAX_LAYERS))
+        }
+        ShapeError::Width(k) => {
+            ImportError::Network(format!("layer {k}: widths 1 to {} are run", firmware::shaped::MAX_WIDTH))
+        }
+        other => ImportError::Network(format!("{other:?}")),
+    })?;
+    if layout.width() != shape.inputs() {
+        return Err(ImportError::LayoutWidth { layout: layout.width(), inputs: shape.inputs() });
+    }
+    let (i, o) = (shape.inputs(), shape.outputs());
+    let (mean, var) =
+        match (&net.normaliser, &spec.normaliser) {
+            (Some(_), Some(_)) => return Err(OnnxError::Options(
+                "the graph has a normaliser (Sub/Div before the first layer); the spec's [normaliser] would \
+                 apply a second one: leave it out"
+                    .into(),
+            )
+            .into()),
+            (Some((m, v)), None) => (m.clone(), v.clone()),
+            (None, n) => (
+                values(&net, "normaliser.mean", n.as_ref().map(|n| &n.mean), i, &vec![0.0; i])?,
+                values(&net, "normaliser.var", n.as_ref().map(|n| &n.var), i, &vec![1.0; i])?,
+            ),
+        };
+    let a = &spec.action;
+    let scale_default = if legged_gym { LEGGED_GYM_ACTION_SCALE } else { robot.action_scale };
+    let offset = values(&net, "action.offset", a.offset.as_ref(), o, &robot.nominal_joint_angles)?;
+    let scale = values(&net, "action.scale", a.scale.as_ref(), o, &vec![scale_default; o])?;
+    let std = values(&net, "action.std", a.std.as_ref(), o, &vec![0.0; o])?;
+    let parts = ShapedParts {
+        shape,
+        layout,
+        obs_mean: &mean,
+        obs_var: &var,
+        out_offset: &offset,
+        out_scale: &scale,
+        out_std: &std,
+        params: &net.params,
+    };
+    let id = crate::ppo::export::robot_id(&robot.name);
+    let (bytes, format) = super::encode(id, &parts)?;
+    Ok(Imported { bytes, format, shape, layout, robot: robot.name })
+}
