@@ -2,7 +2,7 @@
 """Writes the ONNX fixtures of `host-sim import --onnx` (issue 35) and onnxruntime's actions
 for them, so that the Rust test (host-sim/tests/import_onnx.rs) needs no Python.
 
-    pip install torch onnx onnxruntime onnxscript numpy
+    pip install torch onnx onnxruntime onnxscript numpy rsl-rl-lib==6.1.0
     python3 scripts/make_onnx_fixture.py [OUT_DIR]      # default tests/fixtures/onnx
 
 Three models, 48 inputs (legged_gym's / Isaac Lab's velocity-task actor input) and 12 outputs:
@@ -18,13 +18,20 @@ Three models, 48 inputs (legged_gym's / Isaac Lab's velocity-task actor input) a
 - isaac_lab_anymal_opset11.onnx: the same module through the same call with `dynamo=False`,
   the TorchScript exporter that call ran before torch 2.9 (opset 11; what deployed Isaac Lab
   policies of that time hold).
+- rsl_rl_6.1.0.onnx: an actor of the rsl_rl release `pip install rsl-rl-lib` gives (6.1.0:
+  `MLPModel`, 48 -> 64 -> 32 -> 12 ELU, empirical normaliser fed some data, Gaussian
+  distribution) exported by rsl_rl's own `OnPolicyRunner.export_policy_to_onnx` code path
+  (`model.as_onnx()`, then `torch.onnx.export(..., opset_version=18, input_names,
+  output_names)`), the weights in rsl_rl_6.1.0.onnx.data.
 - ops.onnx: the other supported forms, made with the `onnx` package's helper API (torch does
   not write them from an nn.Module this small): a dynamic batch dimension, a Mul-and-Sub
   normaliser, a Constant node, MatMul + Add, Relu, LeakyRelu (alpha 0.2), Tanh, Identity.
 
 reference.json holds, per model, observations (float32, as the training framework feeds the
 network: layout order, before the normaliser) and onnxruntime's outputs for them (CPU
-execution provider), with the versions that made them. Weights are random (fixed seeds): the
+execution provider), with the versions that made them. The torch.export exporter's files embed
+the Python stack of each node (file and line), so they change with this script's lines; their
+weights and onnxruntime's actions do not. Weights are random (fixed seeds): the
 fixtures are for the numerical path; a random network cannot walk.
 """
 import json
@@ -87,6 +94,33 @@ def isaac_lab_actor():
     return OnnxPolicyExporter(torch.nn.Sequential(*layers), EmpiricalNormalization(IN)).eval()
 
 
+def rsl_rl_model(path):
+    """rsl_rl 6.1.0's MLPModel, exported as OnPolicyRunner.export_policy_to_onnx does."""
+    import rsl_rl
+    from importlib.metadata import version
+    from rsl_rl.models import MLPModel
+    from tensordict import TensorDict
+
+    assert version("rsl-rl-lib") == "6.1.0", f"rsl-rl-lib {version('rsl-rl-lib')}: the fixture is of 6.1.0"
+    torch.manual_seed(61)
+    obs = TensorDict({"policy": torch.zeros(4, IN)}, batch_size=[4])
+    model = MLPModel(obs, {"actor": ["policy"]}, "actor", OUT, hidden_dims=[64, 32], activation="elu",
+                     obs_normalization=True,
+                     distribution_cfg={"class_name": "GaussianDistribution", "init_std": 0.8})
+    model.train()
+    g = torch.Generator().manual_seed(62)
+    for _ in range(5):
+        model.obs_normalizer.update(torch.randn(256, IN, generator=g) * torch.linspace(0.2, 3.0, IN)
+                                    + torch.linspace(-1.0, 1.0, IN))
+    model.eval()
+    onnx_model = model.as_onnx()
+    onnx_model.to("cpu")
+    onnx_model.eval()
+    torch.onnx.export(onnx_model, onnx_model.get_dummy_inputs(), str(path), export_params=True, opset_version=18,
+                      verbose=False, input_names=onnx_model.input_names, output_names=onnx_model.output_names)
+    return onnx_model
+
+
 def ops_model(path):
     rng = np.random.default_rng(35)
     f32 = lambda a: np.asarray(a, dtype=np.float32)
@@ -144,21 +178,24 @@ def main():
     policy = isaac_lab_actor()
     policy.export(out / "isaac_lab_anymal.onnx")
     policy.export(out / "isaac_lab_anymal_opset11.onnx", dynamo=False)
+    rsl = rsl_rl_model(out / "rsl_rl_6.1.0.onnx")
     ops_model(out / "ops.onnx")
     doc = {
         "made_by": "scripts/make_onnx_fixture.py",
-        "versions": {"torch": torch.__version__, "onnx": onnx.__version__, "onnxruntime": ort.__version__},
+        "versions": {"torch": torch.__version__, "onnx": onnx.__version__, "onnxruntime": ort.__version__,
+                     "rsl-rl-lib": __import__("importlib.metadata").metadata.version("rsl-rl-lib")},
         "note": "obs: float32 network inputs (layout order, before the normaliser); "
                 "actions: onnxruntime's outputs (CPUExecutionProvider), float32",
         "models": {},
     }
-    for k, (name, batched) in enumerate([("isaac_lab_anymal.onnx", False), ("isaac_lab_anymal_opset11.onnx", False),
-                                          ("ops.onnx", True)]):
+    models = [("isaac_lab_anymal.onnx", False), ("isaac_lab_anymal_opset11.onnx", False), ("ops.onnx", True),
+              ("rsl_rl_6.1.0.onnx", False)]
+    for k, (name, batched) in enumerate(models):
         obs = observations(100 + k)
         actions = ort_actions(out / name, obs, batched)
-        if name.startswith("isaac_lab"):
+        if name != "ops.onnx":
             with torch.no_grad():
-                torch_actions = policy(torch.from_numpy(obs)).numpy()
+                torch_actions = (rsl if name.startswith("rsl_rl") else policy)(torch.from_numpy(obs)).numpy()
             print(f"{name}: onnxruntime against torch, largest difference {np.abs(actions - torch_actions).max():.2e}")
         m = onnx.load(str(out / name))
         doc["models"][name] = {
@@ -168,7 +205,7 @@ def main():
             "actions": [[float(v) for v in row] for row in actions.astype(np.float32)],
         }
     (out / "reference.json").write_text(json.dumps(doc, indent=1) + "\n")
-    print(f"wrote {out}/isaac_lab_anymal.onnx, isaac_lab_anymal_opset11.onnx, ops.onnx and reference.json")
+    print(f"wrote {out}/: " + ", ".join(name for name, _ in models) + " and reference.json")
 
 
 if __name__ == "__main__":

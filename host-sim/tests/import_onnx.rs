@@ -1,5 +1,5 @@
-//! `host-sim import --onnx` (issue 35): actors exported the way Isaac Lab exports them
-//! (tests/fixtures/onnx, scripts/make_onnx_fixture.py) import with one command and give
+//! `host-sim import --onnx` (issue 35): actors exported the way Isaac Lab and rsl_rl 6.1.0
+//! export them (tests/fixtures/onnx, scripts/make_onnx_fixture.py) import with one command and give
 //! onnxruntime's committed actions through `host-sim act`; a spec overrides the defaults;
 //! unsupported ops, batch sizes and graphs are refused naming the node and op; malformed
 //! files are clear errors that write nothing. No Python is needed.
@@ -84,8 +84,13 @@ fn import_onnx(model: &Path, out: &Path, extra: &[&str]) -> anyhow::Result<Strin
 }
 
 #[test]
-fn isaac_lab_exports_import_with_one_command_and_give_onnxruntimes_actions() {
-    for model in ["isaac_lab_anymal.onnx", "isaac_lab_anymal_opset11.onnx"] {
+fn isaac_lab_and_rsl_rl_exports_import_with_one_command_and_give_onnxruntimes_actions() {
+    let models = [
+        ("isaac_lab_anymal.onnx", serde_json::json!([48, 128, 128, 128, 12])),
+        ("isaac_lab_anymal_opset11.onnx", serde_json::json!([48, 128, 128, 128, 12])),
+        ("rsl_rl_6.1.0.onnx", serde_json::json!([48, 64, 32, 12])),
+    ];
+    for (model, widths) in models {
         let dir = temp_dir(model);
         let image = dir.join("policy.img");
         let said =
@@ -95,7 +100,7 @@ fn isaac_lab_exports_import_with_one_command_and_give_onnxruntimes_actions() {
         let manifest: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(dir.join("policy.manifest.json")).unwrap())
                 .unwrap();
-        assert_eq!(manifest["widths"], serde_json::json!([48, 128, 128, 128, 12]), "{model}");
+        assert_eq!(manifest["widths"], widths, "{model}");
         assert!(manifest["onnx"].as_str().unwrap().ends_with(model));
         assert!(manifest["command"].as_str().unwrap().contains("--layout legged-gym"));
         // The normaliser is folded into the image's, not dropped.
@@ -106,6 +111,13 @@ fn isaac_lab_exports_import_with_one_command_and_give_onnxruntimes_actions() {
         let worst = act_against_onnxruntime(&dir, &image, model);
         eprintln!("{model}: largest action error against onnxruntime {worst:.3e}");
     }
+}
+
+#[test]
+fn the_legged_gym_preset_is_the_layout_of_the_legged_gym_fixture_spec() {
+    let spec = host_sim::import::spec::ImportSpec::read(&fixtures().join("../legged_gym/policy.import.toml"))
+        .unwrap();
+    assert_eq!(host_sim::import::onnx::legged_gym_layout(), spec.layout().unwrap());
 }
 
 #[test]
