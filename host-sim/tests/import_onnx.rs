@@ -254,6 +254,24 @@ fn an_unsupported_op_is_refused_naming_the_node_and_the_op() {
         });
     });
     assert!(build(&path).unwrap_err().to_string().contains("transA"));
+
+    // A normaliser that multiplies input 5 by -1 (a negative divisor), and one of the wrong width.
+    let path = edited(&dir, "negative.onnx", |m| {
+        let t = m.graph.as_mut().unwrap().initializer.iter_mut().find(|t| t.name == "scale").unwrap();
+        t.raw_data[20..24].copy_from_slice(&(-1.0f32).to_le_bytes());
+    });
+    let err = build(&path).unwrap_err();
+    assert!(matches!(err, ImportError::Onnx(OnnxError::Normaliser { index: 5, .. })), "{err}");
+    let path = edited(&dir, "width.onnx", |m| {
+        let t = m.graph.as_mut().unwrap().initializer.iter_mut().find(|t| t.name == "scale").unwrap();
+        t.dims = vec![1, 47];
+        t.raw_data.truncate(47 * 4);
+    });
+    let err = build(&path).unwrap_err();
+    assert!(
+        matches!(&err, ImportError::Onnx(OnnxError::Unsupported { node, op, .. }) if node == "norm_mul" && op == "Mul"),
+        "{err}"
+    );
 }
 
 #[test]

@@ -175,7 +175,7 @@ pub fn read(graph: &GraphProto) -> Result<Network, OnnxError> {
     }
     let (input, width) = graph_input(graph, &constants)?;
     let mut current = input.name.clone();
-    let mut pre: Vec<(Pre, Constant, String)> = Vec::new();
+    let mut pre: Vec<(Pre, Constant, String, String)> = Vec::new();
     let mut dense: Vec<Dense> = Vec::new();
 
     for (k, node) in graph.node.iter().enumerate() {
@@ -285,7 +285,7 @@ pub fn read(graph: &GraphProto) -> Result<Network, OnnxError> {
                             "Mul" => Pre::Mul,
                             _ => Pre::Div,
                         };
-                        pre.push((step, c, name.clone()));
+                        pre.push((step, c, name.clone(), op.to_string()));
                     }
                     Some(d) if d.activation.is_none() && (op == "Add" || op == "Sub") => {
                         // A bias (MatMul + Add), or a second one.
@@ -428,14 +428,17 @@ fn fold(op: &str, consts: &[(usize, Constant)]) -> Result<Constant, String> {
 
 /// The normaliser `(x - mean) / divisor` of the steps before the first layer, as the image's
 /// mean and variance (`divisor^2 - 1e-8`, computed in f64).
-fn normaliser(pre: &[(Pre, Constant, String)], width: usize) -> Result<(Vec<f32>, Vec<f32>), OnnxError> {
+fn normaliser(
+    pre: &[(Pre, Constant, String, String)],
+    width: usize,
+) -> Result<(Vec<f32>, Vec<f32>), OnnxError> {
     // y = (x - m) / d, from m = 0, d = 1.
     let (mut m, mut d) = (vec![0.0f64; width], vec![1.0f64; width]);
-    for (step, c, node) in pre {
+    for (step, c, node, op) in pre {
         let c = broadcast(c, width).map_err(|why| OnnxError::Unsupported {
             node: node.clone(),
-            op: "normaliser".into(),
-            why: format!("constant of {why}"),
+            op: op.clone(),
+            why: format!("a normaliser constant of {why}"),
         })?;
         for i in 0..width {
             let v = f64::from(c[i]);
