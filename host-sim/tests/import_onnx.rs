@@ -131,6 +131,58 @@ fn matmul_add_mul_sub_tanh_relu_leaky_relu_identity_and_a_dynamic_batch_import()
 }
 
 #[test]
+fn a_joint_order_reorders_the_joint_inputs_and_the_outputs_into_the_robots() {
+    // Isaac Lab's ANYmal order: by joint type, legs LF, LH, RF, RH.
+    let names = [
+        "LF_HAA", "LH_HAA", "RF_HAA", "RH_HAA", "LF_HFE", "LH_HFE", "RF_HFE", "RH_HFE", "LF_KFE", "LH_KFE",
+        "RF_KFE", "RH_KFE",
+    ];
+    let robot = [
+        "LF_HAA", "LF_HFE", "LF_KFE", "RF_HAA", "RF_HFE", "RF_KFE", "LH_HAA", "LH_HFE", "LH_KFE", "RH_HAA",
+        "RH_HFE", "RH_KFE",
+    ];
+    let perm: Vec<usize> = names.iter().map(|n| robot.iter().position(|r| r == n).unwrap()).collect();
+    let dir = temp_dir("joint-order");
+    let image = dir.join("policy.img");
+    let order = names.join(",");
+    import_onnx(
+        &fixtures().join("isaac_lab_anymal.onnx"),
+        &image,
+        &["--robot", "anymal", "--layout", "legged-gym", "--joint-order", &order],
+    )
+    .unwrap_or_else(|e| panic!("{e:#}"));
+    // The policy's inputs, its joint blocks (12.., 24.., 36..) moved into the robot's order;
+    // the image's action j is the policy's output i where perm[i] = j.
+    let doc = reference();
+    let case = &doc["models"]["isaac_lab_anymal.onnx"];
+    let (obs, want) = (rows(&case["obs"]), rows(&case["actions"]));
+    let bytes = ImageBytes::read(&image).unwrap();
+    let parts = firmware::shaped_image::parse(bytes.bytes()).unwrap().parts;
+    let policy = firmware::imported::ImportedPolicy::new(&parts).unwrap();
+    let mut work = firmware::shaped::Workspace::new();
+    for (x, a) in obs.iter().zip(&want) {
+        let mut y: Vec<f32> = x.iter().map(|v| *v as f32).collect();
+        for start in [12, 24, 36] {
+            for (i, p) in perm.iter().enumerate() {
+                y[start + p] = x[start + i] as f32;
+            }
+        }
+        let got = policy.act_layout(&y, &mut work).unwrap();
+        for (i, p) in perm.iter().enumerate() {
+            let (g, w) = (f64::from(got.0[*p]), a[i]);
+            assert!((g - w).abs() <= 1e-5 + 1e-5 * w.abs(), "policy joint {i} (robot {p}): {g} against {w}");
+        }
+    }
+    let err = import_onnx(
+        &fixtures().join("isaac_lab_anymal.onnx"),
+        &dir.join("x.img"),
+        &["--robot", "anymal", "--layout", "legged-gym", "--joint-order", "LF_HAA,LF_HAA"],
+    )
+    .unwrap_err();
+    assert!(format!("{err:#}").contains("2 names, the robot has 12 joints"), "{err:#}");
+}
+
+#[test]
 fn a_spec_overrides_the_defaults_and_disagreeing_flags_are_refused() {
     let dir = temp_dir("spec");
     let spec = dir.join("overrides.toml");
@@ -193,8 +245,12 @@ fn edited(dir: &Path, name: &str, edit: impl FnOnce(&mut ModelProto)) -> PathBuf
 }
 
 fn build(path: &Path) -> Result<host_sim::import::Imported, ImportError> {
-    let args =
-        OnnxArgs { onnx: Some(path.into()), robot: Some("anymal".into()), layout: Some("legged-gym".into()) };
+    let args = OnnxArgs {
+        onnx: Some(path.into()),
+        robot: Some("anymal".into()),
+        layout: Some("legged-gym".into()),
+        joint_order: None,
+    };
     host_sim::import::onnx::build(path, &args, None)
 }
 

@@ -391,6 +391,9 @@ impl ImportOptions {
                 c += &format!(" --{flag} {v}");
             }
         }
+        if let Some(order) = &self.onnx.joint_order {
+            c += &format!(" --joint-order {}", order.join(","));
+        }
         c + &format!(" --out {}", self.out.display())
     }
 

@@ -12,6 +12,7 @@
 //! ```toml
 //! robot = "anymal"                 # or --robot
 //! layout = "legged-gym"            # or --layout; or [[layout]] sources as in an import spec
+//! joint_order = ["LF_HAA", ...]    # or --joint-order: the policy's (default: the robot's)
 //! [action]                         # target = offset + scale * action (rad)
 //! offset = [0.0, 0.4, -0.6, ...]   # default: the robot's nominal pose
 //! scale = 0.5                      # default: 0.5 with legged-gym, else the robot's
@@ -20,6 +21,12 @@
 //! mean = [...]
 //! var = [...]
 //! ```
+//!
+//! `joint_order` (or `--joint-order`) names the robot's joints in the policy's order (Isaac
+//! Lab orders ANYmal's by joint type: `LF_HAA, LH_HAA, RF_HAA, RH_HAA, LF_HFE, ...`; print
+//! the articulation's `joint_names` to check); the first layer's columns of each joint source
+//! (`joint_pos`, `joint_pos_relative`, `joint_vel`, `last_action`), their normaliser and the
+//! last layer's rows are then reordered into the robot's order, in which `[action]` is given.
 //!
 //! Values are numbers, lists, or names of the graph's float initializers. The layout presets
 //! are `legged-gym` (legged_gym's and Isaac Lab's 48-value velocity-task actor input: linear
@@ -101,6 +108,10 @@ pub struct OnnxArgs {
     /// With --onnx: the observation layout preset, `legged-gym` or `victim`.
     #[arg(long, requires = "onnx")]
     pub layout: Option<String>,
+    /// With --onnx: the policy's joint order, as the robot's joint names, comma-separated
+    /// (Isaac Lab's ANYmal: LF_HAA,LH_HAA,RF_HAA,RH_HAA,LF_HFE,...); default the robot's order.
+    #[arg(long, requires = "onnx", value_delimiter = ',', value_name = "NAMES")]
+    pub joint_order: Option<Vec<String>>,
 }
 
 /// An ONNX import's spec: everything optional, each overriding a default.
@@ -113,9 +124,11 @@ pub struct OnnxSpec {
     pub layout: Option<LayoutSpec>,
     /// The normaliser, for a graph without one.
     pub normaliser: Option<NormaliserSpec>,
-    /// The action map.
+    /// The action map (in the robot's joint order).
     #[serde(default)]
     pub action: ActionSpec,
+    /// The policy's joint order, as the robot's joint names.
+    pub joint_order: Option<Vec<String>>,
 }
 
 impl OnnxSpec {
@@ -296,6 +309,17 @@ pub fn build(onnx: &Path, args: &OnnxArgs, spec_path: Option<&Path>) -> Result<I
         .layout()?,
     };
 
+    let mut net = net;
+    if let Some(order) = either("joint-order", args.joint_order.clone(), spec.joint_order.clone())? {
+        let perm = joint_permutation(&order, &robot.joints)?;
+        if net.layers.first().map(|l| usize::from(l.inputs)) != Some(layout.width()) {
+            return Err(ImportError::LayoutWidth {
+                layout: layout.width(),
+                inputs: usize::from(net.layers[0].inputs),
+            });
+        }
+        permute_joints(&mut net, &layout, &perm)?;
+    }
     let shape = Shape::new(&net.layers).map_err(|e| match e {
         ShapeError::Activation(k) => {
             ImportError::Network(format!("layer {k}: activation {:?} out of range", net.layers[k].activation))
@@ -344,4 +368,80 @@ pub fn build(onnx: &Path, args: &OnnxArgs, spec_path: Option<&Path>) -> Result<I
     let id = crate::ppo::export::robot_id(&robot.name);
     let (bytes, format) = super::encode(id, &parts)?;
     Ok(Imported { bytes, format, shape, layout, robot: robot.name })
+}
+
+/// `perm[i]`: the robot's index of the policy's joint `i`.
+fn joint_permutation(order: &[String], joints: &[String]) -> Result<Vec<usize>, OnnxError> {
+    let bad = |why: String| {
+        OnnxError::Options(format!("joint order: {why} (the robot's joints: {})", joints.join(", ")))
+    };
+    if order.len() != joints.len() {
+        return Err(bad(format!("{} names, the robot has {} joints", order.len(), joints.len())));
+    }
+    let mut perm = Vec::with_capacity(order.len());
+    for name in order {
+        let j = joints.iter().position(|n| n == name).ok_or_else(|| bad(format!("no joint {name:?}")))?;
+        if perm.contains(&j) {
+            return Err(bad(format!("{name:?} twice")));
+        }
+        perm.push(j);
+    }
+    Ok(perm)
+}
+
+/// Rewrites a network whose joint values (inputs of the layout's joint sources, and the
+/// outputs) are in the policy's joint order into one in the robot's: the first layer's
+/// columns and the normaliser of each joint source, and the last layer's rows.
+fn permute_joints(net: &mut graph::Network, layout: &Layout, perm: &[usize]) -> Result<(), OnnxError> {
+    let n = perm.len();
+    let (first, last) = (net.layers[0], net.layers[net.layers.len() - 1]);
+    let (i0, o0) = (usize::from(first.inputs), usize::from(first.outputs));
+    if usize::from(last.outputs) != n {
+        return Err(OnnxError::Options(format!(
+            "joint order: the network has {} outputs, not {n}",
+            last.outputs
+        )));
+    }
+    // Columns: policy column start + i is robot column start + perm[i].
+    let mut col: Vec<usize> = (0..i0).collect();
+    let mut start = 0;
+    for src in layout.sources() {
+        let w = src.kind.width();
+        if w == n
+            && matches!(
+                src.kind,
+                SourceKind::JointPos
+                    | SourceKind::JointPosRelative
+                    | SourceKind::JointVel
+                    | SourceKind::LastAction
+            )
+        {
+            for (i, p) in perm.iter().enumerate() {
+                col[start + i] = start + p;
+            }
+        }
+        start += w;
+    }
+    let w0: Vec<f32> = net.params[..i0 * o0].to_vec();
+    for o in 0..o0 {
+        for (k, c) in col.iter().enumerate() {
+            net.params[o * i0 + c] = w0[o * i0 + k];
+        }
+    }
+    if let Some((mean, var)) = &mut net.normaliser {
+        let (m0, v0) = (mean.clone(), var.clone());
+        for (k, c) in col.iter().enumerate() {
+            mean[*c] = m0[k];
+            var[*c] = v0[k];
+        }
+    }
+    // Rows of the last layer: policy output i is robot joint perm[i].
+    let li = usize::from(last.inputs);
+    let at: usize = net.layers[..net.layers.len() - 1].iter().map(|l| l.param_len()).sum();
+    let old: Vec<f32> = net.params[at..at + last.param_len()].to_vec();
+    for (i, p) in perm.iter().enumerate() {
+        net.params[at + p * li..at + (p + 1) * li].copy_from_slice(&old[i * li..(i + 1) * li]);
+        net.params[at + n * li + p] = old[n * li + i];
+    }
+    Ok(())
 }
