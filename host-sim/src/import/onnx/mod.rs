@@ -278,7 +278,7 @@ pub fn build(onnx: &Path, args: &OnnxArgs, spec_path: Option<&Path>) -> Result<I
     let spec = spec_path.map(OnnxSpec::read).transpose()?.unwrap_or_default();
     let raw = crate::image_io::read_input(onnx, crate::image_io::MAX_DATA_BYTES)
         .map_err(|e| ImportError::Io { path: onnx.to_path_buf(), message: e.to_string() })?;
-    let net = read_network(&raw, onnx)?;
+    let mut net = read_network(&raw, onnx)?;
 
     let robot_name = either("robot", args.robot.clone(), spec.robot.clone())?
         .ok_or_else(|| OnnxError::Options("the robot: --robot NAME (or `robot` in the spec)".into()))?;
@@ -309,7 +309,6 @@ pub fn build(onnx: &Path, args: &OnnxArgs, spec_path: Option<&Path>) -> Result<I
         .layout()?,
     };
 
-    let mut net = net;
     if let Some(order) = either("joint-order", args.joint_order.clone(), spec.joint_order.clone())? {
         let perm = joint_permutation(&order, &robot.joints)?;
         if net.layers.first().map(|l| usize::from(l.inputs)) != Some(layout.width()) {
