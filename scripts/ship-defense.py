@@ -6,7 +6,8 @@ training/defense-control/{defended.img,curve.csv,manifest.json}, or, with --sa-p
 run into training/defense-sa-ppo/{defended.img,checkpoint.bin,curve.csv,manifest.json}, where
 `reproduce` reads them. The manifest is the trainer's own plus where it lives and how it was
 actually run (a key the shipped part sets is not taken from the trainer's).
-Usage: scripts/ship-defense.py [--control|--sa-ppo] ROBOT TRAIN_DIR "HOW IT WAS ACTUALLY RUN"
+Usage: scripts/ship-defense.py [--control|--sa-ppo] ROBOT TRAIN_DIR "HOW IT WAS ACTUALLY RUN" [CODE_COMMIT]
+CODE_COMMIT: the commit the trainer was built from (default: this checkout's HEAD).
 """
 import json
 import pathlib
@@ -17,13 +18,17 @@ import sys
 args = sys.argv[1:]
 control = args[:1] == ["--control"]
 sappo = args[:1] == ["--sa-ppo"]
-robot, train_dir, how = (args[1:] if control or sappo else args)
+rest = args[1:] if control or sappo else args
+if len(rest) not in (3, 4):
+    sys.exit(__doc__)
+robot, train_dir, how = rest[:3]
 train_dir = pathlib.Path(train_dir)
 root = pathlib.Path(__file__).resolve().parent.parent
 dest = root / "robots" / robot
 manifest = json.loads((train_dir / "manifest.json").read_text())
-commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True,
-                        text=True, check=True).stdout.strip()
+commit = rest[3] if len(rest) == 4 else subprocess.run(
+    ["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True, check=True
+).stdout.strip()
 if control:
     out = dest / "training" / "defense-control"
     out.mkdir(parents=True, exist_ok=True)
