@@ -257,3 +257,43 @@ fn spec_paths_are_checked_like_flags_and_special_files_refused() {
     assert!(!dir.join("x.json").exists() && !dir.parent().unwrap().join("x.json").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A fault whose window no run from a start reaches (a random policy falls within tens of
+/// ticks, and the window counts from each restart) is a spec error naming the fault, the
+/// window and the restarts, not "0 of N episodes entered safe mode" (issue 35); the same
+/// fault early enough is judged.
+#[test]
+fn a_fault_that_never_fired_is_a_spec_error_naming_it() {
+    use firmware::demo::random_victim;
+    use firmware::image::RobotId;
+    use firmware::policy::VictimBody;
+    use firmware::rng::FirmwareRng;
+    use host_sim::params::Params;
+
+    let dir = temp_dir("never-fired");
+    let mut v = Params::<VictimBody>::zeroed();
+    random_victim(v.get_mut(), &mut FirmwareRng::seed_from_u64(5));
+    // Wide joint targets: the robot flails and falls within a few dozen ticks.
+    v.get_mut().out_scale = [2.0; 12];
+    let image = dir.join("random.img");
+    host_sim::image_io::write_image(&image, RobotId::Anymal, v.get()).unwrap_or_else(|e| panic!("{e}"));
+    let gate = |from_tick: u32| {
+        let path = dir.join(format!("late-{from_tick}.toml"));
+        let text = format!(
+            "robot = \"anymal\"\npolicy = \"random.img\"\nseed = 3\nepisodes = 2\ncontrol_steps = 300\n\n\
+             [[fault]]\nkind = \"nan-burst\"\nfrom_tick = {from_tick}\nticks = 2\nexpect = \"safe-mode\"\n"
+        );
+        std::fs::write(&path, text).unwrap_or_else(|e| panic!("{e}"));
+        check(&[s(&path)])
+    };
+    let late = gate(250);
+    assert_eq!(late.status.code(), Some(2), "{}", text(&late));
+    let err = String::from_utf8_lossy(&late.stderr);
+    for needed in ["fault.nan-burst", "never fired in episode", "control ticks 250..252", "restarted"] {
+        assert!(err.contains(needed), "missing {needed:?}: {err}");
+    }
+    let early = gate(1);
+    assert!(!text(&early).contains("never fired"), "{}", text(&early));
+    assert!(matches!(early.status.code(), Some(0 | 1)), "{}", text(&early));
+    let _ = std::fs::remove_dir_all(&dir);
+}

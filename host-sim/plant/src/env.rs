@@ -145,6 +145,12 @@ impl RobotEnv {
         self.truth
     }
 
+    /// Frames the sensors have read inside their fault's window since this environment was
+    /// made (`None` without a fault; see [`SensorChannel::faulted_frames`]).
+    pub fn faulted_frames(&self) -> Option<u64> {
+        self.sensors.faulted_frames()
+    }
+
     /// The sensor model in use (`robot.toml` `[sensors]`).
     pub fn sensor_model(&self) -> &SensorModel {
         self.sensors.model()

@@ -78,6 +78,11 @@ pub struct EpisodeSummary {
     /// FNV-1a over every step's observation, action and torques (f32 bit patterns, in that
     /// order, step by step).
     pub trace_digest: u64,
+    /// Physics steps whose sensor frame fell inside the injected fault's window, over every
+    /// restart (`None` without a fault; `Some(0)`: the fault never fired, e.g. every run from
+    /// a start fell before the window). Absent from the JSON without a fault.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub faulted_frames: Option<u64>,
 }
 
 impl EpisodeSummary {
@@ -137,6 +142,7 @@ pub fn run_episode_with<B: ControllerBackend>(
     start: &InitialState,
     config: &EpisodeConfig,
 ) -> Result<EpisodeResult, EpisodeError<B::Error>> {
+    let faulted_before = env.faulted_frames();
     let mut obs = restart(env, backend, start)?;
     let mut acc = Accumulator::default();
     let mut records = Vec::new();
@@ -173,7 +179,8 @@ pub fn run_episode_with<B: ControllerBackend>(
             in_safe_mode = false;
         }
     }
-    Ok(EpisodeResult { summary: acc.summary(), records })
+    let faulted_frames = env.faulted_frames().map(|n| n - faulted_before.unwrap_or(0));
+    Ok(EpisodeResult { summary: EpisodeSummary { faulted_frames, ..acc.summary() }, records })
 }
 
 /// Puts robot, controller and attack back at the episode's start.
@@ -223,6 +230,7 @@ impl Accumulator {
             safe_mode_entries: self.safe_mode_entries,
             control_steps: self.steps,
             trace_digest: self.digest.value(),
+            faulted_frames: None,
         }
     }
 }

@@ -343,6 +343,22 @@ struct RowPlan {
     role: Role,
 }
 
+/// Why a fault row says nothing of its fault: the first episode in which the fault never
+/// fired (its window counts from each restart, and every run from a start fell before it),
+/// as a spec error naming the fault, its window and the episode's restarts.
+fn fault_never_fired(p: &RowPlan, episodes: &[EpisodeMetrics], control_steps: u32) -> Option<String> {
+    let fault = p.robot.sensors.fault?;
+    let (k, e) = episodes.iter().enumerate().find(|(_, e)| e.faulted_frames == Some(0))?;
+    let falls = (e.fall_rate_pct * f64::from(control_steps) / 100.0).round();
+    Some(format!(
+        "{}: the fault ({}) never fired in episode {k}: the robot fell {falls} times in its {control_steps} \
+         control steps and restarted each time, and the window counts from each restart, so no run \
+         from a start reached it; start the window earlier (fault from_tick) or use a steadier policy",
+        p.name,
+        fault.describe()
+    ))
+}
+
 impl CheckEpisode {
     fn of(r: &crate::episode::EpisodeResult) -> Self {
         Self { metrics: EpisodeMetrics::of(r), trace_digest: r.summary.trace_digest }
@@ -569,6 +585,9 @@ impl<'s> Gate<'s> {
                     timed(losses(&p.name, &clean.episodes, &row.episodes, bounds), row.seconds)
                 }
                 Role::Fault(expect) => {
+                    if let Some(why) = fault_never_fired(p, &row.episodes, self.spec.control_steps) {
+                        bail!(why);
+                    }
                     let found = match expect {
                         Expectation::SafeMode => vec![safe_mode(&p.name, &row.episodes)],
                         Expectation::Performance(b) => losses(&p.name, &clean.episodes, &row.episodes, b),
@@ -789,6 +808,7 @@ mod tests {
             linf: 0.0,
             l2: 0.0,
             safe_mode_entries: 0,
+            faulted_frames: None,
         };
         serde_json::to_value(CheckEpisode { metrics, trace_digest }).unwrap()
     }

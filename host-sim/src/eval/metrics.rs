@@ -33,6 +33,11 @@ pub struct EpisodeMetrics {
     pub l2: f64,
     /// Times the firmware controller entered safe mode.
     pub safe_mode_entries: u32,
+    /// Physics steps read inside the injected sensor fault's window
+    /// ([`EpisodeSummary::faulted_frames`](crate::episode::EpisodeSummary)); `None` without a
+    /// fault, and absent from the JSON then.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub faulted_frames: Option<u64>,
 }
 
 impl EpisodeMetrics {
@@ -49,6 +54,7 @@ impl EpisodeMetrics {
             linf: linf / n,
             l2: l2 / n,
             safe_mode_entries: result.summary.safe_mode_entries,
+            faulted_frames: result.summary.faulted_frames,
         }
     }
 }
@@ -216,6 +222,7 @@ mod tests {
             linf: 0.1,
             l2: 0.3,
             safe_mode_entries: 1,
+            faulted_frames: None,
         };
         let value = serde_json::to_value(e).unwrap();
         let text = serde_json::to_string(&value).unwrap();
@@ -257,6 +264,7 @@ mod tests {
                 safe_mode_entries: 1,
                 control_steps: 4,
                 trace_digest: 0,
+                faulted_frames: None,
             },
             records: vec![record([0.3, -0.4]), record([0.0, 0.1])],
         }
@@ -275,7 +283,15 @@ mod tests {
     }
 
     fn metrics(reward: f64, velocity: f64, fall: f64) -> EpisodeMetrics {
-        EpisodeMetrics { reward, velocity, fall_rate_pct: fall, linf: 0.1, l2: 0.2, safe_mode_entries: 0 }
+        EpisodeMetrics {
+            reward,
+            velocity,
+            fall_rate_pct: fall,
+            linf: 0.1,
+            l2: 0.2,
+            safe_mode_entries: 0,
+            faulted_frames: None,
+        }
     }
 
     #[test]

@@ -166,6 +166,7 @@ mod tests {
                     linf: 0.0,
                     l2: 0.0,
                     safe_mode_entries: 0,
+                    faulted_frames: None,
                 };
                 RowStats::of(p.spec, vec![e, e])
             })

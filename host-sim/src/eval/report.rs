@@ -263,6 +263,7 @@ mod tests {
             linf: 0.1,
             l2: 0.3,
             safe_mode_entries: 0,
+            faulted_frames: None,
         };
         RowStats::of(spec, vec![e(r), e(r + 0.1)])
     }

@@ -193,6 +193,9 @@ pub struct SensorChannel {
     sampled: u64,
     /// The IMU part of the last frame sampled outside an IMU dropout.
     last_imu: ImuReading,
+    /// Frames sampled inside the fault's window since [`SensorChannel::new`] (restarts
+    /// included): whether a fault ever fired.
+    faulted: u64,
 }
 
 /// The IMU's share of a frame.
@@ -214,7 +217,14 @@ impl SensorChannel {
             in_flight: VecDeque::with_capacity(Self::delay(&model) + 1),
             sampled: 0,
             last_imu: ImuReading::default(),
+            faulted: 0,
         }
+    }
+
+    /// Frames sampled inside the fault's window since this channel was made (`None` without
+    /// a fault): an episode whose count did not grow never saw its fault.
+    pub fn faulted_frames(&self) -> Option<u64> {
+        self.model.fault.map(|_| self.faulted)
     }
 
     /// The model in use.
@@ -259,6 +269,7 @@ impl SensorChannel {
         let Some(fault) = self.model.fault else { return frame };
         let (start, end) = fault.window();
         let active = (start..end).contains(&self.sampled);
+        self.faulted += u64::from(active);
         match fault {
             SensorFault::StuckJoint { joint, value, .. } if active => {
                 if let Some(q) = frame.joint_pos.get_mut(joint) {
