@@ -209,6 +209,19 @@ impl Io {
                 }
             }
         }
+        // After the clashes (their messages name the input): what ships, an existing file
+        // under the robots folder, is never an output, whatever the command reads.
+        let shipped = key(&crate::robots::robots_dir());
+        for (e, k) in &keyed {
+            if e.role == Role::Output && e.path.is_file() && k.starts_with(&shipped) {
+                return Err(PathClash(format!(
+                    "{} is a shipped artifact under {}: no command writes over what ships; choose another \
+                     output path",
+                    show(e),
+                    shipped.display()
+                )));
+            }
+        }
         Ok(())
     }
 }

@@ -206,3 +206,16 @@ fn the_documented_command_lines_pass_the_checks() {
         parse(args).check().unwrap_or_else(|e| panic!("{args:?}: {e:#}"));
     }
 }
+
+/// What ships is never an output, even for a command that does not read it (issue 32's
+/// campaign: `run --json robots/anymal/victim.img` with the nominal policy replaced it).
+#[test]
+fn no_output_replaces_a_shipped_artifact() {
+    let root = host_sim::workspace::root();
+    for shipped in
+        ["robots/anymal/victim.img", "robots/aliengo/mask.img", "robots/anymal/training/star_curve.csv"]
+    {
+        let e = refusal(&["run", "--robot", "anymal", "--json", s(&root.join(shipped))]);
+        assert!(e.contains("shipped artifact"), "{shipped}: {e}");
+    }
+}
