@@ -133,6 +133,11 @@ impl<'w> ImportedPolicy<'w> {
         &self.parts
     }
 
+    /// The network, over the image's parameters.
+    pub fn network(&self) -> &ShapedMlp<'w> {
+        &self.net
+    }
+
     /// The nominal pose (rad): the output offset, which relative joint angles are taken from.
     pub fn nominal(&self) -> [f32; NUM_JOINTS] {
         self.nominal
@@ -261,7 +266,15 @@ impl<'w> ImportedControl<'w> {
         &self.policy
     }
 
-    fn observation(&self, s: &NormObs) -> Observation {
+    /// The last action the policy recorded (an input of layouts that read it; zero after
+    /// [`ControlPolicy::reset`]).
+    pub fn last_action(&self) -> &Action {
+        &self.last
+    }
+
+    /// The sensed observation (raw units) of normalised sensor values `s`: `s * obs_std`,
+    /// what [`ControlPolicy::act`] feeds the policy.
+    pub fn observation(&self, s: &NormObs) -> Observation {
         let mut raw = [0.0f32; OBS_DIM];
         for ((r, v), d) in raw.iter_mut().zip(&s.0).zip(&self.obs_std) {
             *r = *v * *d;

@@ -51,9 +51,10 @@ pub enum Activation {
 }
 
 impl Activation {
-    /// The activation of a pre-activation value.
+    /// The activation of a pre-activation value (the forward pass's own evaluation; the
+    /// certified bounds of [`crate::certify`] evaluate it through this too).
     #[inline(always)]
-    fn apply(self, v: f32) -> f32 {
+    pub(crate) fn apply(self, v: f32) -> f32 {
         match self {
             Activation::Identity => v,
             Activation::Relu => {
@@ -274,6 +275,12 @@ impl<'p> ShapedMlp<'p> {
     /// The shape.
     pub fn shape(&self) -> &Shape {
         &self.shape
+    }
+
+    /// The flat parameters (every layer's `w` row-major, then `b`), as checked by
+    /// [`ShapedMlp::new`].
+    pub fn params(&self) -> &'p [f32] {
+        self.params
     }
 
     /// Forward pass: `y` gets the output, `work` every layer's output. `x` and `y` must have
