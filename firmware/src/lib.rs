@@ -14,6 +14,8 @@
 //! - [`pd`], [`safety`], [`controller`]: the PD loop, fail-safe checks and the
 //!   100 Hz / 400 Hz controller with time passed in;
 //! - [`attack`]: the observation attacks; [`rng`]: the seeded generator;
+//! - [`certify`]: certified bounds of the actions and joint targets over a budget box
+//!   (interval bounds and a CROWN-style linear relaxation);
 //! - [`digest`], [`demo`]: output digests and deterministic random networks for parity checks;
 //! - [`link`]: the processor-in-the-loop protocol (frames, messages, the firmware's server).
 //!
@@ -51,6 +53,7 @@
 
 pub mod action;
 pub mod attack;
+pub mod certify;
 pub mod controller;
 pub mod crc32;
 pub mod demo;
