@@ -622,3 +622,81 @@ fn tightness_report() {
         assert!(r[2] <= r[0] && r[2] >= 1.0, "{name}: CROWN {} against IBP {}", r[2], r[0]);
     }
 }
+
+/// The exchange file of `scripts/certify_lirpa_check.py` (the outside cross-check, optional
+/// and not part of the test command): with `STAR_CERTIFY_EXPORT=<path>` set, writes, for a
+/// demo victim and an imported network of each activation, the network (layers, weights,
+/// biases, activations), the network input box of a state and budget, and this crate's IBP,
+/// CROWN-IBP and CROWN output bounds, as JSON. Without the variable it writes nothing.
+#[test]
+fn reference_export() {
+    let Some(path) = std::env::var_os("STAR_CERTIFY_EXPORT") else {
+        return;
+    };
+    fn floats(v: &[f32]) -> String {
+        let items: Vec<String> = v.iter().map(|x| format!("{x:?}")).collect();
+        format!("[{}]", items.join(","))
+    }
+    fn case<P: Certifiable>(name: &str, policy: &P, obs: &Observation, b: &Budget) -> String {
+        let mut work = Box::new(ShapedCertifyWork::new());
+        let net = policy.network().unwrap();
+        let n = net.shape().inputs();
+        let (mut lo, mut hi) = (vec![0.0f32; n], vec![0.0f32; n]);
+        policy.input_box(&policy.normalise(obs), &b.eps, &mut lo, &mut hi).unwrap();
+        let mut layers = Vec::new();
+        let mut at = 0;
+        for l in net.shape().layers() {
+            let (ni, no) = (usize::from(l.inputs), usize::from(l.outputs));
+            let w = &net.params()[at..at + ni * no];
+            let bias = &net.params()[at + ni * no..at + ni * no + no];
+            at += l.param_len();
+            let rows: Vec<String> = w.chunks(ni).map(floats).collect();
+            let (act, param) = match l.activation {
+                Activation::Identity => ("identity", 0.0),
+                Activation::Relu => ("relu", 0.0),
+                Activation::LeakyRelu(s) => ("leaky_relu", s),
+                Activation::Elu(a) => ("elu", a),
+                Activation::Tanh => ("tanh", 0.0),
+            };
+            layers.push(format!(
+                "{{\"act\":\"{act}\",\"param\":{param:?},\"w\":[{}],\"b\":{}}}",
+                rows.join(","),
+                floats(bias)
+            ));
+        }
+        let bounds: Vec<String> = BoundMethod::ALL
+            .iter()
+            .map(|m| {
+                let c = certify(policy, obs, b, *m, &mut *work).unwrap();
+                format!(
+                    "\"{}\":{{\"lo\":{},\"hi\":{}}}",
+                    m.name(),
+                    floats(&c.action_lo.0),
+                    floats(&c.action_hi.0)
+                )
+            })
+            .collect();
+        format!(
+            "{{\"name\":\"{name}\",\"layers\":[{}],\"box_lo\":{},\"box_hi\":{},\"bounds\":{{{}}}}}",
+            layers.join(","),
+            floats(&lo),
+            floats(&hi),
+            bounds.join(",")
+        )
+    }
+    let mut rng = FirmwareRng::seed_from_u64(33);
+    let mut cases = Vec::new();
+    let storage = victim_storage(5);
+    let policy = victim(&storage);
+    for eps in [0.02f32, 0.1] {
+        let obs = random_observation(&mut rng);
+        cases.push(case(&format!("demo victim, eps {eps}"), &policy, &obs, &Budget::normalised(eps)));
+    }
+    for (k, act) in HIDDEN.iter().enumerate() {
+        let net = Imported::random(400 + k as u64, Some(*act));
+        let c = net.control();
+        let obs = random_observation(&mut rng);
+        cases.push(case(&format!("imported {act:?}, eps 0.1"), &c, &obs, &Budget::normalised(0.1)));
+    }
+    std::fs::write(&path, format!("[{}]\n", cases.join(",\n"))).unwrap();
+}
