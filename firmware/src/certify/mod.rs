@@ -3,9 +3,11 @@
 //! budget can produce, for the shipped victims ([`Policy`]) and imported policies
 //! ([`ImportedControl`]), allocation-free and panic-free.
 //!
-//! Two methods ([`BoundMethod`]): interval bound propagation (IBP) and a CROWN-style
+//! Methods ([`BoundMethod`]): interval bound propagation (IBP) and a CROWN-style
 //! backward linear relaxation ([`propagate`] describes both, [`relax`] the activation
-//! lines and why each is sound), over ReLU, LeakyReLU, ELU and tanh layers.
+//! lines and why each is sound), over ReLU, LeakyReLU, ELU and tanh layers. On top of the
+//! bounds: [`deviation`], the certified bound on the largest action deviation beside what
+//! the firmware's PGD reaches, and [`radius`], the certified radius by bisection.
 //!
 //! # Contract
 //!
@@ -67,8 +69,10 @@
 //! assert!(bounds.contains_targets(&policy.targets(&clean)));
 //! ```
 
+pub mod deviation;
 pub mod margin;
 pub mod propagate;
+pub mod radius;
 pub mod relax;
 pub mod work;
 
@@ -123,6 +127,8 @@ pub enum CertifyError {
     WorkspaceTooSmall,
     /// A bound overflowed `f32` (an input or budget too large for the network).
     NonFiniteBound,
+    /// A deviation for the certified radius that is not a finite number `> 0`.
+    BadDelta,
 }
 
 impl core::fmt::Display for CertifyError {
@@ -134,6 +140,7 @@ impl core::fmt::Display for CertifyError {
             Self::Network(e) => write!(f, "network: {e:?}"),
             Self::WorkspaceTooSmall => f.write_str("the network does not fit the certifier's scratch"),
             Self::NonFiniteBound => f.write_str("a bound overflowed f32"),
+            Self::BadDelta => f.write_str("the action deviation is not a finite number > 0"),
         }
     }
 }
