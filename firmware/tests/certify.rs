@@ -91,12 +91,18 @@ fn legged_gym_layout() -> Layout {
 
 impl Imported {
     fn random(seed: u64, activation: Option<Activation>) -> Self {
+        Self::random_sized(seed, activation, 4, 40)
+    }
+
+    /// As [`Imported::random`], with 2 to `max_layers` layers and hidden widths of 6 to
+    /// `max_width`.
+    fn random_sized(seed: u64, activation: Option<Activation>, max_layers: usize, max_width: usize) -> Self {
         let mut rng = FirmwareRng::seed_from_u64(seed);
         let layout = if rng.bernoulli(0.5) { Layout::victim() } else { legged_gym_layout() };
-        let depth = 2 + pick(&mut rng, 3);
+        let depth = 2 + pick(&mut rng, max_layers - 1);
         let mut widths = vec![layout.width() as u16];
         for _ in 1..depth {
-            widths.push(6 + pick(&mut rng, 35) as u16);
+            widths.push(6 + pick(&mut rng, max_width - 5) as u16);
         }
         widths.push(NUM_JOINTS as u16);
         let layers: Vec<Layer> = widths
@@ -337,6 +343,30 @@ fn bounds_contain_every_reached_action_on_random_imported_networks() {
             check_state(&control, &obs, &b, &mut *work, &mut rng, &what);
         }
     }
+}
+
+/// The soundness check of `bounds_contain_every_reached_action_on_random_imported_networks`
+/// at scale: `STAR_CERTIFY_CAMPAIGN` networks (default 400) of up to 6 layers and 160
+/// units, 3 states each. Long, so ignored by default:
+/// `STAR_CERTIFY_CAMPAIGN=2000 cargo test -p star-firmware --test certify campaign -- --ignored`.
+#[test]
+#[ignore = "long: a soundness campaign over thousands of random networks"]
+fn soundness_campaign() {
+    let nets: u64 = std::env::var("STAR_CERTIFY_CAMPAIGN").ok().and_then(|v| v.parse().ok()).unwrap_or(400);
+    let mut work = Box::new(ShapedCertifyWork::new());
+    for seed in 0..nets {
+        let net = Imported::random_sized(50_000 + seed, None, 6, 160);
+        let control = net.control();
+        let mut rng = FirmwareRng::seed_from_u64(seed);
+        for state in 0..3 {
+            let obs = random_observation(&mut rng);
+            let eps = [0.01f32, 0.1, 0.5][state];
+            let b = budget(BudgetSpec::new(eps, BudgetUnit::Normalised), &control).unwrap();
+            let what = format!("campaign net {seed} {:?} state {state}", net.shape.layers());
+            check_state(&control, &obs, &b, &mut *work, &mut rng, &what);
+        }
+    }
+    println!("{nets} networks, 3 states each: every reached action inside every bound");
 }
 
 #[test]
