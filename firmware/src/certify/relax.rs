@@ -32,11 +32,16 @@
 //!   `a e^x <= a <= 1` left of 0 and 1 right of it never decreases), and then `x <= ELU(x)`
 //!   (the tangent at any `m > 0`). ELU left of 0 and tanh left of 0 are convex; tanh right of
 //!   0 is concave (a tangent there is above it).
-//! - **Parallel lines** (DeepZ, Singh et al. 2018). If `sigma' >= k` on `[l, u]`, then
-//!   `sigma(x) - k x` is non-decreasing there, so `sigma(l) + k (x - l) <= sigma(x) <=
-//!   sigma(u) + k (x - u)`. tanh's derivative `1 - tanh^2` rises to 0 and falls after it, and
-//!   ELU's (`a e^x`, then 1) rises then is constant, so on an interval the smallest
-//!   derivative is at an endpoint: `k = min(sigma'(l), sigma'(u))`.
+//! - **Parallel lines**, the tighter (smaller gap) of two pairs. (1) DeepZ (Singh et al.
+//!   2018): if `sigma' >= k` on `[l, u]`, then `sigma(x) - k x` is non-decreasing there, so
+//!   `sigma(l) + k (x - l) <= sigma(x) <= sigma(u) + k (x - u)`. tanh's derivative
+//!   `1 - tanh^2` rises to 0 and falls after it, and ELU's (`a e^x`, then 1) rises then is
+//!   constant, so on an interval the smallest derivative is at an endpoint:
+//!   `k = min(sigma'(l), sigma'(u))`. (2) The chord's slope `k`, with the intercepts the
+//!   smallest and largest of `sigma(x) - k x` on `[l, u]`, bounded piece by piece: both
+//!   activations are convex left of 0 and concave (or linear) right of it (`split_parallel`
+//!   gives the argument). For a wide interval across 0, (1)'s slope is nearly 0 (the
+//!   constant bounds), (2)'s is the chord's.
 //!
 //! **Rounding.** Each line's intercept is widened, outward, by (1) the error of its
 //! construction: the slope is a rounded value and, for a tangent or parallel line, off the
@@ -108,6 +113,45 @@ fn derivative(act: Activation, x: f32) -> f32 {
     }
 }
 
+/// Where a curved activation's derivative equals `k` within `[a, b]` (`a <= 0 <= b`, one
+/// side of 0), clamped into it; `None` where no such point is needed (the piece is linear, or
+/// its derivative never reaches `k`, so the piece's extremes are at its ends).
+fn stationary(act: Activation, k: f32, a: f32, b: f32) -> Option<f32> {
+    match act {
+        // 1 - tanh^2(x) = k at x = +-atanh(sqrt(1 - k)).
+        Activation::Tanh if k > 0.0 && k <= 1.0 => {
+            let x = libm::atanhf(libm::sqrtf(1.0 - k));
+            Some(if b > 0.0 { x.min(b) } else { (-x).max(a) })
+        }
+        // a e^x = k at x = ln(k / a), left of 0 only.
+        Activation::Elu(alpha) if b <= 0.0 && k > 0.0 && k < alpha => Some(libm::logf(k / alpha).max(a)),
+        _ => None,
+    }
+}
+
+/// Parallel lines of slope `k` around an activation convex on `[l, 0]` and concave on
+/// `[0, u]` (`l < 0 < u`: tanh; ELU with `alpha > 1`, whose right piece is linear): the
+/// intercepts are the smallest and largest of `g(x) = sigma(x) - k x` on `[l, u]`. A convex
+/// piece's largest `g` and a concave piece's smallest are at the piece's ends (`l`, 0, `u`);
+/// a convex piece's smallest is at least `g(x0) + g'(x0) (x - x0)` at its worst end, for
+/// any `x0` (the tangent of a convex function is below it), and a concave piece's largest at
+/// most that at its best end; `x0` is where `sigma' = k`, so that term is nearly nothing.
+fn split_parallel(act: Activation, l: f32, u: f32, sl: f32, su: f32, k: f32) -> (Raw, Raw) {
+    let g = |x: f32| act.apply(x) - k * x;
+    let ends = [sl - k * l, act.apply(0.0), su - k * u];
+    let mut low = ends.iter().copied().fold(f32::INFINITY, f32::min);
+    let mut high = ends.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    if let Some(x) = stationary(act, k, l, 0.0) {
+        let d = derivative(act, x) - k;
+        low = low.min(g(x) + f32::min(d * (l - x), d * (0.0 - x)));
+    }
+    if let Some(x) = stationary(act, k, 0.0, u) {
+        let d = derivative(act, x) - k;
+        high = high.max(g(x) + f32::max(d * (0.0 - x), d * (u - x)));
+    }
+    (built(k, low), built(k, high))
+}
+
 /// The lines for `[l, u]` (`l < u`, finite), before margins; `None` for the constant bounds.
 fn raw_lines(act: Activation, l: f32, u: f32, sl: f32, su: f32) -> Option<(Raw, Raw)> {
     let chord = (su - sl) / (u - l);
@@ -121,7 +165,14 @@ fn raw_lines(act: Activation, l: f32, u: f32, sl: f32, su: f32) -> Option<(Raw, 
     };
     let parallel = || {
         let k = f32::min(derivative(act, l), derivative(act, u));
-        (built(k, sl - k * l), built(k, su - k * u))
+        let deepz = (built(k, sl - k * l), built(k, su - k * u));
+        let split = split_parallel(act, l, u, sl, su, chord);
+        let gap = |p: &(Raw, Raw)| p.1.line.intercept - p.0.line.intercept;
+        if gap(&split) < gap(&deepz) {
+            split
+        } else {
+            deepz
+        }
     };
     let narrow = u - l <= libm::ldexpf(1.0 + f32::max(libm::fabsf(l), libm::fabsf(u)), -12);
     Some(match act {
