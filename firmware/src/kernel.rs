@@ -91,7 +91,8 @@ pub fn dense_backward(w: &[f32], dy: &[f32], dx: &mut [f32]) {
     dx.fill(0.0);
     let n = dx.len().max(1);
     let rows = dy.len().min(w.len() / n);
-    let (w, dy) = (&w[..rows * n], &dy[..rows]);
+    // Always `Some` (`rows * n <= w.len()`); `get` where the optimiser cannot see that.
+    let (Some(w), Some(dy)) = (w.get(..rows * n), dy.get(..rows)) else { return };
     let quads = w.chunks_exact(4 * n);
     let rest = quads.remainder();
     let (d_quads, d_rest) = dy.as_chunks::<4>();

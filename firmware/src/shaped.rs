@@ -198,7 +198,7 @@ impl Shape {
 
     /// The layers, input first.
     pub fn layers(&self) -> &[Layer] {
-        &self.layers[..self.count]
+        &self.layers[..self.count.min(MAX_LAYERS)]
     }
 
     /// Input width.

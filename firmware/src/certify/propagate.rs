@@ -58,9 +58,9 @@ impl<'a> Net<'a> {
         Self { layers, params: net.params(), starts }
     }
 
+    /// Layer `k`'s input and output widths (0 past the last layer).
     fn widths(&self, k: usize) -> (usize, usize) {
-        let l = &self.layers[k];
-        (usize::from(l.inputs), usize::from(l.outputs))
+        self.layers.get(k).map_or((0, 0), |l| (usize::from(l.inputs), usize::from(l.outputs)))
     }
 
     /// Layer `k`'s weights (row-major) and biases. [`ShapedMlp::new`] checked the length.
@@ -96,7 +96,8 @@ pub(crate) fn propagate<const W: usize, const L: usize>(
     if !fits {
         return Err(CertifyError::WorkspaceTooSmall);
     }
-    let last = layers.len().checked_sub(1).ok_or(CertifyError::WorkspaceTooSmall)?;
+    // `min(L)` (a no-op after `fits`) lets the optimiser see every index below in range.
+    let last = layers.len().min(L).checked_sub(1).ok_or(CertifyError::WorkspaceTooSmall)?;
     if lo.len() != net.shape().outputs() || hi.len() != lo.len() {
         return Err(CertifyError::WorkspaceTooSmall);
     }
@@ -104,6 +105,7 @@ pub(crate) fn propagate<const W: usize, const L: usize>(
     let mut ibp_tighter = 0u32;
     for k in 0..=last {
         let (n_in, n_out) = view.widths(k);
+        let (n_in, n_out) = (n_in.min(W), n_out.min(W));
         let (w, b) = view.weights(k);
         // The layer's input bounds: the box, or the previous layer's activation bounds.
         let [h_lo, h_hi] = &mut *vec;
@@ -198,6 +200,10 @@ fn backward<const W: usize, const L: usize>(
     state: &State<W, L>,
     vec: &mut [[f32; W]; 2],
 ) -> f32 {
+    // Out of range only if `propagate`'s checks did not hold: the bound is then no bound.
+    if k >= L || o >= W {
+        return f32::NEG_INFINITY;
+    }
     let [mu, nu] = vec;
     let (n, _) = net.widths(k);
     let (w, b) = net.weights(k);
@@ -214,6 +220,7 @@ fn backward<const W: usize, const L: usize>(
     let mut err = noise(n, bias, state.reach[k][o]);
     for j in (0..k).rev() {
         let (j_in, j_out) = net.widths(j);
+        let (j_in, j_out) = (j_in.min(W), j_out.min(W));
         // Through layer j's activation: mu . h >= nu . z + (constant).
         for i in 0..j_out {
             let m = mu[i];
@@ -241,7 +248,7 @@ fn backward<const W: usize, const L: usize>(
         kernel::dense_backward(wj, &nu[..j_out], &mut mu[..j_in]);
     }
     let (n0, _) = net.widths(0);
-    for i in 0..n0 {
+    for i in 0..n0.min(W) {
         let m = mu[i];
         let p = if m >= 0.0 { m * state.input_lo[i] } else { m * state.input_hi[i] };
         c += p;

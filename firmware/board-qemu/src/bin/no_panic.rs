@@ -1,7 +1,8 @@
 //! Link-time proof that the firmware's tick and its PIL link have no reachable panic: this
 //! program runs the full control and servo ticks under every attack on opaque inputs, and
 //! the link's session (`run_session`: frame decoder, image loader, controller node) on
-//! opaque bytes; its
+//! opaque bytes, and the certified bounds (`firmware::certify`, every method) on opaque
+//! observations and budgets; its
 //! panic handler
 //! calls a function that does not exist. If the optimiser cannot remove every panic path
 //! (bounds checks, overflow, unwraps), the link fails with an undefined
@@ -16,7 +17,9 @@ use core::hint::black_box;
 
 use cortex_m_rt::entry;
 use firmware::attack::star::{MaskBody, StarParams};
-use firmware::attack::{AnyAttack, AttackSpec};
+use firmware::attack::{AnyAttack, AttackSpec, Budget, BudgetUnit};
+use firmware::certify::radius::certified_radius;
+use firmware::certify::{certify, BoundMethod, VictimCertifyWork};
 use firmware::image::{self, Aligned, ImageBody};
 use firmware::link::node::NoTimer;
 use firmware::link::server::{Server, Transport};
@@ -68,6 +71,9 @@ fn main() -> ! {
     if black_box(false) {
         link();
     }
+    if black_box(false) {
+        certify_path();
+    }
     let bytes: &[u8] = black_box(&VICTIM.0);
     let mask_bytes: &[u8] = black_box(&MASK.0);
     let (Ok(victim), Ok(mask)) = (image::parse::<VictimBody>(bytes), image::parse::<MaskBody>(mask_bytes))
@@ -93,6 +99,27 @@ fn main() -> ! {
             black_box(replay.servo(&obs, k));
         }
         replay.end_period();
+    }
+}
+
+static mut CERTIFY_WORK: VictimCertifyWork = VictimCertifyWork::new();
+
+/// The certified bounds of the embedded victim, every method, on opaque observations and
+/// budgets, forever.
+fn certify_path() -> ! {
+    let bytes: &[u8] = black_box(&VICTIM.0);
+    let Ok(victim) = image::parse::<VictimBody>(bytes) else { loop {} };
+    let Ok(policy) = Policy::new(victim.body) else { loop {} };
+    // SAFETY: called once; the only reference to this static.
+    let work = unsafe { &mut *core::ptr::addr_of_mut!(CERTIFY_WORK) };
+    let mut budget = Budget::normalised(0.0);
+    loop {
+        let obs = Observation::from_array(&core::array::from_fn(|_| black_box(0.0)));
+        budget.eps = core::array::from_fn(|_| black_box(0.0));
+        let method = BoundMethod::ALL[black_box(0usize) % BoundMethod::ALL.len()];
+        black_box(certify(&policy, &obs, &budget, method, work).ok());
+        let unit = if black_box(true) { BudgetUnit::Raw } else { BudgetUnit::Normalised };
+        black_box(certified_radius(&policy, &obs, unit, black_box(0.1), method, work, black_box(8)).ok());
     }
 }
 
