@@ -5,11 +5,18 @@
 //! Evaluation, the defense, PPO's rollouts, PIL and the MCU all run this loop. The one input
 //! by which training differs is [`Controller::set_exploration`]: PPO's Gaussian exploration
 //! noise, added to the policy's mean action inside the tick (zero everywhere else).
+//!
+//! The control tick can also run the sensor-consistency monitor ([`crate::monitor`];
+//! [`ControllerConfig::monitor`], off by default) on the reading the policy is about to see:
+//! the sensed observation plus the attack's perturbation in raw units
+//! (`obs_i + delta_i * obs_std_i`). Off, the tick is bit for bit what it was without it.
 
 use crate::action::{Action, JointTargets, Torques};
 use crate::attack::{Attack, AttackContext, Budget};
+use crate::monitor::{MonitorAction, MonitorConfig, MonitorState};
 use crate::obs::{JointState, NormObs, Observation, Perturbation, NUM_JOINTS};
 use crate::pd::{GainsError, PdGains};
+use crate::pod::F32Pod;
 use crate::policy::{ControlPolicy, Policy};
 use crate::rng::FirmwareRng;
 use crate::safety::{Fault, SensorBounds};
@@ -31,11 +38,14 @@ pub struct ControllerConfig {
     pub safe_damping: [f32; NUM_JOINTS],
     /// Oldest targets the servo will track (servo ticks) before faulting `StaleTargets`.
     pub max_target_age: u32,
+    /// The sensor-consistency monitor of the control tick (off in [`ControllerConfig::paper`]).
+    pub monitor: MonitorConfig,
 }
 
 impl ControllerConfig {
     /// The paper's setup: Kp 100, Kd 1, the given torque limit, 4 servo ticks per control
-    /// tick, safe-mode damping 2 N m s/rad, targets older than two control periods stale.
+    /// tick, safe-mode damping 2 N m s/rad, targets older than two control periods stale, no
+    /// consistency monitor.
     pub fn paper(torque_limit: f32) -> Self {
         Self {
             gains: PdGains::uniform(100.0, 1.0, torque_limit),
@@ -43,6 +53,7 @@ impl ControllerConfig {
             servo_per_control: 4,
             safe_damping: [2.0; NUM_JOINTS],
             max_target_age: 8,
+            monitor: MonitorConfig::default(),
         }
     }
 }
@@ -109,6 +120,8 @@ pub struct ControllerState {
     pub status: Status,
     /// The exploration offset added to the mean action (normalised action units).
     pub exploration: Action,
+    /// The consistency monitor's last reading and counts (untouched while it is off).
+    pub monitor: MonitorState,
 }
 
 impl ControllerState {
@@ -120,6 +133,7 @@ impl ControllerState {
             last_tick: None,
             status: Status { mode: Mode::Running, servo_ticks: 0, control_ticks: 0, saturated_ticks: 0 },
             exploration: Action::default(),
+            monitor: MonitorState::new(),
         }
     }
 }
@@ -173,6 +187,11 @@ impl<'w, P: ControlPolicy> Controller<'w, P> {
         self.state.status
     }
 
+    /// The consistency monitor's state: its last verdict and counts.
+    pub fn monitor(&self) -> &MonitorState {
+        &self.state.monitor
+    }
+
     /// The targets the servo tracks (rad).
     pub fn targets(&self) -> &JointTargets {
         &self.state.targets
@@ -188,9 +207,11 @@ impl<'w, P: ControlPolicy> Controller<'w, P> {
         self.state.exploration.0.iter_mut().filter(|a| !a.is_finite()).for_each(|a| *a = 0.0);
     }
 
-    /// Leaves safe mode and forgets time: back to the nominal pose, as after `new`.
+    /// Leaves safe mode and forgets time: back to the nominal pose, as after `new` (the
+    /// monitor forgets its last reading, keeps its counts).
     pub fn reset(&mut self) {
         self.policy.reset();
+        self.state.monitor.forget();
         self.state.targets = self.policy.nominal();
         self.state.targets_at = None;
         self.state.last_tick = None;
@@ -268,7 +289,13 @@ impl<'w, P: ControlPolicy> Controller<'w, P> {
             self.fault(Fault::NonFinitePerturbation(i));
             return None;
         }
-        let input: NormObs = clean.perturbed(&perturbation);
+        let mut input: NormObs = clean.perturbed(&perturbation);
+        if self.config.monitor.action != MonitorAction::Off {
+            if let Err(f) = self.monitor_reading(now, obs, &clean, &perturbation, &mut input) {
+                self.fault(f);
+                return None;
+            }
+        }
         let mean = self.policy.act(&input, &mut self.trace);
         let mut action = mean;
         for (a, o) in action.0.iter_mut().zip(&self.state.exploration.0) {
@@ -282,6 +309,48 @@ impl<'w, P: ControlPolicy> Controller<'w, P> {
         self.policy.record_action(&action);
         self.state.status.control_ticks += 1;
         Some(ControlOutput { mean, action, targets, perturbation })
+    }
+
+    /// The monitor on the reading the policy is about to see (`obs` plus the perturbation in
+    /// raw units); with [`MonitorAction::Substitute`], each substituted value of `input`
+    /// becomes its estimate's, `clean_i + (estimate_i - obs_i) / obs_std_i`; with
+    /// [`MonitorAction::SafeMode`], a flagged reading is an error.
+    fn monitor_reading(
+        &mut self,
+        now: Tick,
+        obs: &Observation,
+        clean: &NormObs,
+        perturbation: &Perturbation,
+        input: &mut NormObs,
+    ) -> Result<(), Fault> {
+        let cfg = self.config.monitor;
+        let std = self.policy.obs_std();
+        let mut reading = *obs;
+        for ((r, p), s) in reading.as_flat_mut().iter_mut().zip(&perturbation.0).zip(std) {
+            *r += *p * *s;
+        }
+        let (verdict, estimate) = self.state.monitor.observe(&cfg, now, &reading);
+        match cfg.action {
+            MonitorAction::SafeMode => match verdict.first_index() {
+                Some(i) => Err(Fault::Inconsistent(i)),
+                None => Ok(()),
+            },
+            MonitorAction::Substitute => {
+                let pairs = estimate.as_flat().iter().zip(reading.as_flat());
+                let sensed = obs.as_flat().iter().zip(&clean.0).zip(std);
+                for ((x, (e, r)), ((o, c), s)) in input.0.iter_mut().zip(pairs).zip(sensed) {
+                    if e.to_bits() != r.to_bits() {
+                        // Finite: `e`, `o` and `c` are; a divisor that is not leaves `x`.
+                        let v = *c + (*e - *o) / *s;
+                        if v.is_finite() {
+                            *x = v;
+                        }
+                    }
+                }
+                Ok(())
+            }
+            MonitorAction::Off | MonitorAction::Flag => Ok(()),
+        }
     }
 
     /// Latches `targets` (from [`Controller::compute_control`]) as of `now`: the servo

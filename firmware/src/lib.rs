@@ -12,7 +12,8 @@
 //! - [`policy`]: the victim (normalisation, 34 -> 128 -> 128 -> 12 network, action scaling);
 //! - [`image`]: the weights image format (parsed in place, CRC-checked);
 //! - [`pd`], [`safety`], [`controller`]: the PD loop, fail-safe checks and the
-//!   100 Hz / 400 Hz controller with time passed in;
+//!   100 Hz / 400 Hz controller with time passed in; [`monitor`]: the sensor-consistency
+//!   monitor its control tick can run (off by default);
 //! - [`attack`]: the observation attacks; [`rng`]: the seeded generator;
 //! - [`certify`]: certified bounds of the actions and joint targets over a budget box
 //!   (interval bounds and a CROWN-style linear relaxation);
@@ -64,6 +65,7 @@ pub mod kernel;
 pub mod layout;
 pub mod link;
 pub mod mlp;
+pub mod monitor;
 pub mod obs;
 pub mod pd;
 pub mod pod;

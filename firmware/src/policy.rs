@@ -122,6 +122,18 @@ pub trait ControlPolicy {
     /// Raw units per normalised unit of each observation dimension.
     fn obs_std(&self) -> &[f32; OBS_DIM];
 
+    /// The raw observation a normalised one stands for (the inverse of
+    /// [`ControlPolicy::normalise`], up to rounding). By default `s_i * obs_std_i`, right for
+    /// a normaliser that only divides (imported policies); the shipped victims add their
+    /// mean.
+    fn denormalise(&self, s: &NormObs) -> Observation {
+        let mut v = [0.0f32; OBS_DIM];
+        for ((o, x), d) in v.iter_mut().zip(&s.0).zip(self.obs_std()) {
+            *o = *x * *d;
+        }
+        Observation::from_array(&v)
+    }
+
     /// The action's Gaussian std (network output units).
     fn out_std(&self) -> &[f32; NUM_JOINTS];
 
@@ -153,6 +165,13 @@ impl ControlPolicy for Policy<'_> {
     }
     fn obs_std(&self) -> &[f32; OBS_DIM] {
         Policy::obs_std(self)
+    }
+    fn denormalise(&self, s: &NormObs) -> Observation {
+        let mut v = [0.0f32; OBS_DIM];
+        for (((o, x), d), m) in v.iter_mut().zip(&s.0).zip(&self.obs_std).zip(&self.body.obs_mean) {
+            *o = *x * *d + *m;
+        }
+        Observation::from_array(&v)
     }
     fn out_std(&self) -> &[f32; NUM_JOINTS] {
         &self.body.out_std

@@ -48,6 +48,13 @@ pub enum Fault {
     StaleTargets,
     /// A tick earlier than the previous one.
     ClockWentBackwards,
+    /// The sensor-consistency monitor, set to [`MonitorAction::SafeMode`], flagged a reading
+    /// that disagrees with itself or with the previous tick's (observation index of the
+    /// first flagged channel, [`Verdict::first_index`]).
+    ///
+    /// [`MonitorAction::SafeMode`]: crate::monitor::MonitorAction::SafeMode
+    /// [`Verdict::first_index`]: crate::monitor::Verdict::first_index
+    Inconsistent(usize),
 }
 
 impl SensorBounds {

@@ -282,6 +282,7 @@ fn fault_and_unit_codes() {
         (Fault::NonFinitePerturbation(0), (4, 0)),
         (Fault::StaleTargets, (5, 0)),
         (Fault::ClockWentBackwards, (6, 0)),
+        (Fault::Inconsistent(22), (7, 22)),
     ];
     for (f, c) in codes {
         assert_eq!(fault_code(Some(f)), c);

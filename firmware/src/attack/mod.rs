@@ -5,8 +5,10 @@
 //! value function), [`optimal`] (a learned perturbation) and [`paad`] (a learned direction
 //! and a gradient realiser), over [`learned`]'s shared head. [`AttackSpec`] names them for
 //! reports and command lines; [`AnyAttack`] runs any of them without dynamic dispatch, with
-//! the networks they need in [`AttackNets`].
+//! the networks they need in [`AttackNets`]. [`adaptive`]'s [`MonitorAware`](adaptive::MonitorAware)
+//! wraps any of them into an attack that knows the sensor-consistency monitor.
 
+pub mod adaptive;
 pub mod critic;
 pub mod iterative;
 pub mod learned;

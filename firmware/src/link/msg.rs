@@ -732,6 +732,7 @@ pub const fn fault_code(f: Option<Fault>) -> (u8, u16) {
         Some(Fault::NonFinitePerturbation(i)) => (4, index16(i)),
         Some(Fault::StaleTargets) => (5, 0),
         Some(Fault::ClockWentBackwards) => (6, 0),
+        Some(Fault::Inconsistent(i)) => (7, index16(i)),
     }
 }
 
@@ -745,6 +746,7 @@ pub const fn fault_from_code(code: u8, index: u16) -> Option<Fault> {
         4 => Fault::NonFinitePerturbation(i),
         5 => Fault::StaleTargets,
         6 => Fault::ClockWentBackwards,
+        7 => Fault::Inconsistent(i),
         _ => return None,
     })
 }
