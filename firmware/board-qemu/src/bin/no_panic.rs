@@ -1,8 +1,10 @@
 //! Link-time proof that the firmware's tick and its PIL link have no reachable panic: this
 //! program runs the full control and servo ticks under every attack on opaque inputs, and
 //! the link's session (`run_session`: frame decoder, image loader, controller node) on
-//! opaque bytes, and the certified bounds (`firmware::certify`, every method) on opaque
-//! observations and budgets; its
+//! opaque bytes, the certified bounds (`firmware::certify`, every method) on opaque
+//! observations and budgets, and the control tick with the sensor-consistency monitor on
+//! (`firmware::monitor`, every action, opaque settings) under the attack that knows it
+//! (`MonitorAware` around every attack); its
 //! panic handler
 //! calls a function that does not exist. If the optimiser cannot remove every panic path
 //! (bounds checks, overflow, unwraps), the link fails with an undefined
@@ -16,17 +18,21 @@
 use core::hint::black_box;
 
 use cortex_m_rt::entry;
+use firmware::attack::adaptive::MonitorAware;
 use firmware::attack::star::{MaskBody, StarParams};
 use firmware::attack::{AnyAttack, AttackSpec, Budget, BudgetUnit};
 use firmware::certify::radius::certified_radius;
 use firmware::certify::{certify, BoundMethod, VictimCertifyWork};
+use firmware::controller::{Controller, ControllerConfig, Tick};
 use firmware::image::{self, Aligned, ImageBody};
 use firmware::link::node::NoTimer;
 use firmware::link::server::{Server, Transport};
 use firmware::link::session::run_session;
+use firmware::monitor::{MonitorAction, MonitorConfig};
 use firmware::obs::{Observation, OBS_DIM};
 use firmware::policy::{Policy, VictimBody};
 use firmware::replay::Replay;
+use firmware::rng::FirmwareRng;
 
 static VICTIM: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(env!("OUT_DIR"), "/victim.img")));
 static MASK: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(env!("OUT_DIR"), "/mask.img")));
@@ -74,6 +80,9 @@ fn main() -> ! {
     if black_box(false) {
         certify_path();
     }
+    if black_box(false) {
+        monitor_path();
+    }
     let bytes: &[u8] = black_box(&VICTIM.0);
     let mask_bytes: &[u8] = black_box(&MASK.0);
     let (Ok(victim), Ok(mask)) = (image::parse::<VictimBody>(bytes), image::parse::<MaskBody>(mask_bytes))
@@ -120,6 +129,43 @@ fn certify_path() -> ! {
         black_box(certify(&policy, &obs, &budget, method, work).ok());
         let unit = if black_box(true) { BudgetUnit::Raw } else { BudgetUnit::Normalised };
         black_box(certified_radius(&policy, &obs, unit, black_box(0.1), method, work, black_box(8)).ok());
+    }
+}
+
+/// The control and servo ticks with the consistency monitor on (any action, opaque
+/// settings) under the monitor-aware version of any attack, on opaque observations, ticks
+/// and budgets, forever.
+fn monitor_path() -> ! {
+    let bytes: &[u8] = black_box(&VICTIM.0);
+    let mask_bytes: &[u8] = black_box(&MASK.0);
+    let (Ok(victim), Ok(mask)) = (image::parse::<VictimBody>(bytes), image::parse::<MaskBody>(mask_bytes))
+    else {
+        loop {}
+    };
+    let Ok(policy) = Policy::new(victim.body) else { loop {} };
+    let spec = black_box(AttackSpec::TABLE[black_box(0usize) % AttackSpec::TABLE.len()]);
+    let Ok(inner) = AnyAttack::new(spec, Some(mask.body), StarParams::default()) else { loop {} };
+    let monitor = MonitorConfig {
+        action: MonitorAction::ALL[black_box(0usize) % MonitorAction::ALL.len()],
+        servo_period_s: black_box(0.0025),
+        max_gap_ticks: black_box(8),
+        joint_vel_tol: black_box(3.0),
+        up_norm_tol: black_box(0.05),
+        ang_vel_tol: black_box(1.0),
+    };
+    let mut attack = MonitorAware::new(inner, monitor, black_box(4)).with_margin(black_box(0.8));
+    let config = ControllerConfig { monitor, ..ControllerConfig::paper(80.0) };
+    let Ok(mut controller) = Controller::new(policy, config) else { loop {} };
+    let mut rng = FirmwareRng::seed_from_u64(black_box(1));
+    let mut budget = Budget::normalised(0.0);
+    loop {
+        let obs = Observation::from_array(&core::array::from_fn(|_| black_box(0.0)));
+        budget.eps = core::array::from_fn(|_| black_box(0.0));
+        black_box(controller.step(Tick(black_box(0)), &obs, &mut attack, &budget, &mut rng));
+        if black_box(false) {
+            controller.reset();
+            firmware::attack::Attack::begin_episode(&mut attack);
+        }
     }
 }
 
