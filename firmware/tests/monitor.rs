@@ -182,6 +182,51 @@ fn clean_trajectories_raise_no_alarm() {
     );
 }
 
+/// Per check, the fraction of control ticks flagged on `seeds` clean trajectories with
+/// zero-mean Gaussian noise of std `sq` (joint angles, rad; the gravity axis, unitless, the
+/// same), `sv` (joint velocities, rad/s) and `sw` (angular velocity, rad/s) on every reading.
+fn noisy_alarm_rates(cfg: &MonitorConfig, sq: f32, sv: f32, sw: f32, seeds: u64) -> [f64; 4] {
+    let (mut counts, mut ticks) = ([0u64; 4], 0u64);
+    for seed in 0..seeds {
+        let mut noise = FirmwareRng::seed_from_u64(1000 + seed);
+        let mut r = Trajectory::new(seed, 1000, 1.0).readings;
+        for o in r.iter_mut() {
+            o.joint_pos.iter_mut().chain(o.up_in_body.iter_mut()).for_each(|x| *x += sq * noise.gaussian());
+            o.joint_vel.iter_mut().for_each(|x| *x += sv * noise.gaussian());
+            o.ang_vel.iter_mut().for_each(|x| *x += sw * noise.gaussian());
+        }
+        for v in run(cfg, &r).iter().skip(1) {
+            let flags = [v.alarm(), v.joints != 0, v.up_norm, v.ang_vel];
+            for (c, f) in counts.iter_mut().zip(flags) {
+                *c += u64::from(f);
+            }
+            ticks += 1;
+        }
+    }
+    counts.map(|c| c as f64 / ticks as f64)
+}
+
+#[test]
+fn false_alarms_under_sensor_noise_at_the_default_tolerances() {
+    // The residuals' noise: joint sqrt(2 sq^2 / dt^2 + sv^2 / 2), ang about sqrt(2) sq / dt
+    // per component across g, norm about sq: the finite difference amplifies angle noise
+    // by 141 at 100 Hz, so the default tolerances hold only for fine encoders.
+    let cfg = flag();
+    let mut last = -1.0;
+    for (sq, sv, sw) in [(0.0005, 0.05, 0.01), (0.001, 0.1, 0.02), (0.002, 0.2, 0.05), (0.005, 0.5, 0.1)] {
+        let [any, joint, norm, ang] = noisy_alarm_rates(&cfg, sq, sv, sw, 4);
+        eprintln!(
+            "noise std angle/axis {sq}, joint vel {sv} rad/s, ang vel {sw} rad/s: false alarms on {:.4} of ticks (joint {:.4}, norm {:.4}, ang vel {:.4})",
+            any, joint, norm, ang
+        );
+        assert!(any >= last, "more noise, no fewer alarms");
+        last = any;
+        if sq <= 0.001 {
+            assert!(any < 0.005, "{sq}: {any}");
+        }
+    }
+}
+
 #[test]
 fn inconsistent_readings_are_caught_channel_by_channel() {
     let cfg = flag();
