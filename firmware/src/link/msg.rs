@@ -826,6 +826,7 @@ mod tests {
             Fault::NonFinitePerturbation(0),
             Fault::StaleTargets,
             Fault::ClockWentBackwards,
+            Fault::Inconsistent(22),
         ] {
             let (c, i) = fault_code(Some(f));
             assert_eq!(fault_from_code(c, i), Some(f));
