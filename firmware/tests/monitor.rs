@@ -16,7 +16,9 @@
 //!   ANYmal and Aliengo victims at their robot.toml budgets (raw 0.1 and 0.025) around each
 //!   victim's mean pose: PGD-10, MAD-10 and FGSM are flagged on almost every tick, their
 //!   monitor-aware versions on (almost) none, every perturbation inside the budget, and the
-//!   action deviation each keeps is printed beside the plain attack's.
+//!   action deviation each keeps is printed beside the plain attack's; every row of the
+//!   paper's table, MAD and STAR (shipped mask) made monitor-aware stay in the budget and
+//!   unflagged on ANYmal.
 
 use firmware::attack::adaptive::MonitorAware;
 use firmware::attack::iterative::{Iterative, Method};
@@ -559,4 +561,38 @@ fn the_adaptive_attack_evades_the_monitor_within_its_budget() {
             assert!(a.mean_deviation > 0.0, "{robot} {name}: the projection left no attack");
         }
     }
+}
+
+#[test]
+fn every_table_attack_made_monitor_aware_stays_in_budget_and_unflagged() {
+    // The paper's rows, MAD, and STAR with the shipped ANYmal mask, at ANYmal's budget.
+    let flat = shipped("anymal");
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../robots/anymal/mask.img");
+    let bytes = std::fs::read(&path).unwrap();
+    let mut raw = vec![0u8; bytes.len() + 4];
+    let off = raw.as_ptr().align_offset(4).min(3);
+    raw[off..off + bytes.len()].copy_from_slice(&bytes);
+    let mask =
+        firmware::image::parse::<firmware::attack::star::MaskBody>(&raw[off..off + bytes.len()]).unwrap();
+    let body = VictimBody::from_flat(&flat).unwrap();
+    let policy = Policy::new(body).unwrap();
+    let centre: [f32; NUM_JOINTS] = core::array::from_fn(|j| body.obs_mean[idx::JOINT_POS.start + j]);
+    let readings = Trajectory::around(41, 200, 1.0, &centre, body.obs_mean[idx::HEIGHT]).readings;
+    let budget = Budget::raw(0.1, &policy);
+    let mut rows = Vec::new();
+    for spec in AttackSpec::TABLE.into_iter().chain(AttackSpec::BEYOND) {
+        let mut plain = AnyAttack::new(spec, Some(mask.body), Default::default()).unwrap();
+        let p = detect(&policy, &readings, &mut plain, &budget);
+        let inner = AnyAttack::new(spec, Some(mask.body), Default::default()).unwrap();
+        let mut aware = MonitorAware::new(inner, flag(), RATIO as u32);
+        let a = detect(&policy, &readings, &mut aware, &budget);
+        let steps = spec.steps().map_or(String::new(), |n| format!("-{n}"));
+        rows.push(format!("{}{steps} {:.3}/{:.3}", spec.name(), p.rate(), a.rate()));
+        assert!(p.budget_used <= 1.0 && a.budget_used <= 1.0, "{}: {p:?} {a:?}", spec.name());
+        assert!(a.rate() <= 0.02, "{}: {a:?}", spec.name());
+        if spec != AttackSpec::None {
+            assert!(a.rate() < p.rate(), "{}: {p:?} {a:?}", spec.name());
+        }
+    }
+    eprintln!("ANYmal raw 0.1, detected plain/monitor-aware: {}", rows.join(", "));
 }
