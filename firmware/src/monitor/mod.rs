@@ -15,9 +15,11 @@
 //!    `| |g_c| - 1 |` against [`MonitorConfig::up_norm_tol`]; needs no history.
 //! 3. **Angular velocity against the change of orientation.** The world z-axis in the body
 //!    frame moves as `dg/dt = g x w` (`w` the body-frame angular velocity), so
-//!    `r = |(g_c - g_p) / dt - g_m x w_m|` (rad/s; `g_m`, `w_m` the two readings' means)
-//!    against [`MonitorConfig::ang_vel_tol`]. Only the components of `w` across `g` are
-//!    seen: a yaw rate about gravity moves nothing this reading contains.
+//!    `r = |P ((g_c - g_p) / dt) - g_m x w_m|` (rad/s; `g_m`, `w_m` the two readings' means,
+//!    `P` the projection across `g_m`: along `g` the change is the norm's, which check 2
+//!    judges, and would only add noise) against [`MonitorConfig::ang_vel_tol`]. Only the
+//!    components of `w` across `g` are seen: a yaw rate about gravity moves nothing this
+//!    reading contains.
 //!
 //! **Not checked.** Base height against leg kinematics in stance: it needs each robot's leg
 //! geometry and a contact estimate, neither of which the firmware has. Body linear velocity
@@ -122,7 +124,7 @@ pub struct MonitorConfig {
     pub joint_vel_tol: f32,
     /// Largest `| |g| - 1 |` of the gravity axis (unitless).
     pub up_norm_tol: f32,
-    /// Largest `|(g_c - g_p) / dt - g_m x w_m|` (rad/s).
+    /// Largest `|P ((g_c - g_p) / dt) - g_m x w_m|`, across `g_m` (rad/s).
     pub ang_vel_tol: f32,
 }
 
@@ -181,7 +183,7 @@ pub struct Residuals {
     pub joint: [f32; NUM_JOINTS],
     /// `| |g_c| - 1 |` (unitless).
     pub up_norm: f32,
-    /// `|(g_c - g_p) / dt - g_m x w_m|` (rad/s).
+    /// `|P ((g_c - g_p) / dt) - g_m x w_m|`, across `g_m` (rad/s).
     pub ang_vel: f32,
 }
 
@@ -264,8 +266,15 @@ pub fn residuals(prev: Option<(&Observation, f32)>, cur: &Observation) -> Residu
         *rj = libm::fabsf((qc - qp) * inv - 0.5 * (vc + vp));
     }
     let (gc, gp) = (&cur.up_in_body, &p.up_in_body);
-    let rate = cross(&mean3(gc, gp), &mean3(&cur.ang_vel, &p.ang_vel));
-    let e: [f32; 3] = core::array::from_fn(|i| (gc[i] - gp[i]) * inv - rate[i]);
+    let gm = mean3(gc, gp);
+    let rate = cross(&gm, &mean3(&cur.ang_vel, &p.ang_vel));
+    let mut e: [f32; 3] = core::array::from_fn(|i| (gc[i] - gp[i]) * inv - rate[i]);
+    // Across g only: along g the change is the norm's (its own check), and only noise.
+    let n2 = dot(&gm, &gm);
+    if n2 > 0.01 {
+        let k = dot(&e, &gm) / n2;
+        e = core::array::from_fn(|i| e[i] - k * gm[i]);
+    }
     r.ang_vel = libm::sqrtf(dot(&e, &e));
     r.compared = true;
     r
