@@ -129,11 +129,12 @@ pub struct MonitorConfig {
 }
 
 impl Default for MonitorConfig {
-    /// Off, with tolerances for a trotting quadruped at a 100 Hz control tick: far above the
-    /// trapezoid error of smooth motion (a 0.8 rad, 4 Hz joint swing: 0.1 rad/s; a 2 rad/s
-    /// roll rate changing at 50 rad/s^2: 0.3 rad/s), and far below what an independent
-    /// reading error of 0.1 rad or 0.1 (unitless) on the angles or the gravity axis shows
-    /// (10 rad/s). Not yet fitted to the simulator's clean runs and noise model.
+    /// Off, with tolerances for a 100 Hz control tick: far above the error of smooth motion
+    /// (a 0.8 rad, 4 Hz joint swing: 0.11 rad/s; a 2 rad/s body rate changing at
+    /// 50 rad/s^2: about 0.005 rad/s), far below what an independent reading error of
+    /// 0.1 rad in an angle or 0.1 in the gravity axis shows (10 rad/s). What they must
+    /// absorb is impacts and sensor noise: not yet fitted to the simulator's clean runs and
+    /// noise model (tests/monitor.rs measures false alarms under Gaussian noise).
     fn default() -> Self {
         Self {
             action: MonitorAction::Off,
