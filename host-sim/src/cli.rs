@@ -181,8 +181,12 @@ impl Command {
 }
 
 /// Checks `command` ([`Command::check`]) and runs it; returns what it prints.
-pub fn execute(command: Command) -> anyhow::Result<String> {
+/// `command_line` is what the trainers' manifests (and `reproduce --retrain`'s) record as
+/// their `command`: the `host-sim` binary passes its argv joined by spaces. Nothing below
+/// this reads argv.
+pub fn execute(command: Command, command_line: &str) -> anyhow::Result<String> {
     command.check()?;
+    let command_line = command_line.to_string();
     Ok(match command {
         Command::Demo { seed, ticks } => crate::demo::run(seed, ticks)?,
         Command::Run(opts) if opts.sharding.shard.is_some() => crate::run_cmd::run_shard(&opts)?,
@@ -191,14 +195,35 @@ pub fn execute(command: Command) -> anyhow::Result<String> {
             .iter()
             .map(|r| format!("{}\n", crate::eval::table::terminal(r)))
             .collect(),
-        Command::TrainVictim(opts) => crate::ppo::command::run(&opts.options())?,
-        Command::TrainStar(opts) => crate::star_train::command::run(&opts.options())?,
+        Command::TrainVictim(opts) => crate::ppo::command::run(&crate::ppo::command::TrainVictimOptions {
+            command_line,
+            ..opts.options()
+        })?,
+        Command::TrainStar(opts) => {
+            crate::star_train::command::run(&crate::star_train::command::TrainStarOptions {
+                command_line,
+                ..opts.options()
+            })?
+        }
         Command::StarDiagnose(opts) => crate::star_train::command::run_diagnose(&opts.options())?,
         Command::CompareCurves(opts) => crate::plot::compare::run(&opts)?,
         Command::Plateau(opts) => crate::stats::plateau::run(&opts)?,
-        Command::TrainAdversary(opts) => crate::adv_train::command::run(&opts.options())?,
-        Command::ExportCritic(opts) => crate::ppo::export_critic::run(&opts.options())?,
-        Command::Defend(opts) => crate::defend::command::run(&opts.options())?,
+        Command::TrainAdversary(opts) => {
+            crate::adv_train::command::run(&crate::adv_train::command::TrainAdversaryOptions {
+                command_line,
+                ..opts.options()
+            })?
+        }
+        Command::ExportCritic(opts) => {
+            crate::ppo::export_critic::run(&crate::ppo::export_critic::ExportCriticOptions {
+                command_line,
+                ..opts.options()
+            })?
+        }
+        Command::Defend(opts) => crate::defend::command::run(&crate::defend::command::DefendOptions {
+            command_line,
+            ..opts.options()
+        })?,
         Command::DefendEval(opts) if opts.sharding.shard.is_some() => crate::defend::eval::run_shard(&opts)?,
         Command::DefendEval(opts) => crate::defend::eval::run(&opts)?.markdown(),
         Command::StarStudy(opts) => match crate::star_study::run(&opts)? {
@@ -225,7 +250,9 @@ pub fn execute(command: Command) -> anyhow::Result<String> {
             "wrote sweep.png, sweep.json, sweep.md\n".into()
         }
         Command::Plant(opts) => crate::analysis::plant::run(&opts)?.markdown(),
-        Command::Reproduce(opts) => crate::reproduce::run(&opts)?,
+        Command::Reproduce(opts) => {
+            crate::reproduce::run(&crate::reproduce::ReproduceOptions { command_line, ..*opts })?
+        }
         Command::Check(opts) => crate::check::execute(&opts)?,
         Command::Import(opts) => crate::import::run(&opts)?,
         Command::Plan(opts) => crate::shard::plan::run(&opts)?,

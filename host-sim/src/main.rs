@@ -14,7 +14,9 @@ fn main() -> std::process::ExitCode {
     // `merge`, which may conclude a gate, exits the same way (any error of its own is a bad
     // input: a partial, the spec or an artifact).
     let is_check = matches!(command, host_sim::cli::Command::Check(_) | host_sim::cli::Command::Merge(_));
-    match host_sim::cli::execute(command) {
+    // What the trainers' manifests record as their `command`: argv, as given.
+    let command_line = std::env::args().collect::<Vec<_>>().join(" ");
+    match host_sim::cli::execute(command, &command_line) {
         Ok(text) => {
             print!("{text}");
             std::process::ExitCode::SUCCESS

@@ -49,6 +49,10 @@ pub struct ReproduceOptions {
     /// unit it was trained in.
     #[arg(long, value_parser = crate::cli_args::parse_budget_unit)]
     pub eps_unit: Option<firmware::attack::BudgetUnit>,
+    /// Not a flag: the command line the retrained runs' manifests record as their `command`
+    /// ([`crate::cli::execute`] fills it in from the binary's argv).
+    #[arg(skip)]
+    pub command_line: String,
 }
 
 /// One index entry: a file and what it shows.
@@ -589,6 +593,7 @@ fn retrain_robot(
         resume: None,
         out: work.join("victim-run"),
         run: TrainerRun { threads: o.threads, ..TrainerRun::default() },
+        command_line: o.command_line.clone(),
     };
     log::info!("reproduce --retrain: {robot} victim, {} iterations", v.iterations);
     crate::ppo::command::run(&v)?;
@@ -607,6 +612,7 @@ fn retrain_robot(
         out: work.join("star-run"),
         hyper: crate::star_train::command::StarHyperArgs::default(),
         run: TrainerRun { threads: o.threads, ..TrainerRun::default() },
+        command_line: o.command_line.clone(),
     };
     log::info!("reproduce --retrain: {robot} STAR mask, {} iterations", s.iterations);
     crate::star_train::command::run(&s)?;
@@ -617,6 +623,7 @@ fn retrain_robot(
         (d.seed, d.iterations, d.out, d.run.threads) =
             (seed, iters(n), Some(work.join("defend-run")), o.threads);
         (d.envs, d.steps) = (envs, steps);
+        d.command_line = o.command_line.clone();
         if o.smoke {
             (d.warmup, d.eval_episodes) = (0, 1);
         }

@@ -1,7 +1,9 @@
 //! The trainers' command lines: a clap twin of each learning-crate options struct (same
 //! flags, defaults, bounds and help), converted into it with `From` / `options()`, so that the
 //! learning crate knows no command line. `cli.rs` holds these in its [`crate::cli::Command`]
-//! variants; the library runs the typed options.
+//! variants; the library runs the typed options. The conversion leaves `command_line` (what
+//! a manifest records as its `command`) empty: [`crate::cli::execute`] fills it in with the
+//! command line it is given.
 
 use std::path::PathBuf;
 
@@ -54,6 +56,7 @@ impl From<TrainVictimArgs> for learning::ppo::command::TrainVictimOptions {
             resume: a.resume,
             out: a.out,
             run: a.run.into(),
+            command_line: String::new(),
         }
     }
 }
@@ -78,7 +81,13 @@ pub struct ExportCriticArgs {
 
 impl From<ExportCriticArgs> for learning::ppo::export_critic::ExportCriticOptions {
     fn from(a: ExportCriticArgs) -> Self {
-        Self { robot: a.robot, checkpoint: a.checkpoint, victim: a.victim, out: a.out }
+        Self {
+            robot: a.robot,
+            checkpoint: a.checkpoint,
+            victim: a.victim,
+            out: a.out,
+            command_line: String::new(),
+        }
     }
 }
 
@@ -137,6 +146,7 @@ impl From<TrainStarArgs> for learning::star_train::command::TrainStarOptions {
             out: a.out,
             hyper: a.hyper.into(),
             run: a.run.into(),
+            command_line: String::new(),
         }
     }
 }
@@ -265,6 +275,7 @@ impl From<TrainAdversaryArgs> for learning::adv_train::command::TrainAdversaryOp
             resume: a.resume,
             out: a.out,
             run: a.run.into(),
+            command_line: String::new(),
         }
     }
 }
@@ -383,6 +394,7 @@ impl From<DefendArgs> for learning::defend::command::DefendOptions {
             kappa: a.kappa,
             smooth_steps: a.smooth_steps,
             run: a.run.into(),
+            command_line: String::new(),
         }
     }
 }

@@ -22,8 +22,9 @@ fn temp_dir(name: &str) -> PathBuf {
 /// Runs `host-sim ARGS` in this process (after the checks `execute` makes).
 fn host_sim(args: &[&str]) -> anyhow::Result<String> {
     use clap::Parser;
-    let cli = Cli::try_parse_from(std::iter::once("host-sim").chain(args.iter().copied()))?;
-    execute(cli.command.expect("a subcommand"))
+    let line: Vec<&str> = std::iter::once("host-sim").chain(args.iter().copied()).collect();
+    let cli = Cli::try_parse_from(&line)?;
+    execute(cli.command.expect("a subcommand"), &line.join(" "))
 }
 
 fn json(path: &Path) -> serde_json::Value {

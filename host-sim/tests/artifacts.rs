@@ -74,6 +74,7 @@ fn train_victim_refuses_to_resume_the_other_robots_checkpoint() {
         resume: Some(shipped("aliengo", "training/checkpoint.bin")),
         out: out.clone(),
         run: host_sim::cli_args::TrainerRun::default(),
+        command_line: String::new(),
     };
     let e = err(host_sim::ppo::command::run(&o));
     assert!(e.contains("PPO checkpoint") && e.contains("aliengo") && e.contains("not anymal"), "{e}");
@@ -127,6 +128,7 @@ fn train_star_refuses_the_other_robots_victim() {
         out: std::env::temp_dir().join(format!("host-sim-artifacts-ts-{}", std::process::id())),
         hyper: host_sim::star_train::command::StarHyperArgs::default(),
         run: host_sim::cli_args::TrainerRun::default(),
+        command_line: String::new(),
     };
     let e = err(host_sim::star_train::command::run(&o));
     assert!(e.contains("victim image") && e.contains("not anymal"), "{e}");

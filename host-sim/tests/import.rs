@@ -32,15 +32,18 @@ fn temp_dir(name: &str) -> PathBuf {
 
 fn export(image: &Path, out: &Path) {
     let opts = ExportOptions { image: image.to_path_buf(), out: out.to_path_buf() };
-    execute(Command::ExportPolicy(Box::new(opts))).unwrap_or_else(|e| panic!("{e:#}"));
+    execute(Command::ExportPolicy(Box::new(opts)), "").unwrap_or_else(|e| panic!("{e:#}"));
 }
 
 fn import(spec: &Path, out: &Path) -> anyhow::Result<String> {
-    execute(Command::Import(Box::new(ImportOptions {
-        spec: Some(spec.to_path_buf()),
-        out: out.to_path_buf(),
-        onnx: Default::default(),
-    })))
+    execute(
+        Command::Import(Box::new(ImportOptions {
+            spec: Some(spec.to_path_buf()),
+            out: out.to_path_buf(),
+            onnx: Default::default(),
+        })),
+        "",
+    )
 }
 
 #[test]
@@ -231,8 +234,9 @@ fn bad_inputs_are_clear_errors_and_write_nothing() {
 /// Runs `host-sim ARGS` in this process (after the checks `execute` makes).
 fn host_sim(args: &[&str]) -> anyhow::Result<String> {
     use clap::Parser;
-    let cli = host_sim::cli::Cli::try_parse_from(std::iter::once("host-sim").chain(args.iter().copied()))?;
-    execute(cli.command.expect("a subcommand"))
+    let line: Vec<&str> = std::iter::once("host-sim").chain(args.iter().copied()).collect();
+    let cli = host_sim::cli::Cli::try_parse_from(&line)?;
+    execute(cli.command.expect("a subcommand"), &line.join(" "))
 }
 
 #[test]

@@ -45,7 +45,7 @@ fn run_json_onto_the_policy_file_is_refused_and_the_weights_kept() {
     let dir = temp_dir("policy");
     let (policy, bytes) = victim_copy(&dir);
     let cmd = parse(&["run", "--robot", "anymal", "--policy", s(&policy), "--json", s(&policy), "--quiet"]);
-    let e = format!("{:#}", execute(cmd).unwrap_err());
+    let e = format!("{:#}", execute(cmd, "").unwrap_err());
     assert!(e.contains("--json") && e.contains("--policy") && e.contains("overwrite"), "{e}");
     assert_eq!(std::fs::read(&policy).unwrap(), bytes, "the weights image was changed");
     let _ = std::fs::remove_dir_all(&dir);

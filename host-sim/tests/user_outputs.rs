@@ -14,8 +14,9 @@ fn root() -> PathBuf {
 
 fn host_sim(args: &[&str]) -> anyhow::Result<String> {
     use clap::Parser;
-    let cli = Cli::try_parse_from(std::iter::once("host-sim").chain(args.iter().copied()))?;
-    execute(cli.command.expect("a subcommand"))
+    let line: Vec<&str> = std::iter::once("host-sim").chain(args.iter().copied()).collect();
+    let cli = Cli::try_parse_from(&line)?;
+    execute(cli.command.expect("a subcommand"), &line.join(" "))
 }
 
 /// What marks a wall time in a file the commands write.
@@ -92,4 +93,42 @@ fn no_tracked_result_holds_a_wall_time() {
         .filter(|f| std::fs::read(root().join(f)).is_ok_and(|b| has_wall_time(&String::from_utf8_lossy(&b))))
         .collect();
     assert!(!files.is_empty() && with.is_empty(), "wall times in: {with:?}");
+}
+
+/// A trainer's manifest (and export-critic's) records as its `command` the binary's argv
+/// joined by spaces, exactly as before the library stopped reading argv: the binary passes
+/// it in.
+#[test]
+fn manifests_record_the_command_line_as_given() {
+    let dir = std::env::temp_dir().join(format!("host-sim-command-line-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let exe = env!("CARGO_BIN_EXE_host-sim");
+    let (star, critic) = (dir.join("star"), dir.join("critic.img"));
+    let runs: [(Vec<String>, PathBuf); 2] = [
+        (
+            ["train-star", "--robot", "anymal", "--victim", "nominal", "--iterations", "1", "--envs", "2"]
+                .iter()
+                .map(|s| s.to_string())
+                .chain(["--steps", "8", "--threads", "1", "--quiet", "--out"].map(String::from))
+                .chain([star.display().to_string()])
+                .collect(),
+            star.join("manifest.json"),
+        ),
+        (
+            ["export-critic", "--robot", "anymal", "--out"]
+                .map(String::from)
+                .into_iter()
+                .chain([critic.display().to_string()])
+                .collect(),
+            critic.with_extension("manifest.json"),
+        ),
+    ];
+    for (args, manifest) in runs {
+        let out = std::process::Command::new(exe).args(&args).current_dir(root()).output().unwrap();
+        assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+        let m: serde_json::Value = serde_json::from_slice(&std::fs::read(&manifest).unwrap()).unwrap();
+        assert_eq!(m["command"], serde_json::json!(format!("{exe} {}", args.join(" "))), "{args:?}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -56,6 +56,9 @@ pub struct TrainAdversaryOptions {
     pub out: Option<PathBuf>,
     /// Checkpoint period, threads, progress bar.
     pub run: TrainerRun,
+    /// The command line recorded as the manifest's `command`: the front end passes its
+    /// own (the `host-sim` binary: its argv joined by spaces); the library reads no argv.
+    pub command_line: String,
 }
 
 /// The image file a kind's trained head is written to: `optimal.img`, `pa-ad.img`.
@@ -141,7 +144,7 @@ fn manifest<const D: usize>(
             "env_steps_per_s": num(last.steps_per_s),
         },
     });
-    with_session_record(doc, &f.robot.name, o.resume.as_deref(), (state.wall_s, session_s))
+    with_session_record(doc, &o.command_line, &f.robot.name, o.resume.as_deref(), (state.wall_s, session_s))
 }
 
 /// Writes the head's weights image, of the kind's image type.

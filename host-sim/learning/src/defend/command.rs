@@ -67,6 +67,9 @@ pub struct DefendOptions {
     pub smooth_steps: u32,
     /// Checkpoint period, threads, progress bar.
     pub run: TrainerRun,
+    /// The command line recorded as the manifest's `command`: the front end passes its
+    /// own (the `host-sim` binary: its argv joined by spaces); the library reads no argv.
+    pub command_line: String,
 }
 
 /// `--method`.
@@ -107,6 +110,7 @@ impl DefendOptions {
             kappa: 0.1,
             smooth_steps: 10,
             run: TrainerRun::default(),
+            command_line: String::new(),
         }
     }
 
@@ -224,7 +228,7 @@ fn manifest(
             "eval_clean_reward": num(eval.clean_reward), "eval_star_reward": num(eval.star_reward),
         },
     });
-    with_session_record(doc, &robot.name, o.resume.as_deref(), (state.wall_s, session_s))
+    with_session_record(doc, &o.command_line, &robot.name, o.resume.as_deref(), (state.wall_s, session_s))
 }
 
 /// The victim's PPO under the defense's hook in a training session: its robot tasks.

@@ -103,17 +103,20 @@ pub fn num(x: f32) -> serde_json::Value {
     format!("{x}").parse::<f64>().map(serde_json::Value::from).unwrap_or(serde_json::Value::Null)
 }
 
-/// The manifest entries every trainer records: the command, the robot, the wall times, the
-/// checkpoint resumed from, the threads and the machine; merged into `doc` (an object).
+/// The manifest entries every trainer records: the command line it was given (its
+/// options' `command_line`, which the front end fills in; the library reads no argv), the
+/// robot, the wall times, the checkpoint resumed from, the threads and the machine; merged
+/// into `doc` (an object).
 pub fn with_session_record(
     mut doc: serde_json::Value,
+    command_line: &str,
     robot: &str,
     resumed_from: Option<&Path>,
     (train_wall_s, session_s): (f64, f64),
 ) -> serde_json::Value {
     let threads = rayon::current_num_threads();
     let record = serde_json::json!({
-        "command": std::env::args().collect::<Vec<_>>().join(" "),
+        "command": command_line,
         "robot": robot,
         "train_wall_s": train_wall_s,
         "this_session_wall_s": session_s,

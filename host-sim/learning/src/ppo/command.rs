@@ -43,6 +43,9 @@ pub struct TrainVictimOptions {
     pub out: PathBuf,
     /// Checkpoint period, threads, progress bar.
     pub run: TrainerRun,
+    /// The command line recorded as the manifest's `command`: the front end passes its
+    /// own (the `host-sim` binary: its argv joined by spaces); the library reads no argv.
+    pub command_line: String,
 }
 
 /// The files `train-victim` writes into `--out`.
@@ -102,7 +105,7 @@ fn manifest(
             "env_steps_per_s": num(last.steps_per_s), "sim_s": num(last.sim_s), "update_s": num(last.update_s),
         },
     });
-    with_session_record(doc, &robot.name, o.resume.as_deref(), (state.wall_s, session_s))
+    with_session_record(doc, &o.command_line, &robot.name, o.resume.as_deref(), (state.wall_s, session_s))
 }
 
 /// The victim's PPO in a training session: its robot tasks.

@@ -22,6 +22,9 @@ pub struct ExportCriticOptions {
     /// Where to write the image (and `<stem>.manifest.json` beside it); default
     /// robots/<robot>/critic.img.
     pub out: Option<PathBuf>,
+    /// The command line recorded as the manifest's `command`: the front end passes its
+    /// own (the `host-sim` binary: its argv joined by spaces); the library reads no argv.
+    pub command_line: String,
 }
 
 impl ExportCriticOptions {
@@ -57,7 +60,7 @@ pub fn run(o: &ExportCriticOptions) -> Result<String> {
     let manifest = serde_json::json!({
         "artifact": out.display().to_string(),
         "what": "the victim's PPO value network (34 -> 128 -> 128 -> 1), weights image kind 3 (VictimCritic), read by the critic attack",
-        "command": std::env::args().collect::<Vec<_>>().join(" "),
+        "command": o.command_line,
         "robot": robot.name,
         "checkpoint": checkpoint.display().to_string(),
         "ppo_iteration": state.iteration,

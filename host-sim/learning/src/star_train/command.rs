@@ -48,6 +48,9 @@ pub struct TrainStarOptions {
     pub hyper: StarHyperArgs,
     /// Checkpoint period, threads, progress bar.
     pub run: TrainerRun,
+    /// The command line recorded as the manifest's `command`: the front end passes its
+    /// own (the `host-sim` binary: its argv joined by spaces); the library reads no argv.
+    pub command_line: String,
 }
 
 /// The mask optimiser's settings a run may override (each default: [`StarConfig::default`]).
@@ -132,7 +135,7 @@ fn manifest(o: &TrainStarOptions, f: &Frozen, state: &StarTrainState, session_s:
             "env_steps_per_s": num(last.steps_per_s),
         },
     });
-    with_session_record(doc, &f.robot.name, o.resume.as_deref(), (state.wall_s, session_s))
+    with_session_record(doc, &o.command_line, &f.robot.name, o.resume.as_deref(), (state.wall_s, session_s))
 }
 
 /// The mask trainer in a training session: its envs against the frozen victim.
@@ -263,6 +266,7 @@ mod tests {
             out: out.into(),
             hyper: StarHyperArgs::default(),
             run: TrainerRun { checkpoint_every: 1, threads: Some(2), quiet: true },
+            command_line: "host-sim train-star --robot anymal --victim nominal".into(),
         }
     }
 
@@ -297,6 +301,8 @@ mod tests {
             assert!(m.get(key).is_some(), "manifest lacks {key}");
         }
         assert_eq!(m["last_iteration"]["fall_rate_per_step"], serde_json::json!(0.0));
+        // The command is the one it was given, exactly: the library reads no argv.
+        assert_eq!(m["command"], serde_json::json!(opts(&out).command_line));
         let again =
             TrainStarOptions { iterations: 2, resume: Some(out.join("checkpoint.bin")), ..opts(&out) };
         run(&again).unwrap();
