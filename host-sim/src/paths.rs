@@ -451,8 +451,7 @@ impl CommandPaths for crate::adv_train::command::TrainAdversaryOptions {
         // Without --resume the kind is the flag's; with it, the checkpoint's (read later).
         let kind = self.kind.unwrap_or(crate::adv_train::AdversaryKind::Optimal);
         let image = crate::adv_train::command::image_file(kind);
-        let out =
-            self.out.clone().unwrap_or_else(|| PathBuf::from("target/train-adversary").join(kind.name()));
+        let out = self.out_dir(kind);
         trainer_outputs(
             &mut io,
             "--out",
@@ -496,7 +495,7 @@ impl CommandPaths for DefendOptions {
                 mask_input(&mut io, "--mask", self.mask.as_deref(), dir.join(MASK_FILE));
             }
         }
-        trainer_outputs(&mut io, "--out", &self.out_dir(), &crate::defend::command::OUTPUTS);
+        trainer_outputs(&mut io, "--out", &self.out, &crate::defend::command::OUTPUTS);
         io
     }
 }

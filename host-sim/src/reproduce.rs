@@ -619,9 +619,8 @@ fn retrain_robot(
     copy(&s.out.join("mask.img"), &dir.join("mask.img"))?;
     copy(&s.out.join("curve.csv"), &work.join("star_curve.csv"))?;
     if let Some((seed, n)) = defended {
-        let mut d = crate::defend::command::DefendOptions::new(robot);
-        (d.seed, d.iterations, d.out, d.run.threads) =
-            (seed, iters(n), Some(work.join("defend-run")), o.threads);
+        let mut d = crate::defend::command::DefendOptions::new(robot, work.join("defend-run"));
+        (d.seed, d.iterations, d.run.threads) = (seed, iters(n), o.threads);
         (d.envs, d.steps) = (envs, steps);
         d.command_line = o.command_line.clone();
         if o.smoke {

@@ -274,10 +274,19 @@ impl From<TrainAdversaryArgs> for learning::adv_train::command::TrainAdversaryOp
             seed: a.seed,
             resume: a.resume,
             out: a.out,
+            default_out: PathBuf::from(ADVERSARY_OUT),
             run: a.run.into(),
             command_line: String::new(),
         }
     }
+}
+
+/// Where `train-adversary` writes without `--out`: this folder's `<kind>` subfolder.
+pub const ADVERSARY_OUT: &str = "target/train-adversary";
+
+/// Where `defend` writes without `--out`, for `robot`.
+pub fn defend_out(robot: &str) -> PathBuf {
+    PathBuf::from(format!("target/defend-{robot}"))
 }
 
 /// The learned attacks this trainer makes.
@@ -376,6 +385,7 @@ pub struct DefendArgs {
 
 impl From<DefendArgs> for learning::defend::command::DefendOptions {
     fn from(a: DefendArgs) -> Self {
+        let out = a.out.unwrap_or_else(|| defend_out(&a.robot));
         Self {
             robot: a.robot,
             iterations: a.iterations,
@@ -385,7 +395,7 @@ impl From<DefendArgs> for learning::defend::command::DefendOptions {
             victim_checkpoint: a.victim_checkpoint,
             mask: a.mask,
             resume: a.resume,
-            out: a.out,
+            out,
             eval_episodes: a.eval_episodes,
             eval_steps: a.eval_steps,
             envs: a.envs,
@@ -455,5 +465,42 @@ fn parse_kappa(s: &str) -> Result<f32, String> {
     match s.parse::<f32>() {
         Ok(k) if k.is_finite() && k > 0.0 && k <= 100.0 => Ok(k),
         _ => Err(format!("'{s}': kappa must be a number in (0, 100]")),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::PathBuf;
+
+    use clap::Parser;
+
+    use crate::cli::{Cli, Command};
+    use learning::adv_train::AdversaryKind;
+
+    fn parse(args: &[&str]) -> Command {
+        Cli::try_parse_from(std::iter::once("host-sim").chain(args.iter().copied()))
+            .unwrap_or_else(|e| panic!("{e}"))
+            .command
+            .expect("a subcommand")
+    }
+
+    /// The binary, not the library, picks the default output folders, and they are the
+    /// ones the flags' help names.
+    #[test]
+    fn the_default_output_folders_are_the_binarys() {
+        let Command::Defend(d) = parse(&["defend", "--robot", "aliengo"]) else { panic!("not defend") };
+        assert_eq!(d.options().out, PathBuf::from("target/defend-aliengo"));
+        let Command::Defend(d) = parse(&["defend", "--robot", "aliengo", "--out", "x"]) else { panic!() };
+        assert_eq!(d.options().out, PathBuf::from("x"));
+        let Command::TrainAdversary(a) = parse(&["train-adversary", "--robot", "anymal", "--kind", "pa-ad"])
+        else {
+            panic!("not train-adversary")
+        };
+        assert_eq!(a.options().out_dir(AdversaryKind::PaAd), PathBuf::from("target/train-adversary/pa-ad"));
+        let Command::TrainAdversary(a) = parse(&["train-adversary", "--robot", "anymal", "--out", "y"])
+        else {
+            panic!()
+        };
+        assert_eq!(a.options().out_dir(AdversaryKind::Optimal), PathBuf::from("y"));
     }
 }

@@ -84,9 +84,9 @@ fn train_victim_refuses_to_resume_the_other_robots_checkpoint() {
 /// A one-iteration defense of the shipped `robot` victim (2 envs x 8 steps) in `out`; its
 /// checkpoint. None ships at present (the defense follows the victims it was trained from).
 fn tiny_defense(robot: &str, out: &std::path::Path) -> std::path::PathBuf {
-    let mut o = host_sim::defend::command::DefendOptions::new(robot);
+    let mut o = host_sim::defend::command::DefendOptions::new(robot, out.to_path_buf());
     (o.iterations, o.warmup, o.eval_episodes, o.eval_steps) = (1, 1, 1, 10);
-    (o.envs, o.steps, o.out) = (Some(2), Some(8), Some(out.to_path_buf()));
+    (o.envs, o.steps) = (Some(2), Some(8));
     host_sim::defend::command::run(&o).unwrap_or_else(|e| panic!("{e:#}"));
     out.join("checkpoint.bin")
 }
@@ -97,8 +97,7 @@ fn defend_refuses_the_other_robots_checkpoints() {
         std::env::temp_dir().join(format!("host-sim-artifacts-defend-aliengo-{}", std::process::id()));
     let aliengo_defense = tiny_defense("aliengo", &aliengo);
     let out = std::env::temp_dir().join(format!("host-sim-artifacts-defend-{}", std::process::id()));
-    let mut o = host_sim::defend::command::DefendOptions::new("anymal");
-    o.out = Some(out.clone());
+    let mut o = host_sim::defend::command::DefendOptions::new("anymal", out.clone());
     o.victim_checkpoint = Some(shipped("aliengo", "training/checkpoint.bin"));
     let e = err(host_sim::defend::command::run(&o));
     assert!(e.contains("PPO checkpoint") && e.contains("not anymal"), "{e}");

@@ -52,8 +52,12 @@ pub struct TrainAdversaryOptions {
     /// Continue from this checkpoint (all optimiser and RNG state; same victim required).
     pub resume: Option<PathBuf>,
     /// Output folder (checkpoint.bin, curve.csv, curve.png, <kind>.img, manifest.json);
-    /// default target/train-adversary/<kind>.
+    /// default `<default_out>/<kind>`.
     pub out: Option<PathBuf>,
+    /// Without `out`, the folder whose `<kind>` subfolder is the output (the kind may come
+    /// from the checkpoint); the front end picks it (the `host-sim` binary:
+    /// target/train-adversary).
+    pub default_out: PathBuf,
     /// Checkpoint period, threads, progress bar.
     pub run: TrainerRun,
     /// The command line recorded as the manifest's `command`: the front end passes its
@@ -76,8 +80,9 @@ impl TrainAdversaryOptions {
         }
     }
 
-    fn out_dir(&self, kind: AdversaryKind) -> PathBuf {
-        self.out.clone().unwrap_or_else(|| PathBuf::from("target/train-adversary").join(kind.name()))
+    /// The output folder for `kind`: `out`, or `<default_out>/<kind>`.
+    pub fn out_dir(&self, kind: AdversaryKind) -> PathBuf {
+        self.out.clone().unwrap_or_else(|| self.default_out.join(kind.name()))
     }
 }
 

@@ -44,9 +44,9 @@ pub struct DefendOptions {
     pub mask: Option<PathBuf>,
     /// Continue from this defense checkpoint (everything, mask and settings included).
     pub resume: Option<PathBuf>,
-    /// Output folder (checkpoint.bin, curve.csv, curve.png, defended.img, manifest.json);
-    /// default target/defend-<robot>.
-    pub out: Option<PathBuf>,
+    /// Output folder (checkpoint.bin, curve.csv, curve.png, defended.img, manifest.json).
+    /// The front end picks the default (the `host-sim` binary: target/defend-<robot>).
+    pub out: PathBuf,
     /// Episodes of the per-iteration curve evaluation, clean and under STAR, in 0..=100000
     /// (0: none; refused with --resume).
     pub eval_episodes: u32,
@@ -90,8 +90,8 @@ impl DefendOptions {
         }
     }
 
-    /// Command-line defaults for `robot`.
-    pub fn new(robot: &str) -> Self {
+    /// Command-line defaults for `robot`, writing into `out`.
+    pub fn new(robot: &str, out: PathBuf) -> Self {
         Self {
             robot: robot.into(),
             iterations: 40,
@@ -101,7 +101,7 @@ impl DefendOptions {
             victim_checkpoint: None,
             mask: None,
             resume: None,
-            out: None,
+            out,
             eval_episodes: 4,
             eval_steps: 400,
             envs: None,
@@ -112,11 +112,6 @@ impl DefendOptions {
             run: TrainerRun::default(),
             command_line: String::new(),
         }
-    }
-
-    /// The output folder.
-    pub fn out_dir(&self) -> PathBuf {
-        self.out.clone().unwrap_or_else(|| PathBuf::from(format!("target/defend-{}", self.robot)))
     }
 }
 
@@ -275,10 +270,10 @@ fn train(o: &DefendOptions) -> Result<String> {
         None => fresh_state(o, &robot)?,
     };
     state.ppo.robot = robot_id(&robot.name);
-    let out = o.out_dir();
-    let _lock = plant::out_lock::lock(&out)?;
+    let out = &o.out;
+    let _lock = plant::out_lock::lock(out)?;
     let tasks = robot_tasks(&robot, state.ppo.cfg.envs, state.ppo.cfg.seed)?;
-    let session = Session { run: &o.run, out: &out, iterations: o.iterations, started };
+    let session = Session { run: &o.run, out, iterations: o.iterations, started };
     session.train(&mut DefenseLearner { o, robot: &robot, tasks }, &mut state)
 }
 

@@ -131,14 +131,13 @@ fn tiny(out: &Path, iterations: u64, resume: Option<PathBuf>) -> DefendOptions {
         iterations,
         warmup: 1,
         seed: 5,
-        out: Some(out.to_path_buf()),
         eval_episodes: 1,
         eval_steps: 10,
         envs: Some(2),
         steps: Some(8),
         run: crate::trainer_run::TrainerRun { checkpoint_every: 1, ..Default::default() },
         resume,
-        ..DefendOptions::new("anymal")
+        ..DefendOptions::new("anymal", out.to_path_buf())
     }
 }
 
