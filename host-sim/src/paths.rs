@@ -432,7 +432,7 @@ impl CommandPaths for TrainStarOptions {
 impl CommandPaths for crate::star_train::command::StarDiagnoseOptions {
     fn paths(&self) -> Io {
         let mut io = Io::new();
-        let dir = crate::robots::robots_dir().join(&self.robot);
+        let dir = self.robots.join(&self.robot);
         io.input_opt("--checkpoint", self.checkpoint_path(&dir));
         if let Some(v) = self.victim.as_deref().filter(|v| *v != "nominal") {
             io.input("--victim", v);

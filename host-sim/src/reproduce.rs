@@ -583,7 +583,9 @@ fn retrain_robot(
     let iters = |n: u64| if o.smoke { 1 } else { n };
     let work = dir.join("training");
     let (envs, steps) = if o.smoke { (Some(4), Some(50)) } else { (None, None) };
+    let robots = dir.parent().context("a robot folder has a parent")?.to_path_buf();
     let v = crate::ppo::command::TrainVictimOptions {
+        robots: robots.clone(),
         robot: robot.into(),
         iterations: iters(victim.1),
         envs: envs.unwrap_or(100),
@@ -601,6 +603,7 @@ fn retrain_robot(
     copy(&v.out.join("checkpoint.bin"), &work.join("checkpoint.bin"))?;
     copy(&v.out.join("curve.csv"), &work.join("curve.csv"))?;
     let s = crate::star_train::command::TrainStarOptions {
+        robots: robots.clone(),
         robot: robot.into(),
         victim: None,
         budget: crate::bounds::BudgetOptions::default(),
@@ -619,7 +622,7 @@ fn retrain_robot(
     copy(&s.out.join("mask.img"), &dir.join("mask.img"))?;
     copy(&s.out.join("curve.csv"), &work.join("star_curve.csv"))?;
     if let Some((seed, n)) = defended {
-        let mut d = crate::defend::command::DefendOptions::new(robot, work.join("defend-run"));
+        let mut d = crate::defend::command::DefendOptions::new(robots, robot, work.join("defend-run"));
         (d.seed, d.iterations, d.run.threads) = (seed, iters(n), o.threads);
         (d.envs, d.steps) = (envs, steps);
         d.command_line = o.command_line.clone();

@@ -3,7 +3,7 @@
 //! learning crate knows no command line. `cli.rs` holds these in its [`crate::cli::Command`]
 //! variants; the library runs the typed options. The conversion leaves `command_line` (what
 //! a manifest records as its `command`) empty: [`crate::cli::execute`] fills it in with the
-//! command line it is given.
+//! command line it is given. The robots folder they pass is [`crate::robots::robots_dir`].
 
 use std::path::PathBuf;
 
@@ -47,6 +47,7 @@ pub struct TrainVictimArgs {
 impl From<TrainVictimArgs> for learning::ppo::command::TrainVictimOptions {
     fn from(a: TrainVictimArgs) -> Self {
         Self {
+            robots: crate::robots::robots_dir(),
             robot: a.robot,
             iterations: a.iterations,
             envs: a.envs,
@@ -82,6 +83,7 @@ pub struct ExportCriticArgs {
 impl From<ExportCriticArgs> for learning::ppo::export_critic::ExportCriticOptions {
     fn from(a: ExportCriticArgs) -> Self {
         Self {
+            robots: crate::robots::robots_dir(),
             robot: a.robot,
             checkpoint: a.checkpoint,
             victim: a.victim,
@@ -135,6 +137,7 @@ pub struct TrainStarArgs {
 impl From<TrainStarArgs> for learning::star_train::command::TrainStarOptions {
     fn from(a: TrainStarArgs) -> Self {
         Self {
+            robots: crate::robots::robots_dir(),
             robot: a.robot,
             victim: a.victim,
             budget: a.budget.into(),
@@ -205,6 +208,7 @@ pub struct StarDiagnoseArgs {
 impl From<StarDiagnoseArgs> for learning::star_train::command::StarDiagnoseOptions {
     fn from(a: StarDiagnoseArgs) -> Self {
         Self {
+            robots: crate::robots::robots_dir(),
             robot: a.robot,
             victim: a.victim,
             checkpoint: a.checkpoint,
@@ -264,6 +268,7 @@ impl From<TrainAdversaryArgs> for learning::adv_train::command::TrainAdversaryOp
     fn from(a: TrainAdversaryArgs) -> Self {
         Self {
             kind: a.kind.map(Into::into),
+            robots: crate::robots::robots_dir(),
             robot: a.robot,
             victim: a.victim,
             budget: a.budget.into(),
@@ -387,6 +392,7 @@ impl From<DefendArgs> for learning::defend::command::DefendOptions {
     fn from(a: DefendArgs) -> Self {
         let out = a.out.unwrap_or_else(|| defend_out(&a.robot));
         Self {
+            robots: crate::robots::robots_dir(),
             robot: a.robot,
             iterations: a.iterations,
             warmup: a.warmup,

@@ -65,6 +65,7 @@ fn eval_and_defend_eval_refuse_the_other_robots_images() {
 fn train_victim_refuses_to_resume_the_other_robots_checkpoint() {
     let out = std::env::temp_dir().join(format!("host-sim-artifacts-tv-{}", std::process::id()));
     let o = host_sim::ppo::command::TrainVictimOptions {
+        robots: host_sim::robots::robots_dir(),
         robot: "anymal".into(),
         iterations: 200,
         envs: 2,
@@ -84,7 +85,11 @@ fn train_victim_refuses_to_resume_the_other_robots_checkpoint() {
 /// A one-iteration defense of the shipped `robot` victim (2 envs x 8 steps) in `out`; its
 /// checkpoint. None ships at present (the defense follows the victims it was trained from).
 fn tiny_defense(robot: &str, out: &std::path::Path) -> std::path::PathBuf {
-    let mut o = host_sim::defend::command::DefendOptions::new(robot, out.to_path_buf());
+    let mut o = host_sim::defend::command::DefendOptions::new(
+        host_sim::robots::robots_dir(),
+        robot,
+        out.to_path_buf(),
+    );
     (o.iterations, o.warmup, o.eval_episodes, o.eval_steps) = (1, 1, 1, 10);
     (o.envs, o.steps) = (Some(2), Some(8));
     host_sim::defend::command::run(&o).unwrap_or_else(|e| panic!("{e:#}"));
@@ -97,7 +102,8 @@ fn defend_refuses_the_other_robots_checkpoints() {
         std::env::temp_dir().join(format!("host-sim-artifacts-defend-aliengo-{}", std::process::id()));
     let aliengo_defense = tiny_defense("aliengo", &aliengo);
     let out = std::env::temp_dir().join(format!("host-sim-artifacts-defend-{}", std::process::id()));
-    let mut o = host_sim::defend::command::DefendOptions::new("anymal", out.clone());
+    let mut o =
+        host_sim::defend::command::DefendOptions::new(host_sim::robots::robots_dir(), "anymal", out.clone());
     o.victim_checkpoint = Some(shipped("aliengo", "training/checkpoint.bin"));
     let e = err(host_sim::defend::command::run(&o));
     assert!(e.contains("PPO checkpoint") && e.contains("not anymal"), "{e}");
@@ -116,6 +122,7 @@ fn defend_refuses_the_other_robots_checkpoints() {
 #[test]
 fn train_star_refuses_the_other_robots_victim() {
     let mut o = host_sim::star_train::command::TrainStarOptions {
+        robots: host_sim::robots::robots_dir(),
         robot: "anymal".into(),
         victim: Some(shipped("aliengo", "victim.img").display().to_string()),
         budget: host_sim::bounds::BudgetOptions::default(),

@@ -32,6 +32,10 @@ pub struct TrainAdversaryOptions {
     /// direction in action space and a gradient realiser). Refused with --resume (the
     /// checkpoint names its own).
     pub kind: Option<AdversaryKind>,
+    /// The folder holding the robot directories (`<robots>/<robot>/robot.toml` and its
+    /// shipped artifacts); the front end passes it (the `host-sim` binary: robots/ of the
+    /// checkout, or the folder `reproduce --retrain` trains into).
+    pub robots: PathBuf,
     /// Robot: a directory under robots/ (anymal, aliengo).
     pub robot: String,
     /// The frozen victim: a weights image for this robot, or `nominal`; default
@@ -205,7 +209,7 @@ impl<const D: usize, K: HeadDriver<D>> Learner for AdvLearner<'_, D, K> {
 
 fn train<const D: usize, K: HeadDriver<D>>(o: &TrainAdversaryOptions, kind: AdversaryKind) -> Result<String> {
     let started = Instant::now();
-    let frozen = Frozen::load(&o.robot, o.victim.as_deref())?;
+    let frozen = Frozen::load(&o.robots, &o.robot, o.victim.as_deref())?;
     let mut state = initial_state::<D>(o, kind, &frozen.robot, frozen.digest())?;
     let out = o.out_dir(kind);
     let _lock = plant::out_lock::lock(&out)?;

@@ -24,6 +24,10 @@ use plant::workspace::shown;
 /// The options of `host-sim defend`.
 #[derive(Clone, Debug)]
 pub struct DefendOptions {
+    /// The folder holding the robot directories (`<robots>/<robot>/robot.toml` and its
+    /// shipped artifacts); the front end passes it (the `host-sim` binary: robots/ of the
+    /// checkout, or the folder `reproduce --retrain` trains into).
+    pub robots: PathBuf,
     /// Robot: a directory under robots/ (anymal, aliengo).
     pub robot: String,
     /// Defense iterations to reach, in 1..=100000 (a resumed run continues up to this
@@ -90,9 +94,10 @@ impl DefendOptions {
         }
     }
 
-    /// Command-line defaults for `robot`, writing into `out`.
-    pub fn new(robot: &str, out: PathBuf) -> Self {
+    /// Command-line defaults for `robot` of the folder `robots`, writing into `out`.
+    pub fn new(robots: PathBuf, robot: &str, out: PathBuf) -> Self {
         Self {
+            robots,
             robot: robot.into(),
             iterations: 40,
             warmup: 5,
@@ -264,7 +269,7 @@ impl Learner for DefenseLearner<'_> {
 
 fn train(o: &DefendOptions) -> Result<String> {
     let started = Instant::now();
-    let robot = plant::robots::load_named(&o.robot)?;
+    let robot = plant::robots::load_named_in(&o.robots, &o.robot)?;
     let mut state = match &o.resume {
         Some(path) => load_for::<DefendState>(path, &robot)?,
         None => fresh_state(o, &robot)?,

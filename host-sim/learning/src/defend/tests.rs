@@ -137,7 +137,7 @@ fn tiny(out: &Path, iterations: u64, resume: Option<PathBuf>) -> DefendOptions {
         steps: Some(8),
         run: crate::trainer_run::TrainerRun { checkpoint_every: 1, ..Default::default() },
         resume,
-        ..DefendOptions::new("anymal", out.to_path_buf())
+        ..DefendOptions::new(plant::robots::robots_dir(), "anymal", out.to_path_buf())
     }
 }
 

@@ -80,9 +80,10 @@ pub struct Frozen {
 }
 
 impl Frozen {
-    /// The robot named `robot` and the victim `victim` names ([`resolve_victim`]).
-    pub fn load(robot: &str, victim: Option<&str>) -> anyhow::Result<Self> {
-        let robot = plant::robots::load_named(robot)?;
+    /// The robot named `robot` in the folder `robots` and the victim `victim` names
+    /// ([`resolve_victim`]).
+    pub fn load(robots: &Path, robot: &str, victim: Option<&str>) -> anyhow::Result<Self> {
+        let robot = plant::robots::load_named_in(robots, robot)?;
         let (victim, label) = resolve_victim(victim, &robot)?;
         Ok(Self { robot, victim, label })
     }

@@ -22,6 +22,10 @@ use plant::robot_config::RobotConfig;
 /// The options of `host-sim train-victim`.
 #[derive(Clone, Debug)]
 pub struct TrainVictimOptions {
+    /// The folder holding the robot directories (`<robots>/<robot>/robot.toml` and its
+    /// shipped artifacts); the front end passes it (the `host-sim` binary: robots/ of the
+    /// checkout, or the folder `reproduce --retrain` trains into).
+    pub robots: PathBuf,
     /// Robot: a directory under robots/ (anymal, aliengo).
     pub robot: String,
     /// Total iterations to reach, in 1..=100000 (a resumed run continues up to this count).
@@ -149,7 +153,7 @@ pub(crate) fn robot_tasks(robot: &RobotConfig, envs: usize, seed: u64) -> Result
 
 fn train(o: &TrainVictimOptions) -> Result<String> {
     let started = Instant::now();
-    let robot = plant::robots::load_named(&o.robot)?;
+    let robot = plant::robots::load_named_in(&o.robots, &o.robot)?;
     let mut state = initial_state(o, &robot)?;
     let _lock = plant::out_lock::lock(&o.out)?;
     let tasks = robot_tasks(&robot, state.cfg.envs, state.cfg.seed)?;

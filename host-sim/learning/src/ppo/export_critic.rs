@@ -13,6 +13,10 @@ use plant::image_io::robot_id;
 /// The options of `host-sim export-critic`.
 #[derive(Clone, Debug)]
 pub struct ExportCriticOptions {
+    /// The folder holding the robot directories (`<robots>/<robot>/robot.toml` and its
+    /// shipped artifacts); the front end passes it (the `host-sim` binary: robots/ of the
+    /// checkout, or the folder `reproduce --retrain` trains into).
+    pub robots: PathBuf,
     /// Robot: a directory under robots/ (anymal, aliengo).
     pub robot: String,
     /// The victim's PPO checkpoint; default robots/<robot>/training/checkpoint.bin.
@@ -30,7 +34,7 @@ pub struct ExportCriticOptions {
 impl ExportCriticOptions {
     /// The checkpoint, victim and output paths, defaults filled in.
     pub fn resolved(&self) -> (PathBuf, PathBuf, PathBuf) {
-        let dir = plant::robots::robots_dir().join(&self.robot);
+        let dir = self.robots.join(&self.robot);
         (
             self.checkpoint.clone().unwrap_or_else(|| dir.join("training/checkpoint.bin")),
             self.victim.clone().unwrap_or_else(|| dir.join(plant::robots::VICTIM_FILE)),
@@ -41,7 +45,7 @@ impl ExportCriticOptions {
 
 /// Runs `host-sim export-critic`; returns what it wrote.
 pub fn run(o: &ExportCriticOptions) -> Result<String> {
-    let robot = plant::robots::load_named(&o.robot)?;
+    let robot = plant::robots::load_named_in(&o.robots, &o.robot)?;
     let (checkpoint, victim_path, out) = o.resolved();
     let state = super::checkpoint::load(&checkpoint)?;
     let exported = victim_body(&state, &robot.nominal_joint_angles, robot.action_scale);

@@ -23,6 +23,10 @@ use plant::robot_config::RobotConfig;
 /// The options of `host-sim train-star`.
 #[derive(Clone, Debug)]
 pub struct TrainStarOptions {
+    /// The folder holding the robot directories (`<robots>/<robot>/robot.toml` and its
+    /// shipped artifacts); the front end passes it (the `host-sim` binary: robots/ of the
+    /// checkout, or the folder `reproduce --retrain` trains into).
+    pub robots: PathBuf,
     /// Robot: a directory under robots/ (anymal, aliengo).
     pub robot: String,
     /// The frozen victim: a weights image for this robot, or `nominal` (holds the standing
@@ -173,7 +177,7 @@ impl Learner for StarLearner<'_> {
 
 fn train(o: &TrainStarOptions) -> Result<String> {
     let started = Instant::now();
-    let frozen = Frozen::load(&o.robot, o.victim.as_deref())?;
+    let frozen = Frozen::load(&o.robots, &o.robot, o.victim.as_deref())?;
     let mut state = initial_state(o, &frozen.robot, frozen.digest())?;
     let _lock = plant::out_lock::lock(&o.out)?;
     let slots = env_slots(&frozen.robot, &state.rngs)?;
@@ -189,6 +193,10 @@ pub fn run(o: &TrainStarOptions) -> Result<String> {
 /// The options of `host-sim star-diagnose`.
 #[derive(Clone, Debug)]
 pub struct StarDiagnoseOptions {
+    /// The folder holding the robot directories (`<robots>/<robot>/robot.toml` and its
+    /// shipped artifacts); the front end passes it (the `host-sim` binary: robots/ of the
+    /// checkout, or the folder `reproduce --retrain` trains into).
+    pub robots: PathBuf,
     /// Robot: a directory under robots/ (anymal, aliengo).
     pub robot: String,
     /// The frozen victim (as `train-star --victim`; default robots/<robot>/victim.img).
@@ -217,7 +225,7 @@ impl StarDiagnoseOptions {
 }
 
 fn diagnose(o: &StarDiagnoseOptions) -> Result<String> {
-    let frozen = Frozen::load(&o.robot, o.victim.as_deref())?;
+    let frozen = Frozen::load(&o.robots, &o.robot, o.victim.as_deref())?;
     let (robot, digest) = (&frozen.robot, frozen.digest());
     let (state, source) = match o.checkpoint_path(robot.robot_dir()) {
         Some(p) => (checkpoint::load(&p)?, plant::workspace::shown(&p)),
@@ -255,6 +263,7 @@ mod tests {
 
     fn opts(out: &Path) -> TrainStarOptions {
         TrainStarOptions {
+            robots: plant::robots::robots_dir(),
             robot: "anymal".into(),
             victim: Some("nominal".into()),
             budget: BudgetOptions::default(),
