@@ -445,7 +445,7 @@ impl CommandPaths for TrainStarOptions {
 impl CommandPaths for crate::star_train::command::StarDiagnoseOptions {
     fn paths(&self) -> Io {
         let mut io = Io::new();
-        let dir = crate::robots::robots_dir().join(&self.robot);
+        let dir = self.robots.join(&self.robot);
         io.input_opt("--checkpoint", self.checkpoint_path(&dir));
         if let Some(v) = self.victim.as_deref().filter(|v| *v != "nominal") {
             io.input("--victim", v);
@@ -464,8 +464,7 @@ impl CommandPaths for crate::adv_train::command::TrainAdversaryOptions {
         // Without --resume the kind is the flag's; with it, the checkpoint's (read later).
         let kind = self.kind.unwrap_or(crate::adv_train::AdversaryKind::Optimal);
         let image = crate::adv_train::command::image_file(kind);
-        let out =
-            self.out.clone().unwrap_or_else(|| PathBuf::from("target/train-adversary").join(kind.name()));
+        let out = self.out_dir(kind);
         trainer_outputs(
             &mut io,
             "--out",
@@ -509,7 +508,7 @@ impl CommandPaths for DefendOptions {
                 mask_input(&mut io, "--mask", self.mask.as_deref(), dir.join(MASK_FILE));
             }
         }
-        trainer_outputs(&mut io, "--out", &self.out_dir(), &crate::defend::command::OUTPUTS);
+        trainer_outputs(&mut io, "--out", &self.out, &crate::defend::command::OUTPUTS);
         io
     }
 }

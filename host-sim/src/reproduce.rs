@@ -49,6 +49,10 @@ pub struct ReproduceOptions {
     /// unit it was trained in.
     #[arg(long, value_parser = crate::cli_args::parse_budget_unit)]
     pub eps_unit: Option<firmware::attack::BudgetUnit>,
+    /// Not a flag: the command line the retrained runs' manifests record as their `command`
+    /// ([`crate::cli::execute`] fills it in from the binary's argv).
+    #[arg(skip)]
+    pub command_line: String,
 }
 
 /// One index entry: a file and what it shows.
@@ -579,7 +583,9 @@ fn retrain_robot(
     let iters = |n: u64| if o.smoke { 1 } else { n };
     let work = dir.join("training");
     let (envs, steps) = if o.smoke { (Some(4), Some(50)) } else { (None, None) };
+    let robots = dir.parent().context("a robot folder has a parent")?.to_path_buf();
     let v = crate::ppo::command::TrainVictimOptions {
+        robots: robots.clone(),
         robot: robot.into(),
         iterations: iters(victim.1),
         envs: envs.unwrap_or(100),
@@ -589,6 +595,7 @@ fn retrain_robot(
         resume: None,
         out: work.join("victim-run"),
         run: TrainerRun { threads: o.threads, ..TrainerRun::default() },
+        command_line: o.command_line.clone(),
     };
     log::info!("reproduce --retrain: {robot} victim, {} iterations", v.iterations);
     crate::ppo::command::run(&v)?;
@@ -596,6 +603,7 @@ fn retrain_robot(
     copy(&v.out.join("checkpoint.bin"), &work.join("checkpoint.bin"))?;
     copy(&v.out.join("curve.csv"), &work.join("curve.csv"))?;
     let s = crate::star_train::command::TrainStarOptions {
+        robots: robots.clone(),
         robot: robot.into(),
         victim: None,
         budget: crate::bounds::BudgetOptions::default(),
@@ -607,16 +615,17 @@ fn retrain_robot(
         out: work.join("star-run"),
         hyper: crate::star_train::command::StarHyperArgs::default(),
         run: TrainerRun { threads: o.threads, ..TrainerRun::default() },
+        command_line: o.command_line.clone(),
     };
     log::info!("reproduce --retrain: {robot} STAR mask, {} iterations", s.iterations);
     crate::star_train::command::run(&s)?;
     copy(&s.out.join("mask.img"), &dir.join("mask.img"))?;
     copy(&s.out.join("curve.csv"), &work.join("star_curve.csv"))?;
     if let Some((seed, n)) = defended {
-        let mut d = crate::defend::command::DefendOptions::new(robot);
-        (d.seed, d.iterations, d.out, d.run.threads) =
-            (seed, iters(n), Some(work.join("defend-run")), o.threads);
+        let mut d = crate::defend::command::DefendOptions::new(robots, robot, work.join("defend-run"));
+        (d.seed, d.iterations, d.run.threads) = (seed, iters(n), o.threads);
         (d.envs, d.steps) = (envs, steps);
+        d.command_line = o.command_line.clone();
         if o.smoke {
             (d.warmup, d.eval_episodes) = (0, 1);
         }

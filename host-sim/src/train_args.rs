@@ -1,7 +1,9 @@
 //! The trainers' command lines: a clap twin of each learning-crate options struct (same
 //! flags, defaults, bounds and help), converted into it with `From` / `options()`, so that the
 //! learning crate knows no command line. `cli.rs` holds these in its [`crate::cli::Command`]
-//! variants; the library runs the typed options.
+//! variants; the library runs the typed options. The conversion leaves `command_line` (what
+//! a manifest records as its `command`) empty: [`crate::cli::execute`] fills it in with the
+//! command line it is given. The robots folder they pass is [`crate::robots::robots_dir`].
 
 use std::path::PathBuf;
 
@@ -45,6 +47,7 @@ pub struct TrainVictimArgs {
 impl From<TrainVictimArgs> for learning::ppo::command::TrainVictimOptions {
     fn from(a: TrainVictimArgs) -> Self {
         Self {
+            robots: crate::robots::robots_dir(),
             robot: a.robot,
             iterations: a.iterations,
             envs: a.envs,
@@ -54,6 +57,7 @@ impl From<TrainVictimArgs> for learning::ppo::command::TrainVictimOptions {
             resume: a.resume,
             out: a.out,
             run: a.run.into(),
+            command_line: String::new(),
         }
     }
 }
@@ -78,7 +82,14 @@ pub struct ExportCriticArgs {
 
 impl From<ExportCriticArgs> for learning::ppo::export_critic::ExportCriticOptions {
     fn from(a: ExportCriticArgs) -> Self {
-        Self { robot: a.robot, checkpoint: a.checkpoint, victim: a.victim, out: a.out }
+        Self {
+            robots: crate::robots::robots_dir(),
+            robot: a.robot,
+            checkpoint: a.checkpoint,
+            victim: a.victim,
+            out: a.out,
+            command_line: String::new(),
+        }
     }
 }
 
@@ -126,6 +137,7 @@ pub struct TrainStarArgs {
 impl From<TrainStarArgs> for learning::star_train::command::TrainStarOptions {
     fn from(a: TrainStarArgs) -> Self {
         Self {
+            robots: crate::robots::robots_dir(),
             robot: a.robot,
             victim: a.victim,
             budget: a.budget.into(),
@@ -137,6 +149,7 @@ impl From<TrainStarArgs> for learning::star_train::command::TrainStarOptions {
             out: a.out,
             hyper: a.hyper.into(),
             run: a.run.into(),
+            command_line: String::new(),
         }
     }
 }
@@ -195,6 +208,7 @@ pub struct StarDiagnoseArgs {
 impl From<StarDiagnoseArgs> for learning::star_train::command::StarDiagnoseOptions {
     fn from(a: StarDiagnoseArgs) -> Self {
         Self {
+            robots: crate::robots::robots_dir(),
             robot: a.robot,
             victim: a.victim,
             checkpoint: a.checkpoint,
@@ -254,6 +268,7 @@ impl From<TrainAdversaryArgs> for learning::adv_train::command::TrainAdversaryOp
     fn from(a: TrainAdversaryArgs) -> Self {
         Self {
             kind: a.kind.map(Into::into),
+            robots: crate::robots::robots_dir(),
             robot: a.robot,
             victim: a.victim,
             budget: a.budget.into(),
@@ -264,9 +279,19 @@ impl From<TrainAdversaryArgs> for learning::adv_train::command::TrainAdversaryOp
             seed: a.seed,
             resume: a.resume,
             out: a.out,
+            default_out: PathBuf::from(ADVERSARY_OUT),
             run: a.run.into(),
+            command_line: String::new(),
         }
     }
+}
+
+/// Where `train-adversary` writes without `--out`: this folder's `<kind>` subfolder.
+pub const ADVERSARY_OUT: &str = "target/train-adversary";
+
+/// Where `defend` writes without `--out`, for `robot`.
+pub fn defend_out(robot: &str) -> PathBuf {
+    PathBuf::from(format!("target/defend-{robot}"))
 }
 
 /// The learned attacks this trainer makes.
@@ -365,7 +390,9 @@ pub struct DefendArgs {
 
 impl From<DefendArgs> for learning::defend::command::DefendOptions {
     fn from(a: DefendArgs) -> Self {
+        let out = a.out.unwrap_or_else(|| defend_out(&a.robot));
         Self {
+            robots: crate::robots::robots_dir(),
             robot: a.robot,
             iterations: a.iterations,
             warmup: a.warmup,
@@ -374,7 +401,7 @@ impl From<DefendArgs> for learning::defend::command::DefendOptions {
             victim_checkpoint: a.victim_checkpoint,
             mask: a.mask,
             resume: a.resume,
-            out: a.out,
+            out,
             eval_episodes: a.eval_episodes,
             eval_steps: a.eval_steps,
             envs: a.envs,
@@ -383,6 +410,7 @@ impl From<DefendArgs> for learning::defend::command::DefendOptions {
             kappa: a.kappa,
             smooth_steps: a.smooth_steps,
             run: a.run.into(),
+            command_line: String::new(),
         }
     }
 }
@@ -443,5 +471,42 @@ fn parse_kappa(s: &str) -> Result<f32, String> {
     match s.parse::<f32>() {
         Ok(k) if k.is_finite() && k > 0.0 && k <= 100.0 => Ok(k),
         _ => Err(format!("'{s}': kappa must be a number in (0, 100]")),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::PathBuf;
+
+    use clap::Parser;
+
+    use crate::cli::{Cli, Command};
+    use learning::adv_train::AdversaryKind;
+
+    fn parse(args: &[&str]) -> Command {
+        Cli::try_parse_from(std::iter::once("host-sim").chain(args.iter().copied()))
+            .unwrap_or_else(|e| panic!("{e}"))
+            .command
+            .expect("a subcommand")
+    }
+
+    /// The binary, not the library, picks the default output folders, and they are the
+    /// ones the flags' help names.
+    #[test]
+    fn the_default_output_folders_are_the_binarys() {
+        let Command::Defend(d) = parse(&["defend", "--robot", "aliengo"]) else { panic!("not defend") };
+        assert_eq!(d.options().out, PathBuf::from("target/defend-aliengo"));
+        let Command::Defend(d) = parse(&["defend", "--robot", "aliengo", "--out", "x"]) else { panic!() };
+        assert_eq!(d.options().out, PathBuf::from("x"));
+        let Command::TrainAdversary(a) = parse(&["train-adversary", "--robot", "anymal", "--kind", "pa-ad"])
+        else {
+            panic!("not train-adversary")
+        };
+        assert_eq!(a.options().out_dir(AdversaryKind::PaAd), PathBuf::from("target/train-adversary/pa-ad"));
+        let Command::TrainAdversary(a) = parse(&["train-adversary", "--robot", "anymal", "--out", "y"])
+        else {
+            panic!()
+        };
+        assert_eq!(a.options().out_dir(AdversaryKind::Optimal), PathBuf::from("y"));
     }
 }

@@ -32,6 +32,10 @@ pub struct TrainAdversaryOptions {
     /// direction in action space and a gradient realiser). Refused with --resume (the
     /// checkpoint names its own).
     pub kind: Option<AdversaryKind>,
+    /// The folder holding the robot directories (`<robots>/<robot>/robot.toml` and its
+    /// shipped artifacts); the front end passes it (the `host-sim` binary: robots/ of the
+    /// checkout, or the folder `reproduce --retrain` trains into).
+    pub robots: PathBuf,
     /// Robot: a directory under robots/ (anymal, aliengo).
     pub robot: String,
     /// The frozen victim: a weights image for this robot, or `nominal`; default
@@ -52,10 +56,17 @@ pub struct TrainAdversaryOptions {
     /// Continue from this checkpoint (all optimiser and RNG state; same victim required).
     pub resume: Option<PathBuf>,
     /// Output folder (checkpoint.bin, curve.csv, curve.png, <kind>.img, manifest.json);
-    /// default target/train-adversary/<kind>.
+    /// default `<default_out>/<kind>`.
     pub out: Option<PathBuf>,
+    /// Without `out`, the folder whose `<kind>` subfolder is the output (the kind may come
+    /// from the checkpoint); the front end picks it (the `host-sim` binary:
+    /// target/train-adversary).
+    pub default_out: PathBuf,
     /// Checkpoint period, threads, progress bar.
     pub run: TrainerRun,
+    /// The command line recorded as the manifest's `command`: the front end passes its
+    /// own (the `host-sim` binary: its argv joined by spaces); the library reads no argv.
+    pub command_line: String,
 }
 
 /// The image file a kind's trained head is written to: `optimal.img`, `pa-ad.img`.
@@ -73,8 +84,9 @@ impl TrainAdversaryOptions {
         }
     }
 
-    fn out_dir(&self, kind: AdversaryKind) -> PathBuf {
-        self.out.clone().unwrap_or_else(|| PathBuf::from("target/train-adversary").join(kind.name()))
+    /// The output folder for `kind`: `out`, or `<default_out>/<kind>`.
+    pub fn out_dir(&self, kind: AdversaryKind) -> PathBuf {
+        self.out.clone().unwrap_or_else(|| self.default_out.join(kind.name()))
     }
 }
 
@@ -141,7 +153,7 @@ fn manifest<const D: usize>(
             "env_steps_per_s": num(last.steps_per_s),
         },
     });
-    with_session_record(doc, &f.robot.name, o.resume.as_deref(), (state.wall_s, session_s))
+    with_session_record(doc, &o.command_line, &f.robot.name, o.resume.as_deref(), (state.wall_s, session_s))
 }
 
 /// Writes the head's weights image, of the kind's image type.
@@ -197,7 +209,7 @@ impl<const D: usize, K: HeadDriver<D>> Learner for AdvLearner<'_, D, K> {
 
 fn train<const D: usize, K: HeadDriver<D>>(o: &TrainAdversaryOptions, kind: AdversaryKind) -> Result<String> {
     let started = Instant::now();
-    let frozen = Frozen::load(&o.robot, o.victim.as_deref())?;
+    let frozen = Frozen::load(&o.robots, &o.robot, o.victim.as_deref())?;
     let mut state = initial_state::<D>(o, kind, &frozen.robot, frozen.digest())?;
     let out = o.out_dir(kind);
     let _lock = plant::out_lock::lock(&out)?;

@@ -24,6 +24,10 @@ use plant::workspace::shown;
 /// The options of `host-sim defend`.
 #[derive(Clone, Debug)]
 pub struct DefendOptions {
+    /// The folder holding the robot directories (`<robots>/<robot>/robot.toml` and its
+    /// shipped artifacts); the front end passes it (the `host-sim` binary: robots/ of the
+    /// checkout, or the folder `reproduce --retrain` trains into).
+    pub robots: PathBuf,
     /// Robot: a directory under robots/ (anymal, aliengo).
     pub robot: String,
     /// Defense iterations to reach, in 1..=100000 (a resumed run continues up to this
@@ -44,9 +48,9 @@ pub struct DefendOptions {
     pub mask: Option<PathBuf>,
     /// Continue from this defense checkpoint (everything, mask and settings included).
     pub resume: Option<PathBuf>,
-    /// Output folder (checkpoint.bin, curve.csv, curve.png, defended.img, manifest.json);
-    /// default target/defend-<robot>.
-    pub out: Option<PathBuf>,
+    /// Output folder (checkpoint.bin, curve.csv, curve.png, defended.img, manifest.json).
+    /// The front end picks the default (the `host-sim` binary: target/defend-<robot>).
+    pub out: PathBuf,
     /// Episodes of the per-iteration curve evaluation, clean and under STAR, in 0..=100000
     /// (0: none; refused with --resume).
     pub eval_episodes: u32,
@@ -67,6 +71,9 @@ pub struct DefendOptions {
     pub smooth_steps: u32,
     /// Checkpoint period, threads, progress bar.
     pub run: TrainerRun,
+    /// The command line recorded as the manifest's `command`: the front end passes its
+    /// own (the `host-sim` binary: its argv joined by spaces); the library reads no argv.
+    pub command_line: String,
 }
 
 /// `--method`.
@@ -87,9 +94,10 @@ impl DefendOptions {
         }
     }
 
-    /// Command-line defaults for `robot`.
-    pub fn new(robot: &str) -> Self {
+    /// Command-line defaults for `robot` of the folder `robots`, writing into `out`.
+    pub fn new(robots: PathBuf, robot: &str, out: PathBuf) -> Self {
         Self {
+            robots,
             robot: robot.into(),
             iterations: 40,
             warmup: 5,
@@ -98,7 +106,7 @@ impl DefendOptions {
             victim_checkpoint: None,
             mask: None,
             resume: None,
-            out: None,
+            out,
             eval_episodes: 4,
             eval_steps: 400,
             envs: None,
@@ -107,12 +115,8 @@ impl DefendOptions {
             kappa: 0.1,
             smooth_steps: 10,
             run: TrainerRun::default(),
+            command_line: String::new(),
         }
-    }
-
-    /// The output folder.
-    pub fn out_dir(&self) -> PathBuf {
-        self.out.clone().unwrap_or_else(|| PathBuf::from(format!("target/defend-{}", self.robot)))
     }
 }
 
@@ -224,7 +228,7 @@ fn manifest(
             "eval_clean_reward": num(eval.clean_reward), "eval_star_reward": num(eval.star_reward),
         },
     });
-    with_session_record(doc, &robot.name, o.resume.as_deref(), (state.wall_s, session_s))
+    with_session_record(doc, &o.command_line, &robot.name, o.resume.as_deref(), (state.wall_s, session_s))
 }
 
 /// The victim's PPO under the defense's hook in a training session: its robot tasks.
@@ -265,16 +269,16 @@ impl Learner for DefenseLearner<'_> {
 
 fn train(o: &DefendOptions) -> Result<String> {
     let started = Instant::now();
-    let robot = plant::robots::load_named(&o.robot)?;
+    let robot = plant::robots::load_named_in(&o.robots, &o.robot)?;
     let mut state = match &o.resume {
         Some(path) => load_for::<DefendState>(path, &robot)?,
         None => fresh_state(o, &robot)?,
     };
     state.ppo.robot = robot_id(&robot.name);
-    let out = o.out_dir();
-    let _lock = plant::out_lock::lock(&out)?;
+    let out = &o.out;
+    let _lock = plant::out_lock::lock(out)?;
     let tasks = robot_tasks(&robot, state.ppo.cfg.envs, state.ppo.cfg.seed)?;
-    let session = Session { run: &o.run, out: &out, iterations: o.iterations, started };
+    let session = Session { run: &o.run, out, iterations: o.iterations, started };
     session.train(&mut DefenseLearner { o, robot: &robot, tasks }, &mut state)
 }
 

@@ -22,6 +22,10 @@ use plant::robot_config::RobotConfig;
 /// The options of `host-sim train-victim`.
 #[derive(Clone, Debug)]
 pub struct TrainVictimOptions {
+    /// The folder holding the robot directories (`<robots>/<robot>/robot.toml` and its
+    /// shipped artifacts); the front end passes it (the `host-sim` binary: robots/ of the
+    /// checkout, or the folder `reproduce --retrain` trains into).
+    pub robots: PathBuf,
     /// Robot: a directory under robots/ (anymal, aliengo).
     pub robot: String,
     /// Total iterations to reach, in 1..=100000 (a resumed run continues up to this count).
@@ -43,6 +47,9 @@ pub struct TrainVictimOptions {
     pub out: PathBuf,
     /// Checkpoint period, threads, progress bar.
     pub run: TrainerRun,
+    /// The command line recorded as the manifest's `command`: the front end passes its
+    /// own (the `host-sim` binary: its argv joined by spaces); the library reads no argv.
+    pub command_line: String,
 }
 
 /// The files `train-victim` writes into `--out`.
@@ -102,7 +109,7 @@ fn manifest(
             "env_steps_per_s": num(last.steps_per_s), "sim_s": num(last.sim_s), "update_s": num(last.update_s),
         },
     });
-    with_session_record(doc, &robot.name, o.resume.as_deref(), (state.wall_s, session_s))
+    with_session_record(doc, &o.command_line, &robot.name, o.resume.as_deref(), (state.wall_s, session_s))
 }
 
 /// The victim's PPO in a training session: its robot tasks.
@@ -146,7 +153,7 @@ pub(crate) fn robot_tasks(robot: &RobotConfig, envs: usize, seed: u64) -> Result
 
 fn train(o: &TrainVictimOptions) -> Result<String> {
     let started = Instant::now();
-    let robot = plant::robots::load_named(&o.robot)?;
+    let robot = plant::robots::load_named_in(&o.robots, &o.robot)?;
     let mut state = initial_state(o, &robot)?;
     let _lock = plant::out_lock::lock(&o.out)?;
     let tasks = robot_tasks(&robot, state.cfg.envs, state.cfg.seed)?;

@@ -23,6 +23,10 @@ use plant::robot_config::RobotConfig;
 /// The options of `host-sim train-star`.
 #[derive(Clone, Debug)]
 pub struct TrainStarOptions {
+    /// The folder holding the robot directories (`<robots>/<robot>/robot.toml` and its
+    /// shipped artifacts); the front end passes it (the `host-sim` binary: robots/ of the
+    /// checkout, or the folder `reproduce --retrain` trains into).
+    pub robots: PathBuf,
     /// Robot: a directory under robots/ (anymal, aliengo).
     pub robot: String,
     /// The frozen victim: a weights image for this robot, or `nominal` (holds the standing
@@ -48,6 +52,9 @@ pub struct TrainStarOptions {
     pub hyper: StarHyperArgs,
     /// Checkpoint period, threads, progress bar.
     pub run: TrainerRun,
+    /// The command line recorded as the manifest's `command`: the front end passes its
+    /// own (the `host-sim` binary: its argv joined by spaces); the library reads no argv.
+    pub command_line: String,
 }
 
 /// The mask optimiser's settings a run may override (each default: [`StarConfig::default`]).
@@ -132,7 +139,7 @@ fn manifest(o: &TrainStarOptions, f: &Frozen, state: &StarTrainState, session_s:
             "env_steps_per_s": num(last.steps_per_s),
         },
     });
-    with_session_record(doc, &f.robot.name, o.resume.as_deref(), (state.wall_s, session_s))
+    with_session_record(doc, &o.command_line, &f.robot.name, o.resume.as_deref(), (state.wall_s, session_s))
 }
 
 /// The mask trainer in a training session: its envs against the frozen victim.
@@ -170,7 +177,7 @@ impl Learner for StarLearner<'_> {
 
 fn train(o: &TrainStarOptions) -> Result<String> {
     let started = Instant::now();
-    let frozen = Frozen::load(&o.robot, o.victim.as_deref())?;
+    let frozen = Frozen::load(&o.robots, &o.robot, o.victim.as_deref())?;
     let mut state = initial_state(o, &frozen.robot, frozen.digest())?;
     let _lock = plant::out_lock::lock(&o.out)?;
     let slots = env_slots(&frozen.robot, &state.rngs)?;
@@ -186,6 +193,10 @@ pub fn run(o: &TrainStarOptions) -> Result<String> {
 /// The options of `host-sim star-diagnose`.
 #[derive(Clone, Debug)]
 pub struct StarDiagnoseOptions {
+    /// The folder holding the robot directories (`<robots>/<robot>/robot.toml` and its
+    /// shipped artifacts); the front end passes it (the `host-sim` binary: robots/ of the
+    /// checkout, or the folder `reproduce --retrain` trains into).
+    pub robots: PathBuf,
     /// Robot: a directory under robots/ (anymal, aliengo).
     pub robot: String,
     /// The frozen victim (as `train-star --victim`; default robots/<robot>/victim.img).
@@ -214,7 +225,7 @@ impl StarDiagnoseOptions {
 }
 
 fn diagnose(o: &StarDiagnoseOptions) -> Result<String> {
-    let frozen = Frozen::load(&o.robot, o.victim.as_deref())?;
+    let frozen = Frozen::load(&o.robots, &o.robot, o.victim.as_deref())?;
     let (robot, digest) = (&frozen.robot, frozen.digest());
     let (state, source) = match o.checkpoint_path(robot.robot_dir()) {
         Some(p) => (checkpoint::load(&p)?, plant::workspace::shown(&p)),
@@ -252,6 +263,7 @@ mod tests {
 
     fn opts(out: &Path) -> TrainStarOptions {
         TrainStarOptions {
+            robots: plant::robots::robots_dir(),
             robot: "anymal".into(),
             victim: Some("nominal".into()),
             budget: BudgetOptions::default(),
@@ -263,6 +275,7 @@ mod tests {
             out: out.into(),
             hyper: StarHyperArgs::default(),
             run: TrainerRun { checkpoint_every: 1, threads: Some(2), quiet: true },
+            command_line: "host-sim train-star --robot anymal --victim nominal".into(),
         }
     }
 
@@ -297,6 +310,8 @@ mod tests {
             assert!(m.get(key).is_some(), "manifest lacks {key}");
         }
         assert_eq!(m["last_iteration"]["fall_rate_per_step"], serde_json::json!(0.0));
+        // The command is the one it was given, exactly: the library reads no argv.
+        assert_eq!(m["command"], serde_json::json!(opts(&out).command_line));
         let again =
             TrainStarOptions { iterations: 2, resume: Some(out.join("checkpoint.bin")), ..opts(&out) };
         run(&again).unwrap();
