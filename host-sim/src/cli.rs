@@ -79,6 +79,10 @@ pub enum Command {
     /// Joint speeds against the motor limits, power, torque cost, and the victim under +-20%
     /// ground friction and trunk mass (markdown + JSON).
     Plant(Box<crate::analysis::plant::PlantOptions>),
+    /// Certified action bounds along clean episodes: IBP's and CROWN's bound on the largest
+    /// action deviation at the robot's budget beside what PGD-20 reaches, and the certified
+    /// radius for a deviation delta (markdown + JSON + PNG; exit 1 if a bound is unsound).
+    Certify(Box<crate::certify::CertifyOptions>),
     /// A robustness and timing gate for CI: the assertions of a spec file (exit 0 pass, 1
     /// fail, 2 bad spec or input), with JUnit, JSON and markdown reports.
     Check(Box<crate::check::CheckOptions>),
@@ -160,6 +164,7 @@ impl Command {
             Command::Motion(o) => o.paths(),
             Command::Sweep(o) => o.paths(),
             Command::Plant(o) => o.paths(),
+            Command::Certify(o) => o.paths(),
             Command::Reproduce(o) => o.paths(),
             Command::Check(o) => o.paths(),
             Command::Import(o) => o.paths(),
@@ -250,6 +255,7 @@ pub fn execute(command: Command, command_line: &str) -> anyhow::Result<String> {
             "wrote sweep.png, sweep.json, sweep.md\n".into()
         }
         Command::Plant(opts) => crate::analysis::plant::run(&opts)?.markdown(),
+        Command::Certify(opts) => crate::certify::run(&opts)?.markdown(),
         Command::Reproduce(opts) => {
             crate::reproduce::run(&crate::reproduce::ReproduceOptions { command_line, ..*opts })?
         }

@@ -11,6 +11,7 @@ pub use plant::{
 
 pub mod act;
 pub mod analysis;
+pub mod certify;
 pub mod check;
 pub mod cli;
 pub mod cli_args;

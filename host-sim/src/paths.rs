@@ -583,6 +583,20 @@ impl CommandPaths for plant::PlantOptions {
     }
 }
 
+impl CommandPaths for crate::certify::CertifyOptions {
+    fn paths(&self) -> Io {
+        let mut io = Io::new();
+        robot_toml(&mut io, &self.robot);
+        victim_input(&mut io, "--policy", self.policy.as_deref(), robot_dir(&self.robot).join(VICTIM_FILE));
+        io.outputs_in(
+            "--out",
+            &default_out(self.out.as_deref(), &self.robot, self.policy.as_deref()),
+            &crate::certify::OUTPUTS,
+        );
+        io
+    }
+}
+
 impl CommandPaths for crate::check::CheckOptions {
     fn paths(&self) -> Io {
         let mut io = Io::new();

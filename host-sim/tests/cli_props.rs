@@ -299,6 +299,14 @@ fn assert_in_range(cmd: &Command) {
             }
         }
         Command::Plant(o) => paired("plant", &o.runs),
+        Command::Certify(o) => {
+            within("certify --episodes", o.episodes, &EPISODES);
+            within("certify --control-steps", o.control_steps, &CONTROL_STEPS);
+            within_opt("certify --threads", o.threads, &THREADS);
+            within("certify --every", o.every, &host_sim::certify::EVERY);
+            within("certify --restarts", o.restarts, &host_sim::certify::RESTARTS);
+            assert!(o.delta.is_finite() && o.delta > 0.0, "certify --delta {} accepted", o.delta);
+        }
         Command::Reproduce(o) => within_opt("reproduce --threads", o.threads, &THREADS),
         Command::Check(o) => within_opt("check --threads", o.threads, &THREADS),
         Command::Wcet { .. }
@@ -377,6 +385,7 @@ fn every_subcommand_is_driven() {
         "motion",
         "sweep",
         "plant",
+        "certify",
         "reproduce",
         "check",
         "wcet",
