@@ -159,6 +159,19 @@ fn reproduce_into_the_robots_folder_and_wcet_onto_a_board_image_are_refused() {
 }
 
 #[test]
+fn certify_into_the_folder_of_its_policy_is_refused_where_a_name_clashes() {
+    let dir = temp_dir("certify");
+    let (policy, bytes) = victim_copy(&dir);
+    let clash = dir.join("certify.json");
+    std::fs::rename(&policy, &clash).unwrap();
+    let cmd = parse(&["certify", "--robot", "anymal", "--policy", s(&clash), "--out", s(&dir)]);
+    let e = format!("{:#}", execute(cmd, "").unwrap_err());
+    assert!(e.contains("--out") && e.contains("--policy"), "{e}");
+    assert_eq!(std::fs::read(&clash).unwrap(), bytes, "the weights image was changed");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn the_documented_command_lines_pass_the_checks() {
     for args in [
         &["run", "--robot", "anymal", "--policy", "nominal", "--episodes", "10", "--json", "run.json"][..],
@@ -198,6 +211,7 @@ fn the_documented_command_lines_pass_the_checks() {
         &["motion", "--robot", "aliengo", "--eps", "0.1", "--find-fall", "20", "--file", "motion_fall.png"],
         &["sweep"],
         &["plant", "--robot", "aliengo", "--actuator", "ideal"],
+        &["certify", "--robot", "aliengo"],
         &["pil", "--robot", "anymal", "--attack", "star", "--episodes", "5", "--json", "pil.json"],
         &["reproduce"],
         &["wcet", "--json", "wcet.json"],
