@@ -274,8 +274,10 @@ pub fn run(opts: &ActOptions) -> anyhow::Result<String> {
     }
 }
 
+/// Reads `--obs`: through the input guard every input takes ([`crate::image_io::read_text`]),
+/// so a FIFO or `/dev/zero` is refused at once, not waited on or read without end.
 fn read_text(path: &Path) -> anyhow::Result<String> {
-    std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))
+    crate::image_io::read_text(path).with_context(|| format!("reading {}", path.display()))
 }
 
 #[cfg(test)]

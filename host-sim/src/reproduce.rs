@@ -532,7 +532,7 @@ fn curves(robot: &str, dir: &Path) -> Result<Vec<Entry>> {
 
 /// The seed and iteration count a shipped manifest records.
 fn recipe(path: &Path, iterations_key: &str) -> Result<(u64, u64)> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let text = crate::image_io::read_text(path).with_context(|| format!("reading {}", path.display()))?;
     let m: Value = serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
     let get = |k: &str| m[k].as_u64().ok_or_else(|| anyhow!("{}: no `{k}`", path.display()));
     Ok((get("seed")?, get(iterations_key)?))

@@ -219,3 +219,58 @@ fn no_output_replaces_a_shipped_artifact() {
         assert!(e.contains("shipped artifact"), "{shipped}: {e}");
     }
 }
+
+/// Runs the built `host-sim ARGS` with at most 2 GB of address space, killed after 60 s:
+/// an input read that waits (a FIFO) or never ends (`/dev/zero`) fails the test instead of
+/// hanging it or eating the machine's memory.
+fn host_sim_in_time(args: &[&str]) -> std::process::Output {
+    let mut child = std::process::Command::new("sh")
+        .arg("-c")
+        .arg("ulimit -v 2000000; exec \"$0\" \"$@\"")
+        .arg(env!("CARGO_BIN_EXE_host-sim"))
+        .args(args)
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap_or_else(|e| panic!("{e}"));
+    let started = std::time::Instant::now();
+    while child.try_wait().unwrap_or_else(|e| panic!("{e}")).is_none() {
+        if started.elapsed() > std::time::Duration::from_secs(60) {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("host-sim {} did not end in 60 s", args.join(" "));
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    child.wait_with_output().unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Issue 32's campaign, defects F and G: `run --sensors FILE` and `act --obs FILE` read
+/// through the input guard every other input takes, so a FIFO is refused at once (it hung,
+/// waiting for a writer) and `/dev/zero` is refused (it was read until memory ran out).
+#[test]
+fn sensors_and_obs_files_that_are_not_regular_files_are_refused_at_once() {
+    let dir = temp_dir("special-inputs");
+    let (policy, _) = victim_copy(&dir);
+    let fifo = dir.join("fifo");
+    assert!(std::process::Command::new("mkfifo").arg(&fifo).status().is_ok_and(|st| st.success()));
+    let run = |sensors: &str| -> Vec<String> {
+        ["run", "--robot", "anymal", "--control-steps", "10", "--threads", "1", "--episodes", "1", "--quiet"]
+            .iter()
+            .map(|a| a.to_string())
+            .chain(["--sensors".to_string(), sensors.to_string()])
+            .collect()
+    };
+    let act = |obs: &str| -> Vec<String> {
+        ["act", s(&policy), "--obs", obs].iter().map(|a| a.to_string()).collect()
+    };
+    for args in [run(s(&fifo)), run("/dev/zero"), act(s(&fifo)), act("/dev/zero")] {
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let o = host_sim_in_time(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
+        assert!(err.contains("not a regular file"), "{args:?}: {err}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

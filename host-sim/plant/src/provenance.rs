@@ -47,7 +47,10 @@ pub fn manifest_path(artifact: &Path) -> Option<PathBuf> {
 /// Reads the provenance of `artifact` (None without a readable manifest).
 pub fn read(artifact: &Path) -> Option<Provenance> {
     let manifest = manifest_path(artifact)?;
-    let doc: serde_json::Value = serde_json::from_slice(&std::fs::read(&manifest).ok()?).ok()?;
+    let doc: serde_json::Value = serde_json::from_slice(
+        &crate::image_io::read_input(&manifest, crate::image_io::MAX_TEXT_BYTES).ok()?,
+    )
+    .ok()?;
     Some(parse(&doc, manifest))
 }
 

@@ -194,7 +194,7 @@ struct RawSensorsFile {
 /// Reads a sensor model from `path`: a TOML file with a `[sensors]` table as in
 /// `robot.toml` (`latency_ticks`, `[sensors.noise_std]`), for `--sensors FILE`.
 pub fn load_sensors(path: &Path) -> Result<SensorModel, ConfigError> {
-    let text = std::fs::read_to_string(path)
+    let text = crate::image_io::read_text(path)
         .map_err(|source| ConfigError::Read { file: path.to_path_buf(), source })?;
     let raw: RawSensorsFile = toml::from_str(&text).map_err(|e| ConfigError::Toml {
         file: path.to_path_buf(),

@@ -473,7 +473,7 @@ pub fn merge_shards(merged: &crate::shard::Merged) -> Result<String> {
 /// adversarial training, or the clean fine-tuning control (a warm-up as long as the run).
 fn defense_method(defended: &std::path::Path) -> String {
     let manifest = crate::provenance::manifest_path(defended)
-        .and_then(|m| std::fs::read(m).ok())
+        .and_then(|m| crate::image_io::read_input(&m, crate::image_io::MAX_TEXT_BYTES).ok())
         .and_then(|b| serde_json::from_slice::<Value>(&b).ok())
         .unwrap_or(Value::Null);
     let (warmup, iterations) =
