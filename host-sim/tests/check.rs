@@ -228,6 +228,11 @@ fn spec_paths_are_checked_like_flags_and_special_files_refused() {
     let piped = write("piped.toml", &SPEC.replace("{policy}", "fifo.img").replace("{min_reward}", "0"));
     let zero = write("zero.toml", &SPEC.replace("{policy}", "/dev/zero").replace("{min_reward}", "0"));
     let bad = write("bad.json", "{not json");
+    // Issue 32's campaign, defect H: a bound a safe-mode fault never evaluates.
+    let ignored = write(
+        "ignored.toml",
+        "robot = \"anymal\"\n[[fault]]\nkind = \"nan-burst\"\nexpect = \"safe-mode\"\nmax_reward_drop_pct = 5\n",
+    );
     let before: Vec<Vec<u8>> =
         ["v.img", "m.img", "g.toml"].iter().map(|f| std::fs::read(dir.join(f)).unwrap()).collect();
     let (v, m, absent) = (dir.join("v.img"), dir.join("m.img"), dir.join("absent.json"));
@@ -242,6 +247,7 @@ fn spec_paths_are_checked_like_flags_and_special_files_refused() {
         (vec![s(&empty)], "asserts nothing"),
         (vec![s(&piped)], "not a regular file"),
         (vec![s(&zero)], "not a regular file"),
+        (vec![s(&ignored)], "fault[0].max_reward_drop_pct"),
         (vec![s(&a), "--update-golden", "--compare", s(&bad)], "not a host-sim check report"),
         (vec![s(&a), "--update-golden", "--compare", s(&absent)], "--compare takes a report"),
     ];

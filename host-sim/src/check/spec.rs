@@ -534,14 +534,24 @@ impl Checker<'_> {
                 format!("steps {n}: an iterative attack takes 1..={}", firmware::attack::MAX_ATTACK_STEPS),
             ),
         })?;
-        if steps.is_some() && spec.steps().is_none() {
-            let at = field.strip_suffix(".attack").unwrap_or(field);
-            return Err(self.invalid(
-                format!("{at}.steps"),
-                format!("'{name}' is a single-step attack: `steps` would be ignored"),
-            ));
-        }
+        let at = field.strip_suffix(".attack").unwrap_or(field);
+        self.unused(
+            at,
+            "steps",
+            steps.is_some() && spec.steps().is_none(),
+            &format!("'{name}' is a single-step attack"),
+        )?;
         Ok(spec)
+    }
+
+    /// A field given to a row that does not use it (`steps` on a single-step attack,
+    /// `joint` on a nan-burst, a loss bound on a safe-mode fault) is refused, naming the
+    /// field: its author would believe it has an effect.
+    fn unused(&self, at: &str, field: &str, given: bool, why: &str) -> Result<(), SpecError> {
+        if given {
+            return Err(self.invalid(format!("{at}.{field}"), format!("{why}: `{field}` would be ignored")));
+        }
+        Ok(())
     }
 
     fn budget(
@@ -594,6 +604,12 @@ impl Checker<'_> {
         let at = format!("fault[{i}]");
         let from_tick = f.from_tick.unwrap_or(100);
         let ticks = self.count(&format!("{at}.ticks"), f.ticks.unwrap_or(10), 1, 360_000)?;
+        let stuck = f.kind == "stuck-joint";
+        let why = format!("a {} fault has no joint", f.kind);
+        self.unused(&at, "joint", !stuck && f.joint.is_some(), &why)?;
+        self.unused(&at, "value", !stuck && f.value.is_some(), &why)?;
+        let why = "a latency fault has no window: it delays every reading by `ticks`";
+        self.unused(&at, "from_tick", f.kind == "latency" && f.from_tick.is_some(), why)?;
         let fault = match f.kind.as_str() {
             "stuck-joint" => {
                 let joint = f
@@ -621,7 +637,19 @@ impl Checker<'_> {
             }
         };
         let expect = match f.expect.as_str() {
-            "safe-mode" => Expectation::SafeMode,
+            "safe-mode" => {
+                let l = &f.loss;
+                let why = "a safe-mode fault asserts only that the firmware enters safe mode";
+                for (field, given) in [
+                    ("max_reward_drop_pct", l.max_reward_drop_pct.is_some()),
+                    ("max_velocity_drop_pct", l.max_velocity_drop_pct.is_some()),
+                    ("max_fall_rate_rise", l.max_fall_rate_rise.is_some()),
+                    ("alpha", l.alpha.is_some()),
+                ] {
+                    self.unused(&at, field, given, why)?;
+                }
+                Expectation::SafeMode
+            }
             "performance" => {
                 let bounds = self.loss(&at, f.loss)?;
                 self.some_bound(&at, &bounds)?;
@@ -732,6 +760,25 @@ mod tests {
         for (extra, field) in cases {
             let m = message(&format!("{base}{extra}"));
             assert!(m.contains(field) && m.contains("checks/x.toml"), "{extra}: {m}");
+        }
+        // Issue 32's campaign, defect H: a field the fault's kind or expectation does not
+        // use is refused by name, as `steps` on a single-step attack is.
+        let unused = [
+            (
+                "[[fault]]\nkind = \"latency\"\nfrom_tick = 5\nticks = 1\nexpect = \"safe-mode\"\n",
+                "fault[0].from_tick",
+            ),
+            ("[[fault]]\nkind = \"nan-burst\"\njoint = 3\nexpect = \"safe-mode\"\n", "fault[0].joint"),
+            ("[[fault]]\nkind = \"imu-dropout\"\nvalue = 1.5\nexpect = \"safe-mode\"\n", "fault[0].value"),
+            (
+                "[[fault]]\nkind = \"nan-burst\"\nexpect = \"safe-mode\"\nmax_reward_drop_pct = 5\n",
+                "fault[0].max_reward_drop_pct",
+            ),
+            ("[[fault]]\nkind = \"nan-burst\"\nexpect = \"safe-mode\"\nalpha = 0.05\n", "fault[0].alpha"),
+        ];
+        for (extra, field) in unused {
+            let m = message(&format!("{base}{extra}"));
+            assert!(m.contains(field) && m.contains("would be ignored"), "{extra}: {m}");
         }
         assert!(message("seed = 1\n").contains("robot"));
         let late = message("robot = \"anymal\"\ncontrol_steps = 50\n[[fault]]\nkind = \"imu-dropout\"\nfrom_tick = 50\nticks = 5\nexpect = \"safe-mode\"\n");
