@@ -300,6 +300,17 @@ fn merge_runs_the_path_check_on_the_partials_command_line() {
     let e = host_sim_fails(&["merge", parts.to_str().unwrap()]);
     assert!(e.contains("--json") && e.contains("--policy") && e.contains("overwrite an input"), "{e}");
     assert_eq!(std::fs::read(&policy).unwrap(), before);
+    // Issue 32's campaign, defect D: the stored arguments name one of the partials as the
+    // report. The partials are inputs of the merge: refused, the partial intact.
+    let own = parts.join("shard-0-of-2.json");
+    forge(&parts, |partial| {
+        partial.args.truncate(partial.args.len() - 2);
+        partial.args.extend(["--json".to_string(), own.to_str().unwrap().to_string()]);
+    });
+    let before = std::fs::read(&own).unwrap();
+    let e = host_sim_fails(&["merge", parts.to_str().unwrap()]);
+    assert!(e.contains("a partial being merged") && e.contains("overwrite an input"), "{e}");
+    assert_eq!(std::fs::read(&own).unwrap(), before, "merge wrote over its own partial");
 }
 
 #[test]
@@ -401,5 +412,25 @@ fn plan_refuses_out_of_range_counts_clashing_commands_and_edited_plans() {
         std::fs::write(&plan_json, doc.to_string()).unwrap();
         let e = host_sim_fails(&["plan", "--resume", ds]);
         assert!(e.contains("plan.json") && e.contains(&format!("`{field}` {value}")), "{e}");
+    }
+    // Issue 32's campaign, defect E: an edited `command` is checked as `plan` checks the
+    // command it is given (the path check, --shard, the flags' bounds); no script written.
+    for (command, expect) in [
+        (
+            vec!["run", "--robot", "anymal", "--policy", p, "--episodes", "2", "--json", p],
+            "overwrite an input",
+        ),
+        (vec!["run", "--robot", "anymal", "--episodes", "2", "--shard", "0/2"], "takes no --shard"),
+        (vec!["run", "--robot", "anymal", "--episodes", "0"], "--episodes"),
+        (vec!["reproduce"], "cannot be sharded"),
+    ] {
+        let _ = std::fs::remove_file(d.join("resume.sbatch"));
+        let _ = std::fs::remove_file(d.join("resume-local.sh"));
+        let mut doc = good.clone();
+        doc["command"] = serde_json::json!(command);
+        std::fs::write(&plan_json, doc.to_string()).unwrap();
+        let e = host_sim_fails(&["plan", "--resume", ds]);
+        assert!(e.contains("plan.json") && e.contains(expect), "{command:?}: {e}");
+        assert!(!d.join("resume.sbatch").exists() && !d.join("resume-local.sh").exists(), "{command:?}");
     }
 }

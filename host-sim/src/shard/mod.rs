@@ -530,10 +530,19 @@ pub fn run_merge(opts: &MergeOptions) -> Result<String> {
     let partials = read_partials(&opts.dirs)?;
     let merged = merge(&partials)?;
     // The stored command line goes through the checks of a command typed in: flags, and no
-    // report written over an input.
-    parse_args(&merged.command, &merged.args)?.check().with_context(|| {
-        format!("the partials' command line (host-sim {} {})", merged.command, merged.args.join(" "))
-    })?;
+    // report written over an input. The partials are inputs of the merge too, so a report
+    // never replaces one of them (the merge could not be repeated).
+    let command = parse_args(&merged.command, &merged.args)?;
+    let mut io = command.paths();
+    for (path, _) in &partials {
+        io.input("a partial being merged", path);
+    }
+    command
+        .check_flags()
+        .and_then(|()| io.check().map_err(|crate::paths::PathClash(m)| anyhow::anyhow!(m)))
+        .with_context(|| {
+            format!("the partials' command line (host-sim {} {})", merged.command, merged.args.join(" "))
+        })?;
     let out = match merged.command.as_str() {
         "eval" => crate::eval::merge_shards(&merged)?,
         "run" => crate::run_cmd::merge_shards(&merged)?,

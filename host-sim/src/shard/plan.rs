@@ -188,11 +188,21 @@ fn write(path: &Path, text: &str, executable: bool) -> Result<()> {
     Ok(())
 }
 
-/// The planned command must parse as host-sim would parse it and pass the checks of a
+/// The planned command must be one that can be sharded, leave `--shard`, `--partials` and
+/// `--threads` to the plan, parse as host-sim would parse it and pass the checks of a
 /// command typed in (flags, and no report written over an input), so that no plan is made
-/// whose every shard would fail.
+/// whose every shard would fail. `plan` checks the command it is given here, and
+/// `plan --resume` the command `plan.json` stores (it may have been edited).
 fn check_command(command: &[String]) -> Result<()> {
     use clap::Parser;
+    match command.first().map(String::as_str) {
+        Some(c) if SHARDABLE.contains(&c) => {}
+        Some(other) => bail!("`{other}` cannot be sharded yet: {} can", super::SHARDED),
+        None => bail!("name the command after `--`, e.g. host-sim plan --shards 8 --dir d --slurm -- eval --robot anymal"),
+    }
+    if command.iter().any(|a| a == "--shard" || a == "--partials" || a == "--threads") {
+        bail!("the planned command takes no --shard, --partials or --threads: the plan adds them (plan --threads N)");
+    }
     let cli = crate::cli::Cli::try_parse_from(
         std::iter::once("host-sim".to_string()).chain(command.iter().cloned()),
     )
@@ -211,7 +221,7 @@ impl PlanFile {
             crate::image_io::read_text(&path).with_context(|| format!("reading {}", path.display()))?;
         let plan: PlanFile =
             serde_json::from_str(&text).with_context(|| format!("{}: not a plan", path.display()))?;
-        plan.validate().map_err(|e| anyhow::anyhow!("{}: {e} (edited? plan again)", path.display()))?;
+        plan.validate().map_err(|e| anyhow::anyhow!("{}: {e:#} (edited? plan again)", path.display()))?;
         Ok(plan)
     }
 
@@ -223,14 +233,7 @@ impl PlanFile {
         if !threads.contains(&self.threads) {
             bail!("`threads` {} is not in {threads:?}", self.threads);
         }
-        match self.command.first().map(String::as_str) {
-            Some(c) if SHARDABLE.contains(&c) => Ok(()),
-            _ => bail!(
-                "`command` {:?} is not a command that can be sharded ({})",
-                self.command,
-                super::SHARDED
-            ),
-        }
+        check_command(&self.command).with_context(|| format!("`command` {:?}", self.command))
     }
 }
 
@@ -252,18 +255,10 @@ pub fn run(o: &PlanOptions) -> Result<String> {
     if !(1..=super::MAX_SHARDS).contains(&shards) {
         bail!("--shards {shards}: 1..={}", super::MAX_SHARDS);
     }
-    match o.command.first().map(String::as_str) {
-        Some(c) if SHARDABLE.contains(&c) => {}
-        Some(other) => bail!("`{other}` cannot be sharded yet: {} can", super::SHARDED),
-        None => bail!("name the command after `--`, e.g. host-sim plan --shards 8 --dir d --slurm -- eval --robot anymal"),
-    }
-    if o.command.iter().any(|a| a == "--shard" || a == "--partials" || a == "--threads") {
-        bail!("the planned command takes no --shard, --partials or --threads: the plan adds them (plan --threads N)");
-    }
+    check_command(&o.command)?;
     if !(o.slurm || o.k8s || o.local) {
         bail!("say where the shards run: --slurm, --k8s or --local");
     }
-    check_command(&o.command)?;
     std::fs::create_dir_all(dir.join("logs")).with_context(|| format!("creating {}", dir.display()))?;
     let dir = dir.canonicalize()?;
     let host_sim = match &o.host_sim {
