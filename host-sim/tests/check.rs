@@ -228,6 +228,15 @@ fn spec_paths_are_checked_like_flags_and_special_files_refused() {
     let piped = write("piped.toml", &SPEC.replace("{policy}", "fifo.img").replace("{min_reward}", "0"));
     let zero = write("zero.toml", &SPEC.replace("{policy}", "/dev/zero").replace("{min_reward}", "0"));
     let bad = write("bad.json", "{not json");
+    // Issue 32's campaign, defect B: the golden file (named, or the default
+    // STEM.golden.json) is a symbolic link out of the spec's folder.
+    let outside =
+        dir.parent().unwrap().join(format!("{}-outside.json", dir.file_name().unwrap().to_str().unwrap()));
+    std::fs::write(&outside, "outside-golden\n").unwrap();
+    std::os::unix::fs::symlink(&outside, dir.join("out.json")).unwrap();
+    std::os::unix::fs::symlink(&outside, dir.join("linked.golden.json")).unwrap();
+    let named = write("named.toml", &gate("golden = \"out.json\"\n"));
+    let linked = write("linked.toml", &gate(""));
     // Issue 32's campaign, defect H: a bound a safe-mode fault never evaluates.
     let ignored = write(
         "ignored.toml",
@@ -248,6 +257,8 @@ fn spec_paths_are_checked_like_flags_and_special_files_refused() {
         (vec![s(&piped)], "not a regular file"),
         (vec![s(&zero)], "not a regular file"),
         (vec![s(&ignored)], "fault[0].max_reward_drop_pct"),
+        (vec![s(&named), "--update-golden"], "outside the spec's folder"),
+        (vec![s(&linked), "--update-golden"], "outside the spec's folder"),
         (vec![s(&a), "--update-golden", "--compare", s(&bad)], "not a host-sim check report"),
         (vec![s(&a), "--update-golden", "--compare", s(&absent)], "--compare takes a report"),
     ];
@@ -260,6 +271,8 @@ fn spec_paths_are_checked_like_flags_and_special_files_refused() {
     let after: Vec<Vec<u8>> =
         ["v.img", "m.img", "g.toml"].iter().map(|f| std::fs::read(dir.join(f)).unwrap()).collect();
     assert!(before == after, "an input was overwritten");
+    assert_eq!(std::fs::read_to_string(&outside).unwrap(), "outside-golden\n", "wrote through the link");
+    let _ = std::fs::remove_file(&outside);
     assert!(!dir.join("x.json").exists() && !dir.parent().unwrap().join("x.json").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }

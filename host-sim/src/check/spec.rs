@@ -399,6 +399,7 @@ impl Checker<'_> {
             Some(g) => dir.join(self.inside("golden", &g)?),
             None => dir.join(format!("{stem}.golden.json")),
         };
+        self.resolves_inside("golden", &golden, dir)?;
         let mask = self.policy("mask", raw.mask.as_deref(), dir, false)?;
         let star = attacks.iter().map(|a| a.attack).chain(timing.iter().map(|t| t.attack));
         let star = star.chain(parity.iter().map(|p| p.attack)).any(|a| a == AttackSpec::Star);
@@ -451,6 +452,27 @@ impl Checker<'_> {
             ));
         }
         Ok(path)
+    }
+
+    /// The golden file as it resolves (symbolic links followed, [`crate::paths::key`]) must
+    /// lie below the spec's folder too: [`Self::inside`] is lexical, and a link `g.json ->
+    /// ../elsewhere/x.json` (or a linked subfolder) would send `--update-golden` out of it.
+    fn resolves_inside(&self, field: &str, path: &Path, dir: &Path) -> Result<(), SpecError> {
+        let dir = if dir.as_os_str().is_empty() { Path::new(".") } else { dir };
+        let (at, base) = (crate::paths::key(path), crate::paths::key(dir));
+        if !at.starts_with(&base) {
+            return Err(self.invalid(
+                field,
+                format!(
+                    "{} resolves to {}, outside the spec's folder {} (through a symbolic link): \
+                     `--update-golden` writes only below it",
+                    path.display(),
+                    at.display(),
+                    base.display()
+                ),
+            ));
+        }
+        Ok(())
     }
 
     /// A fault window must start inside the episode: windows count from each start of an
