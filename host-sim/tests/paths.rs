@@ -274,3 +274,32 @@ fn sensors_and_obs_files_that_are_not_regular_files_are_refused_at_once() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Issue 32's campaign, defect A: `--json /dev/stdout` (and `/proc/self/fd/1`) with stdout a
+/// pipe, the CI idiom `host-sim run --json /dev/stdout | jq`, writes the report through
+/// into the pipe (image_io::WriteTarget::Through) instead of failing with "No such file".
+#[test]
+fn json_to_dev_stdout_writes_through_into_a_pipe() {
+    for out in ["/dev/stdout", "/proc/self/fd/1"] {
+        let args = [
+            "run",
+            "--robot",
+            "anymal",
+            "--control-steps",
+            "10",
+            "--threads",
+            "1",
+            "--episodes",
+            "1",
+            "--quiet",
+        ];
+        let o = host_sim_in_time(&[&args[..], &["--json", out]].concat());
+        let (stdout, stderr) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+        assert_eq!(o.status.code(), Some(0), "--json {out}: {stderr}");
+        let start = stdout.find('{').unwrap_or_else(|| panic!("--json {out}: no report in {stdout}"));
+        let end = stdout.rfind('}').unwrap_or_else(|| panic!("--json {out}: no report in {stdout}"));
+        let report: serde_json::Value = serde_json::from_str(&stdout[start..=end])
+            .unwrap_or_else(|e| panic!("--json {out}: {e}: {stdout}"));
+        assert!(report.is_object(), "--json {out}: {stdout}");
+    }
+}

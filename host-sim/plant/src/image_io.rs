@@ -192,20 +192,25 @@ pub fn write_target(path: &Path) -> std::io::Result<WriteTarget> {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(WriteTarget::Replace(path.into())),
         Err(e) => return Err(e),
     };
-    let (meta, at) = if link.file_type().is_symlink() {
+    let symlink = link.file_type().is_symlink();
+    let meta = if symlink {
         match fs::metadata(path) {
-            Ok(m) => (m, fs::canonicalize(path)?),
+            Ok(m) => m,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
                 return Err(refused(path, "a symbolic link to nothing"))
             }
             Err(e) => return Err(e),
         }
     } else {
-        (link, path.to_path_buf())
+        link
     };
     let t = meta.file_type();
     match () {
-        _ if t.is_file() => Ok(WriteTarget::Replace(at)),
+        // Only a regular file is resolved to its canonical path (the file a link names is
+        // replaced): `/dev/stdout` links to `/proc/self/fd/1`, which names `pipe:[N]` when
+        // stdout is a pipe, a target with a type but no path that canonicalises.
+        _ if t.is_file() && symlink => Ok(WriteTarget::Replace(fs::canonicalize(path)?)),
+        _ if t.is_file() => Ok(WriteTarget::Replace(path.to_path_buf())),
         _ if t.is_fifo() || t.is_char_device() => Ok(WriteTarget::Through),
         _ if t.is_dir() => Err(refused(path, "a folder")),
         _ if t.is_block_device() => Err(refused(path, "a block device")),
