@@ -180,6 +180,23 @@ impl Command {
     }
 }
 
+/// What the `host-sim` binary prints for an error (after `error: `): the message and its
+/// causes, as anyhow's `{:#}` joins them, but a cause whose text the message so far already
+/// ends with is not repeated. Error types that show their cause in their own message and
+/// also return it as `source()` (`"{file}: cannot read: {source}"`) would otherwise print
+/// it twice (issue 32's campaign, defect K).
+pub fn error_text(e: &anyhow::Error) -> String {
+    let mut text = e.to_string();
+    for cause in e.chain().skip(1) {
+        let cause = cause.to_string();
+        if !text.ends_with(&cause) {
+            text.push_str(": ");
+            text.push_str(&cause);
+        }
+    }
+    text
+}
+
 /// Checks `command` ([`Command::check`]) and runs it; returns what it prints.
 /// `command_line` is what the trainers' manifests (and `reproduce --retrain`'s) record as
 /// their `command`: the `host-sim` binary passes its argv joined by spaces. Nothing below

@@ -27,7 +27,7 @@ fn main() -> std::process::ExitCode {
                 std::process::ExitCode::from(1)
             }
             None => {
-                eprintln!("error: {e:#}");
+                eprintln!("error: {}", host_sim::cli::error_text(&e));
                 std::process::ExitCode::from(if is_check { 2 } else { 1 })
             }
         },

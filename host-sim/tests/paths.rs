@@ -303,3 +303,40 @@ fn json_to_dev_stdout_writes_through_into_a_pipe() {
         assert!(report.is_object(), "--json {out}: {stdout}");
     }
 }
+
+/// Issue 32's campaign, defect K: an error whose type shows its cause in its message and
+/// also returns it as its source printed the cause twice; the binary prints it once.
+#[test]
+fn an_error_prints_its_cause_once() {
+    let dir = temp_dir("cause-once");
+    let fifo = dir.join("fifo");
+    assert!(std::process::Command::new("mkfifo").arg(&fifo).status().is_ok_and(|st| st.success()));
+    let missing = dir.join("nospec.toml");
+    let out = dir.join("tvr");
+    for (args, cause) in [
+        (vec!["check", s(&missing)], "No such file or directory"),
+        (
+            vec![
+                "train-victim",
+                "--robot",
+                "anymal",
+                "--iterations",
+                "1",
+                "--resume",
+                s(&fifo),
+                "--out",
+                s(&out),
+            ],
+            "not a regular file",
+        ),
+    ] {
+        let o = host_sim_in_time(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{args:?}: {err}");
+        assert_eq!(err.matches(cause).count(), 1, "{args:?}: {err}");
+    }
+    // The chain is still printed where a cause adds something.
+    let e = anyhow::anyhow!("inner cause").context("outer");
+    assert_eq!(host_sim::cli::error_text(&e), "outer: inner cause");
+    let _ = std::fs::remove_dir_all(&dir);
+}
