@@ -60,7 +60,9 @@ pub fn available(dir: &Path) -> Vec<String> {
 pub fn load_named_in(dir: &Path, name: &str) -> Result<RobotConfig, RobotNameError> {
     let plain = !name.is_empty() && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
     let path = dir.join(name).join("robot.toml");
-    if !plain || !path.is_file() {
+    // Only a robot.toml that is not there makes the name unknown: one that is there but is
+    // no regular file (a FIFO, a folder) is refused by the reader, naming the file and why.
+    if !plain || !path.exists() {
         return Err(RobotNameError::Unknown { name: name.to_string(), available: available(dir) });
     }
     Ok(RobotConfig::load(&path)?)
@@ -69,4 +71,26 @@ pub fn load_named_in(dir: &Path, name: &str) -> Result<RobotConfig, RobotNameErr
 /// Loads a robot of the workspace by name (`anymal`, `aliengo`).
 pub fn load_named(name: &str) -> Result<RobotConfig, RobotNameError> {
     load_named_in(&robots_dir(), name)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Issue 32's campaign, defect J: a robot folder whose robot.toml is a FIFO is refused
+    /// for that, at once, not reported as an unknown robot.
+    #[test]
+    fn a_robot_toml_that_is_no_regular_file_is_named_not_unknown() {
+        let dir = std::env::temp_dir().join(format!("plant-robots-fifo-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(dir.join("fifotoml")).unwrap();
+        let fifo = dir.join("fifotoml/robot.toml");
+        assert!(std::process::Command::new("mkfifo").arg(&fifo).status().is_ok_and(|s| s.success()));
+        let e = load_named_in(&dir, "fifotoml").unwrap_err().to_string();
+        assert!(e.contains("robot.toml") && e.contains("not a regular file"), "{e}");
+        assert!(!e.contains("unknown robot"), "{e}");
+        let e = load_named_in(&dir, "absent").unwrap_err().to_string();
+        assert!(e.contains("unknown robot 'absent'"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
