@@ -329,7 +329,7 @@ fn plan_writes_a_slurm_array_a_local_runner_that_merges_and_an_indexed_job() {
     );
     let sbatch = std::fs::read_to_string(plan.join("shards.sbatch")).unwrap();
     assert!(
-        sbatch.contains("#SBATCH --array=0,1,2") && sbatch.contains("--shard \"${SLURM_ARRAY_TASK_ID}/3\""),
+        sbatch.contains("#SBATCH --array=0-2\n") && sbatch.contains("--shard \"${SLURM_ARRAY_TASK_ID}/3\""),
         "{sbatch}"
     );
     let submit = std::fs::read_to_string(plan.join("submit.sh")).unwrap();

@@ -96,8 +96,18 @@ fn merge_command(p: &PlanFile) -> String {
     format!("{} merge {}", quote(&p.host_sim.display().to_string()), quote(&p.partials.display().to_string()))
 }
 
+/// Slurm's `--array` list for `shards` (ascending): runs of consecutive indices as ranges,
+/// `0-3,5,7-9`, so that 100000 missing shards are `0-99999`, not a 590 KB line.
 fn array_spec(shards: &[u32]) -> String {
-    shards.iter().map(u32::to_string).collect::<Vec<_>>().join(",")
+    let mut runs: Vec<(u32, u32)> = Vec::new();
+    for &i in shards {
+        match runs.last_mut() {
+            Some((_, end)) if end.checked_add(1) == Some(i) => *end = i,
+            _ => runs.push((i, i)),
+        }
+    }
+    let run = |&(a, b): &(u32, u32)| if a == b { a.to_string() } else { format!("{a}-{b}") };
+    runs.iter().map(run).collect::<Vec<_>>().join(",")
 }
 
 /// The job-array script for `shards`.
@@ -360,4 +370,19 @@ fn resume(dir: &Path) -> Result<(String, bool)> {
         dir.display()
     );
     Ok((text, true))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Issue 32's campaign, defect I: consecutive shards are one range in `--array`.
+    #[test]
+    fn the_array_line_writes_runs_of_shards_as_ranges() {
+        assert_eq!(array_spec(&[2]), "2");
+        assert_eq!(array_spec(&[0, 1, 2, 3, 5, 7, 8, 9]), "0-3,5,7-9");
+        assert_eq!(array_spec(&[1, 3]), "1,3");
+        let all: Vec<u32> = (0..super::super::MAX_SHARDS).collect();
+        assert_eq!(array_spec(&all), format!("0-{}", super::super::MAX_SHARDS - 1));
+    }
 }
