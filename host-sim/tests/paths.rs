@@ -233,3 +233,124 @@ fn no_output_replaces_a_shipped_artifact() {
         assert!(e.contains("shipped artifact"), "{shipped}: {e}");
     }
 }
+
+/// Runs the built `host-sim ARGS` with at most 2 GB of address space, killed after 60 s:
+/// an input read that waits (a FIFO) or never ends (`/dev/zero`) fails the test instead of
+/// hanging it or eating the machine's memory.
+fn host_sim_in_time(args: &[&str]) -> std::process::Output {
+    let mut child = std::process::Command::new("sh")
+        .arg("-c")
+        .arg("ulimit -v 2000000; exec \"$0\" \"$@\"")
+        .arg(env!("CARGO_BIN_EXE_host-sim"))
+        .args(args)
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap_or_else(|e| panic!("{e}"));
+    let started = std::time::Instant::now();
+    while child.try_wait().unwrap_or_else(|e| panic!("{e}")).is_none() {
+        if started.elapsed() > std::time::Duration::from_secs(60) {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("host-sim {} did not end in 60 s", args.join(" "));
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    child.wait_with_output().unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Issue 32's campaign, defects F and G: `run --sensors FILE` and `act --obs FILE` read
+/// through the input guard every other input takes, so a FIFO is refused at once (it hung,
+/// waiting for a writer) and `/dev/zero` is refused (it was read until memory ran out).
+#[test]
+fn sensors_and_obs_files_that_are_not_regular_files_are_refused_at_once() {
+    let dir = temp_dir("special-inputs");
+    let (policy, _) = victim_copy(&dir);
+    let fifo = dir.join("fifo");
+    assert!(std::process::Command::new("mkfifo").arg(&fifo).status().is_ok_and(|st| st.success()));
+    let run = |sensors: &str| -> Vec<String> {
+        ["run", "--robot", "anymal", "--control-steps", "10", "--threads", "1", "--episodes", "1", "--quiet"]
+            .iter()
+            .map(|a| a.to_string())
+            .chain(["--sensors".to_string(), sensors.to_string()])
+            .collect()
+    };
+    let act = |obs: &str| -> Vec<String> {
+        ["act", s(&policy), "--obs", obs].iter().map(|a| a.to_string()).collect()
+    };
+    for args in [run(s(&fifo)), run("/dev/zero"), act(s(&fifo)), act("/dev/zero")] {
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let o = host_sim_in_time(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
+        assert!(err.contains("not a regular file"), "{args:?}: {err}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Issue 32's campaign, defect A: `--json /dev/stdout` (and `/proc/self/fd/1`) with stdout a
+/// pipe, the CI idiom `host-sim run --json /dev/stdout | jq`, writes the report through
+/// into the pipe (image_io::WriteTarget::Through) instead of failing with "No such file".
+#[test]
+fn json_to_dev_stdout_writes_through_into_a_pipe() {
+    for out in ["/dev/stdout", "/proc/self/fd/1"] {
+        let args = [
+            "run",
+            "--robot",
+            "anymal",
+            "--control-steps",
+            "10",
+            "--threads",
+            "1",
+            "--episodes",
+            "1",
+            "--quiet",
+        ];
+        let o = host_sim_in_time(&[&args[..], &["--json", out]].concat());
+        let (stdout, stderr) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+        assert_eq!(o.status.code(), Some(0), "--json {out}: {stderr}");
+        let start = stdout.find('{').unwrap_or_else(|| panic!("--json {out}: no report in {stdout}"));
+        let end = stdout.rfind('}').unwrap_or_else(|| panic!("--json {out}: no report in {stdout}"));
+        let report: serde_json::Value = serde_json::from_str(&stdout[start..=end])
+            .unwrap_or_else(|e| panic!("--json {out}: {e}: {stdout}"));
+        assert!(report.is_object(), "--json {out}: {stdout}");
+    }
+}
+
+/// Issue 32's campaign, defect K: an error whose type shows its cause in its message and
+/// also returns it as its source printed the cause twice; the binary prints it once.
+#[test]
+fn an_error_prints_its_cause_once() {
+    let dir = temp_dir("cause-once");
+    let fifo = dir.join("fifo");
+    assert!(std::process::Command::new("mkfifo").arg(&fifo).status().is_ok_and(|st| st.success()));
+    let missing = dir.join("nospec.toml");
+    let out = dir.join("tvr");
+    for (args, cause) in [
+        (vec!["check", s(&missing)], "No such file or directory"),
+        (
+            vec![
+                "train-victim",
+                "--robot",
+                "anymal",
+                "--iterations",
+                "1",
+                "--resume",
+                s(&fifo),
+                "--out",
+                s(&out),
+            ],
+            "not a regular file",
+        ),
+    ] {
+        let o = host_sim_in_time(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{args:?}: {err}");
+        assert_eq!(err.matches(cause).count(), 1, "{args:?}: {err}");
+    }
+    // The chain is still printed where a cause adds something.
+    let e = anyhow::anyhow!("inner cause").context("outer");
+    assert_eq!(host_sim::cli::error_text(&e), "outer: inner cause");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -96,8 +96,18 @@ fn merge_command(p: &PlanFile) -> String {
     format!("{} merge {}", quote(&p.host_sim.display().to_string()), quote(&p.partials.display().to_string()))
 }
 
+/// Slurm's `--array` list for `shards` (ascending): runs of consecutive indices as ranges,
+/// `0-3,5,7-9`, so that 100000 missing shards are `0-99999`, not a 590 KB line.
 fn array_spec(shards: &[u32]) -> String {
-    shards.iter().map(u32::to_string).collect::<Vec<_>>().join(",")
+    let mut runs: Vec<(u32, u32)> = Vec::new();
+    for &i in shards {
+        match runs.last_mut() {
+            Some((_, end)) if end.checked_add(1) == Some(i) => *end = i,
+            _ => runs.push((i, i)),
+        }
+    }
+    let run = |&(a, b): &(u32, u32)| if a == b { a.to_string() } else { format!("{a}-{b}") };
+    runs.iter().map(run).collect::<Vec<_>>().join(",")
 }
 
 /// The job-array script for `shards`.
@@ -188,11 +198,21 @@ fn write(path: &Path, text: &str, executable: bool) -> Result<()> {
     Ok(())
 }
 
-/// The planned command must parse as host-sim would parse it and pass the checks of a
+/// The planned command must be one that can be sharded, leave `--shard`, `--partials` and
+/// `--threads` to the plan, parse as host-sim would parse it and pass the checks of a
 /// command typed in (flags, and no report written over an input), so that no plan is made
-/// whose every shard would fail.
+/// whose every shard would fail. `plan` checks the command it is given here, and
+/// `plan --resume` the command `plan.json` stores (it may have been edited).
 fn check_command(command: &[String]) -> Result<()> {
     use clap::Parser;
+    match command.first().map(String::as_str) {
+        Some(c) if SHARDABLE.contains(&c) => {}
+        Some(other) => bail!("`{other}` cannot be sharded yet: {} can", super::SHARDED),
+        None => bail!("name the command after `--`, e.g. host-sim plan --shards 8 --dir d --slurm -- eval --robot anymal"),
+    }
+    if command.iter().any(|a| a == "--shard" || a == "--partials" || a == "--threads") {
+        bail!("the planned command takes no --shard, --partials or --threads: the plan adds them (plan --threads N)");
+    }
     let cli = crate::cli::Cli::try_parse_from(
         std::iter::once("host-sim".to_string()).chain(command.iter().cloned()),
     )
@@ -211,7 +231,7 @@ impl PlanFile {
             crate::image_io::read_text(&path).with_context(|| format!("reading {}", path.display()))?;
         let plan: PlanFile =
             serde_json::from_str(&text).with_context(|| format!("{}: not a plan", path.display()))?;
-        plan.validate().map_err(|e| anyhow::anyhow!("{}: {e} (edited? plan again)", path.display()))?;
+        plan.validate().map_err(|e| anyhow::anyhow!("{}: {e:#} (edited? plan again)", path.display()))?;
         Ok(plan)
     }
 
@@ -223,14 +243,7 @@ impl PlanFile {
         if !threads.contains(&self.threads) {
             bail!("`threads` {} is not in {threads:?}", self.threads);
         }
-        match self.command.first().map(String::as_str) {
-            Some(c) if SHARDABLE.contains(&c) => Ok(()),
-            _ => bail!(
-                "`command` {:?} is not a command that can be sharded ({})",
-                self.command,
-                super::SHARDED
-            ),
-        }
+        check_command(&self.command).with_context(|| format!("`command` {:?}", self.command))
     }
 }
 
@@ -252,18 +265,10 @@ pub fn run(o: &PlanOptions) -> Result<String> {
     if !(1..=super::MAX_SHARDS).contains(&shards) {
         bail!("--shards {shards}: 1..={}", super::MAX_SHARDS);
     }
-    match o.command.first().map(String::as_str) {
-        Some(c) if SHARDABLE.contains(&c) => {}
-        Some(other) => bail!("`{other}` cannot be sharded yet: {} can", super::SHARDED),
-        None => bail!("name the command after `--`, e.g. host-sim plan --shards 8 --dir d --slurm -- eval --robot anymal"),
-    }
-    if o.command.iter().any(|a| a == "--shard" || a == "--partials" || a == "--threads") {
-        bail!("the planned command takes no --shard, --partials or --threads: the plan adds them (plan --threads N)");
-    }
+    check_command(&o.command)?;
     if !(o.slurm || o.k8s || o.local) {
         bail!("say where the shards run: --slurm, --k8s or --local");
     }
-    check_command(&o.command)?;
     std::fs::create_dir_all(dir.join("logs")).with_context(|| format!("creating {}", dir.display()))?;
     let dir = dir.canonicalize()?;
     let host_sim = match &o.host_sim {
@@ -365,4 +370,19 @@ fn resume(dir: &Path) -> Result<(String, bool)> {
         dir.display()
     );
     Ok((text, true))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Issue 32's campaign, defect I: consecutive shards are one range in `--array`.
+    #[test]
+    fn the_array_line_writes_runs_of_shards_as_ranges() {
+        assert_eq!(array_spec(&[2]), "2");
+        assert_eq!(array_spec(&[0, 1, 2, 3, 5, 7, 8, 9]), "0-3,5,7-9");
+        assert_eq!(array_spec(&[1, 3]), "1,3");
+        let all: Vec<u32> = (0..super::super::MAX_SHARDS).collect();
+        assert_eq!(array_spec(&all), format!("0-{}", super::super::MAX_SHARDS - 1));
+    }
 }
