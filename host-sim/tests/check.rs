@@ -6,6 +6,8 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+mod support;
+
 fn temp_dir(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("host-sim-check-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
@@ -178,7 +180,7 @@ fn bad_specs_and_inputs_exit_2_naming_the_field() {
 
 /// Runs `host-sim check ARGS`, killed after 120 s (an input that blocks must not hang CI).
 fn check_in_time(args: &[&str]) -> Output {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_host-sim"))
+    let child = Command::new(env!("CARGO_BIN_EXE_host-sim"))
         .arg("check")
         .args(args)
         .arg("--quiet")
@@ -186,15 +188,11 @@ fn check_in_time(args: &[&str]) -> Output {
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap_or_else(|e| panic!("{e}"));
-    let started = std::time::Instant::now();
-    while child.try_wait().unwrap_or_else(|e| panic!("{e}")).is_none() {
-        if started.elapsed() > std::time::Duration::from_secs(120) {
-            let _ = child.kill();
-            panic!("host-sim check {} did not end in 120 s", args.join(" "));
-        }
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    }
-    child.wait_with_output().unwrap_or_else(|e| panic!("{e}"))
+    support::output_within(
+        child,
+        std::time::Duration::from_secs(120),
+        &format!("host-sim check {}", args.join(" ")),
+    )
 }
 
 /// Issue 32: the paths a spec names (policy, mask, golden file) go through the path check

@@ -8,6 +8,8 @@ use std::path::{Path, PathBuf};
 use clap::Parser;
 use host_sim::cli::{execute, Cli, Command};
 
+mod support;
+
 fn temp_dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("host-sim-paths-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
@@ -238,7 +240,7 @@ fn no_output_replaces_a_shipped_artifact() {
 /// an input read that waits (a FIFO) or never ends (`/dev/zero`) fails the test instead of
 /// hanging it or eating the machine's memory.
 fn host_sim_in_time(args: &[&str]) -> std::process::Output {
-    let mut child = std::process::Command::new("sh")
+    let child = std::process::Command::new("sh")
         .arg("-c")
         .arg("ulimit -v 2000000; exec \"$0\" \"$@\"")
         .arg(env!("CARGO_BIN_EXE_host-sim"))
@@ -248,16 +250,7 @@ fn host_sim_in_time(args: &[&str]) -> std::process::Output {
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap_or_else(|e| panic!("{e}"));
-    let started = std::time::Instant::now();
-    while child.try_wait().unwrap_or_else(|e| panic!("{e}")).is_none() {
-        if started.elapsed() > std::time::Duration::from_secs(60) {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("host-sim {} did not end in 60 s", args.join(" "));
-        }
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    }
-    child.wait_with_output().unwrap_or_else(|e| panic!("{e}"))
+    support::output_within(child, std::time::Duration::from_secs(60), &format!("host-sim {}", args.join(" ")))
 }
 
 /// Issue 32's campaign, defects F and G: `run --sensors FILE` and `act --obs FILE` read
