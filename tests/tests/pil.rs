@@ -232,13 +232,14 @@ fn bad_frames_to_the_real_firmware_are_refused_counted_and_harmless() {
 #[ignore = "needs the Cortex-M toolchain"]
 fn a_stalled_link_times_out_and_qemu_is_killed() {
     board::require_cross("pil stall");
-    let (mut link, robot) = session(Duration::from_millis(400));
+    let (mut link, _) = session(Duration::from_millis(400));
     let pid = link.pid();
-    // A header that promises 1000 payload bytes which never come: the firmware waits for
-    // them (it never guesses at a clock), the host's read timeout fires.
+    // A header that promises 1000 payload bytes which never come, and nothing after it: the
+    // firmware waits for them (it never guesses at a clock), the host's read timeout fires.
+    // (A whole frame after the header would end the cut frame at once: firmware/tests/link.rs.)
     link.send_raw(&[0xA5, 0x5A, MsgType::Sensor as u8, VERSION, 0, 0, 0, 0, 0xE8, 0x03], "stall").unwrap();
     let t0 = Instant::now();
-    let e = link.sensor(0, &first_obs(&robot)).unwrap_err();
+    let e = link.recv_until(t0 + Duration::from_millis(400), "stall").unwrap_err();
     let waited = t0.elapsed();
     assert!(matches!(e, PilError::Stall { .. }), "{e}");
     assert!(e.to_string().contains("stall"), "{e}");
