@@ -1,6 +1,6 @@
 //! What the board's programs (the measurement program, `pil`, `deploy`) share: the emulated
 //! board's constants, SysTick as an exact instruction counter under QEMU's
-//! `-icount shift=0`, and the exit to QEMU.
+//! `-icount shift=0`, the stack high-water mark, and the exit to QEMU.
 #![no_std]
 // `loop {}` after QEMU's exit call never runs: there is nothing to wait for.
 #![allow(clippy::empty_loop)]
@@ -43,4 +43,23 @@ pub fn exit(code: u32) -> ! {
     unsafe { cortex_m_semihosting::syscall(0x20, &block) };
     debug::exit(if code == 0 { debug::EXIT_SUCCESS } else { debug::EXIT_FAILURE });
     loop {}
+}
+
+extern "C" {
+    static _stack_start: u32;
+    static _stack_end: u32;
+}
+
+/// The stack's high-water mark and its size (bytes): cortex-m-rt paints
+/// `[_stack_end, _stack_start)` with `0xCCCCCCCC`, so the lowest word that is not the paint
+/// marks the peak.
+pub fn stack_peak() -> (usize, usize) {
+    let (top, bottom) =
+        (core::ptr::addr_of!(_stack_start) as usize, core::ptr::addr_of!(_stack_end) as usize);
+    let mut p = bottom;
+    // SAFETY: word-aligned reads of the stack region, below the live stack.
+    while p < top && unsafe { core::ptr::read_volatile(p as *const u32) } == 0xCCCC_CCCC {
+        p += 4;
+    }
+    (top - p, top - bottom)
 }

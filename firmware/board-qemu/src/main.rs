@@ -16,9 +16,9 @@
 #![no_main]
 
 use core::fmt::Write as _;
-use core::ptr::{addr_of, addr_of_mut};
+use core::ptr::addr_of_mut;
 
-use board_qemu::{exit, instructions, start_systick, BOARD, SYSTICK_MHZ};
+use board_qemu::{exit, instructions, stack_peak, start_systick, BOARD, SYSTICK_MHZ};
 use cortex_m_rt::entry;
 use cortex_m_semihosting::hprintln;
 use firmware::attack::critic::CriticBody;
@@ -53,11 +53,6 @@ static DIRECTOR: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(env!("OUT_DIR
 
 /// The run-time-shaped network's workspace (fixed by the shape bounds: 16 KiB).
 static mut WORK: Workspace = Workspace::new();
-
-extern "C" {
-    static _stack_start: u32;
-    static _stack_end: u32;
-}
 
 #[panic_handler]
 fn panic(_: &core::panic::PanicInfo) -> ! {
@@ -275,15 +270,8 @@ fn main() -> ! {
         }
     }
 
-    // Stack high-water mark: cortex-m-rt painted [_stack_end, _stack_start) with 0xCCCCCCCC.
-    let lo = addr_of!(_stack_end) as usize;
-    let hi = addr_of!(_stack_start) as usize;
-    let mut p = lo;
-    // SAFETY: reads of the stack region, word-aligned, below the live stack.
-    while p < hi && unsafe { core::ptr::read_volatile(p as *const u32) } == 0xCCCC_CCCC {
-        p += 4;
-    }
-    hprintln!("STACK peak={} size={}", hi - p, hi - lo);
+    let (peak, size) = stack_peak();
+    hprintln!("STACK peak={} size={}", peak, size);
     hprintln!("DONE");
     exit(0)
 }

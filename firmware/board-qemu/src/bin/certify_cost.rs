@@ -19,9 +19,9 @@
 #![no_std]
 #![no_main]
 
-use core::ptr::{addr_of, addr_of_mut};
+use core::ptr::addr_of_mut;
 
-use board_qemu::{exit, instructions, start_systick, BOARD, SYSTICK_MHZ};
+use board_qemu::{exit, instructions, stack_peak, start_systick, BOARD, SYSTICK_MHZ};
 use cortex_m_rt::entry;
 use cortex_m_semihosting::hprintln;
 use firmware::certify::{budget, certify, BoundMethod, VictimCertifyWork};
@@ -39,29 +39,10 @@ static mut WORK: VictimCertifyWork = VictimCertifyWork::new();
 /// Observations measured per method and unit.
 const CALLS: usize = 8;
 
-extern "C" {
-    static _stack_start: u32;
-    static _stack_end: u32;
-}
-
 #[panic_handler]
 fn panic(_: &core::panic::PanicInfo) -> ! {
     hprintln!("PANIC");
     exit(101)
-}
-
-/// The stack high-water mark: cortex-m-rt paints the stack, so the lowest word that is not
-/// the paint marks the peak.
-fn stack_peak() -> (usize, usize) {
-    // SAFETY: reading the linker-provided stack bounds, word by word, inside the stack.
-    unsafe {
-        let (top, bottom) = (addr_of!(_stack_start) as usize, addr_of!(_stack_end) as usize);
-        let mut p = bottom;
-        while p < top && core::ptr::read_volatile(p as *const u32) == 0xCCCC_CCCC {
-            p += 4;
-        }
-        (top - p, top - bottom)
-    }
 }
 
 #[entry]

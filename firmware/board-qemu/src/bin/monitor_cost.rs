@@ -27,9 +27,8 @@
 #![no_main]
 
 use core::hint::black_box;
-use core::ptr::addr_of;
 
-use board_qemu::{exit, instructions, start_systick, BOARD, SYSTICK_MHZ};
+use board_qemu::{exit, instructions, stack_peak, start_systick, BOARD, SYSTICK_MHZ};
 use cortex_m_rt::entry;
 use cortex_m_semihosting::hprintln;
 use firmware::attack::{Budget, NoAttack};
@@ -47,29 +46,10 @@ static VICTIM: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(env!("OUT_DIR")
 /// Calls measured per row.
 const CALLS: usize = 32;
 
-extern "C" {
-    static _stack_start: u32;
-    static _stack_end: u32;
-}
-
 #[panic_handler]
 fn panic(_: &core::panic::PanicInfo) -> ! {
     hprintln!("PANIC");
     exit(101)
-}
-
-/// The stack high-water mark: cortex-m-rt paints the stack, so the lowest word that is not
-/// the paint marks the peak.
-fn stack_peak() -> (usize, usize) {
-    // SAFETY: reading the linker-provided stack bounds, word by word, inside the stack.
-    unsafe {
-        let (top, bottom) = (addr_of!(_stack_start) as usize, addr_of!(_stack_end) as usize);
-        let mut p = bottom;
-        while p < top && core::ptr::read_volatile(p as *const u32) == 0xCCCC_CCCC {
-            p += 4;
-        }
-        (top - p, top - bottom)
-    }
 }
 
 fn report(what: &str, counts: &mut [u32; CALLS], extra: u64) {
