@@ -28,5 +28,4 @@ pub mod run_cmd;
 pub mod shard;
 pub mod star_study;
 pub mod stats;
-pub mod train_args;
 pub mod wcet;

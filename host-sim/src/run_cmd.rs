@@ -314,22 +314,19 @@ pub fn run_shard(opts: &RunOptions) -> Result<String> {
 }
 
 /// `host-sim merge` of run partials: the report and `--json` file of the unsharded run.
-pub fn merge_shards(merged: &crate::shard::Merged) -> Result<String> {
-    let crate::cli::Command::Run(opts) = crate::shard::parse_args("run", &merged.args)? else {
-        bail!("the partials do not hold a run")
-    };
-    let prepared = Prepared::load(&opts)?;
+pub fn merge_shards(opts: &RunOptions, merged: &crate::shard::Merged) -> Result<String> {
+    let prepared = Prepared::load(opts)?;
     if prepared.artifacts() != merged.artifacts {
         bail!("the victim or mask changed since the shards ran: their digests differ from the partials'");
     }
-    let setup = prepared.setup(&opts)?;
+    let setup = prepared.setup(opts)?;
     let results = merged
         .records
         .iter()
         .map(|r| Ok(EpisodeResult { summary: serde_json::from_value(r.clone())?, records: Vec::new() }))
         .collect::<Result<Vec<_>>>()?;
     let report = summarise(
-        &opts,
+        opts,
         &prepared.robot,
         prepared.spec,
         setup.budget,
@@ -338,7 +335,7 @@ pub fn merge_shards(merged: &crate::shard::Merged) -> Result<String> {
         merged.threads,
     );
     let report = RunReport { warnings: prepared.warnings.clone(), ..report };
-    Ok(write_report(&opts, &prepared.robot, report, &results)?.text())
+    Ok(write_report(opts, &prepared.robot, report, &results)?.text())
 }
 
 fn write_report(

@@ -256,11 +256,8 @@ pub fn run(o: &StudyOptions) -> Result<Option<Study>> {
 
 /// `host-sim merge` of star-study partials: the report the unsharded study writes, from
 /// the merged episodes (the artifacts must still have the digests the partials name).
-pub fn merge_shards(merged: &crate::shard::Merged) -> Result<String> {
-    let crate::cli::Command::StarStudy(o) = crate::shard::parse_args("star-study", &merged.args)? else {
-        anyhow::bail!("the partials do not hold a star-study")
-    };
-    let inputs = Inputs::load(&o)?;
+pub fn merge_shards(o: &StudyOptions, merged: &crate::shard::Merged) -> Result<String> {
+    let inputs = Inputs::load(o)?;
     if inputs.artifacts() != merged.artifacts {
         anyhow::bail!(
             "the victim or the masks changed since the shards ran: their digests differ from the partials'"
@@ -268,7 +265,7 @@ pub fn merge_shards(merged: &crate::shard::Merged) -> Result<String> {
     }
     let episodes =
         crate::batch::records_by_row(inputs.variants.iter().map(|_| o.runs.episodes), &merged.records)?;
-    Ok(markdown(&finish(&o, &inputs, &episodes)?))
+    Ok(markdown(&finish(o, &inputs, &episodes)?))
 }
 
 /// The study from every row's episodes; writes `star_study.{md,json}`.

@@ -110,7 +110,7 @@ fn read_partial_bytes(bytes: &[u8]) -> Result<Partial, String> {
 fn read_plan_bytes(bytes: &[u8]) -> Result<PlanFile, String> {
     let d = scratch("plan");
     std::fs::write(d.join("plan.json"), bytes).unwrap();
-    let got = PlanFile::read(&d).map_err(|e| format!("{e:#}"));
+    let got = PlanFile::read(&d, host_sim::cli::merge::check_planned).map_err(|e| format!("{e:#}"));
     let _ = std::fs::remove_dir_all(&d);
     got
 }

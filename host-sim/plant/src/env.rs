@@ -34,8 +34,7 @@ use crate::robot_config::{RobotConfig, NUM_LEGS};
 pub use crate::sim::InitialState;
 use crate::sim::{QuadrupedWorld, WorldError};
 
-/// Physics steps per control step (400 Hz physics, 100 Hz policy).
-pub const PHYSICS_STEPS_PER_CONTROL: u64 = 4;
+pub use crate::sim::PHYSICS_STEPS_PER_CONTROL;
 
 /// Why an environment could not be built or reset.
 #[derive(Debug, thiserror::Error)]

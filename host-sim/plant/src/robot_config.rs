@@ -14,10 +14,8 @@ use crate::env::sensors::{SensorModel, SensorNoise, MAX_LATENCY_TICKS};
 use crate::sim::actuator::{ActuatorModel, Actuators, DcMotor};
 use crate::sim::urdf::{JointKind, Urdf};
 
-/// Number of actuated joints of a quadruped (3 per leg).
-pub const NUM_JOINTS: usize = 12;
-/// Number of legs.
-pub const NUM_LEGS: usize = 4;
+/// Number of actuated joints of a quadruped (3 per leg) and of legs: the firmware's.
+pub use firmware::obs::{NUM_JOINTS, NUM_LEGS};
 
 /// A validated `robot.toml`.
 #[derive(Clone, Debug, PartialEq)]

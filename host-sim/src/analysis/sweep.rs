@@ -190,21 +190,18 @@ pub fn run(o: &SweepOptions) -> Result<Vec<Point>> {
 }
 
 /// `host-sim merge` of sweep partials: the files the unsharded sweep writes.
-pub fn merge_shards(merged: &crate::shard::Merged) -> Result<String> {
-    let crate::cli::Command::Sweep(o) = crate::shard::parse_args("sweep", &merged.args)? else {
-        bail!("the partials do not hold a sweep")
-    };
+pub fn merge_shards(o: &SweepOptions, merged: &crate::shard::Merged) -> Result<String> {
     let s = Shipped::load(&o.robot)?;
     if s.artifacts() != merged.artifacts {
         bail!("the victim or the mask changed since the shards ran: their digests differ from the partials'");
     }
     let unit = o.eps_unit.unwrap_or(s.robot.attack_budget.unit);
-    let eps_list = budgets(&o, s.robot.attack_budget.eps)?;
-    let rows = rows(&o, &s, unit, &eps_list);
+    let eps_list = budgets(o, s.robot.attack_budget.eps)?;
+    let rows = rows(o, &s, unit, &eps_list);
     let stats = crate::eval::rows::rows_from_records(&rows, &merged.records)?;
     let points: Vec<Point> =
         rows.iter().zip(&stats).map(|((plan, spec), st)| point_of(plan, *spec, st)).collect();
-    write_outputs(&o, &s, unit, &eps_list, &points)?;
+    write_outputs(o, &s, unit, &eps_list, &points)?;
     Ok("wrote sweep.png, sweep.json, sweep.md\n".into())
 }
 

@@ -224,16 +224,26 @@ fn run_shard(o: &CheckOptions, shard: crate::shard::Shard) -> Result<String> {
     crate::shard::run_shard(cmd, shard, o.sharding.partials.as_deref(), &gate.pool, tasks)
 }
 
+impl CheckOptions {
+    /// The files named on the command line: the spec, `--compare` and the reports. The
+    /// files the spec names are added by [`Gate::check_inputs`].
+    pub fn paths(&self) -> crate::paths::Io {
+        let mut io = crate::paths::Io::new();
+        io.input("SPEC", &self.spec).input_opt("--compare", self.compare.as_ref());
+        io.output_opt("--junit", self.junit.as_ref())
+            .output_opt("--json", self.json.as_ref())
+            .output_opt("--markdown", self.markdown.as_ref());
+        io
+    }
+}
+
 /// `host-sim merge` of check partials: the gate's report and files, from the merged tasks
 /// (the spec and artifacts must still have the digests the partials name). A row's
 /// seconds are the sum of its episodes' wall times.
-pub fn merge_shards(merged: &crate::shard::Merged) -> Result<String> {
-    let crate::cli::Command::Check(o) = crate::shard::parse_args("check", &merged.args)? else {
-        bail!("the partials do not hold a check")
-    };
+pub fn merge_shards(o: &CheckOptions, merged: &crate::shard::Merged) -> Result<String> {
     let spec = spec::Spec::load(&o.spec)?;
-    let gate = Gate::new(&spec, &o)?;
-    gate.check_inputs(&o)?;
+    let gate = Gate::new(&spec, o)?;
+    gate.check_inputs(o)?;
     let plans = gate.plans()?;
     if gate.artifacts(&plans) != merged.artifacts {
         bail!(
@@ -247,8 +257,8 @@ pub fn merge_shards(merged: &crate::shard::Merged) -> Result<String> {
         parity: spec.parity.is_some(),
     };
     let measured = shape.measured(&merged.records, &merged.seconds)?;
-    let report = gate.report(&o, &plans, measured, merged.wall_s)?;
-    conclude(report, &o)
+    let report = gate.report(o, &plans, measured, merged.wall_s)?;
+    conclude(report, o)
 }
 
 /// How a gate's tasks are laid out: `rows` x `episodes` episode tasks (row by row), then
@@ -425,7 +435,7 @@ impl<'s> Gate<'s> {
 
     /// [`Gate::check_inputs`]' path check.
     fn check_paths(&self, o: &CheckOptions) -> Result<()> {
-        let mut io = crate::paths::CommandPaths::paths(o);
+        let mut io = o.paths();
         match &self.spec.policy {
             PolicyRef::Path(p) => io.input("the spec's policy", p),
             PolicyRef::Shipped => {

@@ -450,11 +450,8 @@ pub fn run_shard(o: &DefendEvalOptions) -> Result<String> {
 }
 
 /// `host-sim merge` of defend-eval partials: the files the unsharded defend-eval writes.
-pub fn merge_shards(merged: &crate::shard::Merged) -> Result<String> {
-    let crate::cli::Command::DefendEval(o) = crate::shard::parse_args("defend-eval", &merged.args)? else {
-        anyhow::bail!("the partials do not hold a defend-eval")
-    };
-    let inputs = Inputs::load(&o)?;
+pub fn merge_shards(o: &DefendEvalOptions, merged: &crate::shard::Merged) -> Result<String> {
+    let inputs = Inputs::load(o)?;
     if inputs.artifacts() != merged.artifacts {
         anyhow::bail!(
             "the victims or the mask changed since the shards ran: their digests differ from the partials'"
@@ -465,7 +462,7 @@ pub fn merge_shards(merged: &crate::shard::Merged) -> Result<String> {
     let (orig, def) = (rows.next().unwrap_or_default(), rows.next().unwrap_or_default());
     let orig = VictimRows { source: inputs.original.source.clone(), rows: orig };
     let def = VictimRows { source: inputs.defended.source.clone(), rows: def };
-    Ok(finish(&o, &inputs, [orig, def], merged.wall_s, merged.threads)?.markdown())
+    Ok(finish(o, &inputs, [orig, def], merged.wall_s, merged.threads)?.markdown())
 }
 
 /// The report of both victims' rows, and its files.

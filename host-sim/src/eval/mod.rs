@@ -371,25 +371,22 @@ fn run_shard(
 
 /// `host-sim merge` of eval partials: the reports the unsharded `eval` writes, from the
 /// merged episodes (the artifacts must still have the digests the partials name).
-pub fn merge_shards(merged: &crate::shard::Merged) -> Result<String> {
-    let crate::cli::Command::Eval(opts) = crate::shard::parse_args("eval", &merged.args)? else {
-        bail!("the partials do not hold an eval")
-    };
+pub fn merge_shards(opts: &EvalOptions, merged: &crate::shard::Merged) -> Result<String> {
     let mut jobs = Vec::new();
-    for name in robot_names(&opts)? {
+    for name in robot_names(opts)? {
         let robot = crate::robots::load_named(&name)?;
-        for unit in units(&opts, &robot) {
-            jobs.push(prepare(&opts, &name, unit)?);
+        for unit in units(opts, &robot) {
+            jobs.push(prepare(opts, &name, unit)?);
         }
     }
     if artifacts(&jobs) != merged.artifacts {
         bail!("the victims or masks changed since the shards ran: their digests differ from the partials'");
     }
-    let plans: Vec<Plan<'_>> = jobs.iter().map(|j| plan(j, &opts)).collect();
+    let plans: Vec<Plan<'_>> = jobs.iter().map(|j| plan(j, opts)).collect();
     let rows = crate::eval::rows::plan_rows_from_records(&plans, &merged.records)?;
     let mut reports = Vec::new();
     for (job, rows) in jobs.iter().zip(rows) {
-        let report = RobotEval::new(meta(job, &opts), rows, merged.wall_s, merged.threads);
+        let report = RobotEval::new(meta(job, opts), rows, merged.wall_s, merged.threads);
         write_files(&report, &job.out, &table_stem(job.budget.unit))?;
         reports.push(report);
     }

@@ -337,15 +337,6 @@ impl Partial {
     }
 }
 
-/// Parses a partial's arguments back into the command's options.
-pub fn parse_args(command: &str, args: &[String]) -> Result<crate::cli::Command> {
-    use clap::Parser;
-    let argv = ["host-sim", command].into_iter().map(String::from).chain(args.iter().cloned());
-    let cli = crate::cli::Cli::try_parse_from(argv)
-        .with_context(|| format!("the partials' {command} arguments"))?;
-    cli.command.context("the partials name no command")
-}
-
 /// The artifact digests a partial records: hex per name, `none` for an artifact not used.
 pub fn digests<K: Into<String>>(
     named: impl IntoIterator<Item = (K, Option<u64>)>,
@@ -514,51 +505,6 @@ pub fn merge(partials: &[(PathBuf, Partial)]) -> Result<Merged> {
         wall_s: partials.iter().map(|(_, p)| p.wall_s).fold(0.0, f64::max),
         threads: partials.iter().map(|(_, p)| p.threads).sum(),
     })
-}
-
-/// `host-sim merge` options.
-#[derive(clap::Args, Clone, Debug, PartialEq)]
-pub struct MergeOptions {
-    /// Folders holding the partials (`shard-I-of-N.json`).
-    #[arg(required = true)]
-    pub dirs: Vec<PathBuf>,
-}
-
-/// Runs `host-sim merge`: checks the partials and writes the command's reports where the
-/// unsharded command would.
-pub fn run_merge(opts: &MergeOptions) -> Result<String> {
-    let partials = read_partials(&opts.dirs)?;
-    let merged = merge(&partials)?;
-    // The stored command line goes through the checks of a command typed in: flags, and no
-    // report written over an input. The partials are inputs of the merge too, so a report
-    // never replaces one of them (the merge could not be repeated).
-    let command = parse_args(&merged.command, &merged.args)?;
-    let mut io = command.paths();
-    for (path, _) in &partials {
-        io.input("a partial being merged", path);
-    }
-    command
-        .check_flags()
-        .and_then(|()| io.check().map_err(|crate::paths::PathClash(m)| anyhow::anyhow!(m)))
-        .with_context(|| {
-            format!("the partials' command line (host-sim {} {})", merged.command, merged.args.join(" "))
-        })?;
-    let out = match merged.command.as_str() {
-        "eval" => crate::eval::merge_shards(&merged)?,
-        "run" => crate::run_cmd::merge_shards(&merged)?,
-        "defend-eval" => crate::defend::eval::merge_shards(&merged)?,
-        "sweep" => crate::analysis::sweep::merge_shards(&merged)?,
-        "star-study" => crate::star_study::merge_shards(&merged)?,
-        "check" => crate::check::merge_shards(&merged)?,
-        other => bail!("partials of `{other}`: merge reads those of {SHARDED}"),
-    };
-    Ok(format!(
-        "merged {} shards of `host-sim {} {}` ({} tasks)\n{out}",
-        partials.len(),
-        merged.command,
-        merged.args.join(" "),
-        merged.records.len()
-    ))
 }
 
 #[cfg(test)]

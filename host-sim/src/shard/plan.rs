@@ -198,44 +198,27 @@ fn write(path: &Path, text: &str, executable: bool) -> Result<()> {
     Ok(())
 }
 
-/// The planned command must be one that can be sharded, leave `--shard`, `--partials` and
-/// `--threads` to the plan, parse as host-sim would parse it and pass the checks of a
-/// command typed in (flags, and no report written over an input), so that no plan is made
-/// whose every shard would fail. `plan` checks the command it is given here, and
-/// `plan --resume` the command `plan.json` stores (it may have been edited).
-fn check_command(command: &[String]) -> Result<()> {
-    use clap::Parser;
-    match command.first().map(String::as_str) {
-        Some(c) if SHARDABLE.contains(&c) => {}
-        Some(other) => bail!("`{other}` cannot be sharded yet: {} can", super::SHARDED),
-        None => bail!("name the command after `--`, e.g. host-sim plan --shards 8 --dir d --slurm -- eval --robot anymal"),
-    }
-    if command.iter().any(|a| a == "--shard" || a == "--partials" || a == "--threads") {
-        bail!("the planned command takes no --shard, --partials or --threads: the plan adds them (plan --threads N)");
-    }
-    let cli = crate::cli::Cli::try_parse_from(
-        std::iter::once("host-sim".to_string()).chain(command.iter().cloned()),
-    )
-    .map_err(|e| anyhow::anyhow!("the planned command: {e}"))?;
-    let Some(command) = cli.command else { bail!("the planned command names no subcommand") };
-    command.check().context("the planned command")
-}
+/// The check of the command to shard, typed in or stored in `plan.json` (which may have
+/// been edited): the front end's parser and checks (`host-sim`'s `cli::merge::check_planned`),
+/// so that a plan never runs a command the command line would refuse.
+pub type CommandCheck = fn(&[String]) -> Result<()>;
 
 impl PlanFile {
     /// Reads `DIR/plan.json` and checks what it claims before anything is sized by it: the
     /// shard count in `1..=MAX_SHARDS`, the threads in `--threads`' range, a command that
     /// can be sharded.
-    pub fn read(dir: &Path) -> Result<Self> {
+    pub fn read(dir: &Path, check: CommandCheck) -> Result<Self> {
         let path = dir.join("plan.json");
         let text =
             crate::image_io::read_text(&path).with_context(|| format!("reading {}", path.display()))?;
         let plan: PlanFile =
             serde_json::from_str(&text).with_context(|| format!("{}: not a plan", path.display()))?;
-        plan.validate().map_err(|e| anyhow::anyhow!("{}: {e:#} (edited? plan again)", path.display()))?;
+        plan.validate(check)
+            .map_err(|e| anyhow::anyhow!("{}: {e:#} (edited? plan again)", path.display()))?;
         Ok(plan)
     }
 
-    fn validate(&self) -> Result<()> {
+    fn validate(&self, check: CommandCheck) -> Result<()> {
         if !(1..=super::MAX_SHARDS).contains(&self.shards) {
             bail!("`shards` {} is not in 1..={}", self.shards, super::MAX_SHARDS);
         }
@@ -243,17 +226,17 @@ impl PlanFile {
         if !threads.contains(&self.threads) {
             bail!("`threads` {} is not in {threads:?}", self.threads);
         }
-        check_command(&self.command).with_context(|| format!("`command` {:?}", self.command))
+        check(&self.command).with_context(|| format!("`command` {:?}", self.command))
     }
 }
 
 /// The commands `plan` shards.
-const SHARDABLE: [&str; 6] = ["eval", "run", "defend-eval", "sweep", "star-study", "check"];
+pub const SHARDABLE: [&str; 6] = ["eval", "run", "defend-eval", "sweep", "star-study", "check"];
 
 /// Runs `host-sim plan`; returns what it prints.
-pub fn run(o: &PlanOptions) -> Result<String> {
+pub fn run(o: &PlanOptions, check: CommandCheck) -> Result<String> {
     if let Some(dir) = &o.resume {
-        let (text, missing) = resume(dir)?;
+        let (text, missing) = resume(dir, check)?;
         return match (o.submit, missing) {
             (true, true) => Ok(text + &submit(dir, "resume.sbatch")?),
             _ => Ok(text),
@@ -265,7 +248,7 @@ pub fn run(o: &PlanOptions) -> Result<String> {
     if !(1..=super::MAX_SHARDS).contains(&shards) {
         bail!("--shards {shards}: 1..={}", super::MAX_SHARDS);
     }
-    check_command(&o.command)?;
+    check(&o.command)?;
     if !(o.slurm || o.k8s || o.local) {
         bail!("say where the shards run: --slurm, --k8s or --local");
     }
@@ -328,8 +311,8 @@ fn submit(dir: &Path, array_script: &str) -> Result<String> {
 }
 
 /// What `--resume` prints, and whether shards are missing.
-fn resume(dir: &Path) -> Result<(String, bool)> {
-    let plan = PlanFile::read(dir)?;
+fn resume(dir: &Path, check: CommandCheck) -> Result<(String, bool)> {
+    let plan = PlanFile::read(dir, check)?;
     let any = std::fs::read_dir(&plan.partials)
         .map(|d| d.flatten().any(|e| e.file_name().to_string_lossy().starts_with("shard-")))
         .unwrap_or(false);

@@ -8,7 +8,7 @@ use firmware::attack::star::MaskBody;
 use firmware::attack::{BudgetSpec, BudgetUnit};
 use firmware::rng::FirmwareRng;
 
-use crate::ppo::curves::CurveRow;
+use crate::onpolicy::curves::CurveRow;
 use crate::ppo::{IterationStats, TrainState};
 use plant::params::Params;
 

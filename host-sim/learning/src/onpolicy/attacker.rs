@@ -225,7 +225,7 @@ impl<C: AttackConfig, M: AttackModel<C>, R> AttackerState<C, M, R> {
     }
 }
 
-impl<C, M, R: crate::ppo::curves::CurveRow> super::session::Progress for AttackerState<C, M, R> {
+impl<C, M, R: super::curves::CurveRow> super::session::Progress for AttackerState<C, M, R> {
     type Row = R;
     fn iteration(&self) -> u64 {
         self.iteration

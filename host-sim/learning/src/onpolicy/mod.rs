@@ -11,6 +11,7 @@
 pub mod attacker;
 #[cfg(test)]
 pub(crate) mod checks;
+pub mod curves;
 pub mod session;
 
 use std::ops::Range;

@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 
-use crate::ppo::curves::{write_csv, CurveRow};
+use super::curves::{write_csv, CurveRow};
 use crate::ppo::PpoError;
 use crate::trainer_run::TrainerRun;
 

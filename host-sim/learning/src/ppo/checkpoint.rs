@@ -15,11 +15,11 @@ use firmware::rng::FirmwareRng;
 use super::adam::Adam;
 use super::adaptive_lr::KlSchedule;
 use super::config::PpoConfig;
-use super::curves::FloatRow;
 use super::error::PpoError;
 use super::model::ActorCritic;
 use super::normalizer::RunningNorm;
 use super::trainer::TrainState;
+use crate::onpolicy::curves::FloatRow;
 
 /// File magic.
 pub const MAGIC: &[u8; 8] = b"STARPPOC";

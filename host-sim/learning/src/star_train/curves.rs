@@ -2,7 +2,7 @@
 
 use super::trainer::StarIterationStats;
 use super::update::StarUpdateStats;
-pub use crate::ppo::curves::{csv, write_csv};
+pub use crate::onpolicy::curves::{csv, write_csv};
 
 /// The CSV header (units: velocity m/s, entropy nats, times s, rates per control step).
 pub const HEADER: &str = "iteration,victim_reward,victim_velocity_mps,fall_rate,mask_entropy_nats,mask_selected_fraction,env_steps_per_s,sim_s,update_s,surrogate,update_entropy_nats,value_loss,mask_grad_norm";

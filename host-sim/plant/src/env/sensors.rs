@@ -15,8 +15,7 @@ use std::collections::VecDeque;
 use firmware::obs::Observation;
 use firmware::rng::FirmwareRng;
 
-use super::PHYSICS_STEPS_PER_CONTROL;
-use crate::sim::OBSERVATION_LEN;
+use crate::sim::{OBSERVATION_LEN, PHYSICS_STEPS_PER_CONTROL};
 
 /// The most latency `robot.toml` accepts, in control ticks (0.5 s at 100 Hz).
 pub const MAX_LATENCY_TICKS: u32 = 50;

@@ -14,7 +14,7 @@
 use rapier3d::dynamics::MassProperties;
 use rapier3d::math::{Matrix, Vector};
 
-use crate::robot_config::NUM_JOINTS;
+use firmware::obs::NUM_JOINTS;
 
 /// Joint speed below which Coulomb friction ramps linearly from 0 (rad/s): a sign that flips
 /// at zero speed would chatter at the 400 Hz step (and stiffen the explicit integration).

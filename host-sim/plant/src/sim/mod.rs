@@ -20,5 +20,5 @@ pub mod world;
 pub use body_pose::BodyPose;
 pub use contacts::TOUCH_DISTANCE;
 pub use initial_state::{InitialState, NonFiniteInitialState};
-pub use settings::{GroundContacts, PhysicsSettings, PHYSICS_DT};
+pub use settings::{GroundContacts, PhysicsSettings, PHYSICS_DT, PHYSICS_STEPS_PER_CONTROL};
 pub use world::{QuadrupedWorld, WorldError, OBSERVATION_LEN};

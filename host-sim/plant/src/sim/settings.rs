@@ -3,6 +3,9 @@
 /// Physics step length, s (400 Hz, as raisimGymTorch's `simulation_dt`).
 pub const PHYSICS_DT: f32 = 0.0025;
 
+/// Physics steps per control step (400 Hz physics, 100 Hz policy).
+pub const PHYSICS_STEPS_PER_CONTROL: u64 = 4;
+
 /// Rapier solver settings for one quadruped world. The default (1 solver iteration with 2
 /// internal PGS iterations, CCD off, no contact recycling) measured 36.5k full steps/s on
 /// ANYmal with 0.9 mm worst joint-anchor drift on a 2 cm drop; 2 iterations cost 27 % more

@@ -1,15 +1,24 @@
-//! The command line: [`Cli`] (every subcommand and its options, parsed by clap) and
-//! [`execute`], which refuses flags that would do nothing and paths that would overwrite an
-//! input ([`crate::paths`]) before it runs anything. `main.rs` only sets up logging, parses
-//! and prints.
+//! The command line, the top of the host: [`Cli`] (every subcommand and its options, parsed
+//! by clap) and [`execute`], which refuses flags that would do nothing and paths that would
+//! overwrite an input ([`paths`], checked by [`crate::paths::Io`]) before it runs anything;
+//! [`merge`] and `plan` parse stored command lines through the same parser and checks.
+//! `main.rs` only sets up logging, parses and prints.
+//!
+//! Nothing else in the crate imports this module (`tests/layers.rs` checks it): the lab
+//! commands take their options and the paths they need, and know no `Cli`.
 //!
 //! Every numeric option has a range, enforced while parsing (see [`crate::cli_args`]); the
 //! property test `tests/cli_props.rs` drives this parser with random arguments.
 
 use clap::{Parser, Subcommand};
 
+pub mod merge;
+pub mod paths;
+pub mod train_args;
+
 use crate::cli_args::{ranged, DEMO_TICKS};
-use crate::paths::{CommandPaths, Io, PathClash};
+use crate::paths::{Io, PathClash};
+use paths::CommandPaths;
 
 /// `host-sim`'s command line.
 #[derive(Debug, Parser)]
@@ -39,14 +48,14 @@ pub enum Command {
     /// Run evaluation episodes of a victim on a robot, optionally under attack.
     Run(Box<crate::run_cmd::RunOptions>),
     /// Train a victim policy with PPO (raisimGymTorch rsg_anymal settings).
-    TrainVictim(Box<crate::train_args::TrainVictimArgs>),
+    TrainVictim(Box<train_args::TrainVictimArgs>),
     /// Write a victim's critic (its PPO value network) as a weights image for the critic attack.
-    ExportCritic(Box<crate::train_args::ExportCriticArgs>),
+    ExportCritic(Box<train_args::ExportCriticArgs>),
     /// Train STAR's mask network against a frozen victim (the paper's Algorithm 1).
-    TrainStar(Box<crate::train_args::TrainStarArgs>),
+    TrainStar(Box<train_args::TrainStarArgs>),
     /// What the STAR mask trainer's policy gradient sees, per mask dimension, under several
     /// advantage estimators on the same rollouts (markdown).
-    StarDiagnose(Box<crate::train_args::StarDiagnoseArgs>),
+    StarDiagnose(Box<train_args::StarDiagnoseArgs>),
     /// Several train-star learning curves on shared axes (a sensitivity study's runs), PNG.
     CompareCurves(Box<crate::plot::compare::CompareCurvesOptions>),
     /// Whether a trainer's learning curve has flattened: each column's least-squares change
@@ -54,9 +63,9 @@ pub enum Command {
     Plateau(Box<crate::stats::plateau::PlateauOptions>),
     /// Train a learned attack beyond the paper against a frozen victim: ATLA's optimal
     /// attack or PA-AD's director.
-    TrainAdversary(Box<crate::train_args::TrainAdversaryArgs>),
+    TrainAdversary(Box<train_args::TrainAdversaryArgs>),
     /// Adversarial training of the shipped victim under STAR (the paper's defense).
-    Defend(Box<crate::train_args::DefendArgs>),
+    Defend(Box<train_args::DefendArgs>),
     /// Original vs defended victim under every attack of the table (box plots, JSON, markdown).
     DefendEval(Box<crate::defend::eval::DefendEvalOptions>),
     /// The attack comparison tables (the STAR paper's Tables II and III).
@@ -100,7 +109,7 @@ pub enum Command {
     /// them (`--resume DIR`: only the missing shards).
     Plan(Box<crate::shard::plan::PlanOptions>),
     /// Check a sharded run's partial results and write the unsharded command's reports.
-    Merge(Box<crate::shard::MergeOptions>),
+    Merge(Box<merge::MergeOptions>),
     /// Build the firmware for a Cortex-M class (`--mcu`, default the M4F), run it in QEMU and
     /// report per-tick cost.
     Wcet {
@@ -171,9 +180,7 @@ impl Command {
             Command::Plan(_) | Command::Merge(_) | Command::Serve => Io::new(),
             Command::ExportPolicy(o) => o.paths(),
             Command::Act(o) => o.paths(),
-            Command::Wcet { json, policy, .. } => {
-                crate::paths::wcet_paths(json.as_deref(), policy.as_deref())
-            }
+            Command::Wcet { json, policy, .. } => paths::wcet_paths(json.as_deref(), policy.as_deref()),
         }
     }
 
@@ -278,8 +285,8 @@ pub fn execute(command: Command, command_line: &str) -> anyhow::Result<String> {
         }
         Command::Check(opts) => crate::check::execute(&opts)?,
         Command::Import(opts) => crate::import::run(&opts)?,
-        Command::Plan(opts) => crate::shard::plan::run(&opts)?,
-        Command::Merge(opts) => crate::shard::run_merge(&opts)?,
+        Command::Plan(opts) => crate::shard::plan::run(&opts, merge::check_planned)?,
+        Command::Merge(opts) => merge::run(&opts)?,
         Command::ExportPolicy(opts) => crate::import::export::run(&opts)?,
         Command::Act(opts) => crate::act::run(&opts)?,
         Command::Wcet { json, policy, mcu } => {

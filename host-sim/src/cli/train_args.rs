@@ -1,8 +1,8 @@
 //! The trainers' command lines: a clap twin of each learning-crate options struct (same
 //! flags, defaults, bounds and help), converted into it with `From` / `options()`, so that the
-//! learning crate knows no command line. `cli.rs` holds these in its [`crate::cli::Command`]
+//! learning crate knows no command line. [`super::Command`] holds these in its
 //! variants; the library runs the typed options. The conversion leaves `command_line` (what
-//! a manifest records as its `command`) empty: [`crate::cli::execute`] fills it in with the
+//! a manifest records as its `command`) empty: [`super::execute`] fills it in with the
 //! command line it is given. The robots folder they pass is [`crate::robots::robots_dir`].
 
 use std::path::PathBuf;
