@@ -6,25 +6,11 @@
 use std::path::{Path, PathBuf};
 use std::process::Command as Process;
 
-use host_sim::cli::{execute, Cli};
+mod support;
+use support::{host_sim_in_process as host_sim, temp_dir};
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("host-sim-act-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{e}"));
-    dir
-}
-
-/// Runs `host-sim ARGS` in this process (after the checks `execute` makes).
-fn host_sim(args: &[&str]) -> anyhow::Result<String> {
-    use clap::Parser;
-    let line: Vec<&str> = std::iter::once("host-sim").chain(args.iter().copied()).collect();
-    let cli = Cli::try_parse_from(&line)?;
-    execute(cli.command.expect("a subcommand"), &line.join(" "))
 }
 
 fn json(path: &Path) -> serde_json::Value {

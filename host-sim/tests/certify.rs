@@ -4,8 +4,11 @@
 //! firmware's own functions from the observation the JSON records); a bad `--delta` is
 //! refused with exit 2 and a message naming the flag.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::path::Path;
+use std::process::{Command, Output};
+
+mod support;
+use support::temp_dir;
 
 use firmware::attack::BudgetSpec;
 use firmware::certify::deviation::deviation_bound;
@@ -14,14 +17,7 @@ use firmware::obs::Observation;
 use firmware::policy::Policy;
 use host_sim::certify::StateRow;
 
-fn temp_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("host-sim-certify-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn host_sim(args: &[&str]) -> std::process::Output {
+fn host_sim(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_host-sim")).args(args).output().unwrap()
 }
 
@@ -29,26 +25,17 @@ fn read_json(path: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
+/// `certify` of the shipped ANYmal victim: 2 episodes of 12 steps, every 4th, delta 0.1.
+fn certify_anymal(out: &Path, threads: &str) -> Output {
+    let out = out.to_str().unwrap();
+    let args = ["--episodes", "2", "--control-steps", "12", "--every", "4", "--delta", "0.1"];
+    host_sim(&[&["certify", "--robot", "anymal"], &args[..], &["--threads", threads, "--out", out]].concat())
+}
+
 #[test]
 fn certify_on_the_shipped_anymal_victim_is_sound_and_its_radius_verified() {
     let out = temp_dir("anymal");
-    let o = host_sim(&[
-        "certify",
-        "--robot",
-        "anymal",
-        "--episodes",
-        "2",
-        "--control-steps",
-        "12",
-        "--every",
-        "4",
-        "--delta",
-        "0.1",
-        "--threads",
-        "2",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = certify_anymal(&out, "2");
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     for name in host_sim::certify::OUTPUTS {
         assert!(out.join(name).is_file(), "{name} missing");
@@ -112,23 +99,7 @@ fn certify_on_the_shipped_anymal_victim_is_sound_and_its_radius_verified() {
 
     // Deterministic: another thread count gives the same bytes.
     let again = temp_dir("anymal-again");
-    let o = host_sim(&[
-        "certify",
-        "--robot",
-        "anymal",
-        "--episodes",
-        "2",
-        "--control-steps",
-        "12",
-        "--every",
-        "4",
-        "--delta",
-        "0.1",
-        "--threads",
-        "1",
-        "--out",
-        again.to_str().unwrap(),
-    ]);
+    let o = certify_anymal(&again, "1");
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     for name in host_sim::certify::OUTPUTS {
         assert_eq!(

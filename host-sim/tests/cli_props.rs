@@ -212,19 +212,11 @@ fn assert_in_range(cmd: &Command) {
             assert!(firmware::attack::AttackSpec::NAMES.contains(&o.attack.as_str()), "{}", o.attack);
         }
         Command::TrainVictim(o) => {
-            within("train-victim --iterations", o.iterations, &ITERATIONS);
-            within("train-victim --envs", o.envs, &ENVS);
-            within("train-victim --steps", o.steps, &ROLLOUT_STEPS);
+            trainer("train-victim", o.iterations, o.envs, o.steps, &o.run);
             within("train-victim --gamma", o.gamma, &DISCOUNT);
-            within("train-victim --checkpoint-every", o.run.checkpoint_every, &ITERATION_COUNT);
-            within_opt("train-victim --threads", o.run.threads, &THREADS);
         }
         Command::TrainStar(o) => {
-            within("train-star --iterations", o.iterations, &ITERATIONS);
-            within("train-star --envs", o.envs, &ENVS);
-            within("train-star --steps", o.steps, &ROLLOUT_STEPS);
-            within("train-star --checkpoint-every", o.run.checkpoint_every, &ITERATION_COUNT);
-            within_opt("train-star --threads", o.run.threads, &THREADS);
+            trainer("train-star", o.iterations, o.envs, o.steps, &o.run);
             eps_ok("train-star --eps", o.budget.eps);
             within_opt("train-star --lr", o.hyper.lr, &(f32::MIN_POSITIVE..=1.0));
             within_opt("train-star --alpha", o.hyper.alpha, &(0.0..=1.0));
@@ -242,12 +234,8 @@ fn assert_in_range(cmd: &Command) {
             assert!(o.limits.iter().all(|l| l.pct.is_finite() && l.pct > 0.0), "{:?}", o.limits);
         }
         Command::TrainAdversary(o) => {
-            within("train-adversary --iterations", o.iterations, &ITERATIONS);
-            within("train-adversary --envs", o.envs, &ENVS);
-            within("train-adversary --steps", o.steps, &ROLLOUT_STEPS);
+            trainer("train-adversary", o.iterations, o.envs, o.steps, &o.run);
             within("train-adversary --realiser-steps", o.realiser_steps, &ATTACK_STEPS);
-            within("train-adversary --checkpoint-every", o.run.checkpoint_every, &ITERATION_COUNT);
-            within_opt("train-adversary --threads", o.run.threads, &THREADS);
             eps_ok("train-adversary --eps", o.budget.eps);
         }
         Command::ExportCritic(_) => {}
@@ -317,6 +305,15 @@ fn assert_in_range(cmd: &Command) {
         | Command::Merge(_)
         | Command::Serve => {}
     }
+}
+
+/// A trainer's iteration count, rollout size, checkpoint period and threads.
+fn trainer(what: &str, iterations: u64, envs: usize, steps: usize, run: &host_sim::cli_args::TrainerRunArgs) {
+    within(&format!("{what} --iterations"), iterations, &ITERATIONS);
+    within(&format!("{what} --envs"), envs, &ENVS);
+    within(&format!("{what} --steps"), steps, &ROLLOUT_STEPS);
+    within(&format!("{what} --checkpoint-every"), run.checkpoint_every, &ITERATION_COUNT);
+    within_opt(&format!("{what} --threads"), run.threads, &THREADS);
 }
 
 fn paired(what: &str, r: &host_sim::cli_args::PairedRuns) {

@@ -1,7 +1,8 @@
 //! `host-sim eval` on a tiny configuration: determinism (same seed, same table; 1 vs 2
 //! threads, same table), the files it writes, the missing-mask note, bad inputs.
 
-use std::path::PathBuf;
+mod support;
+use support::temp_dir;
 
 use firmware::attack::star::MaskBody;
 use firmware::attack::AttackSpec;
@@ -88,13 +89,6 @@ fn same_seed_same_table_any_thread_count() {
     assert_eq!(a.comparisons.len(), 3);
     let md = host_sim::eval::table::markdown(&a);
     assert!(md.contains("**") && md.contains("<u>") && md.contains("normalised observation units"));
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("host-sim-eval-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{e}"));
-    dir
 }
 
 fn tiny_opts(out: &std::path::Path) -> EvalOptions {

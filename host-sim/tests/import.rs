@@ -5,6 +5,9 @@
 
 use std::path::{Path, PathBuf};
 
+mod support;
+use support::{host_sim_in_process as host_sim, temp_dir};
+
 use firmware::action::Action;
 use firmware::imported::ImportedPolicy;
 use firmware::obs::{Observation, OBS_DIM};
@@ -21,13 +24,6 @@ fn root() -> PathBuf {
 
 fn fixture() -> PathBuf {
     root().join("tests/fixtures/legged_gym")
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("host-sim-import-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{e}"));
-    dir
 }
 
 fn export(image: &Path, out: &Path) {
@@ -229,14 +225,6 @@ fn bad_inputs_are_clear_errors_and_write_nothing() {
         assert!(text.contains(message), "{what}: {text}");
         assert!(!out.exists() && !dir.join("out.manifest.json").exists(), "{what}: something was written");
     }
-}
-
-/// Runs `host-sim ARGS` in this process (after the checks `execute` makes).
-fn host_sim(args: &[&str]) -> anyhow::Result<String> {
-    use clap::Parser;
-    let line: Vec<&str> = std::iter::once("host-sim").chain(args.iter().copied()).collect();
-    let cli = host_sim::cli::Cli::try_parse_from(&line)?;
-    execute(cli.command.expect("a subcommand"), &line.join(" "))
 }
 
 #[test]

@@ -6,9 +6,11 @@
 
 use std::path::{Path, PathBuf};
 
+mod support;
+use support::{host_sim_in_process as host_sim, temp_dir};
+
 use prost::Message;
 
-use host_sim::cli::{execute, Cli};
 use host_sim::image_io::ImageBytes;
 use host_sim::import::onnx::proto::ModelProto;
 use host_sim::import::onnx::{OnnxArgs, OnnxError};
@@ -16,21 +18,6 @@ use host_sim::import::ImportError;
 
 fn fixtures() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures/onnx")
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("host-sim-onnx-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{e}"));
-    dir
-}
-
-/// Runs `host-sim ARGS` in this process.
-fn host_sim(args: &[&str]) -> anyhow::Result<String> {
-    use clap::Parser;
-    let line: Vec<&str> = std::iter::once("host-sim").chain(args.iter().copied()).collect();
-    let cli = Cli::try_parse_from(&line)?;
-    execute(cli.command.expect("a subcommand"), &line.join(" "))
 }
 
 fn s(p: &Path) -> &str {

@@ -9,13 +9,7 @@ use clap::Parser;
 use host_sim::cli::{execute, Cli, Command};
 
 mod support;
-
-fn temp_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("host-sim-paths-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+use support::temp_dir;
 
 fn parse(args: &[&str]) -> Command {
     let line: Vec<&str> = std::iter::once("host-sim").chain(args.iter().copied()).collect();

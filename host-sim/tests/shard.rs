@@ -5,17 +5,13 @@
 //! `plan` writes a Slurm array, a local runner that gives the same reports, and an Indexed
 //! Job manifest of the right structure.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
-const HOST_SIM: &str = env!("CARGO_BIN_EXE_host-sim");
+mod support;
+use support::temp_dir;
 
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("host-sim-shard-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{e}"));
-    dir
-}
+const HOST_SIM: &str = env!("CARGO_BIN_EXE_host-sim");
 
 fn host_sim(args: &[&str]) -> String {
     let out = Command::new(HOST_SIM).args(args).output().unwrap_or_else(|e| panic!("{e}"));

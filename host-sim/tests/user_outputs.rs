@@ -5,18 +5,13 @@
 
 use std::path::{Path, PathBuf};
 
+mod support;
+use support::host_sim_in_process as host_sim;
+
 use host_sim::analysis::{default_out, policy_results_dir};
-use host_sim::cli::{execute, Cli};
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-fn host_sim(args: &[&str]) -> anyhow::Result<String> {
-    use clap::Parser;
-    let line: Vec<&str> = std::iter::once("host-sim").chain(args.iter().copied()).collect();
-    let cli = Cli::try_parse_from(&line)?;
-    execute(cli.command.expect("a subcommand"), &line.join(" "))
 }
 
 /// What marks a wall time in a file the commands write.

@@ -195,29 +195,17 @@ impl Weights<'_> {
         n: usize,
         default: &[f32],
     ) -> Result<Vec<f32>, ImportError> {
-        let values = match given {
-            None => default.to_vec(),
-            Some(Values::Scalar(v)) => vec![*v; n],
-            Some(Values::List(v)) => v.clone(),
-            Some(Values::Tensor(name)) => {
-                let (shape, v) = self.tensor(name)?;
-                if shape.iter().filter(|d| **d != 1).count() > 1 || v.len() != n {
-                    return Err(ImportError::TensorShape {
-                        name: name.clone(),
-                        got: shape,
-                        expected: format!("[{n}] for {what}"),
-                    });
-                }
-                v
+        Values::resolve(given, what, n, default, |name| {
+            let (shape, v) = self.tensor(name)?;
+            if shape.iter().filter(|d| **d != 1).count() > 1 || v.len() != n {
+                return Err(ImportError::TensorShape {
+                    name: name.into(),
+                    got: shape,
+                    expected: format!("[{n}] for {what}"),
+                });
             }
-        };
-        if values.len() != n {
-            return Err(ImportError::Length { what: what.into(), got: values.len(), expected: n });
-        }
-        if let Some(index) = values.iter().position(|v| !v.is_finite()) {
-            return Err(ImportError::NonFinite { name: what.into(), index });
-        }
-        Ok(values)
+            Ok(v)
+        })
     }
 }
 
@@ -261,11 +249,20 @@ fn network(spec: &ImportSpec, weights: &Weights<'_>) -> Result<(Shape, Vec<f32>)
         params.extend_from_slice(&w);
         params.extend_from_slice(&b);
     }
-    let shape = Shape::new(&layers).map_err(|e| match e {
-        ShapeError::Activation(k) => {
+    let shape = Shape::new(&layers).map_err(|e| {
+        shape_error(e, |k| {
             let l = &spec.layers[k];
             ImportError::Activation { layer: k, name: l.activation.clone(), param: l.param }
-        }
+        })
+    })?;
+    Ok((shape, params))
+}
+
+/// Why the firmware cannot run a network's shape; `activation` says what is wrong with layer
+/// `k`'s activation (each importer names it in its own terms).
+pub(crate) fn shape_error(e: ShapeError, activation: impl FnOnce(usize) -> ImportError) -> ImportError {
+    match e {
+        ShapeError::Activation(k) => activation(k),
         ShapeError::LayerCount(n) => {
             ImportError::Network(format!("{n} layers: 1 to {} are run", firmware::shaped::MAX_LAYERS))
         }
@@ -273,8 +270,7 @@ fn network(spec: &ImportSpec, weights: &Weights<'_>) -> Result<(Shape, Vec<f32>)
             ImportError::Network(format!("layer {k}: widths 1 to {} are run", firmware::shaped::MAX_WIDTH))
         }
         other => ImportError::Network(format!("{other:?}")),
-    })?;
-    Ok((shape, params))
+    }
 }
 
 /// Reads, checks and encodes the policy `spec_path` describes.

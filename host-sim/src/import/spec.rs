@@ -46,6 +46,33 @@ pub enum Values {
     List(Vec<f32>),
 }
 
+impl Values {
+    /// The `n` values these give for `what`, or `default` when absent (`given` is `None`); a
+    /// tensor's values come from `tensor` (the weights file's, or the graph's constants).
+    /// Refuses a count other than `n` and any non-finite value.
+    pub fn resolve(
+        given: Option<&Values>,
+        what: &str,
+        n: usize,
+        default: &[f32],
+        tensor: impl FnOnce(&str) -> Result<Vec<f32>, ImportError>,
+    ) -> Result<Vec<f32>, ImportError> {
+        let values = match given {
+            None => default.to_vec(),
+            Some(Values::Scalar(v)) => vec![*v; n],
+            Some(Values::List(v)) => v.clone(),
+            Some(Values::Tensor(name)) => tensor(name)?,
+        };
+        if values.len() != n {
+            return Err(ImportError::Length { what: what.into(), got: values.len(), expected: n });
+        }
+        if let Some(index) = values.iter().position(|v| !v.is_finite()) {
+            return Err(ImportError::NonFinite { name: what.into(), index });
+        }
+        Ok(values)
+    }
+}
+
 /// One dense layer.
 #[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]

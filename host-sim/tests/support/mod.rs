@@ -1,5 +1,7 @@
-//! What several integration tests share.
+//! What several integration tests share (each test uses a subset).
+#![allow(dead_code)]
 
+use std::path::PathBuf;
 use std::process::{Child, Output};
 use std::time::{Duration, Instant};
 
@@ -16,4 +18,24 @@ pub fn output_within(mut child: Child, limit: Duration, what: &str) -> Output {
         std::thread::sleep(Duration::from_millis(50));
     }
     child.wait_with_output().unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// A fresh, empty folder for this test binary's `name`d case, under the system's temp folder.
+pub fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!(
+        "host-sim-{}-{name}-{}",
+        env!("CARGO_CRATE_NAME"),
+        std::process::id()
+    ));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
+    dir
+}
+
+/// Runs `host-sim ARGS` in this process, through the checks `execute` makes; what it prints.
+pub fn host_sim_in_process(args: &[&str]) -> anyhow::Result<String> {
+    use clap::Parser;
+    let line: Vec<&str> = std::iter::once("host-sim").chain(args.iter().copied()).collect();
+    let cli = host_sim::cli::Cli::try_parse_from(&line)?;
+    host_sim::cli::execute(cli.command.expect("a subcommand"), &line.join(" "))
 }

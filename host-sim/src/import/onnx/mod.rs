@@ -44,7 +44,7 @@ use prost::Message;
 use serde::Deserialize;
 
 use firmware::layout::{Layout, Source, SourceKind};
-use firmware::shaped::{Shape, ShapeError};
+use firmware::shaped::Shape;
 use firmware::shaped_image::ShapedParts;
 
 use super::spec::{ActionSpec, ImportSpec, LayoutSpec, NormaliserSpec, Values};
@@ -199,26 +199,14 @@ fn values(
     n: usize,
     default: &[f32],
 ) -> Result<Vec<f32>, ImportError> {
-    let v = match given {
-        None => default.to_vec(),
-        Some(Values::Scalar(v)) => vec![*v; n],
-        Some(Values::List(v)) => v.clone(),
-        Some(Values::Tensor(name)) => {
-            let c = net.constants.get(name).ok_or_else(|| {
-                let mut names: Vec<&str> = net.constants.keys().map(String::as_str).collect();
-                names.sort_unstable();
-                ImportError::MissingTensor { name: name.clone(), available: names.join(", ") }
-            })?;
-            c.values.clone()
-        }
-    };
-    if v.len() != n {
-        return Err(ImportError::Length { what: what.into(), got: v.len(), expected: n });
-    }
-    if let Some(index) = v.iter().position(|x| !x.is_finite()) {
-        return Err(ImportError::NonFinite { name: what.into(), index });
-    }
-    Ok(v)
+    Values::resolve(given, what, n, default, |name| {
+        let c = net.constants.get(name).ok_or_else(|| {
+            let mut names: Vec<&str> = net.constants.keys().map(String::as_str).collect();
+            names.sort_unstable();
+            ImportError::MissingTensor { name: name.into(), available: names.join(", ") }
+        })?;
+        Ok(c.values.clone())
+    })
 }
 
 /// Decodes an ONNX file's bytes and reads its graph; initializers in external files are read
@@ -319,17 +307,10 @@ pub fn build(onnx: &Path, args: &OnnxArgs, spec_path: Option<&Path>) -> Result<I
         }
         permute_joints(&mut net, &layout, &perm)?;
     }
-    let shape = Shape::new(&net.layers).map_err(|e| match e {
-        ShapeError::Activation(k) => {
+    let shape = Shape::new(&net.layers).map_err(|e| {
+        super::shape_error(e, |k| {
             ImportError::Network(format!("layer {k}: activation {:?} out of range", net.layers[k].activation))
-        }
-        ShapeError::LayerCount(n) => {
-            ImportError::Network(format!("{n} layers: 1 to {} are run", firmware::shaped::MAX_LAYERS))
-        }
-        ShapeError::Width(k) => {
-            ImportError::Network(format!("layer {k}: widths 1 to {} are run", firmware::shaped::MAX_WIDTH))
-        }
-        other => ImportError::Network(format!("{other:?}")),
+        })
     })?;
     if layout.width() != shape.inputs() {
         return Err(ImportError::LayoutWidth { layout: layout.width(), inputs: shape.inputs() });
