@@ -216,7 +216,7 @@ fn assert_in_range(cmd: &Command) {
             within("train-victim --gamma", o.gamma, &DISCOUNT);
         }
         Command::TrainStar(o) => {
-            trainer("train-star", o.iterations, o.envs, o.steps, &o.run);
+            trainer("train-star", o.schedule.iterations, o.schedule.envs, o.schedule.steps, &o.run);
             eps_ok("train-star --eps", o.budget.eps);
             within_opt("train-star --lr", o.hyper.lr, &(f32::MIN_POSITIVE..=1.0));
             within_opt("train-star --alpha", o.hyper.alpha, &(0.0..=1.0));
@@ -234,7 +234,7 @@ fn assert_in_range(cmd: &Command) {
             assert!(o.limits.iter().all(|l| l.pct.is_finite() && l.pct > 0.0), "{:?}", o.limits);
         }
         Command::TrainAdversary(o) => {
-            trainer("train-adversary", o.iterations, o.envs, o.steps, &o.run);
+            trainer("train-adversary", o.schedule.iterations, o.schedule.envs, o.schedule.steps, &o.run);
             within("train-adversary --realiser-steps", o.realiser_steps, &ATTACK_STEPS);
             eps_ok("train-adversary --eps", o.budget.eps);
         }

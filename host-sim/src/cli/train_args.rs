@@ -93,19 +93,9 @@ impl From<ExportCriticArgs> for learning::ppo::export_critic::ExportCriticOption
     }
 }
 
-/// The options of `host-sim train-star`.
+/// The schedule of a learner against a frozen victim (`train-star`, `train-adversary`).
 #[derive(Clone, Debug, clap::Args)]
-pub struct TrainStarArgs {
-    /// Robot: a directory under robots/ (anymal, aliengo).
-    #[arg(long)]
-    pub robot: String,
-    /// The frozen victim: a weights image for this robot, or `nominal` (holds the standing
-    /// pose); default robots/<robot>/victim.img.
-    #[arg(long)]
-    pub victim: Option<String>,
-    /// The attack budget and its unit (refused with --resume).
-    #[command(flatten)]
-    pub budget: BudgetArgs,
+pub struct AttackerSchedule {
     /// Total iterations to reach, in 1..=100000 (a resumed run continues up to this count).
     #[arg(long, default_value_t = 1, value_parser = crate::cli_args::iterations())]
     pub iterations: u64,
@@ -123,6 +113,24 @@ pub struct TrainStarArgs {
     /// Continue from this checkpoint (all optimiser and RNG state; same victim required).
     #[arg(long)]
     pub resume: Option<PathBuf>,
+}
+
+/// The options of `host-sim train-star`.
+#[derive(Clone, Debug, clap::Args)]
+pub struct TrainStarArgs {
+    /// Robot: a directory under robots/ (anymal, aliengo).
+    #[arg(long)]
+    pub robot: String,
+    /// The frozen victim: a weights image for this robot, or `nominal` (holds the standing
+    /// pose); default robots/<robot>/victim.img.
+    #[arg(long)]
+    pub victim: Option<String>,
+    /// The attack budget and its unit (refused with --resume).
+    #[command(flatten)]
+    pub budget: BudgetArgs,
+    /// Iterations, rollout size, seed and the checkpoint to resume.
+    #[command(flatten)]
+    pub schedule: AttackerSchedule,
     /// Output folder (checkpoint.bin, curve.csv, curve.png, mask.img, manifest.json).
     #[arg(long, default_value = "target/train-star")]
     pub out: PathBuf,
@@ -141,11 +149,11 @@ impl From<TrainStarArgs> for learning::star_train::command::TrainStarOptions {
             robot: a.robot,
             victim: a.victim,
             budget: a.budget.into(),
-            iterations: a.iterations,
-            envs: a.envs,
-            steps: a.steps,
-            seed: a.seed,
-            resume: a.resume,
+            iterations: a.schedule.iterations,
+            envs: a.schedule.envs,
+            steps: a.schedule.steps,
+            seed: a.schedule.seed,
+            resume: a.schedule.resume,
             out: a.out,
             hyper: a.hyper.into(),
             run: a.run.into(),
@@ -240,21 +248,9 @@ pub struct TrainAdversaryArgs {
     /// PA-AD's realiser steps per tick, in 1..=100 (refused with --resume).
     #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..=100), conflicts_with = "resume")]
     pub realiser_steps: u32,
-    /// Total iterations to reach, in 1..=100000 (a resumed run continues up to this count).
-    #[arg(long, default_value_t = 1, value_parser = crate::cli_args::iterations())]
-    pub iterations: u64,
-    /// Parallel environments, in 1..=1024 (refused with --resume).
-    #[arg(long, default_value_t = 16, value_parser = crate::cli_args::envs(), conflicts_with = "resume")]
-    pub envs: usize,
-    /// Control steps (10 ms) per env per iteration, in 1..=10000 (refused with --resume).
-    #[arg(long, default_value_t = 400, value_parser = crate::cli_args::rollout_steps(), conflicts_with = "resume")]
-    pub steps: usize,
-    /// Seed of the networks, attack RNGs and episode starts (refused with --resume).
-    #[arg(long, default_value_t = 1, conflicts_with = "resume")]
-    pub seed: u64,
-    /// Continue from this checkpoint (all optimiser and RNG state; same victim required).
-    #[arg(long)]
-    pub resume: Option<PathBuf>,
+    /// Iterations, rollout size, seed and the checkpoint to resume.
+    #[command(flatten)]
+    pub schedule: AttackerSchedule,
     /// Output folder (checkpoint.bin, curve.csv, curve.png, <kind>.img, manifest.json);
     /// default target/train-adversary/<kind>.
     #[arg(long)]
@@ -273,11 +269,11 @@ impl From<TrainAdversaryArgs> for learning::adv_train::command::TrainAdversaryOp
             victim: a.victim,
             budget: a.budget.into(),
             realiser_steps: a.realiser_steps,
-            iterations: a.iterations,
-            envs: a.envs,
-            steps: a.steps,
-            seed: a.seed,
-            resume: a.resume,
+            iterations: a.schedule.iterations,
+            envs: a.schedule.envs,
+            steps: a.schedule.steps,
+            seed: a.schedule.seed,
+            resume: a.schedule.resume,
             out: a.out,
             default_out: PathBuf::from(ADVERSARY_OUT),
             run: a.run.into(),

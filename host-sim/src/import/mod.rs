@@ -157,6 +157,23 @@ pub struct Imported {
     pub robot: String,
 }
 
+impl Imported {
+    /// Encodes a checked network for `robot`: its normaliser (`[mean, var]`, one per input),
+    /// action values (`[offset, scale, std]`, one per output) and parameters.
+    fn encode(
+        robot: String,
+        shape: Shape,
+        layout: Layout,
+        [obs_mean, obs_var]: [&[f32]; 2],
+        [out_offset, out_scale, out_std]: [&[f32]; 3],
+        params: &[f32],
+    ) -> Result<Self, ImportError> {
+        let parts = ShapedParts { shape, layout, obs_mean, obs_var, out_offset, out_scale, out_std, params };
+        let (bytes, format) = encode(crate::image_io::robot_id(&robot), &parts)?;
+        Ok(Imported { bytes, format, shape, layout, robot })
+    }
+}
+
 /// The weights file's tensors, read as f32.
 struct Weights<'a> {
     file: SafeTensors<'a>,
@@ -185,27 +202,20 @@ impl Weights<'_> {
         }
         Ok((view.shape().to_vec(), values))
     }
+}
 
-    /// `n` values from a tensor (of `n` elements: `[n]`, `[1, n]` or `[n, 1]`), one number,
-    /// or a list; `default` when absent.
-    fn values(
-        &self,
-        what: &str,
-        given: Option<&Values>,
-        n: usize,
-        default: &[f32],
-    ) -> Result<Vec<f32>, ImportError> {
-        Values::resolve(given, what, n, default, |name| {
-            let (shape, v) = self.tensor(name)?;
-            if shape.iter().filter(|d| **d != 1).count() > 1 || v.len() != n {
-                return Err(ImportError::TensorShape {
-                    name: name.into(),
-                    got: shape,
-                    expected: format!("[{n}] for {what}"),
-                });
-            }
-            Ok(v)
-        })
+impl spec::TensorSource for Weights<'_> {
+    /// A tensor of `n` elements: `[n]`, `[1, n]` or `[n, 1]`.
+    fn values_of(&self, name: &str, what: &str, n: usize) -> Result<Vec<f32>, ImportError> {
+        let (shape, v) = self.tensor(name)?;
+        if shape.iter().filter(|d| **d != 1).count() > 1 || v.len() != n {
+            return Err(ImportError::TensorShape {
+                name: name.into(),
+                got: shape,
+                expected: format!("[{n}] for {what}"),
+            });
+        }
+        Ok(v)
     }
 }
 
@@ -290,25 +300,14 @@ pub fn build(spec_path: &Path) -> Result<Imported, ImportError> {
     }
     let (i, o) = (shape.inputs(), shape.outputs());
     let norm = spec.normaliser.as_ref();
-    let mean = weights.values("normaliser.mean", norm.map(|n| &n.mean), i, &vec![0.0; i])?;
-    let var = weights.values("normaliser.var", norm.map(|n| &n.var), i, &vec![1.0; i])?;
+    let mean = Values::resolve(norm.map(|n| &n.mean), "normaliser.mean", i, &vec![0.0; i], &weights)?;
+    let var = Values::resolve(norm.map(|n| &n.var), "normaliser.var", i, &vec![1.0; i], &weights)?;
     let a = &spec.action;
-    let offset = weights.values("action.offset", a.offset.as_ref(), o, &robot.nominal_joint_angles)?;
-    let scale = weights.values("action.scale", a.scale.as_ref(), o, &[robot.action_scale; 12])?;
-    let std = weights.values("action.std", a.std.as_ref(), o, &[0.0; 12])?;
-    let parts = ShapedParts {
-        shape,
-        layout,
-        obs_mean: &mean,
-        obs_var: &var,
-        out_offset: &offset,
-        out_scale: &scale,
-        out_std: &std,
-        params: &params,
-    };
-    let id = crate::image_io::robot_id(&robot.name);
-    let (bytes, format) = encode(id, &parts)?;
-    Ok(Imported { bytes, format, shape, layout, robot: robot.name })
+    let offset =
+        Values::resolve(a.offset.as_ref(), "action.offset", o, &robot.nominal_joint_angles, &weights)?;
+    let scale = Values::resolve(a.scale.as_ref(), "action.scale", o, &[robot.action_scale; 12], &weights)?;
+    let std = Values::resolve(a.std.as_ref(), "action.std", o, &[0.0; 12], &weights)?;
+    Imported::encode(robot.name, shape, layout, [&mean, &var], [&offset, &scale, &std], &params)
 }
 
 /// The image of `parts`, parsed back and its policy built by the firmware.

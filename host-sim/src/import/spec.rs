@@ -46,22 +46,28 @@ pub enum Values {
     List(Vec<f32>),
 }
 
+/// Where a spec's named tensors come from: the weights file, or an ONNX graph's constants.
+pub trait TensorSource {
+    /// The values of the tensor `name`, which should hold `n` values for `what`.
+    fn values_of(&self, name: &str, what: &str, n: usize) -> Result<Vec<f32>, ImportError>;
+}
+
 impl Values {
     /// The `n` values these give for `what`, or `default` when absent (`given` is `None`); a
-    /// tensor's values come from `tensor` (the weights file's, or the graph's constants).
+    /// tensor's values come from `source`.
     /// Refuses a count other than `n` and any non-finite value.
     pub fn resolve(
         given: Option<&Values>,
         what: &str,
         n: usize,
         default: &[f32],
-        tensor: impl FnOnce(&str) -> Result<Vec<f32>, ImportError>,
+        source: &impl TensorSource,
     ) -> Result<Vec<f32>, ImportError> {
         let values = match given {
             None => default.to_vec(),
             Some(Values::Scalar(v)) => vec![*v; n],
             Some(Values::List(v)) => v.clone(),
-            Some(Values::Tensor(name)) => tensor(name)?,
+            Some(Values::Tensor(name)) => source.values_of(name, what, n)?,
         };
         if values.len() != n {
             return Err(ImportError::Length { what: what.into(), got: values.len(), expected: n });

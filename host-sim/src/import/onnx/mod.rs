@@ -45,7 +45,6 @@ use serde::Deserialize;
 
 use firmware::layout::{Layout, Source, SourceKind};
 use firmware::shaped::Shape;
-use firmware::shaped_image::ShapedParts;
 
 use super::spec::{ActionSpec, ImportSpec, LayoutSpec, NormaliserSpec, Values};
 use super::{ImportError, Imported};
@@ -191,22 +190,16 @@ fn either<T: PartialEq + std::fmt::Debug>(
     }
 }
 
-/// `n` values: given (a number, a list, or a graph constant's name) or `default`.
-fn values(
-    net: &graph::Network,
-    what: &str,
-    given: Option<&Values>,
-    n: usize,
-    default: &[f32],
-) -> Result<Vec<f32>, ImportError> {
-    Values::resolve(given, what, n, default, |name| {
-        let c = net.constants.get(name).ok_or_else(|| {
-            let mut names: Vec<&str> = net.constants.keys().map(String::as_str).collect();
+impl super::spec::TensorSource for graph::Network {
+    /// A constant of the graph (an initializer or a `Constant` node).
+    fn values_of(&self, name: &str, _what: &str, _n: usize) -> Result<Vec<f32>, ImportError> {
+        let c = self.constants.get(name).ok_or_else(|| {
+            let mut names: Vec<&str> = self.constants.keys().map(String::as_str).collect();
             names.sort_unstable();
             ImportError::MissingTensor { name: name.into(), available: names.join(", ") }
         })?;
         Ok(c.values.clone())
-    })
+    }
 }
 
 /// Decodes an ONNX file's bytes and reads its graph; initializers in external files are read
@@ -326,28 +319,16 @@ pub fn build(onnx: &Path, args: &OnnxArgs, spec_path: Option<&Path>) -> Result<I
             .into()),
             (Some((m, v)), None) => (m.clone(), v.clone()),
             (None, n) => (
-                values(&net, "normaliser.mean", n.as_ref().map(|n| &n.mean), i, &vec![0.0; i])?,
-                values(&net, "normaliser.var", n.as_ref().map(|n| &n.var), i, &vec![1.0; i])?,
+                Values::resolve(n.as_ref().map(|n| &n.mean), "normaliser.mean", i, &vec![0.0; i], &net)?,
+                Values::resolve(n.as_ref().map(|n| &n.var), "normaliser.var", i, &vec![1.0; i], &net)?,
             ),
         };
     let a = &spec.action;
     let scale_default = if legged_gym { LEGGED_GYM_ACTION_SCALE } else { robot.action_scale };
-    let offset = values(&net, "action.offset", a.offset.as_ref(), o, &robot.nominal_joint_angles)?;
-    let scale = values(&net, "action.scale", a.scale.as_ref(), o, &vec![scale_default; o])?;
-    let std = values(&net, "action.std", a.std.as_ref(), o, &vec![0.0; o])?;
-    let parts = ShapedParts {
-        shape,
-        layout,
-        obs_mean: &mean,
-        obs_var: &var,
-        out_offset: &offset,
-        out_scale: &scale,
-        out_std: &std,
-        params: &net.params,
-    };
-    let id = crate::image_io::robot_id(&robot.name);
-    let (bytes, format) = super::encode(id, &parts)?;
-    Ok(Imported { bytes, format, shape, layout, robot: robot.name })
+    let offset = Values::resolve(a.offset.as_ref(), "action.offset", o, &robot.nominal_joint_angles, &net)?;
+    let scale = Values::resolve(a.scale.as_ref(), "action.scale", o, &vec![scale_default; o], &net)?;
+    let std = Values::resolve(a.std.as_ref(), "action.std", o, &vec![0.0; o], &net)?;
+    Imported::encode(robot.name, shape, layout, [&mean, &var], [&offset, &scale, &std], &net.params)
 }
 
 /// `perm[i]`: the robot's index of the policy's joint `i`.
