@@ -204,13 +204,13 @@ fn table_entry(report: &crate::eval::report::RobotEval) -> Entry {
     let mut what = match (strongest_of(true), star) {
         (Some(s), Some(t)) => format!(
             "the paper's table ({paper_rows} rows, eps {}): the strongest baseline on reward is {} ({:.1}% drop), STAR drops it {:.1}%{}.",
-            crate::budget::short(&report.budget),
+            crate::budget::short(&report.meta.budget),
             row_name(s.spec),
             drop(s),
             drop(t),
             if drop(t) > drop(s) { ", the strongest" } else { "" }
         ),
-        _ => format!("the paper's table (eps {}).", crate::budget::short(&report.budget)),
+        _ => format!("the paper's table (eps {}).", crate::budget::short(&report.meta.budget)),
     };
     if let Some(t) = star {
         what += &star_rank(
@@ -235,7 +235,7 @@ fn table_entry(report: &crate::eval::report::RobotEval) -> Entry {
             )
         })
         .unwrap_or_default();
-    let stem = crate::eval::table_stem(report.budget.unit);
+    let stem = crate::eval::table_stem(report.meta.budget.unit);
     Entry { file: format!("{stem}.md"), what: format!("{what}{agreement} Also `{stem}.csv`, `{stem}.json`.") }
 }
 

@@ -204,11 +204,8 @@ fn assert_in_range(cmd: &Command) {
     match cmd {
         Command::Demo { ticks, .. } => within("demo --ticks", *ticks, &DEMO_TICKS),
         Command::Run(o) => {
-            within("run --episodes", o.episodes, &EPISODES);
-            within("run --control-steps", o.control_steps, &CONTROL_STEPS);
-            within_opt("run --steps", o.steps, &ATTACK_STEPS);
+            episodes_under_attack("run", o.episodes, o.control_steps, o.steps, o.budget.eps);
             within_opt("run --threads", o.threads, &THREADS);
-            eps_ok("run --eps", o.budget.eps);
             assert!(firmware::attack::AttackSpec::NAMES.contains(&o.attack.as_str()), "{}", o.attack);
         }
         Command::TrainVictim(o) => {
@@ -216,8 +213,8 @@ fn assert_in_range(cmd: &Command) {
             within("train-victim --gamma", o.gamma, &DISCOUNT);
         }
         Command::TrainStar(o) => {
-            trainer("train-star", o.schedule.iterations, o.schedule.envs, o.schedule.steps, &o.run);
-            eps_ok("train-star --eps", o.budget.eps);
+            trainer("train-star", o.setup.iterations, o.setup.envs, o.setup.steps, &o.run);
+            eps_ok("train-star --eps", o.setup.budget.eps);
             within_opt("train-star --lr", o.hyper.lr, &(f32::MIN_POSITIVE..=1.0));
             within_opt("train-star --alpha", o.hyper.alpha, &(0.0..=1.0));
             within_opt("train-star --gamma", o.hyper.gamma, &DISCOUNT);
@@ -234,9 +231,9 @@ fn assert_in_range(cmd: &Command) {
             assert!(o.limits.iter().all(|l| l.pct.is_finite() && l.pct > 0.0), "{:?}", o.limits);
         }
         Command::TrainAdversary(o) => {
-            trainer("train-adversary", o.schedule.iterations, o.schedule.envs, o.schedule.steps, &o.run);
+            trainer("train-adversary", o.setup.iterations, o.setup.envs, o.setup.steps, &o.run);
             within("train-adversary --realiser-steps", o.realiser_steps, &ATTACK_STEPS);
-            eps_ok("train-adversary --eps", o.budget.eps);
+            eps_ok("train-adversary --eps", o.setup.budget.eps);
         }
         Command::ExportCritic(_) => {}
         Command::Defend(o) => {
@@ -264,11 +261,8 @@ fn assert_in_range(cmd: &Command) {
             eps_ok("star-study --eps", o.budget.eps);
         }
         Command::Pil(o) => {
-            within("pil --episodes", o.episodes, &EPISODES);
-            within("pil --control-steps", o.control_steps, &CONTROL_STEPS);
-            within_opt("pil --steps", o.steps, &ATTACK_STEPS);
+            episodes_under_attack("pil", o.episodes, o.control_steps, o.steps, o.budget.eps);
             within("pil --timeout-ms", o.timeout_ms, &TIMEOUT_MS);
-            eps_ok("pil --eps", o.budget.eps);
         }
         Command::Heatmap(o) => {
             within("heatmap --steps", o.steps, &HEATMAP_STEPS);
@@ -305,6 +299,20 @@ fn assert_in_range(cmd: &Command) {
         | Command::Merge(_)
         | Command::Serve => {}
     }
+}
+
+/// An episode count and length, an iterative attack's steps and the budget (`run`, `pil`).
+fn episodes_under_attack(
+    what: &str,
+    episodes: u32,
+    control_steps: u32,
+    steps: Option<u32>,
+    eps: Option<f32>,
+) {
+    within(&format!("{what} --episodes"), episodes, &EPISODES);
+    within(&format!("{what} --control-steps"), control_steps, &CONTROL_STEPS);
+    within_opt(&format!("{what} --steps"), steps, &ATTACK_STEPS);
+    eps_ok(&format!("{what} --eps"), eps);
 }
 
 /// A trainer's iteration count, rollout size, checkpoint period and threads.

@@ -113,9 +113,13 @@ fn writes_the_three_files_and_the_json() {
     assert_eq!(reports.len(), 2);
     let rows = 18 + AttackSpec::BEYOND.len();
     assert_eq!(reports[0].rows.len(), rows);
-    assert_eq!(reports[0].budget.stated, 0.1, "robot.toml's attack.eps");
-    assert_eq!(reports[0].budget.unit, firmware::attack::BudgetUnit::Raw, "robot.toml's attack.eps_unit");
-    assert_eq!(reports[1].budget.unit, firmware::attack::BudgetUnit::Normalised);
+    assert_eq!(reports[0].meta.budget.stated, 0.1, "robot.toml's attack.eps");
+    assert_eq!(
+        reports[0].meta.budget.unit,
+        firmware::attack::BudgetUnit::Raw,
+        "robot.toml's attack.eps_unit"
+    );
+    assert_eq!(reports[1].meta.budget.unit, firmware::attack::BudgetUnit::Normalised);
     for f in ["attacks_raw.md", "attacks_raw.csv", "attacks_raw.json", "attacks_normalised.md"] {
         assert!(dir.join("out").join(f).is_file(), "{f}");
     }

@@ -145,8 +145,8 @@ impl Command {
         match self {
             Command::Run(o) => o.check_flags(),
             Command::Pil(o) => o.check_flags(),
-            Command::TrainStar(o) => resumed_budget(o.schedule.resume.is_some(), &o.budget),
-            Command::TrainAdversary(o) => resumed_budget(o.schedule.resume.is_some(), &o.budget),
+            Command::TrainStar(o) => resumed_budget(o.setup.resume.is_some(), &o.setup.budget),
+            Command::TrainAdversary(o) => resumed_budget(o.setup.resume.is_some(), &o.setup.budget),
             Command::Defend(o) => resumed_budget(o.resume.is_some(), &o.budget),
             _ => Ok(()),
         }

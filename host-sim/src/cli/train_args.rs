@@ -93,9 +93,20 @@ impl From<ExportCriticArgs> for learning::ppo::export_critic::ExportCriticOption
     }
 }
 
-/// The schedule of a learner against a frozen victim (`train-star`, `train-adversary`).
+/// What a learner against a frozen victim trains on, and how long (`train-star`,
+/// `train-adversary`).
 #[derive(Clone, Debug, clap::Args)]
-pub struct AttackerSchedule {
+pub struct AttackerSetup {
+    /// Robot: a directory under robots/ (anymal, aliengo).
+    #[arg(long)]
+    pub robot: String,
+    /// The frozen victim: a weights image for this robot, or `nominal` (holds the standing
+    /// pose); default robots/<robot>/victim.img.
+    #[arg(long)]
+    pub victim: Option<String>,
+    /// The attack budget and its unit (refused with --resume).
+    #[command(flatten)]
+    pub budget: BudgetArgs,
     /// Total iterations to reach, in 1..=100000 (a resumed run continues up to this count).
     #[arg(long, default_value_t = 1, value_parser = crate::cli_args::iterations())]
     pub iterations: u64,
@@ -118,19 +129,10 @@ pub struct AttackerSchedule {
 /// The options of `host-sim train-star`.
 #[derive(Clone, Debug, clap::Args)]
 pub struct TrainStarArgs {
-    /// Robot: a directory under robots/ (anymal, aliengo).
-    #[arg(long)]
-    pub robot: String,
-    /// The frozen victim: a weights image for this robot, or `nominal` (holds the standing
-    /// pose); default robots/<robot>/victim.img.
-    #[arg(long)]
-    pub victim: Option<String>,
-    /// The attack budget and its unit (refused with --resume).
+    /// The robot, the frozen victim, the budget, iterations, rollout size, seed and the
+    /// checkpoint to resume.
     #[command(flatten)]
-    pub budget: BudgetArgs,
-    /// Iterations, rollout size, seed and the checkpoint to resume.
-    #[command(flatten)]
-    pub schedule: AttackerSchedule,
+    pub setup: AttackerSetup,
     /// Output folder (checkpoint.bin, curve.csv, curve.png, mask.img, manifest.json).
     #[arg(long, default_value = "target/train-star")]
     pub out: PathBuf,
@@ -146,14 +148,14 @@ impl From<TrainStarArgs> for learning::star_train::command::TrainStarOptions {
     fn from(a: TrainStarArgs) -> Self {
         Self {
             robots: crate::robots::robots_dir(),
-            robot: a.robot,
-            victim: a.victim,
-            budget: a.budget.into(),
-            iterations: a.schedule.iterations,
-            envs: a.schedule.envs,
-            steps: a.schedule.steps,
-            seed: a.schedule.seed,
-            resume: a.schedule.resume,
+            robot: a.setup.robot,
+            victim: a.setup.victim,
+            budget: a.setup.budget.into(),
+            iterations: a.setup.iterations,
+            envs: a.setup.envs,
+            steps: a.setup.steps,
+            seed: a.setup.seed,
+            resume: a.setup.resume,
             out: a.out,
             hyper: a.hyper.into(),
             run: a.run.into(),
@@ -235,22 +237,13 @@ pub struct TrainAdversaryArgs {
     /// checkpoint names its own).
     #[arg(long, value_enum, conflicts_with = "resume")]
     pub kind: Option<AdversaryKindArg>,
-    /// Robot: a directory under robots/ (anymal, aliengo).
-    #[arg(long)]
-    pub robot: String,
-    /// The frozen victim: a weights image for this robot, or `nominal`; default
-    /// robots/<robot>/victim.img.
-    #[arg(long)]
-    pub victim: Option<String>,
-    /// The attack budget and its unit (refused with --resume).
+    /// The robot, the frozen victim, the budget, iterations, rollout size, seed and the
+    /// checkpoint to resume.
     #[command(flatten)]
-    pub budget: BudgetArgs,
+    pub setup: AttackerSetup,
     /// PA-AD's realiser steps per tick, in 1..=100 (refused with --resume).
     #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..=100), conflicts_with = "resume")]
     pub realiser_steps: u32,
-    /// Iterations, rollout size, seed and the checkpoint to resume.
-    #[command(flatten)]
-    pub schedule: AttackerSchedule,
     /// Output folder (checkpoint.bin, curve.csv, curve.png, <kind>.img, manifest.json);
     /// default target/train-adversary/<kind>.
     #[arg(long)]
@@ -265,15 +258,15 @@ impl From<TrainAdversaryArgs> for learning::adv_train::command::TrainAdversaryOp
         Self {
             kind: a.kind.map(Into::into),
             robots: crate::robots::robots_dir(),
-            robot: a.robot,
-            victim: a.victim,
-            budget: a.budget.into(),
+            robot: a.setup.robot,
+            victim: a.setup.victim,
+            budget: a.setup.budget.into(),
             realiser_steps: a.realiser_steps,
-            iterations: a.schedule.iterations,
-            envs: a.schedule.envs,
-            steps: a.schedule.steps,
-            seed: a.schedule.seed,
-            resume: a.schedule.resume,
+            iterations: a.setup.iterations,
+            envs: a.setup.envs,
+            steps: a.setup.steps,
+            seed: a.setup.seed,
+            resume: a.setup.resume,
             out: a.out,
             default_out: PathBuf::from(ADVERSARY_OUT),
             run: a.run.into(),

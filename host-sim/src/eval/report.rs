@@ -10,22 +10,8 @@ use crate::eval::significance::{compare, note, Comparison};
 /// One robot's table.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RobotEval {
-    /// Robot name.
-    pub robot: String,
-    /// The budget as stated and as applied.
-    pub budget: Budget,
-    /// Episodes per row.
-    pub episodes: u32,
-    /// Control steps (10 ms) per episode.
-    pub control_steps: u32,
-    /// Run seed.
-    pub seed: u64,
-    /// Victim: image path or `nominal`.
-    pub victim: String,
-    /// Mask image path, if STAR ran.
-    pub mask: Option<String>,
-    /// The command that reproduces the table.
-    pub command: String,
+    /// What the table was run on: robot, budget, episodes, seed, victim, mask, command.
+    pub meta: EvalMeta,
     /// The rows, paper order (No Attack first).
     pub rows: Vec<RowStats>,
     /// STAR against the strongest baseline per metric.
@@ -41,8 +27,8 @@ pub struct RobotEval {
     pub threads: usize,
 }
 
-/// Inputs of [`RobotEval::new`] besides the rows.
-#[derive(Clone, Debug)]
+/// What a robot's table was run on ([`RobotEval::meta`]; with the notes its caller adds).
+#[derive(Clone, Debug, PartialEq)]
 pub struct EvalMeta {
     /// Robot name.
     pub robot: String,
@@ -161,22 +147,7 @@ impl RobotEval {
         notes.extend(beyond_note(&rows));
         let paper_agreement = crate::eval::paper::rank_agreement(&meta.robot, &rows);
         notes.extend(paper_agreement.as_ref().map(|a| crate::eval::paper::agreement_note(&meta.robot, a)));
-        Self {
-            robot: meta.robot,
-            budget: meta.budget,
-            episodes: meta.episodes,
-            control_steps: meta.control_steps,
-            seed: meta.seed,
-            victim: meta.victim,
-            mask: meta.mask,
-            command: meta.command,
-            rows,
-            comparisons,
-            notes,
-            paper_agreement,
-            wall_s,
-            threads,
-        }
+        Self { meta, rows, comparisons, notes, paper_agreement, wall_s, threads }
     }
 
     /// The No Attack row (the first row), if present.
@@ -204,13 +175,13 @@ impl RobotEval {
             })
             .collect();
         let mut doc = json!({
-            "robot": self.robot,
-            "episodes": self.episodes,
-            "control_steps_per_episode": self.control_steps,
-            "seed": self.seed,
-            "victim": self.victim,
-            "mask": self.mask,
-            "command": self.command,
+            "robot": self.meta.robot,
+            "episodes": self.meta.episodes,
+            "control_steps_per_episode": self.meta.control_steps,
+            "seed": self.meta.seed,
+            "victim": self.meta.victim,
+            "mask": self.meta.mask,
+            "command": self.meta.command,
             "rows": rows,
             "significance": tests,
             "paper_rank_agreement": self.paper_agreement.map(|a| json!({
@@ -221,7 +192,7 @@ impl RobotEval {
             })),
             "notes": self.notes,
         });
-        crate::budget::insert_json(&mut doc, &self.budget);
+        crate::budget::insert_json(&mut doc, &self.meta.budget);
         doc
     }
 

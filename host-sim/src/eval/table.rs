@@ -87,13 +87,13 @@ fn title(eval: &RobotEval) -> String {
     format!(
         "{}: attacks on the victim ({}), eps = {} ({} units, L-inf per dimension), \
          {} episodes x {} control steps, seed {}",
-        eval.robot,
-        eval.victim,
-        eval.budget.stated,
-        eval.budget.unit.name(),
-        eval.episodes,
-        eval.control_steps,
-        eval.seed
+        eval.meta.robot,
+        eval.meta.victim,
+        eval.meta.budget.stated,
+        eval.meta.budget.unit.name(),
+        eval.meta.episodes,
+        eval.meta.control_steps,
+        eval.meta.seed
     )
 }
 
@@ -144,18 +144,18 @@ pub fn terminal(eval: &RobotEval) -> String {
 /// Our rows beside the paper's (reward, its drop, velocity, fall rate), for a robot the
 /// paper has a table for; empty otherwise.
 pub fn paper_markdown(eval: &RobotEval) -> String {
-    let Some((_, paper_eps)) = crate::eval::paper::table(&eval.robot) else {
+    let Some((_, paper_eps)) = crate::eval::paper::table(&eval.meta.robot) else {
         return String::new();
     };
     let mut s = format!(
         "\n#### Beside the paper (its eps {paper_eps}, unit unstated; ours {})\n\n\
          | Method | Steps | Reward, ours | Reward, paper | Drop (%), ours | Drop (%), paper | Velocity, ours | Velocity, paper | Fall rate (%), ours | Fall rate (%), paper |\n\
          |---|---|---|---|---|---|---|---|---|---|\n",
-        crate::budget::short(&eval.budget)
+        crate::budget::short(&eval.meta.budget)
     );
     let clean = eval.clean().map(|c| c.reward.mean);
     for r in &eval.rows {
-        let Some(p) = crate::eval::paper::find(&eval.robot, r.spec) else { continue };
+        let Some(p) = crate::eval::paper::find(&eval.meta.robot, r.spec) else { continue };
         let drop = clean.and_then(|c| crate::eval::metrics::drop_pct(c, r.reward.mean));
         let _ = writeln!(
             s,
@@ -177,7 +177,7 @@ pub fn paper_markdown(eval: &RobotEval) -> String {
 
 /// The table as markdown: best in bold, second underlined (`<u>..</u>`), notes below.
 pub fn markdown(eval: &RobotEval) -> String {
-    let mut s = format!("### {}\n\nMade by `{}`.\n\n", title(eval), eval.command);
+    let mut s = format!("### {}\n\nMade by `{}`.\n\n", title(eval), eval.meta.command);
     let _ = writeln!(s, "| {} |", HEADERS.join(" | "));
     let _ = writeln!(s, "|{}", "---|".repeat(HEADERS.len()));
     for (c, row) in cells(eval).into_iter().zip(&eval.rows) {
@@ -230,8 +230,8 @@ pub fn csv(eval: &RobotEval) -> String {
             num(d.map(|d| d.fall_rate_rise_pp)),
             num(Some(r.linf_mean)),
             num(Some(r.l2_mean)),
-            eval.budget.stated.to_string(),
-            eval.budget.unit.name().to_string(),
+            eval.meta.budget.stated.to_string(),
+            eval.meta.budget.unit.name().to_string(),
         ];
         let _ = writeln!(s, "{}", fields.join(","));
     }
