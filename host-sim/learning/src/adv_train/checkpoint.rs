@@ -11,6 +11,7 @@ use super::kind::AdversaryKind;
 use super::trainer::{AdvIterationStats, AdvTrainState};
 use super::update::AdvUpdateStats;
 use crate::onpolicy::attacker::Format;
+use crate::onpolicy::PpoHyper;
 use crate::ppo::checkpoint::{decode_with, read_file, read_float_row, write_float_row, Reader, Res, Writer};
 use crate::ppo::PpoError;
 use crate::star_train::checkpoint::{unit_code, unit_from_code};
@@ -20,17 +21,14 @@ pub const MAGIC: &[u8; 8] = b"STARADVC";
 /// Format version.
 pub const VERSION: u32 = 1;
 
-const CONFIG_FLOATS: usize = 14;
+/// The configuration's floats after the shared group's (the last two are reserved, 0).
+const CONFIG_FLOATS: usize = 11;
 
 fn write_config(w: &mut Writer, c: &AdvConfig) {
     w.u64(c.kind.code());
-    for v in [c.realiser_steps as usize, c.envs, c.steps, c.epochs, c.minibatches] {
-        w.u64(v as u64);
-    }
+    w.u64(u64::from(c.realiser_steps));
+    c.ppo.write(w);
     let f = [
-        c.gamma,
-        c.lambda,
-        c.clip,
         c.entropy_coef,
         c.value_coef,
         c.value_scale,
@@ -51,27 +49,21 @@ fn write_config(w: &mut Writer, c: &AdvConfig) {
 fn read_config(r: &mut Reader<'_>, _version: u32) -> Res<AdvConfig> {
     let kind = AdversaryKind::from_code(r.u64()?).ok_or("unknown adversary kind")?;
     let realiser_steps = u32::try_from(r.u64()?).map_err(|_| "realiser steps out of range")?;
-    let (envs, steps, epochs, minibatches) = (r.usize()?, r.usize()?, r.usize()?, r.usize()?);
+    let ppo = PpoHyper::read(r)?;
     let f: Vec<f32> = (0..CONFIG_FLOATS).map(|_| r.f32()).collect::<Res<_>>()?;
     Ok(AdvConfig {
         kind,
         realiser_steps,
-        envs,
-        steps,
-        epochs,
-        minibatches,
-        gamma: f[0],
-        lambda: f[1],
-        clip: f[2],
-        entropy_coef: f[3],
-        value_coef: f[4],
-        value_scale: f[5],
-        lr: f[6],
-        max_grad_norm: f[7],
-        init_std: f[8],
-        min_std: f[9],
-        eps: f[10],
-        fall_penalty: f[11],
+        ppo,
+        entropy_coef: f[0],
+        value_coef: f[1],
+        value_scale: f[2],
+        lr: f[3],
+        max_grad_norm: f[4],
+        init_std: f[5],
+        min_std: f[6],
+        eps: f[7],
+        fall_penalty: f[8],
         eps_unit: unit_from_code(r.u64()?)?,
         seed: r.u64()?,
     })

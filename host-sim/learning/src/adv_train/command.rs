@@ -18,6 +18,7 @@ use super::rollout::EnvSlot;
 use super::trainer::{run_iteration, AdvIterationStats, AdvTrainState};
 use crate::onpolicy::attacker::{env_slots, resume_against, Frozen};
 use crate::onpolicy::session::{num, with_session_record, Learner, Session};
+use crate::onpolicy::PpoHyper;
 use crate::ppo::PpoError;
 use crate::trainer_run::TrainerRun;
 use plant::bounds::BudgetOptions;
@@ -101,9 +102,8 @@ fn initial_state<const D: usize>(
     }
     let b = o.budget.spec(robot).map_err(anyhow::Error::msg)?;
     let cfg = AdvConfig {
+        ppo: PpoHyper { envs: o.envs, steps: o.steps, ..AdvConfig::new(kind).ppo },
         realiser_steps: o.realiser_steps,
-        envs: o.envs,
-        steps: o.steps,
         seed: o.seed,
         eps: b.eps,
         eps_unit: b.unit,
@@ -139,8 +139,8 @@ fn manifest<const D: usize>(
         "iterations": state.iteration,
         "env_steps": state.env_steps,
         "config": {
-            "realiser_steps": c.realiser_steps, "envs": c.envs, "steps": c.steps, "epochs": c.epochs,
-            "minibatches": c.minibatches, "gamma": num(c.gamma), "lambda": num(c.lambda), "clip": num(c.clip),
+            "realiser_steps": c.realiser_steps, "envs": c.ppo.envs, "steps": c.ppo.steps, "epochs": c.ppo.epochs,
+            "minibatches": c.ppo.minibatches, "gamma": num(c.ppo.gamma), "lambda": num(c.ppo.lambda), "clip": num(c.ppo.clip),
             "entropy_coef": num(c.entropy_coef), "value_coef": num(c.value_coef), "value_scale": num(c.value_scale),
             "lr": num(c.lr), "max_grad_norm": num(c.max_grad_norm), "init_std": num(c.init_std),
             "min_std": num(c.min_std), "eps": num(c.eps), "eps_unit": c.eps_unit.name(),

@@ -3,6 +3,7 @@
 use firmware::attack::{BudgetSpec, BudgetUnit};
 
 use super::kind::AdversaryKind;
+use crate::onpolicy::PpoHyper;
 use crate::ppo::gae::GaeParams;
 use crate::ppo::PpoError;
 
@@ -13,20 +14,8 @@ pub struct AdvConfig {
     pub kind: AdversaryKind,
     /// PA-AD's realiser steps per tick (unused by the optimal attack).
     pub realiser_steps: u32,
-    /// Parallel environments.
-    pub envs: usize,
-    /// Control steps (10 ms) per env per iteration.
-    pub steps: usize,
-    /// Passes over an iteration's samples.
-    pub epochs: usize,
-    /// Minibatches per pass (contiguous blocks of time steps).
-    pub minibatches: usize,
-    /// Discount per control step.
-    pub gamma: f32,
-    /// GAE lambda.
-    pub lambda: f32,
-    /// PPO ratio clip.
-    pub clip: f32,
+    /// The shared PPO hyperparameters.
+    pub ppo: PpoHyper,
     /// Weight of the Gaussian's entropy bonus (`- entropy_coef * sum ln sigma` in the loss).
     pub entropy_coef: f32,
     /// Weight of the value MSE in the loss.
@@ -60,13 +49,7 @@ impl AdvConfig {
         Self {
             kind,
             realiser_steps: 10,
-            envs: 16,
-            steps: 400,
-            epochs: 4,
-            minibatches: 4,
-            gamma: 0.99,
-            lambda: 0.95,
-            clip: 0.2,
+            ppo: PpoHyper::with(16, 0.99),
             entropy_coef: 0.0,
             value_coef: 0.5,
             value_scale: 100.0,
@@ -83,7 +66,7 @@ impl AdvConfig {
 
     /// GAE's parameters.
     pub fn gae(&self) -> GaeParams {
-        GaeParams { gamma: self.gamma, lambda: self.lambda }
+        self.ppo.gae()
     }
 
     /// The budget as stated.
@@ -91,18 +74,15 @@ impl AdvConfig {
         BudgetSpec::new(self.eps, self.eps_unit)
     }
 
-    /// Checks every value's range.
+    /// Checks every value's range (the shared group's: [`PpoHyper::validate`]).
     pub fn validate(&self) -> Result<(), PpoError> {
         let check = |ok: bool, what: &str| if ok { Ok(()) } else { Err(PpoError::Config(what.into())) };
-        check(self.envs >= 1 && self.steps >= 1 && self.epochs >= 1, "envs, steps and epochs must be >= 1")?;
-        check(self.minibatches >= 1 && self.minibatches <= self.steps, "minibatches must be in 1..=steps")?;
+        self.ppo.validate()?;
         let max = firmware::attack::MAX_ATTACK_STEPS;
         check((1..=max).contains(&self.realiser_steps), "realiser steps must be in 1..=100")?;
-        let unit = |x: f32| x.is_finite() && (0.0..=1.0).contains(&x);
-        check(unit(self.gamma) && unit(self.lambda), "gamma and lambda must be in [0, 1]")?;
         let positive = |x: f32| x.is_finite() && x > 0.0;
         let nonneg = |x: f32| x.is_finite() && x >= 0.0;
-        check(positive(self.clip) && positive(self.lr), "clip and lr must be > 0")?;
+        check(positive(self.lr), "lr must be > 0")?;
         check(
             positive(self.value_scale) && positive(self.max_grad_norm),
             "value_scale and max_grad_norm must be > 0",

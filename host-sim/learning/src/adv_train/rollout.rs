@@ -104,7 +104,7 @@ fn start_episode<P: ControlPolicy, A: Attack>(
     cfg: &AdvConfig,
     index: usize,
 ) -> Result<(), PpoError> {
-    let k = live.slot.episodes * cfg.envs as u64 + index as u64;
+    let k = live.slot.episodes * cfg.ppo.envs as u64 + index as u64;
     live.slot.episodes += 1;
     live.controller.reset();
     live.attack.begin_episode();
@@ -175,7 +175,7 @@ pub fn collect<const D: usize, K: HeadDriver<D>>(
     model: &HeadModel<D>,
     slots: &mut [EnvSlot],
 ) -> Result<AdvRollout<D>, PpoError> {
-    crate::ppo::error::check_len("env slots", cfg.envs, slots.len())?;
+    crate::ppo::error::check_len("env slots", cfg.ppo.envs, slots.len())?;
     struct Collect<'x, 'a, 's, const D: usize, K> {
         cfg: &'x AdvConfig,
         setup: &'x Setup<'a>,
@@ -212,8 +212,8 @@ fn collect_with<const D: usize, K: HeadDriver<D>, P: ControlPolicy<Trace: Send> 
         lives.push(Live { slot, controller, attack, obs: Observation::default() });
     }
     lives.par_iter_mut().enumerate().try_for_each(|(i, l)| start_episode(l, setup, cfg, i))?;
-    let mut ro = AdvRollout { envs: cfg.envs, ..AdvRollout::default() };
-    for _t in 0..cfg.steps {
+    let mut ro = AdvRollout { envs: cfg.ppo.envs, ..AdvRollout::default() };
+    for _t in 0..cfg.ppo.steps {
         let samples: Vec<Sample<D>> = lives
             .par_iter_mut()
             .enumerate()

@@ -15,6 +15,7 @@ use super::model::HeadModel;
 use super::rollout::AdvRollout;
 use super::trainer::{run_iteration, AdvTrainState};
 use super::update::{update, AdvTargets};
+use crate::onpolicy::PpoHyper;
 use crate::ppo::adam::Adam;
 use crate::ppo::gaussian::log_prob;
 use crate::star_train::rollout::Setup;
@@ -52,7 +53,7 @@ fn synthetic(m: &HeadModel<D>, n: usize, seed: u64) -> (AdvRollout<D>, Vec<f32>,
 /// The minibatch loss of the module docs, in f64 from f32 forward passes.
 fn loss(cfg: &AdvConfig, m: &HeadModel<D>, ro: &AdvRollout<D>, adv: &[f32], ret: &[f32]) -> f64 {
     let lp = log_probs(m, ro);
-    let c = cfg.clip as f64;
+    let c = cfg.ppo.clip as f64;
     let ent: f64 = m.std().iter().map(|s| (*s as f64).ln()).sum();
     let mut total = 0.0f64;
     for i in 0..ro.states.len() {
@@ -99,7 +100,10 @@ fn gradient_matches_finite_differences_of_the_loss() {
 
 #[test]
 fn updates_on_a_fixed_advantage_raise_the_log_prob_of_good_actions() {
-    let cfg = AdvConfig { epochs: 1, minibatches: 1, ..AdvConfig::new(AdversaryKind::PaAd) };
+    let cfg = AdvConfig {
+        ppo: PpoHyper { epochs: 1, minibatches: 1, ..AdvConfig::new(AdversaryKind::PaAd).ppo },
+        ..AdvConfig::new(AdversaryKind::PaAd)
+    };
     let mut model = HeadModel::<D>::init(8, 0.5);
     let (mut ro, _, ret) = synthetic(&model, 40, 4);
     ro.active = vec![true; 40];
@@ -160,10 +164,7 @@ fn without_timing<const W: usize>(mut s: AdvTrainState<W>) -> AdvTrainState<W> {
 
 fn check_resume<const W: usize, K: HeadDriver<W>>(kind: AdversaryKind) {
     let cfg = AdvConfig {
-        envs: 2,
-        steps: 12,
-        minibatches: 2,
-        epochs: 2,
+        ppo: PpoHyper { envs: 2, steps: 12, minibatches: 2, epochs: 2, ..AdvConfig::new(kind).ppo },
         realiser_steps: 3,
         ..AdvConfig::new(kind)
     };
@@ -184,8 +185,14 @@ fn resume_equals_uninterrupted_and_threads_do_not_matter() {
 
 #[test]
 fn a_checkpoint_of_one_kind_is_not_read_as_the_other() {
-    let s = AdvTrainState::<OBS_DIM>::new(AdvConfig { envs: 2, ..AdvConfig::new(AdversaryKind::Optimal) }, 1)
-        .unwrap();
+    let s = AdvTrainState::<OBS_DIM>::new(
+        AdvConfig {
+            ppo: PpoHyper { envs: 2, ..AdvConfig::new(AdversaryKind::Optimal).ppo },
+            ..AdvConfig::new(AdversaryKind::Optimal)
+        },
+        1,
+    )
+    .unwrap();
     let err = decode::<NUM_JOINTS>(&encode(&s), std::path::Path::new("x")).unwrap_err();
     assert!(err.to_string().contains("optimal"), "{err}");
     assert!(AdvTrainState::<NUM_JOINTS>::new(AdvConfig::new(AdversaryKind::Optimal), 1).is_err());
@@ -214,7 +221,11 @@ fn victim_reward(head: Option<&firmware::attack::optimal::AdversaryBody>) -> f64
 #[test]
 fn a_short_optimal_attack_training_lowers_the_victims_return_below_the_zero_adversary() {
     // Ten times the default learning rate, so that a few iterations move the head's mean.
-    let cfg = AdvConfig { envs: 4, steps: 200, lr: 3e-3, ..AdvConfig::new(AdversaryKind::Optimal) };
+    let cfg = AdvConfig {
+        ppo: PpoHyper { envs: 4, steps: 200, ..AdvConfig::new(AdversaryKind::Optimal).ppo },
+        lr: 3e-3,
+        ..AdvConfig::new(AdversaryKind::Optimal)
+    };
     let state = tiny_run::<OBS_DIM, OptimalDriver>(cfg, 10, None, 2);
     let body = state.model.head_body();
     let adversary =

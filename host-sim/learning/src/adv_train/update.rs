@@ -16,7 +16,7 @@ use firmware::obs::OBS_DIM;
 use super::config::AdvConfig;
 use super::model::HeadModel;
 use super::rollout::AdvRollout;
-use crate::onpolicy::{check_finite, minibatch_means, Passes};
+use crate::onpolicy::{check_finite, minibatch_means};
 use crate::ppo::adam::Adam;
 use crate::ppo::gaussian::{log_prob, log_prob_grad};
 use crate::ppo::grad_clip::clip_global_norm;
@@ -72,7 +72,7 @@ fn chunk_grad<const D: usize>(
         if ro.active[i] {
             let mu = model.mean(s, &mut tr);
             let ratio = (log_prob(&ro.actions[i], &mu, &sigma) - ro.log_probs[i]).exp();
-            let (sl, d_ratio) = clipped_surrogate(ratio, tg.advantages[i], cfg.clip);
+            let (sl, d_ratio) = clipped_surrogate(ratio, tg.advantages[i], cfg.ppo.clip);
             let (mut d_mu, mut d_sigma) = ([0.0f32; D], [0.0f32; D]);
             log_prob_grad(&ro.actions[i], &mu, &sigma, d_ratio * ratio * inv_n, &mut d_mu, &mut d_sigma);
             for (ds, sg) in d_sigma.iter_mut().zip(&sigma) {
@@ -166,8 +166,7 @@ pub fn update<const D: usize>(
         ("active flags", ro.active.len()),
         ("values", ro.values.len()),
     ];
-    let passes =
-        Passes { samples: ro.states.len(), envs: ro.envs, epochs: cfg.epochs, minibatches: cfg.minibatches };
+    let passes = cfg.ppo.passes(ro.states.len(), ro.envs);
     let m = minibatch_means(passes, &lengths, |range| minibatch_step(cfg, model, adam, ro, tg, range))?;
     check_finite(model.flat())?;
     Ok(AdvUpdateStats { surrogate: m[0], value_loss: m[1], grad_norm: m[2] })

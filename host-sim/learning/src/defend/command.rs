@@ -210,12 +210,12 @@ fn manifest(
         "started_from_ppo_iteration": p.start_iteration,
         "ppo_iteration": state.ppo.iteration,
         "env_steps_total": state.ppo.env_steps,
-        "env_steps_defense": (state.iteration()) * (c.envs * c.steps) as u64,
+        "env_steps_defense": (state.iteration()) * (c.ppo.envs * c.ppo.steps) as u64,
         "victim_checkpoint": o.victim_checkpoint.as_ref().map_or_else(|| "robots/<robot>/training/checkpoint.bin".to_string(), |p| shown(p)),
         "machine_cores": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0),
         "config": {
-            "envs": c.envs, "steps": c.steps, "epochs": c.epochs, "minibatches": c.minibatches,
-            "gamma": num(c.gamma), "lambda": num(c.lambda), "clip": num(c.clip), "value_coef": num(c.value_coef),
+            "envs": c.ppo.envs, "steps": c.ppo.steps, "epochs": c.ppo.epochs, "minibatches": c.ppo.minibatches,
+            "gamma": num(c.ppo.gamma), "lambda": num(c.ppo.lambda), "clip": num(c.ppo.clip), "value_coef": num(c.value_coef),
             "max_grad_norm": num(c.max_grad_norm), "lr": num(c.lr), "max_lr": num(c.schedule.max_lr),
             "desired_kl": num(c.schedule.desired_kl), "min_std": num(c.min_std), "terminal_reward": num(c.terminal_reward),
             "eval_episodes": p.eval_episodes, "eval_steps": p.eval_steps,
@@ -277,7 +277,7 @@ fn train(o: &DefendOptions) -> Result<String> {
     state.ppo.robot = robot_id(&robot.name);
     let out = &o.out;
     let _lock = plant::out_lock::lock(out)?;
-    let tasks = robot_tasks(&robot, state.ppo.cfg.envs, state.ppo.cfg.seed)?;
+    let tasks = robot_tasks(&robot, state.ppo.cfg.ppo.envs, state.ppo.cfg.seed)?;
     let session = Session { run: &o.run, out, iterations: o.iterations, started };
     session.train(&mut DefenseLearner { o, robot: &robot, tasks }, &mut state)
 }

@@ -188,10 +188,10 @@ impl DefendState {
                     .push(FirmwareRng::seed_from_u64(seed ^ 0xDEF1 ^ (e as u64 + 1).wrapping_mul(0x9E37)));
                 ppo.episodes.push(0);
             }
-            ppo.cfg.envs = n;
+            ppo.cfg.ppo.envs = n;
         }
         if let Some(s) = steps {
-            self.ppo.cfg.steps = s;
+            self.ppo.cfg.ppo.steps = s;
         }
     }
 }

@@ -46,7 +46,8 @@ fn shipped_state(robot: &RobotConfig, envs: usize, steps: usize) -> DefendState 
 /// One rollout of `state`'s victim through `hook`, and the normaliser after it.
 fn rollout<P: ObsPerturbation>(state: &DefendState, robot: &RobotConfig, hook: &P) -> (Rollout, f64) {
     let cfg: &PpoConfig = &state.ppo.cfg;
-    let mut tasks: Vec<RobotTask> = (0..cfg.envs).map(|_| RobotTask::new(robot, cfg.seed).unwrap()).collect();
+    let mut tasks: Vec<RobotTask> =
+        (0..cfg.ppo.envs).map(|_| RobotTask::new(robot, cfg.seed).unwrap()).collect();
     let mut slots: Vec<EnvSlot<'_, RobotTask>> = tasks
         .iter_mut()
         .zip(&state.ppo.rngs)
@@ -94,7 +95,7 @@ fn star_hook_perturbs_observations_after_the_warmup_only() {
     assert_eq!((warm_count, star_count), (state.ppo.norm.count, state.ppo.norm.count));
     // Under STAR: the first step of each env (same reset, same raw observation) is moved by
     // eps * (0.75 or 0.25) in every dimension with a nonzero gradient.
-    for e in 0..state.ppo.cfg.envs {
+    for e in 0..state.ppo.cfg.ppo.envs {
         let d: Vec<f32> = star.obs[e].iter().zip(&clean.obs[e]).map(|(a, b)| (a - b).abs()).collect();
         let moved = d.iter().filter(|v| **v > 0.2 * eps).count();
         assert!(moved >= OBS_DIM - 2, "env {e}: only {moved} dimensions moved: {d:?}");

@@ -120,14 +120,14 @@ pub trait AttackConfig: Clone {
     fn gae(&self) -> GaeParams;
 }
 
-/// Implements [`AttackConfig`] for a configuration with `envs` and `seed` fields and
-/// inherent `validate` and `gae` methods.
+/// Implements [`AttackConfig`] for a configuration with `ppo` ([`super::PpoHyper`]) and
+/// `seed` fields and inherent `validate` and `gae` methods.
 #[macro_export]
 macro_rules! attack_config {
     ($config:ty) => {
         impl $crate::onpolicy::attacker::AttackConfig for $config {
             fn envs(&self) -> usize {
-                self.envs
+                self.ppo.envs
             }
             fn seed(&self) -> u64 {
                 self.seed

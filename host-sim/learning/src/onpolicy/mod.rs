@@ -12,7 +12,10 @@ pub mod attacker;
 #[cfg(test)]
 pub(crate) mod checks;
 pub mod curves;
+pub mod hyper;
 pub mod session;
+
+pub use hyper::PpoHyper;
 
 use std::ops::Range;
 use std::time::Instant;

@@ -20,6 +20,7 @@ use super::model::ActorCritic;
 use super::normalizer::RunningNorm;
 use super::trainer::TrainState;
 use crate::onpolicy::curves::FloatRow;
+use crate::onpolicy::PpoHyper;
 
 /// File magic.
 pub const MAGIC: &[u8; 8] = b"STARPPOC";
@@ -162,38 +163,28 @@ impl Reader<'_> {
 }
 
 fn write_config(w: &mut Writer, c: &PpoConfig) {
-    for v in [c.envs, c.steps, c.epochs, c.minibatches] {
-        w.u64(v as u64);
-    }
-    for v in [c.gamma, c.lambda, c.clip, c.value_coef, c.max_grad_norm, c.lr] {
-        w.f32(v);
-    }
+    c.ppo.write(w);
     let s = &c.schedule;
-    for v in [s.desired_kl, s.min_lr, s.max_lr, s.factor, c.init_std, c.min_std, c.terminal_reward] {
+    let rest = [c.value_coef, c.max_grad_norm, c.lr, s.desired_kl, s.min_lr, s.max_lr, s.factor];
+    for v in rest.into_iter().chain([c.init_std, c.min_std, c.terminal_reward]) {
         w.f32(v);
     }
     w.u64(c.seed);
 }
 
 fn read_config(r: &mut Reader<'_>) -> Res<PpoConfig> {
-    let (envs, steps, epochs, minibatches) = (r.usize()?, r.usize()?, r.usize()?, r.usize()?);
-    let f: Vec<f32> = (0..13).map(|_| r.f32()).collect::<Res<_>>()?;
-    let schedule = KlSchedule { desired_kl: f[6], min_lr: f[7], max_lr: f[8], factor: f[9] };
+    let ppo = PpoHyper::read(r)?;
+    let f: Vec<f32> = (0..10).map(|_| r.f32()).collect::<Res<_>>()?;
+    let schedule = KlSchedule { desired_kl: f[3], min_lr: f[4], max_lr: f[5], factor: f[6] };
     Ok(PpoConfig {
-        envs,
-        steps,
-        epochs,
-        minibatches,
-        gamma: f[0],
-        lambda: f[1],
-        clip: f[2],
-        value_coef: f[3],
-        max_grad_norm: f[4],
-        lr: f[5],
+        ppo,
+        value_coef: f[0],
+        max_grad_norm: f[1],
+        lr: f[2],
         schedule,
-        init_std: f[10],
-        min_std: f[11],
-        terminal_reward: f[12],
+        init_std: f[7],
+        min_std: f[8],
+        terminal_reward: f[9],
         seed: r.u64()?,
     })
 }
@@ -248,7 +239,7 @@ fn decode_body(r: &mut Reader<'_>) -> Res<TrainState> {
     for v in norm.mean.iter_mut().chain(norm.var.iter_mut()) {
         *v = r.f64()?;
     }
-    let (rngs, episodes) = r.env_streams(cfg.envs)?;
+    let (rngs, episodes) = r.env_streams(cfg.ppo.envs)?;
     let history = r.rows(Some(iteration), read_float_row)?;
     Ok(TrainState {
         cfg,
@@ -340,7 +331,10 @@ mod tests {
     use firmware::obs::OBS_DIM;
 
     fn state() -> TrainState {
-        let cfg = PpoConfig { envs: 3, steps: 4, ..PpoConfig::default() };
+        let cfg = PpoConfig {
+            ppo: PpoHyper { envs: 3, steps: 4, ..PpoConfig::default().ppo },
+            ..PpoConfig::default()
+        };
         let mut s = TrainState::new(cfg).unwrap();
         s.adam.m[5] = 0.25;
         s.adam.t = 7;

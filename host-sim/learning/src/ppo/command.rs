@@ -15,6 +15,7 @@ use super::trainer::{run_iteration, IterationStats, TrainState};
 use super::PpoError;
 pub(crate) use crate::onpolicy::session::num;
 use crate::onpolicy::session::{with_session_record, Learner, Session};
+use crate::onpolicy::PpoHyper;
 use crate::trainer_run::TrainerRun;
 use plant::image_io::robot_id;
 use plant::robot_config::RobotConfig;
@@ -60,10 +61,8 @@ fn initial_state(o: &TrainVictimOptions, robot: &RobotConfig) -> Result<TrainSta
         Some(path) => plant::victim::load_for::<TrainState>(path, robot)?,
         None => {
             let cfg = PpoConfig {
-                envs: o.envs,
-                steps: o.steps,
+                ppo: PpoHyper { envs: o.envs, steps: o.steps, gamma: o.gamma, ..PpoConfig::default().ppo },
                 seed: o.seed,
-                gamma: o.gamma,
                 ..PpoConfig::default()
             };
             TrainState::new(cfg)?
@@ -98,8 +97,8 @@ fn manifest(
         "env_steps": state.env_steps,
         "machine_cores": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0),
         "config": {
-            "envs": c.envs, "steps": c.steps, "epochs": c.epochs, "minibatches": c.minibatches,
-            "gamma": num(c.gamma), "lambda": num(c.lambda), "clip": num(c.clip), "value_coef": num(c.value_coef),
+            "envs": c.ppo.envs, "steps": c.ppo.steps, "epochs": c.ppo.epochs, "minibatches": c.ppo.minibatches,
+            "gamma": num(c.ppo.gamma), "lambda": num(c.ppo.lambda), "clip": num(c.ppo.clip), "value_coef": num(c.value_coef),
             "max_grad_norm": num(c.max_grad_norm), "lr": num(c.lr), "desired_kl": num(c.schedule.desired_kl),
             "init_std": num(c.init_std), "min_std": num(c.min_std), "terminal_reward": num(c.terminal_reward),
         },
@@ -156,7 +155,7 @@ fn train(o: &TrainVictimOptions) -> Result<String> {
     let robot = plant::robots::load_named_in(&o.robots, &o.robot)?;
     let mut state = initial_state(o, &robot)?;
     let _lock = plant::out_lock::lock(&o.out)?;
-    let tasks = robot_tasks(&robot, state.cfg.envs, state.cfg.seed)?;
+    let tasks = robot_tasks(&robot, state.cfg.ppo.envs, state.cfg.seed)?;
     let session = Session { run: &o.run, out: &o.out, iterations: o.iterations, started };
     session.train(&mut VictimLearner { o, robot: &robot, tasks }, &mut state)
 }

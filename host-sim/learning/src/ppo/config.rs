@@ -3,26 +3,17 @@
 use super::adaptive_lr::KlSchedule;
 use super::error::PpoError;
 use super::gae::GaeParams;
+use crate::onpolicy::PpoHyper;
 
 /// Everything that fixes a training run (the checkpoint stores it; `--resume` reuses it).
 #[derive(Clone, Debug, PartialEq)]
 pub struct PpoConfig {
-    /// Parallel environments (100).
-    pub envs: usize,
-    /// Control steps (10 ms) per environment per iteration (400 = 4 s).
-    pub steps: usize,
-    /// Passes over each rollout (4).
-    pub epochs: usize,
-    /// Minibatches per pass, contiguous blocks of time steps over all envs (4, unshuffled).
-    pub minibatches: usize,
-    /// Discount per control step. 0.996 (raisimGymTorch's runner), not the paper's 0.998:
-    /// its horizon 1/(1-gamma) = 250 steps (2.5 s) fits inside the 400-step rollout, so the
-    /// bootstrap at the rollout cut carries less weight; `--gamma 0.998` gives the paper's.
-    pub gamma: f32,
-    /// GAE lambda (0.95).
-    pub lambda: f32,
-    /// Ratio clip, also the value clip (0.2).
-    pub clip: f32,
+    /// The shared PPO hyperparameters: 100 envs x 400 steps, 4 epochs x 4 minibatches,
+    /// lambda 0.95, clip 0.2 (also the value clip), and gamma 0.996 (raisimGymTorch's
+    /// runner), not the paper's 0.998: its horizon 1/(1-gamma) = 250 steps (2.5 s) fits
+    /// inside the 400-step rollout, so the bootstrap at the rollout cut carries less weight;
+    /// `--gamma 0.998` gives the paper's.
+    pub ppo: PpoHyper,
     /// Value loss coefficient (0.5).
     pub value_coef: f32,
     /// Global gradient-norm limit (0.5).
@@ -44,13 +35,7 @@ pub struct PpoConfig {
 impl Default for PpoConfig {
     fn default() -> Self {
         Self {
-            envs: 100,
-            steps: 400,
-            epochs: 4,
-            minibatches: 4,
-            gamma: 0.996,
-            lambda: 0.95,
-            clip: 0.2,
+            ppo: PpoHyper::with(100, 0.996),
             value_coef: 0.5,
             max_grad_norm: 0.5,
             lr: 5e-4,
@@ -66,24 +51,16 @@ impl Default for PpoConfig {
 impl PpoConfig {
     /// GAE's parameters.
     pub fn gae(&self) -> GaeParams {
-        GaeParams { gamma: self.gamma, lambda: self.lambda }
+        self.ppo.gae()
     }
 
-    /// Checks ranges: counts positive, minibatches at most the steps, rates in range.
+    /// Checks ranges: the shared group's ([`PpoHyper::validate`]), rates in range.
     pub fn validate(&self) -> Result<(), PpoError> {
+        self.ppo.validate()?;
         let bad = |m: &str| Err(PpoError::Config(m.to_string()));
-        if self.envs == 0 || self.steps == 0 || self.epochs == 0 || self.minibatches == 0 {
-            return bad("envs, steps, epochs and minibatches must be positive");
-        }
-        if self.minibatches > self.steps {
-            return bad("more minibatches than steps per rollout");
-        }
-        if !(0.0..=1.0).contains(&self.gamma) || !(0.0..=1.0).contains(&self.lambda) {
-            return bad("gamma and lambda must be in [0, 1]");
-        }
-        let positive = [self.clip, self.max_grad_norm, self.lr, self.init_std, self.min_std];
+        let positive = [self.max_grad_norm, self.lr, self.init_std, self.min_std];
         if positive.iter().any(|v| !v.is_finite() || *v <= 0.0) {
-            return bad("clip, max_grad_norm, lr, init_std and min_std must be positive");
+            return bad("max_grad_norm, lr, init_std and min_std must be positive");
         }
         if !self.value_coef.is_finite() || !self.terminal_reward.is_finite() {
             return bad("value_coef and terminal_reward must be finite");

@@ -73,7 +73,7 @@ pub fn run(o: &ExportCriticOptions) -> Result<String> {
         "critic_digest": format!("{:016x}", plant::victim::net_digest(critic.get())),
         "input": "the victim-normalised observation (identity normaliser in the image)",
         "output": "V(s) in return units of the victim's training reward (gamma of the checkpoint's config)",
-        "gamma": state.cfg.gamma,
+        "gamma": state.cfg.ppo.gamma,
     });
     let mpath = out.with_extension("manifest.json");
     plant::image_io::write_atomic(&mpath, serde_json::to_string_pretty(&manifest)?.as_bytes())

@@ -191,7 +191,7 @@ fn step_slot<T: Task>(
     slot.raw = out.obs;
     if done {
         reward += cfg.terminal_reward;
-        reset_slot(slot, attack, index, cfg.envs)?;
+        reset_slot(slot, attack, index, cfg.ppo.envs)?;
     }
     let value = value_of(model, &s);
     Ok(Sample {
@@ -223,8 +223,8 @@ pub fn collect<T: Task, P: ObsPerturbation>(
     slots: &mut [EnvSlot<'_, T>],
     hook: &P,
 ) -> Result<Rollout, PpoError> {
-    super::error::check_len("env slots", cfg.envs, slots.len())?;
-    let envs = cfg.envs;
+    super::error::check_len("env slots", cfg.ppo.envs, slots.len())?;
+    let envs = cfg.ppo.envs;
     let update_norm = hook.updates_normaliser();
     let budget = hook.budget();
     let mut attacks: Vec<EnvAttack<'_>> = (0..envs).map(|i| hook.attack(i)).collect();
@@ -233,12 +233,12 @@ pub fn collect<T: Task, P: ObsPerturbation>(
         .zip(attacks.par_iter_mut())
         .enumerate()
         .try_for_each(|(i, (s, a))| reset_slot(s, &mut a.0, i, envs))?;
-    let n = envs * cfg.steps;
+    let n = envs * cfg.ppo.steps;
     let mut ro = Rollout { envs, sigma: *model.std(), ..Rollout::default() };
     for v in [&mut ro.log_prob, &mut ro.values, &mut ro.rewards] {
         v.reserve(n);
     }
-    for _t in 0..cfg.steps {
+    for _t in 0..cfg.ppo.steps {
         merge_observations(norm, slots, update_norm);
         let body = policy_body(model, norm, slots)?;
         let policy = Policy::new(body.get()).map_err(|_| PpoError::NonFinite("the rollout's policy"))?;

@@ -75,14 +75,14 @@ impl TrainState {
     pub fn new(cfg: PpoConfig) -> Result<Self, PpoError> {
         cfg.validate()?;
         let model = ActorCritic::init(cfg.seed, cfg.init_std);
-        let rngs = stream_rngs(cfg.seed, 0, cfg.envs);
+        let rngs = stream_rngs(cfg.seed, 0, cfg.ppo.envs);
         Ok(Self {
             adam: Adam::new(ActorCritic::LEN),
             lr: cfg.lr,
             model,
             norm: RunningNorm::default(),
             rngs,
-            episodes: vec![0; cfg.envs],
+            episodes: vec![0; cfg.ppo.envs],
             iteration: 0,
             env_steps: 0,
             wall_s: 0.0,
@@ -137,7 +137,7 @@ pub fn run_iteration_robust<T: Task, P: ObsPerturbation>(
     smoothness: Option<&super::smoothness::Smoothness>,
 ) -> Result<(IterationStats, f32, f32), PpoError> {
     let cfg = state.cfg.clone();
-    super::error::check_len("tasks", cfg.envs, tasks.len())?;
+    super::error::check_len("tasks", cfg.ppo.envs, tasks.len())?;
     let mut clock = Clock::start();
     let mut slots: Vec<EnvSlot<'_, T>> = tasks
         .iter_mut()

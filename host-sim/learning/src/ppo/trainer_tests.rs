@@ -6,13 +6,18 @@ use super::checkpoint;
 use super::config::PpoConfig;
 use super::synthetic::TrackingTask;
 use super::trainer::{run_iteration, IterationStats, TrainState};
+use crate::onpolicy::PpoHyper;
 
 fn tiny(envs: usize, steps: usize) -> PpoConfig {
-    PpoConfig { envs, steps, minibatches: 2, seed: 7, ..PpoConfig::default() }
+    PpoConfig {
+        ppo: PpoHyper { envs, steps, minibatches: 2, ..PpoConfig::default().ppo },
+        seed: 7,
+        ..PpoConfig::default()
+    }
 }
 
 fn run(state: &mut TrainState, iterations: u64) -> Vec<IterationStats> {
-    let mut tasks = vec![TrackingTask::default(); state.cfg.envs];
+    let mut tasks = vec![TrackingTask::default(); state.cfg.ppo.envs];
     (0..iterations).map(|_| run_iteration(state, &mut tasks).unwrap()).collect()
 }
 
@@ -37,7 +42,8 @@ fn fingerprint(s: &TrainState) -> Vec<u64> {
 fn training_improves_the_reward_of_the_tracking_task() {
     // A bandit: each step's reward depends only on that step's action, so gamma 0 keeps the
     // advantages free of the noise of future (independent) rewards.
-    let mut s = TrainState::new(PpoConfig { gamma: 0.0, ..tiny(8, 32) }).unwrap();
+    let mut s = TrainState::new(PpoConfig { ppo: PpoHyper { gamma: 0.0, ..tiny(8, 32).ppo }, ..tiny(8, 32) })
+        .unwrap();
     let h = run(&mut s, 20);
     let first = h[0].mean_reward;
     let last = (h[18].mean_reward + h[19].mean_reward) / 2.0;

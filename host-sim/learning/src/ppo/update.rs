@@ -21,7 +21,7 @@ use super::model::ActorCritic;
 use super::rollout::Rollout;
 use super::surrogate::clipped_surrogate;
 use super::value_loss::clipped_value_loss;
-use crate::onpolicy::{check_finite, minibatch_means, Passes};
+use crate::onpolicy::{check_finite, minibatch_means};
 
 /// Samples per gradient chunk (a fixed split: the sum order is independent of threads).
 pub const CHUNK: usize = 500;
@@ -90,7 +90,7 @@ fn chunk_grad(
         out.kl += kl(&ro.mu[i], &ro.sigma, &mu, &sigma) as f64;
         let lp = log_prob(&ro.actions[i], &mu, &sigma);
         let ratio = (lp - ro.log_prob[i]).exp();
-        let (sl, d_ratio) = clipped_surrogate(ratio, tg.advantages[i], cfg.clip);
+        let (sl, d_ratio) = clipped_surrogate(ratio, tg.advantages[i], cfg.ppo.clip);
         out.surrogate += sl as f64;
         let scale = d_ratio * ratio * inv_n;
         let g = out.grad.parts_mut();
@@ -101,7 +101,7 @@ fn chunk_grad(
         }
         let mut v = [0.0f32; 1];
         model.critic().forward(s, &mut tr_c, &mut v);
-        let (vl, dv) = clipped_value_loss(v[0], ro.values[i], tg.returns[i], cfg.clip);
+        let (vl, dv) = clipped_value_loss(v[0], ro.values[i], tg.returns[i], cfg.ppo.clip);
         out.value_loss += vl as f64;
         if dv != 0.0 {
             model.critic().accumulate_grad(s, &tr_c, &[cfg.value_coef * dv * inv_n], g.critic, &mut dx);
@@ -174,7 +174,7 @@ pub fn update_with(
     let samples = ro.obs.len();
     let mut lengths = vec![("advantages", tg.advantages.len()), ("returns", tg.returns.len())];
     lengths.extend(reg.map(|r| ("adversarial states", r.states.len())));
-    let passes = Passes { samples, envs: ro.envs, epochs: cfg.epochs, minibatches: cfg.minibatches };
+    let passes = cfg.ppo.passes(samples, ro.envs);
     let m = minibatch_means(passes, &lengths, |range| {
         minibatch_step(cfg, model, (&mut *adam, &mut *lr), (ro, reg), tg, range)
     })?;
@@ -192,7 +192,10 @@ mod tests {
 
     /// A 6-sample rollout around the current policy (ratios near 1, a few clipped).
     fn setup() -> (PpoConfig, ActorCritic, Rollout, Vec<f32>, Vec<f32>) {
-        let cfg = PpoConfig { envs: 2, steps: 3, ..PpoConfig::default() };
+        let cfg = PpoConfig {
+            ppo: crate::onpolicy::PpoHyper { envs: 2, steps: 3, ..PpoConfig::default().ppo },
+            ..PpoConfig::default()
+        };
         let mut model = ActorCritic::init(3, 1.0);
         model.parts_mut().std.iter_mut().enumerate().for_each(|(j, s)| *s = 0.6 + 0.05 * j as f32);
         let mut rng = FirmwareRng::seed_from_u64(11);
@@ -231,7 +234,7 @@ mod tests {
             }
             let r = (lp - ro.log_prob[i] as f64).exp();
             let a = adv[i] as f64;
-            let c = cfg.clip as f64;
+            let c = cfg.ppo.clip as f64;
             total += (-a * r).max(-a * r.clamp(1.0 - c, 1.0 + c));
             let mut tc: Trace<128, 1> = Trace::default();
             let mut v = [0.0f32; 1];

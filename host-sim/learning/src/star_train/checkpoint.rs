@@ -12,6 +12,7 @@ use firmware::attack::BudgetUnit;
 use super::config::StarConfig;
 use super::trainer::{StarIterationStats, StarTrainState};
 use crate::onpolicy::attacker::Format;
+use crate::onpolicy::PpoHyper;
 use crate::ppo::checkpoint::{read_float_row, write_float_row, Reader, Res, Writer};
 use crate::ppo::PpoError;
 
@@ -21,16 +22,12 @@ pub const MAGIC: &[u8; 8] = b"STARMSKC";
 /// in normalised units).
 pub const VERSION: u32 = 2;
 
-const CONFIG_FLOATS: usize = 13;
+/// The configuration's floats after the shared group's.
+const CONFIG_FLOATS: usize = 10;
 
 fn write_config(w: &mut Writer, c: &StarConfig) {
-    for v in [c.envs, c.steps, c.epochs, c.minibatches] {
-        w.u64(v as u64);
-    }
+    c.ppo.write(w);
     let f = [
-        c.gamma,
-        c.lambda,
-        c.clip,
         c.alpha,
         c.value_coef,
         c.lr,
@@ -65,26 +62,20 @@ pub(crate) fn unit_from_code(code: u64) -> Res<BudgetUnit> {
 }
 
 fn read_config(r: &mut Reader<'_>, version: u32) -> Res<StarConfig> {
-    let (envs, steps, epochs, minibatches) = (r.usize()?, r.usize()?, r.usize()?, r.usize()?);
+    let ppo = PpoHyper::read(r)?;
     let f: Vec<f32> = (0..CONFIG_FLOATS).map(|_| r.f32()).collect::<Res<_>>()?;
     Ok(StarConfig {
-        envs,
-        steps,
-        epochs,
-        minibatches,
-        gamma: f[0],
-        lambda: f[1],
-        clip: f[2],
-        alpha: f[3],
-        value_coef: f[4],
-        lr: f[5],
-        max_grad_norm: f[6],
-        eps: f[7],
-        temperature: f[8],
-        beta: f[9],
-        noise_scale: f[10],
-        fall_penalty: f[11],
-        value_scale: f[12],
+        ppo,
+        alpha: f[0],
+        value_coef: f[1],
+        lr: f[2],
+        max_grad_norm: f[3],
+        eps: f[4],
+        temperature: f[5],
+        beta: f[6],
+        noise_scale: f[7],
+        fall_penalty: f[8],
+        value_scale: f[9],
         seed: r.u64()?,
         eps_unit: if version >= 2 { unit_from_code(r.u64()?)? } else { BudgetUnit::Normalised },
     })
@@ -122,7 +113,10 @@ mod tests {
     use super::*;
 
     fn state() -> StarTrainState {
-        let cfg = StarConfig { envs: 3, steps: 4, ..StarConfig::default() };
+        let cfg = StarConfig {
+            ppo: PpoHyper { envs: 3, steps: 4, ..StarConfig::default().ppo },
+            ..StarConfig::default()
+        };
         let mut s = StarTrainState::new(cfg, 42).unwrap();
         s.adam.m[5] = 0.25;
         s.adam.t = 7;

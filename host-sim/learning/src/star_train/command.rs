@@ -14,6 +14,7 @@ use super::trainer::{run_iteration, StarIterationStats, StarTrainState};
 pub use crate::onpolicy::attacker::{default_victim, resolve_victim};
 use crate::onpolicy::attacker::{env_slots, resume_against, Frozen};
 use crate::onpolicy::session::{num, with_session_record, Learner, Session};
+use crate::onpolicy::PpoHyper;
 use crate::ppo::PpoError;
 use crate::trainer_run::TrainerRun;
 use plant::bounds::BudgetOptions;
@@ -78,8 +79,11 @@ impl StarHyperArgs {
         StarConfig {
             lr: self.lr.unwrap_or(base.lr),
             alpha: self.alpha.unwrap_or(base.alpha),
-            gamma: self.gamma.unwrap_or(base.gamma),
-            lambda: self.lambda.unwrap_or(base.lambda),
+            ppo: PpoHyper {
+                gamma: self.gamma.unwrap_or(base.ppo.gamma),
+                lambda: self.lambda.unwrap_or(base.ppo.lambda),
+                ..base.ppo
+            },
             fall_penalty: self.fall_penalty.unwrap_or(base.fall_penalty),
             ..base
         }
@@ -95,8 +99,7 @@ fn initial_state(o: &TrainStarOptions, robot: &RobotConfig, digest: u64) -> Resu
     }
     let b = o.budget.spec(robot).map_err(anyhow::Error::msg)?;
     let cfg = o.hyper.apply(StarConfig {
-        envs: o.envs,
-        steps: o.steps,
+        ppo: PpoHyper { envs: o.envs, steps: o.steps, ..StarConfig::default().ppo },
         seed: o.seed,
         eps: b.eps,
         eps_unit: b.unit,
@@ -126,8 +129,8 @@ fn manifest(o: &TrainStarOptions, f: &Frozen, state: &StarTrainState, session_s:
         "iterations": state.iteration,
         "env_steps": state.env_steps,
         "config": {
-            "envs": c.envs, "steps": c.steps, "epochs": c.epochs, "minibatches": c.minibatches,
-            "gamma": num(c.gamma), "lambda": num(c.lambda), "clip": num(c.clip), "alpha": num(c.alpha),
+            "envs": c.ppo.envs, "steps": c.ppo.steps, "epochs": c.ppo.epochs, "minibatches": c.ppo.minibatches,
+            "gamma": num(c.ppo.gamma), "lambda": num(c.ppo.lambda), "clip": num(c.ppo.clip), "alpha": num(c.alpha),
             "value_coef": num(c.value_coef), "value_scale": num(c.value_scale), "lr": num(c.lr), "max_grad_norm": num(c.max_grad_norm),
             "eps": num(c.eps), "eps_unit": c.eps_unit.name(), "temperature": num(c.temperature), "beta": num(c.beta),
             "noise_scale": num(c.noise_scale), "fall_penalty": num(c.fall_penalty),

@@ -3,27 +3,17 @@
 use firmware::attack::star::{MaskSampling, StarParams, StarTarget};
 use firmware::attack::{BudgetSpec, BudgetUnit};
 
+use crate::onpolicy::PpoHyper;
 use crate::ppo::gae::GaeParams;
 use crate::ppo::PpoError;
 
 /// Everything that fixes a mask-training run (all of it goes into a checkpoint).
 #[derive(Clone, Debug, PartialEq)]
 pub struct StarConfig {
-    /// Parallel environments.
-    pub envs: usize,
-    /// Control steps (10 ms) per env per iteration.
-    pub steps: usize,
-    /// Passes over an iteration's samples.
-    pub epochs: usize,
-    /// Minibatches per pass (contiguous blocks of time steps).
-    pub minibatches: usize,
-    /// Discount per control step.
-    pub gamma: f32,
-    /// GAE lambda: 0.95 by default; the paper's 1 (Monte-Carlo returns bootstrapped at the
-    /// rollout's end) leaves each mask dimension's gradient too noisy to follow (module docs).
-    pub lambda: f32,
-    /// PPO ratio clip.
-    pub clip: f32,
+    /// The shared PPO hyperparameters. GAE lambda is 0.95 by default; the paper's 1
+    /// (Monte-Carlo returns bootstrapped at the rollout's end) leaves each mask dimension's
+    /// gradient too noisy to follow (module docs).
+    pub ppo: PpoHyper,
     /// Entropy coefficient alpha (the adversary minimises `alpha (H(nu) + H(mu (+) nu))`).
     pub alpha: f32,
     /// Weight of the value MSE in the loss.
@@ -59,13 +49,7 @@ impl Default for StarConfig {
     /// steps, 4 epochs x 4 minibatches.
     fn default() -> Self {
         Self {
-            envs: 16,
-            steps: 400,
-            epochs: 4,
-            minibatches: 4,
-            gamma: 0.998,
-            lambda: 0.95,
-            clip: 0.2,
+            ppo: PpoHyper::with(16, 0.998),
             alpha: 2e-4,
             value_coef: 0.5,
             value_scale: 500.0,
@@ -93,7 +77,7 @@ fn check(ok: bool, what: &str) -> Result<(), PpoError> {
 impl StarConfig {
     /// GAE's parameters.
     pub fn gae(&self) -> GaeParams {
-        GaeParams { gamma: self.gamma, lambda: self.lambda }
+        self.ppo.gae()
     }
 
     /// The firmware STAR step's parameters (sampled masks, as in training).
@@ -112,15 +96,9 @@ impl StarConfig {
         BudgetSpec::new(self.eps, self.eps_unit)
     }
 
-    /// Checks every value's range.
+    /// Checks every value's range (the shared group's: [`PpoHyper::validate`]).
     pub fn validate(&self) -> Result<(), PpoError> {
-        check(self.envs >= 1, "envs must be >= 1")?;
-        check(self.steps >= 1, "steps must be >= 1")?;
-        check(self.epochs >= 1, "epochs must be >= 1")?;
-        check(self.minibatches >= 1 && self.minibatches <= self.steps, "minibatches must be in 1..=steps")?;
-        let unit = |x: f32| x.is_finite() && (0.0..=1.0).contains(&x);
-        check(unit(self.gamma) && unit(self.lambda), "gamma and lambda must be in [0, 1]")?;
-        check(self.clip.is_finite() && self.clip > 0.0, "clip must be > 0")?;
+        self.ppo.validate()?;
         let nonneg = |x: f32| x.is_finite() && x >= 0.0;
         check(nonneg(self.alpha) && nonneg(self.value_coef), "alpha and value_coef must be >= 0")?;
         check(self.value_scale.is_finite() && self.value_scale > 0.0, "value_scale must be > 0")?;

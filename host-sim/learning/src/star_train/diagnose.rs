@@ -44,8 +44,8 @@ impl Estimator {
     pub fn variants(cfg: &StarConfig) -> Vec<Estimator> {
         let own = Estimator {
             name: "this run's (GAE, critic)",
-            gamma: cfg.gamma,
-            lambda: cfg.lambda,
+            gamma: cfg.ppo.gamma,
+            lambda: cfg.ppo.lambda,
             fall_penalty: cfg.fall_penalty,
             critic: true,
         };
@@ -54,8 +54,8 @@ impl Estimator {
         let others = [
             Estimator { name: "GAE lambda 1, critic (the paper)", lambda: 1.0, ..own },
             Estimator { name: "GAE lambda 0.95, critic", lambda: 0.95, ..own },
-            mc("plain PG: returns, no critic", cfg.gamma, cfg.fall_penalty),
-            mc("plain PG, no fall bonus", cfg.gamma, 0.0),
+            mc("plain PG: returns, no critic", cfg.ppo.gamma, cfg.fall_penalty),
+            mc("plain PG, no fall bonus", cfg.ppo.gamma, 0.0),
             mc("plain PG, gamma 0.99", 0.99, cfg.fall_penalty),
             mc("plain PG, gamma 0.9", 0.9, cfg.fall_penalty),
             mc("plain PG, gamma 0 (this step's reward)", 0.0, cfg.fall_penalty),
@@ -294,9 +294,12 @@ mod tests {
     #[test]
     fn the_variants_start_with_the_runs_own_and_hold_no_duplicate() {
         for lambda in [0.95, 1.0] {
-            let cfg = StarConfig { lambda, ..StarConfig::default() };
+            let cfg = StarConfig {
+                ppo: crate::onpolicy::PpoHyper { lambda, ..StarConfig::default().ppo },
+                ..StarConfig::default()
+            };
             let v = Estimator::variants(&cfg);
-            assert_eq!((v[0].lambda, v[0].gamma, v[0].critic), (lambda, cfg.gamma, true));
+            assert_eq!((v[0].lambda, v[0].gamma, v[0].critic), (lambda, cfg.ppo.gamma, true));
             assert_eq!(v.len(), 7, "{v:?}");
             assert_eq!(v.iter().filter(|e| e.critic && e.lambda == lambda).count(), 1);
         }

@@ -82,7 +82,7 @@ fn start_episode<P: ControlPolicy>(
     cfg: &StarConfig,
     index: usize,
 ) -> Result<(), PpoError> {
-    let k = live.slot.episodes * cfg.envs as u64 + index as u64;
+    let k = live.slot.episodes * cfg.ppo.envs as u64 + index as u64;
     live.slot.episodes += 1;
     live.controller.reset();
     live.attack.star.begin_episode();
@@ -162,7 +162,7 @@ pub fn collect(
     model: &AdvModel,
     slots: &mut [EnvSlot],
 ) -> Result<StarRollout, PpoError> {
-    crate::ppo::error::check_len("env slots", cfg.envs, slots.len())?;
+    crate::ppo::error::check_len("env slots", cfg.ppo.envs, slots.len())?;
     struct Collect<'x, 'a, 's> {
         cfg: &'x StarConfig,
         setup: &'x Setup<'a>,
@@ -197,8 +197,8 @@ fn collect_with<P: ControlPolicy<Trace: Send> + Clone + Send + Sync>(
         lives.push(Live { slot, controller, attack: RecordingStar::new(star), obs: Observation::default() });
     }
     lives.par_iter_mut().enumerate().try_for_each(|(i, l)| start_episode(l, setup, cfg, i))?;
-    let mut ro = StarRollout { envs: cfg.envs, ..StarRollout::default() };
-    for _t in 0..cfg.steps {
+    let mut ro = StarRollout { envs: cfg.ppo.envs, ..StarRollout::default() };
+    for _t in 0..cfg.ppo.steps {
         let samples: Vec<Sample> = lives
             .par_iter_mut()
             .enumerate()

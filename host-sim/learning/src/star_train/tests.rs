@@ -15,6 +15,7 @@ use super::model::{AdvModel, MASK_LEN};
 use super::rollout::{Setup, StarRollout};
 use super::trainer::{run_iteration, victim_digest, StarTrainState};
 use super::update::{chunk_grad, update, StarTargets};
+use crate::onpolicy::PpoHyper;
 use crate::ppo::adam::Adam;
 use plant::robot_config::RobotConfig;
 
@@ -53,7 +54,7 @@ fn synthetic(cfg: &StarConfig, m: &AdvModel, n: usize, seed: u64) -> (StarRollou
 /// The minibatch loss of the module docs, in f64 from f32 forward passes.
 fn loss(cfg: &StarConfig, m: &AdvModel, ro: &StarRollout, adv: &[f32], ret: &[f32]) -> f64 {
     let d = dist(cfg, m, ro);
-    let c = cfg.clip as f64;
+    let c = cfg.ppo.clip as f64;
     let mut total = 0.0f64;
     for i in 0..ro.states.len() {
         if ro.active[i] {
@@ -101,7 +102,11 @@ fn gradient_matches_finite_differences_of_the_loss() {
 
 #[test]
 fn updates_on_a_fixed_advantage_raise_the_log_prob_of_good_masks() {
-    let cfg = StarConfig { alpha: 0.0, epochs: 1, minibatches: 1, ..StarConfig::default() };
+    let cfg = StarConfig {
+        ppo: PpoHyper { epochs: 1, minibatches: 1, ..StarConfig::default().ppo },
+        alpha: 0.0,
+        ..StarConfig::default()
+    };
     let mut model = AdvModel::init(8);
     let (mut ro, _, ret) = synthetic(&cfg, &model, 40, 4);
     ro.active = vec![true; 40];
@@ -123,7 +128,11 @@ fn updates_on_a_fixed_advantage_raise_the_log_prob_of_good_masks() {
 
 #[test]
 fn the_entropy_term_alone_makes_masks_more_decisive() {
-    let cfg = StarConfig { alpha: 1.0, epochs: 1, minibatches: 1, ..StarConfig::default() };
+    let cfg = StarConfig {
+        ppo: PpoHyper { epochs: 1, minibatches: 1, ..StarConfig::default().ppo },
+        alpha: 1.0,
+        ..StarConfig::default()
+    };
     let mut model = AdvModel::init(9);
     model.parts_mut().mask.output.w.iter_mut().flatten().for_each(|w| *w *= 30.0);
     let (mut ro, _, ret) = synthetic(&cfg, &model, 30, 6);
@@ -156,7 +165,10 @@ fn random_victim(robot: &RobotConfig) -> plant::params::Params<firmware::policy:
 fn tiny_run(iterations: u64, from: Option<StarTrainState>, threads: usize) -> StarTrainState {
     let robot = robot();
     let victim = random_victim(&robot);
-    let cfg = StarConfig { envs: 2, steps: 12, minibatches: 2, epochs: 2, ..StarConfig::default() };
+    let cfg = StarConfig {
+        ppo: PpoHyper { envs: 2, steps: 12, minibatches: 2, epochs: 2, ..StarConfig::default().ppo },
+        ..StarConfig::default()
+    };
     let mut state = from.unwrap_or_else(|| StarTrainState::new(cfg, victim_digest(victim.get())).unwrap());
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
     pool.install(|| {
@@ -268,7 +280,8 @@ fn train_bandit(cfg: &StarConfig, iterations: usize, effect: f32) -> [f64; OBS_D
 fn training_finds_the_known_best_mask_of_a_synthetic_task() {
     // The paper's optimiser settings (lr, clip, alpha, epochs, minibatches, gamma, lambda);
     // an effect per dimension of 0.3 against unit noise (and the other dimensions' draws).
-    let cfg = StarConfig { minibatches: 4, ..StarConfig::default() };
+    let cfg =
+        StarConfig { ppo: PpoHyper { minibatches: 4, ..StarConfig::default().ppo }, ..StarConfig::default() };
     let p = train_bandit(&cfg, 40, 0.3);
     for (k, pk) in p.iter().enumerate() {
         if BEST >> k & 1 == 1 {

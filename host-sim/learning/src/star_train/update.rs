@@ -18,7 +18,7 @@ use super::bernoulli::{entropy, log_prob, logit_gradients};
 use super::config::StarConfig;
 use super::model::{AdvModel, MASK_LEN, VALUE_HIDDEN};
 use super::rollout::StarRollout;
-use crate::onpolicy::{check_finite, minibatch_means, Passes};
+use crate::onpolicy::{check_finite, minibatch_means};
 use crate::ppo::adam::Adam;
 use crate::ppo::grad_clip::clip_global_norm;
 use crate::ppo::surrogate::clipped_surrogate;
@@ -85,7 +85,7 @@ pub fn chunk_grad(
         if ro.active[i] {
             let (logits, probs) = star.mask_probs(&clean, &mut tr);
             let ratio = (log_prob(&logits, ro.masks[i], t) - ro.log_probs[i]).exp();
-            let (sl, d_ratio) = clipped_surrogate(ratio, tg.advantages[i], cfg.clip);
+            let (sl, d_ratio) = clipped_surrogate(ratio, tg.advantages[i], cfg.ppo.clip);
             let h = entropy(&logits, &probs, t);
             let (g_lp, g_h) = logit_gradients(&logits, &probs, ro.masks[i], t);
             let dz: [f32; OBS_DIM] =
@@ -160,8 +160,7 @@ pub fn update(
         ("active flags", ro.active.len()),
         ("values", ro.values.len()),
     ];
-    let passes =
-        Passes { samples: ro.states.len(), envs: ro.envs, epochs: cfg.epochs, minibatches: cfg.minibatches };
+    let passes = cfg.ppo.passes(ro.states.len(), ro.envs);
     let m = minibatch_means(passes, &lengths, |range| minibatch_step(cfg, model, adam, ro, tg, range))?;
     check_finite(model.flat())?;
     Ok(StarUpdateStats { surrogate: m[0], entropy: m[1], value_loss: m[2], mask_grad_norm: m[3] })
