@@ -7,7 +7,7 @@ use firmware::obs::OBS_DIM;
 use firmware::pod::F32Pod;
 use firmware::rng::FirmwareRng;
 
-use crate::ppo::orthogonal::{init_dense, GAIN};
+use crate::ppo::orthogonal::init_mlp;
 use crate::star_train::model::{ValueNet, VALUE_HIDDEN};
 use plant::params::Params;
 
@@ -20,6 +20,8 @@ pub const OUTPUT_GAIN: f64 = 0.01;
 pub struct HeadModel<const D: usize> {
     flat: Vec<f32>,
 }
+
+crate::flat_params!(HeadModel<D>, const D);
 
 /// Mutable views of the three parts.
 pub struct HeadPartsMut<'a, const D: usize> {
@@ -39,45 +41,16 @@ impl<const D: usize> HeadModel<D> {
     /// Number of parameters.
     pub const LEN: usize = Self::POLICY_LEN + <ValueNet as F32Pod>::LEN;
 
-    /// All zeros (a gradient accumulator).
-    pub fn zeroed() -> Self {
-        Self { flat: vec![0.0; Self::LEN] }
-    }
-
-    /// From a flat vector of exactly [`HeadModel::LEN`] values.
-    pub fn from_flat(flat: Vec<f32>) -> Option<Self> {
-        (flat.len() == Self::LEN).then_some(Self { flat })
-    }
-
     /// Orthogonal init (gain sqrt 2; both output layers [`OUTPUT_GAIN`]), std `init_std`,
     /// head first, from one seeded RNG.
     pub fn init(seed: u64, init_std: f32) -> Self {
         let mut rng = FirmwareRng::seed_from_u64(seed ^ 0x4144_5648_4541_4400 ^ D as u64);
         let mut m = Self::zeroed();
         let p = m.parts_mut();
-        init_dense(&mut p.head.input, GAIN, &mut rng);
-        p.head.hidden.iter_mut().for_each(|l| init_dense(l, GAIN, &mut rng));
-        init_dense(&mut p.head.output, OUTPUT_GAIN, &mut rng);
+        init_mlp(p.head, OUTPUT_GAIN, &mut rng);
         p.std.fill(init_std);
-        init_dense(&mut p.value.input, GAIN, &mut rng);
-        p.value.hidden.iter_mut().for_each(|l| init_dense(l, GAIN, &mut rng));
-        init_dense(&mut p.value.output, OUTPUT_GAIN, &mut rng);
+        init_mlp(p.value, OUTPUT_GAIN, &mut rng);
         m
-    }
-
-    /// The flat values.
-    pub fn flat(&self) -> &[f32] {
-        &self.flat
-    }
-
-    /// The flat values, mutably.
-    pub fn flat_mut(&mut self) -> &mut [f32] {
-        &mut self.flat
-    }
-
-    /// `self += other`, element by element in index order.
-    pub fn add(&mut self, other: &Self) {
-        self.flat.iter_mut().zip(&other.flat).for_each(|(a, b)| *a += *b);
     }
 
     /// The head network.

@@ -14,8 +14,9 @@ use super::kind::{AdversaryKind, HeadDriver, OptimalDriver, PaAdDriver};
 use super::model::HeadModel;
 use super::rollout::AdvRollout;
 use super::trainer::{run_iteration, AdvTrainState};
-use super::update::{update, AdvTargets};
+use super::update::update;
 use crate::onpolicy::PpoHyper;
+use crate::onpolicy::Targets;
 use crate::ppo::adam::Adam;
 use crate::ppo::gaussian::log_prob;
 use crate::star_train::rollout::Setup;
@@ -75,7 +76,7 @@ fn gradient_matches_finite_differences_of_the_loss() {
     // A larger output layer than at init, so the mean moves with the weights.
     model.parts_mut().head.output.w.iter_mut().flatten().for_each(|w| *w *= 60.0);
     let (ro, adv, ret) = synthetic(&model, 10, 3);
-    let tg = AdvTargets { advantages: &adv, returns: &ret };
+    let tg = Targets { advantages: &adv, returns: &ret };
     let g = super::update::gradient_for_tests(&cfg, &model, &ro, &tg);
     let (h_len, p_len) = (HeadModel::<D>::HEAD_LEN, HeadModel::<D>::POLICY_LEN);
     let picks = [
@@ -112,7 +113,7 @@ fn updates_on_a_fixed_advantage_raise_the_log_prob_of_good_actions() {
     let mut adam = Adam::new(HeadModel::<D>::LEN);
     for _ in 0..5 {
         ro.log_probs = log_probs(&model, &ro);
-        update(&cfg, &mut model, &mut adam, &ro, &AdvTargets { advantages: &adv, returns: &ret }).unwrap();
+        update(&cfg, &mut model, &mut adam, &ro, &Targets { advantages: &adv, returns: &ret }).unwrap();
     }
     let after = log_probs(&model, &ro);
     let change = |parity: usize| -> f64 {

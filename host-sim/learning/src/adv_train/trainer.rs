@@ -6,9 +6,10 @@ use super::config::AdvConfig;
 use super::kind::HeadDriver;
 use super::model::HeadModel;
 use super::rollout::{collect, AdvRollout, EnvSlot};
-use super::update::{update, AdvTargets, AdvUpdateStats};
+use super::update::{update, AdvUpdateStats};
 use crate::onpolicy::attacker::{AttackModel, AttackerState, Setup};
 use crate::onpolicy::mean;
+use crate::onpolicy::Targets;
 use crate::ppo::PpoError;
 
 /// One iteration's figures (one row of the learning curve).
@@ -77,7 +78,7 @@ pub fn run_iteration<const D: usize, K: HeadDriver<D>>(
         envs,
         |cfg, model, slots| collect::<D, K>(cfg, setup, model, slots),
         |cfg, model, adam, ro, (advantages, returns)| {
-            update(cfg, model, adam, ro, &AdvTargets { advantages, returns })
+            update(cfg, model, adam, ro, &Targets { advantages, returns })
         },
     )?;
     let n = ro.rewards.len();

@@ -16,7 +16,7 @@ use firmware::obs::OBS_DIM;
 use super::config::AdvConfig;
 use super::model::HeadModel;
 use super::rollout::AdvRollout;
-use crate::onpolicy::{check_finite, minibatch_means};
+use crate::onpolicy::{check_finite, minibatch_means, Targets};
 use crate::ppo::adam::Adam;
 use crate::ppo::gaussian::{log_prob, log_prob_grad};
 use crate::ppo::grad_clip::clip_global_norm;
@@ -38,14 +38,6 @@ pub struct AdvUpdateStats {
     pub grad_norm: f32,
 }
 
-/// Normalised advantages and returns of the rollout.
-pub struct AdvTargets<'a> {
-    /// Normalised advantages.
-    pub advantages: &'a [f32],
-    /// Returns `A + V` (before normalisation of `A`).
-    pub returns: &'a [f32],
-}
-
 struct ChunkSum<const D: usize> {
     grad: HeadModel<D>,
     surrogate: f64,
@@ -56,7 +48,7 @@ fn chunk_grad<const D: usize>(
     cfg: &AdvConfig,
     model: &HeadModel<D>,
     ro: &AdvRollout<D>,
-    tg: &AdvTargets<'_>,
+    tg: &Targets<'_>,
     range: std::ops::Range<usize>,
     n: usize,
 ) -> ChunkSum<D> {
@@ -98,7 +90,7 @@ fn gradient<const D: usize>(
     cfg: &AdvConfig,
     model: &HeadModel<D>,
     ro: &AdvRollout<D>,
-    tg: &AdvTargets<'_>,
+    tg: &Targets<'_>,
     range: std::ops::Range<usize>,
 ) -> (HeadModel<D>, f64, f64) {
     let n = range.len();
@@ -122,7 +114,7 @@ pub(crate) fn gradient_for_tests<const D: usize>(
     cfg: &AdvConfig,
     model: &HeadModel<D>,
     ro: &AdvRollout<D>,
-    tg: &AdvTargets<'_>,
+    tg: &Targets<'_>,
 ) -> HeadModel<D> {
     gradient(cfg, model, ro, tg, 0..ro.states.len()).0
 }
@@ -134,7 +126,7 @@ fn minibatch_step<const D: usize>(
     model: &mut HeadModel<D>,
     adam: &mut Adam,
     ro: &AdvRollout<D>,
-    tg: &AdvTargets<'_>,
+    tg: &Targets<'_>,
     range: std::ops::Range<usize>,
 ) -> Result<[f32; 3], PpoError> {
     let n = range.len();
@@ -156,7 +148,7 @@ pub fn update<const D: usize>(
     model: &mut HeadModel<D>,
     adam: &mut Adam,
     ro: &AdvRollout<D>,
-    tg: &AdvTargets<'_>,
+    tg: &Targets<'_>,
 ) -> Result<AdvUpdateStats, PpoError> {
     let lengths = [
         ("advantages", tg.advantages.len()),

@@ -59,6 +59,14 @@ pub fn with_streams<S: EnvStream, R>(
     collected
 }
 
+/// What an update fits, one value per sample of the rollout.
+pub struct Targets<'a> {
+    /// Normalised advantages.
+    pub advantages: &'a [f32],
+    /// Returns `A + V` (before normalisation of `A`).
+    pub returns: &'a [f32],
+}
+
 /// GAE advantages and returns of a rollout.
 pub fn gae_targets<T: Trajectory>(params: GaeParams, rollout: &T) -> Result<(Vec<f32>, Vec<f32>), PpoError> {
     targets(params, &rollout.gae_input())
@@ -204,6 +212,42 @@ macro_rules! trajectory {
                     dones: &self.dones,
                     last_values: &self.last_values,
                 }
+            }
+        }
+    };
+}
+
+/// Implements the flat-parameter methods of a model that is one `flat: Vec<f32>` of
+/// exactly `Self::LEN` values (parameters or their gradients, same layout): `zeroed`,
+/// `from_flat` (`None` for a wrong length), `flat`, `flat_mut` and `add` (element by
+/// element, in index order, so sums are the same for any thread count).
+#[macro_export]
+macro_rules! flat_params {
+    ($model:ty $(, const $d:ident)?) => {
+        impl$(<const $d: usize>)? $model {
+            /// All zeros (a gradient accumulator).
+            pub fn zeroed() -> Self {
+                Self { flat: vec![0.0; Self::LEN] }
+            }
+
+            /// From a flat vector of exactly `LEN` values.
+            pub fn from_flat(flat: Vec<f32>) -> Option<Self> {
+                (flat.len() == Self::LEN).then_some(Self { flat })
+            }
+
+            /// The flat values.
+            pub fn flat(&self) -> &[f32] {
+                &self.flat
+            }
+
+            /// The flat values, mutably.
+            pub fn flat_mut(&mut self) -> &mut [f32] {
+                &mut self.flat
+            }
+
+            /// `self += other`, element by element in index order.
+            pub fn add(&mut self, other: &Self) {
+                self.flat.iter_mut().zip(&other.flat).for_each(|(a, b)| *a += *b);
             }
         }
     };

@@ -7,7 +7,7 @@ use firmware::pod::F32Pod;
 use firmware::policy::VictimNet;
 use firmware::rng::FirmwareRng;
 
-use super::orthogonal::{init_dense, GAIN};
+use super::orthogonal::{init_mlp, GAIN};
 
 /// The critic: 34 -> 128 -> 128 -> 1, LeakyReLU (raisimGymTorch `value_net [128, 128]`).
 pub type CriticNet = Mlp<OBS_DIM, 128, 1, 1>;
@@ -21,6 +21,8 @@ const CRITIC_LEN: usize = <CriticNet as F32Pod>::LEN;
 pub struct ActorCritic {
     flat: Vec<f32>,
 }
+
+crate::flat_params!(ActorCritic);
 
 /// Mutable views of the three parts.
 pub struct PartsMut<'a> {
@@ -36,54 +38,21 @@ impl ActorCritic {
     /// Number of parameters.
     pub const LEN: usize = ACTOR_LEN + STD_LEN + CRITIC_LEN;
 
-    /// All zeros (a gradient accumulator).
-    pub fn zeroed() -> Self {
-        Self { flat: vec![0.0; Self::LEN] }
-    }
-
-    /// From a flat vector of exactly [`ActorCritic::LEN`] values.
-    pub fn from_flat(flat: Vec<f32>) -> Option<Self> {
-        (flat.len() == Self::LEN).then_some(Self { flat })
-    }
-
     /// raisimGymTorch's init: orthogonal weights (gain sqrt 2, every layer, output included),
     /// PyTorch default biases, std `init_std`; actor first, then critic, from one seeded RNG.
     pub fn init(seed: u64, init_std: f32) -> Self {
         let mut rng = FirmwareRng::seed_from_u64(seed);
         let mut m = Self::zeroed();
         let p = m.parts_mut();
-        init_dense(&mut p.actor.input, GAIN, &mut rng);
-        for l in p.actor.hidden.iter_mut() {
-            init_dense(l, GAIN, &mut rng);
-        }
-        init_dense(&mut p.actor.output, GAIN, &mut rng);
+        init_mlp(p.actor, GAIN, &mut rng);
         p.std.fill(init_std);
-        init_dense(&mut p.critic.input, GAIN, &mut rng);
-        for l in p.critic.hidden.iter_mut() {
-            init_dense(l, GAIN, &mut rng);
-        }
-        init_dense(&mut p.critic.output, GAIN, &mut rng);
+        init_mlp(p.critic, GAIN, &mut rng);
         m
-    }
-
-    /// The flat values.
-    pub fn flat(&self) -> &[f32] {
-        &self.flat
-    }
-
-    /// The flat values, mutably.
-    pub fn flat_mut(&mut self) -> &mut [f32] {
-        &mut self.flat
     }
 
     /// Sets every value to 0.
     pub fn clear(&mut self) {
         self.flat.fill(0.0);
-    }
-
-    /// `self += other`, element by element in index order.
-    pub fn add(&mut self, other: &Self) {
-        self.flat.iter_mut().zip(&other.flat).for_each(|(a, b)| *a += *b);
     }
 
     /// The policy network.

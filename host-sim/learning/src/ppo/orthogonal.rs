@@ -47,6 +47,18 @@ pub fn orthogonal(rows: usize, cols: usize, gain: f64, rng: &mut FirmwareRng) ->
     out
 }
 
+/// Inits an MLP's layers in order with [`init_dense`]: input and hidden layers at gain
+/// [`GAIN`], the output layer at `output_gain`, all drawn from `rng`.
+pub fn init_mlp<const I: usize, const H: usize, const O: usize, const M: usize>(
+    net: &mut firmware::mlp::Mlp<I, H, O, M>,
+    output_gain: f64,
+    rng: &mut FirmwareRng,
+) {
+    init_dense(&mut net.input, GAIN, rng);
+    net.hidden.iter_mut().for_each(|l| init_dense(l, GAIN, rng));
+    init_dense(&mut net.output, output_gain, rng);
+}
+
 /// Initialises a dense layer: orthogonal weights with `gain`, biases `U(+-1/sqrt(I))`.
 pub fn init_dense<const I: usize, const O: usize>(layer: &mut Dense<I, O>, gain: f64, rng: &mut FirmwareRng) {
     let w = orthogonal(O, I, gain, rng);

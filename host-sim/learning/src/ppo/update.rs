@@ -39,15 +39,7 @@ pub struct UpdateStats {
     pub grad_norm: f32,
 }
 
-pub use crate::onpolicy::minibatch_ranges;
-
-/// Advantages (normalised) and returns of the rollout.
-pub struct Targets<'a> {
-    /// Normalised advantages.
-    pub advantages: &'a [f32],
-    /// Returns `A + V` (before normalisation of `A`).
-    pub returns: &'a [f32],
-}
+pub use crate::onpolicy::{minibatch_ranges, Targets};
 
 struct ChunkSum {
     grad: ActorCritic,

@@ -8,7 +8,7 @@ use firmware::obs::OBS_DIM;
 use firmware::pod::F32Pod;
 use firmware::rng::FirmwareRng;
 
-use crate::ppo::orthogonal::{init_dense, GAIN};
+use crate::ppo::orthogonal::init_mlp;
 use plant::params::Params;
 
 /// Width of the value function's hidden layers.
@@ -30,6 +30,8 @@ pub struct AdvModel {
     flat: Vec<f32>,
 }
 
+crate::flat_params!(AdvModel);
+
 /// Mutable views of the two parts.
 pub struct AdvPartsMut<'a> {
     /// The mask network.
@@ -42,16 +44,6 @@ impl AdvModel {
     /// Number of parameters.
     pub const LEN: usize = MASK_LEN + VALUE_LEN;
 
-    /// All zeros (a gradient accumulator).
-    pub fn zeroed() -> Self {
-        Self { flat: vec![0.0; Self::LEN] }
-    }
-
-    /// From a flat vector of exactly [`AdvModel::LEN`] values.
-    pub fn from_flat(flat: Vec<f32>) -> Option<Self> {
-        (flat.len() == Self::LEN).then_some(Self { flat })
-    }
-
     /// Orthogonal init (gain sqrt 2; both output layers [`MASK_OUTPUT_GAIN`], so the first
     /// masks are near Bernoulli(0.5) and `V` starts near 0), mask network first, from one
     /// seeded RNG.
@@ -59,28 +51,9 @@ impl AdvModel {
         let mut rng = FirmwareRng::seed_from_u64(seed ^ 0x5354_4152_4d41_534b);
         let mut m = Self::zeroed();
         let p = m.parts_mut();
-        init_dense(&mut p.mask.input, GAIN, &mut rng);
-        p.mask.hidden.iter_mut().for_each(|l| init_dense(l, GAIN, &mut rng));
-        init_dense(&mut p.mask.output, MASK_OUTPUT_GAIN, &mut rng);
-        init_dense(&mut p.value.input, GAIN, &mut rng);
-        p.value.hidden.iter_mut().for_each(|l| init_dense(l, GAIN, &mut rng));
-        init_dense(&mut p.value.output, MASK_OUTPUT_GAIN, &mut rng);
+        init_mlp(p.mask, MASK_OUTPUT_GAIN, &mut rng);
+        init_mlp(p.value, MASK_OUTPUT_GAIN, &mut rng);
         m
-    }
-
-    /// The flat values.
-    pub fn flat(&self) -> &[f32] {
-        &self.flat
-    }
-
-    /// The flat values, mutably.
-    pub fn flat_mut(&mut self) -> &mut [f32] {
-        &mut self.flat
-    }
-
-    /// `self += other`, element by element in index order.
-    pub fn add(&mut self, other: &Self) {
-        self.flat.iter_mut().zip(&other.flat).for_each(|(a, b)| *a += *b);
     }
 
     /// The mask network.

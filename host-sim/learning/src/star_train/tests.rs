@@ -14,8 +14,9 @@ use super::config::StarConfig;
 use super::model::{AdvModel, MASK_LEN};
 use super::rollout::{Setup, StarRollout};
 use super::trainer::{run_iteration, victim_digest, StarTrainState};
-use super::update::{chunk_grad, update, StarTargets};
+use super::update::{chunk_grad, update};
 use crate::onpolicy::PpoHyper;
+use crate::onpolicy::Targets;
 use crate::ppo::adam::Adam;
 use plant::robot_config::RobotConfig;
 
@@ -76,7 +77,7 @@ fn gradient_matches_finite_differences_of_the_loss() {
     // A larger output layer than at init, so that p is away from 0.5 and ratios move.
     model.parts_mut().mask.output.w.iter_mut().flatten().for_each(|w| *w *= 60.0);
     let (ro, adv, ret) = synthetic(&cfg, &model, 10, 3);
-    let tg = StarTargets { advantages: &adv, returns: &ret };
+    let tg = Targets { advantages: &adv, returns: &ret };
     let body = model.mask_body();
     let star = Star::new(body.get(), cfg.star_params()).unwrap();
     let g = chunk_grad(&cfg, &model, &star, &ro, &tg, 0..10, 10).grad;
@@ -115,7 +116,7 @@ fn updates_on_a_fixed_advantage_raise_the_log_prob_of_good_masks() {
     let mut adam = Adam::new(AdvModel::LEN);
     for _ in 0..5 {
         ro.log_probs = dist(&cfg, &model, &ro).iter().map(|d| d.0).collect();
-        let tg = StarTargets { advantages: &adv, returns: &ret };
+        let tg = Targets { advantages: &adv, returns: &ret };
         update(&cfg, &mut model, &mut adam, &ro, &tg).unwrap();
     }
     let after = dist(&cfg, &model, &ro);
@@ -142,7 +143,7 @@ fn the_entropy_term_alone_makes_masks_more_decisive() {
     let h0 = mean_h(&model);
     let mut adam = Adam::new(AdvModel::LEN);
     for _ in 0..5 {
-        let tg = StarTargets { advantages: &adv, returns: &ret };
+        let tg = Targets { advantages: &adv, returns: &ret };
         update(&cfg, &mut model, &mut adam, &ro, &tg).unwrap();
     }
     assert!(mean_h(&model) < h0 - 0.01, "entropy {} -> {}", h0, mean_h(&model));
@@ -262,7 +263,7 @@ fn train_bandit(cfg: &StarConfig, iterations: usize, effect: f32) -> [f64; OBS_D
             last_values: &ro.last_values,
         };
         let (adv, ret) = crate::ppo::gae::targets(cfg.gae(), &input).unwrap();
-        update(cfg, &mut model, &mut adam, &ro, &StarTargets { advantages: &adv, returns: &ret }).unwrap();
+        update(cfg, &mut model, &mut adam, &ro, &Targets { advantages: &adv, returns: &ret }).unwrap();
     }
     let body = model.mask_body();
     let star = Star::new(body.get(), cfg.star_params()).unwrap();

@@ -6,9 +6,10 @@
 use super::config::StarConfig;
 use super::model::AdvModel;
 use super::rollout::{collect, EnvSlot, Setup, StarRollout};
-use super::update::{update, StarTargets, StarUpdateStats};
+use super::update::{update, StarUpdateStats};
 use crate::onpolicy::attacker::{AttackModel, AttackerState};
 use crate::onpolicy::mean;
+use crate::onpolicy::Targets;
 use crate::ppo::PpoError;
 
 /// One iteration's figures (one row of the learning curve).
@@ -78,7 +79,7 @@ pub fn run_iteration(
         envs,
         |cfg, model, slots| collect(cfg, setup, model, slots),
         |cfg, model, adam, ro, (advantages, returns)| {
-            update(cfg, model, adam, ro, &StarTargets { advantages, returns })
+            update(cfg, model, adam, ro, &Targets { advantages, returns })
         },
     )?;
     let n = ro.rewards.len();

@@ -18,7 +18,7 @@ use super::bernoulli::{entropy, log_prob, logit_gradients};
 use super::config::StarConfig;
 use super::model::{AdvModel, MASK_LEN, VALUE_HIDDEN};
 use super::rollout::StarRollout;
-use crate::onpolicy::{check_finite, minibatch_means};
+use crate::onpolicy::{check_finite, minibatch_means, Targets};
 use crate::ppo::adam::Adam;
 use crate::ppo::grad_clip::clip_global_norm;
 use crate::ppo::surrogate::clipped_surrogate;
@@ -38,14 +38,6 @@ pub struct StarUpdateStats {
     pub value_loss: f32,
     /// Mean mask-network gradient norm before clipping.
     pub mask_grad_norm: f32,
-}
-
-/// Normalised advantages and returns of the rollout.
-pub struct StarTargets<'a> {
-    /// Normalised advantages.
-    pub advantages: &'a [f32],
-    /// Returns `A + V` (before normalisation of `A`).
-    pub returns: &'a [f32],
 }
 
 /// A chunk's gradient and loss sums.
@@ -68,7 +60,7 @@ pub fn chunk_grad(
     model: &AdvModel,
     star: &Star<'_>,
     ro: &StarRollout,
-    tg: &StarTargets<'_>,
+    tg: &Targets<'_>,
     range: std::ops::Range<usize>,
     n: usize,
 ) -> ChunkSum {
@@ -112,7 +104,7 @@ fn minibatch_step(
     model: &mut AdvModel,
     adam: &mut Adam,
     ro: &StarRollout,
-    tg: &StarTargets<'_>,
+    tg: &Targets<'_>,
     range: std::ops::Range<usize>,
 ) -> Result<[f32; 4], PpoError> {
     let n = range.len();
@@ -150,7 +142,7 @@ pub fn update(
     model: &mut AdvModel,
     adam: &mut Adam,
     ro: &StarRollout,
-    tg: &StarTargets<'_>,
+    tg: &Targets<'_>,
 ) -> Result<StarUpdateStats, PpoError> {
     let lengths = [
         ("advantages", tg.advantages.len()),
