@@ -6,7 +6,7 @@
 pub use learning::{adv_train, ppo, star_train};
 pub use plant::{
     attack_nets, batch, bounds, budget, env, episode, image_io, json_f64, machine, obs_labels, out_lock,
-    params, provenance, robot_config, robots, sim, tasks, timing, trace_csv, victim, workspace,
+    params, provenance, robot_config, robots, sim, tasks, timing, toml_file, trace_csv, victim, workspace,
 };
 
 pub mod act;

@@ -25,6 +25,7 @@ pub mod robots;
 pub mod sim;
 pub mod tasks;
 pub mod timing;
+pub mod toml_file;
 pub mod trace_csv;
 pub mod victim;
 pub mod workspace;

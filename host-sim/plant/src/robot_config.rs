@@ -13,6 +13,7 @@ use firmware::attack::{BudgetSpec, BudgetUnit};
 use crate::env::sensors::{SensorModel, SensorNoise, MAX_LATENCY_TICKS};
 use crate::sim::actuator::{ActuatorModel, Actuators, DcMotor};
 use crate::sim::urdf::{JointKind, Urdf};
+pub use crate::toml_file::FileError;
 
 /// Number of actuated joints of a quadruped (3 per leg) and of legs: the firmware's.
 pub use firmware::obs::{NUM_JOINTS, NUM_LEGS};
@@ -63,32 +64,9 @@ pub struct RobotConfig {
 /// Why a `robot.toml` could not be used.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
-    /// The file could not be read.
-    #[error("{file}: cannot read: {source}")]
-    Read {
-        /// The file.
-        file: PathBuf,
-        /// The I/O error.
-        source: std::io::Error,
-    },
-    /// The TOML is malformed, a field is missing or has the wrong type (the message names it).
-    #[error("{file}: {message}")]
-    Toml {
-        /// The file.
-        file: PathBuf,
-        /// The parser's message (names the field and the line).
-        message: String,
-    },
-    /// A field has a value out of its allowed range.
-    #[error("{file}: field `{field}`: {problem}")]
-    Invalid {
-        /// The file.
-        file: PathBuf,
-        /// Dotted field path, e.g. `control.kp` or `joints[3]`.
-        field: String,
-        /// What is wrong with it.
-        problem: String,
-    },
+    /// The file cannot be read or parsed, or a field has a value out of its allowed range.
+    #[error(transparent)]
+    File(#[from] FileError),
     /// The URDF the configuration names could not be read.
     #[error("{file}: field `urdf`: {source}")]
     Urdf {
@@ -193,8 +171,8 @@ struct RawSensorsFile {
 /// `robot.toml` (`latency_ticks`, `[sensors.noise_std]`), for `--sensors FILE`.
 pub fn load_sensors(path: &Path) -> Result<SensorModel, ConfigError> {
     let text = crate::image_io::read_text(path)
-        .map_err(|source| ConfigError::Read { file: path.to_path_buf(), source })?;
-    let raw: RawSensorsFile = toml::from_str(&text).map_err(|e| ConfigError::Toml {
+        .map_err(|source| FileError::Read { file: path.to_path_buf(), source })?;
+    let raw: RawSensorsFile = toml::from_str(&text).map_err(|e| FileError::Toml {
         file: path.to_path_buf(),
         message: e.to_string().trim_end().to_string(),
     })?;
@@ -226,7 +204,7 @@ impl RobotConfig {
     /// it names (resolved relative to the file's directory).
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
         let text = crate::image_io::read_text(path)
-            .map_err(|source| ConfigError::Read { file: path.to_path_buf(), source })?;
+            .map_err(|source| FileError::Read { file: path.to_path_buf(), source })?;
         let config = Self::from_toml_str(&text, path)?;
         let urdf = Urdf::load(&config.urdf_path())
             .map_err(|source| ConfigError::Urdf { file: path.to_path_buf(), source })?;
@@ -237,7 +215,7 @@ impl RobotConfig {
     /// Parses and validates TOML text; `source` names the file in errors and is the base of
     /// the relative `urdf` path. Names are not checked against the URDF (see [`Self::load`]).
     pub fn from_toml_str(text: &str, source: &Path) -> Result<Self, ConfigError> {
-        let raw: RawConfig = toml::from_str(text).map_err(|e| ConfigError::Toml {
+        let raw: RawConfig = toml::from_str(text).map_err(|e| FileError::Toml {
             file: source.to_path_buf(),
             message: e.to_string().trim_end().to_string(),
         })?;
@@ -287,7 +265,7 @@ impl RobotConfig {
     }
 
     fn invalid(&self, field: String, problem: &str) -> ConfigError {
-        ConfigError::Invalid { file: self.source.clone(), field, problem: problem.to_string() }
+        FileError::Invalid { file: self.source.clone(), field, problem: problem.to_string() }.into()
     }
 }
 
@@ -382,7 +360,7 @@ impl Validator<'_> {
     }
 
     fn invalid(&self, field: &str, problem: String) -> ConfigError {
-        ConfigError::Invalid { file: self.file.to_path_buf(), field: field.to_string(), problem }
+        FileError::Invalid { file: self.file.to_path_buf(), field: field.to_string(), problem }.into()
     }
 
     /// `attack.eps` (in `[0, 100]`) and `attack.eps_unit` (default `raw`).

@@ -48,36 +48,8 @@ use firmware::attack::{AttackSpec, BudgetUnit, ParseAttackError};
 
 use crate::env::sensors::{SensorFault, MAX_LATENCY_TICKS};
 
-/// Why a spec cannot be used (exit code 2).
-#[derive(Debug, thiserror::Error)]
-pub enum SpecError {
-    /// The file could not be read.
-    #[error("{file}: cannot read: {source}")]
-    Read {
-        /// The spec file.
-        file: PathBuf,
-        /// The I/O error.
-        source: std::io::Error,
-    },
-    /// Malformed TOML, a missing field or one of the wrong type (the parser names it).
-    #[error("{file}: {message}")]
-    Toml {
-        /// The spec file.
-        file: PathBuf,
-        /// The parser's message.
-        message: String,
-    },
-    /// A field with an unusable value.
-    #[error("{file}: field `{field}`: {problem}")]
-    Invalid {
-        /// The spec file.
-        file: PathBuf,
-        /// Dotted path of the field.
-        field: String,
-        /// What is wrong with it.
-        problem: String,
-    },
-}
+/// Why a spec cannot be used (exit code 2): the file, and what is wrong with it.
+pub type SpecError = crate::toml_file::FileError;
 
 /// A validated spec.
 #[derive(Clone, Debug, PartialEq)]

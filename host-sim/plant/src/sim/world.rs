@@ -372,5 +372,6 @@ fn config_foot_bodies(config: &RobotConfig, model: &RobotModel) -> Result<[usize
 }
 
 fn invalid(config: &RobotConfig, field: String, problem: &str) -> ConfigError {
-    ConfigError::Invalid { file: config.source.clone(), field, problem: problem.to_string() }
+    crate::toml_file::FileError::Invalid { file: config.source.clone(), field, problem: problem.to_string() }
+        .into()
 }
