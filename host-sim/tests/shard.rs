@@ -366,7 +366,7 @@ fn plan_writes_a_slurm_array_a_local_runner_that_merges_and_an_indexed_job() {
     // Resume: with one partial gone, only it is listed and rescheduled.
     std::fs::remove_file(plan.join("partials/shard-2-of-3.json")).unwrap();
     let text = host_sim(&["plan", "--resume", plan.to_str().unwrap()]);
-    assert!(text.contains("1 of 3 shards missing: 2/3"), "{text}");
+    assert!(text.contains("1 of 3 shards missing: 2\n"), "{text}");
     let resume = std::fs::read_to_string(plan.join("resume.sbatch")).unwrap();
     assert!(resume.contains("#SBATCH --array=2\n"), "{resume}");
     let status = Command::new("bash").arg(plan.join("resume-local.sh")).status().unwrap();

@@ -416,7 +416,23 @@ pub struct Merged {
 
 /// Which shards of `count` are not among `present`.
 pub fn missing(count: u32, present: &[u32]) -> Vec<u32> {
+    let present: std::collections::BTreeSet<u32> = present.iter().copied().collect();
     (0..count).filter(|i| !present.contains(i)).collect()
+}
+
+/// Shard indices (ascending) as runs of consecutive ones, joined by `sep`: `0-3,5,7-9`, so
+/// that 100000 shards are `0-99999`, not a 590 KB line (Slurm's `--array` syntax; the local
+/// scripts expand each run with `seq`).
+pub fn ranges(shards: &[u32], sep: &str) -> String {
+    let mut runs: Vec<(u32, u32)> = Vec::new();
+    for &i in shards {
+        match runs.last_mut() {
+            Some((_, end)) if end.checked_add(1) == Some(i) => *end = i,
+            _ => runs.push((i, i)),
+        }
+    }
+    let run = |&(a, b): &(u32, u32)| if a == b { a.to_string() } else { format!("{a}-{b}") };
+    runs.iter().map(run).collect::<Vec<_>>().join(sep)
 }
 
 /// Checks that `partials` are one run's, all there once, and puts their records together.
@@ -467,7 +483,7 @@ pub fn merge(partials: &[(PathBuf, Partial)]) -> Result<Merged> {
             "{} of {} shards missing: {} (rerun them: host-sim plan --resume DIR)",
             absent.len(),
             first.shards,
-            absent.iter().map(u32::to_string).collect::<Vec<_>>().join(", ")
+            ranges(&absent, ",")
         );
     }
     let recorded: usize = partials.iter().map(|(_, p)| p.records.len()).sum();
@@ -510,6 +526,18 @@ pub fn merge(partials: &[(PathBuf, Partial)]) -> Result<Merged> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Issue 32's campaign, defect I: consecutive shards are one range in Slurm's `--array`
+    /// line, the local scripts' loop and the messages naming missing shards.
+    #[test]
+    fn runs_of_shards_are_written_as_ranges() {
+        assert_eq!(ranges(&[2], ","), "2");
+        assert_eq!(ranges(&[0, 1, 2, 3, 5, 7, 8, 9], ","), "0-3,5,7-9");
+        assert_eq!(ranges(&[1, 3], " "), "1 3");
+        let all: Vec<u32> = (0..MAX_SHARDS).collect();
+        assert_eq!(ranges(&all, ","), format!("0-{}", MAX_SHARDS - 1));
+        assert_eq!(missing(MAX_SHARDS, &all[1..]), vec![0]);
+    }
 
     #[test]
     fn shard_specs_parse_and_bad_ones_say_why() {

@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 
-use super::{read_partials, Shard};
+use super::read_partials;
 
 /// `host-sim plan` options.
 #[derive(clap::Args, Clone, Debug, PartialEq)]
@@ -96,27 +96,13 @@ fn merge_command(p: &PlanFile) -> String {
     format!("{} merge {}", quote(&p.host_sim.display().to_string()), quote(&p.partials.display().to_string()))
 }
 
-/// Slurm's `--array` list for `shards` (ascending): runs of consecutive indices as ranges,
-/// `0-3,5,7-9`, so that 100000 missing shards are `0-99999`, not a 590 KB line.
-fn array_spec(shards: &[u32]) -> String {
-    let mut runs: Vec<(u32, u32)> = Vec::new();
-    for &i in shards {
-        match runs.last_mut() {
-            Some((_, end)) if end.checked_add(1) == Some(i) => *end = i,
-            _ => runs.push((i, i)),
-        }
-    }
-    let run = |&(a, b): &(u32, u32)| if a == b { a.to_string() } else { format!("{a}-{b}") };
-    runs.iter().map(run).collect::<Vec<_>>().join(",")
-}
-
 /// The job-array script for `shards`.
 pub fn sbatch_script(p: &PlanFile, dir: &Path, shards: &[u32]) -> String {
     format!(
         "#!/bin/bash\n#SBATCH --job-name=host-sim-{name}\n#SBATCH --array={array}\n#SBATCH --cpus-per-task={threads}\n\
          #SBATCH --chdir={workdir}\n#SBATCH --output={logs}/shard-%a.log\nset -euo pipefail\nexec {cmd}\n",
         name = p.command.first().map_or("run", String::as_str),
-        array = array_spec(shards),
+        array = super::ranges(shards, ","),
         threads = p.threads,
         workdir = quote(&p.workdir.display().to_string()),
         logs = quote(&dir.join("logs").display().to_string()),
@@ -140,13 +126,13 @@ jid=$(sbatch --parsable \"${1:-shards.sbatch}\")\nsbatch --parsable --dependency
 fn local_script(p: &PlanFile, dir: &Path, shards: &[u32], jobs: u32) -> String {
     format!(
         "#!/bin/bash\n# The shards on this machine, {jobs} at a time, as a Slurm array runs them, then the merge.\n\
-         set -uo pipefail\ncd {workdir}\nmkdir -p {logs}\nrun_shard() {{ SLURM_ARRAY_TASK_ID=$1; {cmd} > {logs}/shard-$1.log 2>&1; }}\nstatus=0\nfor i in {list}; do\n  run_shard \"$i\" &\n  while [ \"$(jobs -rp | wc -l)\" -ge {jobs} ]; do wait -n || status=1; done\ndone\n\
+         set -uo pipefail\ncd {workdir}\nmkdir -p {logs}\nrun_shard() {{ SLURM_ARRAY_TASK_ID=$1; {cmd} > {logs}/shard-$1.log 2>&1; }}\nstatus=0\nfor r in {list}; do\n  for i in $(seq \"${{r%-*}}\" \"${{r#*-}}\"); do\n    run_shard \"$i\" &\n    while [ \"$(jobs -rp | wc -l)\" -ge {jobs} ]; do wait -n || status=1; done\n  done\ndone\n\
          while [ \"$(jobs -rp | wc -l)\" -gt 0 ]; do wait -n || status=1; done\n\
          [ \"$status\" = 0 ] || echo \"some shards failed (logs in {logs}); the merge names them\" >&2\n{merge}\n",
         workdir = quote(&p.workdir.display().to_string()),
         logs = quote(&dir.join("logs").display().to_string()),
         cmd = shard_command(p, "$SLURM_ARRAY_TASK_ID"),
-        list = shards.iter().map(u32::to_string).collect::<Vec<_>>().join(" "),
+        list = super::ranges(shards, " "),
         merge = merge_command(p),
     )
 }
@@ -342,30 +328,13 @@ fn resume(dir: &Path, check: CommandCheck) -> Result<(String, bool)> {
     }
     write(&dir.join("resume.sbatch"), &sbatch_script(&plan, dir, &missing), true)?;
     write(&dir.join("resume-local.sh"), &local_script(&plan, dir, &missing, 2), true)?;
-    let names: Vec<String> =
-        missing.iter().map(|i| Shard { index: *i, count: plan.shards }.to_string()).collect();
     let text = format!(
         "{} of {} shards missing: {}\nrerun them: {}/submit.sh resume.sbatch (Slurm) or {}/resume-local.sh\n",
         missing.len(),
         plan.shards,
-        names.join(", "),
+        super::ranges(&missing, ","),
         dir.display(),
         dir.display()
     );
     Ok((text, true))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// Issue 32's campaign, defect I: consecutive shards are one range in `--array`.
-    #[test]
-    fn the_array_line_writes_runs_of_shards_as_ranges() {
-        assert_eq!(array_spec(&[2]), "2");
-        assert_eq!(array_spec(&[0, 1, 2, 3, 5, 7, 8, 9]), "0-3,5,7-9");
-        assert_eq!(array_spec(&[1, 3]), "1,3");
-        let all: Vec<u32> = (0..super::super::MAX_SHARDS).collect();
-        assert_eq!(array_spec(&all), format!("0-{}", super::super::MAX_SHARDS - 1));
-    }
 }
