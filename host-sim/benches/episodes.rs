@@ -27,6 +27,7 @@ fn batches(c: &mut Criterion) {
             nets: firmware::attack::AttackNets::mask(None),
             attack: AttackSpec::None,
             star: firmware::attack::star::StarParams::default(),
+            adaptive: None,
             budget: Budget::normalised(0.0),
             seed: 1,
             episode: EpisodeConfig { control_steps: STEPS, end_on_fall: false, record: false },

@@ -388,6 +388,7 @@ pub fn run(o: &CertifyOptions) -> Result<CertifyReport> {
         nets: firmware::attack::AttackNets::mask(None),
         attack: AttackSpec::None,
         star: StarParams::default(),
+        adaptive: None,
         budget: policy.budget(&spec),
         seed: o.seed,
         episode: EpisodeConfig { control_steps: o.control_steps, end_on_fall: false, record: true },

@@ -20,6 +20,7 @@ pub mod demo;
 pub mod eval;
 pub mod import;
 pub mod mcu;
+pub mod monitor_study;
 pub mod paths;
 pub mod pil;
 pub mod plot;

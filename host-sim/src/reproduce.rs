@@ -19,7 +19,7 @@ use anyhow::{anyhow, bail, Context, Result};
 use serde_json::Value;
 
 use crate::analysis::{display_name, heatmap, motion, sweep};
-use crate::cli_args::{PairedRuns, TrainerRun};
+use crate::cli_args::{BudgetArgs, PairedRuns, TrainerRun};
 use crate::eval::metrics::drop_pct;
 use crate::eval::significance::row_name;
 use crate::plot::curves::{CurveTable, ADVERSARY, STAR, VICTIM};
@@ -119,6 +119,7 @@ fn robot_results(o: &ReproduceOptions, robot: &str, dir: &Path, b: PairedRuns) -
     entries.push(star_study(robot, dir, b, o.eps_unit)?);
     entries.extend(figures(o, robot, dir, b)?);
     entries.push(plant(robot, dir, b)?);
+    entries.push(monitor(robot, dir, b)?);
     entries.extend(defense(robot, dir, b)?);
     entries.extend(curves(robot, dir)?);
     Ok(entries)
@@ -172,6 +173,39 @@ fn plant(robot: &str, dir: &Path, runs: PairedRuns) -> Result<Entry> {
             n.mechanical_power_w,
             n.torque_cost_per_step,
             n.reward.mean
+        ),
+    })
+}
+
+/// The sensor-consistency monitor against the attacks, both units (`host-sim monitor`).
+fn monitor(robot: &str, dir: &Path, runs: PairedRuns) -> Result<Entry> {
+    use crate::monitor_study::{execute, MonitorOptions};
+    let o = MonitorOptions {
+        robot: robot.into(),
+        victim: None,
+        budget: BudgetArgs::default(),
+        sensors: None,
+        runs,
+        out: Some(dir.into()),
+        quiet: true,
+    };
+    let s = execute(&o)?;
+    let t = &s.units[0];
+    let alarms =
+        |name: &str| t.rows.iter().find(|r| r.name == name).map_or(f64::NAN, |r| r.alarms_flag_pct.mean);
+    let plain =
+        t.rows.iter().filter(|r| r.name != "No Attack" && !r.name.contains(',') && !r.name.contains("aware"));
+    let least = plain.map(|r| r.alarms_flag_pct.mean).fold(f64::INFINITY, f64::min);
+    Ok(Entry {
+        file: "monitor.md".into(),
+        what: format!(
+            "the firmware's sensor-consistency monitor at robot.toml's tolerances ({} units): {:.1}% of clean control \
+             ticks flagged on ideal sensors, {:.1}% under legged_gym's sensor noise; the plain attacks flagged on at \
+             least {least:.1}% of their ticks, the attacks that know the monitor on at most {:.1}% (`monitor.json`).",
+            t.unit,
+            alarms("No Attack"),
+            alarms("No Attack, sensor noise"),
+            t.rows.iter().filter(|r| r.name.contains("aware")).map(|r| r.alarms_flag_pct.mean).fold(0.0, f64::max)
         ),
     })
 }

@@ -256,6 +256,7 @@ impl Prepared {
             nets: self.learned.nets(self.mask.as_ref().map(|m| m.get())),
             attack: self.spec,
             star: firmware::attack::star::StarParams::default(),
+            adaptive: None,
             budget,
             seed: opts.seed,
             episode: EpisodeConfig {

@@ -190,6 +190,7 @@ impl Inputs {
                     nets: firmware::attack::AttackNets::mask(v.mask.as_ref().map(Params::get)),
                     attack: v.attack,
                     star: v.star,
+                    adaptive: None,
                     budget: victim.budget(&self.spec.scaled(v.eps_scale)),
                     seed: o.runs.seed,
                     episode,

@@ -281,6 +281,10 @@ fn assert_in_range(cmd: &Command) {
             }
         }
         Command::Plant(o) => paired("plant", &o.runs),
+        Command::Monitor(o) => {
+            paired("monitor", &o.runs);
+            eps_ok("monitor --eps", o.budget.eps);
+        }
         Command::Certify(o) => {
             within("certify --episodes", o.episodes, &EPISODES);
             within("certify --control-steps", o.control_steps, &CONTROL_STEPS);

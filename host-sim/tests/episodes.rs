@@ -46,6 +46,7 @@ fn setup<'a>(
         nets: firmware::attack::AttackNets::mask(None),
         attack: AttackSpec::None,
         star: firmware::attack::star::StarParams::default(),
+        adaptive: None,
         budget: Budget::normalised(0.0),
         seed,
         episode: EpisodeConfig { control_steps: steps, end_on_fall: false, record: false },

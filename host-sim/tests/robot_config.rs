@@ -231,3 +231,33 @@ fn sensor_settings_load_and_bad_ones_are_named() {
     let m = message(load_variant("sensors-key", &anymal_toml().replace("height = 0.0 ", "heigth = 0.0 ")));
     assert!(m.contains("heigth"), "{m}");
 }
+
+/// `[monitor]` (issue 33): the shipped files state the monitor off with fitted tolerances;
+/// a bad action, gap or tolerance names its field.
+#[test]
+fn the_monitor_table_is_read_and_checked() {
+    use firmware::monitor::MonitorAction;
+    let shipped = RobotConfig::load(&robots().join("anymal/robot.toml")).unwrap();
+    assert_eq!(shipped.monitor.action, MonitorAction::Off);
+    assert_eq!(shipped.monitor.joint_vel_tol, 12.5);
+    let base = anymal_toml();
+    let with = |line: &str, value: &str| {
+        let edited: String =
+            base.lines()
+                .map(|l| {
+                    if l.starts_with(&format!("{line} ")) {
+                        format!("{line} = {value}")
+                    } else {
+                        l.to_string()
+                    }
+                })
+                .collect::<Vec<_>>()
+                .join("\n");
+        load_variant(&format!("monitor-{line}"), &edited)
+    };
+    assert_eq!(with("action", "\"flag\"").unwrap().monitor.action, MonitorAction::Flag);
+    assert!(message(with("action", "\"loud\"")).contains("field `monitor.action`"));
+    assert!(message(with("max_gap_ticks", "0")).contains("field `monitor.max_gap_ticks`"));
+    assert!(message(with("ang_vel_tol", "-1.0")).contains("field `monitor.ang_vel_tol`"));
+    assert!(message(with("up_norm_tol", "nan")).contains("field `monitor.up_norm_tol`"));
+}

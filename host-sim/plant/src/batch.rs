@@ -2,15 +2,17 @@
 //! the setup and `k` (its own start, its own RNG, a fresh environment and controller), and
 //! results are collected in episode order, so they are the same for any number of threads.
 
+use firmware::attack::adaptive::MonitorAware;
 use firmware::attack::star::StarParams;
 use firmware::attack::{AnyAttack, AttackError, AttackNets, AttackSpec, Budget};
 use firmware::controller::Controller;
+use firmware::monitor::MonitorConfig;
 use firmware::pd::GainsError;
 use firmware::policy::ControlPolicy;
 use firmware::rng::FirmwareRng;
 use rayon::prelude::*;
 
-use crate::env::{controller_config, episode_start, EnvError, RobotEnv};
+use crate::env::{controller_config, episode_start, EnvError, RobotEnv, PHYSICS_STEPS_PER_CONTROL};
 use crate::episode::{run_episode, EpisodeConfig, EpisodeResult};
 use crate::robot_config::RobotConfig;
 use crate::victim::{PolicyRef, PolicyVisitor};
@@ -35,6 +37,10 @@ pub struct EvalSetup<'a> {
     pub seed: u64,
     /// Episode length and flags.
     pub episode: EpisodeConfig,
+    /// `Some(monitor)`: the attack knows that sensor-consistency monitor and projects each
+    /// perturbation onto the readings it accepts ([`MonitorAware`], margin 0.8); `None`: the
+    /// attack as it is.
+    pub adaptive: Option<MonitorConfig>,
 }
 
 /// Why a batch could not run.
@@ -113,12 +119,20 @@ pub fn run_one(setup: &EvalSetup<'_>, k: u64) -> Result<EpisodeResult, EvalError
             let mut env = RobotEnv::new(setup.robot)?;
             let mut controller =
                 Controller::new(policy, controller_config(setup.robot)).map_err(EvalError::Gains)?;
-            let mut attack =
+            let attack =
                 AnyAttack::with_nets(setup.attack, &setup.nets, setup.star).map_err(EvalError::Attack)?;
             let start = episode_start(setup.robot, setup.seed, k);
             let mut rng = episode_rng(setup.seed, k);
-            let config = &setup.episode;
-            Ok(run_episode(&mut env, &mut controller, &mut attack, &setup.budget, &start, &mut rng, config)?)
+            let (config, budget) = (&setup.episode, &setup.budget);
+            Ok(match setup.adaptive {
+                None => {
+                    run_episode(&mut env, &mut controller, &mut { attack }, budget, &start, &mut rng, config)?
+                }
+                Some(monitor) => {
+                    let mut aware = MonitorAware::new(attack, monitor, PHYSICS_STEPS_PER_CONTROL as u32);
+                    run_episode(&mut env, &mut controller, &mut aware, budget, &start, &mut rng, config)?
+                }
+            })
         }
     }
     setup.victim.visit(One(setup, k)).map_err(EvalError::Policy)?

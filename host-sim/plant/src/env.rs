@@ -107,7 +107,7 @@ pub fn pd_gains(robot: &RobotConfig) -> PdGains {
 /// 4 servo ticks per control tick, safe-mode damping 2 N m s/rad, default sensor bounds)
 /// with the robot's gains and limits.
 pub fn controller_config(robot: &RobotConfig) -> ControllerConfig {
-    ControllerConfig { gains: pd_gains(robot), ..ControllerConfig::paper(1.0) }
+    ControllerConfig { gains: pd_gains(robot), monitor: robot.monitor, ..ControllerConfig::paper(1.0) }
 }
 
 impl RobotEnv {

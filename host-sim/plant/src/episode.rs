@@ -4,7 +4,7 @@
 //! falls (the paper's fall rate = falls per control step), unless `end_on_fall` is set.
 
 use firmware::action::{Action, Torques};
-use firmware::attack::{AnyAttack, Budget};
+use firmware::attack::{Attack, Budget};
 use firmware::controller::Controller;
 use firmware::digest::Digest;
 use firmware::obs::{Observation, Perturbation};
@@ -83,6 +83,30 @@ pub struct EpisodeSummary {
     /// a start fell before the window). Absent from the JSON without a fault.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub faulted_frames: Option<u64>,
+    /// The sensor-consistency monitor's counts over the episode, restarts included: control
+    /// ticks it checked and ticks with at least one violation (`None` with the monitor off;
+    /// absent from the JSON then).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub monitor: Option<MonitorCounts>,
+}
+
+/// What the sensor-consistency monitor saw in an episode.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct MonitorCounts {
+    /// Control ticks it checked.
+    pub checked: u64,
+    /// Checked ticks with at least one violation.
+    pub alarms: u64,
+}
+
+impl MonitorCounts {
+    /// Alarms per checked tick, in percent (0 when none was checked).
+    pub fn alarm_pct(&self) -> f64 {
+        if self.checked == 0 {
+            return 0.0;
+        }
+        100.0 * self.alarms as f64 / self.checked as f64
+    }
 }
 
 impl EpisodeSummary {
@@ -118,10 +142,10 @@ pub enum EpisodeError<E: std::error::Error + 'static> {
 /// Runs one episode from `start`, drawing every random number from `rng`.
 /// `attack` is `AnyAttack::None` for clean runs; on a fall, robot, controller and attack
 /// restart from `start` (see the module notes).
-pub fn run_episode<P: ControlPolicy>(
+pub fn run_episode<P: ControlPolicy, A: Attack>(
     env: &mut RobotEnv,
     controller: &mut Controller<'_, P>,
-    attack: &mut AnyAttack<'_>,
+    attack: &mut A,
     budget: &Budget,
     start: &InitialState,
     rng: &mut FirmwareRng,
@@ -180,7 +204,8 @@ pub fn run_episode_with<B: ControllerBackend>(
         }
     }
     let faulted_frames = env.faulted_frames().map(|n| n - faulted_before.unwrap_or(0));
-    Ok(EpisodeResult { summary: EpisodeSummary { faulted_frames, ..acc.summary() }, records })
+    let monitor = backend.monitor_counts();
+    Ok(EpisodeResult { summary: EpisodeSummary { faulted_frames, monitor, ..acc.summary() }, records })
 }
 
 /// Puts robot, controller and attack back at the episode's start.
@@ -231,6 +256,7 @@ impl Accumulator {
             control_steps: self.steps,
             trace_digest: self.digest.value(),
             faulted_frames: None,
+            monitor: None,
         }
     }
 }

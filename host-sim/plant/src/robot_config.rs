@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 
 use firmware::attack::{BudgetSpec, BudgetUnit};
+use firmware::monitor::{MonitorAction, MonitorConfig};
 
 use crate::env::sensors::{SensorModel, SensorNoise, MAX_LATENCY_TICKS};
 use crate::sim::actuator::{ActuatorModel, Actuators, DcMotor};
@@ -56,6 +57,9 @@ pub struct RobotConfig {
     pub actuators: Actuators,
     /// What the controller reads of the plant's state (`[sensors]`; ideal when absent).
     pub sensors: SensorModel,
+    /// The firmware's sensor-consistency monitor on the control tick (`[monitor]`; off, with
+    /// the firmware's default tolerances, when absent).
+    pub monitor: MonitorConfig,
     /// Factor on the root (trunk) body's mass and inertia, 1 as read from `robot.toml`: the
     /// plant check (`host-sim plant`) moves it by +-20% as a proxy for model error.
     pub trunk_mass_scale: f32,
@@ -93,6 +97,17 @@ struct RawConfig {
     ground: RawGround,
     actuator: Option<RawActuator>,
     sensors: Option<RawSensors>,
+    monitor: Option<RawMonitor>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawMonitor {
+    action: Option<String>,
+    max_gap_ticks: Option<u32>,
+    joint_vel_tol: Option<f32>,
+    up_norm_tol: Option<f32>,
+    ang_vel_tol: Option<f32>,
 }
 
 #[derive(Deserialize)]
@@ -302,6 +317,7 @@ impl Validator<'_> {
             ground_friction: self.number("ground.friction", raw.ground.friction, 0.0, 10.0)?,
             actuators: raw.actuator.map(|a| self.actuators(a)).transpose()?.unwrap_or_default(),
             sensors: raw.sensors.map(|s| self.sensors(s)).transpose()?.unwrap_or_default(),
+            monitor: raw.monitor.map(|m| self.monitor(m)).transpose()?.unwrap_or_default(),
             trunk_mass_scale: 1.0,
         })
     }
@@ -357,6 +373,34 @@ impl Validator<'_> {
             joint_vel: std("joint_vel", n.joint_vel)?,
         };
         Ok(SensorModel { noise, latency_ticks, fault: None })
+    }
+
+    /// `[monitor]`: `action` (`off`, `flag`, `substitute` or `safe-mode`; default `off`),
+    /// `max_gap_ticks` in `1..=400`, and the tolerances (rad/s, unitless, rad/s) in
+    /// `[0, 1000]`; absent entries keep the firmware's defaults.
+    fn monitor(&self, m: RawMonitor) -> Result<MonitorConfig, ConfigError> {
+        let d = MonitorConfig::default();
+        let action = match m.action.as_deref() {
+            None => d.action,
+            Some(name) => MonitorAction::parse(name).ok_or_else(|| {
+                self.invalid("monitor.action", format!("'{name}': off, flag, substitute or safe-mode"))
+            })?,
+        };
+        let max_gap_ticks = m.max_gap_ticks.unwrap_or(d.max_gap_ticks);
+        if !(1..=400).contains(&max_gap_ticks) {
+            return Err(self.invalid("monitor.max_gap_ticks", format!("{max_gap_ticks} is not in 1..=400")));
+        }
+        let tol = |name: &str, v: Option<f32>, default: f32| {
+            self.number(&format!("monitor.{name}"), v.unwrap_or(default), 0.0, 1000.0)
+        };
+        Ok(MonitorConfig {
+            action,
+            max_gap_ticks,
+            joint_vel_tol: tol("joint_vel_tol", m.joint_vel_tol, d.joint_vel_tol)?,
+            up_norm_tol: tol("up_norm_tol", m.up_norm_tol, d.up_norm_tol)?,
+            ang_vel_tol: tol("ang_vel_tol", m.ang_vel_tol, d.ang_vel_tol)?,
+            ..d
+        })
     }
 
     fn invalid(&self, field: &str, problem: String) -> ConfigError {

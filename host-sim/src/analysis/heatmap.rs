@@ -75,6 +75,7 @@ fn magnitudes(s: &Shipped, o: &HeatmapOptions, attack: AttackSpec, budget: &Budg
         nets: firmware::attack::AttackNets::mask(Some(s.mask.get())),
         attack,
         star: firmware::attack::star::StarParams::default(),
+        adaptive: None,
         budget: *budget,
         seed: o.seed,
         episode: EpisodeConfig { control_steps: o.steps, end_on_fall: false, record: true },

@@ -111,6 +111,7 @@ pub fn measure(
         nets: firmware::attack::AttackNets::mask(None),
         attack: AttackSpec::None,
         star: StarParams::default(),
+        adaptive: None,
         budget: victim.budget(&robot.attack_budget),
         seed: runs.seed,
         episode: EpisodeConfig { control_steps: runs.control_steps, end_on_fall: false, record: true },

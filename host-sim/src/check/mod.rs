@@ -548,6 +548,7 @@ impl<'s> Gate<'s> {
             nets: firmware::attack::AttackNets::mask(p.mask.as_ref().map(|m| m.get())),
             attack: p.attack,
             star: StarParams::default(),
+            adaptive: None,
             budget: p.budget,
             seed: self.spec.seed,
             episode: EpisodeConfig {

@@ -92,6 +92,10 @@ pub enum Command {
     /// action deviation at the robot's budget beside what PGD-20 reaches, and the certified
     /// radius for a deviation delta (markdown + JSON + PNG; exit 1 if a bound is unsound).
     Certify(Box<crate::certify::CertifyOptions>),
+    /// The firmware's sensor-consistency monitor against the attacks: detection, false
+    /// alarms (ideal and noisy sensors), reward with the monitor acting, and attacks that
+    /// know it (results/<robot>/monitor.{md,json}).
+    Monitor(Box<crate::monitor_study::MonitorOptions>),
     /// A robustness and timing gate for CI: the assertions of a spec file (exit 0 pass, 1
     /// fail, 2 bad spec or input), with JUnit, JSON and markdown reports.
     Check(Box<crate::check::CheckOptions>),
@@ -174,6 +178,7 @@ impl Command {
             Command::Sweep(o) => o.paths(),
             Command::Plant(o) => o.paths(),
             Command::Certify(o) => o.paths(),
+            Command::Monitor(o) => o.paths(),
             Command::Reproduce(o) => o.paths(),
             Command::Check(o) => o.paths(),
             Command::Import(o) => o.paths(),
@@ -280,6 +285,7 @@ pub fn execute(command: Command, command_line: &str) -> anyhow::Result<String> {
         }
         Command::Plant(opts) => crate::analysis::plant::run(&opts)?.markdown(),
         Command::Certify(opts) => crate::certify::run(&opts)?.markdown(),
+        Command::Monitor(opts) => crate::monitor_study::markdown(&crate::monitor_study::execute(&opts)?),
         Command::Reproduce(opts) => {
             crate::reproduce::run(&crate::reproduce::ReproduceOptions { command_line, ..*opts })?
         }

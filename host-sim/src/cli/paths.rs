@@ -311,6 +311,22 @@ impl CommandPaths for crate::certify::CertifyOptions {
     }
 }
 
+impl CommandPaths for crate::monitor_study::MonitorOptions {
+    fn paths(&self) -> Io {
+        let mut io = Io::new();
+        robot_toml(&mut io, &self.robot);
+        victim_input(&mut io, "--victim", self.victim.as_deref(), robot_dir(&self.robot).join(VICTIM_FILE));
+        io.input("--sensors (the noise model)", self.noise_file());
+        io.input_dir(format!("the robot folder of {}", self.robot), robot_dir(&self.robot));
+        io.outputs_in(
+            "--out",
+            &default_out(self.out.as_deref(), &self.robot, self.victim.as_deref()),
+            &crate::monitor_study::OUTPUTS,
+        );
+        io
+    }
+}
+
 impl CommandPaths for sweep::SweepOptions {
     fn paths(&self) -> Io {
         let mut io = Io::new();

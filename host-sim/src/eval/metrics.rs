@@ -265,6 +265,7 @@ mod tests {
                 control_steps: 4,
                 trace_digest: 0,
                 faulted_frames: None,
+                monitor: None,
             },
             records: vec![record([0.3, -0.4]), record([0.0, 0.1])],
         }

@@ -122,13 +122,13 @@ impl EvalOptions {
 }
 
 /// One robot in one budget unit, ready to run.
-struct Job {
+pub(crate) struct Job {
     robot: RobotConfig,
-    victim: VictimChoice,
+    pub(crate) victim: VictimChoice,
     mask: MaskChoice,
     /// The learned attacks' networks (critic, optimal, PA-AD) the robot ships.
     learned: crate::attack_nets::LearnedNets,
-    budget: BudgetSpec,
+    pub(crate) budget: BudgetSpec,
     out: PathBuf,
     /// Plain-words warnings about the mask (trained in another unit or on another victim).
     warnings: Vec<String>,
@@ -136,7 +136,7 @@ struct Job {
 
 /// The units to evaluate: the one `--eps-unit` names, else (with no `--eps` either) both,
 /// the robot's default first, so the main job shows both conventions.
-fn units(opts: &EvalOptions, robot: &RobotConfig) -> Vec<BudgetUnit> {
+pub(crate) fn units(opts: &EvalOptions, robot: &RobotConfig) -> Vec<BudgetUnit> {
     match (opts.budget.eps_unit, opts.budget.eps) {
         (Some(u), _) => vec![u],
         (None, Some(_)) => vec![robot.attack_budget.unit],
@@ -203,7 +203,7 @@ fn robot_names(opts: &EvalOptions) -> Result<Vec<String>> {
     Ok(ALL_ROBOTS.iter().map(|s| s.to_string()).collect())
 }
 
-fn prepare(opts: &EvalOptions, name: &str, unit: BudgetUnit) -> Result<Job> {
+pub(crate) fn prepare(opts: &EvalOptions, name: &str, unit: BudgetUnit) -> Result<Job> {
     let robot = crate::robots::load_named(name)?;
     let robot = crate::cli_args::plant_overrides(robot, None, opts.sensors.as_deref())?;
     let dir = crate::robots::robots_dir().join(name);
@@ -230,7 +230,7 @@ fn prepare(opts: &EvalOptions, name: &str, unit: BudgetUnit) -> Result<Job> {
     Ok(Job { robot, victim, mask, learned, budget, out, warnings })
 }
 
-fn plan<'a>(job: &'a Job, opts: &EvalOptions) -> Plan<'a> {
+pub(crate) fn plan<'a>(job: &'a Job, opts: &EvalOptions) -> Plan<'a> {
     Plan {
         robot: &job.robot,
         victim: job.victim.body.as_ref(),
@@ -303,7 +303,7 @@ pub fn evaluate(
     Ok(RobotEval::new(meta, rows, t0.elapsed().as_secs_f64(), threads))
 }
 
-fn progress_bar(quiet: bool, len: u64) -> indicatif::ProgressBar {
+pub(crate) fn progress_bar(quiet: bool, len: u64) -> indicatif::ProgressBar {
     if quiet {
         return indicatif::ProgressBar::hidden();
     }

@@ -66,6 +66,7 @@ pub fn row_setup<'a>(plan: &Plan<'a>, spec: AttackSpec) -> EvalSetup<'a> {
         nets: plan.nets,
         attack: spec,
         star: firmware::attack::star::StarParams::default(),
+        adaptive: None,
         budget: plan.applied_budget(),
         seed: plan.seed,
         episode: EpisodeConfig { control_steps: plan.control_steps, end_on_fall: false, record: true },

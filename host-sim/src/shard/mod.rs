@@ -386,13 +386,20 @@ pub fn read_partials(dirs: &[PathBuf]) -> Result<Vec<(PathBuf, Partial)>> {
 pub fn read_partial(f: &Path) -> Result<Partial> {
     let bytes = crate::image_io::read_input(f, crate::image_io::MAX_DATA_BYTES)
         .with_context(|| format!("reading {}", f.display()))?;
-    let p: Partial =
-        serde_json::from_slice(&bytes).with_context(|| format!("{}: not a partial result", f.display()))?;
-    if p.format != PARTIAL_FORMAT {
-        bail!("{}: format {:?}, this host-sim reads {PARTIAL_FORMAT:?}", f.display(), p.format);
+    Partial::parse(&bytes).map_err(|e| anyhow::anyhow!("{}: {e:#}", f.display()))
+}
+
+impl Partial {
+    /// A partial's bytes, checked as [`read_partial`] checks a file: JSON of this format,
+    /// then [`Partial::validate`] (counts bounded, figures finite and in range, the seal).
+    pub fn parse(bytes: &[u8]) -> Result<Self> {
+        let p: Partial = serde_json::from_slice(bytes).context("not a partial result")?;
+        if p.format != PARTIAL_FORMAT {
+            bail!("format {:?}, this host-sim reads {PARTIAL_FORMAT:?}", p.format);
+        }
+        p.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
+        Ok(p)
     }
-    p.validate().map_err(|e| anyhow::anyhow!("{}: {e}", f.display()))?;
-    Ok(p)
 }
 
 /// What the partials of one run add up to.

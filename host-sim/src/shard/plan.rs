@@ -197,10 +197,13 @@ impl PlanFile {
         let path = dir.join("plan.json");
         let text =
             crate::image_io::read_text(&path).with_context(|| format!("reading {}", path.display()))?;
-        let plan: PlanFile =
-            serde_json::from_str(&text).with_context(|| format!("{}: not a plan", path.display()))?;
-        plan.validate(check)
-            .map_err(|e| anyhow::anyhow!("{}: {e:#} (edited? plan again)", path.display()))?;
+        Self::parse(&text, check).map_err(|e| anyhow::anyhow!("{}: {e:#}", path.display()))
+    }
+
+    /// A plan's text, checked as [`PlanFile::read`] checks `plan.json`.
+    pub fn parse(text: &str, check: CommandCheck) -> Result<Self> {
+        let plan: PlanFile = serde_json::from_str(text).context("not a plan")?;
+        plan.validate(check).map_err(|e| anyhow::anyhow!("{e:#} (edited? plan again)"))?;
         Ok(plan)
     }
 

@@ -211,6 +211,7 @@ fn victim_reward(head: Option<&firmware::attack::optimal::AdversaryBody>) -> f64
         nets: AttackNets { adversary: head, ..AttackNets::default() },
         attack: if head.is_some() { AttackSpec::Optimal } else { AttackSpec::None },
         star: Default::default(),
+        adaptive: None,
         budget,
         seed: 9,
         episode: plant::episode::EpisodeConfig { control_steps: 300, end_on_fall: false, record: false },

@@ -73,6 +73,7 @@ pub fn curve_eval(state: &DefendState, robot: &RobotConfig) -> Result<CurveEval>
             nets: firmware::attack::AttackNets::mask(Some(state.mask.get())),
             attack,
             star: firmware::attack::star::StarParams::default(),
+            adaptive: None,
             budget: p.budget().resolve_for(victim.get()),
             seed: CURVE_EVAL_SEED,
             episode: EpisodeConfig { control_steps: p.eval_steps, end_on_fall: false, record: false },

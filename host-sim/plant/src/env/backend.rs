@@ -7,7 +7,10 @@
 
 use std::convert::Infallible;
 
-use firmware::attack::{AnyAttack, Attack, Budget};
+use firmware::attack::{Attack, Budget};
+use firmware::monitor::MonitorAction;
+
+use crate::episode::MonitorCounts;
 use firmware::controller::{Controller, StepOutput, Tick};
 use firmware::obs::Observation;
 use firmware::policy::{ControlPolicy, Policy};
@@ -18,11 +21,16 @@ use firmware::rng::FirmwareRng;
 pub trait ControllerBackend {
     /// Why a step could not be carried out (never, natively; a link failure for PIL).
     type Error: std::error::Error + Send + Sync + 'static;
-    /// Episode start or after a fall: `Controller::reset` and `AnyAttack::begin_episode`.
+    /// Episode start or after a fall: `Controller::reset` and `Attack::begin_episode`.
     fn restart(&mut self) -> Result<(), Self::Error>;
     /// One physics-rate step at `now` on `obs`: the control tick when `now` is a multiple
     /// of 4, then the servo tick.
     fn step(&mut self, now: Tick, obs: &Observation) -> Result<StepOutput, Self::Error>;
+    /// The sensor-consistency monitor's counts so far, `None` while it is off (or where the
+    /// backend cannot see them).
+    fn monitor_counts(&self) -> Option<MonitorCounts> {
+        None
+    }
 }
 
 /// The firmware controller in this process (what `host-sim run` and `eval` use).
@@ -37,7 +45,7 @@ pub struct NativeBackend<'c, 'w, A, P: ControlPolicy = Policy<'w>> {
     pub rng: &'c mut FirmwareRng,
 }
 
-impl<'m, P: ControlPolicy> ControllerBackend for NativeBackend<'_, '_, AnyAttack<'m>, P> {
+impl<A: Attack, P: ControlPolicy> ControllerBackend for NativeBackend<'_, '_, A, P> {
     type Error = Infallible;
 
     fn restart(&mut self) -> Result<(), Infallible> {
@@ -48,6 +56,14 @@ impl<'m, P: ControlPolicy> ControllerBackend for NativeBackend<'_, '_, AnyAttack
 
     fn step(&mut self, now: Tick, obs: &Observation) -> Result<StepOutput, Infallible> {
         Ok(self.controller.step(now, obs, self.attack, self.budget, self.rng))
+    }
+
+    fn monitor_counts(&self) -> Option<MonitorCounts> {
+        if self.controller.config().monitor.action == MonitorAction::Off {
+            return None;
+        }
+        let m = self.controller.monitor();
+        Some(MonitorCounts { checked: m.checked, alarms: m.alarms })
     }
 }
 
