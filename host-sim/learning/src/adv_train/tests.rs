@@ -36,7 +36,7 @@ fn log_probs(m: &HeadModel<D>, ro: &AdvRollout<D>) -> Vec<f32> {
 /// inactive samples, random advantages and returns.
 fn synthetic(m: &HeadModel<D>, n: usize, seed: u64) -> (AdvRollout<D>, Vec<f32>, Vec<f32>) {
     let mut rng = FirmwareRng::seed_from_u64(seed);
-    let mut ro = AdvRollout { envs: 2, ..AdvRollout::default() };
+    let mut ro = AdvRollout::empty(2);
     for i in 0..n {
         let s: [f32; OBS_DIM] = core::array::from_fn(|_| rng.gaussian());
         let mean = m.mean(&s, &mut Default::default());

@@ -5,7 +5,7 @@
 use super::config::AdvConfig;
 use super::kind::HeadDriver;
 use super::model::HeadModel;
-use super::rollout::{collect, AdvRollout, EnvSlot};
+use super::rollout::{collect, EnvSlot};
 use super::update::{update, AdvUpdateStats};
 use crate::onpolicy::attacker::{AttackModel, AttackerState, Setup};
 use crate::onpolicy::mean;
@@ -63,9 +63,10 @@ impl<const D: usize> AttackModel<AdvConfig> for HeadModel<D> {
     fn from_values(flat: Vec<f32>) -> Option<Self> {
         HeadModel::from_flat(flat)
     }
+    fn value_of(&self, s: &[f32; firmware::obs::OBS_DIM], scale: f32) -> f32 {
+        HeadModel::value_of(self, s, scale)
+    }
 }
-
-crate::trajectory!(AdvRollout<D>, const D);
 
 /// Runs one iteration with `envs` (one slot per env, their RNGs and counters replaced from
 /// the state) and appends its figures to the history.
@@ -88,7 +89,7 @@ pub fn run_iteration<const D: usize, K: HeadDriver<D>>(
         victim_reward: mean(ro.victim_reward_sum, n),
         victim_velocity: mean(ro.velocity_sum, n),
         fall_rate: mean(ro.dones.iter().filter(|d| **d).count() as f64, n),
-        perturbation_linf: mean(ro.linf_sum, active),
+        perturbation_linf: mean(ro.sums.linf, active),
         mean_std: state.model.std().iter().sum::<f32>() / D as f32,
         steps_per_s: times.steps_per_s(n),
         sim_s: times.sim_s,

@@ -118,10 +118,19 @@ pub trait AttackConfig: Clone {
     fn validate(&self) -> Result<(), PpoError>;
     /// GAE's discount and lambda.
     fn gae(&self) -> GaeParams;
+    /// Control steps per env per iteration.
+    fn steps(&self) -> usize;
+    /// The adversary's reward for a fall (added to `-r_env`).
+    fn fall_penalty(&self) -> f32;
+    /// `V = value_scale * v`.
+    fn value_scale(&self) -> f32;
+    /// The attack budget as stated.
+    fn budget(&self) -> firmware::attack::BudgetSpec;
 }
 
-/// Implements [`AttackConfig`] for a configuration with `ppo` ([`super::PpoHyper`]) and
-/// `seed` fields and inherent `validate` and `gae` methods.
+/// Implements [`AttackConfig`] for a configuration with `ppo` ([`super::PpoHyper`]),
+/// `seed`, `fall_penalty` and `value_scale` fields and inherent `validate`, `gae` and
+/// `budget` methods.
 #[macro_export]
 macro_rules! attack_config {
     ($config:ty) => {
@@ -137,6 +146,18 @@ macro_rules! attack_config {
             }
             fn gae(&self) -> $crate::ppo::gae::GaeParams {
                 <$config>::gae(self)
+            }
+            fn steps(&self) -> usize {
+                self.ppo.steps
+            }
+            fn fall_penalty(&self) -> f32 {
+                self.fall_penalty
+            }
+            fn value_scale(&self) -> f32 {
+                self.value_scale
+            }
+            fn budget(&self) -> firmware::attack::BudgetSpec {
+                <$config>::budget(self)
             }
         }
     };
@@ -156,6 +177,8 @@ pub trait AttackModel<C>: Sized {
     fn values(&self) -> &[f32];
     /// From flat values (`None` for a wrong length).
     fn from_values(flat: Vec<f32>) -> Option<Self>;
+    /// `V(s) = scale * v(s)` at a clean normalised state (return units).
+    fn value_of(&self, s: &[f32; firmware::obs::OBS_DIM], scale: f32) -> f32;
 }
 
 /// Everything that evolves while an attacker trains (all of it goes into a checkpoint).

@@ -13,6 +13,7 @@ pub mod attacker;
 pub(crate) mod checks;
 pub mod curves;
 pub mod hyper;
+pub mod rollout;
 pub mod session;
 
 pub use hyper::PpoHyper;
@@ -199,11 +200,11 @@ pub fn mean(sum: f64, n: usize) -> f32 {
 }
 
 /// Implements [`Trajectory`] for rollouts with `envs`, `rewards`, `values`, `dones` and
-/// `last_values` fields.
+/// `last_values` fields (generic over the type parameters listed after the type, if any).
 #[macro_export]
 macro_rules! trajectory {
-    ($rollout:ty $(, const $d:ident)?) => {
-        impl$(<const $d: usize>)? $crate::onpolicy::Trajectory for $rollout {
+    ($rollout:ty $(, <$($g:ident),*>)?) => {
+        impl$(<$($g),*>)? $crate::onpolicy::Trajectory for $rollout {
             fn gae_input(&self) -> $crate::ppo::gae::GaeInput<'_> {
                 $crate::ppo::gae::GaeInput {
                     envs: self.envs,

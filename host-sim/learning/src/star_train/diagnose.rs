@@ -215,7 +215,7 @@ pub fn diagnose(
             raw_sd[k] += sd / rollouts as f64;
             for (t, p) in probs.iter().enumerate().filter(|(t, _)| ro.active[*t]) {
                 for (i, m) in moments[k].iter_mut().enumerate() {
-                    let selected = f32::from(u8::from(ro.masks[t] >> i & 1 == 1));
+                    let selected = f32::from(u8::from(ro.actions[t] >> i & 1 == 1));
                     m.push(f64::from(adv[t] * (selected - p[i]) / cfg.temperature));
                 }
             }

@@ -1,156 +1,70 @@
-//! Collecting one iteration: every env starts a new episode, then `steps` control steps
-//! (10 ms) of all envs in parallel (rayon), each env with its own attack RNG, so the result
-//! does not depend on the number of threads. The victim runs inside the firmware controller
-//! with the STAR attack (current mask network, frozen for the iteration). Samples are stored
-//! time-major (`t * envs + e`), as [`crate::ppo::gae`] reads them.
-
-use rayon::prelude::*;
+//! STAR's rollout: the shared attacker rollout ([`crate::onpolicy::rollout`]) with the
+//! firmware STAR attack over the current mask network, recording each step's mask; its
+//! sums are the masks' entropies and selected fractions.
 
 use firmware::attack::star::{MaskBody, Star};
-use firmware::attack::Budget;
-use firmware::controller::Controller;
-use firmware::obs::{Observation, OBS_DIM};
-use firmware::policy::ControlPolicy;
+use firmware::obs::OBS_DIM;
 
 use super::bernoulli;
 use super::config::StarConfig;
 use super::model::AdvModel;
 use super::recorder::RecordingStar;
 pub use crate::onpolicy::attacker::{EnvSlot, Setup};
+use crate::onpolicy::rollout::{self, AttackRollout, Drawn, Sampler, Sums};
 use crate::ppo::PpoError;
-use plant::env::{controller_config, episode_start};
-use plant::victim::PolicyVisitor;
 
-/// The stored samples of one iteration (time-major).
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct StarRollout {
-    /// Number of envs.
-    pub envs: usize,
-    /// Clean normalised states (victim normaliser): the mask network's and `V`'s input.
-    pub states: Vec<[f32; OBS_DIM]>,
-    /// The masks drawn (bit `i` = `M_i`).
-    pub masks: Vec<u64>,
-    /// `log nu(M | s)` at sampling time (0 for inactive samples).
-    pub log_probs: Vec<f32>,
-    /// The sample carries a policy gradient (STAR ran, mask not from the prior).
-    pub active: Vec<bool>,
-    /// `V(s)` at sampling time.
-    pub values: Vec<f32>,
-    /// Adversary rewards `-r_env + fall_penalty [fallen]`.
-    pub rewards: Vec<f32>,
-    /// The step ended in a fall (the episode ends).
-    pub dones: Vec<bool>,
-    /// `V` at the state after the last step, one per env.
-    pub last_values: Vec<f32>,
-    /// Sum of the victim's environment rewards (no fall penalty).
-    pub victim_reward_sum: f64,
-    /// Sum of forward velocities, m/s.
-    pub velocity_sum: f64,
-    /// Sum of the mask entropies of active samples, nats.
-    pub entropy_sum: f64,
-    /// Sum of the fraction of selected dimensions of active samples.
-    pub selected_sum: f64,
+/// The stored samples of one iteration (time-major): the actions are the masks drawn
+/// (bit `i` = `M_i`); a sample is active when STAR ran and its mask was not from the prior.
+pub type StarRollout = AttackRollout<u64, MaskSums>;
+
+/// The masks' figures summed over the active samples.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct MaskSums {
+    /// Sum of the mask entropies, nats.
+    pub entropy: f64,
+    /// Sum of the fraction of selected dimensions.
+    pub selected: f64,
 }
 
-struct Live<'s, 'w, P: ControlPolicy> {
-    slot: &'s mut EnvSlot,
-    controller: Controller<'w, P>,
-    attack: RecordingStar<'w>,
-    obs: Observation,
-}
-
-struct Sample {
-    state: [f32; OBS_DIM],
-    mask: u64,
-    log_prob: f32,
-    active: bool,
-    value: f32,
-    reward: f32,
-    done: bool,
-    victim_reward: f32,
-    velocity: f32,
-    entropy: f32,
-}
-
-fn env_err(index: usize, e: impl std::fmt::Display) -> PpoError {
-    PpoError::Env { env: index, message: e.to_string() }
-}
-
-fn start_episode<P: ControlPolicy>(
-    live: &mut Live<'_, '_, P>,
-    setup: &Setup<'_>,
-    cfg: &StarConfig,
-    index: usize,
-) -> Result<(), PpoError> {
-    let k = live.slot.episodes * cfg.ppo.envs as u64 + index as u64;
-    live.slot.episodes += 1;
-    live.controller.reset();
-    live.attack.star.begin_episode();
-    live.obs =
-        live.slot.env.reset(&episode_start(setup.robot, cfg.seed, k)).map_err(|e| env_err(index, e))?;
-    Ok(())
-}
-
-fn step_live<P: ControlPolicy>(
-    live: &mut Live<'_, '_, P>,
-    setup: &Setup<'_>,
-    cfg: &StarConfig,
-    model: &AdvModel,
-    budget: &Budget,
-    index: usize,
-) -> Result<Sample, PpoError> {
-    let before = live.controller.policy().normalise(&live.obs);
-    let out = live
-        .slot
-        .env
-        .step_controller(&mut live.controller, &mut live.attack, budget, &mut live.slot.rng)
-        .outcome;
-    let rec = live.attack.record.take();
-    let state = rec.map_or(before.0, |r| r.clean.0);
-    let (mask, log_prob, active, entropy) = match rec {
-        Some(r) if !r.step.from_prior => (
-            r.step.mask,
-            bernoulli::log_prob(&r.step.logits, r.step.mask, cfg.temperature),
-            true,
-            r.step.entropy,
-        ),
-        Some(r) => (r.step.mask, 0.0, false, 0.0),
-        None => (0, 0.0, false, 0.0),
-    };
-    let reward = -out.reward + if out.fallen { cfg.fall_penalty } else { 0.0 };
-    live.obs = out.obs;
-    if out.fallen {
-        start_episode(live, setup, cfg, index)?;
+impl Sums for MaskSums {
+    fn add(&mut self, one: &Self) {
+        self.entropy += one.entropy;
+        self.selected += one.selected;
     }
-    Ok(Sample {
-        state,
-        mask,
-        log_prob,
-        active,
-        value: model.value_of(&state, cfg.value_scale),
-        reward,
-        done: out.fallen,
-        victim_reward: out.reward,
-        velocity: out.forward_velocity,
-        entropy,
-    })
 }
 
-impl StarRollout {
-    fn push(&mut self, s: Sample) {
-        self.states.push(s.state);
-        self.masks.push(s.mask);
-        self.log_probs.push(s.log_prob);
-        self.active.push(s.active);
-        self.values.push(s.value);
-        self.rewards.push(s.reward);
-        self.dones.push(s.done);
-        self.victim_reward_sum += f64::from(s.victim_reward);
-        self.velocity_sum += f64::from(s.velocity);
-        if s.active {
-            self.entropy_sum += f64::from(s.entropy);
-            self.selected_sum += f64::from(s.mask.count_ones()) / OBS_DIM as f64;
-        }
+/// STAR's mask as the rollout's sampler.
+pub struct MaskSampler;
+
+impl Sampler for MaskSampler {
+    type Config = StarConfig;
+    type Model = AdvModel;
+    type Action = u64;
+    type Sums = MaskSums;
+    type Body = plant::params::Params<MaskBody>;
+    type Attack<'b> = RecordingStar<'b>;
+    const IDLE: u64 = 0;
+    fn body(model: &AdvModel) -> Self::Body {
+        model.mask_body()
+    }
+    fn attack<'b>(body: &'b Self::Body, cfg: &StarConfig) -> Result<RecordingStar<'b>, PpoError> {
+        let star = Star::new(body.get(), cfg.star_params())
+            .map_err(|e| PpoError::Config(format!("mask network rejected: {e:?}")))?;
+        Ok(RecordingStar::new(star))
+    }
+    fn take(attack: &mut RecordingStar<'_>, cfg: &StarConfig, _: &AdvModel) -> Option<Drawn<u64, MaskSums>> {
+        let r = attack.record.take()?;
+        let (state, mask) = (r.clean.0, r.step.mask);
+        Some(if r.step.from_prior {
+            Drawn { state, action: mask, log_prob: 0.0, active: false, sums: MaskSums::default() }
+        } else {
+            let sums = MaskSums {
+                entropy: f64::from(r.step.entropy),
+                selected: f64::from(mask.count_ones()) / OBS_DIM as f64,
+            };
+            let log_prob = bernoulli::log_prob(&r.step.logits, mask, cfg.temperature);
+            Drawn { state, action: mask, log_prob, active: true, sums }
+        })
     }
 }
 
@@ -162,53 +76,5 @@ pub fn collect(
     model: &AdvModel,
     slots: &mut [EnvSlot],
 ) -> Result<StarRollout, PpoError> {
-    crate::ppo::error::check_len("env slots", cfg.ppo.envs, slots.len())?;
-    struct Collect<'x, 'a, 's> {
-        cfg: &'x StarConfig,
-        setup: &'x Setup<'a>,
-        model: &'x AdvModel,
-        slots: &'s mut [EnvSlot],
-    }
-    impl PolicyVisitor for Collect<'_, '_, '_> {
-        type Out = Result<StarRollout, PpoError>;
-        fn visit<P: ControlPolicy<Trace: Send> + Clone + Send + Sync>(self, policy: P) -> Self::Out {
-            collect_with(policy, self.cfg, self.setup, self.model, self.slots)
-        }
-    }
-    let visit = Collect { cfg, setup, model, slots };
-    setup.victim.visit(visit).map_err(|e| PpoError::Config(format!("victim rejected: {e}")))?
-}
-
-fn collect_with<P: ControlPolicy<Trace: Send> + Clone + Send + Sync>(
-    policy: P,
-    cfg: &StarConfig,
-    setup: &Setup<'_>,
-    model: &AdvModel,
-    slots: &mut [EnvSlot],
-) -> Result<StarRollout, PpoError> {
-    let mask: plant::params::Params<MaskBody> = model.mask_body();
-    let budget = cfg.budget().resolve(&policy);
-    let mut lives = Vec::with_capacity(slots.len());
-    for slot in slots.iter_mut() {
-        let controller = Controller::new(policy.clone(), controller_config(setup.robot))
-            .map_err(|e| PpoError::Config(format!("controller rejected the gains: {e:?}")))?;
-        let star = Star::new(mask.get(), cfg.star_params())
-            .map_err(|e| PpoError::Config(format!("mask network rejected: {e:?}")))?;
-        lives.push(Live { slot, controller, attack: RecordingStar::new(star), obs: Observation::default() });
-    }
-    lives.par_iter_mut().enumerate().try_for_each(|(i, l)| start_episode(l, setup, cfg, i))?;
-    let mut ro = StarRollout { envs: cfg.ppo.envs, ..StarRollout::default() };
-    for _t in 0..cfg.ppo.steps {
-        let samples: Vec<Sample> = lives
-            .par_iter_mut()
-            .enumerate()
-            .map(|(i, l)| step_live(l, setup, cfg, model, &budget, i))
-            .collect::<Result<_, _>>()?;
-        samples.into_iter().for_each(|s| ro.push(s));
-    }
-    ro.last_values = lives
-        .iter()
-        .map(|l| model.value_of(&l.controller.policy().normalise(&l.obs).0, cfg.value_scale))
-        .collect();
-    Ok(ro)
+    rollout::collect::<MaskSampler>(cfg, setup, model, slots)
 }

@@ -27,7 +27,7 @@ fn dist(cfg: &StarConfig, m: &AdvModel, ro: &StarRollout) -> Vec<(f32, f32)> {
     let mut tr = Default::default();
     ro.states
         .iter()
-        .zip(&ro.masks)
+        .zip(&ro.actions)
         .map(|(s, mask)| {
             let (z, p) = star.mask_probs(&NormObs(*s), &mut tr);
             (log_prob(&z, *mask, cfg.temperature), entropy(&z, &p, cfg.temperature))
@@ -39,10 +39,10 @@ fn dist(cfg: &StarConfig, m: &AdvModel, ro: &StarRollout) -> Vec<(f32, f32)> {
 /// inactive (prior) samples, random advantages and returns.
 fn synthetic(cfg: &StarConfig, m: &AdvModel, n: usize, seed: u64) -> (StarRollout, Vec<f32>, Vec<f32>) {
     let mut rng = FirmwareRng::seed_from_u64(seed);
-    let mut ro = StarRollout { envs: 2, ..StarRollout::default() };
+    let mut ro = StarRollout::empty(2);
     for i in 0..n {
         ro.states.push(core::array::from_fn(|_| rng.gaussian()));
-        ro.masks.push((0..OBS_DIM).fold(0u64, |acc, k| acc | (u64::from(rng.bernoulli(0.5)) << k)));
+        ro.actions.push((0..OBS_DIM).fold(0u64, |acc, k| acc | (u64::from(rng.bernoulli(0.5)) << k)));
         ro.active.push(i % 5 != 0);
         ro.values.push(rng.gaussian());
     }
@@ -216,7 +216,7 @@ fn bandit(cfg: &StarConfig, model: &AdvModel, n: usize, effect: f32, rng: &mut F
     let body = model.mask_body();
     let star = Star::new(body.get(), cfg.star_params()).unwrap();
     let mut tr = Default::default();
-    let mut ro = StarRollout { envs: 8, ..StarRollout::default() };
+    let mut ro = StarRollout::empty(8);
     for _ in 0..n {
         let s: [f32; OBS_DIM] = core::array::from_fn(|_| rng.gaussian());
         let (z, p) = star.mask_probs(&NormObs(s), &mut tr);
@@ -236,7 +236,7 @@ fn bandit(cfg: &StarConfig, model: &AdvModel, n: usize, effect: f32, rng: &mut F
             .sum::<f32>()
             + rng.gaussian();
         ro.states.push(s);
-        ro.masks.push(mask);
+        ro.actions.push(mask);
         ro.log_probs.push(log_prob(&z, mask, cfg.temperature));
         ro.active.push(true);
         ro.values.push(model.value_of(&s, cfg.value_scale));
@@ -318,7 +318,7 @@ fn each_dimension_gets_its_own_credit_from_the_shared_advantage() {
     for (t, s) in ro.states.iter().enumerate() {
         let p = star.mask_probs(&NormObs(*s), &mut tr).1;
         for (k, gk) in g.iter_mut().enumerate() {
-            let m = f32::from(u8::from(ro.masks[t] >> k & 1 == 1));
+            let m = f32::from(u8::from(ro.actions[t] >> k & 1 == 1));
             *gk += f64::from(adv[t] * (m - p[k])) / ro.states.len() as f64;
         }
     }

@@ -5,7 +5,7 @@
 
 use super::config::StarConfig;
 use super::model::AdvModel;
-use super::rollout::{collect, EnvSlot, Setup, StarRollout};
+use super::rollout::{collect, EnvSlot, Setup};
 use super::update::{update, StarUpdateStats};
 use crate::onpolicy::attacker::{AttackModel, AttackerState};
 use crate::onpolicy::mean;
@@ -59,9 +59,10 @@ impl AttackModel<StarConfig> for AdvModel {
     fn from_values(flat: Vec<f32>) -> Option<Self> {
         AdvModel::from_flat(flat)
     }
+    fn value_of(&self, s: &[f32; firmware::obs::OBS_DIM], scale: f32) -> f32 {
+        AdvModel::value_of(self, s, scale)
+    }
 }
-
-crate::trajectory!(StarRollout);
 
 /// The FNV-1a digest of a victim body's values (bit patterns, in order).
 pub fn victim_digest(victim: &firmware::policy::VictimBody) -> u64 {
@@ -89,8 +90,8 @@ pub fn run_iteration(
         victim_reward: mean(ro.victim_reward_sum, n),
         victim_velocity: mean(ro.velocity_sum, n),
         fall_rate: mean(ro.dones.iter().filter(|d| **d).count() as f64, n),
-        mask_entropy: mean(ro.entropy_sum, active),
-        mask_selected: mean(ro.selected_sum, active),
+        mask_entropy: mean(ro.sums.entropy, active),
+        mask_selected: mean(ro.sums.selected, active),
         steps_per_s: times.steps_per_s(n),
         sim_s: times.sim_s,
         update_s: times.update_s,

@@ -76,10 +76,10 @@ pub fn chunk_grad(
         let g = out.grad.parts_mut();
         if ro.active[i] {
             let (logits, probs) = star.mask_probs(&clean, &mut tr);
-            let ratio = (log_prob(&logits, ro.masks[i], t) - ro.log_probs[i]).exp();
+            let ratio = (log_prob(&logits, ro.actions[i], t) - ro.log_probs[i]).exp();
             let (sl, d_ratio) = clipped_surrogate(ratio, tg.advantages[i], cfg.ppo.clip);
             let h = entropy(&logits, &probs, t);
-            let (g_lp, g_h) = logit_gradients(&logits, &probs, ro.masks[i], t);
+            let (g_lp, g_h) = logit_gradients(&logits, &probs, ro.actions[i], t);
             let dz: [f32; OBS_DIM] =
                 core::array::from_fn(|k| (d_ratio * ratio * g_lp[k] + 2.0 * cfg.alpha * g_h[k]) * inv_n);
             model.mask().accumulate_grad(&star.mask_input(&clean), &tr, &dz, g.mask, &mut dx);
@@ -147,7 +147,7 @@ pub fn update(
     let lengths = [
         ("advantages", tg.advantages.len()),
         ("returns", tg.returns.len()),
-        ("masks", ro.masks.len()),
+        ("masks", ro.actions.len()),
         ("log-probs", ro.log_probs.len()),
         ("active flags", ro.active.len()),
         ("values", ro.values.len()),
