@@ -16,7 +16,7 @@ use firmware::obs::OBS_DIM;
 use super::config::AdvConfig;
 use super::model::HeadModel;
 use super::rollout::AdvRollout;
-use crate::onpolicy::{check_finite, minibatch_means, Targets};
+use crate::onpolicy::{check_finite, Targets};
 use crate::ppo::adam::Adam;
 use crate::ppo::gaussian::{log_prob, log_prob_grad};
 use crate::ppo::grad_clip::clip_global_norm;
@@ -150,16 +150,8 @@ pub fn update<const D: usize>(
     ro: &AdvRollout<D>,
     tg: &Targets<'_>,
 ) -> Result<AdvUpdateStats, PpoError> {
-    let lengths = [
-        ("advantages", tg.advantages.len()),
-        ("returns", tg.returns.len()),
-        ("actions", ro.actions.len()),
-        ("log-probs", ro.log_probs.len()),
-        ("active flags", ro.active.len()),
-        ("values", ro.values.len()),
-    ];
-    let passes = cfg.ppo.passes(ro.states.len(), ro.envs);
-    let m = minibatch_means(passes, &lengths, |range| minibatch_step(cfg, model, adam, ro, tg, range))?;
+    let m =
+        ro.minibatch_means(&cfg.ppo, tg, "actions", |range| minibatch_step(cfg, model, adam, ro, tg, range))?;
     check_finite(model.flat())?;
     Ok(AdvUpdateStats { surrogate: m[0], value_loss: m[1], grad_norm: m[2] })
 }

@@ -16,7 +16,10 @@ use firmware::policy::ControlPolicy;
 use plant::env::{controller_config, episode_start};
 use plant::victim::PolicyVisitor;
 
+use std::ops::Range;
+
 use super::attacker::{AttackConfig, AttackModel, EnvSlot, Setup};
+use super::{minibatch_means, PpoHyper, Targets};
 use crate::ppo::PpoError;
 
 /// The stored samples of one iteration (time-major) with actions `A` and the learner's
@@ -78,6 +81,28 @@ impl<A, S> AttackRollout<A, S> {
     /// The number of samples that ended in a fall.
     pub fn falls(&self) -> usize {
         self.dones.iter().filter(|d| **d).count()
+    }
+
+    /// An update's minibatch loop over this rollout ([`minibatch_means`]): checks that the
+    /// targets `tg` and the actions (`actions` names them in errors), log-probs, active
+    /// flags and values hold one value per sample, then runs `step` on each minibatch of
+    /// `ppo`'s passes and returns the means of its figures.
+    pub fn minibatch_means<const N: usize>(
+        &self,
+        ppo: &PpoHyper,
+        tg: &Targets<'_>,
+        actions: &'static str,
+        step: impl FnMut(Range<usize>) -> Result<[f32; N], PpoError>,
+    ) -> Result<[f32; N], PpoError> {
+        let lengths = [
+            ("advantages", tg.advantages.len()),
+            ("returns", tg.returns.len()),
+            (actions, self.actions.len()),
+            ("log-probs", self.log_probs.len()),
+            ("active flags", self.active.len()),
+            ("values", self.values.len()),
+        ];
+        minibatch_means(ppo.passes(self.states.len(), self.envs), &lengths, step)
     }
 }
 

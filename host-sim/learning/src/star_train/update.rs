@@ -18,7 +18,7 @@ use super::bernoulli::{entropy, log_prob, logit_gradients};
 use super::config::StarConfig;
 use super::model::{AdvModel, MASK_LEN, VALUE_HIDDEN};
 use super::rollout::StarRollout;
-use crate::onpolicy::{check_finite, minibatch_means, Targets};
+use crate::onpolicy::{check_finite, Targets};
 use crate::ppo::adam::Adam;
 use crate::ppo::grad_clip::clip_global_norm;
 use crate::ppo::surrogate::clipped_surrogate;
@@ -144,16 +144,8 @@ pub fn update(
     ro: &StarRollout,
     tg: &Targets<'_>,
 ) -> Result<StarUpdateStats, PpoError> {
-    let lengths = [
-        ("advantages", tg.advantages.len()),
-        ("returns", tg.returns.len()),
-        ("masks", ro.actions.len()),
-        ("log-probs", ro.log_probs.len()),
-        ("active flags", ro.active.len()),
-        ("values", ro.values.len()),
-    ];
-    let passes = cfg.ppo.passes(ro.states.len(), ro.envs);
-    let m = minibatch_means(passes, &lengths, |range| minibatch_step(cfg, model, adam, ro, tg, range))?;
+    let m =
+        ro.minibatch_means(&cfg.ppo, tg, "masks", |range| minibatch_step(cfg, model, adam, ro, tg, range))?;
     check_finite(model.flat())?;
     Ok(StarUpdateStats { surrogate: m[0], entropy: m[1], value_loss: m[2], mask_grad_norm: m[3] })
 }
