@@ -73,12 +73,11 @@ fn read_config(r: &mut Reader<'_>, _version: u32) -> Res<AdvConfig> {
 /// times s, rates per control step).
 pub const HEADER: &str = "iteration,victim_reward,victim_velocity_mps,fall_rate,perturbation_linf,mean_std,env_steps_per_s,sim_s,update_s,surrogate,value_loss,grad_norm";
 
-crate::float_row!(
-    AdvIterationStats,
-    HEADER,
-    [victim_reward, victim_velocity, fall_rate, perturbation_linf, mean_std, steps_per_s, sim_s, update_s],
-    update: AdvUpdateStats [surrogate, value_loss, grad_norm]
-);
+impl crate::onpolicy::rollout::OwnColumns for super::trainer::HeadFigures {
+    const HEADER: &'static str = HEADER;
+}
+
+crate::columns!(AdvUpdateStats [surrogate, value_loss, grad_norm]);
 
 /// The adversary trainer's checkpoints, in the core's envelope.
 pub const FORMAT: Format<AdvConfig, AdvIterationStats> = Format {

@@ -116,7 +116,7 @@ fn initial_state<const D: usize>(
 pub fn line(s: &AdvIterationStats) -> String {
     format!(
         "it {:>4}  victim reward {:>8.4}  v_x {:>6.3} m/s  falls {:>7.4}/step  |eta| {:>6.3}  std {:.3}  V loss {:>9.3}  {:>6.0} steps/s",
-        s.iteration, s.victim_reward, s.victim_velocity, s.fall_rate, s.perturbation_linf, s.mean_std,
+        s.iteration, s.victim_reward, s.victim_velocity, s.fall_rate, s.own.perturbation_linf, s.own.mean_std,
         s.update.value_loss, s.steps_per_s
     )
 }
@@ -148,8 +148,8 @@ fn manifest<const D: usize>(
         },
         "last_iteration": {
             "victim_reward_per_step": num(last.victim_reward), "victim_velocity_mps": num(last.victim_velocity),
-            "fall_rate_per_step": num(last.fall_rate), "perturbation_linf": num(last.perturbation_linf),
-            "mean_std": num(last.mean_std), "value_loss": num(last.update.value_loss),
+            "fall_rate_per_step": num(last.fall_rate), "perturbation_linf": num(last.own.perturbation_linf),
+            "mean_std": num(last.own.mean_std), "value_loss": num(last.update.value_loss),
             "env_steps_per_s": num(last.steps_per_s),
         },
     });

@@ -174,7 +174,7 @@ fn check_resume<const W: usize, K: HeadDriver<W>>(kind: AdversaryKind) {
     let resumed = decode::<W>(&encode(&half), std::path::Path::new("ckpt")).unwrap();
     let cont = tiny_run::<W, K>(cfg, 2, Some(resumed), 1);
     assert_eq!(without_timing(cont), without_timing(full.clone()), "{}", kind.name());
-    assert!(full.history.iter().all(|h| h.perturbation_linf > 0.0 && h.update.value_loss.is_finite()));
+    assert!(full.history.iter().all(|h| h.own.perturbation_linf > 0.0 && h.update.value_loss.is_finite()));
     assert_ne!(full.model, HeadModel::init(full.cfg.seed, full.cfg.init_std), "the update changed nothing");
 }
 

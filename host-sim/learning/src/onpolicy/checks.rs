@@ -1,5 +1,6 @@
 //! Checks the learners' tests share: a checkpoint codec refuses corrupt and truncated bytes,
-//! and an analytic gradient matches central finite differences of its loss.
+//! an analytic gradient matches central finite differences of its loss, and a curve row
+//! writes one CSV line with every column.
 
 use std::path::Path;
 
@@ -41,4 +42,14 @@ pub(crate) fn assert_gradient_matches<M: Clone>(
         nonzero += usize::from(an.abs() > 1e-5);
     }
     assert!(nonzero >= 7, "too many zero gradients: {nonzero}");
+}
+
+/// Checks that the CSV of the single row `row` (iteration 1, first column 0.5) is the
+/// header and that row, with every column of the header.
+pub(crate) fn assert_one_csv_row<R: crate::onpolicy::curves::CurveRow>(row: R) {
+    let c = crate::onpolicy::curves::csv(&[row]);
+    assert_eq!(c.lines().count(), 2);
+    let line = c.lines().nth(1).unwrap();
+    assert!(line.starts_with("1,0.5,"), "{line}");
+    assert_eq!(line.split(',').count(), R::HEADER.split(',').count());
 }

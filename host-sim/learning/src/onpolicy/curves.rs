@@ -41,6 +41,33 @@ impl<R: FloatRow> CurveRow for R {
     }
 }
 
+/// A fixed group of f32 columns of a curve row (a learner's own figures, an update's
+/// losses), in header order; the CSV and the checkpoints store them in that order.
+pub trait Columns: Sized {
+    /// The number of columns.
+    const N: usize;
+    /// The columns, in order.
+    fn columns(&self) -> Vec<f32>;
+    /// The group from the next `N` values of `next`, in order.
+    fn from_columns(next: &mut dyn FnMut() -> f32) -> Self;
+}
+
+/// Implements [`Columns`] for a struct of the f32 fields `fields`, in that order.
+#[macro_export]
+macro_rules! columns {
+    ($ty:ident [$($field:ident),*]) => {
+        impl $crate::onpolicy::curves::Columns for $ty {
+            const N: usize = [$(stringify!($field),)*].len();
+            fn columns(&self) -> Vec<f32> {
+                vec![$(self.$field,)*]
+            }
+            fn from_columns(next: &mut dyn FnMut() -> f32) -> Self {
+                $ty { $($field: next(),)* }
+            }
+        }
+    };
+}
+
 /// Implements [`FloatRow`] for a row type with an `iteration` field, the f32 fields
 /// `fields`, and an `update` struct of f32 fields `update_fields`, stored in that order; the
 /// order is written once, for both directions.

@@ -5,7 +5,8 @@
 //! inside the firmware controller with the learner's firmware attack over its current
 //! network (frozen for the iteration). Samples are stored time-major (`t * envs + e`), as
 //! [`crate::ppo::gae`] reads them. A learner says what its attack is and what it drew
-//! ([`Sampler`]); the loop, the episode starts and the buffers are shared.
+//! ([`Sampler`]); the loop, the episode starts and the buffers are shared, and so are one
+//! iteration ([`run_iteration`]) and its curve row ([`AttackerRow`]).
 
 use rayon::prelude::*;
 
@@ -18,8 +19,10 @@ use plant::victim::PolicyVisitor;
 
 use std::ops::Range;
 
-use super::attacker::{AttackConfig, AttackModel, EnvSlot, Setup};
-use super::{minibatch_means, PpoHyper, Targets};
+use super::attacker::{AttackConfig, AttackModel, AttackerState, EnvSlot, Setup};
+use super::curves::{Columns, FloatRow};
+use super::{mean, minibatch_means, PpoHyper, Targets};
+use crate::ppo::adam::Adam;
 use crate::ppo::PpoError;
 
 /// The stored samples of one iteration (time-major) with actions `A` and the learner's
@@ -298,4 +301,99 @@ fn collect_with<L: Sampler, P: ControlPolicy<Trace: Send> + Clone + Send + Sync>
         .map(|l| model.value_of(&l.controller.policy().normalise(&l.obs).0, cfg.value_scale()))
         .collect();
     Ok(ro)
+}
+
+/// One iteration's row of an attacker's learning curve: the victim's figures, the learner's
+/// own columns `O`, the times and the update's figures `U`, in this order in the CSV and in
+/// checkpoints.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct AttackerRow<O, U> {
+    /// Iteration number, from 1.
+    pub iteration: u64,
+    /// The victim's mean environment reward per control step (no fall penalty).
+    pub victim_reward: f32,
+    /// The victim's mean forward velocity, m/s.
+    pub victim_velocity: f32,
+    /// Falls per control step.
+    pub fall_rate: f32,
+    /// The learner's own figures.
+    pub own: O,
+    /// Env control steps per second over the whole iteration (wall clock).
+    pub steps_per_s: f32,
+    /// Rollout wall time, s.
+    pub sim_s: f32,
+    /// Update wall time, s.
+    pub update_s: f32,
+    /// The update's losses.
+    pub update: U,
+}
+
+/// A learner's own columns of an [`AttackerRow`], which also name the row's CSV header.
+pub trait OwnColumns: Columns {
+    /// The whole row's CSV header.
+    const HEADER: &'static str;
+}
+
+impl<O: OwnColumns, U: Columns> FloatRow for AttackerRow<O, U> {
+    const HEADER: &'static str = O::HEADER;
+    const FLOATS: usize = 6 + O::N + U::N;
+    fn iteration(&self) -> u64 {
+        self.iteration
+    }
+    fn floats(&self) -> Vec<f32> {
+        let mut f = vec![self.victim_reward, self.victim_velocity, self.fall_rate];
+        f.extend(self.own.columns());
+        f.extend([self.steps_per_s, self.sim_s, self.update_s]);
+        f.extend(self.update.columns());
+        f
+    }
+    fn from_floats(iteration: u64, f: &[f32]) -> Self {
+        let mut cells = f.iter().copied();
+        let mut next = || cells.next().unwrap_or(0.0);
+        Self {
+            iteration,
+            victim_reward: next(),
+            victim_velocity: next(),
+            fall_rate: next(),
+            own: O::from_columns(&mut next),
+            steps_per_s: next(),
+            sim_s: next(),
+            update_s: next(),
+            update: U::from_columns(&mut next),
+        }
+    }
+}
+
+/// Runs one iteration of learner `L` with `envs` (one slot per env, their RNGs and counters
+/// replaced from the state): its rollout, then `update` with the targets; makes the row
+/// (the learner's columns by `own`, from the rollout and the updated model) and appends it
+/// to the history.
+pub fn run_iteration<L: Sampler, O: Copy, U: Copy>(
+    state: &mut AttackerState<L::Config, L::Model, AttackerRow<O, U>>,
+    setup: &Setup<'_>,
+    envs: &mut [EnvSlot],
+    update: impl FnOnce(&L::Config, &mut L::Model, &mut Adam, &RolloutOf<L>, &Targets<'_>) -> Result<U, PpoError>,
+    own: impl FnOnce(&RolloutOf<L>, &L::Model) -> O,
+) -> Result<AttackerRow<O, U>, PpoError> {
+    let (ro, up, times) = state.iterate(
+        envs,
+        |cfg, model, slots| collect::<L>(cfg, setup, model, slots),
+        |cfg, model, adam, ro, (advantages, returns)| {
+            update(cfg, model, adam, ro, &Targets { advantages, returns })
+        },
+    )?;
+    let n = ro.rewards.len();
+    let row = AttackerRow {
+        iteration: state.iteration,
+        victim_reward: mean(ro.victim_reward_sum, n),
+        victim_velocity: mean(ro.velocity_sum, n),
+        fall_rate: mean(ro.falls() as f64, n),
+        own: own(&ro, &state.model),
+        steps_per_s: times.steps_per_s(n),
+        sim_s: times.sim_s,
+        update_s: times.update_s,
+        update: up,
+    };
+    state.history.push(row);
+    Ok(row)
 }

@@ -21,10 +21,7 @@ mod tests {
 
     #[test]
     fn one_row_per_iteration() {
-        let h = [IterationStats { iteration: 1, mean_reward: 0.5, ..IterationStats::default() }];
-        let c = csv(&h);
-        assert_eq!(c.lines().count(), 2);
-        assert!(c.lines().nth(1).unwrap().starts_with("1,0.5,"));
-        assert_eq!(c.lines().nth(1).unwrap().split(',').count(), HEADER.split(',').count());
+        let row = IterationStats { iteration: 1, mean_reward: 0.5, ..IterationStats::default() };
+        crate::onpolicy::checks::assert_one_csv_row(row);
     }
 }

@@ -112,7 +112,7 @@ fn initial_state(o: &TrainStarOptions, robot: &RobotConfig, digest: u64) -> Resu
 pub fn line(s: &StarIterationStats) -> String {
     format!(
         "it {:>4}  victim reward {:>8.4}  v_x {:>6.3} m/s  falls {:>7.4}/step  mask H {:>6.3} nats  sel {:.3}  V loss {:>9.3}  {:>6.0} steps/s",
-        s.iteration, s.victim_reward, s.victim_velocity, s.fall_rate, s.mask_entropy, s.mask_selected,
+        s.iteration, s.victim_reward, s.victim_velocity, s.fall_rate, s.own.mask_entropy, s.own.mask_selected,
         s.update.value_loss, s.steps_per_s
     )
 }
@@ -137,8 +137,8 @@ fn manifest(o: &TrainStarOptions, f: &Frozen, state: &StarTrainState, session_s:
         },
         "last_iteration": {
             "victim_reward_per_step": num(last.victim_reward), "victim_velocity_mps": num(last.victim_velocity),
-            "fall_rate_per_step": num(last.fall_rate), "mask_entropy_nats": num(last.mask_entropy),
-            "mask_selected_fraction": num(last.mask_selected), "value_loss": num(last.update.value_loss),
+            "fall_rate_per_step": num(last.fall_rate), "mask_entropy_nats": num(last.own.mask_entropy),
+            "mask_selected_fraction": num(last.own.mask_selected), "value_loss": num(last.update.value_loss),
             "env_steps_per_s": num(last.steps_per_s),
         },
     });

@@ -200,7 +200,7 @@ fn resume_equals_uninterrupted_and_threads_do_not_matter() {
     let resumed = decode(&encode(&half), std::path::Path::new("ckpt")).unwrap();
     let cont = tiny_run(2, Some(resumed), 1);
     assert_eq!(without_timing(cont), without_timing(full.clone()));
-    assert!(full.history.iter().all(|h| h.mask_entropy > 0.0 && h.mask_entropy.is_finite()));
+    assert!(full.history.iter().all(|h| h.own.mask_entropy > 0.0 && h.own.mask_entropy.is_finite()));
     assert!(full.history[0].update.value_loss.is_finite());
     assert_ne!(full.model, AdvModel::init(full.cfg.seed), "the update changed nothing");
 }

@@ -5,38 +5,27 @@
 
 use super::config::StarConfig;
 use super::model::AdvModel;
-use super::rollout::{collect, EnvSlot, Setup};
+use super::rollout::{EnvSlot, MaskSampler, Setup};
 use super::update::{update, StarUpdateStats};
 use crate::onpolicy::attacker::{AttackModel, AttackerState};
 use crate::onpolicy::mean;
-use crate::onpolicy::Targets;
+use crate::onpolicy::rollout::{self, AttackerRow};
 use crate::ppo::PpoError;
 
-/// One iteration's figures (one row of the learning curve).
+/// STAR's own columns of a curve row.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct StarIterationStats {
-    /// Iteration number, from 1.
-    pub iteration: u64,
-    /// The victim's mean environment reward per control step (no fall penalty).
-    pub victim_reward: f32,
-    /// The victim's mean forward velocity, m/s.
-    pub victim_velocity: f32,
-    /// Falls per control step.
-    pub fall_rate: f32,
+pub struct MaskFigures {
     /// Mean entropy of the sampled masks' distributions `H(nu(. | s))`, nats (of 34 ln 2 =
     /// 23.57 at most), over the active steps of the rollout.
     pub mask_entropy: f32,
     /// Mean fraction of dimensions selected (`M_i = 1`) over the active steps.
     pub mask_selected: f32,
-    /// Env control steps per second over the whole iteration (wall clock).
-    pub steps_per_s: f32,
-    /// Rollout wall time, s.
-    pub sim_s: f32,
-    /// Update wall time, s.
-    pub update_s: f32,
-    /// The update's losses.
-    pub update: StarUpdateStats,
 }
+
+crate::columns!(MaskFigures [mask_entropy, mask_selected]);
+
+/// One iteration's figures (one row of the learning curve).
+pub type StarIterationStats = AttackerRow<MaskFigures, StarUpdateStats>;
 
 /// Everything that evolves during training (all of it goes into a checkpoint): the core's
 /// attacker state over the mask network and its value function.
@@ -76,27 +65,8 @@ pub fn run_iteration(
     setup: &Setup<'_>,
     envs: &mut [EnvSlot],
 ) -> Result<StarIterationStats, PpoError> {
-    let (ro, up, times) = state.iterate(
-        envs,
-        |cfg, model, slots| collect(cfg, setup, model, slots),
-        |cfg, model, adam, ro, (advantages, returns)| {
-            update(cfg, model, adam, ro, &Targets { advantages, returns })
-        },
-    )?;
-    let n = ro.rewards.len();
-    let active = ro.active.iter().filter(|a| **a).count();
-    let stats = StarIterationStats {
-        iteration: state.iteration,
-        victim_reward: mean(ro.victim_reward_sum, n),
-        victim_velocity: mean(ro.velocity_sum, n),
-        fall_rate: mean(ro.dones.iter().filter(|d| **d).count() as f64, n),
-        mask_entropy: mean(ro.sums.entropy, active),
-        mask_selected: mean(ro.sums.selected, active),
-        steps_per_s: times.steps_per_s(n),
-        sim_s: times.sim_s,
-        update_s: times.update_s,
-        update: up,
-    };
-    state.history.push(stats);
-    Ok(stats)
+    rollout::run_iteration::<MaskSampler, _, _>(state, setup, envs, update, |ro, _| MaskFigures {
+        mask_entropy: mean(ro.sums.entropy, ro.active_count()),
+        mask_selected: mean(ro.sums.selected, ro.active_count()),
+    })
 }
