@@ -36,7 +36,7 @@ fn log_probs(m: &HeadModel<D>, ro: &AdvRollout<D>) -> Vec<f32> {
 /// inactive samples, random advantages and returns.
 fn synthetic(m: &HeadModel<D>, n: usize, seed: u64) -> (AdvRollout<D>, Vec<f32>, Vec<f32>) {
     let mut rng = FirmwareRng::seed_from_u64(seed);
-    let mut ro = AdvRollout { envs: 2, ..AdvRollout::default() };
+    let mut ro = AdvRollout::empty(2);
     for i in 0..n {
         let s: [f32; OBS_DIM] = core::array::from_fn(|_| rng.gaussian());
         let mean = m.mean(&s, &mut Default::default());
@@ -174,7 +174,7 @@ fn check_resume<const W: usize, K: HeadDriver<W>>(kind: AdversaryKind) {
     let resumed = decode::<W>(&encode(&half), std::path::Path::new("ckpt")).unwrap();
     let cont = tiny_run::<W, K>(cfg, 2, Some(resumed), 1);
     assert_eq!(without_timing(cont), without_timing(full.clone()), "{}", kind.name());
-    assert!(full.history.iter().all(|h| h.perturbation_linf > 0.0 && h.update.value_loss.is_finite()));
+    assert!(full.history.iter().all(|h| h.own.perturbation_linf > 0.0 && h.update.value_loss.is_finite()));
     assert_ne!(full.model, HeadModel::init(full.cfg.seed, full.cfg.init_std), "the update changed nothing");
 }
 

@@ -18,7 +18,7 @@ use super::bernoulli::{entropy, log_prob, logit_gradients};
 use super::config::StarConfig;
 use super::model::{AdvModel, MASK_LEN, VALUE_HIDDEN};
 use super::rollout::StarRollout;
-use crate::onpolicy::{check_finite, minibatch_means, Targets};
+use crate::onpolicy::{check_finite, Targets};
 use crate::ppo::adam::Adam;
 use crate::ppo::grad_clip::clip_global_norm;
 use crate::ppo::surrogate::clipped_surrogate;
@@ -76,10 +76,10 @@ pub fn chunk_grad(
         let g = out.grad.parts_mut();
         if ro.active[i] {
             let (logits, probs) = star.mask_probs(&clean, &mut tr);
-            let ratio = (log_prob(&logits, ro.masks[i], t) - ro.log_probs[i]).exp();
+            let ratio = (log_prob(&logits, ro.actions[i], t) - ro.log_probs[i]).exp();
             let (sl, d_ratio) = clipped_surrogate(ratio, tg.advantages[i], cfg.ppo.clip);
             let h = entropy(&logits, &probs, t);
-            let (g_lp, g_h) = logit_gradients(&logits, &probs, ro.masks[i], t);
+            let (g_lp, g_h) = logit_gradients(&logits, &probs, ro.actions[i], t);
             let dz: [f32; OBS_DIM] =
                 core::array::from_fn(|k| (d_ratio * ratio * g_lp[k] + 2.0 * cfg.alpha * g_h[k]) * inv_n);
             model.mask().accumulate_grad(&star.mask_input(&clean), &tr, &dz, g.mask, &mut dx);
@@ -144,16 +144,8 @@ pub fn update(
     ro: &StarRollout,
     tg: &Targets<'_>,
 ) -> Result<StarUpdateStats, PpoError> {
-    let lengths = [
-        ("advantages", tg.advantages.len()),
-        ("returns", tg.returns.len()),
-        ("masks", ro.masks.len()),
-        ("log-probs", ro.log_probs.len()),
-        ("active flags", ro.active.len()),
-        ("values", ro.values.len()),
-    ];
-    let passes = cfg.ppo.passes(ro.states.len(), ro.envs);
-    let m = minibatch_means(passes, &lengths, |range| minibatch_step(cfg, model, adam, ro, tg, range))?;
+    let m =
+        ro.minibatch_means(&cfg.ppo, tg, "masks", |range| minibatch_step(cfg, model, adam, ro, tg, range))?;
     check_finite(model.flat())?;
     Ok(StarUpdateStats { surrogate: m[0], entropy: m[1], value_loss: m[2], mask_grad_norm: m[3] })
 }
