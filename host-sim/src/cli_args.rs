@@ -155,6 +155,34 @@ pub fn parse_budget_unit(s: &str) -> Result<BudgetUnit, String> {
     BudgetUnit::parse(s).ok_or_else(|| format!("'{s}' is not a budget unit (raw, normalised)"))
 }
 
+/// Where a command's report goes, and whether it shows a progress bar.
+#[derive(Clone, Debug, Default, PartialEq, Eq, clap::Args)]
+pub struct ReportArgs {
+    /// Output folder (default: results/<robot>/ for the shipped victim,
+    /// NAME-results/<robot>/ beside a policy image NAME.img).
+    #[arg(long)]
+    pub out: Option<std::path::PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+impl ReportArgs {
+    /// Into `dir`, without a progress bar (what `reproduce` runs a command with).
+    pub fn quietly_into(dir: &std::path::Path) -> Self {
+        Self { out: Some(dir.into()), quiet: true }
+    }
+
+    /// A progress bar over `len` steps, hidden with `--quiet`.
+    pub fn progress_bar(&self, len: u64) -> indicatif::ProgressBar {
+        if self.quiet {
+            indicatif::ProgressBar::hidden()
+        } else {
+            indicatif::ProgressBar::new(len)
+        }
+    }
+}
+
 /// How many paired episodes, how long, which seed, how many threads.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::Args)]
 pub struct PairedRuns {

@@ -59,13 +59,9 @@ pub struct MonitorOptions {
     /// Episodes, their length, seed and threads (as `host-sim eval`).
     #[command(flatten)]
     pub runs: PairedRuns,
-    /// Output folder (default: results/<robot>/ for the shipped victim,
-    /// NAME-results/<robot>/ beside a policy image NAME.img).
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-    /// No progress bar.
-    #[arg(long)]
-    pub quiet: bool,
+    /// Output folder and progress bar.
+    #[command(flatten)]
+    pub report: crate::cli_args::ReportArgs,
 }
 
 impl MonitorOptions {
@@ -85,8 +81,8 @@ impl MonitorOptions {
             runs: self.runs,
             sensors: None,
             json: None,
-            out: self.out.clone(),
-            quiet: self.quiet,
+            out: self.report.out.clone(),
+            quiet: self.report.quiet,
             sharding: crate::shard::ShardArgs::default(),
         }
     }
@@ -242,7 +238,7 @@ pub fn run(o: &MonitorOptions) -> Result<MonitorStudy> {
     let dt = (crate::env::PHYSICS_STEPS_PER_CONTROL as f32) * robot.monitor.servo_period_s;
     let mut tables = Vec::new();
     let (mut clean_ideal, mut clean_noisy) = (ResidualMax::default(), ResidualMax::default());
-    let bar = crate::eval::progress_bar(o.quiet, 0);
+    let bar = crate::eval::progress_bar(o.report.quiet, 0);
     for unit in units {
         let job = crate::eval::prepare(&eval, &o.robot, unit)?;
         let plan = crate::eval::plan(&job, &eval);
@@ -297,7 +293,7 @@ fn robot_with_sensors(robot: &RobotConfig, sensors: crate::env::sensors::SensorM
 /// Runs `host-sim monitor` and writes its files ([`OUTPUTS`]); returns the study.
 pub fn execute(o: &MonitorOptions) -> Result<MonitorStudy> {
     let study = run(o)?;
-    let dir = crate::analysis::out_dir(o.out.as_deref(), &o.robot, o.victim.as_deref())?;
+    let dir = crate::analysis::out_dir(o.report.out.as_deref(), &o.robot, o.victim.as_deref())?;
     crate::image_io::write_atomic(&dir.join(OUTPUTS[0]), markdown(&study).as_bytes())
         .with_context(|| format!("writing {}", dir.join(OUTPUTS[0]).display()))?;
     crate::analysis::write_json(&dir.join(OUTPUTS[1]), &serde_json::to_value(&study)?)?;

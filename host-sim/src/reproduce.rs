@@ -19,7 +19,7 @@ use anyhow::{anyhow, bail, Context, Result};
 use serde_json::Value;
 
 use crate::analysis::{display_name, heatmap, motion, sweep};
-use crate::cli_args::{BudgetArgs, PairedRuns, TrainerRun};
+use crate::cli_args::{BudgetArgs, PairedRuns, ReportArgs, TrainerRun};
 use crate::eval::metrics::drop_pct;
 use crate::eval::significance::row_name;
 use crate::plot::curves::{CurveTable, ADVERSARY, STAR, VICTIM};
@@ -147,8 +147,7 @@ fn plant(robot: &str, dir: &Path, runs: PairedRuns) -> Result<Entry> {
         actuator: None,
         sensors: None,
         runs,
-        out: Some(dir.into()),
-        quiet: true,
+        report: ReportArgs::quietly_into(dir),
     })?;
     let n = r.nominal();
     let worst = n.worst_joint().map_or("no limits given".into(), |(j, ratio)| {
@@ -186,8 +185,7 @@ fn monitor(robot: &str, dir: &Path, runs: PairedRuns) -> Result<Entry> {
         budget: BudgetArgs::default(),
         sensors: None,
         runs,
-        out: Some(dir.into()),
-        quiet: true,
+        report: ReportArgs::quietly_into(dir),
     };
     let s = execute(&o)?;
     let t = &s.units[0];
@@ -394,8 +392,7 @@ fn figures(o: &ReproduceOptions, robot: &str, dir: &Path, b: PairedRuns) -> Resu
         eps: if o.smoke { vec![0.1] } else { vec![] },
         eps_unit: o.eps_unit,
         runs: b,
-        out: Some(dir.into()),
-        quiet: true,
+        report: ReportArgs::quietly_into(dir),
         sharding: Default::default(),
     })?;
     let clean = points.first().map(|p| p.reward_mean).unwrap_or(f64::NAN);

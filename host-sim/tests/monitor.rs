@@ -69,8 +69,7 @@ fn the_study_writes_its_tables() {
         budget: host_sim::cli_args::BudgetArgs { eps: None, eps_unit: Some(BudgetUnit::Raw) },
         sensors: None,
         runs: host_sim::cli_args::PairedRuns { episodes: 2, control_steps: 40, seed: 1, threads: Some(2) },
-        out: None,
-        quiet: true,
+        report: host_sim::cli_args::ReportArgs { out: None, quiet: true },
     };
     let s = run(&o).unwrap();
     assert_eq!(s.units.len(), 1);

@@ -221,8 +221,7 @@ mod tests {
             eps: vec![0.05, 0.2],
             eps_unit: None,
             runs: crate::cli_args::PairedRuns { episodes: 1, control_steps: 4, seed: 1, threads: Some(1) },
-            out: Some(out.clone()),
-            quiet: true,
+            report: crate::cli_args::ReportArgs::quietly_into(&out),
             sharding: Default::default(),
         };
         let points = sweep::run(&o).unwrap();

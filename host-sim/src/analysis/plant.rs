@@ -7,7 +7,6 @@
 //! plant.json.
 
 use std::fmt::Write as _;
-use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use firmware::attack::star::StarParams;
@@ -43,13 +42,9 @@ pub struct PlantOptions {
     /// Episodes per variation, their length, seed and threads (as `host-sim eval`).
     #[command(flatten)]
     pub runs: PairedRuns,
-    /// Output folder (default: results/<robot>/ for the shipped victim,
-    /// NAME-results/<robot>/ beside a policy image NAME.img).
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-    /// No progress bar.
-    #[arg(long)]
-    pub quiet: bool,
+    /// Output folder and progress bar.
+    #[command(flatten)]
+    pub report: crate::cli_args::ReportArgs,
 }
 
 /// The files written into the output folder.
@@ -246,7 +241,7 @@ pub fn run(o: &PlantOptions) -> Result<PlantReport> {
     let victim = resolve_victim(o.policy.as_deref(), &dir.join(VICTIM_FILE), &robot)?;
     let pool = crate::batch::worker_pool(o.runs.threads)?;
     let total = VARIATIONS.len() as u64 * u64::from(o.runs.episodes);
-    let bar = if o.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(total) };
+    let bar = o.report.progress_bar(total);
     let mut rows = Vec::new();
     for v in VARIATIONS {
         bar.set_message(v.name);
@@ -262,7 +257,7 @@ pub fn run(o: &PlantOptions) -> Result<PlantReport> {
         runs: o.runs,
         rows,
     };
-    let out = out_dir(o.out.as_deref(), &robot.name, o.policy.as_deref())?;
+    let out = out_dir(o.report.out.as_deref(), &robot.name, o.policy.as_deref())?;
     write_json(&out.join("plant.json"), &report.to_json())?;
     crate::image_io::write_atomic(&out.join("plant.md"), report.markdown().as_bytes())
         .with_context(|| format!("writing {}", out.join("plant.md").display()))?;

@@ -3,7 +3,6 @@
 //! reference, on `host-sim eval`'s paired episodes. Writes sweep.png, sweep.json, sweep.md.
 
 use std::fmt::Write as _;
-use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
 use firmware::attack::iterative::{Iterative, Method};
@@ -33,12 +32,9 @@ pub struct SweepOptions {
     /// Episodes per point, their length, seed and threads (as `host-sim eval`).
     #[command(flatten)]
     pub runs: PairedRuns,
-    /// Output folder (default: results/<robot>/).
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-    /// No progress bar.
-    #[arg(long)]
-    pub quiet: bool,
+    /// Output folder and progress bar.
+    #[command(flatten)]
+    pub report: crate::cli_args::ReportArgs,
     /// `--shard I/N` and `--partials DIR`: run one shard of the episodes.
     #[command(flatten)]
     pub sharding: crate::shard::ShardArgs,
@@ -53,7 +49,7 @@ impl SweepOptions {
             .arg("--robot", &self.robot)
             .opt("--eps", eps)
             .opt("--eps-unit", self.eps_unit.map(|u| u.name()))
-            .path("--out", self.out.as_deref())
+            .path("--out", self.report.out.as_deref())
             .runs(&self.runs)
             .into_vec()
     }
@@ -175,7 +171,7 @@ pub fn run(o: &SweepOptions) -> Result<Vec<Point>> {
         return Ok(Vec::new());
     }
     let total = rows.len() as u64 * u64::from(o.runs.episodes);
-    let bar = if o.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(total) };
+    let bar = o.report.progress_bar(total);
     let mut points = Vec::new();
     for (plan, spec) in &rows {
         bar.set_message(format!("{} eps {}", row_name(*spec), plan.budget.eps));
@@ -212,7 +208,7 @@ fn write_outputs(
     eps_list: &[f32],
     points: &[Point],
 ) -> Result<()> {
-    let dir = out_dir(o.out.as_deref(), &s.robot.name, None)?;
+    let dir = out_dir(o.report.out.as_deref(), &s.robot.name, None)?;
     let command = format!(
         "host-sim sweep --robot {} --eps {} --eps-unit {} --episodes {} --control-steps {} --seed {}",
         s.robot.name,
@@ -310,8 +306,7 @@ mod tests {
             eps,
             eps_unit: None,
             runs: PairedRuns { episodes: 1, control_steps: 1, seed: 1, threads: None },
-            out: None,
-            quiet: true,
+            report: crate::cli_args::ReportArgs { out: None, quiet: true },
             sharding: Default::default(),
         }
     }

@@ -290,7 +290,7 @@ impl CommandPaths for plant::PlantOptions {
         io.input_opt("--sensors", self.sensors.as_ref());
         io.outputs_in(
             "--out",
-            &default_out(self.out.as_deref(), &self.robot, self.policy.as_deref()),
+            &default_out(self.report.out.as_deref(), &self.robot, self.policy.as_deref()),
             &plant::OUTPUTS,
         );
         io
@@ -320,7 +320,7 @@ impl CommandPaths for crate::monitor_study::MonitorOptions {
         io.input_dir(format!("the robot folder of {}", self.robot), robot_dir(&self.robot));
         io.outputs_in(
             "--out",
-            &default_out(self.out.as_deref(), &self.robot, self.victim.as_deref()),
+            &default_out(self.report.out.as_deref(), &self.robot, self.victim.as_deref()),
             &crate::monitor_study::OUTPUTS,
         );
         io
@@ -331,7 +331,7 @@ impl CommandPaths for sweep::SweepOptions {
     fn paths(&self) -> Io {
         let mut io = Io::new();
         shipped_inputs(&mut io, &self.robot);
-        io.outputs_in("--out", &default_out(self.out.as_deref(), &self.robot, None), &sweep::OUTPUTS);
+        io.outputs_in("--out", &default_out(self.report.out.as_deref(), &self.robot, None), &sweep::OUTPUTS);
         io
     }
 }
