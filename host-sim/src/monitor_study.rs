@@ -6,8 +6,8 @@
 //! attack's without a monitor, and its alarms are the detection rate), once with
 //! `substitute` (flagged channels replaced by the monitor's estimates: the reward with the
 //! monitor acting). The rows:
-//! - no attack on ideal sensors and under `--sensors` (default `robots/sensor_noise.toml`,
-//!   legged_gym's noise): the false alarms;
+//! - no attack on ideal sensors and under `--sensors` (default legged_gym's observation
+//!   noise, `SensorModel::legged_gym_noise`): the false alarms;
 //! - Random, FGSM, PGD-10, STAR and the learned attacks the robot ships;
 //! - FGSM, PGD-10 and STAR projected onto what the monitor accepts (`MonitorAware`: an
 //!   attacker that knows the tolerances): what the monitor then misses.
@@ -36,9 +36,6 @@ use crate::stats::MeanSd;
 /// The files `host-sim monitor` writes into its output folder.
 pub const OUTPUTS: [&str; 2] = ["monitor.md", "monitor.json"];
 
-/// The noise model of the noisy clean row when `--sensors` is not given.
-pub const DEFAULT_NOISE: &str = "sensor_noise.toml";
-
 /// The options of `host-sim monitor`.
 #[derive(Clone, Debug, clap::Args)]
 pub struct MonitorOptions {
@@ -53,7 +50,7 @@ pub struct MonitorOptions {
     #[command(flatten)]
     pub budget: BudgetArgs,
     /// The sensor-noise model of the noisy clean row: a TOML file with a [sensors] table
-    /// (default: robots/sensor_noise.toml).
+    /// (default: legged_gym's observation noise as Gaussian noise of the same spread).
     #[arg(long)]
     pub sensors: Option<PathBuf>,
     /// Episodes, their length, seed and threads (as `host-sim eval`).
@@ -65,9 +62,12 @@ pub struct MonitorOptions {
 }
 
 impl MonitorOptions {
-    /// The noise model file of the noisy clean row.
-    pub fn noise_file(&self) -> PathBuf {
-        self.sensors.clone().unwrap_or_else(|| crate::robots::robots_dir().join(DEFAULT_NOISE))
+    /// The noise model of the noisy clean row.
+    pub fn noise(&self) -> Result<crate::env::sensors::SensorModel> {
+        match &self.sensors {
+            Some(path) => Ok(crate::robot_config::load_sensors(path)?),
+            None => Ok(crate::env::sensors::SensorModel::legged_gym_noise()),
+        }
     }
 
     /// The options of the `eval` whose inputs (victim, mask, learned attacks, budget) this
@@ -233,7 +233,7 @@ fn largest_residuals(episodes: &[EpisodeResult], dt: f32) -> ResidualMax {
 pub fn run(o: &MonitorOptions) -> Result<MonitorStudy> {
     let eval = o.eval_options();
     let robot = crate::robots::load_named(&o.robot)?;
-    let noise = crate::robot_config::load_sensors(&o.noise_file())?;
+    let noise = o.noise()?;
     let units = crate::eval::units(&eval, &robot);
     let dt = (crate::env::PHYSICS_STEPS_PER_CONTROL as f32) * robot.monitor.servo_period_s;
     let mut tables = Vec::new();

@@ -316,7 +316,7 @@ impl CommandPaths for crate::monitor_study::MonitorOptions {
         let mut io = Io::new();
         robot_toml(&mut io, &self.robot);
         victim_input(&mut io, "--victim", self.victim.as_deref(), robot_dir(&self.robot).join(VICTIM_FILE));
-        io.input("--sensors (the noise model)", self.noise_file());
+        io.input_opt("--sensors", self.sensors.as_ref());
         io.input_dir(format!("the robot folder of {}", self.robot), robot_dir(&self.robot));
         io.outputs_in(
             "--out",

@@ -155,6 +155,27 @@ impl SensorModel {
         }
     }
 
+    /// legged_gym's default observation noise (`LeggedRobotCfg.noise`, noise_level 1:
+    /// uniform in +-scale per value, scales dof_pos 0.01 rad, dof_vel 1.5 rad/s, lin_vel
+    /// 0.1 m/s, ang_vel 0.2 rad/s, gravity 0.05) as Gaussian noise of the same spread
+    /// (std = scale / sqrt(3)); legged_gym has no base-height reading: 0.01 m / sqrt(3). No
+    /// latency. A typical deployed quadruped's sensors, for the monitor's false-alarm rows.
+    pub const fn legged_gym_noise() -> Self {
+        const R3: f32 = 1.732_050_8;
+        Self {
+            noise: SensorNoise {
+                height: 0.01 / R3,
+                up_axis: 0.05 / R3,
+                joint_pos: 0.01 / R3,
+                lin_vel: 0.1 / R3,
+                ang_vel: 0.2 / R3,
+                joint_vel: 1.5 / R3,
+            },
+            latency_ticks: 0,
+            fault: None,
+        }
+    }
+
     /// Whether the controller reads the exact state at once.
     pub fn is_ideal(&self) -> bool {
         self.noise.is_zero() && self.latency_ticks == 0 && self.fault.is_none()
