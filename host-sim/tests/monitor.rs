@@ -83,3 +83,69 @@ fn the_study_writes_its_tables() {
     let md = markdown(&s);
     assert!(md.contains("| STAR (monitor-aware) |") && md.contains("## raw units"), "{md}");
 }
+
+/// Both of issue 33's features on an imported policy: the Isaac Lab ONNX fixture, imported
+/// with the one command, is monitored (the monitor reads the robot's sensors, whatever the
+/// policy's input layout) and certified (CROWN's bound at least what PGD reached).
+#[test]
+fn the_monitor_and_certify_run_an_imported_policy() {
+    use host_sim::monitor_study::{run, MonitorOptions};
+    let dir = std::env::temp_dir().join(format!("host-sim-monitor-imported-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let image = dir.join("policy.img");
+    let onnx =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures/onnx/isaac_lab_anymal.onnx");
+    let run_cli = |args: &[&str]| {
+        use clap::Parser;
+        let line: Vec<&str> = std::iter::once("host-sim").chain(args.iter().copied()).collect();
+        let cli = host_sim::cli::Cli::try_parse_from(&line).unwrap();
+        host_sim::cli::execute(cli.command.unwrap(), &line.join(" ")).unwrap_or_else(|e| panic!("{e:#}"))
+    };
+    let s = |p: &std::path::Path| p.to_str().unwrap().to_string();
+    run_cli(&[
+        "import",
+        "--onnx",
+        &s(&onnx),
+        "--robot",
+        "anymal",
+        "--layout",
+        "legged-gym",
+        "--out",
+        &s(&image),
+    ]);
+    let o = MonitorOptions {
+        robot: "anymal".into(),
+        victim: Some(s(&image)),
+        budget: host_sim::cli_args::BudgetArgs { eps: None, eps_unit: Some(BudgetUnit::Raw) },
+        sensors: None,
+        runs: host_sim::cli_args::PairedRuns { episodes: 1, control_steps: 40, seed: 1, threads: Some(2) },
+        report: host_sim::cli_args::ReportArgs { out: Some(dir.join("out")), quiet: true },
+    };
+    let study = run(&o).unwrap();
+    let rows = &study.units[0].rows;
+    let fgsm = rows.iter().find(|r| r.name == "FGSM").unwrap().alarms_flag_pct.mean;
+    let aware = rows.iter().find(|r| r.name == "FGSM (monitor-aware)").unwrap().alarms_flag_pct.mean;
+    assert!(fgsm > aware, "imported policy: FGSM flagged {fgsm}%, monitor-aware {aware}%");
+    let out = dir.join("certify");
+    run_cli(&[
+        "certify",
+        "--robot",
+        "anymal",
+        "--policy",
+        &s(&image),
+        "--episodes",
+        "1",
+        "--control-steps",
+        "8",
+        "--every",
+        "4",
+        "--threads",
+        "2",
+        "--out",
+        &s(&out),
+    ]);
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("certify.json")).unwrap()).unwrap();
+    assert!(!j["states"].as_array().unwrap().is_empty(), "{j}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
