@@ -4,9 +4,8 @@
 //! step, on 1 and on 2 rayon threads. Throughput is in control steps (10 ms of robot time).
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use firmware::attack::{AttackSpec, Budget};
+
 use host_sim::batch::{run_batch, EvalSetup};
-use host_sim::episode::EpisodeConfig;
 use host_sim::robots::load_named;
 use host_sim::victim::nominal_victim;
 
@@ -21,17 +20,7 @@ fn batches(c: &mut Criterion) {
     for robot in ["anymal", "aliengo"] {
         let config = load_named(robot).unwrap_or_else(|e| panic!("{e}"));
         let victim = nominal_victim(&config);
-        let setup = EvalSetup {
-            robot: &config,
-            victim: host_sim::victim::PolicyRef::Fixed(victim.get()),
-            nets: firmware::attack::AttackNets::mask(None),
-            attack: AttackSpec::None,
-            star: firmware::attack::star::StarParams::default(),
-            adaptive: None,
-            budget: Budget::normalised(0.0),
-            seed: 1,
-            episode: EpisodeConfig { control_steps: STEPS, end_on_fall: false, record: false },
-        };
+        let setup = EvalSetup::clean(&config, host_sim::victim::PolicyRef::Fixed(victim.get()), 1, STEPS);
         for threads in [1, 2] {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)

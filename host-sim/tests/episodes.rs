@@ -40,17 +40,7 @@ fn setup<'a>(
     seed: u64,
     steps: u32,
 ) -> EvalSetup<'a> {
-    EvalSetup {
-        robot,
-        victim: host_sim::victim::PolicyRef::Fixed(victim.get()),
-        nets: firmware::attack::AttackNets::mask(None),
-        attack: AttackSpec::None,
-        star: firmware::attack::star::StarParams::default(),
-        adaptive: None,
-        budget: Budget::normalised(0.0),
-        seed,
-        episode: EpisodeConfig { control_steps: steps, end_on_fall: false, record: false },
-    }
+    EvalSetup::clean(robot, host_sim::victim::PolicyRef::Fixed(victim.get()), seed, steps)
 }
 
 fn batch_on(threads: usize, s: &EvalSetup<'_>, episodes: u32) -> Vec<EpisodeResult> {

@@ -43,6 +43,24 @@ pub struct EvalSetup<'a> {
     pub adaptive: Option<MonitorConfig>,
 }
 
+impl<'a> EvalSetup<'a> {
+    /// Clean episodes of `victim` on `robot`: no attack, a zero budget, episodes of
+    /// `control_steps` that restart after a fall, nothing recorded.
+    pub fn clean(robot: &'a RobotConfig, victim: PolicyRef<'a>, seed: u64, control_steps: u32) -> Self {
+        Self {
+            robot,
+            victim,
+            nets: AttackNets::mask(None),
+            attack: AttackSpec::None,
+            star: StarParams::default(),
+            adaptive: None,
+            budget: Budget::normalised(0.0),
+            seed,
+            episode: EpisodeConfig { control_steps, end_on_fall: false, record: false },
+        }
+    }
+}
+
 /// Why a batch could not run.
 #[derive(Debug, thiserror::Error)]
 pub enum EvalError {
