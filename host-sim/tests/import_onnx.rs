@@ -350,3 +350,24 @@ fn malformed_files_are_clear_errors_never_panics() {
     let err = build(&path).unwrap_err();
     assert!(err.to_string().contains("isaac_lab_anymal.onnx.data"), "{err}");
 }
+
+/// Issue 35: nothing of a user's is overwritten. The ONNX actor's external data file (named
+/// inside the model) is an input of the path check: an `--out` onto it is refused before
+/// anything is written, and the file keeps its bytes.
+#[test]
+fn an_out_onto_the_models_external_data_is_refused() {
+    let dir = temp_dir("external-data");
+    for f in ["isaac_lab_anymal.onnx", "isaac_lab_anymal.onnx.data"] {
+        std::fs::copy(fixtures().join(f), dir.join(f)).unwrap();
+    }
+    let data = dir.join("isaac_lab_anymal.onnx.data");
+    let before = std::fs::read(&data).unwrap();
+    let e = import_onnx(
+        &dir.join("isaac_lab_anymal.onnx"),
+        &data,
+        &["--robot", "anymal", "--layout", "legged-gym"],
+    )
+    .expect_err("an --out onto the external data must be refused");
+    assert!(format!("{e:#}").contains("external data"), "{e:#}");
+    assert_eq!(std::fs::read(&data).unwrap(), before);
+}

@@ -355,6 +355,9 @@ impl ImportOptions {
         let mut io = crate::paths::Io::new();
         if let Some(onnx) = &self.onnx.onnx {
             io.input("--onnx (the ONNX actor)", onnx);
+            for data in onnx::external_files(onnx) {
+                io.input("the ONNX actor's external data", data);
+            }
         }
         if let Some(spec) = &self.spec {
             io.input("import spec", spec);

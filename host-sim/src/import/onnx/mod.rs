@@ -215,6 +215,28 @@ pub fn read_network(bytes: &[u8], path: &Path) -> Result<graph::Network, OnnxErr
     graph::read(&graph)
 }
 
+/// The external data files an ONNX file names (its initializers' `location`s beside it, as
+/// [`load_external`] would read them), so that the path check counts them as inputs; none
+/// when the file cannot be read or decoded (the import itself then says why).
+pub fn external_files(onnx: &Path) -> Vec<PathBuf> {
+    let Ok(bytes) = crate::image_io::read_input(onnx, crate::image_io::MAX_DATA_BYTES) else {
+        return Vec::new();
+    };
+    let Ok(model) = proto::ModelProto::decode(bytes.as_slice()) else { return Vec::new() };
+    let dir = onnx.parent().unwrap_or(Path::new("."));
+    let mut files: Vec<PathBuf> = model
+        .graph
+        .iter()
+        .flat_map(|g| &g.initializer)
+        .flat_map(|t| &t.external_data)
+        .filter(|e| e.key == "location")
+        .map(|e| dir.join(&e.value))
+        .collect();
+    files.sort();
+    files.dedup();
+    files
+}
+
 /// Reads each initializer kept in an external file (ONNX's external data: `location`, a
 /// relative path without `..`, and `offset` and `length` in bytes) into its `raw_data`.
 fn load_external(graph: &mut proto::GraphProto, dir: &Path) -> Result<(), OnnxError> {
