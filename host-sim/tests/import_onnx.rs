@@ -371,3 +371,27 @@ fn an_out_onto_the_models_external_data_is_refused() {
     assert!(format!("{e:#}").contains("external data"), "{e:#}");
     assert_eq!(std::fs::read(&data).unwrap(), before);
 }
+
+/// Issue 35 item 6, so far: the link uploads the fixed victim's image only, so `pil` refuses
+/// an imported policy in words (its size against the link's), before any QEMU or server
+/// starts.
+#[test]
+fn pil_refuses_an_imported_policy_in_words() {
+    let dir = temp_dir("pil-imported");
+    let image = dir.join("policy.img");
+    import_onnx(
+        &fixtures().join("isaac_lab_anymal.onnx"),
+        &image,
+        &["--robot", "anymal", "--layout", "legged-gym"],
+    )
+    .unwrap();
+    for native in [true, false] {
+        let mut args = vec!["pil", "--robot", "anymal", "--policy", s(&image), "--episodes", "1"];
+        if native {
+            args.push("--native");
+        }
+        let e = host_sim(&args).expect_err("an imported policy over the link");
+        let e = format!("{e:#}");
+        assert!(e.contains("an imported policy") && e.contains("cannot run it yet"), "{e}");
+    }
+}

@@ -399,6 +399,23 @@ pub fn attack_label(spec: AttackSpec) -> String {
     }
 }
 
+/// The link carries the fixed victim's image only: an imported policy (a shaped image) is
+/// refused in words, with its size, before QEMU starts.
+fn refuse_imported(path: &Path) -> Result<()> {
+    if let Ok((crate::victim::PolicyImage::Imported(bytes), _)) = crate::victim::PolicyImage::read(path) {
+        bail!(
+            "{}: an imported policy (a shaped image of {} bytes): PIL and `serve` upload the fixed \
+             34 -> 128 -> 128 -> 12 victim image only ({} bytes), so they cannot run it yet; run it \
+             natively with `host-sim run --policy {}`",
+            path.display(),
+            bytes.bytes().len(),
+            <VictimBody as firmware::image::ImageBody>::IMAGE_LEN,
+            path.display()
+        );
+    }
+    Ok(())
+}
+
 /// Runs `pil`.
 pub fn run(opts: &PilOptions) -> Result<PilReport> {
     let robot = crate::robots::load_named(&opts.robot)?;
@@ -409,7 +426,10 @@ pub fn run(opts: &PilOptions) -> Result<PilReport> {
         opts.policy.clone().unwrap_or_else(|| robot.robot_dir().join("victim.img").display().to_string());
     let victim: Params<VictimBody> = match victim_path.as_str() {
         "nominal" => nominal_victim(&robot),
-        path => load_victim_for(Path::new(path), &robot)?,
+        path => {
+            refuse_imported(Path::new(path))?;
+            load_victim_for(Path::new(path), &robot)?
+        }
     };
     let mask_path =
         opts.mask.clone().or_else(|| Some(robot.robot_dir().join("mask.img")).filter(|p| p.is_file()));
