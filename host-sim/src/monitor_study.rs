@@ -239,8 +239,10 @@ pub fn run(o: &MonitorOptions) -> Result<MonitorStudy> {
     let mut tables = Vec::new();
     let (mut clean_ideal, mut clean_noisy) = (ResidualMax::default(), ResidualMax::default());
     let bar = crate::eval::progress_bar(o.report.quiet, 0);
+    let mut victim = String::new();
     for unit in units {
         let job = crate::eval::prepare(&eval, &o.robot, unit)?;
+        victim.clone_from(&job.victim.source);
         let plan = crate::eval::plan(&job, &eval);
         let variants = variants(&plan);
         bar.inc_length(u64::from(plan.episodes) * 2 * (variants.len() as u64 + 1));
@@ -267,7 +269,6 @@ pub fn run(o: &MonitorOptions) -> Result<MonitorStudy> {
     }
     bar.finish_and_clear();
     let m = robot.monitor;
-    let victim = crate::eval::prepare(&eval, &o.robot, robot.attack_budget.unit)?.victim.source;
     Ok(MonitorStudy {
         robot: o.robot.clone(),
         victim,
