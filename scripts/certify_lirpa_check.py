@@ -21,12 +21,16 @@ Checks, each printed per case, the script exiting 1 if any fails:
 3. auto_LiRPA (when `import auto_LiRPA` works, with torch): its IBP, in float64, is inside the
    firmware's IBP and agrees with it as in 1; its CROWN is reported beside the firmware's
    CROWN (width ratio), and the two intervals must meet (sound bounds of the same set
-   always do). They need not be equal: the firmware intersects each intermediate CROWN
+   always do). A network auto_LiRPA cannot convert (ELU) is reported as unsupported; an
+   auto_LiRPA bound that a sampled output of check 2 lies outside is reported as refuted
+   (auto_LiRPA's LeakyReLU relaxation assumes a negative slope below 1) and not compared. They need not be equal: the firmware intersects each intermediate CROWN
    bound with IBP, and uses parallel (DeepZ) lines for tanh and for ELU with alpha > 1
    across 0 where auto_LiRPA uses tangents through the endpoints.
 
-auto_LiRPA 0.3 on PyPI needs torch < 1.13 (no wheel for Python 3.11); a newer one installs
-from its repository (github.com/Verified-Intelligence/auto_LiRPA) with torch 2.
+auto_LiRPA 0.3 on PyPI needs torch < 1.13 (no wheel for Python 3.11). Run with auto_LiRPA
+0.7.1 from its repository (github.com/Verified-Intelligence/auto_LiRPA, `pip install
+--no-deps .`) and torch 2.8.0 (`pip install torch==2.8.0`; its setup.py wants
+2.0 <= torch < 2.9, and torch 2.16 has no `torch.jit.script`).
 """
 
 import json
@@ -105,7 +109,10 @@ def lirpa_bounds(layers, lo, hi):
     x_lo = torch.tensor(lo).unsqueeze(0)
     x_hi = torch.tensor(hi).unsqueeze(0)
     center = (x_lo + x_hi) / 2.0
-    bounded = BoundedModule(model, torch.zeros_like(center))
+    try:
+        bounded = BoundedModule(model, torch.zeros_like(center))
+    except NotImplementedError as e:  # an operator auto_LiRPA does not convert (ELU)
+        return {"IBP": f"unsupported: {e}", "CROWN": f"unsupported: {e}"}
     x = BoundedTensor(center, PerturbationLpNorm(norm=np.inf, x_L=x_lo, x_U=x_hi))
     out = {}
     for method in ["IBP", "CROWN"]:
@@ -117,11 +124,25 @@ def lirpa_bounds(layers, lo, hi):
     return out
 
 
+def versions():
+    """The versions the report was made with."""
+    try:
+        import auto_LiRPA
+        import torch
+
+        lirpa = f"auto_LiRPA {auto_LiRPA.__version__}, torch {torch.__version__}"
+    except ImportError:
+        lirpa = "auto_LiRPA not importable"
+    return f"numpy {np.__version__}; {lirpa}"
+
+
 def main(path):
     cases = json.load(open(path))
+    print(f"# {len(cases)} cases of {path} ({versions()})")
     rng = np.random.default_rng(33)
     failed = 0
     have_lirpa = None
+    unsound_reference = []
     for case in cases:
         layers = layers_of(case)
         lo = np.array(case["box_lo"], dtype=np.float64)
@@ -168,6 +189,11 @@ def main(path):
                     problems.append(f"firmware IBP looser than auto_LiRPA's by {gap.max():.3g}")
             if isinstance(r_crown, str):
                 line += f"  auto_LiRPA CROWN: unsupported ({r_crown[:40]})"
+            elif not (inside(r_crown[0], r_crown[1], y_lo, 1e-9) and inside(r_crown[0], r_crown[1], y_hi, 1e-9)):
+                # A sampled output outside auto_LiRPA's bound refutes that bound, not the
+                # firmware's (check 2 holds the firmware's to the same samples).
+                line += "  auto_LiRPA CROWN: refuted by a sampled output (unsound here)"
+                unsound_reference.append(case["name"])
             else:
                 c_lo, c_hi = fw["crown"]
                 if np.any(np.maximum(c_lo, r_crown[0]) > np.minimum(c_hi, r_crown[1])):
@@ -180,6 +206,8 @@ def main(path):
         failed += bool(problems)
     if not have_lirpa:
         print("auto_LiRPA not importable: checks 1 and 2 only (numpy float64)")
+    if unsound_reference:
+        print(f"auto_LiRPA's CROWN refuted by sampled outputs (not compared): {', '.join(unsound_reference)}")
     print(f"{len(cases) - failed} of {len(cases)} cases pass")
     return 1 if failed else 0
 
