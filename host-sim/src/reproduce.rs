@@ -99,8 +99,9 @@ pub fn run(o: &ReproduceOptions) -> Result<String> {
         "\nNot regenerated here: the Cortex-M4F timing table (`host-sim wcet`, needs the cross toolchain), \
          the processor-in-the-loop runs (`host-sim pil`), the certified action bounds along clean episodes \
          (`<robot>/certify.md`, `host-sim certify --robot <robot>`) and their cross-check against auto_LiRPA \
-         (`certify_lirpa.txt`, `scripts/certify_lirpa_check.py`, optional: needs torch), and the STAR trainer's own \
-         studies, each made by its command: the gradient signal per mask dimension (`<robot>/star_diagnosis.md`, \
+         (`certify_lirpa.txt`, `scripts/certify_lirpa_check.py`, optional: needs torch), the sensor-consistency \
+         monitor's instruction cost on the M4F (`monitor_cost.txt`, the `monitor_cost` board program; the command is \
+         in the file), and the STAR trainer's own studies, each made by its command: the gradient signal per mask dimension (`<robot>/star_diagnosis.md`, \
          `host-sim star-diagnose`; `star_diagnosis_before.md` is that of the mask shipped before issue 34) and \
          ANYmal's sensitivity runs (`anymal/star_sensitivity.md`, `scripts/star-sensitivity.sh`)."
     );
