@@ -150,6 +150,17 @@ pub fn plant_overrides(
     Ok(robot)
 }
 
+/// Parses a monitor action that does something: `flag`, `substitute` or `safe-mode`.
+pub fn parse_monitor_action(s: &str) -> Result<firmware::monitor::MonitorAction, String> {
+    use firmware::monitor::MonitorAction;
+    match MonitorAction::parse(s) {
+        Some(MonitorAction::Off) | None => {
+            Err(format!("'{s}' is not a monitor action (flag, substitute, safe-mode)"))
+        }
+        Some(a) => Ok(a),
+    }
+}
+
 /// Parses `raw` or `normalised`.
 pub fn parse_budget_unit(s: &str) -> Result<BudgetUnit, String> {
     BudgetUnit::parse(s).ok_or_else(|| format!("'{s}' is not a budget unit (raw, normalised)"))

@@ -83,6 +83,7 @@ impl MonitorOptions {
             json: None,
             out: self.report.out.clone(),
             quiet: self.report.quiet,
+            monitor: None,
             sharding: crate::shard::ShardArgs::default(),
         }
     }

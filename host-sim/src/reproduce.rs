@@ -269,7 +269,7 @@ fn table_entry(report: &crate::eval::report::RobotEval) -> Entry {
             )
         })
         .unwrap_or_default();
-    let stem = crate::eval::table_stem(report.meta.budget.unit);
+    let stem = crate::eval::table_stem(report.meta.budget.unit, None);
     Entry { file: format!("{stem}.md"), what: format!("{what}{agreement} Also `{stem}.csv`, `{stem}.json`.") }
 }
 

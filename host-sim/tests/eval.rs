@@ -192,3 +192,29 @@ fn fgsm_in_raw_units_costs_the_shipped_anymal_victim_over_10_percent() {
     let drop = 100.0 * (clean - fgsm) / clean;
     assert!(drop > 10.0, "FGSM at eps 0.1 raw drops the reward {drop:.1}% ({clean:.4} -> {fgsm:.4})");
 }
+
+/// `eval --monitor ACTION` (issue 33 item 6): the table with the monitor acting goes to its own
+/// files beside the plain one, and says so in its notes; the plain table is not written.
+#[test]
+fn a_monitored_table_goes_beside_the_plain_one() {
+    let dir = temp_dir("monitor");
+    let opts = EvalOptions {
+        monitor: Some(firmware::monitor::MonitorAction::Substitute),
+        budget: host_sim::cli_args::BudgetArgs {
+            eps: None,
+            eps_unit: Some(firmware::attack::BudgetUnit::Raw),
+        },
+        ..tiny_opts(&dir)
+    };
+    let reports = host_sim::eval::run(&opts).unwrap_or_else(|e| panic!("{e:#}"));
+    for ext in ["md", "csv", "json"] {
+        assert!(dir.join(format!("attacks_raw_monitor-substitute.{ext}")).is_file(), "{ext}");
+    }
+    assert!(!dir.join("attacks_raw.md").exists());
+    assert!(
+        reports[0].notes.iter().any(|n| n.starts_with("Sensor-consistency monitor: substitute")),
+        "{:?}",
+        reports[0].notes
+    );
+    assert!(opts.argv().windows(2).any(|w| w == ["--monitor", "substitute"]), "a shard records the action");
+}

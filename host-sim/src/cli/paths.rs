@@ -94,7 +94,7 @@ impl CommandPaths for EvalOptions {
                 other => default_out(other.as_deref(), name, self.victim.as_deref()),
             };
             for unit in [BudgetUnit::Raw, BudgetUnit::Normalised] {
-                let stem = crate::eval::table_stem(unit);
+                let stem = crate::eval::table_stem(unit, self.monitor);
                 let names = ["md", "csv", "json"].map(|ext| format!("{stem}.{ext}"));
                 io.outputs_in("--out", &out, &names.each_ref().map(String::as_str));
             }

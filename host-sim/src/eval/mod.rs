@@ -83,6 +83,11 @@ pub struct EvalOptions {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Run every row with the firmware's sensor-consistency monitor acting, at robot.toml's
+    /// `[monitor]` tolerances: `flag`, `substitute` or `safe-mode`. The tables go to
+    /// attacks_<unit>_monitor-<action>.* beside the plain ones (alarm rates: `host-sim monitor`).
+    #[arg(long, value_parser = crate::cli_args::parse_monitor_action)]
+    pub monitor: Option<firmware::monitor::MonitorAction>,
     /// `--shard I/N` and `--partials DIR`: run one shard of the episodes.
     #[command(flatten)]
     pub sharding: crate::shard::ShardArgs,
@@ -101,6 +106,7 @@ impl EvalOptions {
             .path("--json", self.json.as_deref())
             .path("--out", self.out.as_deref())
             .runs(&self.runs)
+            .opt("--monitor", self.monitor.map(|a| a.name()))
             .into_vec()
     }
 
@@ -116,6 +122,7 @@ impl EvalOptions {
             json: None,
             out: None,
             quiet: true,
+            monitor: None,
             sharding: Default::default(),
         }
     }
@@ -147,9 +154,13 @@ pub(crate) fn units(opts: &EvalOptions, robot: &RobotConfig) -> Vec<BudgetUnit> 
     }
 }
 
-/// The files of one table: `attacks_<unit>.{md,csv,json}`.
-pub fn table_stem(unit: BudgetUnit) -> String {
-    format!("attacks_{}", unit.name())
+/// The files of one table: `attacks_<unit>.{md,csv,json}`, or with the monitor acting
+/// `attacks_<unit>_monitor-<action>.{md,csv,json}`.
+pub fn table_stem(unit: BudgetUnit, monitor: Option<firmware::monitor::MonitorAction>) -> String {
+    match monitor {
+        None => format!("attacks_{}", unit.name()),
+        Some(a) => format!("attacks_{}_monitor-{}", unit.name(), a.name()),
+    }
 }
 
 /// Runs the evaluation `opts` asks for, writes its files, returns the reports.
@@ -173,7 +184,7 @@ pub fn run(opts: &EvalOptions) -> Result<Vec<RobotEval>> {
     for job in &jobs {
         let report =
             pool.install(|| evaluate(&plan(job, opts), meta(job, opts), pool.current_num_threads(), &bar))?;
-        write_files(&report, &job.out, &table_stem(job.budget.unit))?;
+        write_files(&report, &job.out, &table_stem(job.budget.unit, opts.monitor))?;
         reports.push(report);
     }
     bar.finish_and_clear();
@@ -205,7 +216,10 @@ fn robot_names(opts: &EvalOptions) -> Result<Vec<String>> {
 
 pub(crate) fn prepare(opts: &EvalOptions, name: &str, unit: BudgetUnit) -> Result<Job> {
     let robot = crate::robots::load_named(name)?;
-    let robot = crate::cli_args::plant_overrides(robot, None, opts.sensors.as_deref())?;
+    let mut robot = crate::cli_args::plant_overrides(robot, None, opts.sensors.as_deref())?;
+    if let Some(action) = opts.monitor {
+        robot.monitor.action = action;
+    }
     let dir = crate::robots::robots_dir().join(name);
     let victim = resolve_victim(opts.victim.as_deref(), &dir.join(VICTIM_FILE), &robot)?;
     let mask = resolve_mask(opts.mask.as_deref(), &crate::provenance::default_mask_path(&dir, unit), &robot)?;
@@ -252,6 +266,16 @@ fn meta(job: &Job, opts: &EvalOptions) -> EvalMeta {
     };
     extra_notes.extend(job.warnings.iter().map(|w| format!("Warning: {w}")));
     extra_notes.extend(job.learned.notes.iter().cloned());
+    if opts.monitor.is_some() {
+        let m = &job.robot.monitor;
+        extra_notes.push(format!(
+            "Sensor-consistency monitor: {} at robot.toml's tolerances (joint velocity {} rad/s, gravity-axis norm {}, angular velocity {} rad/s); its alarm rates per attack: `host-sim monitor`.",
+            m.action.name(),
+            m.joint_vel_tol,
+            m.up_norm_tol,
+            m.ang_vel_tol
+        ));
+    }
     if !job.robot.sensors.is_ideal() {
         extra_notes
             .push(format!("Sensors: {}; every row reads the same draw.", job.robot.sensors.describe()));
@@ -387,7 +411,7 @@ pub fn merge_shards(opts: &EvalOptions, merged: &crate::shard::Merged) -> Result
     let mut reports = Vec::new();
     for (job, rows) in jobs.iter().zip(rows) {
         let report = RobotEval::new(meta(job, opts), rows, merged.wall_s, merged.threads);
-        write_files(&report, &job.out, &table_stem(job.budget.unit))?;
+        write_files(&report, &job.out, &table_stem(job.budget.unit, opts.monitor))?;
         reports.push(report);
     }
     if let Some(path) = &opts.json {
