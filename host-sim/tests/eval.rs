@@ -217,4 +217,5 @@ fn a_monitored_table_goes_beside_the_plain_one() {
         reports[0].notes
     );
     assert!(opts.argv().windows(2).any(|w| w == ["--monitor", "substitute"]), "a shard records the action");
+    assert!(reports[0].meta.command.ends_with(" --monitor substitute"), "{}", reports[0].meta.command);
 }

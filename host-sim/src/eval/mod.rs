@@ -298,8 +298,9 @@ fn meta(job: &Job, opts: &EvalOptions) -> EvalMeta {
 fn command_line(job: &Job, opts: &EvalOptions, mask: Option<&str>) -> String {
     let mask = mask.map(|m| format!(" --mask {m}")).unwrap_or_default();
     let sensors = opts.sensors.as_ref().map(|p| format!(" --sensors {}", p.display())).unwrap_or_default();
+    let monitor = opts.monitor.map(|a| format!(" --monitor {}", a.name())).unwrap_or_default();
     format!(
-        "host-sim eval --robot {} --victim {}{mask}{sensors}{} --episodes {} --control-steps {} --seed {}",
+        "host-sim eval --robot {} --victim {}{mask}{sensors}{} --episodes {} --control-steps {} --seed {}{monitor}",
         job.robot.name,
         job.victim.source,
         BudgetArgs::command_tail(&job.budget),
