@@ -2,7 +2,8 @@
 //! a fixed advantage raise the log-probability of positively-advantaged actions; real
 //! rollouts of both kinds: resume equals uninterrupted and 1 vs 2 threads give the same
 //! bits; a short optimal-attack training on the shipped ANYmal victim lowers its return
-//! below the zero adversary's (statistical: it can fail).
+//! below the zero adversary's (statistical: it can fail); with a zero budget the attackers' rollout
+//! steps the plant as evaluation does.
 
 use firmware::attack::{AttackNets, AttackSpec, BudgetUnit};
 use firmware::obs::{NUM_JOINTS, OBS_DIM};
@@ -235,4 +236,38 @@ fn a_short_optimal_attack_training_lowers_the_victims_return_below_the_zero_adve
             .unwrap();
     let (attacked, clean) = (victim_reward(Some(adversary.get())), victim_reward(None));
     assert!(attacked < clean - 0.01, "reward {attacked:.4} under the trained adversary vs {clean:.4} clean");
+}
+
+/// One control path: the attackers' rollout (`onpolicy::rollout`, shared with STAR's mask
+/// trainer) steps the plant through the firmware controller exactly as evaluation does. With
+/// a zero budget the head's perturbation is zero, so each env's first episode is the clean
+/// evaluation episode from the same start: the same falls (none) and, step by step, the same
+/// rewards, summed.
+#[test]
+fn a_zero_budget_attacker_rollout_steps_the_plant_as_evaluation_does() {
+    let cfg = AdvConfig {
+        ppo: PpoHyper { envs: 2, steps: 100, ..AdvConfig::new(AdversaryKind::Optimal).ppo },
+        eps: 0.0,
+        ..AdvConfig::new(AdversaryKind::Optimal)
+    };
+    let robot = robot();
+    let victim = shipped_victim(&robot);
+    let state = AdvTrainState::<OBS_DIM>::new(cfg.clone(), plant::victim::net_digest(victim.get())).unwrap();
+    let mut slots = crate::onpolicy::attacker::env_slots(&robot, &state.rngs).unwrap();
+    let policy = plant::victim::PolicyRef::Fixed(victim.get());
+    let setup = Setup { robot: &robot, victim: policy };
+    let ro =
+        super::rollout::collect::<OBS_DIM, OptimalDriver>(&cfg, &setup, &state.model, &mut slots).unwrap();
+    assert!(ro.dones.iter().all(|d| !d), "a fall: the first episodes would not be the whole rollout");
+
+    let clean = plant::batch::EvalSetup::clean(&robot, policy, cfg.seed, 100);
+    let eval = plant::batch::run_batch(&clean, 2, &|| {}).unwrap();
+    assert!(eval.iter().all(|e| e.summary.falls == 0));
+    let eval_sum: f64 = eval.iter().map(|e| e.summary.mean_reward_per_step * 100.0).sum();
+    let train_sum: f64 = ro.rewards.iter().map(|r| -f64::from(*r)).sum();
+    assert!(
+        (eval_sum - train_sum).abs() < 1e-9 * eval_sum.abs().max(1.0),
+        "evaluation {eval_sum} vs training {train_sum}"
+    );
+    assert!((ro.victim_reward_sum - eval_sum).abs() < 1e-9 * eval_sum.abs().max(1.0));
 }
