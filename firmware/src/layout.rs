@@ -217,6 +217,28 @@ impl Layout {
         Self::new(&sources).unwrap_or(Self { sources: [Source::NONE; MAX_SOURCES], count: 0, width: 0 })
     }
 
+    /// legged_gym's 48-value actor input (Isaac Lab's velocity tasks' too) with its default
+    /// `obs_scales` and `commands_scale`: base linear velocity x2, angular velocity x0.25,
+    /// projected gravity (the up axis negated), the command (1 m/s forward, then 0, 0),
+    /// joint angles relative to the nominal pose, joint velocities x0.05, the last action.
+    pub fn legged_gym() -> Self {
+        use SourceKind::*;
+        let s = |kind, scale| Source { kind, scale, offset: 0.0 };
+        let sources = [
+            s(LinVel, 2.0),
+            s(AngVel, 0.25),
+            s(UpAxis, -1.0),
+            s(Command(1.0), 2.0),
+            s(Command(0.0), 2.0),
+            s(Command(0.0), 0.25),
+            s(JointPosRelative, 1.0),
+            s(JointVel, 0.05),
+            s(LastAction, 1.0),
+        ];
+        // Nine finite sources of 48 values: never an error.
+        Self::new(&sources).unwrap_or(Self { sources: [Source::NONE; MAX_SOURCES], count: 0, width: 0 })
+    }
+
     /// The sources, in input order.
     pub fn sources(&self) -> &[Source] {
         &self.sources[..self.count]

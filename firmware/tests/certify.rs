@@ -16,6 +16,8 @@
 // Index loops over fixed-size arrays mirror the formulas they implement (as in the crate).
 #![allow(clippy::needless_range_loop)]
 
+mod support;
+
 use firmware::action::Action;
 use firmware::attack::iterative::{Iterative, Method};
 use firmware::attack::{
@@ -26,14 +28,13 @@ use firmware::certify::{
     VictimCertifyWork,
 };
 use firmware::demo::{random_observation, random_victim, ANYMAL_NOMINAL};
-use firmware::imported::{ImportedControl, ImportedPolicy};
-use firmware::layout::{Layout, Source, SourceKind};
+use firmware::imported::ImportedControl;
+use firmware::layout::Layout;
 use firmware::obs::{NormObs, Observation, Perturbation, NUM_JOINTS, OBS_DIM};
 use firmware::pod::F32Pod;
 use firmware::policy::{ControlPolicy, Policy, VictimBody};
 use firmware::rng::FirmwareRng;
 use firmware::shaped::{Activation, Layer, Shape};
-use firmware::shaped_image::ShapedParts;
 use proptest::prelude::*;
 
 fn victim_storage(seed: u64) -> Vec<f32> {
@@ -50,12 +51,7 @@ fn victim(storage: &[f32]) -> Policy<'_> {
 /// hidden layer drawn from all the firmware runs (ReLU, LeakyReLU 0.01 / 0.2 / 2.5, ELU 1 /
 /// 0.5 / 2, tanh), a linear or tanh output, random normaliser and a mixed-sign action scale;
 /// the victim's 34-value layout, or legged_gym's 48 (commands and the last action included).
-struct Imported {
-    shape: Shape,
-    layout: Layout,
-    stats: [Vec<f32>; 5],
-    params: Vec<f32>,
-}
+use support::OwnedPolicy as Imported;
 
 const HIDDEN: [Activation; 8] = [
     Activation::Relu,
@@ -72,23 +68,6 @@ fn pick(rng: &mut FirmwareRng, n: usize) -> usize {
     ((rng.uniform() * n as f32) as usize).min(n - 1)
 }
 
-fn legged_gym_layout() -> Layout {
-    let s = |kind, scale| Source { kind, scale, offset: 0.0 };
-    use SourceKind::*;
-    Layout::new(&[
-        s(LinVel, 2.0),
-        s(AngVel, 0.25),
-        s(UpAxis, -1.0),
-        s(Command(1.0), 2.0),
-        s(Command(0.0), 2.0),
-        s(Command(0.0), 0.25),
-        s(JointPosRelative, 1.0),
-        s(JointVel, 0.05),
-        s(LastAction, 1.0),
-    ])
-    .unwrap()
-}
-
 impl Imported {
     fn random(seed: u64, activation: Option<Activation>) -> Self {
         Self::random_sized(seed, activation, 4, 40)
@@ -98,7 +77,7 @@ impl Imported {
     /// `max_width`.
     fn random_sized(seed: u64, activation: Option<Activation>, max_layers: usize, max_width: usize) -> Self {
         let mut rng = FirmwareRng::seed_from_u64(seed);
-        let layout = if rng.bernoulli(0.5) { Layout::victim() } else { legged_gym_layout() };
+        let layout = if rng.bernoulli(0.5) { Layout::victim() } else { Layout::legged_gym() };
         let depth = 2 + pick(&mut rng, max_layers - 1);
         let mut widths = vec![layout.width() as u16];
         for _ in 1..depth {
@@ -139,18 +118,7 @@ impl Imported {
     }
 
     fn control(&self) -> ImportedControl<'_> {
-        let [obs_mean, obs_var, out_offset, out_scale, out_std] = &self.stats;
-        let parts = ShapedParts {
-            shape: self.shape,
-            layout: self.layout,
-            obs_mean,
-            obs_var,
-            out_offset,
-            out_scale,
-            out_std,
-            params: &self.params,
-        };
-        let mut c = ImportedControl::new(ImportedPolicy::new(&parts).unwrap());
+        let mut c = self.imported_control();
         c.record_action(&Action(core::array::from_fn(|j| 0.3 * (j as f32 - 5.5) / 5.5)));
         c
     }

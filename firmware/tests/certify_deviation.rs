@@ -12,7 +12,7 @@
 //! `shipped_victims_deviation_report` prints bound / reached per method
 //! (`cargo test -p star-firmware --test certify_deviation report -- --nocapture`).
 
-use std::path::Path;
+mod support;
 
 use firmware::attack::{BudgetSpec, BudgetUnit};
 use firmware::certify::deviation::{deviation_bound, reached_deviation};
@@ -22,17 +22,6 @@ use firmware::demo::{random_observation, random_victim};
 use firmware::pod::F32Pod;
 use firmware::policy::{Policy, VictimBody};
 use firmware::rng::FirmwareRng;
-
-/// A shipped victim's body, copied out of its image (checked by `image::parse`).
-fn shipped(robot: &str) -> Vec<f32> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../robots").join(robot).join("victim.img");
-    let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let mut raw = vec![0u8; bytes.len() + 4];
-    let off = raw.as_ptr().align_offset(4).min(3);
-    raw[off..off + bytes.len()].copy_from_slice(&bytes);
-    let image = firmware::image::parse::<VictimBody>(&raw[off..off + bytes.len()]).unwrap();
-    image.body.as_flat().to_vec()
-}
 
 fn demo(seed: u64) -> Vec<f32> {
     let mut storage = vec![0.0f32; VictimBody::LEN];
@@ -72,7 +61,7 @@ fn bound_over_reached(storage: &[f32], spec: BudgetSpec, states: usize, seed: u6
 #[test]
 fn the_certified_deviation_is_never_below_what_pgd_reaches() {
     for (robot, eps) in ROBOTS {
-        let storage = shipped(robot);
+        let storage = support::shipped_victim(robot);
         for spec in [BudgetSpec::new(eps, BudgetUnit::Raw), BudgetSpec::new(0.05, BudgetUnit::Normalised)] {
             bound_over_reached(&storage, spec, 12, 1);
         }
@@ -83,7 +72,7 @@ fn the_certified_deviation_is_never_below_what_pgd_reaches() {
 #[test]
 fn the_certified_radius_holds_and_crown_certifies_at_least_as_far_as_ibp() {
     for (robot, eps) in ROBOTS {
-        let storage = shipped(robot);
+        let storage = support::shipped_victim(robot);
         let policy = Policy::new(VictimBody::from_flat(&storage).unwrap()).unwrap();
         let mut work = Box::new(VictimCertifyWork::new());
         let mut rng = FirmwareRng::seed_from_u64(3);
@@ -170,7 +159,7 @@ fn shipped_victims_deviation_report() {
     println!("shipped victims, 24 random near-standing states each: certified deviation bound / PGD-20 (4 restarts) reached");
     println!("{:<28} {:>8} {:>10} {:>8}", "robot, budget", "IBP", "CROWN-IBP", "CROWN");
     for (robot, eps) in ROBOTS {
-        let storage = shipped(robot);
+        let storage = support::shipped_victim(robot);
         for spec in [BudgetSpec::new(eps, BudgetUnit::Raw), BudgetSpec::new(eps / 2.0, BudgetUnit::Raw)] {
             let r = bound_over_reached(&storage, spec, 24, 5);
             let name = format!("{robot}, raw {}", spec.eps);

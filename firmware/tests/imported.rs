@@ -9,23 +9,17 @@ use firmware::attack::{AnyAttack, AttackSpec, Budget};
 use firmware::controller::{Controller, ControllerConfig, Tick};
 use firmware::demo::{random_mask, random_observation, ANYMAL_NOMINAL};
 use firmware::digest::Digest;
-use firmware::imported::{ImportedControl, ImportedPolicy};
-use firmware::layout::{Layout, Source, SourceKind};
+use firmware::layout::Layout;
 use firmware::obs::NormObs;
 use firmware::pod::F32Pod;
 use firmware::policy::ControlPolicy;
 use firmware::rng::FirmwareRng;
 use firmware::shaped::{Activation, Layer, Shape, Workspace};
-use firmware::shaped_image::ShapedParts;
 
+mod support;
 /// A legged_gym-style policy: 48 inputs (velocities, up axis, a command, relative joint
 /// angles, joint velocities, last action) -> 32 -> 32 -> 12, ELU and tanh.
-struct Owned {
-    shape: Shape,
-    layout: Layout,
-    stats: [Vec<f32>; 5],
-    params: Vec<f32>,
-}
+use support::OwnedPolicy as Owned;
 
 impl Owned {
     fn new(seed: u64) -> Self {
@@ -36,39 +30,11 @@ impl Owned {
             l(32, 12, Activation::Identity),
         ])
         .unwrap();
-        let s = |kind, scale| Source { kind, scale, offset: 0.0 };
-        use SourceKind::*;
-        let layout = Layout::new(&[
-            s(LinVel, 2.0),
-            s(AngVel, 0.25),
-            s(UpAxis, -1.0),
-            s(Command(1.0), 2.0),
-            s(Command(0.0), 2.0),
-            s(Command(0.0), 0.25),
-            s(JointPosRelative, 1.0),
-            s(JointVel, 0.05),
-            s(LastAction, 1.0),
-        ])
-        .unwrap();
+        let layout = Layout::legged_gym();
         let mut rng = FirmwareRng::seed_from_u64(seed);
         let params = (0..shape.param_len()).map(|_| 0.3 * rng.uniform_symmetric()).collect();
         let stats = [vec![0.0; 48], vec![1.0; 48], ANYMAL_NOMINAL.to_vec(), vec![0.5; 12], vec![0.8; 12]];
         Self { shape, layout, stats, params }
-    }
-
-    fn control(&self) -> ImportedControl<'_> {
-        let [obs_mean, obs_var, out_offset, out_scale, out_std] = &self.stats;
-        let parts = ShapedParts {
-            shape: self.shape,
-            layout: self.layout,
-            obs_mean,
-            obs_var,
-            out_offset,
-            out_scale,
-            out_std,
-            params: &self.params,
-        };
-        ImportedControl::new(ImportedPolicy::new(&parts).unwrap())
     }
 }
 
@@ -83,12 +49,12 @@ fn every_attack_runs_on_an_imported_policy_within_its_budget() {
     let owned = Owned::new(3);
     let mask_flat = mask();
     let mask = MaskBody::from_flat(&mask_flat).unwrap();
-    let control = owned.control();
+    let control = owned.imported_control();
     let budget = Budget::raw(0.2, &control);
     assert_eq!(budget.eps[16], 0.2 / 0.5, "lin_vel: 0.5 m/s per normalised unit");
     for spec in AttackSpec::TABLE.into_iter().chain(AttackSpec::BEYOND) {
         let mut attack = AnyAttack::new(spec, Some(mask), StarParams::default()).unwrap();
-        let mut c = Controller::new(owned.control(), ControllerConfig::paper(80.0)).unwrap();
+        let mut c = Controller::new(owned.imported_control(), ControllerConfig::paper(80.0)).unwrap();
         let mut rng = FirmwareRng::seed_from_u64(4);
         let mut moved = false;
         for t in 0..40u64 {
@@ -115,7 +81,7 @@ fn every_attack_runs_on_an_imported_policy_within_its_budget() {
 #[test]
 fn gradient_in_normalised_sensor_units_matches_finite_differences() {
     let owned = Owned::new(5);
-    let control = owned.control();
+    let control = owned.imported_control();
     let obs = random_observation(&mut FirmwareRng::seed_from_u64(6));
     let s = control.normalise(&obs);
     let da = Action(core::array::from_fn(|i| (i as f32 - 5.5) / 6.0));
@@ -142,7 +108,7 @@ fn gradient_in_normalised_sensor_units_matches_finite_differences() {
 fn the_last_action_is_an_input_and_reset_forgets_it() {
     let owned = Owned::new(7);
     let obs = random_observation(&mut FirmwareRng::seed_from_u64(8));
-    let mut control = owned.control();
+    let mut control = owned.imported_control();
     let s = control.normalise(&obs);
     let first = control.act(&s, &mut Workspace::new());
     control.record_action(&Action([0.9; 12]));
@@ -155,7 +121,7 @@ fn digest_of_run(seed: u64) -> u64 {
     let owned = Owned::new(3);
     let mask_flat = mask();
     let mask = MaskBody::from_flat(&mask_flat).unwrap();
-    let control = owned.control();
+    let control = owned.imported_control();
     let budget = Budget::normalised(0.1);
     let spec = AttackSpec::parse("star", 1).unwrap();
     let mut attack = AnyAttack::new(spec, Some(mask), StarParams::default()).unwrap();

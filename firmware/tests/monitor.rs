@@ -32,6 +32,8 @@ use firmware::policy::{Policy, VictimBody};
 use firmware::rng::FirmwareRng;
 use firmware::safety::Fault;
 
+mod support;
+
 /// Servo ticks per control tick, and the control period (s).
 const RATIO: u64 = 4;
 const DT: f64 = 0.01;
@@ -469,18 +471,6 @@ fn the_monitor_config_validates() {
     let _ = OBS_DIM;
 }
 
-/// A shipped victim's body, copied out of its image.
-fn shipped(robot: &str) -> Vec<f32> {
-    let path =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../robots").join(robot).join("victim.img");
-    let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let mut raw = vec![0u8; bytes.len() + 4];
-    let off = raw.as_ptr().align_offset(4).min(3);
-    raw[off..off + bytes.len()].copy_from_slice(&bytes);
-    let image = firmware::image::parse::<VictimBody>(&raw[off..off + bytes.len()]).unwrap();
-    image.body.as_flat().to_vec()
-}
-
 /// What one attack did against the flagging monitor over a trajectory.
 #[derive(Debug)]
 struct Detected {
@@ -531,7 +521,7 @@ fn the_adaptive_attack_evades_the_monitor_within_its_budget() {
         ("FGSM", AttackSpec::Fgsm),
     ];
     for (robot, eps) in [("anymal", 0.1f32), ("aliengo", 0.025)] {
-        let flat = shipped(robot);
+        let flat = support::shipped_victim(robot);
         let body = VictimBody::from_flat(&flat).unwrap();
         let policy = Policy::new(body).unwrap();
         let centre: [f32; NUM_JOINTS] = core::array::from_fn(|j| body.obs_mean[idx::JOINT_POS.start + j]);
@@ -566,7 +556,7 @@ fn the_adaptive_attack_evades_the_monitor_within_its_budget() {
 #[test]
 fn every_table_attack_made_monitor_aware_stays_in_budget_and_unflagged() {
     // The paper's rows, MAD, and STAR with the shipped ANYmal mask, at ANYmal's budget.
-    let flat = shipped("anymal");
+    let flat = support::shipped_victim("anymal");
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../robots/anymal/mask.img");
     let bytes = std::fs::read(&path).unwrap();
     let mut raw = vec![0u8; bytes.len() + 4];

@@ -105,7 +105,7 @@ fn isaac_lab_and_rsl_rl_exports_import_with_one_command_and_give_onnxruntimes_ac
 fn the_legged_gym_preset_is_the_layout_of_the_legged_gym_fixture_spec() {
     let spec = host_sim::import::spec::ImportSpec::read(&fixtures().join("../legged_gym/policy.import.toml"))
         .unwrap();
-    assert_eq!(host_sim::import::onnx::legged_gym_layout(), spec.layout().unwrap());
+    assert_eq!(firmware::layout::Layout::legged_gym(), spec.layout().unwrap());
 }
 
 #[test]

@@ -11,6 +11,21 @@ use cortex_m_semihosting::debug;
 // BOARD ("<core> <machine>") and SYSTICK_MHZ, written by build.rs for `STAR_BOARD_MCU`.
 include!(concat!(env!("OUT_DIR"), "/mcu.rs"));
 
+/// The shipped victim's weights image embedded by build.rs (`STAR_BOARD_IMAGES/victim.img`).
+pub static VICTIM: &firmware::image::Aligned<[u8]> =
+    &firmware::image::Aligned(*include_bytes!(concat!(env!("OUT_DIR"), "/victim.img")));
+
+/// What a measurement program starts with: the core peripherals taken, SysTick counting
+/// ([`start_systick`]) and the embedded [`VICTIM`] parsed into its policy. Exits 2 without
+/// the peripherals, 3 if the image is rejected, 4 if its network is.
+pub fn start_with_victim() -> firmware::policy::Policy<'static> {
+    let Some(mut cp) = cortex_m::Peripherals::take() else { exit(2) };
+    start_systick(&mut cp.SYST);
+    let Ok(img) = firmware::image::parse::<firmware::policy::VictimBody>(&VICTIM.0) else { exit(3) };
+    let Ok(policy) = firmware::policy::Policy::new(img.body) else { exit(4) };
+    policy
+}
+
 /// Starts SysTick free-running on the core clock over its full 24 bits.
 pub fn start_systick(syst: &mut SYST) {
     syst.set_clock_source(SystClkSource::Core);

@@ -21,17 +21,13 @@
 
 use core::ptr::addr_of_mut;
 
-use board_qemu::{exit, instructions, stack_peak, start_systick, BOARD, SYSTICK_MHZ};
+use board_qemu::{exit, instructions, stack_peak, start_with_victim, BOARD, SYSTICK_MHZ};
 use cortex_m_rt::entry;
 use cortex_m_semihosting::hprintln;
 use firmware::certify::{budget, certify, BoundMethod, VictimCertifyWork};
 use firmware::demo::random_observation;
-use firmware::image::{self, Aligned};
-use firmware::policy::{Policy, VictimBody};
 use firmware::replay::{BOARD_BUDGET, BOARD_RAW_BUDGET, BOARD_SEED};
 use firmware::rng::FirmwareRng;
-
-static VICTIM: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(env!("OUT_DIR"), "/victim.img")));
 
 /// The victim's certifier scratch (12.5 KiB), static as on a deployed part.
 static mut WORK: VictimCertifyWork = VictimCertifyWork::new();
@@ -47,10 +43,7 @@ fn panic(_: &core::panic::PanicInfo) -> ! {
 
 #[entry]
 fn main() -> ! {
-    let Some(mut cp) = cortex_m::Peripherals::take() else { exit(2) };
-    start_systick(&mut cp.SYST);
-    let Ok(img) = image::parse::<VictimBody>(&VICTIM.0) else { exit(3) };
-    let Ok(policy) = Policy::new(img.body) else { exit(4) };
+    let policy = start_with_victim();
     // SAFETY: the only reference to WORK, in this single-threaded program.
     let work = unsafe { &mut *addr_of_mut!(WORK) };
     hprintln!("BOARD {} systick_mhz={} calls={}", BOARD, SYSTICK_MHZ, CALLS);

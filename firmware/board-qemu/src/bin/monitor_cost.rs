@@ -28,20 +28,16 @@
 
 use core::hint::black_box;
 
-use board_qemu::{exit, instructions, stack_peak, start_systick, BOARD, SYSTICK_MHZ};
+use board_qemu::{exit, instructions, stack_peak, start_with_victim, BOARD, SYSTICK_MHZ};
 use cortex_m_rt::entry;
 use cortex_m_semihosting::hprintln;
 use firmware::attack::{Budget, NoAttack};
 use firmware::controller::{Controller, ControllerConfig, Tick};
 use firmware::demo::random_observation;
-use firmware::image::{self, Aligned};
 use firmware::monitor::{MonitorAction, MonitorConfig, MonitorState};
 use firmware::obs::Observation;
-use firmware::policy::{Policy, VictimBody};
 use firmware::replay::BOARD_SEED;
 use firmware::rng::FirmwareRng;
-
-static VICTIM: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(env!("OUT_DIR"), "/victim.img")));
 
 /// Calls measured per row.
 const CALLS: usize = 32;
@@ -85,10 +81,7 @@ fn readings(consistent: bool) -> [Observation; CALLS] {
 
 #[entry]
 fn main() -> ! {
-    let Some(mut cp) = cortex_m::Peripherals::take() else { exit(2) };
-    start_systick(&mut cp.SYST);
-    let Ok(img) = image::parse::<VictimBody>(&VICTIM.0) else { exit(3) };
-    let Ok(policy) = Policy::new(img.body) else { exit(4) };
+    let policy = start_with_victim();
     hprintln!("BOARD {} systick_mhz={} calls={}", BOARD, SYSTICK_MHZ, CALLS);
     let flag = MonitorConfig::with_action(MonitorAction::Flag);
     for (what, consistent) in [("MONITOR path=consistent", true), ("MONITOR path=flagged", false)] {

@@ -146,28 +146,9 @@ pub const PRESETS: [&str; 2] = ["legged-gym", "victim"];
 /// legged_gym's action scale (`control.action_scale`), Isaac Lab's velocity tasks' too.
 pub const LEGGED_GYM_ACTION_SCALE: f32 = 0.5;
 
-/// legged_gym's 48-value actor input with its default `obs_scales` and `commands_scale`, the
-/// command 1 m/s forward.
-pub fn legged_gym_layout() -> Layout {
-    use SourceKind::*;
-    let s = |kind, scale| Source { kind, scale, offset: 0.0 };
-    Layout::new(&[
-        s(LinVel, 2.0),
-        s(AngVel, 0.25),
-        s(UpAxis, -1.0),
-        s(Command(1.0), 2.0),
-        s(Command(0.0), 2.0),
-        s(Command(0.0), 0.25),
-        s(JointPosRelative, 1.0),
-        s(JointVel, 0.05),
-        s(LastAction, 1.0),
-    ])
-    .unwrap_or_else(|e| unreachable!("the legged-gym layout is valid: {e}"))
-}
-
 fn preset(name: &str) -> Result<Layout, ImportError> {
     match name {
-        "legged-gym" | "legged_gym" => Ok(legged_gym_layout()),
+        "legged-gym" | "legged_gym" => Ok(Layout::legged_gym()),
         "victim" => Ok(Layout::victim()),
         other => Err(ImportError::Layout(format!(
             "unknown layout preset {other:?} (presets: {})",
