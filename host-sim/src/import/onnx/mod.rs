@@ -43,7 +43,7 @@ use clap::Args;
 use prost::Message;
 use serde::Deserialize;
 
-use firmware::layout::{Layout, Source, SourceKind};
+use firmware::layout::{Layout, SourceKind};
 use firmware::shaped::Shape;
 
 use super::spec::{ActionSpec, ImportSpec, LayoutSpec, NormaliserSpec, Values};
