@@ -4,4 +4,5 @@
 
 pub use learning::defend::*;
 
+pub mod adaptive;
 pub mod eval;

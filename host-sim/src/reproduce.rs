@@ -506,13 +506,24 @@ fn defense_summary(report: &Value) -> String {
             s[k]["attack"].as_str().unwrap_or("?")
         )
     };
-    format!(
+    let plain = format!(
         "lowest median reward {} original, {} retrained; the retrained median is higher in {} of {} rows",
         lowest("original_lowest_median_reward"),
         lowest("defended_lowest_median_reward"),
         s["rows_where_defended_median_reward_is_higher"],
         s["rows"]
-    )
+    );
+    let v = &report["verdict"];
+    match v["adaptive_rows"].as_u64() {
+        Some(n) if n > 0 => format!(
+            "{plain}; judged by the {n} learned attacks retrained against it (adaptive rows in place of the transfer rows): lowest median {:.3} ({}), higher in {} of {} rows",
+            v["defended_lowest_median_reward"]["median_reward"].as_f64().unwrap_or(f64::NAN),
+            v["defended_lowest_median_reward"]["attack"].as_str().unwrap_or("?"),
+            v["rows_where_defended_median_reward_is_higher"],
+            v["rows"]
+        ),
+        _ => format!("{plain} (its learned rows are transfer attacks: none was retrained against it)"),
+    }
 }
 
 fn curves(robot: &str, dir: &Path) -> Result<Vec<Entry>> {
@@ -646,6 +657,7 @@ fn retrain_robot(
         steps: steps.unwrap_or(400),
         seed: mask.0,
         resume: None,
+        adapt_from: None,
         out: work.join("star-run"),
         hyper: crate::star_train::command::StarHyperArgs::default(),
         run: TrainerRun { threads: o.threads, ..TrainerRun::default() },

@@ -131,6 +131,7 @@ fn train_star_refuses_the_other_robots_victim() {
         steps: 1,
         seed: 1,
         resume: None,
+        adapt_from: None,
         out: std::env::temp_dir().join(format!("host-sim-artifacts-ts-{}", std::process::id())),
         hyper: host_sim::star_train::command::StarHyperArgs::default(),
         run: host_sim::cli_args::TrainerRun::default(),

@@ -142,15 +142,15 @@ impl Command {
     pub fn check_flags(&self) -> anyhow::Result<()> {
         let resumed_budget = |resume: bool, budget: &crate::cli_args::BudgetArgs| {
             if resume && budget.given() {
-                anyhow::bail!("--eps / --eps-unit with --resume: the run keeps its checkpoint's budget, so they would be ignored");
+                anyhow::bail!("--eps / --eps-unit with --resume or --adapt-from: the run keeps its checkpoint's budget, so they would be ignored");
             }
             Ok(())
         };
         match self {
             Command::Run(o) => o.check_flags(),
             Command::Pil(o) => o.check_flags(),
-            Command::TrainStar(o) => resumed_budget(o.setup.resume.is_some(), &o.setup.budget),
-            Command::TrainAdversary(o) => resumed_budget(o.setup.resume.is_some(), &o.setup.budget),
+            Command::TrainStar(o) => resumed_budget(o.setup.from_checkpoint(), &o.setup.budget),
+            Command::TrainAdversary(o) => resumed_budget(o.setup.from_checkpoint(), &o.setup.budget),
             Command::Defend(o) => resumed_budget(o.resume.is_some(), &o.budget),
             _ => Ok(()),
         }

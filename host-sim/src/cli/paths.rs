@@ -150,7 +150,7 @@ impl CommandPaths for TrainStarOptions {
         let mut io = Io::new();
         robot_toml(&mut io, &self.robot);
         victim_input(&mut io, "--victim", self.victim.as_deref(), robot_dir(&self.robot).join(VICTIM_FILE));
-        io.input_opt("--resume", self.resume.as_ref());
+        io.input_opt("--resume", self.resume.as_ref()).input_opt("--adapt-from", self.adapt_from.as_ref());
         trainer_outputs(&mut io, "--out", &self.out, &crate::star_train::command::OUTPUTS);
         io
     }
@@ -174,8 +174,8 @@ impl CommandPaths for crate::adv_train::command::TrainAdversaryOptions {
         let mut io = Io::new();
         robot_toml(&mut io, &self.robot);
         victim_input(&mut io, "--victim", self.victim.as_deref(), robot_dir(&self.robot).join(VICTIM_FILE));
-        io.input_opt("--resume", self.resume.as_ref());
-        // Without --resume the kind is the flag's; with it, the checkpoint's (read later).
+        io.input_opt("--resume", self.resume.as_ref()).input_opt("--adapt-from", self.adapt_from.as_ref());
+        // Without a checkpoint the kind is the flag's; with one, the checkpoint's (read later).
         let kind = self.kind.unwrap_or(crate::adv_train::AdversaryKind::Optimal);
         let image = crate::adv_train::command::image_file(kind);
         let out = self.out_dir(kind);
@@ -235,6 +235,7 @@ impl CommandPaths for DefendEvalOptions {
         victim_input(&mut io, "--original", self.original.as_deref(), dir.join(VICTIM_FILE));
         victim_input(&mut io, "--defended", self.defended.as_deref(), dir.join(DEFENDED_FILE));
         mask_input(&mut io, "--mask", self.mask.as_deref(), dir.join(MASK_FILE));
+        io.input_dir("--adaptive", self.adaptive_dir());
         match &self.curve {
             Some(c) => io.input("--curve", c),
             None => io.input("the shipped defense curve", dir.join("training").join(CURVE_FILE)),

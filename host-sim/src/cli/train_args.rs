@@ -68,7 +68,8 @@ pub struct ExportCriticArgs {
     /// Robot: a directory under robots/ (anymal, aliengo).
     #[arg(long)]
     pub robot: String,
-    /// The victim's PPO checkpoint; default robots/<robot>/training/checkpoint.bin.
+    /// The victim's PPO checkpoint, or a defense checkpoint (`defend`) for a defended
+    /// victim's critic; default robots/<robot>/training/checkpoint.bin.
     #[arg(long)]
     pub checkpoint: Option<PathBuf>,
     /// The victim image the checkpoint must export to; default robots/<robot>/victim.img.
@@ -124,6 +125,19 @@ pub struct AttackerSetup {
     /// Continue from this checkpoint (all optimiser and RNG state; same victim required).
     #[arg(long)]
     pub resume: Option<PathBuf>,
+    /// Start a fresh run against --victim from this checkpoint's settings and networks,
+    /// trained against any victim (the adaptive attack on a defended victim): the
+    /// iteration count, optimiser moments and RNGs start anew; refused with --resume.
+    #[arg(long, conflicts_with_all = ["resume", "envs", "steps", "seed"])]
+    pub adapt_from: Option<PathBuf>,
+}
+
+impl AttackerSetup {
+    /// Whether the run starts from a checkpoint (`--resume` or `--adapt-from`), whose
+    /// settings it keeps.
+    pub fn from_checkpoint(&self) -> bool {
+        self.resume.is_some() || self.adapt_from.is_some()
+    }
 }
 
 /// The options of `host-sim train-star`.
@@ -156,6 +170,7 @@ impl From<TrainStarArgs> for learning::star_train::command::TrainStarOptions {
             steps: a.setup.steps,
             seed: a.setup.seed,
             resume: a.setup.resume,
+            adapt_from: a.setup.adapt_from,
             out: a.out,
             hyper: a.hyper.into(),
             run: a.run.into(),
@@ -168,19 +183,19 @@ impl From<TrainStarArgs> for learning::star_train::command::TrainStarOptions {
 #[derive(Clone, Debug, Default, clap::Args)]
 pub struct StarHyperFlags {
     /// Adam learning rate, in (0, 1] (default 3e-4).
-    #[arg(long, value_parser = parse_lr, conflicts_with = "resume")]
+    #[arg(long, value_parser = parse_lr, conflicts_with_all = ["resume", "adapt_from"])]
     pub lr: Option<f32>,
     /// Entropy weight alpha, in [0, 1] (default 2e-4; the adversary minimises alpha * 2 H).
-    #[arg(long, value_parser = parse_alpha, conflicts_with = "resume")]
+    #[arg(long, value_parser = parse_alpha, conflicts_with_all = ["resume", "adapt_from"])]
     pub alpha: Option<f32>,
     /// Discount per control step, in [0, 1] (default 0.998).
-    #[arg(long, value_parser = crate::cli_args::parse_discount, conflicts_with = "resume")]
+    #[arg(long, value_parser = crate::cli_args::parse_discount, conflicts_with_all = ["resume", "adapt_from"])]
     pub gamma: Option<f32>,
     /// GAE lambda, in [0, 1] (default 0.95; 1 is the paper's Monte-Carlo returns).
-    #[arg(long, value_parser = crate::cli_args::parse_discount, conflicts_with = "resume")]
+    #[arg(long, value_parser = crate::cli_args::parse_discount, conflicts_with_all = ["resume", "adapt_from"])]
     pub lambda: Option<f32>,
     /// Adversary reward for a victim fall, in [0, 1000] (default 10).
-    #[arg(long, value_parser = parse_fall_penalty, conflicts_with = "resume")]
+    #[arg(long, value_parser = parse_fall_penalty, conflicts_with_all = ["resume", "adapt_from"])]
     pub fall_penalty: Option<f32>,
 }
 
@@ -235,14 +250,14 @@ pub struct TrainAdversaryArgs {
     /// Which learned attack: `optimal` (ATLA's, the perturbation itself) or `pa-ad` (a
     /// direction in action space and a gradient realiser). Refused with --resume (the
     /// checkpoint names its own).
-    #[arg(long, value_enum, conflicts_with = "resume")]
+    #[arg(long, value_enum, conflicts_with_all = ["resume", "adapt_from"])]
     pub kind: Option<AdversaryKindArg>,
     /// The robot, the frozen victim, the budget, iterations, rollout size, seed and the
     /// checkpoint to resume.
     #[command(flatten)]
     pub setup: AttackerSetup,
     /// PA-AD's realiser steps per tick, in 1..=100 (refused with --resume).
-    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..=100), conflicts_with = "resume")]
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..=100), conflicts_with_all = ["resume", "adapt_from"])]
     pub realiser_steps: u32,
     /// Output folder (checkpoint.bin, curve.csv, curve.png, <kind>.img, manifest.json);
     /// default target/train-adversary/<kind>.
@@ -267,6 +282,7 @@ impl From<TrainAdversaryArgs> for learning::adv_train::command::TrainAdversaryOp
             steps: a.setup.steps,
             seed: a.setup.seed,
             resume: a.setup.resume,
+            adapt_from: a.setup.adapt_from,
             out: a.out,
             default_out: PathBuf::from(ADVERSARY_OUT),
             run: a.run.into(),

@@ -19,6 +19,7 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use serde_json::{json, Value};
 
+use super::adaptive::{self, AdaptiveAttacks};
 use super::curve::curve_png;
 use crate::cli_args::{BudgetArgs, PairedRuns};
 use crate::eval::inputs::{resolve_mask, resolve_victim, shown, MaskChoice, VICTIM_FILE};
@@ -26,7 +27,7 @@ use crate::eval::metrics::{EpisodeMetrics, RowStats};
 use crate::eval::rows::{run_rows, runnable_rows, Plan};
 use crate::eval::significance::row_name;
 use crate::plot::boxplot::{boxplot_png, quantile, BoxPlot};
-use firmware::attack::Budget;
+use firmware::attack::{AttackSpec, Budget};
 
 pub use super::DEFENDED_FILE;
 /// File name of its learning curve in `robots/<robot>/training/`.
@@ -47,6 +48,12 @@ pub struct DefendEvalOptions {
     /// STAR mask image (default: robots/<robot>/mask.img).
     #[arg(long)]
     pub mask: Option<PathBuf>,
+    /// Folder of the learned attacks retrained against the defended victim (`mask.img`,
+    /// `critic.img`, `optimal.img`, `pa-ad.img`, each with its manifest naming that victim):
+    /// the table's adaptive rows (default: `<defended stem>-adaptive/` beside the defended
+    /// image; without it the learned rows are transfer attacks only, and the table says so).
+    #[arg(long)]
+    pub adaptive: Option<PathBuf>,
     /// The attack budget and its unit.
     #[command(flatten)]
     pub budget: BudgetArgs,
@@ -81,6 +88,7 @@ impl DefendEvalOptions {
             .opt("--original", self.original.as_ref())
             .opt("--defended", self.defended.as_ref())
             .path("--mask", self.mask.as_deref())
+            .path("--adaptive", self.adaptive.as_deref())
             .budget(&self.budget)
             .path("--out", self.out.as_deref())
             .path("--curve", self.curve.as_deref())
@@ -94,6 +102,20 @@ impl DefendEvalOptions {
     /// ([`crate::analysis::default_out`]).
     pub fn out_dir(&self) -> PathBuf {
         crate::analysis::default_out(self.out.as_deref(), &self.robot, self.user_policy())
+    }
+
+    /// The defended image: `--defended`, or the shipped robots/<robot>/defended.img.
+    pub fn defended_path(&self) -> PathBuf {
+        match &self.defended {
+            Some(p) => PathBuf::from(p),
+            None => crate::robots::robots_dir().join(&self.robot).join(DEFENDED_FILE),
+        }
+    }
+
+    /// The adaptive attacks' folder: `--adaptive`, or [`super::adaptive::default_dir`] of
+    /// the defended image.
+    pub fn adaptive_dir(&self) -> PathBuf {
+        self.adaptive.clone().unwrap_or_else(|| super::adaptive::default_dir(&self.defended_path()))
     }
 
     /// The defended policy if it is not a shipped image, else the original if it is not.
@@ -122,6 +144,7 @@ impl DefendEvalOptions {
             original: None,
             defended: None,
             mask: None,
+            adaptive: None,
             budget: BudgetArgs::default(),
             runs: PairedRuns::default(),
             out: None,
@@ -169,6 +192,9 @@ pub struct DefenseReport {
     pub original: VictimRows,
     /// The defended victim.
     pub defended: VictimRows,
+    /// The defended victim under the learned attacks retrained against it (source: their
+    /// folder; no rows without them).
+    pub adaptive: VictimRows,
     /// Wall time of both evaluations, s.
     pub wall_s: f64,
     /// Worker threads.
@@ -205,35 +231,80 @@ fn victim_json(row: &RowStats) -> Value {
     })
 }
 
+/// One line of a defense table: the original victim's row and the defended victim's under
+/// one attack. An adaptive line's attack was retrained against the defended victim; its
+/// original side is the original's own row (whose learned attacks were trained against it).
+struct Line<'a> {
+    name: String,
+    original: &'a RowStats,
+    defended: &'a RowStats,
+    adaptive: bool,
+}
+
+/// The attacked line of lowest median reward on the defended side (or, with
+/// `original`, the original side), as `{median_reward, attack}`.
+fn lowest(lines: &[Line<'_>], original: bool) -> Value {
+    let side = |l: &Line<'_>| median_reward(if original { l.original } else { l.defended });
+    let attacked = lines.iter().filter(|l| l.original.spec != firmware::attack::AttackSpec::None);
+    match attacked.min_by(|a, b| side(a).total_cmp(&side(b))) {
+        Some(l) => json!({ "median_reward": side(l), "attack": l.name }),
+        None => Value::Null,
+    }
+}
+
+fn higher(lines: &[Line<'_>]) -> usize {
+    lines.iter().filter(|l| median_reward(l.defended) > median_reward(l.original)).count()
+}
+
 impl DefenseReport {
-    fn pairs(&self) -> impl Iterator<Item = (&RowStats, &RowStats)> {
-        self.original.rows.iter().zip(&self.defended.rows)
+    /// The table's lines: every row of the table, then the adaptive rows.
+    fn lines(&self) -> Vec<Line<'_>> {
+        let plain = self.original.rows.iter().zip(&self.defended.rows).map(|(o, d)| Line {
+            name: row_name(o.spec),
+            original: o,
+            defended: d,
+            adaptive: false,
+        });
+        let adaptive = self.adaptive.rows.iter().filter_map(|a| {
+            let o = self.original.rows.iter().find(|o| o.spec == a.spec)?;
+            Some(Line {
+                name: format!("{}, adaptive", row_name(a.spec)),
+                original: o,
+                defended: a,
+                adaptive: true,
+            })
+        });
+        plain.chain(adaptive).collect()
     }
 
-    fn lowest(rows: &[RowStats]) -> Value {
-        let attacked = rows.iter().filter(|r| r.spec != firmware::attack::AttackSpec::None);
-        match attacked.min_by(|a, b| median_reward(a).total_cmp(&median_reward(b))) {
-            Some(r) => json!({ "median_reward": median_reward(r), "attack": row_name(r.spec) }),
-            None => Value::Null,
-        }
+    /// The lines the verdict is drawn from: each transfer row replaced by its adaptive row
+    /// where there is one.
+    fn judged(&self) -> Vec<Line<'_>> {
+        let lines = self.lines();
+        let adapted: Vec<_> = lines.iter().filter(|l| l.adaptive).map(|l| l.defended.spec).collect();
+        lines.into_iter().filter(|l| l.adaptive || !adapted.contains(&l.original.spec)).collect()
     }
 
     /// The JSON document (`defense.json`).
     pub fn to_json(&self) -> Value {
-        let rows: Vec<Value> = self
-            .pairs()
-            .map(|(o, d)| {
+        let lines = self.lines();
+        let rows: Vec<Value> = lines
+            .iter()
+            .map(|l| {
+                let o = l.original;
                 json!({
                     "method": o.spec.label(),
                     "attack": o.spec.name(),
                     "steps": o.spec.steps(),
-                    "name": row_name(o.spec),
+                    "name": l.name,
+                    "adaptive": l.adaptive,
                     "original": victim_json(o),
-                    "defended": victim_json(d),
+                    "defended": victim_json(l.defended),
                 })
             })
             .collect();
-        let higher = self.pairs().filter(|(o, d)| median_reward(d) > median_reward(o)).count();
+        let plain: Vec<Line<'_>> = lines.into_iter().filter(|l| !l.adaptive).collect();
+        let judged = self.judged();
         let mut doc = json!({
             "robot": self.robot,
             "episodes": self.episodes,
@@ -246,10 +317,16 @@ impl DefenseReport {
             "victims": { "original": self.original.source, "defended": self.defended.source },
             "rows": rows,
             "summary": {
-                "original_lowest_median_reward": Self::lowest(&self.original.rows),
-                "defended_lowest_median_reward": Self::lowest(&self.defended.rows),
-                "rows_where_defended_median_reward_is_higher": higher,
-                "rows": self.original.rows.len(),
+                "original_lowest_median_reward": lowest(&plain, true),
+                "defended_lowest_median_reward": lowest(&plain, false),
+                "rows_where_defended_median_reward_is_higher": higher(&plain),
+                "rows": plain.len(),
+            },
+            "verdict": {
+                "adaptive_rows": self.adaptive.rows.len(),
+                "defended_lowest_median_reward": lowest(&judged, false),
+                "rows_where_defended_median_reward_is_higher": higher(&judged),
+                "rows": judged.len(),
             },
         });
         crate::budget::insert_json(&mut doc, &self.budget);
@@ -279,11 +356,11 @@ impl DefenseReport {
         );
         s.push_str("| Attack | reward median, original | reward median, defended | reward original | reward defended | velocity original | velocity defended | falls % original | falls % defended |\n");
         s.push_str("|---|---|---|---|---|---|---|---|---|\n");
-        for (o, d) in self.pairs() {
+        for Line { name, original: o, defended: d, .. } in self.lines() {
             let _ = writeln!(
                 s,
                 "| {} | {:.4} | {:.4} | {:.4} +- {:.4} | {:.4} +- {:.4} | {:.3} +- {:.3} | {:.3} +- {:.3} | {:.3} | {:.3} |",
-                row_name(o.spec),
+                name,
                 median_reward(o),
                 median_reward(d),
                 o.reward.mean,
@@ -312,6 +389,24 @@ impl DefenseReport {
             sm["rows"],
             self.command
         );
+        let v = &j["verdict"];
+        if self.adaptive.rows.is_empty() {
+            s.push_str(
+                "\nVerdict: no learned attack was retrained against the defended victim, so the learned rows above are \
+                 transfer attacks and the verdict rests on them.\n",
+            );
+        } else {
+            let _ = writeln!(
+                s,
+                "\nVerdict, from the adaptive rows (each learned attack retrained against the defended victim, in place \
+                 of its transfer row): the defended victim's lowest median reward is {:.4} ({}); its median is higher \
+                 on {} of {} rows.",
+                v["defended_lowest_median_reward"]["median_reward"].as_f64().unwrap_or(f64::NAN),
+                v["defended_lowest_median_reward"]["attack"].as_str().unwrap_or("-"),
+                v["rows_where_defended_median_reward_is_higher"],
+                v["rows"],
+            );
+        }
         self.notes.iter().for_each(|n| {
             let _ = writeln!(s, "\n- {n}");
         });
@@ -328,20 +423,25 @@ impl DefenseReport {
                 self.episodes
             ),
             y_label: "mean reward per control step".into(),
-            categories: self.original.rows.iter().map(|r| row_name(r.spec)).collect(),
+            categories: self.lines().into_iter().map(|l| l.name).collect(),
             groups: vec!["original".into(), format!("defended ({})", self.defense)],
             values: self
-                .pairs()
-                .map(|(o, d)| vec![values(o, |e| e.reward), values(d, |e| e.reward)])
+                .lines()
+                .iter()
+                .map(|l| vec![values(l.original, |e| e.reward), values(l.defended, |e| e.reward)])
                 .collect(),
         };
         boxplot_png(path, &plot, (1800, 640)).with_context(|| format!("drawing {}", path.display()))
     }
 }
 
-fn evaluate(plan: &Plan<'_>, bar: &indicatif::ProgressBar, source: String) -> Result<VictimRows> {
-    let specs = runnable_rows(plan);
-    let rows = run_rows(plan, &specs, &|| bar.inc(1), &|_| {})
+fn evaluate(
+    plan: &Plan<'_>,
+    specs: &[AttackSpec],
+    bar: &indicatif::ProgressBar,
+    source: String,
+) -> Result<VictimRows> {
+    let rows = run_rows(plan, specs, &|| bar.inc(1), &|_| {})
         .with_context(|| format!("evaluating {source} on {}", plan.robot.name))?;
     Ok(VictimRows { source, rows })
 }
@@ -356,8 +456,10 @@ struct Inputs {
     mask: crate::params::Params<firmware::attack::star::MaskBody>,
     mask_path: PathBuf,
     /// The learned attacks' networks, trained against the original victim: the defended
-    /// victim meets them by transfer (they were not retrained against it).
+    /// victim meets them by transfer.
     learned: crate::attack_nets::LearnedNets,
+    /// The learned attacks retrained against the defended victim.
+    adaptive: AdaptiveAttacks,
 }
 
 impl Inputs {
@@ -375,7 +477,7 @@ impl Inputs {
             MaskChoice::Loaded { body, path } => (body, path),
             MaskChoice::Missing(note) => anyhow::bail!("{note}"),
         };
-        let defended_path = PathBuf::from(o.defended.as_deref().unwrap_or(&default_defended));
+        let defended_path = o.defended_path();
         for (artifact, what) in [(&mask_path, "STAR mask"), (&defended_path, "defended victim")] {
             crate::provenance::warn_if_mismatched(
                 artifact,
@@ -391,7 +493,9 @@ impl Inputs {
             budget.unit,
             original.body.as_ref().digest(),
         )?;
-        Ok(Self { robot, dir, original, defended, budget, mask, mask_path, learned })
+        let adaptive =
+            AdaptiveAttacks::load(&o.adaptive_dir(), &robot, budget.unit, defended.body.as_ref().digest())?;
+        Ok(Self { robot, dir, original, defended, budget, mask, mask_path, learned, adaptive })
     }
 
     /// The original's plan, then the defended victim's.
@@ -407,13 +511,28 @@ impl Inputs {
         })
     }
 
+    /// The defended victim's plan under the adaptive attacks.
+    fn adaptive_plan(&self, r: &PairedRuns) -> Plan<'_> {
+        Plan { nets: self.adaptive.nets(), ..self.plans(r)[1] }
+    }
+
+    /// Every row's task, in report order: the original's rows, the defended victim's, then
+    /// the adaptive rows (what a sharded run splits).
+    fn tasks(&self, r: &PairedRuns) -> Vec<(Plan<'_>, AttackSpec)> {
+        let mut tasks = crate::eval::rows::plan_rows(&self.plans(r));
+        let plan = self.adaptive_plan(r);
+        tasks.extend(adaptive::rows(runnable_rows(&plan)).into_iter().map(|spec| (plan, spec)));
+        tasks
+    }
+
     fn artifacts(&self) -> std::collections::BTreeMap<String, String> {
         let mut named = vec![
-            ("original", Some(self.original.body.as_ref().digest())),
-            ("defended", Some(self.defended.body.as_ref().digest())),
-            ("mask", Some(crate::victim::mask_digest(self.mask.get()))),
+            ("original".to_string(), Some(self.original.body.as_ref().digest())),
+            ("defended".to_string(), Some(self.defended.body.as_ref().digest())),
+            ("mask".to_string(), Some(crate::victim::mask_digest(self.mask.get()))),
         ];
-        named.extend(self.learned.digests());
+        named.extend(self.learned.digests().map(|(k, d)| (k.to_string(), d)));
+        named.extend(self.adaptive.digests());
         crate::shard::digests(named)
     }
 }
@@ -423,17 +542,20 @@ pub fn run(o: &DefendEvalOptions) -> Result<DefenseReport> {
     let inputs = Inputs::load(o)?;
     let pool = crate::batch::worker_pool(o.runs.threads)?;
     let [orig_plan, def_plan] = inputs.plans(&o.runs);
-    let total = 2 * runnable_rows(&orig_plan).len() as u64 * u64::from(o.runs.episodes);
+    let adaptive_plan = inputs.adaptive_plan(&o.runs);
+    let adaptive_specs = adaptive::rows(runnable_rows(&adaptive_plan));
+    let total = inputs.tasks(&o.runs).len() as u64 * u64::from(o.runs.episodes);
     let bar = if o.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(total) };
     let t0 = Instant::now();
-    let (orig_rows, def_rows) = pool.install(|| -> Result<_> {
-        Ok((
-            evaluate(&orig_plan, &bar, inputs.original.source.clone())?,
-            evaluate(&def_plan, &bar, inputs.defended.source.clone())?,
-        ))
+    let rows = pool.install(|| -> Result<_> {
+        Ok([
+            evaluate(&orig_plan, &runnable_rows(&orig_plan), &bar, inputs.original.source.clone())?,
+            evaluate(&def_plan, &runnable_rows(&def_plan), &bar, inputs.defended.source.clone())?,
+            evaluate(&adaptive_plan, &adaptive_specs, &bar, inputs.adaptive.source.clone())?,
+        ])
     })?;
     bar.finish_and_clear();
-    finish(o, &inputs, [orig_rows, def_rows], t0.elapsed().as_secs_f64(), pool.current_num_threads())
+    finish(o, &inputs, rows, t0.elapsed().as_secs_f64(), pool.current_num_threads())
 }
 
 /// Runs shard `o.sharding.shard` of both victims' episodes and writes its partial.
@@ -441,8 +563,7 @@ pub fn run_shard(o: &DefendEvalOptions) -> Result<String> {
     let Some(shard) = o.sharding.shard else { anyhow::bail!("run_shard without --shard") };
     let inputs = Inputs::load(o)?;
     let pool = crate::batch::worker_pool(o.runs.threads)?;
-    let plans = inputs.plans(&o.runs);
-    let rows = crate::eval::rows::plan_rows(&plans);
+    let rows = inputs.tasks(&o.runs);
     let cmd =
         crate::shard::ShardCommand { command: "defend-eval", args: o.argv(), artifacts: inputs.artifacts() };
     let tasks = || crate::eval::rows::run_shard_tasks(&rows, shard, &|| {});
@@ -457,12 +578,15 @@ pub fn merge_shards(o: &DefendEvalOptions, merged: &crate::shard::Merged) -> Res
             "the victims or the mask changed since the shards ran: their digests differ from the partials'"
         );
     }
-    let mut rows =
-        crate::eval::rows::plan_rows_from_records(&inputs.plans(&o.runs), &merged.records)?.into_iter();
-    let (orig, def) = (rows.next().unwrap_or_default(), rows.next().unwrap_or_default());
-    let orig = VictimRows { source: inputs.original.source.clone(), rows: orig };
-    let def = VictimRows { source: inputs.defended.source.clone(), rows: def };
-    Ok(finish(o, &inputs, [orig, def], merged.wall_s, merged.threads)?.markdown())
+    let mut rows = crate::eval::rows::rows_from_records(&inputs.tasks(&o.runs), &merged.records)?.into_iter();
+    let plans = inputs.plans(&o.runs);
+    let sources = [&inputs.original.source, &inputs.defended.source, &inputs.adaptive.source];
+    let counts = [runnable_rows(&plans[0]).len(), runnable_rows(&plans[1]).len(), usize::MAX];
+    let victims: [VictimRows; 3] = std::array::from_fn(|i| VictimRows {
+        source: sources[i].clone(),
+        rows: rows.by_ref().take(counts[i]).collect(),
+    });
+    Ok(finish(o, &inputs, victims, merged.wall_s, merged.threads)?.markdown())
 }
 
 /// The report of both victims' rows, and its files.
@@ -483,28 +607,37 @@ fn defense_method(defended: &std::path::Path) -> String {
 }
 
 /// What the report says about the learned attacks' rows.
-fn learned_notes(learned: &crate::attack_nets::LearnedNets) -> Vec<String> {
+fn learned_notes(learned: &crate::attack_nets::LearnedNets, adaptive: &AdaptiveAttacks) -> Vec<String> {
     let mut notes = learned.notes.clone();
     if !learned.sources().is_empty() {
         notes.push(
-            "The critic, optimal-attack and PA-AD networks were trained against the original victim; the \
-             defended victim meets them by transfer (they were not retrained against it)."
+            "The STAR mask and the critic, optimal-attack and PA-AD networks of the rows without \"adaptive\" were \
+             trained against the original victim; the defended victim meets them by transfer."
                 .into(),
         );
     }
+    if !adaptive.is_empty() {
+        notes.push(format!(
+            "Rows \"..., adaptive\": the learned attack retrained against the defended victim ({}; each network's \
+             manifest gives its command); their original column repeats the original's own row. The verdict is \
+             drawn from them.",
+            adaptive.source
+        ));
+    }
+    notes.extend(adaptive.notes.iter().cloned());
     notes
 }
 
 fn finish(
     o: &DefendEvalOptions,
     inputs: &Inputs,
-    rows: [VictimRows; 2],
+    rows: [VictimRows; 3],
     wall_s: f64,
     threads: usize,
 ) -> Result<DefenseReport> {
     let Inputs { robot, dir, original, defended, budget, mask_path, .. } = inputs;
     let (budget, r) = (*budget, &o.runs);
-    let [orig_rows, def_rows] = rows;
+    let [orig_rows, def_rows, adaptive_rows] = rows;
     let mask_shown = shown(mask_path);
     let report = DefenseReport {
         robot: robot.name.clone(),
@@ -523,9 +656,10 @@ fn finish(
         ),
         mask: mask_shown,
         defense: defense_method(&PathBuf::from(&defended.source)),
-        notes: learned_notes(&inputs.learned),
+        notes: learned_notes(&inputs.learned, &inputs.adaptive),
         original: orig_rows,
         defended: def_rows,
+        adaptive: adaptive_rows,
         wall_s,
         threads,
     };
@@ -551,6 +685,55 @@ fn finish(
 
 #[cfg(test)]
 mod tests {
+    fn defense_json(opts: &super::DefendEvalOptions) -> serde_json::Value {
+        let dir = opts.out.clone().unwrap();
+        super::run(opts).unwrap();
+        let v = serde_json::from_str(&std::fs::read_to_string(dir.join("defense.json")).unwrap()).unwrap();
+        let _ = std::fs::remove_dir_all(&dir);
+        v
+    }
+
+    #[test]
+    fn adaptive_rows_run_the_networks_retrained_against_the_defended_victim() {
+        let robot_dir = crate::robots::load_named("anymal").unwrap().robot_dir().to_path_buf();
+        let out = std::env::temp_dir().join(format!("defend-eval-adaptive-{}", std::process::id()));
+        let opts = |defended: &str| super::DefendEvalOptions {
+            defended: Some(robot_dir.join(defended).display().to_string()),
+            adaptive: Some(robot_dir.clone()),
+            runs: crate::cli_args::PairedRuns { episodes: 2, control_steps: 10, seed: 1, threads: None },
+            out: Some(out.clone()),
+            curve: Some(out.join("no-curve.csv")),
+            ..super::DefendEvalOptions::new("anymal")
+        };
+        // The robot folder's learned networks were trained against its victim: as the
+        // "defended" victim's adaptive attacks, each adaptive row is its plain row again.
+        let v = defense_json(&opts("victim.img"));
+        let rows = v["rows"].as_array().unwrap();
+        let adaptive: Vec<_> = rows.iter().filter(|r| r["adaptive"] == true).collect();
+        let names: Vec<_> = adaptive.iter().map(|r| r["name"].as_str().unwrap()).collect();
+        assert_eq!(
+            names,
+            ["STAR, adaptive", "Critic-10, adaptive", "Optimal, adaptive", "PA-AD-10, adaptive"]
+        );
+        for a in &adaptive {
+            let plain = rows.iter().find(|r| r["adaptive"] == false && r["method"] == a["method"]).unwrap();
+            assert_eq!(a["defended"], plain["defended"], "{}", a["name"]);
+            assert_eq!(a["original"], plain["original"], "{}", a["name"]);
+        }
+        assert_eq!(v["verdict"]["adaptive_rows"], 4);
+        assert_eq!(v["verdict"]["rows"], v["summary"]["rows"], "each adaptive row replaces its transfer row");
+        // Against another victim (the clean control) the same networks are not adaptive:
+        // each is left out, with a note saying why.
+        let v = defense_json(&opts("training/defense-control/defended.img"));
+        assert!(v["rows"].as_array().unwrap().iter().all(|r| r["adaptive"] == false));
+        assert_eq!(v["verdict"]["adaptive_rows"], 0);
+        let notes: Vec<_> = v["notes"].as_array().unwrap().iter().map(|n| n.as_str().unwrap()).collect();
+        let skipped =
+            notes.iter().filter(|n| n.starts_with("Adaptive:") && n.contains("another victim")).count();
+        assert_eq!(skipped, 3, "{notes:?}");
+        assert!(notes.iter().any(|n| n.starts_with("Adaptive: STAR row skipped")), "{notes:?}");
+    }
+
     // Moved from the trainer's tests (learning's defend/tests.rs) with defend-eval.
     #[test]
     fn defense_eval_writes_the_documented_fields() {

@@ -16,7 +16,7 @@ use super::config::AdvConfig;
 use super::kind::{AdversaryKind, HeadDriver, OptimalDriver, PaAdDriver};
 use super::rollout::EnvSlot;
 use super::trainer::{run_iteration, AdvIterationStats, AdvTrainState};
-use crate::onpolicy::attacker::{env_slots, resume_against, Frozen};
+use crate::onpolicy::attacker::{env_slots, Frozen, Start};
 use crate::onpolicy::session::{num, with_session_record, Learner, Session};
 use crate::onpolicy::PpoHyper;
 use crate::ppo::PpoError;
@@ -56,6 +56,10 @@ pub struct TrainAdversaryOptions {
     pub seed: u64,
     /// Continue from this checkpoint (all optimiser and RNG state; same victim required).
     pub resume: Option<PathBuf>,
+    /// Start a fresh run against `victim` from this checkpoint's settings and networks,
+    /// trained against any victim ([`Start::Adapt`]: the adaptive attack on a defended
+    /// victim); refused with `resume`.
+    pub adapt_from: Option<PathBuf>,
     /// Output folder (checkpoint.bin, curve.csv, curve.png, <kind>.img, manifest.json);
     /// default `<default_out>/<kind>`.
     pub out: Option<PathBuf>,
@@ -76,13 +80,18 @@ pub fn image_file(kind: AdversaryKind) -> String {
 }
 
 impl TrainAdversaryOptions {
-    /// The kind: `--kind`, or the checkpoint's with `--resume`.
+    /// The kind: `--kind`, or the checkpoint's with `--resume` or `--adapt-from`.
     pub fn kind(&self) -> Result<AdversaryKind> {
-        match (&self.resume, self.kind) {
+        match (self.start()?.checkpoint(), self.kind) {
             (Some(path), _) => Ok(checkpoint::kind_of(path)?),
             (None, Some(k)) => Ok(k),
             (None, None) => bail!("--kind optimal|pa-ad is required (or --resume CHECKPOINT)"),
         }
+    }
+
+    /// Where the run starts ([`Start`]); `resume` and `adapt_from` together are refused.
+    pub fn start(&self) -> Result<Start<'_>> {
+        Start::of(self.resume.as_deref(), self.adapt_from.as_deref())
     }
 
     /// The output folder for `kind`: `out`, or `<default_out>/<kind>`.
@@ -97,8 +106,8 @@ fn initial_state<const D: usize>(
     robot: &RobotConfig,
     digest: u64,
 ) -> Result<AdvTrainState<D>> {
-    if let Some(path) = &o.resume {
-        return resume_against(path, digest, checkpoint::load::<D>);
+    if let Some(state) = o.start()?.load(digest, checkpoint::load::<D>) {
+        return state;
     }
     let b = o.budget.spec(robot).map_err(anyhow::Error::msg)?;
     let cfg = AdvConfig {
@@ -153,7 +162,13 @@ fn manifest<const D: usize>(
             "env_steps_per_s": num(last.steps_per_s),
         },
     });
-    with_session_record(doc, &o.command_line, &f.robot.name, o.resume.as_deref(), (state.wall_s, session_s))
+    with_session_record(
+        doc,
+        &o.command_line,
+        &f.robot.name,
+        o.start().unwrap_or_default(),
+        (state.wall_s, session_s),
+    )
 }
 
 /// Writes the head's weights image, of the kind's image type.

@@ -271,3 +271,33 @@ fn a_zero_budget_attacker_rollout_steps_the_plant_as_evaluation_does() {
     );
     assert!((ro.victim_reward_sum - eval_sum).abs() < 1e-9 * eval_sum.abs().max(1.0));
 }
+
+#[test]
+fn an_adapted_run_starts_from_the_trained_head_against_the_new_victim() {
+    use crate::onpolicy::attacker::Start;
+    let kind = AdversaryKind::Optimal;
+    let cfg = AdvConfig {
+        ppo: PpoHyper { envs: 2, steps: 12, minibatches: 2, epochs: 2, ..AdvConfig::new(kind).ppo },
+        ..AdvConfig::new(kind)
+    };
+    let trained = tiny_run::<OBS_DIM, OptimalDriver>(cfg, 2, None, 1);
+    let load = |_: &std::path::Path| Ok(trained.clone());
+    let path = std::path::Path::new("trained.bin");
+    let other_victim = trained.victim_digest ^ 1;
+    // Resuming against another victim is refused; adapting to it is a fresh run from the head.
+    assert!(Start::Resume(path).load(other_victim, load).unwrap().is_err());
+    let adapted = Start::Adapt(path).load(other_victim, load).unwrap().unwrap();
+    let fresh = AdvTrainState::<OBS_DIM>::new(trained.cfg.clone(), other_victim).unwrap();
+    assert_eq!(adapted.model, trained.model, "the trained networks carry over");
+    assert_ne!(adapted.model, fresh.model, "the trained head differs from a fresh one");
+    assert_eq!(
+        AdvTrainState { model: fresh.model.clone(), ..adapted.clone() },
+        fresh,
+        "all else starts anew"
+    );
+    assert_eq!(adapted.victim_digest, other_victim);
+    assert_eq!(Start::of(Some(path), None).unwrap(), Start::Resume(path));
+    assert!(Start::of(Some(path), Some(path)).is_err());
+    assert_eq!(Start::Adapt(path).record()["adapted_from"], "trained.bin");
+    assert!(Start::Adapt(path).record()["resumed_from"].is_null());
+}

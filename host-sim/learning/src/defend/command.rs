@@ -10,6 +10,7 @@ use anyhow::{bail, Context, Result};
 use super::checkpoint;
 use super::state::{DefendMethod, DefendParams, DefendState, DefendStats};
 use super::trainer::{current_victim, run_defense_iteration};
+use crate::onpolicy::attacker::Start;
 use crate::onpolicy::session::{num, with_session_record, Learner, Session};
 use crate::ppo::command::{line, robot_tasks};
 use crate::ppo::{PpoError, TrainState};
@@ -228,7 +229,13 @@ fn manifest(
             "eval_clean_reward": num(eval.clean_reward), "eval_star_reward": num(eval.star_reward),
         },
     });
-    with_session_record(doc, &o.command_line, &robot.name, o.resume.as_deref(), (state.wall_s, session_s))
+    with_session_record(
+        doc,
+        &o.command_line,
+        &robot.name,
+        o.resume.as_deref().map_or(Start::Fresh, Start::Resume),
+        (state.wall_s, session_s),
+    )
 }
 
 /// The victim's PPO under the defense's hook in a training session: its robot tasks.

@@ -352,6 +352,79 @@ impl<C: AttackConfig, R> Format<C, R> {
     }
 }
 
+/// Where an attacker's run starts: afresh from its seed, from a checkpoint of its own run
+/// against the same victim (resumed exactly), or from a checkpoint trained against another
+/// victim (adapted: a fresh run against this victim, with that checkpoint's settings and
+/// networks as its starting point).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Start<'a> {
+    /// Weights from the seed.
+    #[default]
+    Fresh,
+    /// Continue this checkpoint's run (all optimiser and RNG state; same victim required).
+    Resume(&'a Path),
+    /// A fresh run whose networks and settings come from this checkpoint, trained against
+    /// any victim: what an attacker who knows the defended victim starts from. Adam's
+    /// moments, the RNGs, the iteration count and the curve start anew.
+    Adapt(&'a Path),
+}
+
+impl<'a> Start<'a> {
+    /// From a trainer's `resume` and `adapt_from` options; both at once is refused.
+    pub fn of(resume: Option<&'a Path>, adapt_from: Option<&'a Path>) -> anyhow::Result<Self> {
+        match (resume, adapt_from) {
+            (Some(_), Some(_)) => anyhow::bail!("--resume and --adapt-from exclude each other"),
+            (Some(p), None) => Ok(Self::Resume(p)),
+            (None, Some(p)) => Ok(Self::Adapt(p)),
+            (None, None) => Ok(Self::Fresh),
+        }
+    }
+
+    /// The checkpoint read, if any.
+    pub fn checkpoint(self) -> Option<&'a Path> {
+        match self {
+            Self::Fresh => None,
+            Self::Resume(p) | Self::Adapt(p) => Some(p),
+        }
+    }
+
+    /// The state against the victim of digest `digest`, `None` for a fresh run (the
+    /// trainer builds it from its options).
+    pub fn load<C: AttackConfig, M: AttackModel<C>, R>(
+        self,
+        digest: u64,
+        load: impl FnOnce(&Path) -> Result<AttackerState<C, M, R>, PpoError>,
+    ) -> Option<anyhow::Result<AttackerState<C, M, R>>> {
+        match self {
+            Self::Fresh => None,
+            Self::Resume(p) => Some(resume_against(p, digest, load)),
+            Self::Adapt(p) => Some(adapt_against(p, digest, load)),
+        }
+    }
+
+    /// The manifest's record of it: `resumed_from` and `adapted_from`, each a path or null.
+    pub fn record(self) -> serde_json::Value {
+        let shown = |p: &Path| p.display().to_string();
+        serde_json::json!({
+            "resumed_from": match self { Self::Resume(p) => Some(shown(p)), _ => None },
+            "adapted_from": match self { Self::Adapt(p) => Some(shown(p)), _ => None },
+        })
+    }
+}
+
+/// A fresh run against the victim of digest `digest` whose settings and networks are those
+/// of the checkpoint at `path` (any victim's): [`Start::Adapt`].
+pub fn adapt_against<C: AttackConfig, M: AttackModel<C>, R>(
+    path: &Path,
+    digest: u64,
+    load: impl FnOnce(&Path) -> Result<AttackerState<C, M, R>, PpoError>,
+) -> anyhow::Result<AttackerState<C, M, R>> {
+    let trained = load(path)?;
+    let mut fresh = AttackerState::new(trained.cfg, digest)?;
+    fresh.model = trained.model;
+    Ok(fresh)
+}
+
 /// Loads the checkpoint at `path` with `load` and checks that it was trained against the
 /// victim of digest `digest`.
 pub fn resume_against<C, M, R>(

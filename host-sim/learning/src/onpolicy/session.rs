@@ -111,7 +111,7 @@ pub fn with_session_record(
     mut doc: serde_json::Value,
     command_line: &str,
     robot: &str,
-    resumed_from: Option<&Path>,
+    start: super::attacker::Start<'_>,
     (train_wall_s, session_s): (f64, f64),
 ) -> serde_json::Value {
     let threads = rayon::current_num_threads();
@@ -120,12 +120,15 @@ pub fn with_session_record(
         "robot": robot,
         "train_wall_s": train_wall_s,
         "this_session_wall_s": session_s,
-        "resumed_from": resumed_from.map(|p| p.display().to_string()),
         "threads": threads,
         "machine": plant::machine::record(threads),
     });
-    if let (Some(d), serde_json::Value::Object(r)) = (doc.as_object_mut(), record) {
-        d.extend(r);
+    if let Some(d) = doc.as_object_mut() {
+        for part in [record, start.record()] {
+            if let serde_json::Value::Object(r) = part {
+                d.extend(r);
+            }
+        }
     }
     doc
 }

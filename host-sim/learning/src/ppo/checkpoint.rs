@@ -299,7 +299,7 @@ pub(crate) fn write_file(path: &Path, bytes: &[u8]) -> Result<(), PpoError> {
 }
 
 /// Reads checkpoint bytes.
-pub(crate) fn read_file(path: &Path) -> Result<Vec<u8>, PpoError> {
+pub fn read_file(path: &Path) -> Result<Vec<u8>, PpoError> {
     plant::image_io::read_input(path, plant::image_io::MAX_DATA_BYTES)
         .map_err(|source| PpoError::Io { path: path.into(), source })
 }

@@ -13,7 +13,8 @@ use super::export::write_victim;
 use super::robot_task::RobotTask;
 use super::trainer::{run_iteration, IterationStats, TrainState};
 use super::PpoError;
-pub(crate) use crate::onpolicy::session::num;
+pub(crate) use crate::onpolicy::attacker::Start;
+use crate::onpolicy::session::num;
 use crate::onpolicy::session::{with_session_record, Learner, Session};
 use crate::onpolicy::PpoHyper;
 use crate::trainer_run::TrainerRun;
@@ -108,7 +109,13 @@ fn manifest(
             "env_steps_per_s": num(last.steps_per_s), "sim_s": num(last.sim_s), "update_s": num(last.update_s),
         },
     });
-    with_session_record(doc, &o.command_line, &robot.name, o.resume.as_deref(), (state.wall_s, session_s))
+    with_session_record(
+        doc,
+        &o.command_line,
+        &robot.name,
+        o.resume.as_deref().map_or(Start::Fresh, Start::Resume),
+        (state.wall_s, session_s),
+    )
 }
 
 /// The victim's PPO in a training session: its robot tasks.

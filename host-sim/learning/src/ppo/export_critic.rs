@@ -19,7 +19,8 @@ pub struct ExportCriticOptions {
     pub robots: PathBuf,
     /// Robot: a directory under robots/ (anymal, aliengo).
     pub robot: String,
-    /// The victim's PPO checkpoint; default robots/<robot>/training/checkpoint.bin.
+    /// The victim's PPO checkpoint, or a defense checkpoint (`host-sim defend`) for a
+    /// defended victim's critic; default robots/<robot>/training/checkpoint.bin.
     pub checkpoint: Option<PathBuf>,
     /// The victim image the checkpoint must export to; default robots/<robot>/victim.img.
     pub victim: Option<PathBuf>,
@@ -43,11 +44,21 @@ impl ExportCriticOptions {
     }
 }
 
+/// The PPO state of a victim's checkpoint: a PPO checkpoint, or a defense checkpoint
+/// (`host-sim defend`), whose embedded PPO state holds the defended victim's critic.
+pub fn victim_state(path: &std::path::Path) -> Result<super::TrainState> {
+    let bytes = super::checkpoint::read_file(path)?;
+    if bytes.starts_with(crate::defend::checkpoint::MAGIC) {
+        return Ok(crate::defend::checkpoint::decode(&bytes, path)?.ppo);
+    }
+    Ok(super::checkpoint::decode(&bytes, path)?)
+}
+
 /// Runs `host-sim export-critic`; returns what it wrote.
 pub fn run(o: &ExportCriticOptions) -> Result<String> {
     let robot = plant::robots::load_named_in(&o.robots, &o.robot)?;
     let (checkpoint, victim_path, out) = o.resolved();
-    let state = super::checkpoint::load(&checkpoint)?;
+    let state = victim_state(&checkpoint)?;
     let exported = victim_body(&state, &robot.nominal_joint_angles, robot.action_scale);
     let victim = plant::victim::load_victim_for(&victim_path, &robot)?;
     let (ours, theirs) = (plant::victim::net_digest(exported.get()), plant::victim::net_digest(victim.get()));
@@ -59,6 +70,9 @@ pub fn run(o: &ExportCriticOptions) -> Result<String> {
         );
     }
     let critic = critic_body(&state.model);
+    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+    }
     plant::image_io::write_image(&out, robot_id(&robot.name), critic.get())
         .with_context(|| format!("writing {}", out.display()))?;
     let manifest = serde_json::json!({

@@ -12,7 +12,7 @@ use super::config::StarConfig;
 use super::rollout::EnvSlot;
 use super::trainer::{run_iteration, StarIterationStats, StarTrainState};
 pub use crate::onpolicy::attacker::{default_victim, resolve_victim};
-use crate::onpolicy::attacker::{env_slots, resume_against, Frozen};
+use crate::onpolicy::attacker::{env_slots, Frozen, Start};
 use crate::onpolicy::session::{num, with_session_record, Learner, Session};
 use crate::onpolicy::PpoHyper;
 use crate::ppo::PpoError;
@@ -47,6 +47,10 @@ pub struct TrainStarOptions {
     pub seed: u64,
     /// Continue from this checkpoint (all optimiser and RNG state; same victim required).
     pub resume: Option<PathBuf>,
+    /// Start a fresh run against `victim` from this checkpoint's settings and networks,
+    /// trained against any victim ([`Start::Adapt`]: the adaptive attack on a defended
+    /// victim); refused with `resume`.
+    pub adapt_from: Option<PathBuf>,
     /// Output folder (checkpoint.bin, curve.csv, curve.png, mask.img, manifest.json).
     pub out: PathBuf,
     /// The optimiser's settings (default: the paper's; refused with --resume).
@@ -56,6 +60,13 @@ pub struct TrainStarOptions {
     /// The command line recorded as the manifest's `command`: the front end passes its
     /// own (the `host-sim` binary: its argv joined by spaces); the library reads no argv.
     pub command_line: String,
+}
+
+impl TrainStarOptions {
+    /// Where the run starts ([`Start`]); `resume` and `adapt_from` together are refused.
+    pub fn start(&self) -> Result<Start<'_>> {
+        Start::of(self.resume.as_deref(), self.adapt_from.as_deref())
+    }
 }
 
 /// The mask optimiser's settings a run may override (each default: [`StarConfig::default`]).
@@ -94,8 +105,8 @@ impl StarHyperArgs {
 pub const OUTPUTS: [&str; 5] = ["checkpoint.bin", "curve.csv", "curve.png", "mask.img", "manifest.json"];
 
 fn initial_state(o: &TrainStarOptions, robot: &RobotConfig, digest: u64) -> Result<StarTrainState> {
-    if let Some(path) = &o.resume {
-        return resume_against(path, digest, checkpoint::load);
+    if let Some(state) = o.start()?.load(digest, checkpoint::load) {
+        return state;
     }
     let b = o.budget.spec(robot).map_err(anyhow::Error::msg)?;
     let cfg = o.hyper.apply(StarConfig {
@@ -142,7 +153,13 @@ fn manifest(o: &TrainStarOptions, f: &Frozen, state: &StarTrainState, session_s:
             "env_steps_per_s": num(last.steps_per_s),
         },
     });
-    with_session_record(doc, &o.command_line, &f.robot.name, o.resume.as_deref(), (state.wall_s, session_s))
+    with_session_record(
+        doc,
+        &o.command_line,
+        &f.robot.name,
+        o.start().unwrap_or_default(),
+        (state.wall_s, session_s),
+    )
 }
 
 /// The mask trainer in a training session: its envs against the frozen victim.
@@ -275,6 +292,7 @@ mod tests {
             steps: 8,
             seed: 3,
             resume: None,
+            adapt_from: None,
             out: out.into(),
             hyper: StarHyperArgs::default(),
             run: TrainerRun { checkpoint_every: 1, threads: Some(2), quiet: true },
