@@ -57,6 +57,7 @@ const SHORT_RUNS: &[(&str, u64, u64)] = &[
 const SHIPPED_CHECKPOINTS: &[(&str, u64, Option<u64>)] = &[
     ("robots/aliengo/training/checkpoint.bin", 0xe40e33379a621718, None),
     ("robots/aliengo/training/defended_checkpoint.bin", 0xe62ce31883820d02, None),
+    ("robots/aliengo/training/defense-control/checkpoint.bin", 0x4fab48131a3f77b1, None),
     ("robots/aliengo/training/defense-sa-ppo/checkpoint.bin", 0xbd4484f3488aaef1, None),
     ("robots/aliengo/training/optimal_checkpoint.bin", 0x3704a0a77ae77c92, None),
     ("robots/aliengo/training/pa-ad_checkpoint.bin", 0x87a65d33905aa1dd, None),
@@ -64,6 +65,7 @@ const SHIPPED_CHECKPOINTS: &[(&str, u64, Option<u64>)] = &[
     ("robots/aliengo/training/star_normalised_checkpoint.bin", 0xab486ddb9c60adfb, None),
     ("robots/anymal/training/checkpoint.bin", 0x31dc1976b4ec4e85, None),
     ("robots/anymal/training/defended_checkpoint.bin", 0x1930282edf9ec479, None),
+    ("robots/anymal/training/defense-control/checkpoint.bin", 0xd77af3e12d6b7d09, None),
     ("robots/anymal/training/defense-sa-ppo/checkpoint.bin", 0x5f41e6f53bd546fd, None),
     ("robots/anymal/training/optimal_checkpoint.bin", 0x900ea54c05f04878, None),
     ("robots/anymal/training/pa-ad_checkpoint.bin", 0x4d8fe68a85f1bb8e, None),

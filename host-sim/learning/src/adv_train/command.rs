@@ -16,7 +16,7 @@ use super::config::AdvConfig;
 use super::kind::{AdversaryKind, HeadDriver, OptimalDriver, PaAdDriver};
 use super::rollout::EnvSlot;
 use super::trainer::{run_iteration, AdvIterationStats, AdvTrainState};
-use crate::onpolicy::attacker::{env_slots, Frozen, Start};
+use crate::onpolicy::attacker::{env_slots, start_state, Frozen, Start};
 use crate::onpolicy::session::{num, with_session_record, Learner, Session};
 use crate::onpolicy::PpoHyper;
 use crate::ppo::PpoError;
@@ -106,7 +106,7 @@ fn initial_state<const D: usize>(
     robot: &RobotConfig,
     digest: u64,
 ) -> Result<AdvTrainState<D>> {
-    if let Some(state) = o.start()?.load(digest, checkpoint::load::<D>) {
+    if let Some(state) = start_state(o.start()?, digest, checkpoint::load::<D>) {
         return state;
     }
     let b = o.budget.spec(robot).map_err(anyhow::Error::msg)?;

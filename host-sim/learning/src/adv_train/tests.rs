@@ -274,7 +274,7 @@ fn a_zero_budget_attacker_rollout_steps_the_plant_as_evaluation_does() {
 
 #[test]
 fn an_adapted_run_starts_from_the_trained_head_against_the_new_victim() {
-    use crate::onpolicy::attacker::Start;
+    use crate::onpolicy::attacker::{start_state, Start};
     let kind = AdversaryKind::Optimal;
     let cfg = AdvConfig {
         ppo: PpoHyper { envs: 2, steps: 12, minibatches: 2, epochs: 2, ..AdvConfig::new(kind).ppo },
@@ -285,8 +285,8 @@ fn an_adapted_run_starts_from_the_trained_head_against_the_new_victim() {
     let path = std::path::Path::new("trained.bin");
     let other_victim = trained.victim_digest ^ 1;
     // Resuming against another victim is refused; adapting to it is a fresh run from the head.
-    assert!(Start::Resume(path).load(other_victim, load).unwrap().is_err());
-    let adapted = Start::Adapt(path).load(other_victim, load).unwrap().unwrap();
+    assert!(start_state(Start::Resume(path), other_victim, load).unwrap().is_err());
+    let adapted = start_state(Start::Adapt(path), other_victim, load).unwrap().unwrap();
     let fresh = AdvTrainState::<OBS_DIM>::new(trained.cfg.clone(), other_victim).unwrap();
     assert_eq!(adapted.model, trained.model, "the trained networks carry over");
     assert_ne!(adapted.model, fresh.model, "the trained head differs from a fresh one");

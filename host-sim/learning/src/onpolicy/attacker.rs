@@ -11,6 +11,7 @@ use plant::env::RobotEnv;
 use plant::robot_config::RobotConfig;
 use plant::victim::{nominal_victim, PolicyImage, PolicyRef};
 
+pub use super::session::Start;
 use super::{count_iteration, gae_targets, with_streams, Clock, EnvStream, Times, Trajectory};
 use crate::ppo::adam::Adam;
 use crate::ppo::checkpoint::{decode_with, read_file, seal, write_file, Reader, Res, Writer};
@@ -352,63 +353,18 @@ impl<C: AttackConfig, R> Format<C, R> {
     }
 }
 
-/// Where an attacker's run starts: afresh from its seed, from a checkpoint of its own run
-/// against the same victim (resumed exactly), or from a checkpoint trained against another
-/// victim (adapted: a fresh run against this victim, with that checkpoint's settings and
-/// networks as its starting point).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum Start<'a> {
-    /// Weights from the seed.
-    #[default]
-    Fresh,
-    /// Continue this checkpoint's run (all optimiser and RNG state; same victim required).
-    Resume(&'a Path),
-    /// A fresh run whose networks and settings come from this checkpoint, trained against
-    /// any victim: what an attacker who knows the defended victim starts from. Adam's
-    /// moments, the RNGs, the iteration count and the curve start anew.
-    Adapt(&'a Path),
-}
-
-impl<'a> Start<'a> {
-    /// From a trainer's `resume` and `adapt_from` options; both at once is refused.
-    pub fn of(resume: Option<&'a Path>, adapt_from: Option<&'a Path>) -> anyhow::Result<Self> {
-        match (resume, adapt_from) {
-            (Some(_), Some(_)) => anyhow::bail!("--resume and --adapt-from exclude each other"),
-            (Some(p), None) => Ok(Self::Resume(p)),
-            (None, Some(p)) => Ok(Self::Adapt(p)),
-            (None, None) => Ok(Self::Fresh),
-        }
-    }
-
-    /// The checkpoint read, if any.
-    pub fn checkpoint(self) -> Option<&'a Path> {
-        match self {
-            Self::Fresh => None,
-            Self::Resume(p) | Self::Adapt(p) => Some(p),
-        }
-    }
-
-    /// The state against the victim of digest `digest`, `None` for a fresh run (the
-    /// trainer builds it from its options).
-    pub fn load<C: AttackConfig, M: AttackModel<C>, R>(
-        self,
-        digest: u64,
-        load: impl FnOnce(&Path) -> Result<AttackerState<C, M, R>, PpoError>,
-    ) -> Option<anyhow::Result<AttackerState<C, M, R>>> {
-        match self {
-            Self::Fresh => None,
-            Self::Resume(p) => Some(resume_against(p, digest, load)),
-            Self::Adapt(p) => Some(adapt_against(p, digest, load)),
-        }
-    }
-
-    /// The manifest's record of it: `resumed_from` and `adapted_from`, each a path or null.
-    pub fn record(self) -> serde_json::Value {
-        let shown = |p: &Path| p.display().to_string();
-        serde_json::json!({
-            "resumed_from": match self { Self::Resume(p) => Some(shown(p)), _ => None },
-            "adapted_from": match self { Self::Adapt(p) => Some(shown(p)), _ => None },
-        })
+/// The state `start` gives against the victim of digest `digest`: `None` for a fresh run
+/// (the trainer builds it from its options), else the checkpoint resumed ([`resume_against`])
+/// or adapted ([`adapt_against`]).
+pub fn start_state<C: AttackConfig, M: AttackModel<C>, R>(
+    start: Start<'_>,
+    digest: u64,
+    load: impl FnOnce(&Path) -> Result<AttackerState<C, M, R>, PpoError>,
+) -> Option<anyhow::Result<AttackerState<C, M, R>>> {
+    match start {
+        Start::Fresh => None,
+        Start::Resume(p) => Some(resume_against(p, digest, load)),
+        Start::Adapt(p) => Some(adapt_against(p, digest, load)),
     }
 }
 

@@ -111,7 +111,7 @@ pub fn with_session_record(
     mut doc: serde_json::Value,
     command_line: &str,
     robot: &str,
-    start: super::attacker::Start<'_>,
+    start: Start<'_>,
     (train_wall_s, session_s): (f64, f64),
 ) -> serde_json::Value {
     let threads = rayon::current_num_threads();
@@ -131,4 +131,50 @@ pub fn with_session_record(
         }
     }
     doc
+}
+
+/// Where an attacker's run starts: afresh from its seed, from a checkpoint of its own run
+/// against the same victim (resumed exactly), or from a checkpoint trained against another
+/// victim (adapted: a fresh run against this victim, with that checkpoint's settings and
+/// networks as its starting point).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Start<'a> {
+    /// Weights from the seed.
+    #[default]
+    Fresh,
+    /// Continue this checkpoint's run (all optimiser and RNG state; same victim required).
+    Resume(&'a Path),
+    /// A fresh run whose networks and settings come from this checkpoint, trained against
+    /// any victim: what an attacker who knows the defended victim starts from. Adam's
+    /// moments, the RNGs, the iteration count and the curve start anew.
+    Adapt(&'a Path),
+}
+
+impl<'a> Start<'a> {
+    /// From a trainer's `resume` and `adapt_from` options; both at once is refused.
+    pub fn of(resume: Option<&'a Path>, adapt_from: Option<&'a Path>) -> anyhow::Result<Self> {
+        match (resume, adapt_from) {
+            (Some(_), Some(_)) => anyhow::bail!("--resume and --adapt-from exclude each other"),
+            (Some(p), None) => Ok(Self::Resume(p)),
+            (None, Some(p)) => Ok(Self::Adapt(p)),
+            (None, None) => Ok(Self::Fresh),
+        }
+    }
+
+    /// The checkpoint read, if any.
+    pub fn checkpoint(self) -> Option<&'a Path> {
+        match self {
+            Self::Fresh => None,
+            Self::Resume(p) | Self::Adapt(p) => Some(p),
+        }
+    }
+
+    /// The manifest's record of it: `resumed_from` and `adapted_from`, each a path or null.
+    pub fn record(self) -> serde_json::Value {
+        let shown = |p: &Path| p.display().to_string();
+        serde_json::json!({
+            "resumed_from": match self { Self::Resume(p) => Some(shown(p)), _ => None },
+            "adapted_from": match self { Self::Adapt(p) => Some(shown(p)), _ => None },
+        })
+    }
 }

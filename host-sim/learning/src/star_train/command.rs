@@ -12,7 +12,7 @@ use super::config::StarConfig;
 use super::rollout::EnvSlot;
 use super::trainer::{run_iteration, StarIterationStats, StarTrainState};
 pub use crate::onpolicy::attacker::{default_victim, resolve_victim};
-use crate::onpolicy::attacker::{env_slots, Frozen, Start};
+use crate::onpolicy::attacker::{env_slots, start_state, Frozen, Start};
 use crate::onpolicy::session::{num, with_session_record, Learner, Session};
 use crate::onpolicy::PpoHyper;
 use crate::ppo::PpoError;
@@ -105,7 +105,7 @@ impl StarHyperArgs {
 pub const OUTPUTS: [&str; 5] = ["checkpoint.bin", "curve.csv", "curve.png", "mask.img", "manifest.json"];
 
 fn initial_state(o: &TrainStarOptions, robot: &RobotConfig, digest: u64) -> Result<StarTrainState> {
-    if let Some(state) = o.start()?.load(digest, checkpoint::load) {
+    if let Some(state) = start_state(o.start()?, digest, checkpoint::load) {
         return state;
     }
     let b = o.budget.spec(robot).map_err(anyhow::Error::msg)?;
