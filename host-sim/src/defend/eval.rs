@@ -646,10 +646,11 @@ fn finish(
         control_steps: r.control_steps,
         seed: r.seed,
         command: format!(
-            "host-sim defend-eval --robot {} --original {} --defended {} --mask {mask_shown}{}{}{}",
+            "host-sim defend-eval --robot {} --original {} --defended {} --mask {mask_shown}{}{}{}{}",
             robot.name,
             original.source,
             defended.source,
+            o.adaptive.as_deref().map_or(String::new(), |a| format!(" --adaptive {}", shown(a))),
             BudgetArgs::command_tail(&budget),
             r.command_tail(),
             if o.stem == "defense" { String::new() } else { format!(" --stem {}", o.stem) }
@@ -721,6 +722,7 @@ mod tests {
             assert_eq!(a["original"], plain["original"], "{}", a["name"]);
         }
         assert_eq!(v["verdict"]["adaptive_rows"], 4);
+        assert!(v["command"].as_str().unwrap().contains(" --adaptive "), "{}", v["command"]);
         assert_eq!(v["verdict"]["rows"], v["summary"]["rows"], "each adaptive row replaces its transfer row");
         // Against another victim (the clean control) the same networks are not adaptive:
         // each is left out, with a note saying why.
