@@ -24,6 +24,7 @@ pub mod monitor_study;
 pub mod paths;
 pub mod pil;
 pub mod plot;
+pub mod report_page;
 pub mod reproduce;
 pub mod run_cmd;
 pub mod shard;

@@ -13,7 +13,7 @@ use firmware::rng::FirmwareRng;
 use rayon::prelude::*;
 
 use crate::env::{controller_config, episode_start, EnvError, RobotEnv, PHYSICS_STEPS_PER_CONTROL};
-use crate::episode::{run_episode, EpisodeConfig, EpisodeResult};
+use crate::episode::{run_episode_watched, EpisodeConfig, EpisodeResult};
 use crate::robot_config::RobotConfig;
 use crate::victim::{PolicyRef, PolicyVisitor};
 
@@ -129,11 +129,21 @@ pub fn check_setup(setup: &EvalSetup<'_>) -> Result<(), EvalError> {
 
 /// Runs episode `k` of the setup.
 pub fn run_one(setup: &EvalSetup<'_>, k: u64) -> Result<EpisodeResult, EvalError> {
-    struct One<'s, 'a>(&'s EvalSetup<'a>, u64);
-    impl PolicyVisitor for One<'_, '_> {
+    run_one_watched(setup, k, &mut |_| {})
+}
+
+/// [`run_one`], calling `watch` with the environment after the start and after every
+/// control step ([`run_episode_watched`]): what a replay records.
+pub fn run_one_watched(
+    setup: &EvalSetup<'_>,
+    k: u64,
+    watch: &mut dyn FnMut(&RobotEnv),
+) -> Result<EpisodeResult, EvalError> {
+    struct One<'s, 'a, 'w>(&'s EvalSetup<'a>, u64, &'w mut dyn FnMut(&RobotEnv));
+    impl PolicyVisitor for One<'_, '_, '_> {
         type Out = Result<EpisodeResult, EvalError>;
         fn visit<P: ControlPolicy<Trace: Send> + Clone + Send + Sync>(self, policy: P) -> Self::Out {
-            let One(setup, k) = self;
+            let One(setup, k, watch) = self;
             let mut env = RobotEnv::new(setup.robot)?;
             let mut controller =
                 Controller::new(policy, controller_config(setup.robot)).map_err(EvalError::Gains)?;
@@ -143,17 +153,24 @@ pub fn run_one(setup: &EvalSetup<'_>, k: u64) -> Result<EpisodeResult, EvalError
             let mut rng = episode_rng(setup.seed, k);
             let (config, budget) = (&setup.episode, &setup.budget);
             Ok(match setup.adaptive {
-                None => {
-                    run_episode(&mut env, &mut controller, &mut { attack }, budget, &start, &mut rng, config)?
-                }
+                None => run_episode_watched(
+                    &mut env,
+                    &mut controller,
+                    &mut { attack },
+                    budget,
+                    &start,
+                    &mut rng,
+                    config,
+                    watch,
+                )?,
                 Some(monitor) => {
                     let mut aware = MonitorAware::new(attack, monitor, PHYSICS_STEPS_PER_CONTROL as u32);
-                    run_episode(&mut env, &mut controller, &mut aware, budget, &start, &mut rng, config)?
+                    run_episode_watched(&mut env, &mut controller, &mut aware, budget, &start, &mut rng, config, watch)?
                 }
             })
         }
     }
-    setup.victim.visit(One(setup, k)).map_err(EvalError::Policy)?
+    setup.victim.visit(One(setup, k, watch)).map_err(EvalError::Policy)?
 }
 
 /// Runs episodes `0..episodes` on the current rayon pool (use `ThreadPool::install` to pick

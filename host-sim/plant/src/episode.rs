@@ -151,8 +151,25 @@ pub fn run_episode<P: ControlPolicy, A: Attack>(
     rng: &mut FirmwareRng,
     config: &EpisodeConfig,
 ) -> Result<EpisodeResult, EnvError> {
+    run_episode_watched(env, controller, attack, budget, start, rng, config, &mut |_| {})
+}
+
+/// [`run_episode`], calling `watch` with the environment after the start and after every
+/// control step (after a fall: before the restart), e.g. to record the link poses for a
+/// replay. The episode is the same, bit for bit, whatever `watch` does.
+#[allow(clippy::too_many_arguments)]
+pub fn run_episode_watched<P: ControlPolicy, A: Attack>(
+    env: &mut RobotEnv,
+    controller: &mut Controller<'_, P>,
+    attack: &mut A,
+    budget: &Budget,
+    start: &InitialState,
+    rng: &mut FirmwareRng,
+    config: &EpisodeConfig,
+    watch: &mut dyn FnMut(&RobotEnv),
+) -> Result<EpisodeResult, EnvError> {
     let mut backend = NativeBackend { controller, attack, budget, rng };
-    run_episode_with(env, &mut backend, start, config).map_err(|e| match e {
+    episode_loop(env, &mut backend, start, config, watch).map_err(|e| match e {
         EpisodeError::Env(e) => e,
         EpisodeError::Backend(never) => match never {},
     })
@@ -166,8 +183,20 @@ pub fn run_episode_with<B: ControllerBackend>(
     start: &InitialState,
     config: &EpisodeConfig,
 ) -> Result<EpisodeResult, EpisodeError<B::Error>> {
+    episode_loop(env, backend, start, config, &mut |_| {})
+}
+
+/// The episode loop, `watch` called after the start and after every control step.
+fn episode_loop<B: ControllerBackend>(
+    env: &mut RobotEnv,
+    backend: &mut B,
+    start: &InitialState,
+    config: &EpisodeConfig,
+    watch: &mut dyn FnMut(&RobotEnv),
+) -> Result<EpisodeResult, EpisodeError<B::Error>> {
     let faulted_before = env.faulted_frames();
     let mut obs = restart(env, backend, start)?;
+    watch(env);
     let mut acc = Accumulator::default();
     let mut records = Vec::new();
     let mut in_safe_mode = false;
@@ -194,6 +223,7 @@ pub fn run_episode_with<B: ControllerBackend>(
                 fallen: out.fallen,
             });
         }
+        watch(env);
         obs = out.obs;
         if out.fallen {
             if config.end_on_fall {

@@ -14,6 +14,7 @@ use clap::{Parser, Subcommand};
 
 pub mod merge;
 pub mod paths;
+pub mod report_args;
 pub mod train_args;
 
 use crate::cli_args::{ranged, DEMO_TICKS};
@@ -96,6 +97,10 @@ pub enum Command {
     /// alarms (ideal and noisy sensors), reward with the monitor acting, and attacks that
     /// know it (results/<robot>/monitor.{md,json}).
     Monitor(Box<crate::monitor_study::MonitorOptions>),
+    /// One self-contained HTML page for a policy: a 3D replay of an episode, clean and under
+    /// the strongest attack, beside the attack tables, STAR study, figures, MCU timing and
+    /// check verdict found in its results folder.
+    Report(Box<report_args::ReportArgs>),
     /// A robustness and timing gate for CI: the assertions of a spec file (exit 0 pass, 1
     /// fail, 2 bad spec or input), with JUnit, JSON and markdown reports.
     Check(Box<crate::check::CheckOptions>),
@@ -180,6 +185,7 @@ impl Command {
             Command::Certify(o) => o.paths(),
             Command::Monitor(o) => o.paths(),
             Command::Reproduce(o) => o.paths(),
+            Command::Report(o) => o.options().paths(),
             Command::Check(o) => o.paths(),
             Command::Import(o) => o.paths(),
             Command::Plan(_) | Command::Merge(_) | Command::Serve => Io::new(),
@@ -289,6 +295,7 @@ pub fn execute(command: Command, command_line: &str) -> anyhow::Result<String> {
         Command::Reproduce(opts) => {
             crate::reproduce::run(&crate::reproduce::ReproduceOptions { command_line, ..*opts })?
         }
+        Command::Report(opts) => crate::report_page::run(&opts.options())?.text(),
         Command::Check(opts) => crate::check::execute(&opts)?,
         Command::Import(opts) => crate::import::run(&opts)?,
         Command::Plan(opts) => crate::shard::plan::run(&opts, merge::check_planned)?,

@@ -372,6 +372,19 @@ impl CommandPaths for ReproduceOptions {
     }
 }
 
+impl CommandPaths for crate::report_page::ReportOptions {
+    fn paths(&self) -> Io {
+        let mut io = Io::new();
+        robot_toml(&mut io, &self.robot);
+        victim_input(&mut io, "--victim", self.victim.as_deref(), robot_dir(&self.robot).join(VICTIM_FILE));
+        for file in self.inputs() {
+            io.input(format!("{} (read by the page)", file.display()), file);
+        }
+        io.output("the page (in --out)", self.output());
+        io
+    }
+}
+
 /// `wcet --json PATH --policy IMG`: the JSON report beside the board images it writes.
 pub fn wcet_paths(json: Option<&Path>, policy: Option<&Path>) -> Io {
     let mut io = Io::new();
