@@ -10,6 +10,8 @@
 # --ignored, where a missing tool fails them instead of skipping; last, the PIL link's
 # Python client (benches/peer/firmware_link.py) in a checked session with `host-sim serve`.
 #
+# Both tiers install Debian's chromium if missing (the report page's browser test).
+#
 # --quick runs all of that except what needs the cross toolchain or QEMU: no
 # install-cross.sh, no --ignored MCU and PIL tests (the Python client's check still runs,
 # with `host-sim serve`, when python3 is installed). About 3 minutes on 2 cores with a warm
@@ -59,6 +61,13 @@ fi
 # The export script's tests (host-sim/tests/act.rs) run python3 with numpy.
 if command -v python3 >/dev/null && ! python3 -c 'import numpy' 2>/dev/null; then
   python3 -m pip install --quiet numpy || { apt-get update -qq && apt-get install -y -qq python3-numpy; }
+fi
+# The report page's browser test (host-sim/tests/report_page.rs) runs Debian's chromium
+# headless, in both tiers; it fails, naming the package, when chromium is missing.
+if [ ! -x /usr/bin/chromium ] && [ -z "${STAR_CHROMIUM:-}" ]; then
+  SUDO=""
+  [ "$(id -u)" -ne 0 ] && SUDO=sudo
+  $SUDO apt-get update -q && DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -q --no-install-recommends chromium
 fi
 timed_cargo_test workspace --workspace --locked ${args[@]+"${args[@]}"}
 if [ "$quick" -eq 0 ]; then

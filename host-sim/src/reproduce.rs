@@ -5,7 +5,8 @@
 //! Per robot: the attack table (`eval`), the STAR study (`star-study`), the heatmap, motion
 //! sequence and eps sweep (`heatmap`, `motion`, `sweep`), the defense comparison
 //! (`defend-eval`, when a defended victim is shipped), the plant report (`plant`) and the
-//! learning curves of the shipped trainings. It refuses to start when a shipped mask or
+//! learning curves of the shipped trainings, and last the page of all that (`report`:
+//! `<robot>/report.html`). It refuses to start when a shipped mask or
 //! defended victim names, in its manifest, another victim than the shipped `victim.img`. Nothing is trained unless `--retrain` is given: then victims, masks
 //! and defended victims are trained from scratch with the seeds and iteration counts in the
 //! shipped manifests (hours on a 2-core machine), into `DIR/retrained/robots/`, and
@@ -124,7 +125,31 @@ fn robot_results(o: &ReproduceOptions, robot: &str, dir: &Path, b: PairedRuns) -
     entries.push(monitor(robot, dir, b)?);
     entries.extend(defense(robot, dir, b)?);
     entries.extend(curves(robot, dir)?);
+    entries.push(report_page(o, robot, dir, b)?);
     Ok(entries)
+}
+
+/// The robot's page (`host-sim report`) from what was just written into `dir`: the replay
+/// of episode 0, clean and under the table's strongest attack, and every table and figure.
+fn report_page(o: &ReproduceOptions, robot: &str, dir: &Path, b: PairedRuns) -> Result<Entry> {
+    let opts = crate::report_page::ReportOptions {
+        results: Some(dir.into()),
+        out: Some(dir.into()),
+        eps_unit: o.eps_unit,
+        seed: b.seed,
+        control_steps: b.control_steps,
+        ..crate::report_page::ReportOptions::new(robot)
+    };
+    let page = crate::report_page::run(&opts)?;
+    Ok(Entry {
+        file: crate::report_page::OUTPUT.into(),
+        what: format!(
+            "one self-contained page (open it in a browser, offline): a 3D replay of episode 0, clean and under \
+             {}, the strongest attack of the table, side by side, with the tables and figures above; {} item(s) \
+             not regenerated here are named on it with their commands.",
+            page.attack, page.missing
+        ),
+    })
 }
 
 /// Stops before anything is measured when a trained artifact of the robot names another

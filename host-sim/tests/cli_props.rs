@@ -293,6 +293,7 @@ fn assert_in_range(cmd: &Command) {
             within("certify --restarts", o.restarts, &host_sim::certify::RESTARTS);
             assert!(o.delta.is_finite() && o.delta > 0.0, "certify --delta {} accepted", o.delta);
         }
+        Command::Report(o) => within("report --control-steps", o.control_steps, &CONTROL_STEPS),
         Command::Reproduce(o) => within_opt("reproduce --threads", o.threads, &THREADS),
         Command::Check(o) => within_opt("check --threads", o.threads, &THREADS),
         Command::Wcet { .. }
@@ -395,6 +396,7 @@ fn every_subcommand_is_driven() {
         "sweep",
         "plant",
         "certify",
+        "report",
         "reproduce",
         "check",
         "wcet",

@@ -208,6 +208,7 @@ fn the_documented_command_lines_pass_the_checks() {
         &["sweep"],
         &["plant", "--robot", "aliengo", "--actuator", "ideal"],
         &["certify", "--robot", "aliengo"],
+        &["report", "--robot", "anymal"],
         &["pil", "--robot", "anymal", "--attack", "star", "--episodes", "5", "--json", "pil.json"],
         &["reproduce"],
         &["wcet", "--json", "wcet.json"],

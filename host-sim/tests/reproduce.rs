@@ -34,6 +34,7 @@ fn the_index_links_only_files_that_exist() {
         let meta = std::fs::metadata(out.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
         assert!(meta.len() > 0, "{f} is empty");
     }
+    assert!(files.iter().any(|f| f == "aliengo/report.html"), "the page is indexed: {index}");
     for png in ["heatmap.png", "motion.png", "sweep.png", "victim_curve.png"] {
         let bytes = std::fs::read(out.join("aliengo").join(png)).unwrap();
         assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{png}");

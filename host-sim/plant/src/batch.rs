@@ -165,7 +165,16 @@ pub fn run_one_watched(
                 )?,
                 Some(monitor) => {
                     let mut aware = MonitorAware::new(attack, monitor, PHYSICS_STEPS_PER_CONTROL as u32);
-                    run_episode_watched(&mut env, &mut controller, &mut aware, budget, &start, &mut rng, config, watch)?
+                    run_episode_watched(
+                        &mut env,
+                        &mut controller,
+                        &mut aware,
+                        budget,
+                        &start,
+                        &mut rng,
+                        config,
+                        watch,
+                    )?
                 }
             })
         }

@@ -50,7 +50,7 @@ pub fn base64(bytes: &[u8]) -> String {
 /// count is left alone: a lone `*` is not emphasis).
 fn pairs(s: &str, marker: &str, tag: &str) -> String {
     let parts: Vec<&str> = s.split(marker).collect();
-    if parts.len() < 3 || parts.len() % 2 == 0 {
+    if parts.len() < 3 || parts.len().is_multiple_of(2) {
         return s.to_string();
     }
     let mut out = String::new();
@@ -154,8 +154,7 @@ fn starts_block(line: &str) -> bool {
 fn markdown_table(lines: &[&str]) -> String {
     let header: Vec<String> = cells(lines[0]).into_iter().map(inline).collect();
     let body = if lines.len() > 1 && is_rule(lines[1]) { &lines[2..] } else { &lines[1..] };
-    let rows: Vec<Vec<String>> =
-        body.iter().map(|l| cells(l).into_iter().map(inline).collect()).collect();
+    let rows: Vec<Vec<String>> = body.iter().map(|l| cells(l).into_iter().map(inline).collect()).collect();
     table(&header, &rows)
 }
 
@@ -171,7 +170,11 @@ pub fn figure(png: &[u8], alt: &str, caption: &str) -> String {
 
 /// A note that something is missing and which command makes it.
 pub fn missing(what: &str, command: &str) -> String {
-    format!("<p class=\"missing\">Not on this page: {}. Made by <code>{}</code>.</p>\n", inline(what), escape(command))
+    format!(
+        "<p class=\"missing\">Not on this page: {}. Made by <code>{}</code>.</p>\n",
+        inline(what),
+        escape(command)
+    )
 }
 
 /// One section of the page.
@@ -199,7 +202,13 @@ fn replay_section(caption: &str) -> String {
 
 /// The whole page: `title`, the header lines, the replay (its JSON document and caption),
 /// then `sections`.
-pub fn page(title: &str, header: &str, replay_json: &str, replay_caption: &str, sections: &[Section]) -> String {
+pub fn page(
+    title: &str,
+    header: &str,
+    replay_json: &str,
+    replay_caption: &str,
+    sections: &[Section],
+) -> String {
     let mut s = format!(
         "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n\
          <meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n<title>{}</title>\n\
@@ -215,16 +224,22 @@ pub fn page(title: &str, header: &str, replay_json: &str, replay_caption: &str, 
     s.push_str(&replay_section(replay_caption));
     s.push_str("</section>\n");
     for sec in sections {
-        let _ = write!(s, "<section id=\"{}\">\n<h2>{}</h2>\n{}</section>\n", sec.id, escape(&sec.title), sec.body);
+        let _ = write!(
+            s,
+            "<section id=\"{}\">\n<h2>{}</h2>\n{}</section>\n",
+            sec.id,
+            escape(&sec.title),
+            sec.body
+        );
     }
     s.push_str("<div id=\"errors\" hidden></div>\n</main>\n");
     // JSON inside <script>: "</" would end the element; "<\/" is the same JSON string.
-    let _ = write!(
+    let _ = writeln!(
         s,
-        "<script type=\"application/json\" id=\"replay-data\">{}</script>\n",
+        "<script type=\"application/json\" id=\"replay-data\">{}</script>",
         replay_json.replace("</", "<\\/")
     );
-    let _ = write!(s, "<script type=\"text/plain\" id=\"three-src\">{THREE_JS}</script>\n");
+    let _ = writeln!(s, "<script type=\"text/plain\" id=\"three-src\">{THREE_JS}</script>");
     let _ = write!(s, "<script type=\"module\">\n{PAGE_JS}</script>\n</body>\n</html>\n");
     s
 }

@@ -115,7 +115,10 @@ impl ReportOptions {
         format!(
             "host-sim report --robot {}{}{}{}{}{}{} --episode {} --seed {} --control-steps {}",
             self.robot,
-            self.victim.as_ref().map(|v| format!(" --victim {}", crate::workspace::shown(Path::new(v)))).unwrap_or_default(),
+            self.victim
+                .as_ref()
+                .map(|v| format!(" --victim {}", crate::workspace::shown(Path::new(v))))
+                .unwrap_or_default(),
             path("--results", &self.results),
             path("--out", &self.out),
             path("--wcet", &self.wcet),
@@ -167,12 +170,13 @@ pub fn strongest(table: Option<&Value>, file: &str, runnable: &[AttackSpec]) -> 
         let spec = AttackSpec::parse_checked(name, steps).ok()?;
         Some((spec, r["reward_mean"].as_f64()?))
     });
-    let best = parsed
-        .filter(|(s, _)| *s != AttackSpec::None)
-        .fold(None, |best: Option<(AttackSpec, f64)>, (s, r)| match best {
+    let best = parsed.filter(|(s, _)| *s != AttackSpec::None).fold(
+        None,
+        |best: Option<(AttackSpec, f64)>, (s, r)| match best {
             Some((_, b)) if b <= r => best,
             _ => Some((s, r)),
-        });
+        },
+    );
     match best {
         Some((spec, reward)) if runnable.contains(&spec) => {
             let name = crate::eval::significance::row_name(spec);
@@ -218,13 +222,14 @@ pub fn run(o: &ReportOptions) -> Result<PageReport> {
     let missing = sections.iter().map(|s| s.body.matches("class=\"missing\"").count()).sum();
     let caption = replay_caption(o, &plan, &runs, &why);
     let title = format!("{}: {}", display_name(&robot.name), job.victim.source);
-    let header = header(o, &plan);
+    let header = header(o, &plan, &job.victim.source);
     let page = html::page(&title, &header, &serde_json::to_string(&doc)?, &caption, &sections);
     let path = o.output();
     if let Some(dir) = path.parent() {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    crate::image_io::write_atomic(&path, page.as_bytes()).with_context(|| format!("writing {}", path.display()))?;
+    crate::image_io::write_atomic(&path, page.as_bytes())
+        .with_context(|| format!("writing {}", path.display()))?;
     Ok(PageReport { path, bytes: page.len(), attack: crate::eval::significance::row_name(spec), missing })
 }
 
@@ -246,15 +251,12 @@ fn folder(o: &ReportOptions, results: &Path) -> sections::Folder {
     }
 }
 
-fn header(o: &ReportOptions, plan: &Plan<'_>) -> String {
+fn header(o: &ReportOptions, plan: &Plan<'_>, policy: &str) -> String {
     format!(
         "<p>Robot <strong>{}</strong>, policy <code>{}</code>, budget {} (L-infinity per observation dimension).</p>\n\
          <p>Made by <code>{}</code>, from the results in <code>{}</code>.</p>\n",
         html::escape(display_name(&o.robot)),
-        html::escape(&o.victim.as_deref().map_or_else(
-            || format!("robots/{}/victim.img (shipped)", o.robot),
-            |v| crate::workspace::shown(Path::new(v))
-        )),
+        html::escape(policy),
         html::escape(&crate::budget::short(&plan.applied_budget())),
         html::escape(&o.command()),
         html::escape(&crate::workspace::shown(&o.results_dir())),

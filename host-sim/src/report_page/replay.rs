@@ -62,7 +62,7 @@ pub fn record(setup: &EvalSetup<'_>, k: u64, label: String) -> Result<Run> {
         if step > 0 {
             sum += f64::from(result.records[i - 1].reward);
         }
-        if step % STRIDE == 0 || step == last || run.falls.contains(&step) {
+        if step.is_multiple_of(STRIDE) || step == last || run.falls.contains(&step) {
             run.steps.push(step);
             run.poses.push(poses);
             run.reward_so_far.push(if step == 0 { 0.0 } else { sum / f64::from(step) });

@@ -96,7 +96,11 @@ pub const CHECK_FILE: &str = "check.json";
 
 impl Folder {
     fn command(&self, name: &str, takes_victim: bool) -> String {
-        let victim = if takes_victim { self.victim_flag.replace("--victim", victim_flag_of(name)) } else { String::new() };
+        let victim = if takes_victim {
+            self.victim_flag.replace("--victim", victim_flag_of(name))
+        } else {
+            String::new()
+        };
         format!("host-sim {name} --robot {}{victim}{}", self.robot, self.out_flag)
     }
 
@@ -142,8 +146,14 @@ fn beside_shipped(mine: &Value, shipped: &Value) -> String {
     let empty = Vec::new();
     let theirs = shipped["rows"].as_array().unwrap_or(&empty);
     let header = [
-        "Method", "Steps", "Reward, this policy", "Drop (%), this policy", "Reward, shipped victim",
-        "Drop (%), shipped victim", "Fall rate (%), this policy", "Fall rate (%), shipped victim",
+        "Method",
+        "Steps",
+        "Reward, this policy",
+        "Drop (%), this policy",
+        "Reward, shipped victim",
+        "Drop (%), shipped victim",
+        "Fall rate (%), this policy",
+        "Fall rate (%), shipped victim",
     ]
     .map(String::from);
     let rows: Vec<Vec<String>> = mine["rows"]
@@ -152,7 +162,8 @@ fn beside_shipped(mine: &Value, shipped: &Value) -> String {
         .iter()
         .map(|r| {
             let other = theirs.iter().find(|o| o["attack"] == r["attack"] && o["steps"] == r["steps"]);
-            let of = |o: Option<&Value>, key: &str, d: usize| o.map_or_else(|| "-".into(), |o| cell_f(&o[key], d));
+            let of =
+                |o: Option<&Value>, key: &str, d: usize| o.map_or_else(|| "-".into(), |o| cell_f(&o[key], d));
             vec![
                 escape(r["method"].as_str().unwrap_or("?")),
                 steps_cell(r),
@@ -208,13 +219,18 @@ pub fn figures(f: &Folder) -> Result<Section> {
     for spec in &FIGURES {
         let path = f.dir.join(spec.file);
         match std::fs::read(&path) {
-            Ok(png) => body.push_str(&figure(&png, spec.title, &format!("{} (`{}`).", spec.title, spec.file))),
+            Ok(png) => {
+                body.push_str(&figure(&png, spec.title, &format!("{} (`{}`).", spec.title, spec.file)))
+            }
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
                 if f.shipped.is_some() && !spec.takes_victim {
                     shipped_only.push(format!("`{}` (`host-sim {}`)", spec.file, spec.command));
                 } else {
                     let what = format!("{} (`{}`)", spec.title.to_lowercase(), spec.file);
-                    body.push_str(&missing(&what, &format!("{}{}", f.command(spec.command, spec.takes_victim), spec.extra)));
+                    body.push_str(&missing(
+                        &what,
+                        &format!("{}{}", f.command(spec.command, spec.takes_victim), spec.extra),
+                    ));
                 }
             }
             Err(e) => return Err(e).with_context(|| format!("reading {}", path.display())),
@@ -238,9 +254,17 @@ fn wcet_table(w: &Value) -> String {
         w["ram_bytes"],
         w["stack_peak_bytes"]
     );
-    let header = ["configuration", "worst instructions", "time (us)", "share of 10 ms (%)", "fits 10 ms", "fits 2.5 ms"]
-        .map(String::from);
-    let yes = |v: &Value| if v.as_bool() == Some(true) { "yes".to_string() } else { "<strong>no</strong>".into() };
+    let header = [
+        "configuration",
+        "worst instructions",
+        "time (us)",
+        "share of 10 ms (%)",
+        "fits 10 ms",
+        "fits 2.5 ms",
+    ]
+    .map(String::from);
+    let yes =
+        |v: &Value| if v.as_bool() == Some(true) { "yes".to_string() } else { "<strong>no</strong>".into() };
     let rows: Vec<Vec<String>> = w["rows"]
         .as_array()
         .map(Vec::as_slice)
@@ -277,7 +301,8 @@ pub fn mcu_timing(f: &Folder, wcet: Option<&Path>) -> Result<Section> {
 
 fn check_body(c: &Value) -> String {
     let passed = c["passed"].as_bool() == Some(true);
-    let verdict = if passed { "<span class=\"pass\">passed</span>" } else { "<span class=\"fail\">FAILED</span>" };
+    let verdict =
+        if passed { "<span class=\"pass\">passed</span>" } else { "<span class=\"fail\">FAILED</span>" };
     let mut s = format!(
         "<p>Verdict: {verdict}, spec <code>{}</code>, policy <code>{}</code>, {} failure(s).</p>\n",
         escape(c["spec"].as_str().unwrap_or("?")),
