@@ -276,7 +276,7 @@ fn replay_caption(o: &ReportOptions, plan: &Plan<'_>, runs: &[replay::Run; 2], w
     format!(
         "Episode {} of seed {} ({} control steps of 10 ms), both from the same seeded start; after a fall the \
          robot restarts there, as in the tables. Left: {}. Right: {}. The attack: {}. Drawn from the URDF's \
-         collision shapes and the simulated body poses (every {} control steps and at each fall); the camera \
+         collision shapes (thin rods join each leg's joints) and the simulated body poses (every {} control steps and at each fall); the camera \
          follows the trunk; drag the slider or press play.",
         o.episode,
         o.seed,

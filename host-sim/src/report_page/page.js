@@ -79,9 +79,21 @@ function makeView(canvas, run) {
     scene.add(group);
     return group;
   });
+  // A thin rod from each body's joint to its parent's, where the URDF may give no shape
+  // (ANYmal's thigh); none from the trunk, whose box covers it.
+  const rodMaterial = new THREE.MeshStandardMaterial({ color: 0x3d434d, roughness: 0.7 });
+  const rods = data.bodies
+    .map((b, i) => ({ child: i, parent: b.parent }))
+    .filter((r) => r.parent !== null && r.parent !== 0)
+    .map((r) => {
+      const mesh = new THREE.Mesh(new THREE.CylinderGeometry(0.018, 0.018, 1, 12), rodMaterial);
+      mesh.castShadow = true;
+      scene.add(mesh);
+      return { ...r, mesh };
+    });
   const camera = new THREE.PerspectiveCamera(40, canvas.width / canvas.height, 0.05, 100);
   camera.up.set(0, 0, 1);
-  return { renderer, scene, camera, sun, links, run, label: document.getElementById(canvas.id.replace('view', 'label')) };
+  return { renderer, scene, camera, sun, links, rods, run, label: document.getElementById(canvas.id.replace('view', 'label')) };
 }
 
 // The last frame of `run` at or before control step `step`.
@@ -105,8 +117,19 @@ function show(view, step) {
     group.position.set(p[o] / 1e3, p[o + 1] / 1e3, p[o + 2] / 1e3);
     group.quaternion.set(p[o + 3] / 1e4, p[o + 4] / 1e4, p[o + 5] / 1e4, p[o + 6] / 1e4).normalize();
   });
+  const up = new THREE.Vector3(0, 1, 0);
+  view.rods.forEach((r) => {
+    const a = view.links[r.parent].position;
+    const d = new THREE.Vector3().subVectors(view.links[r.child].position, a);
+    const length = d.length();
+    r.mesh.visible = length > 1e-3;
+    if (!r.mesh.visible) return;
+    r.mesh.position.copy(a).addScaledVector(d, 0.5);
+    r.mesh.quaternion.setFromUnitVectors(up, d.divideScalar(length));
+    r.mesh.scale.set(1, length, 1);
+  });
   const base = view.links[0].position;
-  view.camera.position.set(base.x - 1.6, base.y - 2.2, 1.1);
+  view.camera.position.set(base.x - 1.2, base.y - 1.7, 0.85);
   view.camera.lookAt(base.x, base.y, Math.max(base.z * 0.6, 0.2));
   view.sun.position.set(base.x + 1.5, base.y - 1.0, 4.0);
   view.sun.target.position.copy(base);

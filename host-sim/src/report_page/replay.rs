@@ -110,19 +110,21 @@ fn body_colours(model: &RobotModel, robot: &RobotConfig) -> Result<Vec<&'static 
     Ok(colours)
 }
 
-/// The bodies (name, colour, shapes in the body frame) of `robot`'s model.
+/// The bodies (name, colour, parent body, shapes in the body frame) of `robot`'s model.
 pub fn bodies_json(robot: &RobotConfig) -> Result<Value> {
     let env = RobotEnv::new(robot).with_context(|| format!("building {}'s world", robot.name))?;
     let model = env.world().model();
     let colours = body_colours(model, robot)?;
+    let parent = |i: usize| model.joints.iter().find(|j| j.child == i).map(|j| j.parent);
     let bodies: Vec<Value> = model
         .bodies
         .iter()
         .zip(colours)
-        .map(|(b, colour)| {
+        .enumerate()
+        .map(|(i, (b, colour))| {
             let shapes: Vec<Value> =
                 b.shapes.iter().map(|s| shape_json(&s.geometry, BodyPose::from(s.pose))).collect();
-            json!({ "name": b.name, "colour": colour, "shapes": shapes })
+            json!({ "name": b.name, "colour": colour, "parent": parent(i), "shapes": shapes })
         })
         .collect();
     Ok(Value::Array(bodies))
