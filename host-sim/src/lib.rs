@@ -1,32 +1,11 @@
-//! Host side of the simulator: the lab (evaluation, studies, analysis, check, import, PIL,
-//! MCU, reproduce, shards) and the command line. The layers below are crates of their own
-//! under host-sim/: [`plant`], [`report`] (figures, statistics) and [`learning`] (the
-//! trainers); their modules are re-exported here under their old paths.
+//! `host-sim`: the command line over the lab. [`cli`] holds every subcommand (clap) and
+//! `execute`; [`cli_args`] the option groups the commands' flags share and their value
+//! parsers. The lab (crate `lab`, host-sim/lab) takes typed options and knows no command
+//! line; it and the layers below it are re-exported here under their old paths
+//! (`host_sim::eval`, `host_sim::batch`, ...).
 
-pub use learning::{adv_train, ppo, star_train};
-pub use plant::{
-    attack_nets, batch, bounds, budget, env, episode, image_io, json_f64, machine, obs_labels, out_lock,
-    params, provenance, robot_config, robots, sim, tasks, timing, toml_file, trace_csv, victim, workspace,
-};
+pub use lab::*;
 
-pub mod act;
-pub mod analysis;
-pub mod certify;
-pub mod check;
-pub mod cli;
+#[macro_use]
 pub mod cli_args;
-pub mod defend;
-pub mod demo;
-pub mod eval;
-pub mod import;
-pub mod mcu;
-pub mod monitor_study;
-pub mod paths;
-pub mod pil;
-pub mod plot;
-pub mod reproduce;
-pub mod run_cmd;
-pub mod shard;
-pub mod star_study;
-pub mod stats;
-pub mod wcet;
+pub mod cli;

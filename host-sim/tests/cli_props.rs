@@ -328,7 +328,7 @@ fn trainer(what: &str, iterations: u64, envs: usize, steps: usize, run: &host_si
     within_opt(&format!("{what} --threads"), run.threads, &THREADS);
 }
 
-fn paired(what: &str, r: &host_sim::cli_args::PairedRuns) {
+fn paired(what: &str, r: &host_sim::cli_args::PairedRunsArgs) {
     within(&format!("{what} --episodes"), r.episodes, &EPISODES);
     within(&format!("{what} --control-steps"), r.control_steps, &CONTROL_STEPS);
     within_opt(&format!("{what} --threads"), r.threads, &THREADS);

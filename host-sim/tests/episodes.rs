@@ -281,7 +281,7 @@ fn bad_inputs_are_errors_not_panics() {
     assert!(e.contains("bad.img"), "{e}");
     let _ = std::fs::remove_file(&bad);
     assert!(run_err(RunOptions {
-        budget: host_sim::cli_args::BudgetArgs { eps: Some(f32::NAN), eps_unit: None },
+        budget: host_sim::bounds::BudgetOptions { eps: Some(f32::NAN), eps_unit: None },
         ..opts("anymal", 1, 1)
     })
     .contains("--eps"));

@@ -10,10 +10,10 @@ use firmware::demo::{random_mask, random_victim};
 use firmware::image::RobotId;
 use firmware::policy::VictimBody;
 use firmware::rng::FirmwareRng;
-use host_sim::cli_args::PairedRuns;
 use host_sim::eval::report::{EvalMeta, RobotEval};
 use host_sim::eval::rows::Plan;
 use host_sim::eval::{evaluate, run, EvalOptions};
+use host_sim::options::PairedRuns;
 use host_sim::params::Params;
 use host_sim::robot_config::RobotConfig;
 use host_sim::robots::load_named;
@@ -158,7 +158,7 @@ fn missing_mask_skips_star_with_a_note_and_bad_inputs_are_errors() {
     assert!(msg.contains("no trained victim"), "{msg}");
     let bad = |o: EvalOptions| run(&o).is_err();
     assert!(bad(EvalOptions {
-        budget: host_sim::cli_args::BudgetArgs { eps: Some(f32::NAN), eps_unit: None },
+        budget: host_sim::bounds::BudgetOptions { eps: Some(f32::NAN), eps_unit: None },
         ..tiny_opts(&dir)
     }));
     assert!(bad(EvalOptions { runs: PairedRuns { episodes: 0, ..tiny_opts(&dir).runs }, ..tiny_opts(&dir) }));
@@ -200,7 +200,7 @@ fn a_monitored_table_goes_beside_the_plain_one() {
     let dir = temp_dir("monitor");
     let opts = EvalOptions {
         monitor: Some(firmware::monitor::MonitorAction::Substitute),
-        budget: host_sim::cli_args::BudgetArgs {
+        budget: host_sim::bounds::BudgetOptions {
             eps: None,
             eps_unit: Some(firmware::attack::BudgetUnit::Raw),
         },

@@ -13,10 +13,10 @@ use firmware::imported::ImportedPolicy;
 use firmware::obs::{Observation, OBS_DIM};
 use firmware::shaped::Workspace;
 use firmware::shaped_image;
+use host_sim::cli::tool_args::{ExportArgs, ImportArgs};
 use host_sim::cli::{execute, Command};
 use host_sim::image_io::ImageBytes;
-use host_sim::import::export::ExportOptions;
-use host_sim::import::{build, Format, ImportOptions};
+use host_sim::import::{build, Format};
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
@@ -27,13 +27,13 @@ fn fixture() -> PathBuf {
 }
 
 fn export(image: &Path, out: &Path) {
-    let opts = ExportOptions { image: image.to_path_buf(), out: out.to_path_buf() };
+    let opts = ExportArgs { image: image.to_path_buf(), out: out.to_path_buf() };
     execute(Command::ExportPolicy(Box::new(opts)), "").unwrap_or_else(|e| panic!("{e:#}"));
 }
 
 fn import(spec: &Path, out: &Path) -> anyhow::Result<String> {
     execute(
-        Command::Import(Box::new(ImportOptions {
+        Command::Import(Box::new(ImportArgs {
             spec: Some(spec.to_path_buf()),
             out: out.to_path_buf(),
             onnx: Default::default(),

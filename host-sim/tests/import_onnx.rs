@@ -13,7 +13,7 @@ use prost::Message;
 
 use host_sim::image_io::ImageBytes;
 use host_sim::import::onnx::proto::ModelProto;
-use host_sim::import::onnx::{OnnxArgs, OnnxError};
+use host_sim::import::onnx::{OnnxError, OnnxOptions};
 use host_sim::import::ImportError;
 
 fn fixtures() -> PathBuf {
@@ -233,7 +233,7 @@ fn edited(dir: &Path, name: &str, edit: impl FnOnce(&mut ModelProto)) -> PathBuf
 }
 
 fn build(path: &Path) -> Result<host_sim::import::Imported, ImportError> {
-    let args = OnnxArgs {
+    let args = OnnxOptions {
         onnx: Some(path.into()),
         robot: Some("anymal".into()),
         layout: Some("legged-gym".into()),

@@ -66,10 +66,10 @@ fn the_study_writes_its_tables() {
     let o = MonitorOptions {
         robot: "aliengo".into(),
         victim: None,
-        budget: host_sim::cli_args::BudgetArgs { eps: None, eps_unit: Some(BudgetUnit::Raw) },
+        budget: host_sim::bounds::BudgetOptions { eps: None, eps_unit: Some(BudgetUnit::Raw) },
         sensors: None,
-        runs: host_sim::cli_args::PairedRuns { episodes: 2, control_steps: 40, seed: 1, threads: Some(2) },
-        report: host_sim::cli_args::ReportArgs { out: None, quiet: true },
+        runs: host_sim::options::PairedRuns { episodes: 2, control_steps: 40, seed: 1, threads: Some(2) },
+        report: host_sim::options::ReportOptions { out: None, quiet: true },
     };
     let s = run(&o).unwrap();
     assert_eq!(s.units.len(), 1);
@@ -116,10 +116,10 @@ fn the_monitor_and_certify_run_an_imported_policy() {
     let o = MonitorOptions {
         robot: "anymal".into(),
         victim: Some(s(&image)),
-        budget: host_sim::cli_args::BudgetArgs { eps: None, eps_unit: Some(BudgetUnit::Raw) },
+        budget: host_sim::bounds::BudgetOptions { eps: None, eps_unit: Some(BudgetUnit::Raw) },
         sensors: None,
-        runs: host_sim::cli_args::PairedRuns { episodes: 1, control_steps: 40, seed: 1, threads: Some(2) },
-        report: host_sim::cli_args::ReportArgs { out: Some(dir.join("out")), quiet: true },
+        runs: host_sim::options::PairedRuns { episodes: 1, control_steps: 40, seed: 1, threads: Some(2) },
+        report: host_sim::options::ReportOptions { out: Some(dir.join("out")), quiet: true },
     };
     let study = run(&o).unwrap();
     let rows = &study.units[0].rows;

@@ -86,7 +86,7 @@ fn check_plant(robot: &str) {
     let path = workspace_root().join(format!("robots/{robot}/victim.img"));
     let victim: host_sim::params::Params<firmware::policy::VictimBody> =
         host_sim::victim::load_for(&path, &config).unwrap_or_else(|e| panic!("{e:#}"));
-    let runs = host_sim::cli_args::PairedRuns::default();
+    let runs = host_sim::options::PairedRuns::default();
     let row = measure(&config, host_sim::victim::PolicyRef::Fixed(victim.get()), &runs, NOMINAL, &|| {})
         .unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(row.safe_mode_entries, 0, "{robot}: safe-mode entries in 20 clean episodes");

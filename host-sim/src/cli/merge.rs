@@ -44,12 +44,12 @@ pub fn run(opts: &MergeOptions) -> Result<String> {
         || format!("the partials' command line (host-sim {} {})", merged.command, merged.args.join(" ")),
     )?;
     let out = match &command {
-        Command::Eval(o) => crate::eval::merge_shards(o, &merged)?,
-        Command::Run(o) => crate::run_cmd::merge_shards(o, &merged)?,
-        Command::DefendEval(o) => crate::defend::eval::merge_shards(o, &merged)?,
-        Command::Sweep(o) => crate::analysis::sweep::merge_shards(o, &merged)?,
-        Command::StarStudy(o) => crate::star_study::merge_shards(o, &merged)?,
-        Command::Check(o) => crate::check::merge_shards(o, &merged)?,
+        Command::Eval(o) => crate::eval::merge_shards(&o.options(), &merged)?,
+        Command::Run(o) => crate::run_cmd::merge_shards(&o.options(), &merged)?,
+        Command::DefendEval(o) => crate::defend::eval::merge_shards(&o.options(), &merged)?,
+        Command::Sweep(o) => crate::analysis::sweep::merge_shards(&o.options(), &merged)?,
+        Command::StarStudy(o) => crate::star_study::merge_shards(&o.options(), &merged)?,
+        Command::Check(o) => crate::check::merge_shards(&o.options(), &merged)?,
         _ => bail!("partials of `{}`: merge reads those of {SHARDED}", merged.command),
     };
     Ok(format!(

@@ -14,6 +14,8 @@ use clap::{Parser, Subcommand};
 
 pub mod merge;
 pub mod paths;
+pub mod study_args;
+pub mod tool_args;
 pub mod train_args;
 
 use crate::cli_args::{ranged, DEMO_TICKS};
@@ -46,7 +48,7 @@ pub enum Command {
         ticks: u32,
     },
     /// Run evaluation episodes of a victim on a robot, optionally under attack.
-    Run(Box<crate::run_cmd::RunOptions>),
+    Run(Box<tool_args::RunArgs>),
     /// Train a victim policy with PPO (raisimGymTorch rsg_anymal settings).
     TrainVictim(Box<train_args::TrainVictimArgs>),
     /// Write a victim's critic (its PPO value network) as a weights image for the critic attack.
@@ -57,61 +59,61 @@ pub enum Command {
     /// advantage estimators on the same rollouts (markdown).
     StarDiagnose(Box<train_args::StarDiagnoseArgs>),
     /// Several train-star learning curves on shared axes (a sensitivity study's runs), PNG.
-    CompareCurves(Box<crate::plot::compare::CompareCurvesOptions>),
+    CompareCurves(Box<study_args::CompareCurvesArgs>),
     /// Whether a trainer's learning curve has flattened: each column's least-squares change
     /// over the last part of the run against a limit.
-    Plateau(Box<crate::stats::plateau::PlateauOptions>),
+    Plateau(Box<study_args::PlateauArgs>),
     /// Train a learned attack beyond the paper against a frozen victim: ATLA's optimal
     /// attack or PA-AD's director.
     TrainAdversary(Box<train_args::TrainAdversaryArgs>),
     /// Adversarial training of the shipped victim under STAR (the paper's defense).
     Defend(Box<train_args::DefendArgs>),
     /// Original vs defended victim under every attack of the table (box plots, JSON, markdown).
-    DefendEval(Box<crate::defend::eval::DefendEvalOptions>),
+    DefendEval(Box<study_args::DefendEvalArgs>),
     /// The attack comparison tables (the STAR paper's Tables II and III).
-    Eval(Box<crate::eval::EvalOptions>),
+    Eval(Box<study_args::EvalArgs>),
     /// STAR's learned mask against its own policy class: budget-matched FGSM, constant,
     /// thresholded and trained masks, paired.
-    StarStudy(Box<crate::star_study::StudyOptions>),
+    StarStudy(Box<study_args::StudyArgs>),
     /// Processor-in-the-loop: episodes with the firmware image running in QEMU.
-    Pil(Box<crate::pil::PilOptions>),
+    Pil(Box<tool_args::PilArgs>),
     /// The firmware's controller behind the PIL link (firmware/LINK.md) on stdin and
     /// stdout, for a plant in another simulator (benches/peer/firmware_link.py); ends when
     /// stdin closes.
     Serve,
     /// Perturbation size per observation dimension over time, STAR beside DI2-FGSM (PNG + JSON).
-    Heatmap(Box<crate::analysis::heatmap::HeatmapOptions>),
+    Heatmap(Box<study_args::HeatmapArgs>),
     /// Side views of the robot every 0.1 s, no attack vs STAR (PNG + JSON).
-    Motion(Box<crate::analysis::motion::MotionOptions>),
+    Motion(Box<study_args::MotionArgs>),
     /// Reward, velocity and falls against eps for STAR, DI2-FGSM and EOT-PGD (PNG + JSON).
-    Sweep(Box<crate::analysis::sweep::SweepOptions>),
+    Sweep(Box<study_args::SweepArgs>),
     /// Joint speeds against the motor limits, power, torque cost, and the victim under +-20%
     /// ground friction and trunk mass (markdown + JSON).
-    Plant(Box<crate::analysis::plant::PlantOptions>),
+    Plant(Box<study_args::PlantArgs>),
     /// Certified action bounds along clean episodes: IBP's and CROWN's bound on the largest
     /// action deviation at the robot's budget beside what PGD-20 reaches, and the certified
     /// radius for a deviation delta (markdown + JSON + PNG; exit 1 if a bound is unsound).
-    Certify(Box<crate::certify::CertifyOptions>),
+    Certify(Box<study_args::CertifyArgs>),
     /// The firmware's sensor-consistency monitor against the attacks: detection, false
     /// alarms (ideal and noisy sensors), reward with the monitor acting, and attacks that
     /// know it (results/<robot>/monitor.{md,json}).
-    Monitor(Box<crate::monitor_study::MonitorOptions>),
+    Monitor(Box<study_args::MonitorArgs>),
     /// A robustness and timing gate for CI: the assertions of a spec file (exit 0 pass, 1
     /// fail, 2 bad spec or input), with JUnit, JSON and markdown reports.
-    Check(Box<crate::check::CheckOptions>),
+    Check(Box<tool_args::CheckArgs>),
     /// Regenerate every table and figure of the paper reproduction into results/, with an index.
-    Reproduce(Box<crate::reproduce::ReproduceOptions>),
+    Reproduce(Box<tool_args::ReproduceArgs>),
     /// Import a policy trained elsewhere: `.safetensors` + a TOML spec, or an ONNX actor
     /// (`--onnx`), to a checked weights image and its manifest.
-    Import(Box<crate::import::ImportOptions>),
+    Import(Box<tool_args::ImportArgs>),
     /// Export a weights image to `.safetensors` + an import spec (`import` gives it back).
-    ExportPolicy(Box<crate::import::export::ExportOptions>),
+    ExportPolicy(Box<tool_args::ExportArgs>),
     /// A policy image's actions (and joint targets, Jacobian) on network inputs from a CSV,
     /// to compare with the training framework's forward pass.
-    Act(Box<crate::act::ActOptions>),
+    Act(Box<tool_args::ActArgs>),
     /// Scripts that run a command's shards on Slurm, Kubernetes or this machine, and merge
     /// them (`--resume DIR`: only the missing shards).
-    Plan(Box<crate::shard::plan::PlanOptions>),
+    Plan(Box<tool_args::PlanArgs>),
     /// Check a sharded run's partial results and write the unsharded command's reports.
     Merge(Box<merge::MergeOptions>),
     /// Build the firmware for a Cortex-M class (`--mcu`, default the M4F), run it in QEMU and
@@ -127,7 +129,7 @@ pub enum Command {
         /// The MCU class: m4f (Cortex-M4F, QEMU mps2-an386), m7 (mps2-an500), m33
         /// (mps2-an505) or m55 (mps3-an547), each timed for a representative part.
         #[arg(long, value_enum, default_value = "m4f")]
-        mcu: crate::mcu::Mcu,
+        mcu: tool_args::McuArg,
     },
 }
 
@@ -147,8 +149,8 @@ impl Command {
             Ok(())
         };
         match self {
-            Command::Run(o) => o.check_flags(),
-            Command::Pil(o) => o.check_flags(),
+            Command::Run(o) => o.options().check_flags(),
+            Command::Pil(o) => o.options().check_flags(),
             Command::TrainStar(o) => resumed_budget(o.setup.from_checkpoint(), &o.setup.budget),
             Command::TrainAdversary(o) => resumed_budget(o.setup.from_checkpoint(), &o.setup.budget),
             Command::Defend(o) => resumed_budget(o.resume.is_some(), &o.budget),
@@ -160,31 +162,31 @@ impl Command {
     pub fn paths(&self) -> Io {
         match self {
             Command::Demo { .. } => Io::new(),
-            Command::Run(o) => o.paths(),
+            Command::Run(o) => o.options().paths(),
             Command::TrainVictim(o) => o.options().paths(),
             Command::TrainStar(o) => o.options().paths(),
             Command::StarDiagnose(o) => o.options().paths(),
-            Command::CompareCurves(o) => o.paths(),
-            Command::Plateau(o) => o.paths(),
+            Command::CompareCurves(o) => o.options().paths(),
+            Command::Plateau(o) => o.options().paths(),
             Command::TrainAdversary(o) => o.options().paths(),
             Command::ExportCritic(o) => o.options().paths(),
             Command::Defend(o) => o.options().paths(),
-            Command::DefendEval(o) => o.paths(),
-            Command::Eval(o) => o.paths(),
-            Command::StarStudy(o) => o.paths(),
-            Command::Pil(o) => o.paths(),
-            Command::Heatmap(o) => o.paths(),
-            Command::Motion(o) => o.paths(),
-            Command::Sweep(o) => o.paths(),
-            Command::Plant(o) => o.paths(),
-            Command::Certify(o) => o.paths(),
-            Command::Monitor(o) => o.paths(),
-            Command::Reproduce(o) => o.paths(),
-            Command::Check(o) => o.paths(),
-            Command::Import(o) => o.paths(),
+            Command::DefendEval(o) => o.options().paths(),
+            Command::Eval(o) => o.options().paths(),
+            Command::StarStudy(o) => o.options().paths(),
+            Command::Pil(o) => o.options().paths(),
+            Command::Heatmap(o) => o.options().paths(),
+            Command::Motion(o) => o.options().paths(),
+            Command::Sweep(o) => o.options().paths(),
+            Command::Plant(o) => o.options().paths(),
+            Command::Certify(o) => o.options().paths(),
+            Command::Monitor(o) => o.options().paths(),
+            Command::Reproduce(o) => o.options().paths(),
+            Command::Check(o) => o.options().paths(),
+            Command::Import(o) => o.options().paths(),
             Command::Plan(_) | Command::Merge(_) | Command::Serve => Io::new(),
-            Command::ExportPolicy(o) => o.paths(),
-            Command::Act(o) => o.paths(),
+            Command::ExportPolicy(o) => o.options().paths(),
+            Command::Act(o) => o.options().paths(),
             Command::Wcet { json, policy, .. } => paths::wcet_paths(json.as_deref(), policy.as_deref()),
         }
     }
@@ -223,9 +225,9 @@ pub fn execute(command: Command, command_line: &str) -> anyhow::Result<String> {
     let command_line = command_line.to_string();
     Ok(match command {
         Command::Demo { seed, ticks } => crate::demo::run(seed, ticks)?,
-        Command::Run(opts) if opts.sharding.shard.is_some() => crate::run_cmd::run_shard(&opts)?,
-        Command::Run(opts) => crate::run_cmd::run(&opts)?.text(),
-        Command::Eval(opts) => crate::eval::run(&opts)?
+        Command::Run(opts) if opts.sharding.shard.is_some() => crate::run_cmd::run_shard(&opts.options())?,
+        Command::Run(opts) => crate::run_cmd::run(&opts.options())?.text(),
+        Command::Eval(opts) => crate::eval::run(&opts.options())?
             .iter()
             .map(|r| format!("{}\n", crate::eval::table::terminal(r)))
             .collect(),
@@ -240,8 +242,8 @@ pub fn execute(command: Command, command_line: &str) -> anyhow::Result<String> {
             })?
         }
         Command::StarDiagnose(opts) => crate::star_train::command::run_diagnose(&opts.options())?,
-        Command::CompareCurves(opts) => crate::plot::compare::run(&opts)?,
-        Command::Plateau(opts) => crate::stats::plateau::run(&opts)?,
+        Command::CompareCurves(opts) => crate::plot::compare::run(&opts.options())?,
+        Command::Plateau(opts) => crate::stats::plateau::run(&opts.options())?,
         Command::TrainAdversary(opts) => {
             crate::adv_train::command::run(&crate::adv_train::command::TrainAdversaryOptions {
                 command_line,
@@ -258,45 +260,50 @@ pub fn execute(command: Command, command_line: &str) -> anyhow::Result<String> {
             command_line,
             ..opts.options()
         })?,
-        Command::DefendEval(opts) if opts.sharding.shard.is_some() => crate::defend::eval::run_shard(&opts)?,
-        Command::DefendEval(opts) => crate::defend::eval::run(&opts)?.markdown(),
-        Command::StarStudy(opts) => match crate::star_study::run(&opts)? {
+        Command::DefendEval(opts) if opts.sharding.shard.is_some() => {
+            crate::defend::eval::run_shard(&opts.options())?
+        }
+        Command::DefendEval(opts) => crate::defend::eval::run(&opts.options())?.markdown(),
+        Command::StarStudy(opts) => match crate::star_study::run(&opts.options())? {
             Some(study) => crate::star_study::markdown(&study),
             None => String::new(),
         },
-        Command::Pil(opts) => crate::pil::run(&opts)?.text(),
+        Command::Pil(opts) => crate::pil::run(&opts.options())?.text(),
         Command::Serve => {
             // Nothing but frames on stdout: there is nothing to print.
             crate::pil::serve::run()?;
             String::new()
         }
         Command::Heatmap(opts) => {
-            crate::analysis::heatmap::run(&opts)?;
+            crate::analysis::heatmap::run(&opts.options())?;
             "wrote heatmap.png, heatmap.json\n".into()
         }
         Command::Motion(opts) => {
+            let opts = opts.options();
             crate::analysis::motion::run(&opts)?;
             let [png, json] = opts.outputs();
             format!("wrote {png}, {json}\n")
         }
         Command::Sweep(opts) => {
-            crate::analysis::sweep::run(&opts)?;
+            crate::analysis::sweep::run(&opts.options())?;
             "wrote sweep.png, sweep.json, sweep.md\n".into()
         }
-        Command::Plant(opts) => crate::analysis::plant::run(&opts)?.markdown(),
-        Command::Certify(opts) => crate::certify::run(&opts)?.markdown(),
-        Command::Monitor(opts) => crate::monitor_study::markdown(&crate::monitor_study::execute(&opts)?),
-        Command::Reproduce(opts) => {
-            crate::reproduce::run(&crate::reproduce::ReproduceOptions { command_line, ..*opts })?
+        Command::Plant(opts) => crate::analysis::plant::run(&opts.options())?.markdown(),
+        Command::Certify(opts) => crate::certify::run(&opts.options())?.markdown(),
+        Command::Monitor(opts) => {
+            crate::monitor_study::markdown(&crate::monitor_study::execute(&opts.options())?)
         }
-        Command::Check(opts) => crate::check::execute(&opts)?,
-        Command::Import(opts) => crate::import::run(&opts)?,
-        Command::Plan(opts) => crate::shard::plan::run(&opts, merge::check_planned)?,
+        Command::Reproduce(opts) => {
+            crate::reproduce::run(&crate::reproduce::ReproduceOptions { command_line, ..opts.options() })?
+        }
+        Command::Check(opts) => crate::check::execute(&opts.options())?,
+        Command::Import(opts) => crate::import::run(&opts.options())?,
+        Command::Plan(opts) => crate::shard::plan::run(&opts.options(), merge::check_planned)?,
         Command::Merge(opts) => merge::run(&opts)?,
-        Command::ExportPolicy(opts) => crate::import::export::run(&opts)?,
-        Command::Act(opts) => crate::act::run(&opts)?,
+        Command::ExportPolicy(opts) => crate::import::export::run(&opts.options())?,
+        Command::Act(opts) => crate::act::run(&opts.options())?,
         Command::Wcet { json, policy, mcu } => {
-            crate::wcet::table(&crate::wcet::run(json.as_deref(), policy.as_deref(), mcu)?)
+            crate::wcet::table(&crate::wcet::run(json.as_deref(), policy.as_deref(), mcu.into())?)
         }
     })
 }
