@@ -2,14 +2,15 @@
 //! are enforced by cargo, these two rules inside a crate are not.
 //!
 //! - The command line (`host-sim/src/cli/`) is the top: no other module of the crate
-//!   names it, so the lab takes typed options and never a `Cli`.
+//!   names it, and the lab (`host-sim/lab`), a crate below it, names no `cli` module of its
+//!   own, so the lab takes typed options and never a `Cli` (cargo keeps clap out of it).
 //! - No import circle spans more than one folder: the modules that name each other (by
-//!   `crate::` or `super::` paths) all lie in one folder, in each of the four crates.
+//!   `crate::` or `super::` paths) all lie in one folder, in each of the five crates.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
-const CRATES: [&str; 4] = ["src", "plant/src", "learning/src", "report/src"];
+const CRATES: [&str; 5] = ["src", "lab/src", "plant/src", "learning/src", "report/src"];
 
 /// Every `.rs` file below `dir`, by path relative to it, with its text.
 fn sources(dir: &Path) -> BTreeMap<String, String> {
@@ -178,14 +179,26 @@ fn no_import_circle_spans_more_than_one_folder() {
 
 #[test]
 fn only_the_command_line_names_the_command_line() {
-    for (file, text) in sources(&host_sim().join("src")) {
-        if file.starts_with("cli/") || file == "main.rs" {
-            continue;
+    for krate in ["src", "lab/src"] {
+        for (file, text) in sources(&host_sim().join(krate)) {
+            if krate == "src" && (file.starts_with("cli/") || file == "main.rs") {
+                continue;
+            }
+            let names_cli = named_paths(&code(&text), &module_of(&file))
+                .iter()
+                .any(|p| p.first().is_some_and(|m| m == "cli" || m == "cli_args"));
+            assert!(!names_cli, "host-sim/{krate}/{file} imports the command line (crate::cli)");
         }
-        let names_cli = named_paths(&code(&text), &module_of(&file))
-            .iter()
-            .any(|p| p.first().is_some_and(|m| m == "cli"));
-        assert!(!names_cli, "host-sim/src/{file} imports the command line (crate::cli)");
+    }
+}
+
+/// The lab is a crate below the command line: it depends on no clap and not on host-sim.
+#[test]
+fn the_lab_knows_no_command_line() {
+    let manifest = std::fs::read_to_string(host_sim().join("lab/Cargo.toml")).unwrap();
+    for line in manifest.lines().map(str::trim).filter(|l| !l.starts_with('#')) {
+        let dep = line.split(['=', '.', ' ']).next().unwrap_or("");
+        assert!(!["clap", "host-sim", "host_sim"].contains(&dep), "host-sim/lab/Cargo.toml: {line}");
     }
 }
 

@@ -9,7 +9,7 @@
 //!   its learning curve's deterministic columns ([`SHORT_RUNS`]).
 //! - Resumed after 1 iteration, each trainer gives the uninterrupted run's outputs and final
 //!   checkpoint (timings aside). The STAR defense and SA-PPO have that test already, through
-//!   the same command-line code (`host-sim/src/defend/tests.rs`,
+//!   the same command-line code (`host-sim/learning/src/defend/tests.rs`,
 //!   `tiny_defend_run_checkpoints_and_resumes_exactly` and
 //!   `tiny_sa_ppo_run_regularises_after_the_warmup_and_resumes_exactly`), so here they get
 //!   the digest only. State-level resume tests also live beside each trainer

@@ -30,7 +30,7 @@ pub struct ActOptions {
     /// The policy image: a victim image or an imported one (`host-sim import`).
     pub image: PathBuf,
     /// The network inputs, one row per line, comma-separated, in layout order (see
-    /// `host-sim/src/act.rs`): an imported policy's layout values before its normaliser
+    /// `host-sim/lab/src/act.rs`): an imported policy's layout values before its normaliser
     /// (legged_gym: 48), a victim image's 34-value observation.
     pub obs: PathBuf,
     /// Write the CSV here instead of printing it.

@@ -14,7 +14,7 @@
 //! replacing it is what resuming in place means).
 //!
 //! This module knows no command: each command's list of paths is built by the front end
-//! (`crate::cli::paths`) or, where the command needs it itself, by the command's module.
+//! (`host-sim`'s `cli::paths`) or, where the command needs it itself, by the command's module.
 
 use std::path::{Component, Path, PathBuf};
 

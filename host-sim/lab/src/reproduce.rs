@@ -43,8 +43,8 @@ pub struct ReproduceOptions {
     /// robot's attack.eps_unit). The attack tables come in both units, the defense in the
     /// unit it was trained in.
     pub eps_unit: Option<firmware::attack::BudgetUnit>,
-    /// Not a flag: the command line the retrained runs' manifests record as their `command`
-    /// ([`crate::cli::execute`] fills it in from the binary's argv).
+    /// The command line the retrained runs' manifests record as their `command`
+    /// (`host-sim`'s `cli::execute` fills it in from the binary's argv).
     pub command_line: String,
 }
 

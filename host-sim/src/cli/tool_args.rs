@@ -131,7 +131,7 @@ twin! {
     /// The options of `host-sim check`.
     #[derive(Clone, Debug, clap::Args)]
     pub struct CheckArgs => crate::check::CheckOptions {
-        /// The gate's spec (TOML; the format is in host-sim/src/check/spec.rs, examples in checks/).
+        /// The gate's spec (TOML; the format is in host-sim/lab/src/check/spec.rs, examples in checks/).
         pub spec: PathBuf,
         /// Write a JUnit XML report here (GitLab, Jenkins and GitHub test reporters read it).
         #[arg(long)]
@@ -196,7 +196,7 @@ twin! {
     /// `host-sim import` options.
     #[derive(Clone, Debug, PartialEq, clap::Args)]
     pub struct ImportArgs => crate::import::ImportOptions {
-        /// The import spec (TOML; see `host-sim/src/import/spec.rs` and README "Bring your own
+        /// The import spec (TOML; see `host-sim/lab/src/import/spec.rs` and README "Bring your own
         /// policy"); with --onnx, optional, overriding the defaults.
         #[arg(required_unless_present = "onnx")]
         pub spec: Option<PathBuf>,
@@ -214,7 +214,7 @@ twin! {
     #[derive(Clone, Debug, Default, PartialEq, clap::Args)]
     pub struct OnnxArgs => crate::import::onnx::OnnxOptions {
         /// An ONNX actor (Isaac Lab's `policy.onnx`) instead of a spec's `.safetensors`; the spec,
-        /// if given, then overrides the defaults (see `host-sim/src/import/onnx/mod.rs`).
+        /// if given, then overrides the defaults (see `host-sim/lab/src/import/onnx/mod.rs`).
         #[arg(long, value_name = "FILE")]
         pub onnx: Option<PathBuf>,
         /// With --onnx: the robot (a folder of `robots/`).
@@ -249,7 +249,7 @@ twin! {
         /// The policy image: a victim image or an imported one (`host-sim import`).
         pub image: PathBuf,
         /// The network inputs, one row per line, comma-separated, in layout order (see
-        /// `host-sim/src/act.rs`): an imported policy's layout values before its normaliser
+        /// `host-sim/lab/src/act.rs`): an imported policy's layout values before its normaliser
         /// (legged_gym: 48), a victim image's 34-value observation.
         #[arg(long)]
         pub obs: PathBuf,

@@ -34,7 +34,7 @@ use crate::robot_config::RobotConfig;
 /// The options of `host-sim check`.
 #[derive(Clone, Debug)]
 pub struct CheckOptions {
-    /// The gate's spec (TOML; the format is in host-sim/src/check/spec.rs, examples in checks/).
+    /// The gate's spec (TOML; the format is in host-sim/lab/src/check/spec.rs, examples in checks/).
     pub spec: PathBuf,
     /// Write a JUnit XML report here (GitLab, Jenkins and GitHub test reporters read it).
     pub junit: Option<PathBuf>,

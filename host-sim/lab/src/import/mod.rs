@@ -335,7 +335,7 @@ fn encode(robot: RobotId, parts: &ShapedParts<'_>) -> Result<(Vec<u8>, Format), 
 /// `host-sim import` options.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ImportOptions {
-    /// The import spec (TOML; see `host-sim/src/import/spec.rs` and README "Bring your own
+    /// The import spec (TOML; see `host-sim/lab/src/import/spec.rs` and README "Bring your own
     /// policy"); with --onnx, optional, overriding the defaults.
     pub spec: Option<PathBuf>,
     /// Where to write the weights image; its manifest goes beside it (`NAME.manifest.json`).

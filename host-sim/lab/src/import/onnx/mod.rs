@@ -97,7 +97,7 @@ pub enum OnnxError {
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct OnnxOptions {
     /// An ONNX actor (Isaac Lab's `policy.onnx`) instead of a spec's `.safetensors`; the spec,
-    /// if given, then overrides the defaults (see `host-sim/src/import/onnx/mod.rs`).
+    /// if given, then overrides the defaults (see `host-sim/lab/src/import/onnx/mod.rs`).
     pub onnx: Option<PathBuf>,
     /// With --onnx: the robot (a folder of `robots/`).
     pub robot: Option<String>,
