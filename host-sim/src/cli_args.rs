@@ -4,7 +4,7 @@
 //! the commands that compare rows on paired episodes (`eval`, `star-study`, `sweep`,
 //! `defend-eval`: the same defaults everywhere, so their tables line up), [`TrainerRunArgs`]
 //! for the trainers (`train-victim`, `train-star`, `defend`), [`BudgetArgs`] for every
-//! command that takes an attack budget, [`ReportArgs`] and [`ShardArgs`].
+//! command that takes an attack budget, [`OutputArgs`] and [`ShardArgs`].
 //!
 //! Also the clap value parsers of the numeric options' bounds ([`crate::bounds`], re-exported
 //! here): a value outside its range is refused while the command line is parsed, with a
@@ -27,7 +27,7 @@ pub use lab::options::{
     TrainerRun,
 };
 
-use lab::options::{BudgetOptions, PairedRuns, ReportOptions};
+use lab::options::{BudgetOptions, OutputOptions, PairedRuns};
 use lab::shard::{Shard, ShardOptions};
 
 /// A clap twin of a lab options struct: the struct as written (its derive, flags, defaults,
@@ -137,7 +137,7 @@ impl BudgetArgs {
 twin! {
     /// Where a command's report goes, and whether it shows a progress bar.
     #[derive(Clone, Debug, Default, PartialEq, Eq, clap::Args)]
-    pub struct ReportArgs => ReportOptions {
+    pub struct OutputArgs => OutputOptions {
         /// Output folder (default: results/<robot>/ for the shipped victim,
         /// NAME-results/<robot>/ beside a policy image NAME.img).
         #[arg(long)]

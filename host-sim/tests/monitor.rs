@@ -69,7 +69,7 @@ fn the_study_writes_its_tables() {
         budget: host_sim::bounds::BudgetOptions { eps: None, eps_unit: Some(BudgetUnit::Raw) },
         sensors: None,
         runs: host_sim::options::PairedRuns { episodes: 2, control_steps: 40, seed: 1, threads: Some(2) },
-        report: host_sim::options::ReportOptions { out: None, quiet: true },
+        report: host_sim::options::OutputOptions { out: None, quiet: true },
     };
     let s = run(&o).unwrap();
     assert_eq!(s.units.len(), 1);
@@ -119,7 +119,7 @@ fn the_monitor_and_certify_run_an_imported_policy() {
         budget: host_sim::bounds::BudgetOptions { eps: None, eps_unit: Some(BudgetUnit::Raw) },
         sensors: None,
         runs: host_sim::options::PairedRuns { episodes: 1, control_steps: 40, seed: 1, threads: Some(2) },
-        report: host_sim::options::ReportOptions { out: Some(dir.join("out")), quiet: true },
+        report: host_sim::options::OutputOptions { out: Some(dir.join("out")), quiet: true },
     };
     let study = run(&o).unwrap();
     let rows = &study.units[0].rows;

@@ -25,6 +25,7 @@ pub mod options;
 pub mod paths;
 pub mod pil;
 pub mod plot;
+pub mod report_page;
 pub mod reproduce;
 pub mod run_cmd;
 pub mod shard;

@@ -52,7 +52,7 @@ pub struct MonitorOptions {
     /// Episodes, their length, seed and threads (as `host-sim eval`).
     pub runs: PairedRuns,
     /// Output folder and progress bar.
-    pub report: crate::options::ReportOptions,
+    pub report: crate::options::OutputOptions,
 }
 
 impl MonitorOptions {

@@ -1,7 +1,7 @@
 //! Option groups several commands share, each a field of their options structs:
 //! [`PairedRuns`] for the commands that compare rows on paired episodes (`eval`,
 //! `star-study`, `sweep`, `defend-eval`: the same defaults everywhere, so their tables line
-//! up), [`ReportOptions`] (output folder, progress bar), [`BudgetOptions`] for every command
+//! up), [`OutputOptions`] (output folder, progress bar), [`BudgetOptions`] for every command
 //! that takes an attack budget and [`TrainerRun`] for the trainers. The command line's flags
 //! for them are its own (`host-sim`'s `cli_args`), converted into these.
 //!
@@ -78,7 +78,7 @@ pub fn parse_budget_unit(s: &str) -> Result<BudgetUnit, String> {
 
 /// Where a command's report goes, and whether it shows a progress bar.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
-pub struct ReportOptions {
+pub struct OutputOptions {
     /// Output folder (default: results/<robot>/ for the shipped victim,
     /// NAME-results/<robot>/ beside a policy image NAME.img).
     pub out: Option<std::path::PathBuf>,
@@ -86,7 +86,7 @@ pub struct ReportOptions {
     pub quiet: bool,
 }
 
-impl ReportOptions {
+impl OutputOptions {
     /// Into `dir`, without a progress bar (what `reproduce` runs a command with).
     pub fn quietly_into(dir: &std::path::Path) -> Self {
         Self { out: Some(dir.into()), quiet: true }

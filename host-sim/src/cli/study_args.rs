@@ -8,7 +8,7 @@ use std::path::PathBuf;
 
 use firmware::attack::BudgetUnit;
 
-use crate::cli_args::{BudgetArgs, PairedRunsArgs, ReportArgs, ShardArgs};
+use crate::cli_args::{BudgetArgs, OutputArgs, PairedRunsArgs, ShardArgs};
 use crate::sim::actuator::ActuatorModel;
 
 twin! {
@@ -155,7 +155,7 @@ twin! {
         pub runs: PairedRunsArgs,
         /// Output folder and progress bar.
         #[command(flatten)]
-        pub report: ReportArgs,
+        pub report: OutputArgs,
         /// `--shard I/N` and `--partials DIR`: run one shard of the episodes.
         #[command(flatten)]
         pub sharding: ShardArgs,
@@ -248,7 +248,7 @@ twin! {
         pub runs: PairedRunsArgs,
         /// Output folder and progress bar.
         #[command(flatten)]
-        pub report: ReportArgs,
+        pub report: OutputArgs,
     }
 }
 
@@ -317,7 +317,7 @@ twin! {
         pub runs: PairedRunsArgs,
         /// Output folder and progress bar.
         #[command(flatten)]
-        pub report: ReportArgs,
+        pub report: OutputArgs,
     }
 }
 

@@ -221,7 +221,7 @@ mod tests {
             eps: vec![0.05, 0.2],
             eps_unit: None,
             runs: crate::options::PairedRuns { episodes: 1, control_steps: 4, seed: 1, threads: Some(1) },
-            report: crate::options::ReportOptions::quietly_into(&out),
+            report: crate::options::OutputOptions::quietly_into(&out),
             sharding: Default::default(),
         };
         let points = sweep::run(&o).unwrap();

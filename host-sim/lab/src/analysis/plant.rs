@@ -38,7 +38,7 @@ pub struct PlantOptions {
     /// Episodes per variation, their length, seed and threads (as `host-sim eval`).
     pub runs: PairedRuns,
     /// Output folder and progress bar.
-    pub report: crate::options::ReportOptions,
+    pub report: crate::options::OutputOptions,
 }
 
 /// The files written into the output folder.

@@ -29,7 +29,7 @@ pub struct SweepOptions {
     /// Episodes per point, their length, seed and threads (as `host-sim eval`).
     pub runs: PairedRuns,
     /// Output folder and progress bar.
-    pub report: crate::options::ReportOptions,
+    pub report: crate::options::OutputOptions,
     /// `--shard I/N` and `--partials DIR`: run one shard of the episodes.
     pub sharding: crate::shard::ShardOptions,
 }
@@ -300,7 +300,7 @@ mod tests {
             eps,
             eps_unit: None,
             runs: PairedRuns { episodes: 1, control_steps: 1, seed: 1, threads: None },
-            report: crate::options::ReportOptions { out: None, quiet: true },
+            report: crate::options::OutputOptions { out: None, quiet: true },
             sharding: Default::default(),
         }
     }
