@@ -26,9 +26,9 @@ use firmware::attack::{AttackSpec, BudgetUnit};
 use serde_json::Value;
 
 use crate::analysis::{default_out, display_name, policy_results_dir};
-use crate::options::{BudgetOptions, PairedRuns};
 use crate::eval::rows::{row_setup, runnable_rows, Plan};
 use crate::eval::EvalOptions;
+use crate::options::{BudgetOptions, PairedRuns};
 
 /// The page's file name in the output folder.
 pub const OUTPUT: &str = "report.html";
