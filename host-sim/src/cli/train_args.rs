@@ -9,88 +9,63 @@ use std::path::PathBuf;
 
 use crate::cli_args::{BudgetArgs, TrainerRunArgs};
 
-/// The options of `host-sim train-victim`.
-#[derive(Clone, Debug, clap::Args)]
-pub struct TrainVictimArgs {
-    /// Robot: a directory under robots/ (anymal, aliengo).
-    #[arg(long)]
-    pub robot: String,
-    /// Total iterations to reach, in 1..=100000 (a resumed run continues up to this count).
-    #[arg(long, default_value_t = 1, value_parser = crate::cli_args::iterations())]
-    pub iterations: u64,
-    /// Parallel environments, in 1..=1024 (refused with --resume: the checkpoint's count is
-    /// used).
-    #[arg(long, default_value_t = 100, value_parser = crate::cli_args::envs(), conflicts_with = "resume")]
-    pub envs: usize,
-    /// Control steps (10 ms) per env per iteration, in 1..=10000 (refused with --resume).
-    #[arg(long, default_value_t = 400, value_parser = crate::cli_args::rollout_steps(), conflicts_with = "resume")]
-    pub steps: usize,
-    /// Seed of weights, action noise and episode starts, any u64 (refused with --resume).
-    #[arg(long, default_value_t = 1, conflicts_with = "resume")]
-    pub seed: u64,
-    /// Discount per control step, in [0, 1] (refused with --resume); 0.996 as
-    /// raisimGymTorch's runner, 0.998 is the paper's.
-    #[arg(long, default_value_t = 0.996, value_parser = crate::cli_args::parse_discount, conflicts_with = "resume")]
-    pub gamma: f32,
-    /// Continue from this checkpoint (all optimiser, normaliser and RNG state); it must be
-    /// this robot's.
-    #[arg(long)]
-    pub resume: Option<PathBuf>,
-    /// Output folder (checkpoint.bin, curve.csv, curve.png, victim.bin, manifest.json).
-    #[arg(long, default_value = "target/train-victim")]
-    pub out: PathBuf,
-    /// Checkpoint period, threads, progress bar.
-    #[command(flatten)]
-    pub run: TrainerRunArgs,
-}
-
-impl From<TrainVictimArgs> for learning::ppo::command::TrainVictimOptions {
-    fn from(a: TrainVictimArgs) -> Self {
-        Self {
-            robots: crate::robots::robots_dir(),
-            robot: a.robot,
-            iterations: a.iterations,
-            envs: a.envs,
-            steps: a.steps,
-            seed: a.seed,
-            gamma: a.gamma,
-            resume: a.resume,
-            out: a.out,
-            run: a.run.into(),
-            command_line: String::new(),
-        }
+twin! {
+    /// The options of `host-sim train-victim`.
+    #[derive(Clone, Debug, clap::Args)]
+    pub struct TrainVictimArgs => learning::ppo::command::TrainVictimOptions {
+        /// Robot: a directory under robots/ (anymal, aliengo).
+        #[arg(long)]
+        pub robot: String,
+        /// Total iterations to reach, in 1..=100000 (a resumed run continues up to this count).
+        #[arg(long, default_value_t = 1, value_parser = crate::cli_args::iterations())]
+        pub iterations: u64,
+        /// Parallel environments, in 1..=1024 (refused with --resume: the checkpoint's count is
+        /// used).
+        #[arg(long, default_value_t = 100, value_parser = crate::cli_args::envs(), conflicts_with = "resume")]
+        pub envs: usize,
+        /// Control steps (10 ms) per env per iteration, in 1..=10000 (refused with --resume).
+        #[arg(long, default_value_t = 400, value_parser = crate::cli_args::rollout_steps(), conflicts_with = "resume")]
+        pub steps: usize,
+        /// Seed of weights, action noise and episode starts, any u64 (refused with --resume).
+        #[arg(long, default_value_t = 1, conflicts_with = "resume")]
+        pub seed: u64,
+        /// Discount per control step, in [0, 1] (refused with --resume); 0.996 as
+        /// raisimGymTorch's runner, 0.998 is the paper's.
+        #[arg(long, default_value_t = 0.996, value_parser = crate::cli_args::parse_discount, conflicts_with = "resume")]
+        pub gamma: f32,
+        /// Continue from this checkpoint (all optimiser, normaliser and RNG state); it must be
+        /// this robot's.
+        #[arg(long)]
+        pub resume: Option<PathBuf>,
+        /// Output folder (checkpoint.bin, curve.csv, curve.png, victim.bin, manifest.json).
+        #[arg(long, default_value = "target/train-victim")]
+        pub out: PathBuf,
+        /// Checkpoint period, threads, progress bar.
+        #[command(flatten)]
+        pub run: TrainerRunArgs,
+        ; robots: crate::robots::robots_dir(), command_line: String::new()
     }
 }
 
-/// The options of `host-sim export-critic`.
-#[derive(Clone, Debug, clap::Args)]
-pub struct ExportCriticArgs {
-    /// Robot: a directory under robots/ (anymal, aliengo).
-    #[arg(long)]
-    pub robot: String,
-    /// The victim's PPO checkpoint, or a defense checkpoint (`defend`) for a defended
-    /// victim's critic; default robots/<robot>/training/checkpoint.bin.
-    #[arg(long)]
-    pub checkpoint: Option<PathBuf>,
-    /// The victim image the checkpoint must export to; default robots/<robot>/victim.img.
-    #[arg(long)]
-    pub victim: Option<PathBuf>,
-    /// Where to write the image (and `<stem>.manifest.json` beside it); default
-    /// robots/<robot>/critic.img.
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-}
-
-impl From<ExportCriticArgs> for learning::ppo::export_critic::ExportCriticOptions {
-    fn from(a: ExportCriticArgs) -> Self {
-        Self {
-            robots: crate::robots::robots_dir(),
-            robot: a.robot,
-            checkpoint: a.checkpoint,
-            victim: a.victim,
-            out: a.out,
-            command_line: String::new(),
-        }
+twin! {
+    /// The options of `host-sim export-critic`.
+    #[derive(Clone, Debug, clap::Args)]
+    pub struct ExportCriticArgs => learning::ppo::export_critic::ExportCriticOptions {
+        /// Robot: a directory under robots/ (anymal, aliengo).
+        #[arg(long)]
+        pub robot: String,
+        /// The victim's PPO checkpoint, or a defense checkpoint (`defend`) for a defended
+        /// victim's critic; default robots/<robot>/training/checkpoint.bin.
+        #[arg(long)]
+        pub checkpoint: Option<PathBuf>,
+        /// The victim image the checkpoint must export to; default robots/<robot>/victim.img.
+        #[arg(long)]
+        pub victim: Option<PathBuf>,
+        /// Where to write the image (and `<stem>.manifest.json` beside it); default
+        /// robots/<robot>/critic.img.
+        #[arg(long)]
+        pub out: Option<PathBuf>,
+        ; robots: crate::robots::robots_dir(), command_line: String::new()
     }
 }
 
@@ -205,42 +180,31 @@ impl From<StarHyperFlags> for learning::star_train::command::StarHyperArgs {
     }
 }
 
-/// The options of `host-sim star-diagnose`.
-#[derive(Clone, Debug, clap::Args)]
-pub struct StarDiagnoseArgs {
-    /// Robot: a directory under robots/ (anymal, aliengo).
-    #[arg(long)]
-    pub robot: String,
-    /// The frozen victim (as `train-star --victim`; default robots/<robot>/victim.img).
-    #[arg(long)]
-    pub victim: Option<String>,
-    /// The train-star checkpoint whose network is diagnosed, or `fresh` for the untrained
-    /// network of a new run with the paper's settings (default
-    /// robots/<robot>/training/star_checkpoint.bin).
-    #[arg(long)]
-    pub checkpoint: Option<String>,
-    /// Iterations' worth of rollouts to collect, in 1..=1000.
-    #[arg(long, default_value_t = 20, value_parser = crate::cli_args::ranged_usize(1..=1000))]
-    pub rollouts: usize,
-    /// The markdown report to write.
-    #[arg(long, default_value = "target/star-diagnose.md")]
-    pub out: PathBuf,
-    /// Worker threads (default: one per core); results do not depend on it.
-    #[arg(long, value_parser = crate::cli_args::threads())]
-    pub threads: Option<usize>,
-}
-
-impl From<StarDiagnoseArgs> for learning::star_train::command::StarDiagnoseOptions {
-    fn from(a: StarDiagnoseArgs) -> Self {
-        Self {
-            robots: crate::robots::robots_dir(),
-            robot: a.robot,
-            victim: a.victim,
-            checkpoint: a.checkpoint,
-            rollouts: a.rollouts,
-            out: a.out,
-            threads: a.threads,
-        }
+twin! {
+    /// The options of `host-sim star-diagnose`.
+    #[derive(Clone, Debug, clap::Args)]
+    pub struct StarDiagnoseArgs => learning::star_train::command::StarDiagnoseOptions {
+        /// Robot: a directory under robots/ (anymal, aliengo).
+        #[arg(long)]
+        pub robot: String,
+        /// The frozen victim (as `train-star --victim`; default robots/<robot>/victim.img).
+        #[arg(long)]
+        pub victim: Option<String>,
+        /// The train-star checkpoint whose network is diagnosed, or `fresh` for the untrained
+        /// network of a new run with the paper's settings (default
+        /// robots/<robot>/training/star_checkpoint.bin).
+        #[arg(long)]
+        pub checkpoint: Option<String>,
+        /// Iterations' worth of rollouts to collect, in 1..=1000.
+        #[arg(long, default_value_t = 20, value_parser = crate::cli_args::ranged_usize(1..=1000))]
+        pub rollouts: usize,
+        /// The markdown report to write.
+        #[arg(long, default_value = "target/star-diagnose.md")]
+        pub out: PathBuf,
+        /// Worker threads (default: one per core); results do not depend on it.
+        #[arg(long, value_parser = crate::cli_args::threads())]
+        pub threads: Option<usize>,
+        ; robots: crate::robots::robots_dir()
     }
 }
 
@@ -452,10 +416,7 @@ macro_rules! typed_options {
 }
 
 typed_options!(
-    TrainVictimArgs => learning::ppo::command::TrainVictimOptions,
-    ExportCriticArgs => learning::ppo::export_critic::ExportCriticOptions,
     TrainStarArgs => learning::star_train::command::TrainStarOptions,
-    StarDiagnoseArgs => learning::star_train::command::StarDiagnoseOptions,
     TrainAdversaryArgs => learning::adv_train::command::TrainAdversaryOptions,
     DefendArgs => learning::defend::command::DefendOptions,
 );
