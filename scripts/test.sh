@@ -71,10 +71,13 @@ if [ ! -x /usr/bin/chromium ] && [ -z "${STAR_CHROMIUM:-}" ]; then
 fi
 timed_cargo_test workspace --workspace --locked ${args[@]+"${args[@]}"}
 if [ "$quick" -eq 0 ]; then
-  timed_cargo_test cortex-m -p integration-tests --locked --test mcu_parity --test pil -- --ignored
+  # --workspace (the tests exist in integration-tests only) keeps the first run's feature set,
+  # so nothing is rebuilt for these two (with -p the dependencies' features differ).
+  timed_cargo_test cortex-m --workspace --locked --test mcu_parity --test pil -- --ignored
 fi
-# host-sim itself, in the dev profile (the tests above built it, unless they were filtered).
-cargo build --locked -q -p host-sim
+# host-sim itself, in the dev profile: the tests above built it, unless they were filtered;
+# `test --no-run` keeps their feature set, so this rebuilds nothing after a full run.
+cargo test --workspace --locked -q --no-run
 if [ "$quick" -eq 1 ] && ! command -v python3 >/dev/null; then
   echo "WARNING: python3 is not installed: the PIL link's Python client was not checked (the full run installs it)"
 else

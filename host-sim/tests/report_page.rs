@@ -1,5 +1,5 @@
 //! `host-sim report` (issue 35, item 7): the page opens in headless Chromium (Debian's
-//! `chromium`, which scripts/install-cross.sh installs) with no console errors, every figure
+//! `chromium`, which scripts/test.sh installs) with no console errors, every figure
 //! loaded, a screenshot that is not blank, and replay frames that change as time advances;
 //! the page is the same bytes on every run. The screenshots are kept as test artifacts in
 //! `<target>/report-page/`.
@@ -12,11 +12,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 mod support;
-use support::host_sim_in_process as host_sim;
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
+use support::{host_sim_in_process as host_sim, workspace_root};
 
 /// `<target>/report-page/`: the pages and screenshots, kept after the test.
 fn artifacts() -> PathBuf {
@@ -159,7 +155,7 @@ fn the_shipped_victims_page_opens_with_its_figures_and_a_moving_replay() {
     let data = check_in_browser(&page, &artifacts().join("anymal.png"));
     let shipped_pngs = ["heatmap.png", "motion.png", "motion_fall.png", "sweep.png", "certify.png"]
         .iter()
-        .filter(|f| root().join("results/anymal").join(f).is_file())
+        .filter(|f| workspace_root().join("results/anymal").join(f).is_file())
         .count();
     assert_eq!(data["figures"], shipped_pngs.to_string(), "every figure of results/anymal is on the page");
     println!("page: {} ({} bytes)", page.display(), text.len());
@@ -170,10 +166,7 @@ fn a_users_policy_gets_its_page_beside_it_with_what_is_missing_named() {
     let dir = artifacts().join("user");
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
-    let image = dir.join("legged_gym.img");
-    let spec = root().join("tests/fixtures/legged_gym/policy.import.toml");
-    host_sim(&["import", spec.to_str().unwrap(), "--out", image.to_str().unwrap()])
-        .unwrap_or_else(|e| panic!("{e:#}"));
+    let image = support::import_legged_gym(&dir);
     let args = ["report", "--robot", "anymal", "--victim", image.to_str().unwrap(), "--control-steps", "150"];
     host_sim(&args).unwrap_or_else(|e| panic!("{e:#}"));
     let page = dir.join("legged_gym-results/anymal/report.html");

@@ -6,13 +6,9 @@
 use std::path::{Path, PathBuf};
 
 mod support;
-use support::host_sim_in_process as host_sim;
+use support::{host_sim_in_process as host_sim, workspace_root};
 
 use host_sim::analysis::{default_out, policy_results_dir};
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
 
 /// What marks a wall time in a file the commands write.
 fn has_wall_time(text: &str) -> bool {
@@ -21,7 +17,7 @@ fn has_wall_time(text: &str) -> bool {
 
 #[test]
 fn a_users_policy_gets_its_own_folder_and_shipped_images_keep_results() {
-    let shipped = root().join("robots/anymal/victim.img");
+    let shipped = workspace_root().join("robots/anymal/victim.img");
     assert_eq!(policy_results_dir("anymal", None), None);
     assert_eq!(policy_results_dir("anymal", Some(shipped.to_str().unwrap())), None);
     assert_eq!(
@@ -41,11 +37,8 @@ fn eval_of_a_users_policy_writes_beside_it_the_same_bytes_twice() {
     let dir = std::env::temp_dir().join(format!("host-sim-user-outputs-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
-    let image = dir.join("legged_gym.img");
-    let spec = root().join("tests/fixtures/legged_gym/policy.import.toml");
-    host_sim(&["import", spec.to_str().unwrap(), "--out", image.to_str().unwrap()])
-        .unwrap_or_else(|e| panic!("{e:#}"));
-    let shipped_table = root().join("results/anymal/attacks_raw.md");
+    let image = support::import_legged_gym(&dir);
+    let shipped_table = workspace_root().join("results/anymal/attacks_raw.md");
     let before = std::fs::read(&shipped_table).ok();
     let args = ["eval", "--robot", "anymal", "--victim", image.to_str().unwrap(), "--quiet"];
     let small = ["--episodes", "2", "--control-steps", "20"];
@@ -79,13 +72,15 @@ fn eval_of_a_users_policy_writes_beside_it_the_same_bytes_twice() {
 fn no_tracked_result_holds_a_wall_time() {
     let listed = std::process::Command::new("git")
         .args(["ls-files", "results"])
-        .current_dir(root())
+        .current_dir(workspace_root())
         .output()
         .expect("git ls-files");
     let files = String::from_utf8_lossy(&listed.stdout);
     let with: Vec<&str> = files
         .lines()
-        .filter(|f| std::fs::read(root().join(f)).is_ok_and(|b| has_wall_time(&String::from_utf8_lossy(&b))))
+        .filter(|f| {
+            std::fs::read(workspace_root().join(f)).is_ok_and(|b| has_wall_time(&String::from_utf8_lossy(&b)))
+        })
         .collect();
     assert!(!files.is_empty() && with.is_empty(), "wall times in: {with:?}");
 }
@@ -120,7 +115,7 @@ fn manifests_record_the_command_line_as_given() {
         ),
     ];
     for (args, manifest) in runs {
-        let out = std::process::Command::new(exe).args(&args).current_dir(root()).output().unwrap();
+        let out = std::process::Command::new(exe).args(&args).current_dir(workspace_root()).output().unwrap();
         assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
         let m: serde_json::Value = serde_json::from_slice(&std::fs::read(&manifest).unwrap()).unwrap();
         assert_eq!(m["command"], serde_json::json!(format!("{exe} {}", args.join(" "))), "{args:?}");

@@ -1,7 +1,7 @@
 //! What several integration tests share (each test uses a subset).
 #![allow(dead_code)]
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Output};
 use std::time::{Duration, Instant};
 
@@ -38,4 +38,19 @@ pub fn host_sim_in_process(args: &[&str]) -> anyhow::Result<String> {
     let line: Vec<&str> = std::iter::once("host-sim").chain(args.iter().copied()).collect();
     let cli = host_sim::cli::Cli::try_parse_from(&line)?;
     host_sim::cli::execute(cli.command.expect("a subcommand"), &line.join(" "))
+}
+
+/// The workspace root (robots/, results/, tests/fixtures/).
+pub fn workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// Imports the legged_gym fixture (`tests/fixtures/legged_gym/policy.import.toml`) as
+/// `dir/legged_gym.img`, a user's policy, through `host-sim import`; returns its path.
+pub fn import_legged_gym(dir: &Path) -> PathBuf {
+    let image = dir.join("legged_gym.img");
+    let spec = workspace_root().join("tests/fixtures/legged_gym/policy.import.toml");
+    host_sim_in_process(&["import", &spec.display().to_string(), "--out", &image.display().to_string()])
+        .unwrap_or_else(|e| panic!("{e:#}"));
+    image
 }
