@@ -228,13 +228,8 @@ fn manifest(
             "eval_clean_reward": num(eval.clean_reward), "eval_star_reward": num(eval.star_reward),
         },
     });
-    with_session_record(
-        doc,
-        &o.command_line,
-        &robot.name,
-        o.resume.as_deref().map_or(Start::Fresh, Start::Resume),
-        (state.wall_s, session_s),
-    )
+    let start = Start::resuming(o.resume.as_deref());
+    with_session_record(doc, &o.command_line, &robot.name, start, (state.wall_s, session_s))
 }
 
 /// The victim's PPO under the defense's hook in a training session: its robot tasks.

@@ -161,6 +161,12 @@ impl<'a> Start<'a> {
         }
     }
 
+    /// A run that resumes `checkpoint` if given, else a fresh one (the trainers without
+    /// `--adapt-from`).
+    pub fn resuming(checkpoint: Option<&'a Path>) -> Self {
+        checkpoint.map_or(Self::Fresh, Self::Resume)
+    }
+
     /// The checkpoint read, if any.
     pub fn checkpoint(self) -> Option<&'a Path> {
         match self {

@@ -108,13 +108,8 @@ fn manifest(
             "env_steps_per_s": num(last.steps_per_s), "sim_s": num(last.sim_s), "update_s": num(last.update_s),
         },
     });
-    with_session_record(
-        doc,
-        &o.command_line,
-        &robot.name,
-        o.resume.as_deref().map_or(Start::Fresh, Start::Resume),
-        (state.wall_s, session_s),
-    )
+    let start = Start::resuming(o.resume.as_deref());
+    with_session_record(doc, &o.command_line, &robot.name, start, (state.wall_s, session_s))
 }
 
 /// The victim's PPO in a training session: its robot tasks.
