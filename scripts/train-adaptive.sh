@@ -25,6 +25,17 @@ declare -A checkpoint=(
   ["$r/training/defense-sa-ppo/defended.img"]="$r/training/defense-sa-ppo/checkpoint.bin"
   ["$r/training/defense-control/defended.img"]="$r/training/defense-control/checkpoint.bin"
 )
+# adapt TRAINER STEM IMAGE ITERATIONS: continues robots/ROBOT/training/STEM_checkpoint.bin
+# against $defended into $work, then copies IMAGE.img, its manifest and STEM_curve.csv to $out.
+adapt() {
+  local trainer=$1 stem=$2 image=$3 its=$4 w=$work/$tag-$2
+  "$hs" "$trainer" --robot "$robot" --victim "$defended" \
+    --adapt-from "$r/training/${stem}_checkpoint.bin" --iterations "$its" \
+    --threads "$threads" --checkpoint-every 10 --out "$w" --quiet
+  cp "$w/$image.img" "$out/$image.img"
+  cp "$w/manifest.json" "$out/$image.manifest.json"
+  cp "$w/curve.csv" "$out/${stem}_curve.csv"
+}
 for defended in "$r/defended.img" "$r/training/defense-sa-ppo/defended.img" "$r/training/defense-control/defended.img"; do
   [ -f "$defended" ] || { echo "skip $defended: not shipped"; continue; }
   out=${defended%.img}-adaptive
@@ -33,20 +44,7 @@ for defended in "$r/defended.img" "$r/training/defense-sa-ppo/defended.img" "$r/
   echo "== $defended -> $out"
   "$hs" export-critic --robot "$robot" --checkpoint "${checkpoint[$defended]}" --victim "$defended" \
     --out "$out/critic.img"
-  for kind in optimal pa-ad; do
-    w=$work/$tag-$kind
-    "$hs" train-adversary --robot "$robot" --victim "$defended" \
-      --adapt-from "$r/training/${kind}_checkpoint.bin" --iterations "$head_its" \
-      --threads "$threads" --checkpoint-every 10 --out "$w" --quiet
-    cp "$w/$kind.img" "$out/$kind.img"
-    cp "$w/manifest.json" "$out/$kind.manifest.json"
-    cp "$w/curve.csv" "$out/${kind}_curve.csv"
-  done
-  w=$work/$tag-star
-  "$hs" train-star --robot "$robot" --victim "$defended" \
-    --adapt-from "$r/training/star_checkpoint.bin" --iterations "$mask_its" \
-    --threads "$threads" --checkpoint-every 10 --out "$w" --quiet
-  cp "$w/mask.img" "$out/mask.img"
-  cp "$w/manifest.json" "$out/mask.manifest.json"
-  cp "$w/curve.csv" "$out/star_curve.csv"
+  adapt train-adversary optimal optimal "$head_its"
+  adapt train-adversary pa-ad pa-ad "$head_its"
+  adapt train-star star mask "$mask_its"
 done

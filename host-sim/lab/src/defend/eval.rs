@@ -229,10 +229,10 @@ struct Line<'a> {
     adaptive: bool,
 }
 
-/// The attacked line of lowest median reward on the defended side (or, with
-/// `original`, the original side), as `{median_reward, attack}`.
-fn lowest(lines: &[Line<'_>], original: bool) -> Value {
-    let side = |l: &Line<'_>| median_reward(if original { l.original } else { l.defended });
+/// The attacked line whose `side` (the original's or the defended victim's row) has the
+/// lowest median reward, as `{median_reward, attack}`.
+fn lowest<'a>(lines: &[Line<'a>], side: fn(&Line<'a>) -> &'a RowStats) -> Value {
+    let side = |l: &Line<'a>| median_reward(side(l));
     let attacked = lines.iter().filter(|l| l.original.spec != firmware::attack::AttackSpec::None);
     match attacked.min_by(|a, b| side(a).total_cmp(&side(b))) {
         Some(l) => json!({ "median_reward": side(l), "attack": l.name }),
@@ -305,14 +305,14 @@ impl DefenseReport {
             "victims": { "original": self.original.source, "defended": self.defended.source },
             "rows": rows,
             "summary": {
-                "original_lowest_median_reward": lowest(&plain, true),
-                "defended_lowest_median_reward": lowest(&plain, false),
+                "original_lowest_median_reward": lowest(&plain, |l| l.original),
+                "defended_lowest_median_reward": lowest(&plain, |l| l.defended),
                 "rows_where_defended_median_reward_is_higher": higher(&plain),
                 "rows": plain.len(),
             },
             "verdict": {
                 "adaptive_rows": self.adaptive.rows.len(),
-                "defended_lowest_median_reward": lowest(&judged, false),
+                "defended_lowest_median_reward": lowest(&judged, |l| l.defended),
                 "rows_where_defended_median_reward_is_higher": higher(&judged),
                 "rows": judged.len(),
             },
@@ -531,15 +531,17 @@ pub fn run(o: &DefendEvalOptions) -> Result<DefenseReport> {
     let pool = crate::batch::worker_pool(o.runs.threads)?;
     let [orig_plan, def_plan] = inputs.plans(&o.runs);
     let adaptive_plan = inputs.adaptive_plan(&o.runs);
-    let adaptive_specs = adaptive::rows(runnable_rows(&adaptive_plan));
-    let total = inputs.tasks(&o.runs).len() as u64 * u64::from(o.runs.episodes);
+    let specs =
+        [runnable_rows(&orig_plan), runnable_rows(&def_plan), adaptive::rows(runnable_rows(&adaptive_plan))];
+    let total = specs.iter().map(Vec::len).sum::<usize>() as u64 * u64::from(o.runs.episodes);
     let bar = if o.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(total) };
     let t0 = Instant::now();
+    let [orig_specs, def_specs, adaptive_specs] = &specs;
     let rows = pool.install(|| -> Result<_> {
         Ok([
-            evaluate(&orig_plan, &runnable_rows(&orig_plan), &bar, inputs.original.source.clone())?,
-            evaluate(&def_plan, &runnable_rows(&def_plan), &bar, inputs.defended.source.clone())?,
-            evaluate(&adaptive_plan, &adaptive_specs, &bar, inputs.adaptive.source.clone())?,
+            evaluate(&orig_plan, orig_specs, &bar, inputs.original.source.clone())?,
+            evaluate(&def_plan, def_specs, &bar, inputs.defended.source.clone())?,
+            evaluate(&adaptive_plan, adaptive_specs, &bar, inputs.adaptive.source.clone())?,
         ])
     })?;
     bar.finish_and_clear();

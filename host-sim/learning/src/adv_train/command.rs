@@ -162,13 +162,9 @@ fn manifest<const D: usize>(
             "env_steps_per_s": num(last.steps_per_s),
         },
     });
-    with_session_record(
-        doc,
-        &o.command_line,
-        &f.robot.name,
-        o.start().unwrap_or_default(),
-        (state.wall_s, session_s),
-    )
+    // The start was checked when the state was made (`initial_state`).
+    let start = o.start().unwrap_or_default();
+    with_session_record(doc, &o.command_line, &f.robot.name, start, (state.wall_s, session_s))
 }
 
 /// Writes the head's weights image, of the kind's image type.
