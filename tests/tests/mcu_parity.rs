@@ -120,7 +120,7 @@ fn board_and_host_digests_match_and_the_victim_and_star_ticks_fit() {
 /// Every table row of `report` (normalised units, and the `@raw` ones) has the digest the
 /// host build of the firmware gives for the same replay, and none entered safe mode.
 fn assert_table_rows_have_the_host_bits(report: &wcet::Report) {
-    let dir = host_sim::workspace::root().join("target/board-qemu-images");
+    let dir = host_sim::mcu::board::images_dir();
     let victim_img = ImageBytes::read(&dir.join("victim.img")).unwrap();
     let mask_img = ImageBytes::read(&dir.join("mask.img")).unwrap();
     let victim = victim_img.parse::<VictimBody>().unwrap().body;

@@ -58,7 +58,7 @@ struct Entry {
 /// Runs everything; returns the index text.
 pub fn run(o: &ReproduceOptions) -> Result<String> {
     let started = Instant::now();
-    let out = o.out.clone().unwrap_or_else(|| crate::workspace::root().join("results"));
+    let out = o.out.clone().unwrap_or_else(|| crate::workspace::current().results());
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let robots: Vec<String> = match o.robot.as_str() {
         "all" => crate::eval::ALL_ROBOTS.iter().map(|s| s.to_string()).collect(),
@@ -78,7 +78,7 @@ pub fn run(o: &ReproduceOptions) -> Result<String> {
         if o.retrain { "retrained" } else { "shipped" },
         crate::eval::inputs::shown(&crate::robots::robots_dir()),
     );
-    let _ = writeln!(index, "\n{}", crate::machine::provenance_line(&crate::workspace::root()));
+    let _ = writeln!(index, "\n{}", crate::machine::provenance_line(crate::workspace::current().root()));
     for robot in &robots {
         log::info!("reproduce: {robot}");
         let dir = out.join(robot);

@@ -180,7 +180,7 @@ fn place_policy(images: &Path, policy: Option<&Path>) -> Result<OnBoard> {
 /// Builds, runs and reports; `policy` puts a victim or imported policy image on the board
 /// ([`place_policy`]).
 pub fn run(json: Option<&Path>, policy: Option<&Path>, mcu: Mcu) -> Result<Report> {
-    let images = write_board_images(&crate::workspace::root().join("target/board-qemu-images"))?;
+    let images = write_board_images(&crate::mcu::board::images_dir())?;
     let on_board = place_policy(&images, policy)?;
     if mcu == Mcu::M55 && on_board.imported_macs > 0 {
         anyhow::bail!(
@@ -324,7 +324,8 @@ mod tests {
     fn a_corrupt_policy_names_its_cause_and_places_nothing() {
         let dir = std::env::temp_dir().join(format!("wcet-place-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let mut bytes = std::fs::read(crate::workspace::root().join("robots/anymal/victim.img")).unwrap();
+        let mut bytes =
+            std::fs::read(crate::workspace::current().robots().join("anymal/victim.img")).unwrap();
         let mid = bytes.len() / 2;
         bytes[mid] ^= 0x40;
         let bad = dir.join("bad.img");

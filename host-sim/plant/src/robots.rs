@@ -33,7 +33,7 @@ static ROBOTS_DIR: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
 /// The folder holding the robot directories: `<workspace root>/robots`, unless
 /// [`use_robots_dir`] chose another for this process.
 pub fn robots_dir() -> PathBuf {
-    ROBOTS_DIR.get().cloned().unwrap_or_else(|| crate::workspace::root().join("robots"))
+    ROBOTS_DIR.get().cloned().unwrap_or_else(|| crate::workspace::current().robots())
 }
 
 /// Makes every command of this process read robots (and their shipped artifacts) from `dir`

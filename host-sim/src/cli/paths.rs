@@ -357,7 +357,7 @@ impl CommandPaths for PilOptions {
 impl CommandPaths for ReproduceOptions {
     fn paths(&self) -> Io {
         let mut io = Io::new();
-        let out = self.out.clone().unwrap_or_else(|| crate::workspace::root().join("results"));
+        let out = self.out.clone().unwrap_or_else(|| crate::workspace::current().results());
         let names: Vec<&str> =
             if self.robot == "all" { ALL_ROBOTS.to_vec() } else { vec![self.robot.as_str()] };
         io.output(format!("README.md in --out {}", out.display()), out.join("README.md"));
@@ -388,7 +388,7 @@ impl CommandPaths for crate::report_page::ReportOptions {
 /// `wcet --json PATH --policy IMG`: the JSON report beside the board images it writes.
 pub fn wcet_paths(json: Option<&Path>, policy: Option<&Path>) -> Io {
     let mut io = Io::new();
-    let images = crate::workspace::root().join("target/board-qemu-images");
+    let images = crate::mcu::board::images_dir();
     io.outputs_in("the board images folder", &images, &["victim.img", "mask.img", "imported.img"]);
     io.output_opt("--json", json);
     io.input_opt("--policy", policy);

@@ -12,7 +12,7 @@
 //! and `DONE`. Exit 4: the victim was rejected; 5: a bound failed.
 //!
 //! Run (from firmware/board-qemu, with the Debian cross toolchain of scripts/install-cross.sh):
-//! `RUSTC_BOOTSTRAP=1 STAR_BOARD_IMAGES=../../robots/anymal /usr/bin/cargo build --release
+//! `RUSTC_BOOTSTRAP=1 STAR_BOARD_IMAGES=../../robots/anymal cargo build --release
 //! --bin certify_cost`, then `qemu-system-arm -M mps2-an386 -cpu cortex-m4 -nographic
 //! -monitor none -semihosting-config enable=on,target=native -icount shift=0 -kernel
 //! target/thumbv7em-none-eabihf/release/certify_cost`.

@@ -19,7 +19,7 @@
 //! Exit 3/4: the victim image or body was rejected; 5: a tick did not run.
 //!
 //! Run (from firmware/board-qemu, with the Debian cross toolchain of scripts/install-cross.sh):
-//! `RUSTC_BOOTSTRAP=1 STAR_BOARD_IMAGES=../../robots/anymal /usr/bin/cargo build --release
+//! `RUSTC_BOOTSTRAP=1 STAR_BOARD_IMAGES=../../robots/anymal cargo build --release
 //! --bin monitor_cost`, then `qemu-system-arm -M mps2-an386 -cpu cortex-m4 -nographic
 //! -monitor none -semihosting-config enable=on,target=native -icount shift=0 -kernel
 //! target/thumbv7em-none-eabihf/release/monitor_cost`.

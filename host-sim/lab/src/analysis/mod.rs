@@ -63,7 +63,7 @@ pub fn default_out(out: Option<&Path>, robot: &str, policy: Option<&str>) -> Pat
     match out {
         Some(dir) => dir.to_path_buf(),
         None => policy_results_dir(robot, policy)
-            .unwrap_or_else(|| crate::workspace::root().join("results").join(robot)),
+            .unwrap_or_else(|| crate::workspace::current().results().join(robot)),
     }
 }
 
@@ -74,7 +74,7 @@ pub fn default_out(out: Option<&Path>, robot: &str, policy: Option<&str>) -> Pat
 pub fn policy_results_dir(robot: &str, policy: Option<&str>) -> Option<PathBuf> {
     let policy = policy?;
     if policy == "nominal" {
-        return Some(crate::workspace::root().join("target/nominal-results").join(robot));
+        return Some(crate::workspace::current().scratch("nominal-results").join(robot));
     }
     let path = Path::new(policy);
     let shipped = crate::robots::robots_dir().canonicalize().ok();

@@ -18,7 +18,7 @@ use firmware::rng::FirmwareRng;
 use super::Mcu;
 use crate::image_io::encode;
 use crate::params::Params;
-use crate::workspace::root as workspace_root;
+use crate::workspace;
 
 /// Seeds of the deterministic stand-in networks (the report needs no trained artifact; the
 /// multiply-accumulate loops cost the same for any weights of these shapes).
@@ -48,6 +48,12 @@ pub fn stand_in_images() -> Vec<(&'static str, Vec<u8>)> {
     ]
 }
 
+/// Where the stand-in images the board embeds are written: `board-qemu-images` in the
+/// workspace's scratch folder.
+pub fn images_dir() -> PathBuf {
+    workspace::current().scratch("board-qemu-images")
+}
+
 /// Writes the stand-in images the board embeds ([`write_if_changed`]); returns their folder.
 pub fn write_board_images(dir: &Path) -> Result<PathBuf> {
     fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -68,17 +74,45 @@ pub fn write_if_changed(path: &Path, bytes: &[u8]) -> Result<()> {
     crate::image_io::write_atomic(path, bytes).with_context(|| format!("writing {}", path.display()))
 }
 
-/// The cross tools the board build and run need, and where they come from.
-const TOOLS: [(&str, &str); 4] = [
-    ("/usr/bin/cargo", "cargo-web"),
-    ("/usr/bin/rustc", "rustc-web"),
+/// The cross tools the board build and run need, found on PATH, and the Debian packages
+/// that give them: `cargo` (any, the board's `.cargo/config.toml` names the compiler, see
+/// [`board_rustc`]), the linker and QEMU.
+const TOOLS: [(&str, &str); 3] = [
+    ("cargo", "cargo-web"),
     ("arm-none-eabi-ld", "gcc-arm-none-eabi"),
     ("qemu-system-arm", "qemu-system-arm"),
 ];
 
+/// The board crate's folder in the workspace.
+fn board_crate() -> PathBuf {
+    workspace::current().root().join("firmware/board-qemu")
+}
+
+/// The cargo that builds the board: `STAR_CROSS_CARGO` if set, else `cargo` on PATH.
+pub fn cross_cargo() -> PathBuf {
+    std::env::var_os("STAR_CROSS_CARGO").map_or_else(|| PathBuf::from("cargo"), PathBuf::from)
+}
+
+/// The compiler the board's `.cargo/config.toml` names (`build.rustc`: Debian's, whose
+/// standard-library sources build `core` for the target), if the file names one.
+pub fn board_rustc() -> Option<PathBuf> {
+    let text = fs::read_to_string(board_crate().join(".cargo/config.toml")).ok()?;
+    let config: toml::Table = toml::from_str(&text).ok()?;
+    config.get("build")?.get("rustc")?.as_str().map(PathBuf::from)
+}
+
 /// The cross tools that are missing, by Debian package.
 pub fn missing_tools() -> Vec<&'static str> {
-    TOOLS.iter().filter(|(bin, _)| !on_path(bin)).map(|(_, pkg)| *pkg).collect()
+    let cargo = cross_cargo();
+    let mut missing: Vec<&'static str> = TOOLS
+        .iter()
+        .filter(|(bin, _)| !if *bin == "cargo" { found(&cargo) } else { found(Path::new(bin)) })
+        .map(|(_, pkg)| *pkg)
+        .collect();
+    if !board_rustc().is_some_and(|rustc| found(&rustc)) {
+        missing.insert(1, "rustc-web");
+    }
+    missing
 }
 
 /// For the tests that need the cross toolchain (`#[ignore = "needs the Cortex-M
@@ -94,9 +128,10 @@ pub fn require_cross(test: &str) {
     );
 }
 
-fn on_path(bin: &str) -> bool {
-    if bin.contains('/') {
-        return Path::new(bin).exists();
+/// Whether `bin` exists: as given when it names a folder, else on PATH.
+fn found(bin: &Path) -> bool {
+    if bin.components().count() > 1 {
+        return bin.exists();
     }
     std::env::var_os("PATH").is_some_and(|p| std::env::split_paths(&p).any(|d| d.join(bin).exists()))
 }
@@ -105,8 +140,8 @@ fn on_path(bin: &str) -> bool {
 /// target/board-qemu; the others beside it).
 pub fn target_dir_for(mcu: Mcu) -> PathBuf {
     match mcu {
-        Mcu::M4f => workspace_root().join("target/board-qemu"),
-        other => workspace_root().join(format!("target/board-qemu-{}", other.name())),
+        Mcu::M4f => workspace::current().scratch("board-qemu"),
+        other => workspace::current().scratch(&format!("board-qemu-{}", other.name())),
     }
 }
 
@@ -145,9 +180,9 @@ fn cargo_board(images: &Path, mcu: Mcu, args: &[&str], what: &str) -> Result<()>
             missing.join(" ")
         );
     }
-    let board = workspace_root().join("firmware/board-qemu");
-    let mut cmd = Command::new("/usr/bin/cargo");
-    cmd.arg("build").args(args).arg("--quiet").current_dir(&board);
+    let cargo = cross_cargo();
+    let mut cmd = Command::new(&cargo);
+    cmd.arg("build").args(args).arg("--quiet").current_dir(board_crate());
     cmd.args(["--target", mcu.target()]);
     if mcu.has_double_fpu() {
         cmd.args(["--features", "hw-f64"]);
@@ -170,7 +205,7 @@ fn cargo_board(images: &Path, mcu: Mcu, args: &[&str], what: &str) -> Result<()>
         .env("STAR_BOARD_IMAGES", images)
         .env("STAR_BOARD_MCU", mcu.name())
         .env("CARGO_TARGET_DIR", target_dir_for(mcu));
-    let status = cmd.status().with_context(|| format!("running /usr/bin/cargo for {what}"))?;
+    let status = cmd.status().with_context(|| format!("running {} for {what}", cargo.display()))?;
     if !status.success() {
         bail!("building {what} for the {} failed ({status})", mcu.core());
     }
@@ -202,4 +237,19 @@ pub fn elf_sizes(elf: &Path) -> Result<(u64, u64)> {
         }
     }
     Ok((flash, ram))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The board is built by whichever cargo is found; the compiler is the one its
+    /// `.cargo/config.toml` names (Debian's, with the standard-library sources).
+    #[test]
+    fn the_board_compiler_is_the_one_its_cargo_config_names() {
+        assert_eq!(board_rustc(), Some(PathBuf::from("/usr/bin/rustc")));
+        assert!(found(Path::new("sh")), "a tool on PATH is found by name");
+        assert!(!found(Path::new("no-such-tool-anywhere")));
+        assert!(!found(Path::new("/no/such/dir/cargo")));
+    }
 }

@@ -277,9 +277,8 @@ pub fn board_elf(explicit: Option<&Path>) -> Result<PathBuf, PilError> {
         return Err(PilError::QemuMissing);
     }
     if missing.is_empty() {
-        let root = crate::workspace::root();
-        let images = board::write_board_images(&root.join("target/board-qemu-images"))
-            .map_err(|e| PilError::Build(format!("{e:#}")))?;
+        let images =
+            board::write_board_images(&board::images_dir()).map_err(|e| PilError::Build(format!("{e:#}")))?;
         board::build_board(&images, crate::mcu::Mcu::M4f).map_err(|e| PilError::Build(format!("{e:#}")))?;
     } else if elf.is_file() {
         log::warn!(

@@ -92,7 +92,7 @@ impl ReportOptions {
     /// The shipped victim's results folder, beside a user's policy; `None` for the shipped one.
     fn shipped_dir(&self) -> Option<PathBuf> {
         policy_results_dir(&self.robot, self.victim.as_deref())
-            .map(|_| crate::workspace::root().join("results").join(&self.robot))
+            .map(|_| crate::workspace::current().results().join(&self.robot))
     }
 
     /// Every file the page reads besides the robot folder's (for the path check).

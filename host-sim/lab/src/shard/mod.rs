@@ -322,7 +322,7 @@ impl Partial {
 
     /// Writes it into `dir`, or `target/shards/<command>` by default; returns what to print.
     pub fn write_into(&self, dir: Option<&Path>) -> Result<String> {
-        let default = crate::workspace::root().join("target/shards").join(&self.command);
+        let default = crate::workspace::current().scratch("shards").join(&self.command);
         let path = write_partial(dir.unwrap_or(&default), self)?;
         Ok(format!(
             "shard {}/{}: {} of {} tasks -> {}\n",

@@ -168,9 +168,8 @@ mod tests {
 
     #[test]
     fn shipped_victim_curve_draws() {
-        let root = plant::workspace::root();
         let png = tempdir("curve").join("curve.png");
-        let csv = root.join("robots/anymal/training/curve.csv");
+        let csv = plant::workspace::current().robots().join("anymal/training/curve.csv");
         learning_curve_png(&csv, &png, "ANYmal victim (PPO)", &VICTIM, &[]).unwrap();
         let (w, h, rgb) = decode(&png);
         assert_eq!((w, h), (1040, 720));
