@@ -216,6 +216,7 @@ fn a_monitored_table_goes_beside_the_plain_one() {
         "{:?}",
         reports[0].notes
     );
-    assert!(opts.argv().windows(2).any(|w| w == ["--monitor", "substitute"]), "a shard records the action");
+    let config = host_sim::shard::config_of(&opts).unwrap();
+    assert_eq!(config["monitor"], "substitute", "a shard records the action");
     assert!(reports[0].meta.command.ends_with(" --monitor substitute"), "{}", reports[0].meta.command);
 }

@@ -47,7 +47,7 @@ fn partial(
     Partial {
         format: PARTIAL_FORMAT.into(),
         command: "run".into(),
-        args: vec!["--robot".into(), "anymal".into()],
+        config: serde_json::json!({ "robot": "anymal" }),
         code: "fuzz".into(),
         artifacts: BTreeMap::from([("victim".into(), "00ff".into())]),
         shard,

@@ -277,7 +277,7 @@ fn forge(parts: &Path, edit: impl Fn(&mut host_sim::shard::Partial)) {
 }
 
 #[test]
-fn merge_runs_the_path_check_on_the_partials_command_line() {
+fn merge_checks_the_partials_config_as_a_command_typed_in() {
     let dir = temp_dir("merge-paths");
     let parts = dir.join("parts");
     let policy = dir.join("v.img");
@@ -290,23 +290,35 @@ fn merge_runs_the_path_check_on_the_partials_command_line() {
             &[&args[..], &["--partials", parts.to_str().unwrap(), "--shard", &format!("{i}/2")]].concat(),
         );
     }
-    // The stored arguments name the policy as the JSON report: refused, the policy intact.
+    // The stored config names the policy as the JSON report: refused, the policy intact.
     let before = std::fs::read(&policy).unwrap();
-    forge(&parts, |partial| partial.args.extend(["--json".to_string(), p.to_string()]));
+    forge(&parts, |partial| partial.config["json"] = p.into());
     let e = host_sim_fails(&["merge", parts.to_str().unwrap()]);
     assert!(e.contains("--json") && e.contains("--policy") && e.contains("overwrite an input"), "{e}");
     assert_eq!(std::fs::read(&policy).unwrap(), before);
-    // Issue 32's campaign, defect D: the stored arguments name one of the partials as the
+    // Issue 32's campaign, defect D: the stored config names one of the partials as the
     // report. The partials are inputs of the merge: refused, the partial intact.
     let own = parts.join("shard-0-of-2.json");
-    forge(&parts, |partial| {
-        partial.args.truncate(partial.args.len() - 2);
-        partial.args.extend(["--json".to_string(), own.to_str().unwrap().to_string()]);
-    });
+    forge(&parts, |partial| partial.config["json"] = own.to_str().unwrap().into());
     let before = std::fs::read(&own).unwrap();
     let e = host_sim_fails(&["merge", parts.to_str().unwrap()]);
     assert!(e.contains("a partial being merged") && e.contains("overwrite an input"), "{e}");
     assert_eq!(std::fs::read(&own).unwrap(), before, "merge wrote over its own partial");
+    // A config out of the command line's bounds, or not a `run` config at all, is refused
+    // naming what is wrong.
+    forge(&parts, |partial| partial.config["json"] = serde_json::Value::Null);
+    forge(&parts, |partial| partial.config["episodes"] = 0.into());
+    let e = host_sim_fails(&["merge", parts.to_str().unwrap()]);
+    assert!(e.contains("`run` config") && e.contains("--episodes") && e.contains("0"), "{e}");
+    forge(&parts, |partial| partial.config["episodes"] = "two".into());
+    let e = host_sim_fails(&["merge", parts.to_str().unwrap()]);
+    assert!(e.contains("`run` config") && e.contains("invalid type: string \"two\""), "{e}");
+    forge(&parts, |partial| {
+        partial.config["episodes"] = 2.into();
+        partial.config["attack"] = "laser".into();
+    });
+    let e = host_sim_fails(&["merge", parts.to_str().unwrap()]);
+    assert!(e.contains("unknown attack 'laser'"), "{e}");
 }
 
 #[test]

@@ -77,12 +77,13 @@ pub fn parse_budget_unit(s: &str) -> Result<BudgetUnit, String> {
 }
 
 /// Where a command's report goes, and whether it shows a progress bar.
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct OutputOptions {
     /// Output folder (default: results/<robot>/ for the shipped victim,
     /// NAME-results/<robot>/ beside a policy image NAME.img).
     pub out: Option<std::path::PathBuf>,
     /// No progress bar.
+    #[serde(skip)]
     pub quiet: bool,
 }
 
@@ -103,7 +104,7 @@ impl OutputOptions {
 }
 
 /// How many paired episodes, how long, which seed, how many threads.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct PairedRuns {
     /// Episodes per row, in [`EPISODES`].
     pub episodes: u32,
@@ -111,7 +112,9 @@ pub struct PairedRuns {
     pub control_steps: u32,
     /// Run seed (episode starts and attack randomness), the same for every row.
     pub seed: u64,
-    /// Worker threads, in [`THREADS`] (None: one per core); results do not depend on it.
+    /// Worker threads, in [`THREADS`] (None: one per core); results do not depend on it
+    /// (not recorded in a shard's partial).
+    #[serde(skip)]
     pub threads: Option<usize>,
 }
 

@@ -19,7 +19,7 @@ use crate::stats::MeanSd;
 use crate::victim::{load_mask_for, nominal_victim, PolicyImage};
 
 /// The options of `host-sim run`.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct RunOptions {
     /// Robot: a directory under robots/ (anymal, aliengo).
     pub robot: String,
@@ -48,14 +48,18 @@ pub struct RunOptions {
     /// Control steps (10 ms) per episode, in 1..=360000 (one hour).
     pub control_steps: u32,
     /// Worker threads, in 1..=256 (default: one per core); results do not depend on it.
+    #[serde(skip)]
     pub threads: Option<usize>,
     /// Write the per-step trace (CSV) here (not an input, not the --json file).
+    #[serde(skip)]
     pub trace: Option<PathBuf>,
     /// Write the report (JSON) here (not an input, not the --trace file).
     pub json: Option<PathBuf>,
     /// No progress bar.
+    #[serde(skip)]
     pub quiet: bool,
     /// `--shard I/N` and `--partials DIR`: run one shard of the episodes.
+    #[serde(skip)]
     pub sharding: crate::shard::ShardOptions,
 }
 
@@ -85,25 +89,6 @@ impl RunOptions {
         }
     }
 
-    /// The arguments that decide the results, canonical: what a partial records and `merge`
-    /// parses back (no shard, partials, threads, trace or quiet flags).
-    pub fn argv(&self) -> Vec<String> {
-        crate::shard::Argv::default()
-            .arg("--robot", &self.robot)
-            .arg("--policy", &self.policy)
-            .arg("--attack", &self.attack)
-            .budget(&self.budget)
-            .opt("--steps", self.steps)
-            .path("--mask", self.mask.as_deref())
-            .opt("--actuator", self.actuator.map(|m| m.name()))
-            .path("--sensors", self.sensors.as_deref())
-            .path("--json", self.json.as_deref())
-            .arg("--episodes", self.episodes)
-            .arg("--seed", self.seed)
-            .arg("--control-steps", self.control_steps)
-            .into_vec()
-    }
-
     /// The flags that would do nothing with this attack, refused with the reason (the
     /// command line checks this before running; library callers may pass extra fields).
     pub fn check_flags(&self) -> Result<()> {
@@ -128,6 +113,19 @@ pub fn check_attack_flags(name: &str, budget: &BudgetOptions, steps: Option<u32>
         bail!("--mask: only --attack star uses a mask network, so it would be ignored with `{name}`");
     }
     Ok(())
+}
+
+impl crate::shard::ShardedConfig for RunOptions {
+    fn check(&self) -> Result<()> {
+        attack_name(&self.attack).map_err(anyhow::Error::msg)?;
+        if let Some(steps) = self.steps {
+            check_in("--steps", steps, &crate::options::ATTACK_STEPS).map_err(anyhow::Error::msg)?;
+        }
+        check_in("--episodes", self.episodes, &EPISODES).map_err(anyhow::Error::msg)?;
+        check_in("--control-steps", self.control_steps, &CONTROL_STEPS).map_err(anyhow::Error::msg)?;
+        self.budget.check().map_err(anyhow::Error::msg)?;
+        self.check_flags()
+    }
 }
 
 /// `--attack`: one of [`AttackSpec::NAMES`].
@@ -293,8 +291,11 @@ pub fn run_shard(opts: &RunOptions) -> Result<String> {
             .collect::<Result<Vec<_>>>()?;
         Ok((records, opts.episodes as usize))
     };
-    let cmd =
-        crate::shard::ShardCommand { command: "run", args: opts.argv(), artifacts: prepared.artifacts() };
+    let cmd = crate::shard::ShardCommand {
+        command: "run",
+        config: crate::shard::config_of(opts)?,
+        artifacts: prepared.artifacts(),
+    };
     crate::shard::run_shard(cmd, shard, opts.sharding.partials.as_deref(), &pool, tasks)
 }
 

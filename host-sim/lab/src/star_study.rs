@@ -36,8 +36,14 @@ use crate::params::Params;
 use crate::robot_config::RobotConfig;
 use crate::star_train::model::AdvModel;
 
+impl crate::shard::ShardedConfig for StudyOptions {
+    fn check(&self) -> Result<()> {
+        self.budget.check().and_then(|()| self.runs.check()).map_err(anyhow::Error::msg)
+    }
+}
+
 /// The options of `host-sim star-study`.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct StudyOptions {
     /// Robot: anymal or aliengo.
     pub robot: String,
@@ -54,22 +60,8 @@ pub struct StudyOptions {
     /// robots/<robot>/victim.img).
     pub victim: Option<String>,
     /// `--shard I/N` and `--partials DIR`: run one shard of the episodes.
+    #[serde(skip)]
     pub sharding: crate::shard::ShardOptions,
-}
-
-impl StudyOptions {
-    /// The arguments that decide the results, canonical: what a partial records and
-    /// `merge` parses back (no shard, partials or threads flags).
-    pub fn argv(&self) -> Vec<String> {
-        let mut argv = crate::shard::Argv::default().arg("--robot", &self.robot).budget(&self.budget);
-        for m in &self.masks {
-            argv = argv.path("--mask", Some(m));
-        }
-        argv.runs(&self.runs)
-            .path("--out", self.out.as_deref())
-            .opt("--victim", self.victim.as_ref())
-            .into_vec()
-    }
 }
 
 /// One row of the study: an attack, its budget scale and (for STAR) its mask.
@@ -224,7 +216,7 @@ pub fn run(o: &StudyOptions) -> Result<Option<Study>> {
         let record = |r: usize, result: &EpisodeResult| inputs.episode(&inputs.variants[r], &budget, result);
         let cmd = crate::shard::ShardCommand {
             command: "star-study",
-            args: o.argv(),
+            config: crate::shard::config_of(o)?,
             artifacts: inputs.artifacts(),
         };
         let tasks = || crate::batch::run_episode_tasks(&rows, shard, &|| {}, &record);

@@ -96,11 +96,12 @@ pub fn check_threads(threads: Option<usize>) -> Result<(), String> {
 /// An attack budget as asked for: `eps` in `eps_unit`, each defaulting to the robot's
 /// `attack.eps` and `attack.eps_unit` in robot.toml (the command line's `--eps` and
 /// `--eps-unit`).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct BudgetOptions {
     /// L-infinity budget per observation dimension, in `eps_unit`, in `[0, MAX_EPS]`.
     pub eps: Option<f32>,
     /// Unit of `eps`.
+    #[serde(with = "crate::named::optional")]
     pub eps_unit: Option<BudgetUnit>,
 }
 
@@ -114,6 +115,11 @@ impl BudgetOptions {
             None => default.eps,
         };
         Ok(BudgetSpec::new(eps, self.eps_unit.unwrap_or(default.unit)))
+    }
+
+    /// An error naming the flag and the range when `eps` is out of range.
+    pub fn check(&self) -> Result<(), String> {
+        self.eps.map_or(Ok(()), |eps| check_eps(eps).map(drop))
     }
 
     /// Whether `eps` or `eps_unit` was given.

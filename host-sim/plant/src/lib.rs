@@ -5,7 +5,7 @@
 //! batches, equal for any thread count), `victim` (the one loader that checks kind, robot and
 //! shape), `image_io` (aligned reads, atomic writes), `attack_nets` and `provenance` (the
 //! attack networks and the manifests beside them), `bounds` (the numeric bounds of every
-//! option) and `tasks` (which tasks a shard owns). It depends on the firmware only: no
+//! option), `named` (firmware enums stored by name) and `tasks` (which tasks a shard owns). It depends on the firmware only: no
 //! command line, no trainer, no report. Physics contract: host-sim/PHYSICS.md.
 pub mod attack_nets;
 pub mod batch;
@@ -16,6 +16,7 @@ pub mod episode;
 pub mod image_io;
 pub mod json_f64;
 pub mod machine;
+pub mod named;
 pub mod obs_labels;
 pub mod out_lock;
 pub mod params;

@@ -1,16 +1,17 @@
 //! `host-sim merge`: the partials of a sharded command, merged into the reports the
-//! unsharded command writes. The partials store their command line; it is parsed here, by
-//! the same parser and checks as a command typed in, and each command's own
-//! `merge_shards` gets the typed options.
+//! unsharded command writes. The partials store the command and its options (the lab's
+//! config, as JSON); they are read back here, checked as a command typed in is, and each
+//! command's own `merge_shards` gets them.
 
 use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
 use clap::Parser;
 
-use super::{Cli, Command};
+use super::paths::CommandPaths;
+use super::Cli;
 use crate::paths::PathClash;
-use crate::shard::{merge, read_partials, SHARDED};
+use crate::shard::{merge, read_partials, Merged, ShardedConfig, SHARDED};
 
 /// `host-sim merge` options.
 #[derive(clap::Args, Clone, Debug, PartialEq)]
@@ -20,11 +21,22 @@ pub struct MergeOptions {
     pub dirs: Vec<PathBuf>,
 }
 
-/// Parses a stored command line (`command` and its `args`) as the binary would.
-pub fn parse_stored(command: &str, args: &[String]) -> Result<Command> {
-    let argv = ["host-sim", command].into_iter().map(String::from).chain(args.iter().cloned());
-    let cli = Cli::try_parse_from(argv).with_context(|| format!("the partials' {command} arguments"))?;
-    cli.command.context("the partials name no command")
+/// The partials' options as `T`, checked as a command typed in is: bounds, flags, and no
+/// report written over an input. The partials are inputs of the merge too, so a report never
+/// replaces one of them (the merge could not be repeated).
+fn typed<T>(merged: &Merged, partials: &[(PathBuf, crate::shard::Partial)]) -> Result<T>
+where
+    T: ShardedConfig + CommandPaths,
+{
+    let options: T = merged.options()?;
+    let mut io = options.paths();
+    for (path, _) in partials {
+        io.input("a partial being merged", path);
+    }
+    io.check()
+        .map_err(|PathClash(m)| anyhow::anyhow!(m))
+        .with_context(|| format!("the partials' `{}` config", merged.command))?;
+    Ok(options)
 }
 
 /// Runs `host-sim merge`: checks the partials and writes the command's reports where the
@@ -32,32 +44,21 @@ pub fn parse_stored(command: &str, args: &[String]) -> Result<Command> {
 pub fn run(opts: &MergeOptions) -> Result<String> {
     let partials = read_partials(&opts.dirs)?;
     let merged = merge(&partials)?;
-    // The stored command line goes through the checks of a command typed in: flags, and no
-    // report written over an input. The partials are inputs of the merge too, so a report
-    // never replaces one of them (the merge could not be repeated).
-    let command = parse_stored(&merged.command, &merged.args)?;
-    let mut io = command.paths();
-    for (path, _) in &partials {
-        io.input("a partial being merged", path);
-    }
-    command.check_flags().and_then(|()| io.check().map_err(|PathClash(m)| anyhow::anyhow!(m))).with_context(
-        || format!("the partials' command line (host-sim {} {})", merged.command, merged.args.join(" ")),
-    )?;
-    let out = match &command {
-        Command::Eval(o) => crate::eval::merge_shards(&o.options(), &merged)?,
-        Command::Run(o) => crate::run_cmd::merge_shards(&o.options(), &merged)?,
-        Command::DefendEval(o) => crate::defend::eval::merge_shards(&o.options(), &merged)?,
-        Command::Sweep(o) => crate::analysis::sweep::merge_shards(&o.options(), &merged)?,
-        Command::StarStudy(o) => crate::star_study::merge_shards(&o.options(), &merged)?,
-        Command::Check(o) => crate::check::merge_shards(&o.options(), &merged)?,
-        _ => bail!("partials of `{}`: merge reads those of {SHARDED}", merged.command),
+    let out = match merged.command.as_str() {
+        "eval" => crate::eval::merge_shards(&typed(&merged, &partials)?, &merged)?,
+        "run" => crate::run_cmd::merge_shards(&typed(&merged, &partials)?, &merged)?,
+        "defend-eval" => crate::defend::eval::merge_shards(&typed(&merged, &partials)?, &merged)?,
+        "sweep" => crate::analysis::sweep::merge_shards(&typed(&merged, &partials)?, &merged)?,
+        "star-study" => crate::star_study::merge_shards(&typed(&merged, &partials)?, &merged)?,
+        "check" => crate::check::merge_shards(&typed(&merged, &partials)?, &merged)?,
+        other => bail!("partials of `{other}`: merge reads those of {SHARDED}"),
     };
     Ok(format!(
-        "merged {} shards of `host-sim {} {}` ({} tasks)\n{out}",
+        "merged {} shards of `host-sim {}` ({} tasks; config {})\n{out}",
         partials.len(),
         merged.command,
-        merged.args.join(" "),
-        merged.records.len()
+        merged.records.len(),
+        merged.config
     ))
 }
 

@@ -1,7 +1,8 @@
 //! The command line, the top of the host: [`Cli`] (every subcommand and its options, parsed
 //! by clap) and [`execute`], which refuses flags that would do nothing and paths that would
 //! overwrite an input ([`paths`], checked by [`crate::paths::Io`]) before it runs anything;
-//! [`merge`] and `plan` parse stored command lines through the same parser and checks.
+//! [`merge`] reads the partials' stored configs back with the checks of a command typed in; `plan`
+//! parses the command it shards through the same parser.
 //! `main.rs` only sets up logging, parses and prints.
 //!
 //! Nothing else in the crate imports this module (`tests/layers.rs` checks it): the lab

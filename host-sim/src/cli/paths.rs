@@ -65,6 +65,12 @@ fn mask_input(io: &mut Io, flag: &str, choice: Option<&Path>, default: PathBuf) 
     };
 }
 
+impl CommandPaths for crate::check::CheckOptions {
+    fn paths(&self) -> Io {
+        crate::check::CheckOptions::paths(self)
+    }
+}
+
 impl CommandPaths for RunOptions {
     fn paths(&self) -> Io {
         let mut io = Io::new();

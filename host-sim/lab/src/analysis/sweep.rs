@@ -17,7 +17,7 @@ use crate::options::PairedRuns;
 use crate::plot::lines::{panels_png, Panel, Series};
 
 /// The options of `host-sim sweep`.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct SweepOptions {
     /// Robot: anymal or aliengo.
     pub robot: String,
@@ -25,32 +25,28 @@ pub struct SweepOptions {
     /// robot's attack.eps times 0.25, 0.5, 1, 2 and 4).
     pub eps: Vec<f32>,
     /// Unit of --eps: raw or normalised (default: robot.toml's attack.eps_unit).
+    #[serde(with = "plant::named::optional")]
     pub eps_unit: Option<BudgetUnit>,
     /// Episodes per point, their length, seed and threads (as `host-sim eval`).
     pub runs: PairedRuns,
     /// Output folder and progress bar.
     pub report: crate::options::OutputOptions,
     /// `--shard I/N` and `--partials DIR`: run one shard of the episodes.
+    #[serde(skip)]
     pub sharding: crate::shard::ShardOptions,
-}
-
-impl SweepOptions {
-    /// The arguments that decide the results, canonical (what a partial records).
-    pub fn argv(&self) -> Vec<String> {
-        let eps =
-            (!self.eps.is_empty()).then(|| self.eps.iter().map(f32::to_string).collect::<Vec<_>>().join(","));
-        crate::shard::Argv::default()
-            .arg("--robot", &self.robot)
-            .opt("--eps", eps)
-            .opt("--eps-unit", self.eps_unit.map(|u| u.name()))
-            .path("--out", self.report.out.as_deref())
-            .runs(&self.runs)
-            .into_vec()
-    }
 }
 
 /// The files written into the output folder.
 pub const OUTPUTS: [&str; 3] = ["sweep.png", "sweep.json", "sweep.md"];
+
+impl crate::shard::ShardedConfig for SweepOptions {
+    fn check(&self) -> anyhow::Result<()> {
+        for eps in &self.eps {
+            parse_sweep_eps(&eps.to_string()).map_err(|e| anyhow::anyhow!("--eps: {e}"))?;
+        }
+        self.runs.check().map_err(anyhow::Error::msg)
+    }
+}
 
 /// One `--eps` budget: a number in (0, 100].
 pub fn parse_sweep_eps(s: &str) -> Result<f32, String> {
@@ -159,7 +155,11 @@ pub fn run(o: &SweepOptions) -> Result<Vec<Point>> {
     let pool = crate::batch::worker_pool(o.runs.threads)?;
     let rows = rows(o, &s, unit, &eps_list);
     if let Some(shard) = o.sharding.shard {
-        let cmd = crate::shard::ShardCommand { command: "sweep", args: o.argv(), artifacts: s.artifacts() };
+        let cmd = crate::shard::ShardCommand {
+            command: "sweep",
+            config: crate::shard::config_of(o)?,
+            artifacts: s.artifacts(),
+        };
         let tasks = || crate::eval::rows::run_shard_tasks(&rows, shard, &|| {});
         eprint!("{}", crate::shard::run_shard(cmd, shard, o.sharding.partials.as_deref(), &pool, tasks)?);
         return Ok(Vec::new());

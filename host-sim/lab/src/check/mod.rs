@@ -32,7 +32,7 @@ use crate::params::Params;
 use crate::robot_config::RobotConfig;
 
 /// The options of `host-sim check`.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct CheckOptions {
     /// The gate's spec (TOML; the format is in host-sim/lab/src/check/spec.rs, examples in checks/).
     pub spec: PathBuf,
@@ -48,11 +48,14 @@ pub struct CheckOptions {
     /// golden file (regressions in bold).
     pub compare: Option<PathBuf>,
     /// Worker threads, in 1..=256 (default: one per core); results do not depend on it.
+    #[serde(skip)]
     pub threads: Option<usize>,
     /// No per-row progress lines on stderr.
+    #[serde(skip)]
     pub quiet: bool,
     /// `--shard I/N` and `--partials DIR`: run one shard of the gate's tasks (episodes,
     /// timing checks, the parity check).
+    #[serde(skip)]
     pub sharding: crate::shard::ShardOptions,
 }
 
@@ -175,18 +178,10 @@ pub struct CheckEpisode {
     pub trace_digest: u64,
 }
 
-/// The canonical arguments of a gate run (what a partial records and `merge` parses back).
-impl CheckOptions {
-    /// The arguments that decide the report, canonical (no shard, partials, threads or
-    /// quiet flags).
-    pub fn argv(&self) -> Vec<String> {
-        let argv = crate::shard::Argv::default()
-            .path("--junit", self.junit.as_deref())
-            .path("--json", self.json.as_deref())
-            .path("--markdown", self.markdown.as_deref())
-            .path("--compare", self.compare.as_deref())
-            .flag("--update-golden", self.update_golden);
-        [argv.into_vec(), vec![self.spec.display().to_string()]].concat()
+/// The spec is read, and checked, when the gate runs.
+impl crate::shard::ShardedConfig for CheckOptions {
+    fn check(&self) -> Result<()> {
+        Ok(())
     }
 }
 
@@ -211,8 +206,11 @@ fn run_shard(o: &CheckOptions, shard: crate::shard::Shard) -> Result<String> {
         }
         Ok((records, tasks))
     };
-    let cmd =
-        crate::shard::ShardCommand { command: "check", args: o.argv(), artifacts: gate.artifacts(&plans) };
+    let cmd = crate::shard::ShardCommand {
+        command: "check",
+        config: crate::shard::config_of(o)?,
+        artifacts: gate.artifacts(&plans),
+    };
     crate::shard::run_shard(cmd, shard, o.sharding.partials.as_deref(), &gate.pool, tasks)
 }
 

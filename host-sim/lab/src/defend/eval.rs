@@ -34,7 +34,7 @@ pub use super::DEFENDED_FILE;
 pub const CURVE_FILE: &str = "defended_curve.csv";
 
 /// The options of `host-sim defend-eval`.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct DefendEvalOptions {
     /// Robot: anymal or aliengo.
     pub robot: String,
@@ -63,28 +63,14 @@ pub struct DefendEvalOptions {
     /// plain file name (no folder part), so they stay in the output folder.
     pub stem: String,
     /// No progress bar.
+    #[serde(skip)]
     pub quiet: bool,
     /// `--shard I/N` and `--partials DIR`: run one shard of the episodes.
+    #[serde(skip)]
     pub sharding: crate::shard::ShardOptions,
 }
 
 impl DefendEvalOptions {
-    /// The arguments that decide the results, canonical (what a partial records).
-    pub fn argv(&self) -> Vec<String> {
-        crate::shard::Argv::default()
-            .arg("--robot", &self.robot)
-            .opt("--original", self.original.as_ref())
-            .opt("--defended", self.defended.as_ref())
-            .path("--mask", self.mask.as_deref())
-            .path("--adaptive", self.adaptive.as_deref())
-            .budget(&self.budget)
-            .path("--out", self.out.as_deref())
-            .path("--curve", self.curve.as_deref())
-            .arg("--stem", &self.stem)
-            .runs(&self.runs)
-            .into_vec()
-    }
-
     /// The output folder: `--out`, or results/<robot>/ for the shipped victims, or the
     /// folder named for a user's defended (else original) policy
     /// ([`crate::analysis::default_out`]).
@@ -525,6 +511,15 @@ impl Inputs {
     }
 }
 
+impl crate::shard::ShardedConfig for DefendEvalOptions {
+    fn check(&self) -> Result<()> {
+        crate::paths::plain_file_name(&self.stem)
+            .and_then(|_| self.budget.check())
+            .and_then(|()| self.runs.check())
+            .map_err(anyhow::Error::msg)
+    }
+}
+
 /// Runs `host-sim defend-eval`: both victims under every row, files into the out folder.
 pub fn run(o: &DefendEvalOptions) -> Result<DefenseReport> {
     let inputs = Inputs::load(o)?;
@@ -554,8 +549,11 @@ pub fn run_shard(o: &DefendEvalOptions) -> Result<String> {
     let inputs = Inputs::load(o)?;
     let pool = crate::batch::worker_pool(o.runs.threads)?;
     let rows = inputs.tasks(&o.runs);
-    let cmd =
-        crate::shard::ShardCommand { command: "defend-eval", args: o.argv(), artifacts: inputs.artifacts() };
+    let cmd = crate::shard::ShardCommand {
+        command: "defend-eval",
+        config: crate::shard::config_of(o)?,
+        artifacts: inputs.artifacts(),
+    };
     let tasks = || crate::eval::rows::run_shard_tasks(&rows, shard, &|| {});
     crate::shard::run_shard(cmd, shard, o.sharding.partials.as_deref(), &pool, tasks)
 }

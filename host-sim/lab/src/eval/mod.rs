@@ -49,8 +49,14 @@ use firmware::attack::{BudgetSpec, BudgetUnit};
 
 pub use crate::robots::ALL_ROBOTS;
 
+impl crate::shard::ShardedConfig for EvalOptions {
+    fn check(&self) -> Result<()> {
+        self.budget.check().and_then(|()| self.runs.check()).map_err(anyhow::Error::msg)
+    }
+}
+
 /// The options of `host-sim eval`.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct EvalOptions {
     /// Robot: anymal, aliengo, or all.
     pub robot: String,
@@ -73,32 +79,19 @@ pub struct EvalOptions {
     /// DIR/<robot>/). Wall times go to the terminal and the ignored attacks_*.timing.json.
     pub out: Option<PathBuf>,
     /// No progress bar.
+    #[serde(skip)]
     pub quiet: bool,
     /// Run every row with the firmware's sensor-consistency monitor acting, at robot.toml's
     /// `[monitor]` tolerances: `flag`, `substitute` or `safe-mode`. The tables go to
     /// attacks_<unit>_monitor-<action>.* beside the plain ones (alarm rates: `host-sim monitor`).
+    #[serde(with = "plant::named::optional")]
     pub monitor: Option<firmware::monitor::MonitorAction>,
     /// `--shard I/N` and `--partials DIR`: run one shard of the episodes.
+    #[serde(skip)]
     pub sharding: crate::shard::ShardOptions,
 }
 
 impl EvalOptions {
-    /// The arguments that decide the results, canonical: what a partial records and
-    /// `merge` parses back (no shard, partials, threads or quiet flags).
-    pub fn argv(&self) -> Vec<String> {
-        crate::shard::Argv::default()
-            .arg("--robot", &self.robot)
-            .opt("--victim", self.victim.as_ref())
-            .path("--mask", self.mask.as_deref())
-            .budget(&self.budget)
-            .path("--sensors", self.sensors.as_deref())
-            .path("--json", self.json.as_deref())
-            .path("--out", self.out.as_deref())
-            .runs(&self.runs)
-            .opt("--monitor", self.monitor.map(|a| a.name()))
-            .into_vec()
-    }
-
     /// Command-line defaults for `robot`, quiet.
     pub fn new(robot: &str) -> Self {
         Self {
@@ -374,7 +367,11 @@ fn run_shard(
     let plans: Vec<Plan<'_>> = jobs.iter().map(|j| plan(j, opts)).collect();
     let bar = progress_bar(opts.quiet, 0);
     let rows = crate::eval::rows::plan_rows(&plans);
-    let cmd = crate::shard::ShardCommand { command: "eval", args: opts.argv(), artifacts: artifacts(jobs) };
+    let cmd = crate::shard::ShardCommand {
+        command: "eval",
+        config: crate::shard::config_of(opts)?,
+        artifacts: artifacts(jobs),
+    };
     let line = crate::shard::run_shard(cmd, shard, opts.sharding.partials.as_deref(), pool, || {
         crate::eval::rows::run_shard_tasks(&rows, shard, &|| bar.inc(1))
     })?;

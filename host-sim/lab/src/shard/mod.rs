@@ -31,57 +31,9 @@ pub struct ShardOptions {
     pub partials: Option<PathBuf>,
 }
 
-/// A command line under construction: the canonical arguments a partial records.
-#[derive(Clone, Debug, Default)]
-pub struct Argv(Vec<String>);
-
-impl Argv {
-    /// `flag value`.
-    pub fn arg(mut self, flag: &str, value: impl ToString) -> Self {
-        self.0.extend([flag.to_string(), value.to_string()]);
-        self
-    }
-
-    /// `flag value` when there is a value.
-    pub fn opt(self, flag: &str, value: Option<impl ToString>) -> Self {
-        match value {
-            Some(v) => self.arg(flag, v),
-            None => self,
-        }
-    }
-
-    /// `flag` when `on`.
-    pub fn flag(mut self, flag: &str, on: bool) -> Self {
-        if on {
-            self.0.push(flag.to_string());
-        }
-        self
-    }
-
-    /// `flag path` when there is a path.
-    pub fn path(self, flag: &str, path: Option<&Path>) -> Self {
-        self.opt(flag, path.map(|p| p.display()))
-    }
-
-    /// `--eps` and `--eps-unit` as given.
-    pub fn budget(self, b: &crate::options::BudgetOptions) -> Self {
-        self.opt("--eps", b.eps).opt("--eps-unit", b.eps_unit.map(|u| u.name()))
-    }
-
-    /// `--episodes`, `--control-steps` and `--seed` (not `--threads`: results do not
-    /// depend on it).
-    pub fn runs(self, r: &crate::options::PairedRuns) -> Self {
-        self.arg("--episodes", r.episodes).arg("--control-steps", r.control_steps).arg("--seed", r.seed)
-    }
-
-    /// The arguments.
-    pub fn into_vec(self) -> Vec<String> {
-        self.0
-    }
-}
-
-/// The format tag of partial files (format 2 added [`Partial::digest`]).
-pub const PARTIAL_FORMAT: &str = "host-sim partial result, format 2";
+/// The format tag of partial files (format 2 added [`Partial::digest`]; format 3 records
+/// the command's config in place of its command line).
+pub const PARTIAL_FORMAT: &str = "host-sim partial result, format 3";
 
 /// Most tasks a sharded run may have (a task is one episode or one check).
 pub const MAX_TASKS: usize = 100_000_000;
@@ -94,8 +46,9 @@ pub struct Partial {
     pub format: String,
     /// The subcommand (`eval`, `run`).
     pub command: String,
-    /// Its arguments, canonical (no `--shard`, `--partials`, `--threads` or `--quiet`).
-    pub args: Vec<String>,
+    /// Its config: the command's options as JSON, without those that leave the results as
+    /// they are (shard, partials folder, threads, progress bar).
+    pub config: serde_json::Value,
     /// The code that ran ([`code_version`]).
     pub code: String,
     /// FNV-1a digests of the artifacts read (victims, masks), by name.
@@ -138,10 +91,34 @@ pub fn code_version() -> String {
 pub struct ShardCommand {
     /// The subcommand.
     pub command: &'static str,
-    /// Its canonical arguments.
-    pub args: Vec<String>,
+    /// Its config ([`Partial::config`], from [`config_of`]).
+    pub config: serde_json::Value,
     /// The artifact digests.
     pub artifacts: BTreeMap<String, String>,
+}
+
+/// A command's options as a partial records them ([`Partial::config`]).
+pub fn config_of(options: &impl Serialize) -> Result<serde_json::Value> {
+    serde_json::to_value(options).context("recording the command's options")
+}
+
+/// The options of a command that can be sharded: recorded in its partials as JSON, and
+/// checked when read back (a partial's digest finds edits, not forgeries), with the bounds
+/// the command line puts on them.
+pub trait ShardedConfig: Serialize + serde::de::DeserializeOwned {
+    /// An error naming the option and its bounds when one is out of them.
+    fn check(&self) -> Result<()>;
+}
+
+impl Merged {
+    /// The command's options, read back from the partials' config and checked; the fields a
+    /// partial leaves out take their defaults (one thread per core, no shard).
+    pub fn options<T: ShardedConfig>(&self) -> Result<T> {
+        let what = || format!("the partials' `{}` config", self.command);
+        let options: T = serde_json::from_value(self.config.clone()).with_context(what)?;
+        options.check().with_context(what)?;
+        Ok(options)
+    }
 }
 
 /// What every sharded command does: runs shard `shard`'s `tasks` on `pool` (they return the
@@ -159,7 +136,7 @@ pub fn run_shard(
     let partial = Partial {
         format: PARTIAL_FORMAT.into(),
         command: cmd.command.into(),
-        args: cmd.args,
+        config: cmd.config,
         code: code_version(),
         artifacts: cmd.artifacts,
         shard: shard.index,
@@ -405,8 +382,8 @@ impl Partial {
 pub struct Merged {
     /// The command.
     pub command: String,
-    /// Its canonical arguments.
-    pub args: Vec<String>,
+    /// Its config ([`Partial::config`]).
+    pub config: serde_json::Value,
     /// The artifact digests every partial names.
     pub artifacts: BTreeMap<String, String>,
     /// Every task's record, in task order.
@@ -465,8 +442,8 @@ pub fn merge(partials: &[(PathBuf, Partial)]) -> Result<Merged> {
                 first_path.display()
             )
         };
-        if p.command != first.command || p.args != first.args {
-            return Err(foreign("command line"));
+        if p.command != first.command || p.config != first.config {
+            return Err(foreign("command or config"));
         }
         if p.code != first.code {
             return Err(foreign(&format!("code ({} against {})", p.code, first.code)));
@@ -519,7 +496,7 @@ pub fn merge(partials: &[(PathBuf, Partial)]) -> Result<Merged> {
     }
     Ok(Merged {
         command: first.command.clone(),
-        args: first.args.clone(),
+        config: first.config.clone(),
         artifacts: first.artifacts.clone(),
         records: records.into_iter().flatten().collect(),
         seconds,
@@ -565,7 +542,7 @@ mod tests {
         let p = Partial {
             format: PARTIAL_FORMAT.into(),
             command: "eval".into(),
-            args: vec!["--robot".into(), "anymal".into()],
+            config: serde_json::json!({ "robot": "anymal" }),
             code: "c".into(),
             artifacts: BTreeMap::from([("victim".into(), "00ff".into())]),
             shard,
@@ -711,9 +688,9 @@ mod tests {
         let mut art = all.clone();
         art[1].1.artifacts.insert("victim".into(), "1234".into());
         assert!(merge(&art).unwrap_err().to_string().contains("artifact digests"));
-        let mut args = all.clone();
-        args[0].1.args.push("--seed".into());
-        assert!(merge(&args).unwrap_err().to_string().contains("command line"));
+        let mut config = all.clone();
+        config[0].1.config["seed"] = 2.into();
+        assert!(merge(&config).unwrap_err().to_string().contains("command or config"));
         let mut short = all.clone();
         short[1].1.records.pop();
         assert!(merge(&short).unwrap_err().to_string().contains("record 9 tasks, the run has 10"));

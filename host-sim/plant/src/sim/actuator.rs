@@ -21,7 +21,8 @@ use firmware::obs::NUM_JOINTS;
 pub const COULOMB_RAMP: f32 = 0.1;
 
 /// Which motor model the plant applies.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum ActuatorModel {
     /// The command, clamped to the torque limit, at any speed.
     Ideal,
