@@ -483,7 +483,8 @@ pub fn markdown(s: &Study) -> String {
         let _ = writeln!(
             md,
             "| {} | {:.4} | {:.4} +- {:.4} | {:.1}% | {:.3} +- {:.3} | {:.2} | {:.3} | {:.3} | {p} |",
-            r.name,
+            // A `|` in a row's name (`mu(.|s)`) would end its cell.
+            r.name.replace('|', "\\|"),
             r.eps,
             r.reward_mean,
             r.reward_sd,

@@ -1,8 +1,9 @@
-//! The page's HTML: escaping, the small markdown subset the commands write (headings,
-//! tables, lists, paragraphs, `code`, **bold**, *italics*, `<u>`), figures as base64 data
-//! URIs, and the page itself with three.js and the replay script inlined.
+//! The page's HTML: escaping, the commands' markdown (pulldown-cmark), figures as base64
+//! data URIs, and the page itself with three.js and the replay script inlined.
 
 use std::fmt::Write as _;
+
+use pulldown_cmark::{Event, HeadingLevel, Options, Parser, Tag, TagEnd};
 
 /// three.js r170, unchanged (host-sim/assets/three/README.md says how it was fetched).
 pub const THREE_JS: &str = include_str!("../../../assets/three/three.module.min.js");
@@ -30,63 +31,39 @@ pub fn escape(s: &str) -> String {
 
 /// Standard base64 with padding.
 pub fn base64(bytes: &[u8]) -> String {
-    const ALPHABET: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
-    for chunk in bytes.chunks(3) {
-        let b = [chunk[0], *chunk.get(1).unwrap_or(&0), *chunk.get(2).unwrap_or(&0)];
-        let n = (u32::from(b[0]) << 16) | (u32::from(b[1]) << 8) | u32::from(b[2]);
-        for i in 0..4 {
-            if i <= chunk.len() {
-                out.push(char::from(ALPHABET[((n >> (18 - 6 * i)) & 63) as usize]));
-            } else {
-                out.push('=');
-            }
-        }
-    }
-    out
+    use base64::Engine as _;
+    base64::engine::general_purpose::STANDARD.encode(bytes)
 }
 
-/// Replaces each pair of `marker`s in already escaped text by `<tag>`/`</tag>` (an odd
-/// count is left alone: a lone `*` is not emphasis).
-fn pairs(s: &str, marker: &str, tag: &str) -> String {
-    let parts: Vec<&str> = s.split(marker).collect();
-    if parts.len() < 3 || parts.len().is_multiple_of(2) {
-        return s.to_string();
-    }
-    let mut out = String::new();
-    for (i, p) in parts.iter().enumerate() {
-        if i > 0 {
-            out.push_str(&if i % 2 == 1 { format!("<{tag}>") } else { format!("</{tag}>") });
+/// Markdown events as the page shows them: headings at `<h3>` or below (the page has its
+/// own `<h1>` and `<h2>`), tables in a scrolling `<div class="table">`, and raw HTML escaped
+/// as text (file and policy names reach the markdown), but for `<u>` and `</u>`.
+fn page_events<'a>(md: &'a str) -> impl Iterator<Item = Event<'a>> {
+    Parser::new_ext(md, Options::ENABLE_TABLES).flat_map(|event| match event {
+        Event::Start(Tag::Heading { level, id, classes, attrs }) => {
+            vec![Event::Start(Tag::Heading { level: level.max(HeadingLevel::H3), id, classes, attrs })]
         }
-        out.push_str(p);
-    }
-    out
+        Event::End(TagEnd::Heading(level)) => vec![Event::End(TagEnd::Heading(level.max(HeadingLevel::H3)))],
+        Event::Start(Tag::Table(align)) => {
+            vec![Event::Html("<div class=\"table\">".into()), Event::Start(Tag::Table(align))]
+        }
+        Event::End(TagEnd::Table) => vec![Event::End(TagEnd::Table), Event::Html("</div>\n".into())],
+        Event::Html(h) | Event::InlineHtml(h) if matches!(h.as_ref(), "<u>" | "</u>") => {
+            vec![Event::InlineHtml(h)]
+        }
+        Event::Html(h) | Event::InlineHtml(h) => vec![Event::Text(h)],
+        other => vec![other],
+    })
 }
 
-/// One line of markdown text as HTML: `code` spans, then bold, italics and `<u>` outside
-/// them; everything else escaped.
+/// One line of markdown text (`code`, **bold**, *italics*, `<u>`) as HTML, with no
+/// paragraph around it.
 pub fn inline(s: &str) -> String {
+    let events =
+        page_events(s).filter(|e| !matches!(e, Event::Start(Tag::Paragraph) | Event::End(TagEnd::Paragraph)));
     let mut out = String::new();
-    for (i, part) in s.split('`').enumerate() {
-        if i % 2 == 1 {
-            let _ = write!(out, "<code>{}</code>", escape(part));
-            continue;
-        }
-        let t = escape(part).replace("&lt;u&gt;", "<u>").replace("&lt;/u&gt;", "</u>");
-        out.push_str(&pairs(&pairs(&t, "**", "strong"), "*", "em"));
-    }
-    out
-}
-
-fn cells(line: &str) -> Vec<&str> {
-    let t = line.trim();
-    let t = t.strip_prefix('|').unwrap_or(t);
-    let t = t.strip_suffix('|').unwrap_or(t);
-    t.split('|').map(str::trim).collect()
-}
-
-fn is_rule(line: &str) -> bool {
-    cells(line).iter().all(|c| !c.is_empty() && c.chars().all(|ch| matches!(ch, '-' | ':')))
+    pulldown_cmark::html::push_html(&mut out, events);
+    out.trim_end().to_string()
 }
 
 /// An HTML table: `header` cells, then `rows` (cells already HTML).
@@ -107,55 +84,12 @@ pub fn table(header: &[String], rows: &[Vec<String>]) -> String {
     s
 }
 
-/// Markdown as the commands write it, as HTML; headings are `<h3>` or below (the page has
-/// its own `<h1>` and `<h2>`).
+/// Markdown as the commands write it (headings, tables, lists, paragraphs, `code`,
+/// **bold**, *italics*, `<u>`), as HTML ([`page_events`]).
 pub fn markdown(md: &str) -> String {
-    let lines: Vec<&str> = md.lines().collect();
     let mut out = String::new();
-    let mut i = 0;
-    while i < lines.len() {
-        let line = lines[i].trim_end();
-        if line.trim().is_empty() {
-            i += 1;
-        } else if line.starts_with('#') {
-            let level = line.chars().take_while(|&c| c == '#').count();
-            let h = level.clamp(3, 6);
-            let _ = writeln!(out, "<h{h}>{}</h{h}>", inline(line[level..].trim()));
-            i += 1;
-        } else if line.starts_with('|') {
-            let start = i;
-            while i < lines.len() && lines[i].trim_start().starts_with('|') {
-                i += 1;
-            }
-            out.push_str(&markdown_table(&lines[start..i]));
-        } else if line.starts_with("- ") {
-            out.push_str("<ul>\n");
-            while i < lines.len() && lines[i].starts_with("- ") {
-                let _ = writeln!(out, "<li>{}</li>", inline(&lines[i][2..]));
-                i += 1;
-            }
-            out.push_str("</ul>\n");
-        } else {
-            let start = i;
-            while i < lines.len() && !lines[i].trim().is_empty() && !starts_block(lines[i]) {
-                i += 1;
-            }
-            let text: Vec<&str> = lines[start..i].iter().map(|l| l.trim()).collect();
-            let _ = writeln!(out, "<p>{}</p>", inline(&text.join(" ")));
-        }
-    }
+    pulldown_cmark::html::push_html(&mut out, page_events(md));
     out
-}
-
-fn starts_block(line: &str) -> bool {
-    line.starts_with('#') || line.starts_with('|') || line.starts_with("- ")
-}
-
-fn markdown_table(lines: &[&str]) -> String {
-    let header: Vec<String> = cells(lines[0]).into_iter().map(inline).collect();
-    let body = if lines.len() > 1 && is_rule(lines[1]) { &lines[2..] } else { &lines[1..] };
-    let rows: Vec<Vec<String>> = body.iter().map(|l| cells(l).into_iter().map(inline).collect()).collect();
-    table(&header, &rows)
 }
 
 /// A PNG figure embedded as a data URI, with its caption.
@@ -267,6 +201,17 @@ mod tests {
         assert!(html.contains("<th>A</th><th>B</th>"), "{html}");
         assert!(html.contains("<td><strong>x</strong></td><td><u>y</u></td>"), "{html}");
         assert!(html.contains("<li>one <em>two</em></li>") && html.contains("<li>2 * 3</li>"), "{html}");
+    }
+
+    #[test]
+    fn raw_html_in_the_markdown_is_shown_as_text_but_for_underlines() {
+        let html = markdown("policy <script>alert(1)</script>.img\n\n<img src=x onerror=y>\n");
+        assert!(!html.contains("<script") && !html.contains("<img"), "{html}");
+        assert!(html.contains("&lt;script&gt;alert(1)&lt;/script&gt;"), "{html}");
+        assert_eq!(inline("a <u>b</u> `c`"), "a <u>b</u> <code>c</code>");
+        assert!(markdown("# Top\n").contains("<h3>Top</h3>"));
+        let escaped_pipe = markdown("| a | b |\n|---|---|\n| mu(.\\|s) | z |\n");
+        assert!(escaped_pipe.contains("<td>mu(.|s)</td><td>z</td>"), "{escaped_pipe}");
     }
 
     #[test]
