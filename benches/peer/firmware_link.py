@@ -25,7 +25,7 @@ import zlib
 from dataclasses import dataclass
 
 SYNC = b"\xa5\x5a"
-VERSION = 2
+VERSION = 3
 LOAD_CHUNK = 1024
 NAME_LEN = 16
 HELLO, LOAD, COMMIT, BEGIN, RESET, SENSOR = 1, 2, 3, 4, 5, 6
@@ -90,6 +90,8 @@ class FirmwareLink:
             ack = self._request(HELLO)
             if ack[0] != VERSION:
                 raise LinkError(f"the controller speaks protocol version {ack[0]}, this client {VERSION}")
+            # The largest policy image (a victim's, or an imported policy's) it holds.
+            self.policy_capacity = ack[2]
         except BaseException:
             self._kill()
             raise
@@ -114,7 +116,11 @@ class FirmwareLink:
         self.close()
 
     def load(self, victim, mask=None):
-        """Uploads the victim's weights image (and STAR's mask image), then commits them."""
+        """Uploads the policy's weights image (a victim image, or an imported policy's shaped
+        image from `host-sim import`) and STAR's mask image, then commits them."""
+        if len(victim) > self.policy_capacity:
+            raise LinkError(f"the policy image is {len(victim)} bytes; the controller holds "
+                            f"{self.policy_capacity}")
         for slot, image in ((1, victim), (2, mask)):
             for offset in range(0, len(image or b""), LOAD_CHUNK):
                 chunk = image[offset:offset + LOAD_CHUNK]

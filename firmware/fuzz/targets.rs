@@ -409,7 +409,8 @@ pub fn session_replies(data: &[u8]) -> [usize; 3] {
         }
         if loader.committed() {
             let (v, m) = loader.into_images();
-            assert!(image::parse::<VictimBody>(v).is_ok(), "a committed victim parses");
+            let policy = firmware::link::node::LoadedPolicy::parse(v);
+            assert!(policy.is_ok(), "a committed policy (victim or imported) parses: {policy:?}");
             if let Some(m) = m {
                 assert!(image::parse::<MaskBody>(m).is_ok(), "a committed mask parses");
             }

@@ -132,7 +132,7 @@ fn seed_corpus(victim: &[u8], mask: &[u8]) -> Vec<(&'static str, String, Vec<u8>
     cmd.flags = FLAG_CONTROL | FLAG_APPLIED;
     cmd.perturbation = Perturbation([0.1; OBS_DIM]);
     let seeds: Vec<(&str, u8, Vec<u8>)> = vec![
-        ("load", 0, payload(|b| LoadMsg { slot: ImageSlot::Victim, offset: 1024, data: &[7; 40] }.encode(b))),
+        ("load", 0, payload(|b| LoadMsg { slot: ImageSlot::Policy, offset: 1024, data: &[7; 40] }.encode(b))),
         ("begin-raw-timing", 1, payload(|b| begin.encode(b))),
         ("begin-star", 0x81, payload(|b| plain.encode(b))),
         ("sensor", 2, payload(|b| SensorMsg { tick: 4, obs }.encode(b))),

@@ -183,7 +183,7 @@ fn images() -> Images {
 /// The `Load` frames of both images from sequence number `seq` on, and the next number.
 fn load_frames(img: &Images, mut seq: u32) -> (Vec<u8>, u32) {
     let mut out = Vec::new();
-    for (slot, bytes) in [(ImageSlot::Victim, &img.victim.0[..]), (ImageSlot::Mask, &img.mask.0[..])] {
+    for (slot, bytes) in [(ImageSlot::Policy, &img.victim.0[..]), (ImageSlot::Mask, &img.mask.0[..])] {
         for (k, chunk) in bytes.chunks(LOAD_CHUNK).enumerate() {
             let mut p = vec![0u8; LOAD_CHUNK + 8];
             let n = LoadMsg { slot, offset: (k * LOAD_CHUNK) as u32, data: chunk }.encode(&mut p);
@@ -235,7 +235,7 @@ fn loaded<'a>(img: &'a mut Images, stage: &mut Server) -> (&'a [u8], Option<&'a 
     assert_eq!(replies.len() as u32, seq, "one reply per request");
     match &replies[0] {
         Rx::Ack(0, a) => {
-            assert_eq!(a.victim_len as usize, VictimBody::IMAGE_LEN);
+            assert_eq!(a.policy_len as usize, VictimBody::IMAGE_LEN);
             assert_eq!(a.mask_len as usize, MaskBody::IMAGE_LEN);
         }
         other => panic!("{other:?}"),
@@ -415,7 +415,7 @@ fn requests_out_of_state_are_refused() {
     bytes.extend(frame(MsgType::Sensor, 41, &sensor(0, &obs)));
     bytes.extend(frame(MsgType::Commit, 42, &[]));
     let mut p = vec![0u8; 20];
-    let n = LoadMsg { slot: ImageSlot::Victim, offset: 64, data: &[1; 8] }.encode(&mut p);
+    let n = LoadMsg { slot: ImageSlot::Policy, offset: 64, data: &[1; 8] }.encode(&mut p);
     bytes.extend(frame(MsgType::Load, 43, &p[..n]));
     let r = exchange(&mut server, &mut loader, &bytes);
     let reasons: Vec<_> = r
@@ -430,8 +430,8 @@ fn requests_out_of_state_are_refused() {
         vec![
             (0, 0),
             (NakReason::NotReady as u8, MsgType::Sensor as u8),
-            (NakReason::BadContent as u8, firmware::link::node::commit_error::VICTIM_INCOMPLETE),
-            (NakReason::BadContent as u8, ImageSlot::Victim as u8),
+            (NakReason::BadContent as u8, firmware::link::node::commit_error::POLICY_INCOMPLETE),
+            (NakReason::BadContent as u8, ImageSlot::Policy as u8),
         ]
     );
     assert!(!loader.committed());
@@ -445,7 +445,7 @@ fn requests_out_of_state_are_refused() {
     bytes.extend(frame(MsgType::Commit, next, &[]));
     let r = exchange(&mut server, &mut loader, &bytes);
     assert!(
-        matches!(r.last(), Some(Rx::Nak(_, n)) if n.detail == firmware::link::node::commit_error::VICTIM_REJECTED),
+        matches!(r.last(), Some(Rx::Nak(_, n)) if n.detail == firmware::link::node::commit_error::POLICY_REJECTED),
         "{:?}",
         r.last()
     );
@@ -630,10 +630,10 @@ fn load_offset_near_u32_max_is_refused_not_wrapped() {
     let mut server = Server::new();
     let mut bytes = frame(MsgType::Hello, 0, &[]);
     let chunks: [(ImageSlot, u32, &[u8]); 4] = [
-        (ImageSlot::Victim, u32::MAX - 99, &[1; 100]),
-        (ImageSlot::Victim, u32::MAX, &[1]),
+        (ImageSlot::Policy, u32::MAX - 99, &[1; 100]),
+        (ImageSlot::Policy, u32::MAX, &[1]),
         (ImageSlot::Mask, u32::MAX - (LOAD_CHUNK as u32 - 1), &[2; LOAD_CHUNK]),
-        (ImageSlot::Victim, VictimBody::IMAGE_LEN as u32 - 4, &[3; 8]),
+        (ImageSlot::Policy, VictimBody::IMAGE_LEN as u32 - 4, &[3; 8]),
     ];
     for (k, (slot, offset, data)) in chunks.iter().enumerate() {
         let mut p = vec![0u8; LOAD_CHUNK + 8];
@@ -840,4 +840,145 @@ fn run_session_serves_loading_then_the_controller_and_ends_when_the_link_closes(
     let mut pipe = Pipe { input: input.into(), output: Vec::new() };
     let end = run_session(&mut Server::new(), &mut pipe, &mut victim_buf.0, &mut mask_buf.0, NoTimer);
     assert_eq!(end, SessionEnd::Closed);
+}
+
+mod support;
+
+/// A legged_gym-shaped imported policy (48 inputs from the 34-value observation, a command
+/// and the last action -> 32 -> 32 -> 12), as `host-sim import` writes one.
+fn imported_policy(outputs: usize) -> support::OwnedPolicy {
+    use firmware::shaped::{Activation, Layer, Shape};
+    let l = |i, o, a| Layer { inputs: i, outputs: o, activation: a };
+    let shape = Shape::new(&[
+        l(48, 32, Activation::Elu(1.0)),
+        l(32, 32, Activation::Elu(1.0)),
+        l(32, outputs as u16, Activation::Identity),
+    ])
+    .unwrap();
+    let mut rng = FirmwareRng::seed_from_u64(17);
+    let params = (0..shape.param_len()).map(|_| 0.3 * rng.uniform_symmetric()).collect();
+    let nominal = firmware::demo::ANYMAL_NOMINAL;
+    let stats =
+        [vec![0.0; 48], vec![1.0; 48], nominal[..outputs].to_vec(), vec![0.5; outputs], vec![0.8; outputs]];
+    support::OwnedPolicy { shape, layout: firmware::layout::Layout::legged_gym(), stats, params }
+}
+
+/// `policy`'s shaped image.
+fn shaped_image_of(policy: &support::OwnedPolicy) -> Vec<u8> {
+    let parts = policy.parts();
+    let mut out = vec![0u8; firmware::shaped_image::image_len(&parts.shape, &parts.layout)];
+    firmware::shaped_image::write(RobotId::Unspecified, &parts, &mut out).unwrap();
+    out
+}
+
+/// The `Load` frames of a policy image (and the mask image) from `seq` on, and the next number.
+fn load_policy_frames(policy: &[u8], mask: Option<&[u8]>, mut seq: u32) -> (Vec<u8>, u32) {
+    let mut out = Vec::new();
+    for (slot, bytes) in [(ImageSlot::Policy, policy), (ImageSlot::Mask, mask.unwrap_or(&[]))] {
+        for (k, chunk) in bytes.chunks(LOAD_CHUNK).enumerate() {
+            let mut p = vec![0u8; LOAD_CHUNK + 8];
+            let n = LoadMsg { slot, offset: (k * LOAD_CHUNK) as u32, data: chunk }.encode(&mut p);
+            out.extend(frame(MsgType::Load, seq, &p[..n]));
+            seq += 1;
+        }
+    }
+    (out, seq)
+}
+
+#[test]
+fn an_imported_policy_over_the_link_matches_its_controller_bit_for_bit() {
+    use firmware::link::session::{run_session, SessionEnd};
+    let policy = imported_policy(12);
+    let image = shaped_image_of(&policy);
+    let img = images();
+    let mask = image::parse::<MaskBody>(&img.mask.0).unwrap().body;
+    for attack in [AttackSpec::None, AttackSpec::Star, AttackSpec::parse("pgd", 3).unwrap()] {
+        let mut input = frame(MsgType::Hello, 0, &[]);
+        let (load, mut seq) = load_policy_frames(&image, Some(&img.mask.0), 1);
+        input.extend(load);
+        input.extend(frame(MsgType::Commit, seq, &[]));
+        seq += 1;
+        let m = BeginMsg { unit: BudgetUnit::Raw, ..begin_msg(attack, 5, None) };
+        input.extend(frame(MsgType::Begin, seq, &payload_of(&m)));
+        seq += 1;
+        let mut rng = FirmwareRng::seed_from_u64(21);
+        let observations: Vec<Observation> = (0..12).map(|_| random_observation(&mut rng)).collect();
+        for (tick, obs) in observations.iter().enumerate() {
+            input.extend(frame(MsgType::Sensor, seq, &sensor(tick as u64, obs)));
+            seq += 1;
+        }
+        let mut pipe = Pipe { input: input.into(), output: Vec::new() };
+        // A policy buffer larger than the image: the image is the bytes loaded.
+        let mut policy_buf = Box::new(Aligned([0u8; 96 * 1024]));
+        let mut mask_buf = Box::new(Aligned([0u8; MaskBody::IMAGE_LEN]));
+        let end = run_session(&mut Server::new(), &mut pipe, &mut policy_buf.0, &mut mask_buf.0, NoTimer);
+        assert_eq!(end, SessionEnd::Closed);
+        let replies = decode_all(&pipe.output);
+        assert_eq!(replies.len() as u32, seq, "one reply per request");
+        match &replies[0] {
+            Rx::Ack(0, a) => assert_eq!(a.policy_len as usize, 96 * 1024, "Hello reports the capacity"),
+            other => panic!("{other:?}"),
+        }
+        let commit = replies.iter().find_map(|r| match r {
+            Rx::Ack(_, a) if a.acked == MsgType::Commit as u8 => Some(*a),
+            _ => None,
+        });
+        let commit = commit.expect("Commit acknowledged");
+        assert_eq!((commit.version, commit.policy_len as usize, commit.mask_len), (2, image.len(), 1));
+
+        // The same steps on the controller directly.
+        let control = policy.imported_control();
+        let budget = Budget::raw(0.1, &control);
+        let mut c = Controller::new(control, ControllerConfig { gains: gains(), ..ControllerConfig::paper(1.0) })
+            .unwrap();
+        let mut a = AnyAttack::new(attack, Some(mask), StarParams::default()).unwrap();
+        let mut r = FirmwareRng::seed_from_u64(5);
+        let commands: Vec<&CommandMsg> =
+            replies.iter().filter_map(|r| if let Rx::Command(_, c) = r { Some(c) } else { None }).collect();
+        assert_eq!(commands.len(), observations.len());
+        for (tick, (obs, got)) in observations.iter().zip(&commands).enumerate() {
+            let want = c.step(Tick(tick as u64), obs, &mut a, &budget, &mut r);
+            assert_eq!(got.torques, want.torques, "{attack:?} tick {tick}");
+            let control = want.control.map(|o| (o.action, o.targets, o.perturbation));
+            let sent = (got.flags & FLAG_CONTROL != 0).then_some((got.action, got.targets, got.perturbation));
+            assert_eq!(sent, control, "{attack:?} tick {tick}");
+        }
+        assert!(commands.iter().any(|c| c.action.0.iter().any(|v| *v != 0.0)), "the policy acted");
+    }
+}
+
+#[test]
+fn a_policy_larger_than_the_buffer_or_unusable_is_refused_with_its_reason() {
+    use firmware::link::node::commit_error;
+    let image = shaped_image_of(&imported_policy(12));
+    // A buffer one byte short: the last chunk does not fit, so Commit finds it incomplete.
+    let mut small = vec![0u32; image.len() / 4];
+    // SAFETY: a u32 buffer viewed as bytes (aligned, initialised, same length in bytes less 4).
+    let buf = unsafe { std::slice::from_raw_parts_mut(small.as_mut_ptr().cast::<u8>(), image.len() - 1) };
+    let mut mask = Box::new(Aligned([0u8; MaskBody::IMAGE_LEN]));
+    let mut loader = Loader::new(buf, &mut mask.0);
+    let mut bytes = frame(MsgType::Hello, 0, &[]);
+    let (load, next) = load_policy_frames(&image, None, 1);
+    bytes.extend(load);
+    bytes.extend(frame(MsgType::Commit, next, &[]));
+    let r = exchange(&mut Server::new(), &mut loader, &bytes);
+    let Rx::Ack(_, hello) = &r[0] else { panic!("{:?}", r[0]) };
+    assert_eq!(hello.policy_len as usize, image.len() - 1);
+    let naks: Vec<_> = r.iter().filter_map(|x| if let Rx::Nak(_, n) = x { Some(n.detail) } else { None }).collect();
+    assert_eq!(naks, [ImageSlot::Policy as u8, commit_error::POLICY_INCOMPLETE], "the last chunk, then Commit");
+    assert!(!loader.committed());
+    take_sent();
+
+    // A shaped image the controller cannot run (11 outputs for 12 joints).
+    let image = shaped_image_of(&imported_policy(11));
+    let mut buf = Box::new(Aligned([0u8; 64 * 1024]));
+    let mut loader = Loader::new(&mut buf.0, &mut mask.0);
+    let mut bytes = frame(MsgType::Hello, 0, &[]);
+    let (load, next) = load_policy_frames(&image, None, 1);
+    bytes.extend(load);
+    bytes.extend(frame(MsgType::Commit, next, &[]));
+    let r = exchange(&mut Server::new(), &mut loader, &bytes);
+    assert_eq!(nak_of(&r[r.len() - 1..]), (NakReason::BadContent as u8, commit_error::IMPORTED_UNUSABLE));
+    assert!(!loader.committed());
+    take_sent();
 }

@@ -61,7 +61,7 @@ fn hex_of(b: &[u8]) -> String {
 
 #[test]
 fn protocol_constants() {
-    assert_eq!(VERSION, 2);
+    assert_eq!(VERSION, 3);
     assert_eq!(MAX_PAYLOAD, 1032);
     assert_eq!(MAX_FRAME, 1046);
     assert_eq!((BEGIN_LEN, SENSOR_LEN, COMMAND_LEN, NAK_LEN, ACK_LEN), (193, 144, 336, 88, 20));
@@ -70,10 +70,10 @@ fn protocol_constants() {
 
 #[test]
 fn frames_with_an_empty_payload() {
-    // sync A5 5A | type | version 2 | seq u32 LE | length 0 u16 LE | CRC-32 of bytes 2..10
-    check_frame(MsgType::Hello, 7, &[], &hex("a55a 01 02 07000000 0000 66fe1223"));
-    check_frame(MsgType::Commit, 9, &[], &hex("a55a 03 02 09000000 0000 6b983d5b"));
-    check_frame(MsgType::Reset, u32::MAX, &[], &hex("a55a 05 02 ffffffff 0000 789e60f4"));
+    // sync A5 5A | type | version 3 | seq u32 LE | length 0 u16 LE | CRC-32 of bytes 2..10
+    check_frame(MsgType::Hello, 7, &[], &hex("a55a 01 03 07000000 0000 d2f56585"));
+    check_frame(MsgType::Commit, 9, &[], &hex("a55a 03 03 09000000 0000 df934afd"));
+    check_frame(MsgType::Reset, u32::MAX, &[], &hex("a55a 05 03 ffffffff 0000 cc951752"));
 }
 
 #[test]
@@ -86,7 +86,7 @@ fn load_message_and_frame() {
         MsgType::Load,
         3,
         &want,
-        &[hex("a55a 02 02 03000000 0c00"), want.clone(), hex("a8d9e1a7")].concat(),
+        &[hex("a55a 02 03 03000000 0c00"), want.clone(), hex("f0590370")].concat(),
     );
 }
 
@@ -127,7 +127,7 @@ fn begin_message_and_frame() {
     want_plain[160..176].copy_from_slice(&[0; 16]);
     assert_eq!(encoded(|b| plain.encode(b)), want_plain);
     assert_eq!(BeginMsg::decode(&want_plain), Some(plain));
-    let frame = [hex("a55a 04 02 0b000000 c100"), want.clone(), hex("dfa92a0c")].concat();
+    let frame = [hex("a55a 04 03 0b000000 c100"), want.clone(), hex("32c54f30")].concat();
     check_frame(MsgType::Begin, 11, &want, &frame);
 }
 
@@ -158,7 +158,7 @@ fn sensor_message_and_frame() {
         MsgType::Sensor,
         12,
         &want,
-        &[hex("a55a 06 02 0c000000 9000"), want.clone(), hex("e6e26853")].concat(),
+        &[hex("a55a 06 03 0c000000 9000"), want.clone(), hex("e9c2a0ca")].concat(),
     );
 }
 
@@ -179,12 +179,12 @@ fn stats_fixture() -> (LinkStats, Vec<u8>) {
 
 #[test]
 fn ack_message_and_frame() {
-    let m = AckMsg { acked: 0x01, version: 2, max_payload: 1032, victim_len: 90_636, mask_len: 51_820 };
-    // acked type, reserved, version, largest payload, victim and mask image lengths
-    let want = hex("01 000000 02000000 08040000 0c620100 6cca0000");
+    let m = AckMsg { acked: 0x01, version: 3, max_payload: 1032, policy_len: 90_636, mask_len: 51_820 };
+    // acked type, reserved, version, largest payload, policy buffer capacity, mask image length
+    let want = hex("01 000000 03000000 08040000 0c620100 6cca0000");
     assert_eq!(encoded(|b| m.encode(b)), want);
     assert_eq!(AckMsg::decode(&want), Some(m));
-    let frame = [hex("a55a 81 02 07000000 1400"), want.clone(), hex("c34bb692")].concat();
+    let frame = [hex("a55a 81 03 07000000 1400"), want.clone(), hex("13c15252")].concat();
     check_frame(MsgType::Ack, 7, &want, &frame);
 
     // The node's real answer to a Hello at sequence 7 is exactly this frame.
@@ -194,10 +194,11 @@ fn ack_message_and_frame() {
     image::write(RobotId::Unspecified, VictimBody::from_flat(&v).unwrap(), &mut img.0).unwrap();
     let victim = image::parse::<VictimBody>(&img.0).unwrap().body;
     let mut node = Node::new(victim, None, NoTimer).unwrap();
-    let mut pipe = Pipe { input: hex("a55a 01 02 07000000 0000 66fe1223"), output: Vec::new() };
+    let mut pipe = Pipe { input: hex("a55a 01 03 07000000 0000 d2f56585"), output: Vec::new() };
     assert_eq!(Server::new().serve(&mut pipe, &mut node), Served::Replied);
     assert_eq!(hex_of(&pipe.output), hex_of(&frame));
-    // (The Ack's image lengths are VictimBody's and MaskBody's IMAGE_LEN.)
+    // (A node made by `Node::new` reports a capacity of VictimBody's IMAGE_LEN; the Ack's
+    // mask length is MaskBody's.)
     assert_eq!(firmware::attack::star::MaskBody::IMAGE_LEN, 51_820);
 }
 
@@ -236,7 +237,7 @@ fn command_message_and_frame() {
     assert_eq!(want.len(), COMMAND_LEN);
     assert_eq!(hex_of(&encoded(|b| m.encode(b))), hex_of(&want));
     assert_eq!(CommandMsg::decode(&want), Some(m));
-    let frame = [hex("a55a 82 02 0c000000 5001"), want.clone(), hex("0ff1abff")].concat();
+    let frame = [hex("a55a 82 03 0c000000 5001"), want.clone(), hex("dea88ea8")].concat();
     check_frame(MsgType::Command, 12, &want, &frame);
 }
 
@@ -250,7 +251,7 @@ fn nak_message_and_frame() {
     assert_eq!(want.len(), NAK_LEN);
     assert_eq!(encoded(|b| m.encode(b)), want);
     assert_eq!(NakMsg::decode(&want), Some(m));
-    let frame = [hex("a55a 83 02 0d000000 5800"), want.clone(), hex("2d689a93")].concat();
+    let frame = [hex("a55a 83 03 0d000000 5800"), want.clone(), hex("8169f8f5")].concat();
     check_frame(MsgType::Nak, 13, &want, &frame);
 }
 

@@ -17,8 +17,11 @@ use crate::crc32::crc32;
 pub const SYNC: [u8; 2] = [0xA5, 0x5A];
 /// Protocol version carried in every header; frames of any other version are refused
 /// (`FrameError::Version`). 2: `Begin` carries the budget unit (a reserved byte in 1, so a
-/// version-1 firmware would have read a raw-unit budget as a normalised one).
-pub const VERSION: u8 = 2;
+/// version-1 firmware would have read a raw-unit budget as a normalised one). 3: the
+/// policy slot takes an imported policy's shaped image as well as the victim's, and
+/// `Hello`'s `Ack` reports the policy buffer's capacity where 2 gave the victim image's
+/// length (a version-2 host would have uploaded a victim into any buffer it named).
+pub const VERSION: u8 = 3;
 /// Header bytes (sync, type, version, sequence number, length).
 pub const HEADER_LEN: usize = 10;
 /// Largest payload (a weights chunk: 8 bytes of placement + 1024 data bytes); a header

@@ -14,12 +14,14 @@ use crate::safety::Fault;
 #[repr(u8)]
 pub enum MsgType {
     /// Host: start of a session (resynchronises sequence numbers). Reply: `Ack` with the
-    /// protocol version, largest payload and the two image lengths the firmware expects.
+    /// protocol version, largest payload, the policy buffer's capacity and the mask image's
+    /// length.
     Hello = 0x01,
     /// Host: a chunk of a weights image (slot, offset, bytes). Reply: `Ack`.
     Load = 0x02,
-    /// Host: the images are complete; the firmware parses and checks them. Reply: `Ack`
-    /// (status 0) or `Nak` (`BadContent`, detail = image error code).
+    /// Host: the images are complete; the firmware parses and checks them (the policy by
+    /// its header's format: a fixed victim image or an imported policy's shaped image).
+    /// Reply: `Ack` or `Nak` (`BadContent`, detail `node::commit_error`).
     Commit = 0x03,
     /// Host: start an episode: gains, budget, attack, RNG seed, timing model. Reply: `Ack`.
     Begin = 0x04,
@@ -271,8 +273,9 @@ impl<'a> Reader<'a> {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[repr(u8)]
 pub enum ImageSlot {
-    /// The victim policy.
-    Victim = 1,
+    /// The policy: a fixed victim image (format 1) or an imported policy's shaped image
+    /// (format 2), up to the capacity `Hello` reports.
+    Policy = 1,
     /// STAR's mask network.
     Mask = 2,
 }
@@ -306,7 +309,7 @@ impl<'a> LoadMsg<'a> {
     pub fn decode(p: &'a [u8]) -> Option<Self> {
         let mut r = Reader::new(p);
         let slot = match r.u8() {
-            1 => ImageSlot::Victim,
+            1 => ImageSlot::Policy,
             2 => ImageSlot::Mask,
             _ => return None,
         };
@@ -672,12 +675,14 @@ impl NakMsg {
 pub struct AckMsg {
     /// The type acknowledged.
     pub acked: u8,
-    /// `Hello`: protocol version; others 0.
+    /// `Hello`: protocol version; `Commit`: the policy image's format version (1 a fixed
+    /// victim, 2 an imported policy); others 0.
     pub version: u32,
     /// `Hello`: largest payload.
     pub max_payload: u32,
-    /// `Hello`: victim image length expected; `Commit`: bytes loaded.
-    pub victim_len: u32,
+    /// `Hello`: the policy buffer's capacity (the largest policy image the firmware can
+    /// hold, bytes); `Commit`: the policy image's bytes loaded.
+    pub policy_len: u32,
     /// `Hello`: mask image length expected; `Commit`: 1 when a mask is loaded.
     pub mask_len: u32,
 }
@@ -688,7 +693,7 @@ pub const ACK_LEN: usize = 4 + 16;
 impl AckMsg {
     /// An acknowledgement of `kind` with no data.
     pub const fn of(kind: MsgType) -> Self {
-        Self { acked: kind as u8, version: 0, max_payload: 0, victim_len: 0, mask_len: 0 }
+        Self { acked: kind as u8, version: 0, max_payload: 0, policy_len: 0, mask_len: 0 }
     }
     /// Payload: acked u8, 3 zero bytes, 4 u32.
     pub fn encode(&self, out: &mut [u8]) -> usize {
@@ -697,7 +702,7 @@ impl AckMsg {
         w.bytes(&[0; 3]);
         w.u32(self.version);
         w.u32(self.max_payload);
-        w.u32(self.victim_len);
+        w.u32(self.policy_len);
         w.u32(self.mask_len);
         w.len()
     }
@@ -707,7 +712,7 @@ impl AckMsg {
         let acked = r.u8();
         r.bytes(3);
         let m =
-            Self { acked, version: r.u32(), max_payload: r.u32(), victim_len: r.u32(), mask_len: r.u32() };
+            Self { acked, version: r.u32(), max_payload: r.u32(), policy_len: r.u32(), mask_len: r.u32() };
         r.done().then_some(m)
     }
 }

@@ -1,5 +1,7 @@
 //! The handlers behind the link: [`Loader`] receives the weights images into caller-owned
-//! buffers, then [`Node`] runs the controller: `Begin` builds a controller, attack and RNG
+//! buffers (the policy, a fixed victim image or an imported policy's shaped image, into a
+//! buffer of the board's capacity; STAR's mask into one of its fixed length), then [`Node`]
+//! runs the controller on either policy: `Begin` builds a controller, attack and RNG
 //! exactly as the host's evaluation does, `Reset` restarts them after a fall, and each
 //! `Sensor` frame runs one physics-rate step (`Controller::step`: the control tick on
 //! multiples of 4, then the servo tick), timed by a [`Timer`].
@@ -14,10 +16,12 @@ use crate::action::{Action, JointTargets, Torques};
 use crate::attack::star::{MaskBody, StarParams};
 use crate::attack::{AnyAttack, AttackError, Budget, BudgetUnit};
 use crate::controller::{Controller, ControllerConfig, Mode, Tick};
-use crate::image::{self, ImageBody};
+use crate::image::{self, ImageBody, ImageError};
+use crate::imported::{ImportError, ImportedControl, ImportedPolicy};
 use crate::obs::{Perturbation, NUM_JOINTS};
-use crate::policy::{Policy, VictimBody};
+use crate::policy::{BodyError, ControlPolicy, Policy, VictimBody};
 use crate::rng::FirmwareRng;
+use crate::shaped_image::{self, SHAPED_VERSION};
 
 /// An instruction counter (SysTick under QEMU `-icount` on the board; nothing on the host).
 pub trait Timer {
@@ -42,14 +46,85 @@ impl Timer for NoTimer {
 
 /// `Commit` NAK details.
 pub mod commit_error {
-    /// The victim image is incomplete.
-    pub const VICTIM_INCOMPLETE: u8 = 1;
+    /// No policy image, or fewer bytes than its header declares.
+    pub const POLICY_INCOMPLETE: u8 = 1;
     /// The mask image is partly loaded.
     pub const MASK_INCOMPLETE: u8 = 2;
-    /// The victim image failed `image::parse`.
-    pub const VICTIM_REJECTED: u8 = 3;
+    /// The policy image failed its format's parser (`image::parse` for a victim image,
+    /// `shaped_image::parse` for an imported policy's).
+    pub const POLICY_REJECTED: u8 = 3;
     /// The mask image failed `image::parse`.
     pub const MASK_REJECTED: u8 = 4;
+    /// An imported policy the controller cannot run (`ImportedPolicy::new`: not 12 outputs,
+    /// a layout of another width, bad statistics).
+    pub const IMPORTED_UNUSABLE: u8 = 5;
+}
+
+/// Which policy a loaded image holds, by its header's format version: 2 an imported
+/// policy's shaped image ([`crate::shaped_image`]), anything else the fixed victim's (whose
+/// parser then names what is wrong).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PolicyFormat {
+    /// The shipped victims' fixed 34 -> 128 -> 128 -> 12 network (format 1).
+    Fixed,
+    /// An imported policy of run-time shape (format 2).
+    Imported,
+}
+
+impl PolicyFormat {
+    /// The format of `image` (from its header's version field).
+    pub fn of(image: &[u8]) -> Self {
+        if image::u16_at(image, 8) == SHAPED_VERSION {
+            Self::Imported
+        } else {
+            Self::Fixed
+        }
+    }
+
+    /// The image format version it is sent as in `Commit`'s `Ack` (1 fixed, 2 imported).
+    pub const fn version(self) -> u16 {
+        match self {
+            Self::Fixed => image::FORMAT_VERSION,
+            Self::Imported => SHAPED_VERSION,
+        }
+    }
+}
+
+/// A policy image that parsed, and its policy checked for the controller.
+#[derive(Clone, Debug)]
+pub enum LoadedPolicy<'w> {
+    /// The fixed victim.
+    Fixed(Policy<'w>),
+    /// An imported policy.
+    Imported(ImportedControl<'w>),
+}
+
+/// Why a policy image cannot drive the controller.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PolicyError {
+    /// The image failed its format's parser.
+    Image(ImageError),
+    /// The fixed victim's network failed `Policy::new`.
+    Victim(BodyError),
+    /// The imported policy failed `ImportedPolicy::new`.
+    Imported(ImportError),
+}
+
+impl<'w> LoadedPolicy<'w> {
+    /// Parses `image` by its format ([`PolicyFormat::of`]) and checks its policy.
+    pub fn parse(image: &'w [u8]) -> Result<Self, PolicyError> {
+        match PolicyFormat::of(image) {
+            PolicyFormat::Fixed => {
+                let img = image::parse::<VictimBody>(image).map_err(PolicyError::Image)?;
+                Policy::new(img.body).map(Self::Fixed).map_err(PolicyError::Victim)
+            }
+            PolicyFormat::Imported => {
+                let img = shaped_image::parse(image).map_err(PolicyError::Image)?;
+                let policy = ImportedPolicy::new(&img.parts).map_err(PolicyError::Imported)?;
+                Ok(Self::Imported(ImportedControl::new(policy)))
+            }
+        }
+    }
 }
 
 /// `Begin` NAK details (reason `BadContent`; a payload of the wrong length is `BadLength`).
@@ -86,31 +161,36 @@ pub mod sensor_error {
     pub const TICK_OUT_OF_RANGE: u8 = 1;
 }
 
-fn hello_ack() -> AckMsg {
+/// `Hello`'s answer: the protocol version, the largest payload, the policy buffer's
+/// capacity (the largest policy image, of either format, the firmware can hold) and the
+/// mask image's length.
+fn hello_ack(capacity: usize) -> AckMsg {
     AckMsg {
         acked: MsgType::Hello as u8,
         version: u32::from(VERSION),
         max_payload: MAX_PAYLOAD as u32,
-        victim_len: VictimBody::IMAGE_LEN as u32,
+        policy_len: u32::try_from(capacity).unwrap_or(u32::MAX),
         mask_len: MaskBody::IMAGE_LEN as u32,
     }
 }
 
-/// Receives the victim image (and optionally the mask image) in order, chunk by chunk.
+/// Receives the policy image (and optionally the mask image) in order, chunk by chunk.
 #[derive(Debug)]
 pub struct Loader<'b> {
-    victim: &'b mut [u8],
+    policy: &'b mut [u8],
     mask: &'b mut [u8],
-    victim_filled: usize,
+    policy_filled: usize,
     mask_filled: usize,
     committed: bool,
 }
 
 impl<'b> Loader<'b> {
-    /// A loader into two buffers of `VictimBody::IMAGE_LEN` and `MaskBody::IMAGE_LEN`
-    /// bytes, 4-byte aligned (`image::parse` views the weights in place).
-    pub fn new(victim: &'b mut [u8], mask: &'b mut [u8]) -> Self {
-        Self { victim, mask, victim_filled: 0, mask_filled: 0, committed: false }
+    /// A loader into a policy buffer of any capacity (what `Hello` reports: a victim image
+    /// needs `VictimBody::IMAGE_LEN` bytes, an imported policy its image's length) and a
+    /// mask buffer of `MaskBody::IMAGE_LEN` bytes, both 4-byte aligned (the parsers view
+    /// the weights in place).
+    pub fn new(policy: &'b mut [u8], mask: &'b mut [u8]) -> Self {
+        Self { policy, mask, policy_filled: 0, mask_filled: 0, committed: false }
     }
 
     /// Whether a `Commit` succeeded.
@@ -118,15 +198,21 @@ impl<'b> Loader<'b> {
         self.committed
     }
 
-    /// The loaded images (the mask only if one was loaded).
+    /// The policy buffer's capacity (bytes).
+    pub fn capacity(&self) -> usize {
+        self.policy.len()
+    }
+
+    /// The loaded images: the policy's bytes, and the mask only if one was loaded.
     pub fn into_images(self) -> (&'b [u8], Option<&'b [u8]>) {
-        let mask: &'b [u8] = self.mask;
-        (self.victim, (self.mask_filled > 0).then_some(mask))
+        let (mask, filled): (&'b [u8], usize) = (self.mask, self.mask_filled);
+        let policy: &'b [u8] = self.policy;
+        (policy.get(..self.policy_filled).unwrap_or(&[]), (filled > 0).then_some(mask))
     }
 
     fn load(&mut self, m: &LoadMsg<'_>) -> Reply {
         let (buf, filled) = match m.slot {
-            ImageSlot::Victim => (&mut *self.victim, &mut self.victim_filled),
+            ImageSlot::Policy => (&mut *self.policy, &mut self.policy_filled),
             ImageSlot::Mask => (&mut *self.mask, &mut self.mask_filled),
         };
         let refused = Reply::Nak(NakReason::BadContent, m.slot as u8);
@@ -147,21 +233,30 @@ impl<'b> Loader<'b> {
 
     fn commit(&mut self) -> Reply {
         use commit_error::*;
-        if self.victim_filled != self.victim.len() {
-            return Reply::Nak(NakReason::BadContent, VICTIM_INCOMPLETE);
-        }
+        let policy = self.policy.get(..self.policy_filled).unwrap_or(&[]);
         if self.mask_filled != 0 && self.mask_filled != self.mask.len() {
             return Reply::Nak(NakReason::BadContent, MASK_INCOMPLETE);
         }
-        if image::parse::<VictimBody>(self.victim).is_err() {
-            return Reply::Nak(NakReason::BadContent, VICTIM_REJECTED);
+        let format = PolicyFormat::of(policy);
+        match LoadedPolicy::parse(policy) {
+            Ok(_) => {}
+            Err(PolicyError::Image(ImageError::Truncated { .. })) => {
+                return Reply::Nak(NakReason::BadContent, POLICY_INCOMPLETE)
+            }
+            // The victim's `Policy::new` checks what `image::parse` did (finite values,
+            // variances): not reached for an image that parsed.
+            Err(PolicyError::Image(_) | PolicyError::Victim(_)) => {
+                return Reply::Nak(NakReason::BadContent, POLICY_REJECTED)
+            }
+            Err(PolicyError::Imported(_)) => return Reply::Nak(NakReason::BadContent, IMPORTED_UNUSABLE),
         }
         if self.mask_filled > 0 && image::parse::<MaskBody>(self.mask).is_err() {
             return Reply::Nak(NakReason::BadContent, MASK_REJECTED);
         }
         self.committed = true;
         let mut ack = AckMsg::of(MsgType::Commit);
-        ack.victim_len = u32::try_from(self.victim_filled).unwrap_or(u32::MAX);
+        ack.version = u32::from(format.version());
+        ack.policy_len = u32::try_from(self.policy_filled).unwrap_or(u32::MAX);
         ack.mask_len = u32::from(self.mask_filled > 0);
         Reply::Ack(ack)
     }
@@ -170,7 +265,7 @@ impl<'b> Loader<'b> {
 impl Handler for Loader<'_> {
     fn handle(&mut self, kind: MsgType, payload: &[u8], _: &mut LinkStats) -> Reply {
         match kind {
-            MsgType::Hello => Reply::Ack(hello_ack()),
+            MsgType::Hello => Reply::Ack(hello_ack(self.policy.len())),
             _ if self.committed => Reply::Nak(NakReason::NotReady, kind as u8),
             MsgType::Load => match LoadMsg::decode(payload) {
                 Some(m) => self.load(&m),
@@ -187,9 +282,8 @@ impl Handler for Loader<'_> {
 }
 
 /// One episode's controller state.
-#[derive(Clone, Debug)]
-struct Session<'w, 'm> {
-    controller: Controller<'w>,
+struct Session<'w, 'm, P: ControlPolicy> {
+    controller: Controller<'w, P>,
     attack: AnyAttack<'m>,
     budget: Budget,
     rng: FirmwareRng,
@@ -198,24 +292,55 @@ struct Session<'w, 'm> {
     pending: Option<(u64, JointTargets)>,
 }
 
-/// The controller behind the link.
+impl<P: ControlPolicy> core::fmt::Debug for Session<'_, '_, P> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Session")
+            .field("status", &self.controller.status())
+            .field("budget", &self.budget)
+            .field("timing", &self.timing)
+            .field("pending", &self.pending)
+            .finish_non_exhaustive()
+    }
+}
+
+/// The controller behind the link, on the shipped victims' policy (the default) or any
+/// other [`ControlPolicy`] (an imported one, [`ImportedControl`]).
 #[derive(Debug)]
-pub struct Node<'w, 'm, T> {
-    policy: Policy<'w>,
+pub struct Node<'w, 'm, T, P: ControlPolicy = Policy<'w>> {
+    policy: P,
     mask: Option<&'m MaskBody>,
-    session: Option<Session<'w, 'm>>,
+    session: Option<Session<'w, 'm, P>>,
     timer: T,
     last_qd: [f32; NUM_JOINTS],
+    capacity: usize,
 }
 
 impl<'w, 'm, T: Timer> Node<'w, 'm, T> {
     /// A node running `victim` (and STAR's `mask`, if given), timing ticks with `timer`.
-    pub fn new(
-        victim: &'w VictimBody,
-        mask: Option<&'m MaskBody>,
-        timer: T,
-    ) -> Result<Self, crate::policy::BodyError> {
-        Ok(Self { policy: Policy::new(victim)?, mask, session: None, timer, last_qd: [0.0; NUM_JOINTS] })
+    pub fn new(victim: &'w VictimBody, mask: Option<&'m MaskBody>, timer: T) -> Result<Self, BodyError> {
+        Ok(Self::with_policy(Policy::new(victim)?, mask, timer))
+    }
+}
+
+impl<'w, 'm, T: Timer, P: ControlPolicy + Clone> Node<'w, 'm, T, P> {
+    /// A node running `policy` (and STAR's `mask`, if given), timing ticks with `timer`;
+    /// `Hello` reports a policy capacity of `VictimBody::IMAGE_LEN` until
+    /// [`Node::with_capacity`] says otherwise.
+    pub fn with_policy(policy: P, mask: Option<&'m MaskBody>, timer: T) -> Self {
+        Self {
+            policy,
+            mask,
+            session: None,
+            timer,
+            last_qd: [0.0; NUM_JOINTS],
+            capacity: VictimBody::IMAGE_LEN,
+        }
+    }
+
+    /// The policy buffer's capacity `Hello` reports (the loader's, [`Loader::capacity`]).
+    pub fn with_capacity(mut self, bytes: usize) -> Self {
+        self.capacity = bytes;
+        self
     }
 
     fn begin(&mut self, payload: &[u8]) -> Reply {
@@ -337,10 +462,10 @@ impl<'w, 'm, T: Timer> Node<'w, 'm, T> {
     }
 }
 
-impl<T: Timer> Handler for Node<'_, '_, T> {
+impl<T: Timer, P: ControlPolicy + Clone> Handler for Node<'_, '_, T, P> {
     fn handle(&mut self, kind: MsgType, payload: &[u8], stats: &mut LinkStats) -> Reply {
         match kind {
-            MsgType::Hello => Reply::Ack(hello_ack()),
+            MsgType::Hello => Reply::Ack(hello_ack(self.capacity)),
             MsgType::Begin => self.begin(payload),
             MsgType::Reset => match self.session.as_mut() {
                 Some(s) if payload.is_empty() => {
