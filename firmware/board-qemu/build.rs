@@ -24,9 +24,18 @@ fn main() {
     println!("cargo:rustc-link-search={}", out.display());
     // Under `-icount shift=0` an instruction takes 1 ns and SysTick (core clock source)
     // counts at the machine's system clock: 1000 / MHz instructions per count.
+    // The modelled part's SRAM (host-sim's cost model, `mcu::cost::model(..).sram_bytes`,
+    // which the host's board build passes): the `pil` program sizes its policy buffer from
+    // it (`firmware::link::session::policy_capacity`). Not given (a build by hand), 0: that
+    // program then holds no policy, and says so in its `Hello`.
+    println!("cargo:rerun-if-env-changed=STAR_BOARD_SRAM_BYTES");
+    let sram = env::var("STAR_BOARD_SRAM_BYTES").map_or(0, |v| {
+        v.parse::<u64>().unwrap_or_else(|e| panic!("STAR_BOARD_SRAM_BYTES={v}: {e}"))
+    });
     let consts = format!(
         "/// The emulated core and board.\npub const BOARD: &str = \"{core} {machine}\";\n\
-         /// SysTick counts per microsecond (the machine's system clock, MHz).\npub const SYSTICK_MHZ: u32 = {systick_mhz};\n"
+         /// SysTick counts per microsecond (the machine's system clock, MHz).\npub const SYSTICK_MHZ: u32 = {systick_mhz};\n\
+         /// The modelled part's SRAM (bytes; `STAR_BOARD_SRAM_BYTES`, 0 if not given).\npub const SRAM_BYTES: usize = {sram};\n"
     );
     fs::write(out.join("mcu.rs"), consts).expect("write mcu.rs");
     // no_panic.rs's `--cfg panic_probe` (a build that keeps the panic paths, to find them).

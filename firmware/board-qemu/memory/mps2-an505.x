@@ -7,3 +7,14 @@ MEMORY
   FLASH : ORIGIN = 0x10000000, LENGTH = 4M
   RAM   : ORIGIN = 0x38000000, LENGTH = 4M
 }
+
+/* The `pil` program's policy buffer (section .policy, sized from the modelled part's SRAM,
+   firmware::link::session::policy_capacity): in RAM after .bss, zeroed with it. */
+SECTIONS
+{
+  .policy (NOLOAD) : ALIGN(4)
+  {
+    *(.policy .policy.*);
+    . = ALIGN(4);
+  } > RAM
+} INSERT AFTER .bss;

@@ -9,14 +9,23 @@
 //! stdin and stdout. The board's CMSDK UART works too, but QEMU 7.2 moves its bytes one
 //! main-loop iteration at a time (~20-30 us per byte, measured), which would cap PIL at
 //! about 20 control ticks per second (2 kB per control step); a semihosting read moves a whole frame per trap.
-//! Nothing else is written to stdout. Exit codes: 0 the host closed the link, 3 the loaded
-//! images failed to parse, 4 the victim network was rejected.
+//! Nothing else is written to stdout; when the host closes the link, the program writes its
+//! stack's high-water mark to stderr (`pil: stack peak N of M bytes`). Exit codes: 0 the
+//! host closed the link, 3 the loaded images failed to parse, 4 the victim network was
+//! rejected, 5 the imported policy was.
+//!
+//! The policy buffer (section `.policy`, placed by the machine's memory map) holds a victim
+//! image or an imported policy's shaped image of up to `policy_capacity(SRAM_BYTES)` bytes:
+//! the modelled part's SRAM less STAR's mask buffer and the program's own RAM
+//! (`firmware::link::session::policy_capacity`; `Hello` reports it).
 #![no_std]
 #![no_main]
 
+use core::fmt::Write as _;
+use core::mem::MaybeUninit;
 use core::ptr::addr_of_mut;
 
-use board_qemu::{exit, instructions_between, start_systick};
+use board_qemu::{exit, instructions_between, stack_peak, start_systick, SRAM_BYTES};
 use cortex_m::peripheral::SYST;
 use cortex_m_rt::entry;
 use cortex_m_semihosting::syscall;
@@ -24,10 +33,14 @@ use firmware::attack::star::MaskBody;
 use firmware::image::{Aligned, ImageBody};
 use firmware::link::node::Timer;
 use firmware::link::server::{Server, Transport};
-use firmware::link::session::{run_session, SessionEnd};
-use firmware::policy::VictimBody;
+use firmware::link::session::{policy_capacity, run_session, SessionEnd};
 
-static mut VICTIM: Aligned<[u8; VictimBody::IMAGE_LEN]> = Aligned([0; VictimBody::IMAGE_LEN]);
+/// The policy buffer's bytes: the part's SRAM less the mask buffer and the program's RAM.
+const POLICY_CAPACITY: usize = policy_capacity(SRAM_BYTES);
+
+/// The policy buffer, where the memory map puts `.policy` (cleared in `main`).
+#[link_section = ".policy"]
+static mut POLICY: MaybeUninit<Aligned<[u8; POLICY_CAPACITY]>> = MaybeUninit::uninit();
 static mut MASK: Aligned<[u8; MaskBody::IMAGE_LEN]> = Aligned([0; MaskBody::IMAGE_LEN]);
 static mut SERVER: Server = Server::new();
 
@@ -92,14 +105,30 @@ fn main() -> ! {
     let Some(mut cp) = cortex_m::Peripherals::take() else { exit(2) };
     start_systick(&mut cp.SYST);
 
-    // SAFETY: main runs once; these are its only references to the statics.
-    let (victim_buf, mask_buf, server) =
-        unsafe { (&mut (*addr_of_mut!(VICTIM)).0, &mut (*addr_of_mut!(MASK)).0, &mut *addr_of_mut!(SERVER)) };
+    // SAFETY: main runs once; these are its only references to the statics. The policy
+    // buffer is not zeroed by the runtime on every map (NOLOAD, outside .bss): it is
+    // cleared here, before the slice over it is made.
+    let (policy_buf, mask_buf, server) = unsafe {
+        let policy = addr_of_mut!(POLICY).cast::<u8>();
+        policy.write_bytes(0, POLICY_CAPACITY);
+        (
+            core::slice::from_raw_parts_mut(policy, POLICY_CAPACITY),
+            &mut (*addr_of_mut!(MASK)).0,
+            &mut *addr_of_mut!(SERVER),
+        )
+    };
     let mut console = Console::open();
 
-    match run_session(server, &mut console, victim_buf, mask_buf, SysTickTimer) {
+    let end = run_session(server, &mut console, policy_buf, mask_buf, SysTickTimer);
+    let (peak, size) = stack_peak();
+    let mut stderr = cortex_m_semihosting::hio::hstderr();
+    if let Ok(err) = stderr.as_mut() {
+        let _ = writeln!(err, "pil: stack peak {peak} of {size} bytes");
+    }
+    match end {
         SessionEnd::Closed => exit(0),
         SessionEnd::ImageRejected(_) => exit(3),
         SessionEnd::VictimRejected(_) => exit(4),
+        SessionEnd::ImportedRejected(_) => exit(5),
     }
 }

@@ -115,6 +115,11 @@ pub fn elf(bin: &str) -> PathBuf {
     elf_for(Mcu::M4f, "release", bin)
 }
 
+/// The ELF of the board's program `bin` built for `mcu` (release profile).
+pub fn elf_of(mcu: Mcu, bin: &str) -> PathBuf {
+    elf_for(mcu, "release", bin)
+}
+
 fn elf_for(mcu: Mcu, profile: &str, bin: &str) -> PathBuf {
     target_dir_for(mcu).join(mcu.target()).join(profile).join(bin)
 }
@@ -125,6 +130,18 @@ pub fn build_board(images: &Path, mcu: Mcu) -> Result<PathBuf> {
     let only = if mcu == Mcu::M4f { &[][..] } else { &["--bin", "board-qemu"][..] };
     cargo_board(images, mcu, &[&["--release"][..], only].concat(), "the board program")?;
     Ok(elf_for(mcu, "release", "board-qemu"))
+}
+
+/// Builds the board's `pil` program for `mcu` (its policy buffer sized from the class's
+/// part, `firmware::link::session::policy_capacity`); returns its ELF. For the Cortex-M4F,
+/// [`build_board`] builds it with the other programs.
+pub fn build_pil(images: &Path, mcu: Mcu) -> Result<PathBuf> {
+    if mcu == Mcu::M4f {
+        build_board(images, mcu)?;
+    } else {
+        cargo_board(images, mcu, &["--release", "--bin", "pil"], "the PIL program")?;
+    }
+    Ok(elf_for(mcu, "release", "pil"))
 }
 
 /// Builds the deployable image for `mcu` (`--features deploy --bin deploy`, profile
@@ -169,6 +186,7 @@ fn cargo_board(images: &Path, mcu: Mcu, args: &[&str], what: &str) -> Result<()>
     cmd.env("RUSTC_BOOTSTRAP", "1")
         .env("STAR_BOARD_IMAGES", images)
         .env("STAR_BOARD_MCU", mcu.name())
+        .env("STAR_BOARD_SRAM_BYTES", mcu.cost().sram_bytes.to_string())
         .env("CARGO_TARGET_DIR", target_dir_for(mcu));
     let status = cmd.status().with_context(|| format!("running /usr/bin/cargo for {what}"))?;
     if !status.success() {

@@ -154,6 +154,8 @@ pub struct HostLinkStats {
 pub struct QemuConfig {
     /// The QEMU binary (`qemu-system-arm`, looked up on PATH).
     pub qemu: PathBuf,
+    /// The MCU class whose machine and core QEMU emulates (the ELF's build must be its).
+    pub mcu: crate::mcu::Mcu,
     /// The board's `pil` ELF.
     pub elf: PathBuf,
     /// Longest wait for any one reply.
@@ -163,10 +165,11 @@ pub struct QemuConfig {
 }
 
 impl QemuConfig {
-    /// `elf` with a 5 s reply timeout and 20 s for the start.
+    /// `elf` on the M4F with a 5 s reply timeout and 20 s for the start.
     pub fn new(elf: &Path) -> Self {
         Self {
             qemu: "qemu-system-arm".into(),
+            mcu: crate::mcu::Mcu::M4f,
             elf: elf.to_path_buf(),
             timeout: Duration::from_secs(5),
             startup_timeout: Duration::from_secs(20),
@@ -186,20 +189,22 @@ pub struct FirmwareLink {
     seq: u32,
     timeout: Duration,
     buf: Vec<u8>,
+    policy_capacity: usize,
     /// Host-side counters.
     pub stats: HostLinkStats,
 }
 
 impl FirmwareLink {
-    /// Starts QEMU (`mps2-an386`, `-icount shift=0`, semihosting console on stdin/stdout)
-    /// and says `Hello`.
+    /// Starts QEMU (the class's machine, `mps2-an386` for the M4F; `-icount shift=0`,
+    /// semihosting console on stdin/stdout) and says `Hello`.
     pub fn qemu(config: &QemuConfig) -> Result<Self, PilError> {
         if !config.elf.is_file() {
             return Err(PilError::ImageMissing(config.elf.clone()));
         }
+        let (machine, cpu) = config.mcu.qemu();
         let mut command = Command::new(&config.qemu);
         command
-            .args(["-cpu", "cortex-m4", "-machine", "mps2-an386", "-display", "none", "-serial", "none"])
+            .args(["-cpu", cpu, "-machine", machine, "-display", "none", "-serial", "none"])
             .args([
                 "-monitor",
                 "none",
@@ -253,6 +258,7 @@ impl FirmwareLink {
             seq: 0,
             timeout: startup_timeout,
             buf: vec![0; MAX_FRAME],
+            policy_capacity: 0,
             stats: HostLinkStats::default(),
         };
         if let Some(out) = stdout {
@@ -287,7 +293,30 @@ impl FirmwareLink {
             });
         }
         link.timeout = timeout;
+        link.policy_capacity = ack.policy_len as usize;
         Ok(link)
+    }
+
+    /// The largest policy image the firmware holds (bytes; its `Hello`'s answer).
+    pub fn policy_capacity(&self) -> usize {
+        self.policy_capacity
+    }
+
+    /// Closes the link and waits (at most `wait`) for the firmware's process to end on its
+    /// own; returns what it wrote to stderr (the board's `pil` program: its stack peak).
+    pub fn close(mut self, wait: Duration) -> String {
+        drop(self.stdin.take());
+        let deadline = Instant::now() + wait;
+        while Instant::now() < deadline {
+            if let Ok(Some(_)) = self.child.try_wait() {
+                if let Some(t) = self.stderr_thread.take() {
+                    let _ = t.join();
+                }
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        self.stderr.lock().map(|s| String::from_utf8_lossy(&s).into_owned()).unwrap_or_default()
     }
 
     /// The firmware process's id.
@@ -305,9 +334,10 @@ impl FirmwareLink {
         self.timeout = timeout;
     }
 
-    /// Uploads the victim image (and the mask image) and commits them.
-    pub fn load_images(&mut self, victim: &[u8], mask: Option<&[u8]>) -> Result<(), PilError> {
-        let images = [(ImageSlot::Victim, Some(victim)), (ImageSlot::Mask, mask)];
+    /// Uploads the policy image (a victim image or an imported policy's shaped image) and
+    /// the mask image, and commits them.
+    pub fn load_images(&mut self, policy: &[u8], mask: Option<&[u8]>) -> Result<(), PilError> {
+        let images = [(ImageSlot::Policy, Some(policy)), (ImageSlot::Mask, mask)];
         let mut payload = vec![0u8; LOAD_CHUNK + 8];
         for (slot, bytes) in images {
             for (k, chunk) in bytes.unwrap_or(&[]).chunks(LOAD_CHUNK).enumerate() {

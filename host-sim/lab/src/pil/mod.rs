@@ -1,12 +1,20 @@
 //! `host-sim pil`: processor-in-the-loop. The physics runs here; the firmware's control and
 //! servo ticks run in the cross-compiled board image (`firmware/board-qemu`, bin `pil`) on
-//! an emulated Cortex-M4F under QEMU, over the framed link of `firmware::link`
-//! (`firmware/LINK.md`).
+//! an emulated Cortex-M (the M4F by default, `--mcu` another class) under QEMU, over the
+//! framed link of `firmware::link` (`firmware/LINK.md`).
+//!
+//! **Policies**: the shipped victims' fixed network or an imported policy (a shaped image
+//! from `host-sim import`), uploaded in 1 KiB chunks into the board's policy buffer. The
+//! buffer is sized from the class's part: its SRAM less STAR's mask buffer and the
+//! program's own RAM (`firmware::link::session::policy_capacity`, from the same SRAM
+//! figure as the cost model's). A policy that does not fit is refused before anything
+//! starts, in words: the part, its SRAM, the policy's bytes and the classes that hold it.
 //!
 //! ```sh
 //! cargo run -p host-sim -- pil --robot anymal                     # shipped victim, no attack
 //! cargo run -p host-sim -- pil --robot anymal --attack star --episodes 2
 //! cargo run -p host-sim -- pil --robot anymal --attack table --timing --control-steps 100
+//! cargo run -p host-sim -- pil --robot anymal --policy legged_gym.img --mcu m55
 //! ```
 //!
 //! The episodes are those of `host-sim run` (same starts, seeds, RNG streams, reward,
@@ -39,22 +47,23 @@ use anyhow::{bail, Context, Result};
 use firmware::attack::star::{MaskBody, MaskNet};
 use firmware::attack::{AttackSpec, Budget};
 use firmware::controller::{ControlOutput, StepOutput, Tick};
-use firmware::image::RobotId;
+use firmware::image::{ImageBody, RobotId};
 use firmware::link::msg::{BeginMsg, LinkStats, TimingModel, FLAG_CONTROL, FLAG_DEADLINE_MISS, FLAG_SAFE};
+use firmware::link::session::{policy_capacity, PROGRAM_RAM};
 use firmware::obs::Observation;
-use firmware::policy::{VictimBody, VictimNet};
+use firmware::policy::VictimNet;
 
 pub use self::link::{FirmwareLink, PilError, QemuConfig};
 use crate::batch::episode_rng_seed;
 use crate::env::{episode_start, pd_gains, ControllerBackend, RobotEnv};
 use crate::episode::{run_episode_with, EpisodeConfig, EpisodeError, EpisodeResult};
 use crate::image_io::encode;
-use crate::mcu::{board, cost};
+use crate::mcu::{board, cost, Mcu};
 use crate::options::{check_in, BudgetOptions, CONTROL_STEPS, EPISODES};
 use crate::params::Params;
 use crate::robot_config::RobotConfig;
 use crate::run_cmd::{parse_attack, RunOptions, RunReport, DEFAULT_ATTACK_STEPS};
-use crate::victim::{load_mask_for, load_victim_for, nominal_victim};
+use crate::victim::{load_mask_for, nominal_victim, PolicyImage};
 
 /// Physics step (us): 400 Hz.
 pub const PHYSICS_STEP_US: f64 = 2500.0;
@@ -64,9 +73,12 @@ pub const PHYSICS_STEP_US: f64 = 2500.0;
 pub struct PilOptions {
     /// Robot: a directory under robots/ (anymal, aliengo).
     pub robot: String,
-    /// Victim: a weights image, `nominal`, or (default) the robot's shipped
-    /// robots/<robot>/victim.img.
+    /// Policy: a victim weights image, an imported policy's shaped image (`host-sim
+    /// import`), `nominal`, or (default) the robot's shipped robots/<robot>/victim.img.
     pub policy: Option<String>,
+    /// The MCU class whose board runs the controller (default the M4F); its part's SRAM
+    /// sizes the policy buffer (another class refused with --native).
+    pub mcu: Mcu,
     /// Attack name (as `run`), `name-N` for N steps (pgd-20, N in 1..=100), a comma
     /// separated list of those, or `table` for the 18 rows of the attack tables, one after
     /// another.
@@ -109,6 +121,7 @@ impl PilOptions {
         Self {
             robot: robot.into(),
             policy: None,
+            mcu: Mcu::M4f,
             attack: "none".into(),
             budget: crate::options::BudgetOptions::default(),
             steps: None,
@@ -175,6 +188,8 @@ pub struct PilReport {
     pub program: PathBuf,
     /// Whether the controller ran natively (`--native`): no instruction counts.
     pub native: bool,
+    /// The MCU class whose board ran it (the M4F when native: unused).
+    pub mcu: Mcu,
     /// One row per attack.
     pub rows: Vec<PilRow>,
     /// Host-side link counters.
@@ -185,14 +200,21 @@ pub struct PilReport {
 pub struct PilBackend<'l> {
     link: &'l mut FirmwareLink,
     timing: Option<TimingModel>,
+    clock_mhz: f64,
     figures: McuFigures,
     control_instructions: Vec<u32>,
 }
 
 impl<'l> PilBackend<'l> {
-    /// A backend on an open link (images loaded, `Begin` sent).
+    /// A backend on an open link (images loaded, `Begin` sent); latencies in us at the
+    /// M4F part's clock.
     pub fn new(link: &'l mut FirmwareLink, timing: Option<TimingModel>) -> Self {
-        Self { link, timing, figures: McuFigures::default(), control_instructions: Vec::new() }
+        Self::at_clock(link, timing, cost::CLOCK_MHZ)
+    }
+
+    /// A backend whose latencies are in us at `clock_mhz` (the class's part).
+    pub fn at_clock(link: &'l mut FirmwareLink, timing: Option<TimingModel>, clock_mhz: f64) -> Self {
+        Self { link, timing, clock_mhz, figures: McuFigures::default(), control_instructions: Vec::new() }
     }
 
     /// The figures so far.
@@ -230,7 +252,7 @@ impl ControllerBackend for PilBackend<'_> {
             f.worst_control_instructions = f.worst_control_instructions.max(c.control_instructions);
             self.control_instructions.push(c.control_instructions);
             if let Some(t) = &self.timing {
-                let us = t.cycles(c.control_instructions) as f64 / cost::CLOCK_MHZ;
+                let us = t.cycles(c.control_instructions) as f64 / self.clock_mhz;
                 f.worst_latency_us = f.worst_latency_us.max(us);
             }
         }
@@ -238,10 +260,16 @@ impl ControllerBackend for PilBackend<'_> {
     }
 }
 
-/// Multiply-accumulates (weight reads) of one control tick under `spec`: clean forward,
-/// each evaluation's forward and backward pass, the policy's forward pass, STAR's mask.
+/// Multiply-accumulates (weight reads) of one control tick of the shipped victim under
+/// `spec`: clean forward, each evaluation's forward and backward pass, the policy's forward
+/// pass, STAR's mask.
 pub fn control_macs(spec: AttackSpec) -> u64 {
-    let f = VictimNet::MACS as u64;
+    control_macs_of(spec, VictimNet::MACS as u64)
+}
+
+/// [`control_macs`] for a policy of `forward` MACs per forward pass (an imported one's).
+pub fn control_macs_of(spec: AttackSpec, forward: u64) -> u64 {
+    let f = forward;
     match spec {
         AttackSpec::None | AttackSpec::Random => f,
         s => {
@@ -251,27 +279,41 @@ pub fn control_macs(spec: AttackSpec) -> u64 {
     }
 }
 
-/// `host-sim wcet`'s cost model for `spec`'s control tick, in physics steps.
+/// `host-sim wcet`'s cost model for `spec`'s control tick of the shipped victim on the
+/// M4F's part, in physics steps.
 pub fn timing_model(spec: AttackSpec) -> TimingModel {
+    timing_model_for(spec, VictimNet::MACS as u64, Mcu::M4f)
+}
+
+/// `host-sim wcet`'s cost model of `mcu`'s part for `spec`'s control tick of a policy of
+/// `forward` MACs per forward pass.
+pub fn timing_model_for(spec: AttackSpec, forward: u64, mcu: Mcu) -> TimingModel {
+    let c = mcu.cost();
     TimingModel {
-        cpi_milli: (cost::CPI * 1000.0).round() as u32,
-        extra_cycles: (control_macs(spec) as f64 * cost::FLASH_PENALTY_PER_WEIGHT).round() as u32,
-        cycles_per_step: (cost::CLOCK_MHZ * PHYSICS_STEP_US).round() as u32,
+        cpi_milli: (c.cpi * 1000.0).round() as u32,
+        extra_cycles: (control_macs_of(spec, forward) as f64 * c.flash_penalty_per_weight).round() as u32,
+        cycles_per_step: (c.clock_mhz * PHYSICS_STEP_US).round() as u32,
     }
 }
 
-/// The default location of the board's `pil` ELF.
+/// The default location of the board's `pil` ELF (the M4F's).
 pub fn default_elf() -> PathBuf {
     board::elf("pil")
 }
 
-/// The ELF to run: `--elf`, else a fresh build when the cross toolchain is there (the
-/// build `host-sim wcet` makes; cargo rebuilds only what changed), else the last build.
+/// The ELF to run on the M4F: [`board_elf_for`] of [`Mcu::M4f`].
 pub fn board_elf(explicit: Option<&Path>) -> Result<PathBuf, PilError> {
+    board_elf_for(explicit, Mcu::M4f)
+}
+
+/// The ELF to run on `mcu`: `--elf`, else a fresh build when the cross toolchain is there
+/// (for the M4F the build `host-sim wcet` makes; cargo rebuilds only what changed), else
+/// the last build.
+pub fn board_elf_for(explicit: Option<&Path>, mcu: Mcu) -> Result<PathBuf, PilError> {
     if let Some(p) = explicit {
         return if p.is_file() { Ok(p.to_path_buf()) } else { Err(PilError::ImageMissing(p.to_path_buf())) };
     }
-    let elf = default_elf();
+    let elf = board::elf_of(mcu, "pil");
     let missing = board::missing_tools();
     if missing.contains(&"qemu-system-arm") {
         return Err(PilError::QemuMissing);
@@ -280,7 +322,7 @@ pub fn board_elf(explicit: Option<&Path>) -> Result<PathBuf, PilError> {
         let root = crate::workspace::root();
         let images = board::write_board_images(&root.join("target/board-qemu-images"))
             .map_err(|e| PilError::Build(format!("{e:#}")))?;
-        board::build_board(&images, crate::mcu::Mcu::M4f).map_err(|e| PilError::Build(format!("{e:#}")))?;
+        board::build_pil(&images, mcu).map_err(|e| PilError::Build(format!("{e:#}")))?;
     } else if elf.is_file() {
         log::warn!(
             "cross toolchain incomplete (missing {}): running the last build {}",
@@ -353,6 +395,12 @@ impl PilOptions {
         if self.native && self.elf.is_some() {
             bail!("--elf with --native: the native controller runs no board image");
         }
+        if self.native && self.mcu != Mcu::M4f {
+            bail!(
+                "--mcu {} with --native: the native controller runs on this machine, not on an MCU's board",
+                self.mcu
+            );
+        }
         Ok(())
     }
 }
@@ -384,21 +432,57 @@ pub fn attack_label(spec: AttackSpec) -> String {
     }
 }
 
-/// The link carries the fixed victim's image only: an imported policy (a shaped image) is
-/// refused in words, with its size, before QEMU starts.
-fn refuse_imported(path: &Path) -> Result<()> {
-    if let Ok((crate::victim::PolicyImage::Imported(bytes), _)) = crate::victim::PolicyImage::read(path) {
-        bail!(
-            "{}: an imported policy (a shaped image of {} bytes): PIL and `serve` upload the fixed \
-             34 -> 128 -> 128 -> 12 victim image only ({} bytes), so they cannot run it yet; run it \
-             natively with `host-sim run --policy {}`",
-            path.display(),
-            bytes.bytes().len(),
-            <VictimBody as firmware::image::ImageBody>::IMAGE_LEN,
-            path.display()
-        );
+/// The policy buffer of `mcu`'s board program (bytes): [`policy_capacity`] of the part's
+/// SRAM (the cost model's figure, which the board build gets too).
+pub fn board_capacity(mcu: Mcu) -> usize {
+    policy_capacity(usize::try_from(mcu.cost().sram_bytes).unwrap_or(usize::MAX))
+}
+
+/// Refuses, in words, a policy image of `bytes` that `mcu`'s board cannot hold: the part,
+/// its SRAM, what the program keeps of it, the policy's size, and what would run it.
+pub fn check_fits(what: &str, bytes: usize, mcu: Mcu) -> Result<()> {
+    let capacity = board_capacity(mcu);
+    if bytes <= capacity {
+        return Ok(());
     }
-    Ok(())
+    let cost = mcu.cost();
+    let holders: Vec<String> = Mcu::ALL
+        .iter()
+        .filter(|m| board_capacity(**m) >= bytes)
+        .map(|m| format!("--mcu {m} ({}, {} bytes of SRAM)", m.cost().part, m.cost().sram_bytes))
+        .collect();
+    let elsewhere = if holders.is_empty() {
+        "no MCU class modelled here holds it".to_string()
+    } else {
+        format!("run it on a class whose part holds it: {}", holders.join(" or "))
+    };
+    bail!(
+        "{what}: the policy image is {bytes} bytes, and the {} board cannot hold it: its part, the {}, has \
+         {} bytes ({} KiB) of SRAM, of which the PIL program keeps {} for STAR's mask buffer and {} for \
+         itself, leaving {capacity} bytes for the policy; {elsewhere}, or natively with `host-sim pil \
+         --native` or `host-sim run --policy {what}`",
+        mcu.core(),
+        cost.part,
+        cost.sram_bytes,
+        cost.sram_bytes / 1024,
+        MaskBody::IMAGE_LEN,
+        PROGRAM_RAM,
+    );
+}
+
+/// The policy image as the link uploads it: a victim image (encoded) or an imported
+/// policy's shaped image (its bytes as read), with its forward MACs.
+fn policy_upload(victim: &PolicyImage) -> (Vec<u8>, u64) {
+    match victim {
+        PolicyImage::Fixed(p) => (encode(RobotId::Unspecified, p.get()), VictimNet::MACS as u64),
+        PolicyImage::Imported(bytes) => {
+            let macs = match victim.as_ref() {
+                crate::victim::PolicyRef::Imported(parts) => parts.shape.macs() as u64,
+                crate::victim::PolicyRef::Fixed(_) => VictimNet::MACS as u64,
+            };
+            (bytes.bytes().to_vec(), macs)
+        }
+    }
 }
 
 /// Runs `pil`.
@@ -407,15 +491,18 @@ pub fn run(opts: &PilOptions) -> Result<PilReport> {
     check_in("--episodes", opts.episodes, &EPISODES).map_err(anyhow::Error::msg)?;
     check_in("--control-steps", opts.control_steps, &CONTROL_STEPS).map_err(anyhow::Error::msg)?;
     let specs = attacks(&opts.attack, opts.steps.unwrap_or(DEFAULT_ATTACK_STEPS))?;
+    let mcu = opts.mcu;
     let victim_path =
         opts.policy.clone().unwrap_or_else(|| robot.robot_dir().join("victim.img").display().to_string());
-    let victim: Params<VictimBody> = match victim_path.as_str() {
-        "nominal" => nominal_victim(&robot),
-        path => {
-            refuse_imported(Path::new(path))?;
-            load_victim_for(Path::new(path), &robot)?
-        }
+    let victim: PolicyImage = match victim_path.as_str() {
+        "nominal" => PolicyImage::Fixed(nominal_victim(&robot)),
+        path => crate::victim::load_for::<PolicyImage>(Path::new(path), &robot)?,
     };
+    let (policy_img, forward_macs) = policy_upload(&victim);
+    if !opts.native && opts.elf.is_none() {
+        // Before any build or QEMU: the board built for `mcu` has this buffer.
+        check_fits(&victim_path, policy_img.len(), mcu)?;
+    }
     let mask_path =
         opts.mask.clone().or_else(|| Some(robot.robot_dir().join("mask.img")).filter(|p| p.is_file()));
     let mask: Option<Params<MaskBody>> = match &mask_path {
@@ -425,7 +512,7 @@ pub fn run(opts: &PilOptions) -> Result<PilReport> {
     if specs.contains(&AttackSpec::Star) && mask.is_none() {
         bail!("attack `star` needs its mask network: --mask PATH");
     }
-    let budget = opts.budget.spec(&robot).map_err(anyhow::Error::msg)?.resolve_for(victim.get());
+    let budget = opts.budget.spec(&robot).map_err(anyhow::Error::msg)?.resolve_with_std(&victim.as_ref().obs_std());
     let timeout = Duration::from_millis(opts.timeout_ms.max(1));
     let (mut link, program) = if opts.native {
         let program = match &opts.server {
@@ -434,14 +521,23 @@ pub fn run(opts: &PilOptions) -> Result<PilReport> {
         };
         (FirmwareLink::native(&program, timeout)?, program)
     } else {
-        let elf = board_elf(opts.elf.as_deref())?;
+        let elf = board_elf_for(opts.elf.as_deref(), mcu)?;
         let mut config = QemuConfig::new(&elf);
+        config.mcu = mcu;
         config.timeout = timeout;
         (FirmwareLink::qemu(&config)?, elf)
     };
-    let victim_img = encode(RobotId::Unspecified, victim.get());
+    // The firmware's own word on its buffer (an --elf of another build, say).
+    if policy_img.len() > link.policy_capacity() {
+        bail!(
+            "{victim_path}: the policy image is {} bytes; the controller ({}) holds at most {} (its Hello)",
+            policy_img.len(),
+            program.display(),
+            link.policy_capacity()
+        );
+    }
     let mask_img = mask.as_ref().map(|m| encode(RobotId::Unspecified, m.get()));
-    link.load_images(&victim_img, mask_img.as_deref()).context("loading the weights images into the MCU")?;
+    link.load_images(&policy_img, mask_img.as_deref()).context("loading the weights images into the MCU")?;
     let mut rows = Vec::new();
     for spec in specs {
         let setup = Setup {
@@ -449,19 +545,26 @@ pub fn run(opts: &PilOptions) -> Result<PilReport> {
             spec,
             budget,
             seed: opts.seed,
-            timing: opts.timing,
+            timing: opts.timing.then(|| timing_model_for(spec, forward_macs, mcu)),
+            clock_mhz: mcu.cost().clock_mhz,
             control_steps: opts.control_steps,
         };
-        let (results, mcu, wall_s) = run_attack(&mut link, &setup, opts.episodes)?;
+        let (results, mcu_figures, wall_s) = run_attack(&mut link, &setup, opts.episodes)?;
         let mut run_opts = RunOptions::new(&opts.robot);
         run_opts.policy = victim_path.clone();
         run_opts.seed = opts.seed;
         run_opts.control_steps = opts.control_steps;
         let run = crate::run_cmd::summarise(&run_opts, &robot, spec, budget, &results, wall_s, 1);
-        rows.push(PilRow { run, timing: opts.timing, mcu });
+        rows.push(PilRow { run, timing: opts.timing, mcu: mcu_figures });
     }
-    let report =
-        PilReport { robot: robot.name.clone(), program, native: opts.native, rows, host_link: link.stats };
+    let report = PilReport {
+        robot: robot.name.clone(),
+        program,
+        native: opts.native,
+        mcu,
+        rows,
+        host_link: link.stats,
+    };
     if let Some(path) = &opts.json {
         let text = serde_json::to_string_pretty(&report.to_json())?;
         crate::image_io::write_atomic(path, text.as_bytes())
@@ -480,8 +583,10 @@ pub struct Setup<'a> {
     pub budget: Budget,
     /// Run seed.
     pub seed: u64,
-    /// Timing-aware mode.
-    pub timing: bool,
+    /// Timing-aware mode's model (`None`: targets latch at once).
+    pub timing: Option<TimingModel>,
+    /// The part's clock (MHz), for the latencies reported.
+    pub clock_mhz: f64,
     /// Control steps per episode.
     pub control_steps: u32,
 }
@@ -493,8 +598,8 @@ pub fn run_attack(
     setup: &Setup<'_>,
     episodes: u32,
 ) -> Result<(Vec<EpisodeResult>, McuFigures, f64), PilError> {
-    let timing = setup.timing.then(|| timing_model(setup.spec));
-    let mut backend = PilBackend::new(link, timing);
+    let timing = setup.timing;
+    let mut backend = PilBackend::at_clock(link, timing, setup.clock_mhz);
     let mut results = Vec::new();
     let config = EpisodeConfig { control_steps: setup.control_steps, end_on_fall: false, record: false };
     let t0 = Instant::now();
@@ -572,16 +677,21 @@ impl PilReport {
                 "none: the host's build of the controller (host-sim serve), no instruction counts",
             )
         } else {
-            ("qemu", "elf", "Cortex-M4F (QEMU mps2-an386, -icount shift=0)")
+            ("qemu", "elf", "")
         };
+        let (machine, _) = self.mcu.qemu();
+        let mcu_words = format!("{} (QEMU {machine}, -icount shift=0)", self.mcu.core());
+        let mcu = if self.native { mcu.to_string() } else { mcu_words };
+        let c = self.mcu.cost();
         let mut json = serde_json::json!({
             "robot": self.robot,
             "controller": controller,
             "mcu": mcu,
             "cost_model": {
-                "clock_mhz": cost::CLOCK_MHZ,
-                "cpi": cost::CPI,
-                "flash_penalty_per_weight": cost::FLASH_PENALTY_PER_WEIGHT,
+                "part": c.part,
+                "clock_mhz": c.clock_mhz,
+                "cpi": c.cpi,
+                "flash_penalty_per_weight": c.flash_penalty_per_weight,
                 "physics_step_us": PHYSICS_STEP_US,
                 "period_us": cost::BUDGET_US,
             },
@@ -611,16 +721,15 @@ impl PilReport {
             s,
             "\n{} per attack{}:",
             if self.native {
-                "Native controller (host-sim serve, no instruction counts)"
+                "Native controller (host-sim serve, no instruction counts)".to_string()
             } else {
-                "MCU (Cortex-M4F in QEMU)"
+                format!("MCU ({} in QEMU)", self.mcu.core())
             },
             if self.rows.first().is_some_and(|r| r.timing) {
+                let c = self.mcu.cost();
                 format!(
-                    ", timing-aware (CPI {}, +{} cycles/weight, {} MHz, latency rounded up to 2.5 ms steps)",
-                    cost::CPI,
-                    cost::FLASH_PENALTY_PER_WEIGHT,
-                    cost::CLOCK_MHZ
+                    ", timing-aware ({}: CPI {}, +{} cycles/weight, {} MHz, latency rounded up to 2.5 ms steps)",
+                    c.part, c.cpi, c.flash_penalty_per_weight, c.clock_mhz
                 )
             } else {
                 String::new()

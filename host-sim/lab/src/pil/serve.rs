@@ -18,7 +18,11 @@ use firmware::image::{Aligned, ImageBody};
 use firmware::link::node::NoTimer;
 use firmware::link::server::{Server, Transport};
 use firmware::link::session::{run_session, SessionEnd};
-use firmware::policy::VictimBody;
+
+/// The policy buffer of `serve` (bytes): 8 MiB, more than the largest imported policy the
+/// firmware's shapes allow (6 layers of 512 x 512, 6.3 MB), so any policy `import` writes
+/// fits; there is no part whose memory would bound it.
+pub const SERVE_POLICY_BYTES: usize = 8 << 20;
 
 /// Stdin and stdout as the link's byte stream.
 struct Stdio {
@@ -46,15 +50,19 @@ impl Transport for Stdio {
 }
 
 /// Serves the link until stdin closes. Errors: the loaded images do not parse, or the
-/// victim network is rejected (the board program's exit codes 3 and 4).
+/// victim network or imported policy is rejected (the board program's exit codes 3, 4, 5).
 pub fn run() -> Result<()> {
-    let mut victim_buf = Box::new(Aligned([0u8; VictimBody::IMAGE_LEN]));
+    // A 4-byte aligned view of a zeroed byte buffer (the parsers view weights in place).
+    let mut policy_raw = vec![0u8; SERVE_POLICY_BYTES + 3];
+    let at = policy_raw.as_ptr().align_offset(4).min(3);
+    let policy_buf = &mut policy_raw[at..at + SERVE_POLICY_BYTES];
     let mut mask_buf = Box::new(Aligned([0u8; MaskBody::IMAGE_LEN]));
     let mut link = Stdio { input: std::io::stdin(), output: std::io::stdout() };
     let mut server = Box::new(Server::new());
-    match run_session(&mut server, &mut link, &mut victim_buf.0, &mut mask_buf.0, NoTimer) {
+    match run_session(&mut server, &mut link, policy_buf, &mut mask_buf.0, NoTimer) {
         SessionEnd::Closed => Ok(()),
         SessionEnd::ImageRejected(e) => bail!("an image sent over the link does not parse: {e:?}"),
         SessionEnd::VictimRejected(e) => bail!("the victim network sent over the link is unusable: {e:?}"),
+        SessionEnd::ImportedRejected(e) => bail!("the imported policy sent over the link is unusable: {e}"),
     }
 }

@@ -2,6 +2,7 @@
 
 use std::path::PathBuf;
 
+use super::McuArg;
 use crate::cli_args::BudgetArgs;
 
 twin! {
@@ -11,10 +12,15 @@ twin! {
         /// Robot: a directory under robots/ (anymal, aliengo).
         #[arg(long)]
         pub robot: String,
-        /// Victim: a weights image, `nominal`, or (default) the robot's shipped
-        /// robots/<robot>/victim.img.
+        /// Policy: a victim weights image, an imported policy's shaped image (`host-sim
+        /// import`), `nominal`, or (default) the robot's shipped robots/<robot>/victim.img.
         #[arg(long)]
         pub policy: Option<String>,
+        /// The MCU class whose board runs the controller in QEMU; its part's SRAM sizes the
+        /// policy buffer (a policy that does not fit is refused, naming a class that holds
+        /// it).
+        #[arg(long, value_enum, default_value_t = McuArg::M4f, conflicts_with = "native")]
+        pub mcu: McuArg,
         /// Attack name (as `run`), `name-N` for N steps (pgd-20, N in 1..=100), a comma
         /// separated list of those, or `table` for the 18 rows of the attack tables, one after
         /// another.

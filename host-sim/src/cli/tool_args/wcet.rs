@@ -1,6 +1,6 @@
-//! `host-sim wcet --mcu`.
+//! `host-sim wcet --mcu` and `pil --mcu`.
 
-/// `wcet --mcu`: the MCU class ([`crate::mcu::Mcu`]).
+/// `wcet --mcu` and `pil --mcu`: the MCU class ([`crate::mcu::Mcu`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum McuArg {
     /// Cortex-M4F on `mps2-an386`, costed as an STM32F429 at 168 MHz (the default).
