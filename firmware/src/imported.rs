@@ -116,13 +116,17 @@ impl<'w> ImportedPolicy<'w> {
             d_input: [0.0; MAX_WIDTH],
             nominal: [0.0; NUM_JOINTS],
         };
-        policy.nominal.copy_from_slice(parts.out_offset);
-        for k in 0..n_in {
-            let std = libm::sqrtf(parts.obs_var[k] + NORM_EPSILON);
-            policy.in_std[k] = std;
+        // Element by element (lengths checked above), so that no length check can panic.
+        for (n, v) in policy.nominal.iter_mut().zip(parts.out_offset) {
+            *n = *v;
+        }
+        let per_input = policy.in_std.iter_mut().zip(policy.sensor.iter_mut()).zip(policy.d_input.iter_mut());
+        for (k, (((in_std, sensor), d_input), var)) in per_input.zip(parts.obs_var).enumerate() {
+            let std = libm::sqrtf(*var + NORM_EPSILON);
+            *in_std = std;
             if let Some((j, scale)) = parts.layout.sensor_of(k) {
-                policy.sensor[k] = j as u8;
-                policy.d_input[k] = scale / std;
+                *sensor = j as u8;
+                *d_input = scale / std;
             }
         }
         Ok(policy)
@@ -194,7 +198,7 @@ impl<'w> ImportedPolicy<'w> {
     /// pass for a following [`ImportedPolicy::obs_gradient`].
     pub fn act(&self, obs: &Observation, last: &Action, work: &mut Workspace) -> Result<Action, ShapeError> {
         let mut s = [0.0f32; MAX_WIDTH];
-        let s = &mut s[..self.parts.shape.inputs()];
+        let s = s.get_mut(..self.parts.shape.inputs()).ok_or(ShapeError::BufferLen)?;
         self.input(obs, last, s)?;
         let mut a = Action::default();
         self.net.forward(s, work, &mut a.0)?;
@@ -218,11 +222,11 @@ impl<'w> ImportedPolicy<'w> {
     pub fn obs_gradient(&self, work: &mut Workspace, da: &Action) -> Result<[f32; OBS_DIM], ShapeError> {
         let n = self.parts.shape.inputs();
         let mut ds = [0.0f32; MAX_WIDTH];
-        self.net.input_gradient(work, &da.0, &mut ds[..n])?;
+        self.net.input_gradient(work, &da.0, ds.get_mut(..n).ok_or(ShapeError::BufferLen)?)?;
         let mut g = [0.0f32; OBS_DIM];
-        for k in 0..n {
-            if let Some(gj) = g.get_mut(usize::from(self.sensor[k])) {
-                *gj += ds[k] * self.d_input[k];
+        for ((dsk, sensor), d) in ds.iter().zip(&self.sensor).zip(&self.d_input).take(n) {
+            if let Some(gj) = g.get_mut(usize::from(*sensor)) {
+                *gj += dsk * d;
             }
         }
         Ok(g)
@@ -233,9 +237,12 @@ impl<'w> ImportedPolicy<'w> {
     /// budget in normalised units means for this policy.
     pub fn obs_std(&self) -> [f32; OBS_DIM] {
         let mut std = [0.0f32; OBS_DIM];
-        for k in (0..self.parts.shape.inputs()).rev() {
-            if let Some(sj) = std.get_mut(usize::from(self.sensor[k])) {
-                *sj = libm::fabsf(1.0 / self.d_input[k]);
+        let n = self.parts.shape.inputs().min(MAX_WIDTH);
+        let inputs = self.sensor.iter().zip(&self.d_input).take(n);
+        // Last input first, so that the first input that reads a dimension sets it.
+        for (sensor, d) in inputs.rev() {
+            if let Some(sj) = std.get_mut(usize::from(*sensor)) {
+                *sj = libm::fabsf(1.0 / *d);
             }
         }
         std.iter_mut().filter(|v| !(v.is_finite() && **v > 0.0)).for_each(|v| *v = 1.0);

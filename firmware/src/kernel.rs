@@ -43,7 +43,9 @@ pub fn dense(w: &[f32], b: &[f32], x: &[f32], y: &mut [f32], slope: f32) {
     let n = x.len().max(1);
     // The rows that `w`, `b` and `y` all hold (all of them, for a well-formed layer).
     let rows = y.len().min(b.len()).min(w.len() / n);
-    let (w, b, y) = (&w[..rows * n], &b[..rows], &mut y[..rows]);
+    // Always `Some` (`rows * n <= w.len()`); `get` where the optimiser cannot see that (an
+    // imported policy's run-time widths), so that no length check can panic.
+    let (Some(w), Some(b), Some(y)) = (w.get(..rows * n), b.get(..rows), y.get_mut(..rows)) else { return };
     let quads = w.chunks_exact(4 * n);
     let rest = quads.remainder();
     let (y_quads, y_rest) = y.as_chunks_mut::<4>();
@@ -130,13 +132,17 @@ fn dot4(rows: [&[f32]; 4], x: &[f32], s: &mut [f32; 4]) {
 fn axpy4(d: &[f32; 4], rows: [&[f32]; 4], dx: &mut [f32]) {
     let n = rows.iter().fold(dx.len(), |n, r| n.min(r.len()));
     let done = arm::axpy4_groups(d, &rows, dx, n / 8);
-    for i in done..n {
-        let mut v = dx[i];
-        v += d[0] * rows[0][i];
-        v += d[1] * rows[1][i];
-        v += d[2] * rows[2][i];
-        v += d[3] * rows[3][i];
-        dx[i] = v;
+    // The tail by iterators over `done..n` of each (the same sums in the same order): no
+    // index the optimiser has to prove in range for run-time widths.
+    let [t0, t1, t2, t3] = rows.map(|r| r.get(done..n).unwrap_or(&[]));
+    let dx = dx.get_mut(done..n).unwrap_or(&mut []);
+    for ((((x, a), b), c), e) in dx.iter_mut().zip(t0).zip(t1).zip(t2).zip(t3) {
+        let mut v = *x;
+        v += d[0] * a;
+        v += d[1] * b;
+        v += d[2] * c;
+        v += d[3] * e;
+        *x = v;
     }
 }
 

@@ -241,7 +241,7 @@ impl Layout {
 
     /// The sources, in input order.
     pub fn sources(&self) -> &[Source] {
-        &self.sources[..self.count]
+        &self.sources[..self.count.min(MAX_SOURCES)]
     }
 
     /// Number of network inputs.
@@ -263,16 +263,23 @@ impl Layout {
             return Err(LayoutError::BufferLen);
         }
         let raw = obs.as_array();
-        let mut at = 0;
+        let mut at = 0usize;
+        // `get` throughout (every index is in range for a layout `new` checked): no
+        // reachable panic in the control tick (the board's no-panic proof).
+        let at_or_0 = |v: &[f32], i: usize| v.get(i).copied().unwrap_or(0.0);
         for s in self.sources() {
             let n = s.kind.width();
-            let dst = &mut out[at..at + n];
+            let Some(dst) = at.checked_add(n).and_then(|end| out.get_mut(at..end)) else {
+                return Err(LayoutError::BufferLen);
+            };
             at += n;
             let value = |j: usize| match s.kind {
-                SourceKind::JointPosRelative => raw[idx::JOINT_POS.start + j] - nominal[j],
-                SourceKind::LastAction => last.0[j],
+                SourceKind::JointPosRelative => {
+                    at_or_0(raw, idx::JOINT_POS.start + j) - at_or_0(nominal, j)
+                }
+                SourceKind::LastAction => at_or_0(&last.0, j),
                 SourceKind::Command(v) => v,
-                kind => raw[kind.sensor_start().unwrap_or(0) + j],
+                kind => at_or_0(raw, kind.sensor_start().unwrap_or(0) + j),
             };
             for (j, d) in dst.iter_mut().enumerate() {
                 *d = s.scale * (value(j) - s.offset);

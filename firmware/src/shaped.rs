@@ -293,12 +293,16 @@ impl<'p> ShapedMlp<'p> {
         for (k, l) in self.shape.layers().iter().enumerate() {
             let (w, b, len) = split_layer(params, l);
             params = params.get(len..).unwrap_or(&[]);
-            let (done, rest) = work.outputs.split_at_mut(k);
+            let (done, rest) = work.outputs.split_at_mut(k.min(MAX_LAYERS));
+            // `get` (every width is at most MAX_WIDTH, a checked shape's): no reachable panic.
             let input: &[f32] = match done.last() {
-                Some(prev) => &prev[..usize::from(l.inputs)],
+                Some(prev) => prev.get(..usize::from(l.inputs)).ok_or(ShapeError::BufferLen)?,
                 None => x,
             };
-            let out = &mut rest[0][..usize::from(l.outputs)];
+            let out = rest
+                .first_mut()
+                .and_then(|r| r.get_mut(..usize::from(l.outputs)))
+                .ok_or(ShapeError::BufferLen)?;
             // LeakyReLU and the identity run inside the kernel; the others after it.
             match l.activation {
                 Activation::Identity => kernel::dense(w, b, input, out, 1.0),
@@ -310,7 +314,9 @@ impl<'p> ShapedMlp<'p> {
             }
         }
         if let Some(last) = self.shape.count.checked_sub(1).and_then(|k| work.outputs.get(k)) {
-            y.copy_from_slice(&last[..y.len()]);
+            for (yi, v) in y.iter_mut().zip(last.iter()) {
+                *yi = *v;
+            }
         }
         Ok(())
     }
@@ -350,42 +356,49 @@ impl<'p> ShapedMlp<'p> {
             return Err(ShapeError::BufferLen);
         }
         let layers = self.shape.layers();
-        let (first, second) = work.grad.split_at_mut(1);
-        let (mut d, mut below) = (&mut first[0], &mut second[0]);
-        d[..dy.len()].copy_from_slice(dy);
+        let [d, below] = &mut work.grad;
+        let (mut d, mut below) = (d, below);
+        // `get` throughout (a checked shape's widths are at most MAX_WIDTH and its
+        // parameters exactly `params`): no reachable panic (the board's no-panic proof).
+        let bad = ShapeError::BufferLen;
+        for (di, v) in d.iter_mut().zip(dy) {
+            *di = *v;
+        }
         let mut end = self.params.len();
-        for k in (0..layers.len()).rev() {
-            let l = &layers[k];
+        for (k, l) in layers.iter().enumerate().rev() {
             let (n_in, n_out) = (usize::from(l.inputs), usize::from(l.outputs));
-            let start = end - l.param_len();
-            let (w, _, _) = split_layer(&self.params[start..end], l);
+            let start = end.checked_sub(l.param_len()).ok_or(bad)?;
+            let (w, _, _) = split_layer(self.params.get(start..end).ok_or(bad)?, l);
             // Through the activation, from the layer's output.
-            for (di, yi) in d[..n_out].iter_mut().zip(&work.outputs[k][..n_out]) {
+            let y = work.outputs.get(k).and_then(|o| o.get(..n_out)).ok_or(bad)?;
+            for (di, yi) in d.iter_mut().zip(y) {
                 *di *= l.activation.derivative_at_output(*yi);
             }
-            let input: &[f32] = if k == 0 {
-                match &grad {
+            let input: &[f32] = match k.checked_sub(1) {
+                None => match &grad {
                     Some((_, x)) => x,
                     None => &[],
-                }
-            } else {
-                &work.outputs[k - 1][..n_in]
+                },
+                Some(j) => work.outputs.get(j).and_then(|o| o.get(..n_in)).ok_or(bad)?,
             };
+            let dd = d.get(..n_out).ok_or(bad)?;
             if let Some((g, _)) = grad.as_mut() {
-                let g = &mut g[start..end];
-                let (gw, gb) = g.split_at_mut(n_in * n_out);
-                for ((row, gbo), dd) in gw.chunks_exact_mut(n_in).zip(gb.iter_mut()).zip(&d[..n_out]) {
+                let g = g.get_mut(start..end).ok_or(bad)?;
+                let (gw, gb) = g.split_at_mut((n_in * n_out).min(g.len()));
+                for ((row, gbo), dd) in gw.chunks_exact_mut(n_in.max(1)).zip(gb.iter_mut()).zip(dd) {
                     *gbo += *dd;
                     for (gi, xi) in row.iter_mut().zip(input) {
                         *gi += dd * xi;
                     }
                 }
             }
-            kernel::dense_backward(w, &d[..n_out], &mut below[..n_in]);
+            kernel::dense_backward(w, dd, below.get_mut(..n_in).ok_or(bad)?);
             core::mem::swap(&mut d, &mut below);
             end = start;
         }
-        dx.copy_from_slice(&d[..dx.len()]);
+        for (xi, v) in dx.iter_mut().zip(d.iter()) {
+            *xi = *v;
+        }
         Ok(())
     }
 }

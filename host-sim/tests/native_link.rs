@@ -2,7 +2,9 @@
 //! for this machine: a plant on the other end of the link (here `host-sim pil --native`)
 //! gets `run`'s trajectories bit for bit, with no QEMU; the server writes nothing but
 //! frames and ends cleanly when its input closes; flags that mean nothing without QEMU are
-//! refused.
+//! refused. An imported policy (the legged_gym fixture, 764 KB) runs behind the link too,
+//! bit for bit with `run`; the M4F's board cannot hold it, and `pil` says so in words
+//! before anything starts.
 
 use std::io::Read;
 use std::path::PathBuf;
@@ -10,6 +12,8 @@ use std::process::{Command, Stdio};
 
 use host_sim::pil::{self, PilOptions};
 use host_sim::run_cmd::{self, RunOptions};
+
+mod support;
 
 fn server() -> PathBuf {
     PathBuf::from(env!("CARGO_BIN_EXE_host-sim"))
@@ -118,4 +122,81 @@ fn native_pil_names_a_server_that_cannot_start() {
     o.server = Some(PathBuf::from("/nonexistent/host-sim"));
     let e = format!("{:#}", pil::run(&o).unwrap_err());
     assert!(e.contains("/nonexistent/host-sim serve"), "{e}");
+}
+
+/// `run`'s digest of `policy` under `attack` (the shipped mask for STAR).
+fn run_digest_of(policy: &std::path::Path, attack: &str, episodes: u32, steps: u32) -> u64 {
+    let mut o = RunOptions::new("anymal");
+    o.policy = policy.display().to_string();
+    o.mask = (attack == "star").then(|| robot_file("mask.img"));
+    o.attack = attack.into();
+    o.control_steps = steps;
+    o.episodes = episodes;
+    o.threads = Some(1);
+    run_cmd::run(&o).unwrap().trace_digest
+}
+
+#[test]
+fn an_imported_policy_behind_the_native_link_equals_run_bit_for_bit() {
+    let dir = support::temp_dir("native-legged-gym");
+    let image = support::import_legged_gym(&dir);
+    assert_eq!(std::fs::metadata(&image).unwrap().len(), 764_204, "the fixture's image");
+    for (attack, episodes, steps) in [("none", 2, 30), ("star", 1, 30), ("pgd", 1, 20)] {
+        let mut o = native_pil(attack, episodes, steps);
+        o.policy = Some(image.display().to_string());
+        let report = pil::run(&o).unwrap();
+        let row = &report.rows[0];
+        let want = run_digest_of(&image, attack, episodes, steps);
+        assert_eq!(row.run.trace_digest, want, "{attack}: the imported policy over the link and run differ");
+        assert_eq!(row.mcu.control_ticks, u64::from(steps * episodes));
+        assert_eq!(row.mcu.link.crc_errors + row.mcu.link.out_of_order + row.mcu.link.bad_messages, 0);
+        println!("{attack}: digest {want:#018x} = run");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_board_that_cannot_hold_the_policy_refuses_it_in_words_before_starting() {
+    let dir = support::temp_dir("pil-refusal");
+    let image = support::import_legged_gym(&dir);
+    let mut o = PilOptions::new("anymal");
+    o.policy = Some(image.display().to_string());
+    o.control_steps = 5;
+    // No toolchain, QEMU or build is needed to refuse it: the check comes first.
+    let e = format!("{:#}", pil::run(&o).unwrap_err());
+    println!("{e}");
+    for words in [
+        "the policy image is 764204 bytes",
+        "the Cortex-M4F board cannot hold it",
+        "STM32F429",
+        "196608 bytes (192 KiB) of SRAM",
+        "51820 for STAR's mask buffer",
+        "leaving 95636 bytes for the policy",
+        "--mcu m55",
+        "host-sim run --policy",
+    ] {
+        assert!(e.contains(words), "missing {words:?} in: {e}");
+    }
+    assert!(!e.contains("--mcu m33") && !e.contains("--mcu m7"), "neither holds it: {e}");
+    // The classes' buffers, from their parts' SRAM: the victim fits all but the M7's, the
+    // fixture the M55's alone.
+    let victim = <firmware::policy::VictimBody as firmware::image::ImageBody>::IMAGE_LEN;
+    for (mcu, holds_victim, holds_fixture) in [
+        (host_sim::mcu::Mcu::M4f, true, false),
+        (host_sim::mcu::Mcu::M7, false, false),
+        (host_sim::mcu::Mcu::M33, true, false),
+        (host_sim::mcu::Mcu::M55, true, true),
+    ] {
+        let cap = pil::board_capacity(mcu);
+        assert_eq!((cap >= victim, cap >= 764_204), (holds_victim, holds_fixture), "{mcu}: {cap} bytes");
+    }
+    o.mcu = host_sim::mcu::Mcu::M7;
+    o.policy = None;
+    let e = format!("{:#}", pil::run(&o).unwrap_err());
+    assert!(e.contains("the policy image is 90636 bytes") && e.contains("STM32F767"), "{e}");
+    let mut n = native_pil("none", 1, 5);
+    n.mcu = host_sim::mcu::Mcu::M55;
+    let e = n.check_flags().unwrap_err().to_string();
+    assert!(e.contains("--mcu m55 with --native"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
 }

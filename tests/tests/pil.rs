@@ -4,7 +4,10 @@
 //! timing-aware mode counts deadline misses on a configuration
 //! that overruns by construction (EOT-PGD-20, about 9x the period); bad frames sent to the
 //! real firmware are refused, counted and leave it running; a stalled link, a killed QEMU,
-//! a missing QEMU or image are clear errors, and no QEMU process outlives its link.
+//! a missing QEMU or image are clear errors, and no QEMU process outlives its link. An
+//! imported policy, the legged_gym fixture (764 KB), runs on the Cortex-M55's board (the
+//! class whose part holds it) with the native run's digests; the program's own RAM (static
+//! and stack) stays inside the reserve its policy buffer is sized with.
 //!
 //! Needs the cross toolchain and QEMU (scripts/install-cross.sh), so every test is
 //! `#[ignore]`d: `cargo test` lists them as ignored (never as passed), and scripts/test.sh
@@ -20,7 +23,7 @@ use firmware::link::msg::{BeginMsg, MsgType, NakReason, SensorMsg, SENSOR_LEN};
 use firmware::obs::Observation;
 use host_sim::env::{episode_start, pd_gains, RobotEnv};
 use host_sim::image_io::encode as encode_image;
-use host_sim::mcu::board;
+use host_sim::mcu::{board, Mcu};
 use host_sim::pil::link::{Reply, RxEvent};
 use host_sim::pil::{self, FirmwareLink, PilError, PilOptions, QemuConfig};
 use host_sim::run_cmd::{self, RunOptions};
@@ -289,4 +292,118 @@ fn missing_qemu_missing_image_and_a_broken_image_are_clear_errors() {
     assert!(matches!(e, PilError::FirmwareDied { .. }), "{e}");
     assert!(t0.elapsed() < Duration::from_secs(10));
     println!("{e}");
+}
+
+/// The legged_gym fixture (`tests/fixtures/legged_gym`), imported as a user's policy is
+/// (`host-sim import`'s build), written once for this binary's tests.
+fn legged_gym() -> PathBuf {
+    static IMG: OnceLock<PathBuf> = OnceLock::new();
+    IMG.get_or_init(|| {
+        let spec = host_sim::workspace::root().join("tests/fixtures/legged_gym/policy.import.toml");
+        let imported = host_sim::import::build(&spec).unwrap();
+        let path = std::env::temp_dir().join(format!("star-pil-legged-gym-{}.img", std::process::id()));
+        std::fs::write(&path, &imported.bytes).unwrap();
+        path
+    })
+    .clone()
+}
+
+/// The board's `pil` ELF for the Cortex-M55, built once.
+fn m55_elf() -> PathBuf {
+    static ELF: OnceLock<PathBuf> = OnceLock::new();
+    ELF.get_or_init(|| pil::board_elf_for(None, Mcu::M55).expect("building the M55's PIL program")).clone()
+}
+
+fn run_digest_of(policy: &Path, attack: &str, episodes: u32) -> u64 {
+    let mut o = RunOptions::new("anymal");
+    o.policy = policy.display().to_string();
+    o.mask = (attack == "star").then(|| robot_file("mask.img"));
+    o.attack = attack.into();
+    o.control_steps = STEPS;
+    o.episodes = episodes;
+    o.threads = Some(1);
+    run_cmd::run(&o).unwrap().trace_digest
+}
+
+#[test]
+#[ignore = "needs the Cortex-M toolchain"]
+fn the_legged_gym_fixture_on_the_m55_equals_the_native_run_bit_for_bit() {
+    board::require_cross("pil parity of an imported policy");
+    let image = legged_gym();
+    assert_eq!(std::fs::metadata(&image).unwrap().len(), 764_204);
+    let macs = 48 * 512 + 512 * 256 + 256 * 128 + 128 * 12;
+    for (attack, episodes) in [("none", 2), ("star", 1), ("pgd", 1)] {
+        let t0 = Instant::now();
+        let mut o = pil_opts(attack, episodes);
+        o.policy = Some(image.display().to_string());
+        o.mcu = Mcu::M55;
+        o.elf = Some(m55_elf());
+        let report = pil::run(&o).unwrap();
+        let row = &report.rows[0];
+        let native = run_digest_of(&image, attack, episodes);
+        assert_eq!(row.run.trace_digest, native, "{attack}: PIL (M55) and native trajectories differ");
+        assert_eq!(row.mcu.control_ticks, u64::from(STEPS * episodes));
+        assert_eq!((row.mcu.deadline_misses, row.mcu.safe_steps), (0, 0));
+        assert_eq!(row.mcu.link.crc_errors + row.mcu.link.out_of_order + row.mcu.link.bad_messages, 0);
+        // The tick ran the imported network on board: at least an instruction per MAC.
+        assert!(u64::from(row.mcu.worst_control_instructions) > macs, "{:?}", row.mcu);
+        println!(
+            "legged_gym {attack}: digest {native:#018x} = native; {:.0} PIL control ticks/s; worst {} \
+             instructions ({:.1} s)",
+            row.ticks_per_s(),
+            row.mcu.worst_control_instructions,
+            t0.elapsed().as_secs_f64()
+        );
+    }
+}
+
+/// The `pil` program's RAM besides its two weights buffers, after every attack of the
+/// tables has run on `policy` on `mcu`'s board: static RAM less the mask buffer, plus the
+/// stack's peak (the program writes it to stderr when the link closes).
+fn program_ram(mcu: Mcu, elf: &Path, policy: &[u8], forward_macs: u64) -> (u64, u64) {
+    let robot = host_sim::robots::load_named("anymal").unwrap();
+    let mut cfg = QemuConfig::new(elf);
+    cfg.mcu = mcu;
+    cfg.timeout = Duration::from_secs(60);
+    let mut link = FirmwareLink::qemu(&cfg).unwrap();
+    let mask = host_sim::victim::load_mask(&robot_file("mask.img")).unwrap();
+    link.load_images(policy, Some(&encode_image(mask.robot, mask.body.get()))).unwrap();
+    for spec in AttackSpec::TABLE {
+        let setup = pil::Setup {
+            robot: &robot,
+            spec,
+            budget: firmware::attack::Budget::normalised(0.1),
+            seed: 1,
+            timing: Some(pil::timing_model_for(spec, forward_macs, mcu)),
+            clock_mhz: mcu.cost().clock_mhz,
+            control_steps: 1,
+        };
+        pil::run_attack(&mut link, &setup, 1).unwrap();
+    }
+    let stderr = link.close(Duration::from_secs(10));
+    let peak: u64 = stderr
+        .lines()
+        .find_map(|l| l.strip_prefix("pil: stack peak ")?.split_whitespace().next()?.parse().ok())
+        .unwrap_or_else(|| panic!("no stack peak on the board's stderr: {stderr:?}"));
+    let (_, ram) = board::elf_sizes(elf).unwrap();
+    let mask_len = <firmware::attack::star::MaskBody as firmware::image::ImageBody>::IMAGE_LEN as u64;
+    (ram - mask_len, peak)
+}
+
+#[test]
+#[ignore = "needs the Cortex-M toolchain"]
+fn the_pil_programs_own_ram_fits_the_reserve_its_policy_buffer_is_sized_with() {
+    board::require_cross("pil RAM reserve");
+    let reserve = firmware::link::session::PROGRAM_RAM as u64;
+    let image = std::fs::read(legged_gym()).unwrap();
+    let macs = (48 * 512 + 512 * 256 + 256 * 128 + 128 * 12) as u64;
+    let (statics, stack) = program_ram(Mcu::M55, &m55_elf(), &image, macs);
+    println!("M55, legged_gym, every attack: {statics} bytes static + {stack} stack <= {reserve}");
+    assert!(statics + stack <= reserve, "{statics} + {stack} > {reserve}");
+    let victim = host_sim::victim::load_victim(&robot_file("victim.img")).unwrap();
+    let victim = encode_image(victim.robot, victim.body.get());
+    let (statics, stack) =
+        program_ram(Mcu::M4f, &elf(), &victim, firmware::policy::VictimNet::MACS as u64);
+    println!("M4F, shipped victim, every attack: {statics} bytes static + {stack} stack <= {reserve}");
+    assert!(statics + stack <= reserve, "{statics} + {stack} > {reserve}");
 }
