@@ -29,9 +29,8 @@ fn main() {
     // it (`firmware::link::session::policy_capacity`). Not given (a build by hand), 0: that
     // program then holds no policy, and says so in its `Hello`.
     println!("cargo:rerun-if-env-changed=STAR_BOARD_SRAM_BYTES");
-    let sram = env::var("STAR_BOARD_SRAM_BYTES").map_or(0, |v| {
-        v.parse::<u64>().unwrap_or_else(|e| panic!("STAR_BOARD_SRAM_BYTES={v}: {e}"))
-    });
+    let sram = env::var("STAR_BOARD_SRAM_BYTES")
+        .map_or(0, |v| v.parse::<u64>().unwrap_or_else(|e| panic!("STAR_BOARD_SRAM_BYTES={v}: {e}")));
     let consts = format!(
         "/// The emulated core and board.\npub const BOARD: &str = \"{core} {machine}\";\n\
          /// SysTick counts per microsecond (the machine's system clock, MHz).\npub const SYSTICK_MHZ: u32 = {systick_mhz};\n\

@@ -274,9 +274,7 @@ impl Layout {
             };
             at += n;
             let value = |j: usize| match s.kind {
-                SourceKind::JointPosRelative => {
-                    at_or_0(raw, idx::JOINT_POS.start + j) - at_or_0(nominal, j)
-                }
+                SourceKind::JointPosRelative => at_or_0(raw, idx::JOINT_POS.start + j) - at_or_0(nominal, j),
                 SourceKind::LastAction => at_or_0(&last.0, j),
                 SourceKind::Command(v) => v,
                 kind => at_or_0(raw, kind.sensor_start().unwrap_or(0) + j),

@@ -929,8 +929,9 @@ fn an_imported_policy_over_the_link_matches_its_controller_bit_for_bit() {
         // The same steps on the controller directly.
         let control = policy.imported_control();
         let budget = Budget::raw(0.1, &control);
-        let mut c = Controller::new(control, ControllerConfig { gains: gains(), ..ControllerConfig::paper(1.0) })
-            .unwrap();
+        let mut c =
+            Controller::new(control, ControllerConfig { gains: gains(), ..ControllerConfig::paper(1.0) })
+                .unwrap();
         let mut a = AnyAttack::new(attack, Some(mask), StarParams::default()).unwrap();
         let mut r = FirmwareRng::seed_from_u64(5);
         let commands: Vec<&CommandMsg> =
@@ -964,8 +965,13 @@ fn a_policy_larger_than_the_buffer_or_unusable_is_refused_with_its_reason() {
     let r = exchange(&mut Server::new(), &mut loader, &bytes);
     let Rx::Ack(_, hello) = &r[0] else { panic!("{:?}", r[0]) };
     assert_eq!(hello.policy_len as usize, image.len() - 1);
-    let naks: Vec<_> = r.iter().filter_map(|x| if let Rx::Nak(_, n) = x { Some(n.detail) } else { None }).collect();
-    assert_eq!(naks, [ImageSlot::Policy as u8, commit_error::POLICY_INCOMPLETE], "the last chunk, then Commit");
+    let naks: Vec<_> =
+        r.iter().filter_map(|x| if let Rx::Nak(_, n) = x { Some(n.detail) } else { None }).collect();
+    assert_eq!(
+        naks,
+        [ImageSlot::Policy as u8, commit_error::POLICY_INCOMPLETE],
+        "the last chunk, then Commit"
+    );
     assert!(!loader.committed());
     take_sent();
 

@@ -402,8 +402,7 @@ fn the_pil_programs_own_ram_fits_the_reserve_its_policy_buffer_is_sized_with() {
     assert!(statics + stack <= reserve, "{statics} + {stack} > {reserve}");
     let victim = host_sim::victim::load_victim(&robot_file("victim.img")).unwrap();
     let victim = encode_image(victim.robot, victim.body.get());
-    let (statics, stack) =
-        program_ram(Mcu::M4f, &elf(), &victim, firmware::policy::VictimNet::MACS as u64);
+    let (statics, stack) = program_ram(Mcu::M4f, &elf(), &victim, firmware::policy::VictimNet::MACS as u64);
     println!("M4F, shipped victim, every attack: {statics} bytes static + {stack} stack <= {reserve}");
     assert!(statics + stack <= reserve, "{statics} + {stack} > {reserve}");
 }

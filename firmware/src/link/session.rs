@@ -69,7 +69,9 @@ pub fn run_session<T: Transport, C: Timer>(
     };
     match LoadedPolicy::parse(policy) {
         Ok(LoadedPolicy::Fixed(p)) => serve(server, transport, Node::with_policy(p, mask, timer), capacity),
-        Ok(LoadedPolicy::Imported(p)) => serve(server, transport, Node::with_policy(p, mask, timer), capacity),
+        Ok(LoadedPolicy::Imported(p)) => {
+            serve(server, transport, Node::with_policy(p, mask, timer), capacity)
+        }
         Err(PolicyError::Image(e)) => SessionEnd::ImageRejected(e),
         Err(PolicyError::Victim(e)) => SessionEnd::VictimRejected(e),
         Err(PolicyError::Imported(e)) => SessionEnd::ImportedRejected(e),

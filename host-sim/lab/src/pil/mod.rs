@@ -512,7 +512,8 @@ pub fn run(opts: &PilOptions) -> Result<PilReport> {
     if specs.contains(&AttackSpec::Star) && mask.is_none() {
         bail!("attack `star` needs its mask network: --mask PATH");
     }
-    let budget = opts.budget.spec(&robot).map_err(anyhow::Error::msg)?.resolve_with_std(&victim.as_ref().obs_std());
+    let budget =
+        opts.budget.spec(&robot).map_err(anyhow::Error::msg)?.resolve_with_std(&victim.as_ref().obs_std());
     let timeout = Duration::from_millis(opts.timeout_ms.max(1));
     let (mut link, program) = if opts.native {
         let program = match &opts.server {
