@@ -171,7 +171,8 @@ fn a_board_that_cannot_hold_the_policy_refuses_it_in_words_before_starting() {
         "STM32F429",
         "196608 bytes (192 KiB) of SRAM",
         "51820 for STAR's mask buffer",
-        "leaving 95636 bytes for the policy",
+        "98304 for itself with this policy",
+        "leaving 46484 bytes for it",
         "--mcu m55",
         "host-sim run --policy",
     ] {
@@ -181,14 +182,21 @@ fn a_board_that_cannot_hold_the_policy_refuses_it_in_words_before_starting() {
     // The classes' buffers, from their parts' SRAM: the victim fits all but the M7's, the
     // fixture the M55's alone.
     let victim = <firmware::policy::VictimBody as firmware::image::ImageBody>::IMAGE_LEN;
+    use firmware::link::node::PolicyFormat;
     for (mcu, holds_victim, holds_fixture) in [
         (host_sim::mcu::Mcu::M4f, true, false),
         (host_sim::mcu::Mcu::M7, false, false),
         (host_sim::mcu::Mcu::M33, true, false),
         (host_sim::mcu::Mcu::M55, true, true),
     ] {
-        let cap = pil::board_capacity(mcu);
-        assert_eq!((cap >= victim, cap >= 764_204), (holds_victim, holds_fixture), "{mcu}: {cap} bytes");
+        let (fixed, imported) =
+            (pil::board_room(PolicyFormat::Fixed, mcu), pil::board_room(PolicyFormat::Imported, mcu));
+        assert_eq!(fixed, pil::board_capacity(mcu), "the buffer is the victim's room");
+        assert_eq!(
+            (fixed >= victim, imported >= 764_204),
+            (holds_victim, holds_fixture),
+            "{mcu}: {fixed}, {imported}"
+        );
     }
     o.mcu = host_sim::mcu::Mcu::M7;
     o.policy = None;

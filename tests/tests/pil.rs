@@ -7,7 +7,8 @@
 //! a missing QEMU or image are clear errors, and no QEMU process outlives its link. An
 //! imported policy, the legged_gym fixture (764 KB), runs on the Cortex-M55's board (the
 //! class whose part holds it) with the native run's digests; the program's own RAM (static
-//! and stack) stays inside the reserve its policy buffer is sized with.
+//! and stack) stays inside the reserve its policy's room is sized with (`PROGRAM_RAM` with
+//! the victim, `IMPORTED_RAM` with an imported policy).
 //!
 //! Needs the cross toolchain and QEMU (scripts/install-cross.sh), so every test is
 //! `#[ignore]`d: `cargo test` lists them as ignored (never as passed), and scripts/test.sh
@@ -357,10 +358,10 @@ fn the_legged_gym_fixture_on_the_m55_equals_the_native_run_bit_for_bit() {
     }
 }
 
-/// The `pil` program's RAM besides its two weights buffers, after every attack of the
-/// tables has run on `policy` on `mcu`'s board: static RAM less the mask buffer, plus the
-/// stack's peak (the program writes it to stderr when the link closes).
-fn program_ram(mcu: Mcu, elf: &Path, policy: &[u8], forward_macs: u64) -> (u64, u64) {
+/// The `pil` program's RAM besides its two weights buffers, after `attacks` have run on
+/// `policy` on `mcu`'s board: static RAM less the mask buffer, and the stack's peak (the
+/// program writes it to stderr when the link closes).
+fn program_ram(mcu: Mcu, elf: &Path, policy: &[u8], forward_macs: u64, attacks: &[AttackSpec]) -> (u64, u64) {
     let robot = host_sim::robots::load_named("anymal").unwrap();
     let mut cfg = QemuConfig::new(elf);
     cfg.mcu = mcu;
@@ -368,7 +369,7 @@ fn program_ram(mcu: Mcu, elf: &Path, policy: &[u8], forward_macs: u64) -> (u64, 
     let mut link = FirmwareLink::qemu(&cfg).unwrap();
     let mask = host_sim::victim::load_mask(&robot_file("mask.img")).unwrap();
     link.load_images(policy, Some(&encode_image(mask.robot, mask.body.get()))).unwrap();
-    for spec in AttackSpec::TABLE {
+    for &spec in attacks {
         let setup = pil::Setup {
             robot: &robot,
             spec,
@@ -394,15 +395,19 @@ fn program_ram(mcu: Mcu, elf: &Path, policy: &[u8], forward_macs: u64) -> (u64, 
 #[ignore = "needs the Cortex-M toolchain"]
 fn the_pil_programs_own_ram_fits_the_reserve_its_policy_buffer_is_sized_with() {
     board::require_cross("pil RAM reserve");
-    let reserve = firmware::link::session::PROGRAM_RAM as u64;
+    use firmware::link::session::{IMPORTED_RAM, PROGRAM_RAM};
     let image = std::fs::read(legged_gym()).unwrap();
     let macs = (48 * 512 + 512 * 256 + 256 * 128 + 128 * 12) as u64;
-    let (statics, stack) = program_ram(Mcu::M55, &m55_elf(), &image, macs);
-    println!("M55, legged_gym, every attack: {statics} bytes static + {stack} stack <= {reserve}");
-    assert!(statics + stack <= reserve, "{statics} + {stack} > {reserve}");
     let victim = host_sim::victim::load_victim(&robot_file("victim.img")).unwrap();
     let victim = encode_image(victim.robot, victim.body.get());
-    let (statics, stack) = program_ram(Mcu::M4f, &elf(), &victim, firmware::policy::VictimNet::MACS as u64);
-    println!("M4F, shipped victim, every attack: {statics} bytes static + {stack} stack <= {reserve}");
-    assert!(statics + stack <= reserve, "{statics} + {stack} > {reserve}");
+    let victim_macs = firmware::policy::VictimNet::MACS as u64;
+    let cases = [
+        ("M55, legged_gym", Mcu::M55, m55_elf(), &image[..], macs, IMPORTED_RAM as u64),
+        ("M4F, shipped victim", Mcu::M4f, elf(), &victim[..], victim_macs, PROGRAM_RAM as u64),
+    ];
+    for (what, mcu, elf, policy, macs, reserve) in cases {
+        let (statics, stack) = program_ram(mcu, &elf, policy, macs, &AttackSpec::TABLE);
+        println!("{what}, every attack of the tables: {statics} bytes static + {stack} stack <= {reserve}");
+        assert!(statics + stack <= reserve, "{what}: {statics} + {stack} > {reserve}");
+    }
 }

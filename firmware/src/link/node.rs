@@ -92,6 +92,8 @@ impl PolicyFormat {
 
 /// A policy image that parsed, and its policy checked for the controller.
 #[derive(Clone, Debug)]
+// No heap on the MCU: the imported policy's input map lives inline (moved into its node).
+#[allow(clippy::large_enum_variant)]
 pub enum LoadedPolicy<'w> {
     /// The fixed victim.
     Fixed(Policy<'w>),
@@ -325,7 +327,7 @@ impl<'w, 'm, T: Timer> Node<'w, 'm, T> {
 impl<'w, 'm, T: Timer, P: ControlPolicy + Clone> Node<'w, 'm, T, P> {
     /// A node running `policy` (and STAR's `mask`, if given), timing ticks with `timer`;
     /// `Hello` reports a policy capacity of `VictimBody::IMAGE_LEN` until
-    /// [`Node::with_capacity`] says otherwise.
+    /// [`Node::set_capacity`] says otherwise.
     pub fn with_policy(policy: P, mask: Option<&'m MaskBody>, timer: T) -> Self {
         Self {
             policy,
@@ -337,10 +339,9 @@ impl<'w, 'm, T: Timer, P: ControlPolicy + Clone> Node<'w, 'm, T, P> {
         }
     }
 
-    /// The policy buffer's capacity `Hello` reports (the loader's, [`Loader::capacity`]).
-    pub fn with_capacity(mut self, bytes: usize) -> Self {
+    /// Sets the policy buffer's capacity `Hello` reports (the loader's, [`Loader::capacity`]).
+    pub fn set_capacity(&mut self, bytes: usize) {
         self.capacity = bytes;
-        self
     }
 
     fn begin(&mut self, payload: &[u8]) -> Reply {

@@ -9,24 +9,41 @@
 //! reads it back from `Hello`'s `Ack`), so a policy that does not fit is refused before
 //! any byte is sent.
 
-use super::node::{LoadedPolicy, Loader, Node, PolicyError, Timer};
+use super::node::{LoadedPolicy, Loader, Node, PolicyError, PolicyFormat, Timer};
 use super::server::{Served, Server, Transport};
 use crate::attack::star::MaskBody;
 use crate::image::{self, ImageBody, ImageError};
 use crate::imported::ImportError;
 use crate::policy::{BodyError, ControlPolicy};
 
-/// RAM the board's `pil` program needs besides its two weights buffers (bytes): the link
-/// server (its decoder and reply cache, about 3 KiB), the controller node (about 22 KiB
-/// with an imported policy: the network's 16 KiB workspace, its input map and normaliser)
-/// and the stack of the deepest tick (the attacks' gradient passes). Checked against the
-/// board's own measurement, static RAM plus stack peak, by `tests/tests/pil.rs`.
+/// RAM the board's `pil` program needs besides its two weights buffers with the fixed
+/// victim (bytes): the link server (its decoder and reply cache, 3 KiB), the controller node
+/// and the stack of the deepest tick. Checked against the board's own measurement, static
+/// RAM plus stack peak after every attack of the tables, by `tests/tests/pil.rs` (on the
+/// Cortex-M4F: 3 204 + 34 888 bytes).
 pub const PROGRAM_RAM: usize = 48 * 1024;
+
+/// The same with an imported policy (bytes): its node keeps the network's 16 KiB workspace
+/// and input map (28 KiB in all), and the attacks' gradient passes keep more workspaces on
+/// the stack (on the Cortex-M55 with the legged_gym fixture, every attack of the tables:
+/// 3 204 + 82 648 bytes, `tests/tests/pil.rs`).
+pub const IMPORTED_RAM: usize = 96 * 1024;
 
 /// The policy buffer a part with `sram_bytes` of RAM gives the `pil` program: what is left
 /// after STAR's mask buffer ([`MaskBody::IMAGE_LEN`]) and [`PROGRAM_RAM`] (0 if nothing is).
 pub const fn policy_capacity(sram_bytes: usize) -> usize {
     sram_bytes.saturating_sub(MaskBody::IMAGE_LEN).saturating_sub(PROGRAM_RAM)
+}
+
+/// The largest policy image of `format` a part with `sram_bytes` of RAM holds with the
+/// program it needs: [`policy_capacity`] for the fixed victim; for an imported policy, the
+/// SRAM less the mask buffer and [`IMPORTED_RAM`] (its controller's larger stack).
+pub const fn policy_room(format: PolicyFormat, sram_bytes: usize) -> usize {
+    let program = match format {
+        PolicyFormat::Fixed => PROGRAM_RAM,
+        PolicyFormat::Imported => IMPORTED_RAM,
+    };
+    sram_bytes.saturating_sub(MaskBody::IMAGE_LEN).saturating_sub(program)
 }
 
 /// How a session ended.
@@ -68,24 +85,28 @@ pub fn run_session<T: Transport, C: Timer>(
         Some(Err(e)) => return SessionEnd::ImageRejected(e),
     };
     match LoadedPolicy::parse(policy) {
-        Ok(LoadedPolicy::Fixed(p)) => serve(server, transport, Node::with_policy(p, mask, timer), capacity),
-        Ok(LoadedPolicy::Imported(p)) => {
-            serve(server, transport, Node::with_policy(p, mask, timer), capacity)
-        }
+        Ok(LoadedPolicy::Fixed(p)) => serve(server, transport, p, mask, timer, capacity),
+        Ok(LoadedPolicy::Imported(p)) => serve(server, transport, p, mask, timer, capacity),
         Err(PolicyError::Image(e)) => SessionEnd::ImageRejected(e),
         Err(PolicyError::Victim(e)) => SessionEnd::VictimRejected(e),
         Err(PolicyError::Imported(e)) => SessionEnd::ImportedRejected(e),
     }
 }
 
-/// Every request on `node` until the link closes.
+/// Every request on a node of `policy` until the link closes. Not inlined: each policy's
+/// node (an imported one's is about 28 KiB) lives in its own frame, only while it runs,
+/// rather than both in the caller's.
+#[inline(never)]
 fn serve<T: Transport, C: Timer, P: ControlPolicy + Clone>(
     server: &mut Server,
     transport: &mut T,
-    node: Node<'_, '_, C, P>,
+    policy: P,
+    mask: Option<&MaskBody>,
+    timer: C,
     capacity: usize,
 ) -> SessionEnd {
-    let mut node = node.with_capacity(capacity);
+    let mut node = Node::with_policy(policy, mask, timer);
+    node.set_capacity(capacity);
     while server.serve(transport, &mut node) == Served::Replied {}
     SessionEnd::Closed
 }

@@ -49,7 +49,8 @@ use firmware::attack::{AttackSpec, Budget};
 use firmware::controller::{ControlOutput, StepOutput, Tick};
 use firmware::image::{ImageBody, RobotId};
 use firmware::link::msg::{BeginMsg, LinkStats, TimingModel, FLAG_CONTROL, FLAG_DEADLINE_MISS, FLAG_SAFE};
-use firmware::link::session::{policy_capacity, PROGRAM_RAM};
+use firmware::link::node::PolicyFormat;
+use firmware::link::session::{policy_capacity, policy_room, IMPORTED_RAM, PROGRAM_RAM};
 use firmware::obs::Observation;
 use firmware::policy::VictimNet;
 
@@ -438,17 +439,27 @@ pub fn board_capacity(mcu: Mcu) -> usize {
     policy_capacity(usize::try_from(mcu.cost().sram_bytes).unwrap_or(usize::MAX))
 }
 
-/// Refuses, in words, a policy image of `bytes` that `mcu`'s board cannot hold: the part,
-/// its SRAM, what the program keeps of it, the policy's size, and what would run it.
-pub fn check_fits(what: &str, bytes: usize, mcu: Mcu) -> Result<()> {
-    let capacity = board_capacity(mcu);
+/// The largest policy image of `format` `mcu`'s part holds with the PIL program it needs
+/// ([`policy_room`]: an imported policy's controller needs more RAM than the victim's).
+pub fn board_room(format: PolicyFormat, mcu: Mcu) -> usize {
+    policy_room(format, usize::try_from(mcu.cost().sram_bytes).unwrap_or(usize::MAX))
+}
+
+/// Refuses, in words, a policy image of `bytes` in `format` that `mcu`'s board cannot hold:
+/// the part, its SRAM, what the program keeps of it, the policy's size, and what would run it.
+pub fn check_fits(what: &str, bytes: usize, format: PolicyFormat, mcu: Mcu) -> Result<()> {
+    let capacity = board_room(format, mcu);
     if bytes <= capacity {
         return Ok(());
     }
     let cost = mcu.cost();
+    let program = match format {
+        PolicyFormat::Fixed => PROGRAM_RAM,
+        PolicyFormat::Imported => IMPORTED_RAM,
+    };
     let holders: Vec<String> = Mcu::ALL
         .iter()
-        .filter(|m| board_capacity(**m) >= bytes)
+        .filter(|m| board_room(format, **m) >= bytes)
         .map(|m| format!("--mcu {m} ({}, {} bytes of SRAM)", m.cost().part, m.cost().sram_bytes))
         .collect();
     let elsewhere = if holders.is_empty() {
@@ -459,14 +470,14 @@ pub fn check_fits(what: &str, bytes: usize, mcu: Mcu) -> Result<()> {
     bail!(
         "{what}: the policy image is {bytes} bytes, and the {} board cannot hold it: its part, the {}, has \
          {} bytes ({} KiB) of SRAM, of which the PIL program keeps {} for STAR's mask buffer and {} for \
-         itself, leaving {capacity} bytes for the policy; {elsewhere}, or natively with `host-sim pil \
+         itself with this policy, leaving {capacity} bytes for it; {elsewhere}, or natively with `host-sim pil \
          --native` or `host-sim run --policy {what}`",
         mcu.core(),
         cost.part,
         cost.sram_bytes,
         cost.sram_bytes / 1024,
         MaskBody::IMAGE_LEN,
-        PROGRAM_RAM,
+        program,
     );
 }
 
@@ -501,7 +512,7 @@ pub fn run(opts: &PilOptions) -> Result<PilReport> {
     let (policy_img, forward_macs) = policy_upload(&victim);
     if !opts.native && opts.elf.is_none() {
         // Before any build or QEMU: the board built for `mcu` has this buffer.
-        check_fits(&victim_path, policy_img.len(), mcu)?;
+        check_fits(&victim_path, policy_img.len(), PolicyFormat::of(&policy_img), mcu)?;
     }
     let mask_path =
         opts.mask.clone().or_else(|| Some(robot.robot_dir().join("mask.img")).filter(|p| p.is_file()));
