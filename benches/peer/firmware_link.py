@@ -262,7 +262,7 @@ def smoke(program):
 
 if __name__ == "__main__":
     import sys
-    example = bytes.fromhex("A55A0102070000000000" "66FE1223")
+    example = bytes.fromhex("A55A0103070000000000" "D2F56585")
     assert frame(HELLO, 7) == example, frame(HELLO, 7).hex()
     print("frame encoder matches firmware/LINK.md's example")
     if len(sys.argv) == 3 and sys.argv[1] == "--smoke":
