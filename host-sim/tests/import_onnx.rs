@@ -372,11 +372,11 @@ fn an_out_onto_the_models_external_data_is_refused() {
     assert_eq!(std::fs::read(&data).unwrap(), before);
 }
 
-/// Issue 35 item 6, so far: the link uploads the fixed victim's image only, so `pil` refuses
-/// an imported policy in words (its size against the link's), before any QEMU or server
-/// starts.
+/// Issue 35 item 6: an ONNX actor imported the Isaac Lab way goes the whole way, through the
+/// PIL link too: `pil --native` (the controller behind `host-sim serve`) runs it with `run`'s
+/// trajectories, bit for bit.
 #[test]
-fn pil_refuses_an_imported_policy_in_words() {
+fn an_onnx_import_runs_behind_the_pil_link_as_run_runs_it() {
     let dir = temp_dir("pil-imported");
     let image = dir.join("policy.img");
     import_onnx(
@@ -385,13 +385,20 @@ fn pil_refuses_an_imported_policy_in_words() {
         &["--robot", "anymal", "--layout", "legged-gym"],
     )
     .unwrap();
-    for native in [true, false] {
-        let mut args = vec!["pil", "--robot", "anymal", "--policy", s(&image), "--episodes", "1"];
-        if native {
-            args.push("--native");
-        }
-        let e = host_sim(&args).expect_err("an imported policy over the link");
-        let e = format!("{e:#}");
-        assert!(e.contains("an imported policy") && e.contains("cannot run it yet"), "{e}");
-    }
+    let mut pil = host_sim::pil::PilOptions::new("anymal");
+    pil.policy = Some(s(&image).to_string());
+    pil.attack = "fgsm".into();
+    pil.control_steps = 40;
+    pil.native = true;
+    pil.server = Some(PathBuf::from(env!("CARGO_BIN_EXE_host-sim")));
+    let row = host_sim::pil::run(&pil).unwrap().rows.remove(0);
+    let mut run = host_sim::run_cmd::RunOptions::new("anymal");
+    run.policy = s(&image).to_string();
+    run.attack = "fgsm".into();
+    run.control_steps = 40;
+    run.episodes = pil.episodes;
+    run.threads = Some(1);
+    let want = host_sim::run_cmd::run(&run).unwrap().trace_digest;
+    assert_eq!(row.run.trace_digest, want, "the ONNX policy over the link and run differ");
+    assert_eq!(row.mcu.control_ticks, 40 * u64::from(pil.episodes));
 }
