@@ -987,4 +987,32 @@ fn a_policy_larger_than_the_buffer_or_unusable_is_refused_with_its_reason() {
     assert_eq!(nak_of(&r[r.len() - 1..]), (NakReason::BadContent as u8, commit_error::IMPORTED_UNUSABLE));
     assert!(!loader.committed());
     take_sent();
+    // An imported policy that fits the buffer but not the room its controller's extra RAM
+    // leaves (`room_in`: the buffer less 48 KiB) is refused; with that much more, taken.
+    use firmware::link::node::PolicyFormat;
+    use firmware::link::session::{room_in, IMPORTED_RAM, PROGRAM_RAM};
+    let image = shaped_image_of(&imported_policy(12));
+    for (extra, taken) in [(IMPORTED_RAM - PROGRAM_RAM - 4, false), (IMPORTED_RAM - PROGRAM_RAM, true)] {
+        let len = (image.len() + extra).div_ceil(4) * 4;
+        let mut words = vec![0u32; len / 4];
+        // SAFETY: a u32 buffer viewed as bytes (aligned, initialised, the same length).
+        let buf = unsafe { std::slice::from_raw_parts_mut(words.as_mut_ptr().cast::<u8>(), len) };
+        assert_eq!(room_in(PolicyFormat::Imported, len) >= image.len(), taken, "{len}");
+        let mut loader = Loader::new(buf, &mut mask.0);
+        let mut bytes = frame(MsgType::Hello, 0, &[]);
+        let (load, next) = load_policy_frames(&image, None, 1);
+        bytes.extend(load);
+        bytes.extend(frame(MsgType::Commit, next, &[]));
+        let r = exchange(&mut Server::new(), &mut loader, &bytes);
+        if taken {
+            assert!(loader.committed(), "{:?}", r.last());
+        } else {
+            assert_eq!(
+                nak_of(&r[r.len() - 1..]),
+                (NakReason::BadContent as u8, commit_error::IMPORTED_TOO_LARGE)
+            );
+            assert!(!loader.committed());
+        }
+        take_sent();
+    }
 }

@@ -58,6 +58,9 @@ pub mod commit_error {
     /// An imported policy the controller cannot run (`ImportedPolicy::new`: not 12 outputs,
     /// a layout of another width, bad statistics).
     pub const IMPORTED_UNUSABLE: u8 = 5;
+    /// An imported policy that fits the buffer but not the room its larger controller leaves
+    /// (`session::room_in`): the board would run out of stack on the part it is sized for.
+    pub const IMPORTED_TOO_LARGE: u8 = 6;
 }
 
 /// Which policy a loaded image holds, by its header's format version: 2 an imported
@@ -251,6 +254,9 @@ impl<'b> Loader<'b> {
                 return Reply::Nak(NakReason::BadContent, POLICY_REJECTED)
             }
             Err(PolicyError::Imported(_)) => return Reply::Nak(NakReason::BadContent, IMPORTED_UNUSABLE),
+        }
+        if self.policy_filled > super::session::room_in(format, self.policy.len()) {
+            return Reply::Nak(NakReason::BadContent, IMPORTED_TOO_LARGE);
         }
         if self.mask_filled > 0 && image::parse::<MaskBody>(self.mask).is_err() {
             return Reply::Nak(NakReason::BadContent, MASK_REJECTED);

@@ -39,11 +39,18 @@ pub const fn policy_capacity(sram_bytes: usize) -> usize {
 /// program it needs: [`policy_capacity`] for the fixed victim; for an imported policy, the
 /// SRAM less the mask buffer and [`IMPORTED_RAM`] (its controller's larger stack).
 pub const fn policy_room(format: PolicyFormat, sram_bytes: usize) -> usize {
-    let program = match format {
-        PolicyFormat::Fixed => PROGRAM_RAM,
-        PolicyFormat::Imported => IMPORTED_RAM,
-    };
-    sram_bytes.saturating_sub(MaskBody::IMAGE_LEN).saturating_sub(program)
+    room_in(format, policy_capacity(sram_bytes))
+}
+
+/// The largest policy image of `format` a policy buffer of `capacity` bytes may take: all
+/// of it for the fixed victim; for an imported policy, less the extra RAM its controller
+/// needs over the victim's ([`IMPORTED_RAM`] - [`PROGRAM_RAM`]), which the buffer's size
+/// (from [`policy_capacity`]) did not set aside. `Commit` refuses a larger one.
+pub const fn room_in(format: PolicyFormat, capacity: usize) -> usize {
+    match format {
+        PolicyFormat::Fixed => capacity,
+        PolicyFormat::Imported => capacity.saturating_sub(IMPORTED_RAM - PROGRAM_RAM),
+    }
 }
 
 /// How a session ended.
