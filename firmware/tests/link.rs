@@ -181,17 +181,8 @@ fn images() -> Images {
 }
 
 /// The `Load` frames of both images from sequence number `seq` on, and the next number.
-fn load_frames(img: &Images, mut seq: u32) -> (Vec<u8>, u32) {
-    let mut out = Vec::new();
-    for (slot, bytes) in [(ImageSlot::Policy, &img.victim.0[..]), (ImageSlot::Mask, &img.mask.0[..])] {
-        for (k, chunk) in bytes.chunks(LOAD_CHUNK).enumerate() {
-            let mut p = vec![0u8; LOAD_CHUNK + 8];
-            let n = LoadMsg { slot, offset: (k * LOAD_CHUNK) as u32, data: chunk }.encode(&mut p);
-            out.extend(frame(MsgType::Load, seq, &p[..n]));
-            seq += 1;
-        }
-    }
-    (out, seq)
+fn load_frames(img: &Images, seq: u32) -> (Vec<u8>, u32) {
+    load_policy_frames(&img.victim.0, Some(&img.mask.0), seq)
 }
 
 fn gains() -> PdGains {
