@@ -939,21 +939,32 @@ fn an_imported_policy_over_the_link_matches_its_controller_bit_for_bit() {
     }
 }
 
+/// `Hello`, the policy `image` in `Load`s and `Commit` to `loader`: the replies.
+fn hello_load_commit(loader: &mut Loader<'_>, image: &[u8]) -> Vec<Rx> {
+    let mut bytes = frame(MsgType::Hello, 0, &[]);
+    let (load, next) = load_policy_frames(image, None, 1);
+    bytes.extend(load);
+    bytes.extend(frame(MsgType::Commit, next, &[]));
+    exchange(&mut Server::new(), loader, &bytes)
+}
+
+/// `len` bytes of `words` as a 4-byte aligned byte buffer (the parsers view weights in place).
+fn aligned_bytes(words: &mut [u32], len: usize) -> &mut [u8] {
+    assert!(len <= 4 * words.len());
+    // SAFETY: an initialised u32 buffer viewed as at most its own length in bytes.
+    unsafe { std::slice::from_raw_parts_mut(words.as_mut_ptr().cast::<u8>(), len) }
+}
+
 #[test]
 fn a_policy_larger_than_the_buffer_or_unusable_is_refused_with_its_reason() {
     use firmware::link::node::commit_error;
     let image = shaped_image_of(&imported_policy(12));
     // A buffer one byte short: the last chunk does not fit, so Commit finds it incomplete.
     let mut small = vec![0u32; image.len() / 4];
-    // SAFETY: a u32 buffer viewed as bytes (aligned, initialised, same length in bytes less 4).
-    let buf = unsafe { std::slice::from_raw_parts_mut(small.as_mut_ptr().cast::<u8>(), image.len() - 1) };
+    let buf = aligned_bytes(&mut small, image.len() - 1);
     let mut mask = Box::new(Aligned([0u8; MaskBody::IMAGE_LEN]));
     let mut loader = Loader::new(buf, &mut mask.0);
-    let mut bytes = frame(MsgType::Hello, 0, &[]);
-    let (load, next) = load_policy_frames(&image, None, 1);
-    bytes.extend(load);
-    bytes.extend(frame(MsgType::Commit, next, &[]));
-    let r = exchange(&mut Server::new(), &mut loader, &bytes);
+    let r = hello_load_commit(&mut loader, &image);
     let Rx::Ack(_, hello) = &r[0] else { panic!("{:?}", r[0]) };
     assert_eq!(hello.policy_len as usize, image.len() - 1);
     let naks: Vec<_> =
@@ -970,11 +981,7 @@ fn a_policy_larger_than_the_buffer_or_unusable_is_refused_with_its_reason() {
     let image = shaped_image_of(&imported_policy(11));
     let mut buf = Box::new(Aligned([0u8; 64 * 1024]));
     let mut loader = Loader::new(&mut buf.0, &mut mask.0);
-    let mut bytes = frame(MsgType::Hello, 0, &[]);
-    let (load, next) = load_policy_frames(&image, None, 1);
-    bytes.extend(load);
-    bytes.extend(frame(MsgType::Commit, next, &[]));
-    let r = exchange(&mut Server::new(), &mut loader, &bytes);
+    let r = hello_load_commit(&mut loader, &image);
     assert_eq!(nak_of(&r[r.len() - 1..]), (NakReason::BadContent as u8, commit_error::IMPORTED_UNUSABLE));
     assert!(!loader.committed());
     take_sent();
@@ -986,15 +993,10 @@ fn a_policy_larger_than_the_buffer_or_unusable_is_refused_with_its_reason() {
     for (extra, taken) in [(IMPORTED_RAM - PROGRAM_RAM - 4, false), (IMPORTED_RAM - PROGRAM_RAM, true)] {
         let len = (image.len() + extra).div_ceil(4) * 4;
         let mut words = vec![0u32; len / 4];
-        // SAFETY: a u32 buffer viewed as bytes (aligned, initialised, the same length).
-        let buf = unsafe { std::slice::from_raw_parts_mut(words.as_mut_ptr().cast::<u8>(), len) };
+        let buf = aligned_bytes(&mut words, len);
         assert_eq!(room_in(PolicyFormat::Imported, len) >= image.len(), taken, "{len}");
         let mut loader = Loader::new(buf, &mut mask.0);
-        let mut bytes = frame(MsgType::Hello, 0, &[]);
-        let (load, next) = load_policy_frames(&image, None, 1);
-        bytes.extend(load);
-        bytes.extend(frame(MsgType::Commit, next, &[]));
-        let r = exchange(&mut Server::new(), &mut loader, &bytes);
+        let r = hello_load_commit(&mut loader, &image);
         if taken {
             assert!(loader.committed(), "{:?}", r.last());
         } else {

@@ -121,10 +121,18 @@ impl crate::shard::ShardedConfig for RunOptions {
         if let Some(steps) = self.steps {
             check_in("--steps", steps, &crate::options::ATTACK_STEPS).map_err(anyhow::Error::msg)?;
         }
-        check_in("--episodes", self.episodes, &EPISODES).map_err(anyhow::Error::msg)?;
-        check_in("--control-steps", self.control_steps, &CONTROL_STEPS).map_err(anyhow::Error::msg)?;
+        self.check_counts()?;
         self.budget.check().map_err(anyhow::Error::msg)?;
         self.check_flags()
+    }
+}
+
+impl RunOptions {
+    /// An error naming the option when the episodes or their length are out of range.
+    fn check_counts(&self) -> Result<()> {
+        check_in("--episodes", self.episodes, &EPISODES).map_err(anyhow::Error::msg)?;
+        check_in("--control-steps", self.control_steps, &CONTROL_STEPS).map_err(anyhow::Error::msg)?;
+        Ok(())
     }
 }
 
@@ -194,8 +202,7 @@ struct Prepared {
 
 impl Prepared {
     fn load(opts: &RunOptions) -> Result<Self> {
-        check_in("--episodes", opts.episodes, &EPISODES).map_err(anyhow::Error::msg)?;
-        check_in("--control-steps", opts.control_steps, &CONTROL_STEPS).map_err(anyhow::Error::msg)?;
+        opts.check_counts()?;
         let robot = crate::robots::load_named(&opts.robot)?;
         let robot = crate::options::plant_overrides(robot, opts.actuator, opts.sensors.as_deref())?;
         let spec = parse_attack(&opts.attack, opts.steps.unwrap_or(DEFAULT_ATTACK_STEPS))?;

@@ -74,14 +74,10 @@ pub fn write_if_changed(path: &Path, bytes: &[u8]) -> Result<()> {
     crate::image_io::write_atomic(path, bytes).with_context(|| format!("writing {}", path.display()))
 }
 
-/// The cross tools the board build and run need, found on PATH, and the Debian packages
-/// that give them: `cargo` (any, the board's `.cargo/config.toml` names the compiler, see
-/// [`board_rustc`]), the linker and QEMU.
-const TOOLS: [(&str, &str); 3] = [
-    ("cargo", "cargo-web"),
-    ("arm-none-eabi-ld", "gcc-arm-none-eabi"),
-    ("qemu-system-arm", "qemu-system-arm"),
-];
+/// The cross tools the board build and run need besides cargo and the board's compiler,
+/// found on PATH, and the Debian packages that give them.
+const TOOLS: [(&str, &str); 2] =
+    [("arm-none-eabi-ld", "gcc-arm-none-eabi"), ("qemu-system-arm", "qemu-system-arm")];
 
 /// The board crate's folder in the workspace.
 fn board_crate() -> PathBuf {
@@ -101,18 +97,17 @@ pub fn board_rustc() -> Option<PathBuf> {
     config.get("build")?.get("rustc")?.as_str().map(PathBuf::from)
 }
 
-/// The cross tools that are missing, by Debian package.
+/// The cross tools that are missing, by Debian package: `cargo` ([`cross_cargo`]; any, the
+/// board's `.cargo/config.toml` names the compiler), that compiler ([`board_rustc`]), the
+/// linker and QEMU.
 pub fn missing_tools() -> Vec<&'static str> {
-    let cargo = cross_cargo();
-    let mut missing: Vec<&'static str> = TOOLS
-        .iter()
-        .filter(|(bin, _)| !if *bin == "cargo" { found(&cargo) } else { found(Path::new(bin)) })
-        .map(|(_, pkg)| *pkg)
-        .collect();
-    if !board_rustc().is_some_and(|rustc| found(&rustc)) {
-        missing.insert(1, "rustc-web");
-    }
-    missing
+    let present = [
+        (found(&cross_cargo()), "cargo-web"),
+        (board_rustc().is_some_and(|rustc| found(&rustc)), "rustc-web"),
+    ]
+    .into_iter()
+    .chain(TOOLS.map(|(bin, pkg)| (found(Path::new(bin)), pkg)));
+    present.filter(|(ok, _)| !ok).map(|(_, pkg)| pkg).collect()
 }
 
 /// For the tests that need the cross toolchain (`#[ignore = "needs the Cortex-M
