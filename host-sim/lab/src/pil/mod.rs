@@ -483,16 +483,15 @@ pub fn check_fits(what: &str, bytes: usize, format: PolicyFormat, mcu: Mcu) -> R
 /// The policy image as the link uploads it: a victim image (encoded) or an imported
 /// policy's shaped image (its bytes as read), with its forward MACs.
 fn policy_upload(victim: &PolicyImage) -> (Vec<u8>, u64) {
-    match victim {
-        PolicyImage::Fixed(p) => (encode(RobotId::Unspecified, p.get()), VictimNet::MACS as u64),
-        PolicyImage::Imported(bytes) => {
-            let macs = match victim.as_ref() {
-                crate::victim::PolicyRef::Imported(parts) => parts.shape.macs() as u64,
-                crate::victim::PolicyRef::Fixed(_) => VictimNet::MACS as u64,
-            };
-            (bytes.bytes().to_vec(), macs)
-        }
-    }
+    let macs = match victim.as_ref() {
+        crate::victim::PolicyRef::Imported(parts) => parts.shape.macs() as u64,
+        crate::victim::PolicyRef::Fixed(_) => VictimNet::MACS as u64,
+    };
+    let bytes = match victim {
+        PolicyImage::Fixed(p) => encode(RobotId::Unspecified, p.get()),
+        PolicyImage::Imported(bytes) => bytes.bytes().to_vec(),
+    };
+    (bytes, macs)
 }
 
 /// Runs `pil`.
